@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -91,13 +91,13 @@ class RobotParams:
     pretension_mm: float = 1.5  # tendon pretension expressed as stretch at straight, mm
     active_set_iterations: int = 4  # active-set passes per step (warm-started; 2 suffice almost always)
     # --- viscoelastic backbone
-    creep_fraction: float = 0.3  # share of the configuration that follows the slow creep
+    creep_fraction: float = 0.4  # share of the configuration that follows the slow creep
     creep_time_constant_s: float = 1.5  # tau_s of the creep, s
     mode_frequency_hz: float = 1.5  # natural frequency of the under-damped mode, Hz
     mode_damping_ratio: float = 0.15  # damping ratio zeta of that mode
     # --- stick-slip (per section, on the bend vector)
-    static_friction_rad: float = 0.012  # break-away threshold, rad
-    kinetic_friction_rad: float = 0.004  # lag while sliding, rad
+    static_friction_rad: float = 0.008  # break-away threshold, rad
+    kinetic_friction_rad: float = 0.003  # lag while sliding, rad
     # --- sensing (motion capture)
     position_noise_mm: float = 0.2  # mocap position noise, std, mm
     orientation_noise_deg: float = 0.1  # mocap orientation noise, std per axis, deg
@@ -115,9 +115,9 @@ class RobotParams:
             raise ValueError("RobotParams: play_widths_mm and play_weights must have the same length")
         if abs(sum(self.play_weights) - 1.0) > 1e-9:
             raise ValueError(f"RobotParams.play_weights must sum to 1, got {sum(self.play_weights)}")
-        if not 0 < self.kinetic_friction_rad <= self.static_friction_rad or self.static_friction_rad == 0:
-            if not (self.kinetic_friction_rad == 0 and self.static_friction_rad == 0):
-                raise ValueError("RobotParams: need 0 < kinetic_friction_rad <= static_friction_rad (or both 0)")
+        no_stick_slip = self.kinetic_friction_rad == 0 and self.static_friction_rad == 0
+        if not (no_stick_slip or 0 < self.kinetic_friction_rad <= self.static_friction_rad):
+            raise ValueError("RobotParams: need 0 < kinetic_friction_rad <= static_friction_rad (or both 0)")
         lo, hi = self.latency_steps
         if not 0 <= lo <= hi:
             raise ValueError(f"RobotParams.latency_steps: need 0 <= lo <= hi, got {self.latency_steps}")
@@ -280,6 +280,7 @@ class SyntheticTDCR:
         self.reg_off = t(s.registration_offset_mm)
         self.latency = torch.as_tensor(s.latency_steps, dtype=torch.long, device=self.device)
         self.buffer_len = int(p.latency_steps[1]) + 1
+        self._rows = torch.arange(self.batch_size, device=self.device)
         self.noise_scale = torch.cat([
             torch.full((N_TENDONS,), self.walk_std), torch.full((3,), p.position_noise_mm),
             torch.full((3,), math.radians(p.orientation_noise_deg)),
@@ -322,7 +323,8 @@ class SyntheticTDCR:
         self.motor_meas = self._quantise(motor)
         pose = self._measure(*self._true_tip(), torch.zeros(B, 6, dtype=self.dtype, device=self.device))
         self.pose_buffer = pose[:, None, :].expand(B, self.buffer_len, 6).clone()
-        return self._observation(torch.zeros_like(motor), pose)
+        self.last_observation = self._observation(torch.zeros_like(motor), pose)
+        return self.last_observation
 
     @torch.no_grad()
     def step(self, action) -> torch.Tensor:
@@ -357,8 +359,9 @@ class SyntheticTDCR:
         slot = self._step % self.buffer_len
         self.pose_buffer[:, slot] = pose
         delayed_slot = (self._step - self.latency) % self.buffer_len
-        delayed = self.pose_buffer[torch.arange(self.batch_size, device=self.device), delayed_slot]
-        return self._observation(velocity_meas, delayed)
+        delayed = self.pose_buffer[self._rows, delayed_slot]
+        self.last_observation = self._observation(velocity_meas, delayed)
+        return self.last_observation
 
     def true_tip(self) -> tuple[torch.Tensor, torch.Tensor]:
         """Noise-free, latency-free tip position (B, 3) mm and rotation (B, 3, 3) in the robot base frame."""
@@ -367,6 +370,10 @@ class SyntheticTDCR:
     def true_pose(self) -> torch.Tensor:
         """Noise-free, latency-free tip pose (B, 6): position mm, rotation vector rad."""
         return pose_vector(*self._true_tip())
+
+    def state_xi(self) -> torch.Tensor:
+        """A copy of the hidden configuration xi (B, 6), rad (teaching only; cheaper than `state`)."""
+        return self.xi.clone()
 
     @property
     def state(self) -> RobotState:

@@ -1,0 +1,126 @@
+"""Figures of the robot and its calibration. Each function takes computed results and returns a Figure;
+nothing here simulates (the numbers come from `calibration`), so every figure can be redrawn from stored data.
+"""
+from __future__ import annotations
+
+import matplotlib.pyplot as plt
+import numpy as np
+import torch
+
+from .kinematics import N_SECTIONS, backbone_points
+
+SECTION_COLOURS = ("tab:blue", "tab:orange", "tab:green")
+
+
+def robot_3d(configs, lengths_mm, labels=None, workspace_mm=None, points_per_section: int = 20):
+    """3-D view of one or more robot shapes. configs: (K, 6) rad; workspace_mm: optional (M, 3) tip cloud."""
+    configs = torch.as_tensor(np.asarray(configs, dtype=np.float64)).reshape(-1, 2 * N_SECTIONS)
+    pts = backbone_points(configs, torch.as_tensor(np.asarray(lengths_mm, dtype=np.float64)), points_per_section).numpy()
+    fig = plt.figure(figsize=(6, 6))
+    ax = fig.add_subplot(projection="3d")
+    if workspace_mm is not None:
+        w = np.asarray(workspace_mm)
+        ax.scatter(w[:, 0], w[:, 1], w[:, 2], s=2, alpha=0.3, color="grey", label="reachable tips")
+    for k, p in enumerate(pts):
+        for s in range(N_SECTIONS):
+            seg = p[s * points_per_section: (s + 1) * points_per_section + 1]
+            ax.plot(seg[:, 0], seg[:, 1], seg[:, 2], color=SECTION_COLOURS[s], lw=3 if k == 0 else 1.5,
+                    label=f"section {s + 1}" if k == 0 else None)
+        ax.scatter(*p[-1], color="k", s=15)
+        if labels is not None:
+            ax.text(*p[-1], f" {labels[k]}")
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("y (mm)")
+    ax.set_zlabel("z (mm)")
+    ax.set_box_aspect((1, 1, 1))
+    lim = 450
+    ax.set_xlim(-lim, lim)
+    ax.set_ylim(-lim, lim)
+    ax.set_zlim(0, 2 * lim)
+    ax.legend(loc="upper left", fontsize=8)
+    return fig
+
+
+def hysteresis(loop):
+    """Tip x, y, z against the sweep parameter over the last cycle of a `calibration.HysteresisLoop`."""
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    for k, name in enumerate("xyz"):
+        axes[0].plot(loop.sweep, loop.tip_mm[:, k], label=name)
+    axes[0].set_xlabel("sweep s (motor lengths = s * home lengths)")
+    axes[0].set_ylabel("tip position (mm)")
+    axes[0].legend()
+    axes[0].set_title(f"period {loop.period_s:.0f} s")
+    axes[1].plot(loop.grid_s, loop.branch_gap_mm)
+    axes[1].set_xlabel("sweep s")
+    axes[1].set_ylabel("distance between rising and falling branch (mm)")
+    axes[1].set_title(f"loop width {loop.width_mm:.1f} mm = {100 * loop.ratio:.1f} % of {loop.travel_mm:.0f} mm travel")
+    fig.tight_layout()
+    return fig
+
+
+def step_response(step):
+    """Motor and tip progress of a `calibration.StepResponse`, with the fitted first-order lag."""
+    from .calibration import _first_order
+
+    dt = step.time_s[1] - step.time_s[0]
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.plot(step.time_s, step.motor_progress, label="motor (commanded step)")
+    ax.plot(step.time_s, step.tip_progress, label="tip (noise-free)")
+    ax.plot(step.time_s, _first_order(step.motor_progress, np.exp(-dt / step.time_constant_s)), "--",
+            label=f"first-order fit, tau = {step.time_constant_s:.2f} s")
+    ax.set_xlabel("time since the step (s)")
+    ax.set_ylabel("progress (0 = before, 1 = settled)")
+    ax.set_xlim(0, min(step.time_s[-1], 5))
+    ax.legend()
+    fig.tight_layout()
+    return fig
+
+
+def path_dependence(result):
+    """Two tip paths (x-z) that end at the same motor lengths, from a `calibration.PathDependence`."""
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for tr, name in zip(result.traces, ("detour +", "detour -")):
+        ax.plot(tr[:, 0], tr[:, 2], label=name)
+    ax.scatter(*result.tip_a_mm[[0, 2]], color="tab:blue", zorder=3)
+    ax.scatter(*result.tip_b_mm[[0, 2]], color="tab:orange", zorder=3)
+    ax.set_xlabel("tip x (mm)")
+    ax.set_ylabel("tip z (mm)")
+    ax.set_title(f"same motor lengths, {result.distance_mm:.1f} mm apart")
+    ax.legend()
+    fig.tight_layout()
+    return fig
+
+
+def session_drift(tips_mm):
+    """Where the tip ends for the same motor lengths in different sessions (x-y)."""
+    tips = np.asarray(tips_mm)
+    fig, ax = plt.subplots(figsize=(5, 4))
+    ax.scatter(tips[:, 0], tips[:, 1])
+    for k, t in enumerate(tips):
+        ax.annotate(str(k), t[:2])
+    ax.set_xlabel("tip x (mm)")
+    ax.set_ylabel("tip y (mm)")
+    ax.set_title("same motor lengths, one point per session")
+    ax.set_aspect("equal", adjustable="datalim")
+    fig.tight_layout()
+    return fig
+
+
+def dataset_overview(dataset, session_id=None, seconds: float = 20.0):
+    """Motor lengths, commands and tip position over the first seconds of one session."""
+    sid = dataset.session_ids[0] if session_id is None else session_id
+    rows = dataset.rows(sid)
+    n = min(rows.stop - rows.start, int(seconds / dataset.dt_s))
+    t = np.arange(n) * dataset.dt_s
+    obs, act = dataset.obs[rows][:n], dataset.action[rows][:n]
+    fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
+    axes[0].plot(t, obs[:, :9])
+    axes[0].set_ylabel("motor l (mm)")
+    axes[1].plot(t, act)
+    axes[1].set_ylabel("command a (mm/s)")
+    axes[2].plot(t, obs[:, 18:21])
+    axes[2].set_ylabel("tip x, y, z (mm)")
+    axes[2].set_xlabel("time (s)")
+    axes[0].set_title(f"session {sid}")
+    fig.tight_layout()
+    return fig

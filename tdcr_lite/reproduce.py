@@ -1,0 +1,131 @@
+"""The main job: regenerate everything reproducible from the shipped tiny data into figures/.
+
+For now (issue 2) that is the dataset check and the robot's calibration figures; later stages append the
+surrogate, the policies, Table I and the paper's figures.
+"""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import matplotlib
+import numpy as np
+
+from . import __version__, calibration, data, plots
+from .atomic import atomic_write, save_figure, write_json
+from .collect import CollectionConfig, collect
+from .robot import RobotParams
+
+DEFAULT_DATA = Path("data_sample") / "tdcr_sample.npz"
+SAMPLE_CONFIG = CollectionConfig()  # the shipped dataset: 12 sessions x 60 s, seed 0
+DATA_TOLERANCE = 1e-4  # max |difference| accepted between a regenerated and the shipped dataset (float32 rounding)
+
+
+def make_dataset(cfg: CollectionConfig, out, command: str = "") -> data.Dataset:
+    """Collect a dataset with cfg and save it atomically to out."""
+    dataset = data.from_collection(collect(cfg), command=command)
+    data.save(dataset, out)
+    return dataset
+
+
+def compare_datasets(a: data.Dataset, b: data.Dataset) -> float:
+    """Largest absolute difference over all arrays (inf when shapes differ)."""
+    worst = 0.0
+    for k, x in a.arrays().items():
+        y = b.arrays()[k]
+        if x.shape != y.shape:
+            return float("inf")
+        worst = max(worst, float(np.abs(x.astype(np.float64) - y.astype(np.float64)).max()))
+    return worst
+
+
+def check_shipped_dataset(path=DEFAULT_DATA, work_dir="build") -> dict:
+    """Regenerate the sample dataset from its own stored config and compare it with the file."""
+    shipped = data.load(path)
+    cfg = CollectionConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in shipped.meta["collection"].items()})
+    t0 = time.perf_counter()
+    regenerated = data.from_collection(collect(cfg))
+    seconds = time.perf_counter() - t0
+    diff = compare_datasets(shipped, regenerated)
+    return {"path": str(path), "steps": int(shipped.obs.shape[0]), "sessions": len(shipped.session_ids),
+            "max_abs_difference": diff, "matches": diff <= DATA_TOLERANCE, "regenerate_s": seconds}
+
+
+def calibration_figures(out_dir="figures", params: RobotParams = RobotParams()) -> dict:
+    """Measure the calibration figures, draw them, and write figures/calibration.{json,md} and PNGs."""
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(out_dir)
+    loop = calibration.hysteresis_loop(params)
+    step = calibration.step_response(params)
+    path = calibration.path_dependence(params)
+    drift = calibration.session_drift(params)
+    numbers = {
+        "hysteresis_loop_width_mm": loop.width_mm,
+        "hysteresis_tip_travel_mm": loop.travel_mm,
+        "hysteresis_ratio": loop.ratio,
+        "lag_time_constant_s": step.time_constant_s,
+        "step_overshoot": step.overshoot,
+        "path_dependence_mm": path.distance_mm,
+        "session_spread_mm": drift["spread_mm"],
+    }
+    nominal = params.nominal_model()
+    figures = {
+        "robot_3d.png": plots.robot_3d(
+            np.stack([calibration.home_config(), np.zeros(6)]), nominal.lengths_mm.numpy(), labels=["home", "straight"],
+            workspace_mm=calibration.workspace_points(params, n=3000)),
+        "hysteresis_loop.png": plots.hysteresis(loop),
+        "step_response.png": plots.step_response(step),
+        "path_dependence.png": plots.path_dependence(path),
+        "session_drift.png": plots.session_drift(drift["tips_mm"]),
+    }
+    for name, fig in figures.items():
+        save_figure(fig, out / name)
+        plt.close(fig)
+    targets = {
+        "hysteresis_ratio": (0.05, 0.25),
+        "lag_time_constant_s": (0.1, 1.0),
+        "path_dependence_mm": (2.0, float("inf")),
+    }
+    report = {
+        "numbers": numbers,
+        "targets": {k: list(v) for k, v in targets.items()},
+        "within_targets": {k: bool(lo <= numbers[k] <= hi) for k, (lo, hi) in targets.items()},
+        "robot_params": params.to_dict(),
+        "tdcr_lite_version": __version__,
+        "command": "tdcr-lite calibrate",
+    }
+    write_json(out / "calibration.json", report)
+    lines = ["| quantity | measured | target |", "| --- | --- | --- |"]
+    fmt = {"hysteresis_ratio": lambda v: f"{100 * v:.1f} % of tip travel", "lag_time_constant_s": lambda v: f"{v:.2f} s",
+           "path_dependence_mm": lambda v: f"{v:.1f} mm"}
+    tgt = {"hysteresis_ratio": "5-25 %", "lag_time_constant_s": "0.1-1 s", "path_dependence_mm": ">= 2 mm"}
+    for k in targets:
+        lines.append(f"| {k} | {fmt[k](numbers[k])} | {tgt[k]} |")
+    lines.append(f"| hysteresis loop width | {numbers['hysteresis_loop_width_mm']:.1f} mm of {numbers['hysteresis_tip_travel_mm']:.0f} mm travel | |")
+    lines.append(f"| step overshoot | {100 * numbers['step_overshoot']:.1f} % | |")
+    lines.append(f"| tip spread across 8 sessions, same motor lengths | {numbers['session_spread_mm']:.1f} mm rms | |")
+    with atomic_write(out / "calibration.md", "w") as f:
+        f.write("# Calibration of the synthetic TDCR (`tdcr-lite calibrate`)\n\n" + "\n".join(lines) + "\n")
+    return report
+
+
+def reproduce(data_path=DEFAULT_DATA, out_dir="figures", log=print) -> dict:
+    """The main job. Returns everything it measured (also written to figures/)."""
+    data_path = Path(data_path)
+    t0 = time.perf_counter()
+    if not data_path.exists():
+        log(f"{data_path} not found: generating it")
+        make_dataset(SAMPLE_CONFIG, data_path, command="tdcr-lite make-data")
+    check = check_shipped_dataset(data_path)
+    log(f"dataset {check['path']}: {check['sessions']} sessions, {check['steps']} steps; regenerated in "
+        f"{check['regenerate_s']:.1f} s, max |difference| {check['max_abs_difference']:.2e} "
+        f"({'matches' if check['matches'] else 'DOES NOT MATCH'})")
+    report = calibration_figures(out_dir)
+    for k, v in report["numbers"].items():
+        log(f"  {k:28s} {v:10.3f}")
+    for k, ok in report["within_targets"].items():
+        log(f"  target {k:21s} {'ok' if ok else 'MISSED'}")
+    log(f"wrote {out_dir}/calibration.json, calibration.md and figures in {time.perf_counter() - t0:.0f} s")
+    return {"dataset": check, "calibration": report}
