@@ -89,7 +89,7 @@ class RobotParams:
     # --- statics (tendons only pull)
     tendon_stiffness_ratio: float = 30.0  # k_t r^2 / K: tendon stiffness relative to backbone bending stiffness
     pretension_mm: float = 1.5  # tendon pretension expressed as stretch at straight, mm
-    active_set_iterations: int = 4  # active-set passes per step (warm-started; 2 suffice almost always)
+    active_set_iterations: int = 8  # max active-set passes per step (warm-started: usually 1; cold: <= 5 seen)
     # --- viscoelastic backbone
     creep_fraction: float = 0.4  # share of the configuration that follows the slow creep
     creep_time_constant_s: float = 1.5  # tau_s of the creep, s
