@@ -19,8 +19,7 @@ def _make_data(args) -> int:
     from .reproduce import make_dataset
 
     cfg = CollectionConfig(n_sessions=args.sessions, duration_s=args.duration, seed=args.seed)
-    command = "tdcr-lite make-data " + " ".join(shlex.quote(a) for a in sys.argv[2:])
-    ds = make_dataset(cfg, args.out, command=command.strip())
+    ds = make_dataset(cfg, args.out, command="tdcr-lite " + " ".join(shlex.quote(a) for a in args.argv))
     print(f"wrote {args.out}: {len(ds.session_ids)} sessions, {ds.obs.shape[0]} steps at {1 / ds.dt_s:.0f} Hz")
     return 0
 
@@ -79,7 +78,9 @@ def main(argv=None) -> int:
     p.add_argument("path")
     p.set_defaults(run=_info)
 
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = parser.parse_args(argv)
+    args.argv = argv  # recorded in the files a command writes
     configure_threads(args.threads)
     try:
         return args.run(args)

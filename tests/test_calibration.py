@@ -18,12 +18,12 @@ def test_hysteresis_loop_width_is_5_to_25_percent_of_travel(loop):
     assert loop.travel_mm > 200.0  # the sweep covers a large part of the workspace
 
 
-def test_loop_width_comes_from_the_hysteresis_model():
+def test_loop_width_comes_from_the_hysteresis_model(loop):
     """The measurement is sensitive: without play operators, stick-slip and creep the loop nearly closes, and
     the play operators alone account for a good part of it (creep adds rate dependence even at a 40 s period)."""
     no_play = dataclasses.replace(RobotParams(), play_widths_mm=(0.0, 0.0, 0.0, 0.0))
     nothing = dataclasses.replace(no_play, static_friction_rad=0.0, kinetic_friction_rad=0.0, creep_fraction=0.0)
-    full = calibration.hysteresis_loop().ratio
+    full = loop.ratio
     assert calibration.hysteresis_loop(nothing).ratio < 0.02
     assert calibration.hysteresis_loop(no_play).ratio < 0.7 * full
 

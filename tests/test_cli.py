@@ -1,0 +1,27 @@
+import json
+
+from tdcr_lite.cli import main
+
+
+def test_make_data_then_info(tmp_path, capsys):
+    out = tmp_path / "d.npz"
+    assert main(["make-data", "--sessions", "3", "--duration", "2", "--seed", "2", "--out", str(out)]) == 0
+    assert main(["info", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "3 sessions, 300 steps" in text
+    assert "made by: tdcr-lite make-data --sessions 3 --duration 2 --seed 2" in text
+
+
+def test_bad_input_gives_a_message_and_exit_code_2(tmp_path, capsys):
+    assert main(["info", str(tmp_path / "missing.npz")]) == 2
+    assert "missing.npz: dataset file not found" in capsys.readouterr().err
+    assert main(["make-data", "--sessions", "0", "--out", str(tmp_path / "x.npz")]) == 2
+    assert "n_sessions" in capsys.readouterr().err
+
+
+def test_calibrate_writes_numbers_and_figures(tmp_path):
+    assert main(["calibrate", "--out", str(tmp_path)]) == 0
+    report = json.loads((tmp_path / "calibration.json").read_text())
+    assert all(report["within_targets"].values())
+    for name in ("robot_3d.png", "hysteresis_loop.png", "step_response.png", "path_dependence.png", "session_drift.png"):
+        assert (tmp_path / name).stat().st_size > 10_000
