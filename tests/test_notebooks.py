@@ -1,0 +1,42 @@
+"""A test of the notebook tests: nbval must fail when a checked output no longer matches."""
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _checked_cells(nb):
+    return [c for c in nb["cells"] if c["cell_type"] == "code" and "NBVAL_CHECK_OUTPUT" in "".join(c["source"])]
+
+
+def test_every_notebook_has_checked_cells_and_no_widget_state():
+    notebooks = sorted((ROOT / "notebooks").glob("*.ipynb"))
+    assert notebooks, "no notebooks found"
+    for path in notebooks:
+        nb = json.loads(path.read_text())
+        checked = _checked_cells(nb)
+        assert len(checked) >= 3, f"{path.name}: fewer than 3 checked cells"
+        assert all(c.get("execution_count") and c.get("outputs") for c in checked), f"{path.name}: a checked cell has no stored output"
+        assert "widgets" not in nb.get("metadata", {}), f"{path.name}: strip widget state"
+
+
+def test_nbval_fails_when_a_checked_output_changes(tmp_path):
+    (tmp_path / "notebooks").mkdir()
+    (tmp_path / "data_sample").symlink_to(ROOT / "data_sample")
+    nb = json.loads((ROOT / "notebooks" / "00_meet_the_robot.ipynb").read_text())
+    cell = _checked_cells(nb)[0]
+    out = next(o for o in cell["outputs"] if o.get("name") == "stdout")
+    out["text"] = "".join(out["text"]).replace("(9, 6)", "(9, 7)")
+    target = tmp_path / "notebooks" / "tampered.ipynb"
+    target.write_text(json.dumps(nb))
+    env = dict(os.environ, TDCR_FAST="1")
+    result = subprocess.run(
+        [sys.executable, "-m", "pytest", "-q", "--nbval-lax", "--nbval-current-env", "-p", "no:cacheprovider",
+         "-x", str(target)], cwd=tmp_path, capture_output=True, text=True, env=env, timeout=600,
+    )
+    assert result.returncode == 1, result.stdout[-2000:]
+    assert "(9, 7)" in result.stdout and "(9, 6)" in result.stdout
