@@ -30,10 +30,6 @@ def home_config() -> np.ndarray:
     return xi_from_angles(HOME_THETA_RAD, HOME_PHI_RAD).numpy()
 
 
-def _ramp(l0: np.ndarray, l1: np.ndarray, n: int) -> np.ndarray:
-    return minimum_jerk(l0, l1, n)
-
-
 @dataclass
 class HysteresisLoop:
     period_s: float
@@ -112,7 +108,7 @@ def step_response(params: RobotParams = RobotParams(), step_rad: float = 0.2, ho
     n_step = max(1, int(math.ceil(np.abs(l_b - l_a).max() / params.max_motor_speed_mm_s / dt)))
     n_hold = int(round(hold_s / dt))
     path = np.concatenate([
-        np.zeros((1, 9)), _ramp(np.zeros(9), l_pre, n_move), _ramp(l_pre, l_a, n_move), np.repeat(l_a[None], n_settle, 0),
+        np.zeros((1, 9)), minimum_jerk(np.zeros(9), l_pre, n_move), minimum_jerk(l_pre, l_a, n_move), np.repeat(l_a[None], n_settle, 0),
         l_a + np.linspace(0, 1, n_step + 1)[1:, None] * (l_b - l_a), np.repeat(l_b[None], n_hold, 0),
     ])
     traces = follow_motor_path(robot, path)
@@ -126,13 +122,14 @@ def step_response(params: RobotParams = RobotParams(), step_rad: float = 0.2, ho
     m_disp = motor[-1] - motor[0]
     u = (motor - motor[0]) @ m_disp / (m_disp @ m_disp)
     taus = np.geomspace(0.01, 5.0, 400)
-    errors = [np.sum((_first_order(u, math.exp(-dt / tau)) - y) ** 2) for tau in taus]
+    errors = [np.sum((first_order_lag(u, math.exp(-dt / tau)) - y) ** 2) for tau in taus]
     return StepResponse(
         np.arange(len(y)) * dt, u, y, float(taus[int(np.argmin(errors))]), float(y.max() - 1.0), travel
     )
 
 
-def _first_order(u: np.ndarray, decay: float) -> np.ndarray:
+def first_order_lag(u: np.ndarray, decay: float) -> np.ndarray:
+    """y[k] = decay * y[k-1] + (1 - decay) * u[k], y[0] = u[0]: a first-order lag sampled at dt, decay = exp(-dt/tau)."""
     y = np.empty_like(u)
     y[0] = u[0]
     for k in range(1, len(u)):
@@ -166,7 +163,7 @@ def path_dependence(params: RobotParams = RobotParams(), detour_rad: float = 0.2
         l_detour = robot.nominal.motors(torch.as_tensor(detour)).numpy()
         n = int(round(3.0 / dt))
         path = np.concatenate([
-            np.zeros((1, 9)), _ramp(np.zeros(9), l_detour, n), _ramp(l_detour, l_home, n),
+            np.zeros((1, 9)), minimum_jerk(np.zeros(9), l_detour, n), minimum_jerk(l_detour, l_home, n),
             np.repeat(l_home[None], int(round(settle_s / dt)), 0),
         ])
         tr = follow_motor_path(robot, path)
@@ -181,7 +178,7 @@ def session_drift(params: RobotParams = RobotParams(), n_sessions: int = 8, seed
     robot = SyntheticTDCR(params, range(n_sessions), seed)
     l_home = robot.nominal.motors(torch.as_tensor(home_config())).numpy()
     n = int(round(3.0 / params.dt_s))
-    path = np.concatenate([np.zeros((1, 9)), _ramp(np.zeros(9), l_home, n), np.repeat(l_home[None], n, 0)])
+    path = np.concatenate([np.zeros((1, 9)), minimum_jerk(np.zeros(9), l_home, n), np.repeat(l_home[None], n, 0)])
     tips = follow_motor_path(robot, path)["true_pose"][:, -1, :3]
     spread = float(np.sqrt(((tips - tips.mean(0)) ** 2).sum(-1).mean()))
     return {"tips_mm": tips, "spread_mm": spread}

@@ -7,6 +7,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import torch
 
+from .calibration import first_order_lag
 from .kinematics import N_SECTIONS, backbone_points
 
 SECTION_COLOURS = ("tab:blue", "tab:orange", "tab:green")
@@ -60,13 +61,11 @@ def hysteresis(loop):
 
 def step_response(step):
     """Motor and tip progress of a `calibration.StepResponse`, with the fitted first-order lag."""
-    from .calibration import _first_order
-
     dt = step.time_s[1] - step.time_s[0]
     fig, ax = plt.subplots(figsize=(7, 4))
     ax.plot(step.time_s, step.motor_progress, label="motor (commanded step)")
     ax.plot(step.time_s, step.tip_progress, label="tip (noise-free)")
-    ax.plot(step.time_s, _first_order(step.motor_progress, np.exp(-dt / step.time_constant_s)), "--",
+    ax.plot(step.time_s, first_order_lag(step.motor_progress, np.exp(-dt / step.time_constant_s)), "--",
             label=f"first-order fit, tau = {step.time_constant_s:.2f} s")
     ax.set_xlabel("time since the step (s)")
     ax.set_ylabel("progress (0 = before, 1 = settled)")

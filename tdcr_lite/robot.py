@@ -19,8 +19,10 @@ Observation o_t (B, 24) = (motor lengths l (9, mm), motor velocities v (9, mm/s)
 rotation vector (3, rad)); see `OBS_SLICES`. The hidden state (`SyntheticTDCR.state`) makes the robot
 non-Markovian in o_t; it is exposed for teaching and must never be fed to a controller.
 
-Every parameter lives in `RobotParams` (units and meaning on each field); per-session variations (drift) are
-drawn by `draw_sessions` from (seed, session id), so a session's physics does not depend on the batch it runs in.
+Every parameter lives in `RobotParams` (units and meaning on each field). Per-session variations (drift) are
+drawn by `draw_sessions` from (seed, session id), so a session's parameters do not depend on the batch it runs
+in; the per-step noise (offset random walk, mocap noise) comes from one torch generator for the whole batch,
+seeded with `seed` and reset by `reset()`.
 """
 from __future__ import annotations
 
