@@ -235,3 +235,16 @@ def normalization(dataset: Dataset, train_sessions) -> Normalization:
     std = lambda x: np.maximum(x.std(0), STD_FLOOR)  # noqa: E731
     return Normalization(obs.mean(0), std(obs), act.mean(0), std(act), delta.mean(0), std(delta),
                          sorted(int(s) for s in train_sessions))
+
+
+def window_starts(dataset: Dataset, session_ids, length: int) -> np.ndarray:
+    """Rows r such that rows r .. r + length - 1 all lie in one of the given sessions (int64, sorted)."""
+    starts = []
+    for sid in session_ids:
+        rows = dataset.rows(int(sid))
+        last = rows.stop - length
+        if last >= rows.start:
+            starts.append(np.arange(rows.start, last + 1))
+    if not starts:
+        raise ValueError(f"window_starts: no session in {list(session_ids)} is at least {length} steps long")
+    return np.concatenate(starts).astype(np.int64)

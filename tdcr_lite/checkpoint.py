@@ -1,0 +1,64 @@
+"""Checkpoints of trained models: atomic save, validated load.
+
+A checkpoint is one `torch.save` file holding a plain dictionary
+
+    {"format": str, "format_version": int, "config": dict, "normalization": dict,
+     "state_dict": {name: tensor}, "sha256": hex digest of state_dict, "train_state": dict | None, "meta": dict}
+
+loaded with `torch.load(weights_only=True)` (no arbitrary pickled code). The digest detects a file whose weights
+were modified or damaged; a truncated file fails to unpack; either way the error names the file.
+"""
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+import torch
+
+from .atomic import atomic_write
+
+
+class CheckpointError(ValueError):
+    """A checkpoint file is missing, unreadable, of another kind or version, or does not match its digest."""
+
+
+def state_digest(state_dict: dict) -> str:
+    """SHA-256 over the names, dtypes, shapes and bytes of every tensor, in name order."""
+    h = hashlib.sha256()
+    for name in sorted(state_dict):
+        t = state_dict[name].detach().cpu().contiguous()
+        h.update(f"{name}|{t.dtype}|{tuple(t.shape)}|".encode())
+        h.update(t.view(torch.uint8).numpy().tobytes() if t.numel() else b"")
+    return h.hexdigest()
+
+
+def save(path, payload: dict) -> Path:
+    """Write payload atomically, adding the state_dict digest."""
+    payload = dict(payload)
+    payload["state_dict"] = {k: v.detach().cpu() for k, v in payload["state_dict"].items()}
+    payload["sha256"] = state_digest(payload["state_dict"])
+    with atomic_write(path, "wb") as f:
+        torch.save(payload, f)
+    return Path(path)
+
+
+def load(path, expected_format: str, expected_version: int) -> dict:
+    """Load and validate a checkpoint; raises CheckpointError naming the file and the problem."""
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"{path}: checkpoint file not found")
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # torch raises RuntimeError, EOFError, UnpicklingError, ... for damaged files
+        raise CheckpointError(f"{path}: unreadable checkpoint (truncated or corrupt): {exc}") from exc
+    if not isinstance(payload, dict) or "format" not in payload:
+        raise CheckpointError(f"{path}: not a tdcr_lite checkpoint")
+    if payload["format"] != expected_format:
+        raise CheckpointError(f"{path}: holds a {payload['format']!r}, expected a {expected_format!r}")
+    if payload.get("format_version") != expected_version:
+        raise CheckpointError(
+            f"{path}: format_version {payload.get('format_version')!r}; this tdcr_lite reads version {expected_version}"
+        )
+    if payload.get("sha256") != state_digest(payload.get("state_dict", {})):
+        raise CheckpointError(f"{path}: weights do not match their SHA-256 digest (file modified or corrupt)")
+    return payload

@@ -1,0 +1,141 @@
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+
+from tdcr_lite import checkpoint, data, prediction, surrogate
+from tdcr_lite.collect import CollectionConfig, collect
+from tdcr_lite.surrogate import Surrogate, SurrogateConfig
+from tdcr_lite.train_surrogate import SurrogateTrainConfig, last_path, train
+
+SMALL = SurrogateConfig(hidden=16, layers=2, head_hidden=16, dropout=0.1)
+QUICK = SurrogateTrainConfig(iterations=6, batch_size=4, warmup_steps=5, rollout_steps=6, val_every=3,
+                             val_windows=8, checkpoint_every=3)
+
+
+@pytest.fixture(scope="module")
+def tiny():
+    return data.from_collection(collect(CollectionConfig(n_sessions=6, duration_s=4.0, seed=2)))
+
+
+@pytest.fixture(scope="module")
+def norm(tiny):
+    return data.normalization(tiny, [0, 1, 2, 3])
+
+
+@pytest.mark.parametrize("kind", ["gru", "mlp"])
+def test_shapes(kind, norm):
+    model = Surrogate(dataclasses.replace(SMALL, kind=kind), norm).eval()
+    h = model.initial_state(5)
+    assert h.shape == (5, 2 if kind == "gru" else 1, 16)
+    obs, act = torch.randn(5, 24), torch.randn(5, 9)
+    h1, o1 = model.step(h, obs, act)
+    assert h1.shape == h.shape and o1.shape == (5, 24)
+    preds, hT = model.rollout(h1, o1, torch.randn(5, 7, 9))
+    assert preds.shape == (5, 7, 24) and hT.shape == h.shape
+    assert model.predict(torch.randn(5, 4, 24), torch.randn(5, 3 + 7, 9)).shape == (5, 7, 24)
+
+
+def test_zero_head_predicts_no_change(norm):
+    model = Surrogate(SMALL, norm).eval()
+    last = model.head[-1]
+    torch.nn.init.zeros_(last.weight)
+    torch.nn.init.zeros_(last.bias)
+    obs = torch.randn(3, 24) * 50
+    _, nxt = model.step(model.initial_state(3), obs, torch.randn(3, 9))
+    assert torch.equal(nxt, obs)  # the residual structure of eq. (1)
+
+
+def test_filtering_uses_real_observations(norm):
+    model = Surrogate(SMALL, norm).eval()
+    obs, act = torch.randn(2, 10, 24), torch.randn(2, 10, 9)
+    h = model.filter(obs, act)
+    h_manual = model.initial_state(2)
+    for t in range(10):
+        h_manual = model.core(h_manual, obs[:, t], act[:, t])
+    assert torch.allclose(h, h_manual)
+    changed = obs.clone()
+    changed[:, 3] += 1.0
+    assert not torch.allclose(model.filter(changed, act), h)  # the state depends on the measured history
+
+
+def test_checkpoint_round_trip_gives_identical_predictions(norm, tmp_path):
+    model = Surrogate(SMALL, norm).eval()
+    surrogate.save(tmp_path / "m.pt", model, meta={"note": "x"})
+    back, payload = surrogate.load(tmp_path / "m.pt")
+    obs, act = torch.randn(3, 6, 24), torch.randn(3, 15, 9)
+    assert torch.equal(back.predict(obs, act), model.predict(obs, act))
+    assert payload["meta"]["note"] == "x" and payload["normalization"]["sessions"] == [0, 1, 2, 3]
+
+
+def test_corrupt_or_mismatched_checkpoints_give_clear_errors(norm, tmp_path):
+    model = Surrogate(SMALL, norm)
+    path = surrogate.save(tmp_path / "m.pt", model)
+    with pytest.raises(checkpoint.CheckpointError, match="not found"):
+        surrogate.load(tmp_path / "none.pt")
+    raw = path.read_bytes()
+    (tmp_path / "cut.pt").write_bytes(raw[: len(raw) // 2])
+    with pytest.raises(checkpoint.CheckpointError, match=r"cut\.pt: unreadable checkpoint"):
+        surrogate.load(tmp_path / "cut.pt")
+    payload = torch.load(path, weights_only=True)
+    payload["state_dict"]["head.4.bias"] += 1.0
+    torch.save(payload, tmp_path / "tampered.pt")
+    with pytest.raises(checkpoint.CheckpointError, match=r"tampered\.pt: weights do not match"):
+        surrogate.load(tmp_path / "tampered.pt")
+    with pytest.raises(checkpoint.CheckpointError, match="expected"):
+        surrogate.load(path, expected_config=dataclasses.replace(SMALL, hidden=32))
+    payload = torch.load(path, weights_only=True)
+    payload["format_version"] = 7
+    torch.save(payload, tmp_path / "v7.pt")
+    with pytest.raises(checkpoint.CheckpointError, match="format_version 7"):
+        surrogate.load(tmp_path / "v7.pt")
+
+
+def test_normalisation_comes_from_the_training_split_only(tiny, tmp_path):
+    model, _ = train(tiny, SMALL, QUICK, tmp_path / "m.pt", progress=False, log=lambda *a: None)
+    split = data.split_sessions(tiny.session_ids, seed=QUICK.split_seed)
+    expected = data.normalization(tiny, split["train"])
+    assert model.normalization_sessions == split["train"]
+    np.testing.assert_allclose(model.obs_mean.numpy(), expected.obs_mean, rtol=1e-6)
+    assert not set(split["train"]) & (set(split["val"]) | set(split["test"]))
+
+
+def test_resuming_continues_the_same_run(tiny, tmp_path):
+    straight, hist_a = train(tiny, SMALL, QUICK, tmp_path / "a.pt", progress=False, log=lambda *a: None)
+    train(tiny, SMALL, QUICK, tmp_path / "b.pt", stop_after=4, progress=False, log=lambda *a: None)  # "interrupted"
+    messages = []
+    resumed, hist_b = train(tiny, SMALL, QUICK, tmp_path / "b.pt", progress=False, log=messages.append)
+    assert messages == [f"resuming {tmp_path / 'b.pt'} at iteration 4"]
+    assert hist_b["train_loss"] == hist_a["train_loss"] and hist_b["val_loss"] == hist_a["val_loss"]
+    for (k, a), b in zip(straight.state_dict().items(), resumed.state_dict().values()):
+        assert torch.equal(a, b), k
+
+
+def test_resume_refuses_another_configuration(tiny, tmp_path):
+    train(tiny, SMALL, QUICK, tmp_path / "m.pt", progress=False, log=lambda *a: None)
+    with pytest.raises(checkpoint.CheckpointError, match="another model or training configuration"):
+        train(tiny, dataclasses.replace(SMALL, hidden=8), QUICK, tmp_path / "m.pt", progress=False)
+
+
+def test_nominal_baseline_is_exact_on_the_ideal_robot():
+    """Driven through the nominal model itself, the nominal baseline predicts the pose exactly."""
+    base = prediction.NominalKinematics()
+    nominal = base.model
+    g = torch.Generator().manual_seed(0)
+    act = torch.randn(2, 30, 9, generator=g, dtype=torch.float64) * 3
+    from tdcr_lite.actions import constrain_action
+
+    act = constrain_action(act)
+    motors = torch.cumsum(act * 0.02, 1) + 5 * torch.tensor([1.0, -0.5, -0.5] * 3, dtype=torch.float64)
+    poses = nominal.tip_pose(motors)
+    obs = torch.cat([motors, act, poses], -1)
+    pred = base.predict(obs[:, :1], act[:, 1:])
+    pos, rot = prediction.pose_errors(pred, obs[:, 1:])
+    assert pos.max() < 1e-9 and rot.max() < 1e-6
+
+
+def test_zero_order_hold_and_horizon_errors(tiny):
+    res = prediction.horizon_errors(prediction.ZeroOrderHold(), tiny, [4, 5], warmup=5, horizon=20, n_windows=10)
+    assert len(res["position_mm"]) == 20 and res["windows"] == 10
+    assert res["position_mm"][-1] > res["position_mm"][0]  # the robot moves away from where it was
