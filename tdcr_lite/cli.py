@@ -1,9 +1,10 @@
 """Command line: `tdcr-lite <command>` (or `python -m tdcr_lite <command>`).
 
-  reproduce   the main job: check the shipped dataset, measure and draw the calibration figures
-  make-data   collect a dataset on the synthetic robot and save it
-  calibrate   measure the robot's calibration figures into figures/
-  info        describe a dataset file
+  reproduce         the main job: dataset check, calibration, surrogate evaluation (--retrain: retrain first)
+  make-data         collect a dataset on the synthetic robot and save it
+  calibrate         measure the robot's calibration figures into figures/
+  train-surrogate   train (or resume training) the dynamics surrogate of eq. (1), or the memoryless MLP
+  info              describe a dataset file
 """
 from __future__ import annotations
 
@@ -36,9 +37,23 @@ def _calibrate(args) -> int:
 def _reproduce(args) -> int:
     from .reproduce import reproduce
 
-    result = reproduce(args.data, args.out)
+    result = reproduce(args.data, args.out, retrain=args.retrain)
     ok = result["dataset"]["matches"] and all(result["calibration"]["within_targets"].values())
     return 0 if ok else 1
+
+
+def _train_surrogate(args) -> int:
+    from . import data
+    from .surrogate import SurrogateConfig
+    from .train_surrogate import SurrogateTrainConfig, train
+
+    cfg = SurrogateTrainConfig() if args.iterations is None else SurrogateTrainConfig(iterations=args.iterations)
+    model_cfg = SurrogateConfig.paper() if args.paper else SurrogateConfig(kind=args.kind)
+    _, history = train(data.load(args.data), model_cfg, cfg, args.out, resume=not args.no_resume, device=args.device)
+    best = history.get("best_iteration")
+    print(f"wrote {args.out}: {len(history['train_loss'])} iterations in {history['seconds']:.0f} s "
+          f"({history['seconds'] / max(1, len(history['train_loss'])):.3f} s/it), best validation at iteration {best}")
+    return 0
 
 
 def _info(args) -> int:
@@ -61,12 +76,23 @@ def main(argv=None) -> int:
     p = sub.add_parser("reproduce", help="the main job (dataset check, calibration figures)")
     p.add_argument("--data", default="data_sample/tdcr_sample.npz", help="dataset file (.npz)")
     p.add_argument("--out", default="figures", help="output folder")
+    p.add_argument("--retrain", action="store_true", help="retrain the shipped models from the data first")
     p.set_defaults(run=_reproduce)
+
+    p = sub.add_parser("train-surrogate", help="train the dynamics surrogate (resumes an interrupted run)")
+    p.add_argument("--kind", choices=("gru", "mlp"), default="gru", help="recurrent surrogate or memoryless MLP")
+    p.add_argument("--paper", action="store_true", help="the paper's size (3 x 1024 GRU): GPU work")
+    p.add_argument("--data", default="data_sample/tdcr_sample.npz", help="dataset file (.npz)")
+    p.add_argument("--out", default="data_sample/surrogate_tiny.pt", help="best checkpoint (.pt)")
+    p.add_argument("--iterations", type=int, default=None, help="override the number of iterations")
+    p.add_argument("--no-resume", action="store_true", help="start afresh even if a run state exists")
+    p.add_argument("--device", default="cpu", help="cpu or cuda")
+    p.set_defaults(run=_train_surrogate)
 
     p = sub.add_parser("make-data", help="collect a dataset on the synthetic robot")
     p.add_argument("--out", default="data_sample/tdcr_sample.npz", help="output file (.npz)")
-    p.add_argument("--sessions", type=int, default=12, help="number of sessions")
-    p.add_argument("--duration", type=float, default=60.0, help="seconds per session")
+    p.add_argument("--sessions", type=int, default=40, help="number of sessions")
+    p.add_argument("--duration", type=float, default=30.0, help="seconds per session")
     p.add_argument("--seed", type=int, default=0, help="seed of commands, session physics and noise")
     p.set_defaults(run=_make_data)
 

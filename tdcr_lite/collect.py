@@ -28,8 +28,8 @@ from .robot import RobotParams, SyntheticTDCR
 class CollectionConfig:
     """How the dataset is collected. Times in s, angles in rad, motor quantities in mm and mm/s."""
 
-    n_sessions: int = 12  # sessions (each with freshly drawn drift)
-    duration_s: float = 60.0  # length of each session, s
+    n_sessions: int = 40  # sessions (each with freshly drawn drift)
+    duration_s: float = 30.0  # length of each session, s
     seed: int = 0  # seeds the command plans, the session physics and the robot noise
     theta_limit_rad: float = 1.0  # bend-angle limit per section, rad
     theta_fraction: float = 0.8  # waypoints stay below this fraction of the limit

@@ -123,3 +123,39 @@ def dataset_overview(dataset, session_id=None, seconds: float = 20.0):
     axes[0].set_title(f"session {sid}")
     fig.tight_layout()
     return fig
+
+
+def horizon_curves(curves: dict):
+    """Position and orientation error versus prediction horizon, one line per model (from prediction.horizon_errors)."""
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    for name, c in curves.items():
+        t = np.asarray(c["horizon_steps"]) * 0.02
+        axes[0].plot(t, c["position_mm"], label=name)
+        axes[1].plot(t, c["orientation_deg"], label=name)
+    axes[0].set_ylabel("mean position error (mm)")
+    axes[1].set_ylabel("mean orientation error (deg)")
+    for ax in axes:
+        ax.set_xlabel("prediction horizon (s)")
+        ax.set_yscale("log")
+        ax.grid(alpha=0.3)
+    axes[0].legend()
+    fig.tight_layout()
+    return fig
+
+
+def long_run(runs: dict, seconds: float = 75.0):
+    """Tip x and the position error over a long free-running prediction, one line per model."""
+    fig, axes = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+    first = next(iter(runs.values()))
+    t = np.arange(len(first["true_pose"])) * 0.02
+    axes[0].plot(t, first["true_pose"][:, 0], "k", lw=2, label="robot (true)")
+    for name, r in runs.items():
+        axes[0].plot(t, r["pred_pose"][:, 0], lw=1, label=name)
+        axes[1].plot(t, r["position_mm"], lw=1, label=name)
+    axes[0].set_ylabel("tip x (mm)")
+    axes[1].set_ylabel("position error (mm)")
+    axes[1].set_xlabel("time since the last real observation (s)")
+    axes[1].set_yscale("log")
+    axes[0].legend(fontsize=8, ncol=3)
+    fig.tight_layout()
+    return fig

@@ -1,7 +1,8 @@
 """The main job: regenerate everything reproducible from the shipped tiny data into figures/.
 
-For now (issue 2) that is the dataset check and the robot's calibration figures; later stages append the
-surrogate, the policies, Table I and the paper's figures.
+Stages: (1) the dataset regenerates from its stored config; (2) the robot's calibration figures; (3) the shipped
+surrogate against its baselines (error versus horizon, a long free run). `retrain=True` retrains the shipped
+models from the data first (resumable). Later stages append the policies, Table I and the paper's figures.
 """
 from __future__ import annotations
 
@@ -17,7 +18,7 @@ from .collect import CollectionConfig, collect
 from .robot import RobotParams
 
 DEFAULT_DATA = Path("data_sample") / "tdcr_sample.npz"
-SAMPLE_CONFIG = CollectionConfig()  # the shipped dataset: 12 sessions x 60 s, seed 0
+SAMPLE_CONFIG = CollectionConfig()  # the shipped dataset: 40 sessions x 30 s, seed 0
 DATA_TOLERANCE = 1e-4  # max |difference| accepted between a regenerated and the shipped dataset (float32 rounding)
 
 
@@ -111,7 +112,38 @@ def calibration_figures(out_dir="figures", params: RobotParams = RobotParams()) 
     return report
 
 
-def reproduce(data_path=DEFAULT_DATA, out_dir="figures", log=print) -> dict:
+def train_shipped_surrogates(data_path=DEFAULT_DATA, progress: bool = True, log=print) -> dict:
+    """Retrain the shipped GRU surrogate and memoryless MLP from the data (resumes an interrupted run)."""
+    from . import surrogate_report
+    from .surrogate import SurrogateConfig
+    from .train_surrogate import SurrogateTrainConfig, train
+
+    dataset = data.load(data_path)
+    histories = {}
+    for kind, path in (("gru", surrogate_report.SURROGATE_PATH), ("mlp", surrogate_report.MLP_PATH)):
+        _, history = train(dataset, SurrogateConfig(kind=kind), SurrogateTrainConfig(), path, progress=progress, log=log)
+        histories[kind] = {"seconds": history["seconds"], "iterations": len(history["train_loss"]),
+                           "best_iteration": history.get("best_iteration")}
+        log(f"trained {path} in {history['seconds']:.0f} s")
+    return histories
+
+
+def surrogate_stage(data_path=DEFAULT_DATA, out_dir="figures", log=print) -> dict:
+    """Evaluate the shipped surrogate and its baselines; write figures/surrogate_*."""
+    from . import surrogate_report
+
+    dataset = data.load(data_path)
+    models = surrogate_report.load_models()
+    result = surrogate_report.evaluate(dataset, models)
+    report = surrogate_report.write(result, out_dir)
+    for name, r in report["summary"]["models"].items():
+        log(f"  {name:24s} position error 1/50/250 steps: {r['position_mm_1']:6.2f} {r['position_mm_50']:6.2f} "
+            f"{r['position_mm_250']:7.2f} mm; 74 s free run {r['long_run_position_mm']:6.1f} mm")
+    log(f"  surrogate / best baseline at 50 steps: {report['summary']['ratio_50_to_best_baseline']:.2f}")
+    return report
+
+
+def reproduce(data_path=DEFAULT_DATA, out_dir="figures", retrain: bool = False, log=print) -> dict:
     """The main job. Returns everything it measured (also written to figures/)."""
     data_path = Path(data_path)
     t0 = time.perf_counter()
@@ -127,5 +159,8 @@ def reproduce(data_path=DEFAULT_DATA, out_dir="figures", log=print) -> dict:
         log(f"  {k:28s} {v:10.3f}")
     for k, ok in report["within_targets"].items():
         log(f"  target {k:21s} {'ok' if ok else 'MISSED'}")
-    log(f"wrote {out_dir}/calibration.json, calibration.md and figures in {time.perf_counter() - t0:.0f} s")
-    return {"dataset": check, "calibration": report}
+    log(f"wrote {out_dir}/calibration.json, calibration.md and figures ({time.perf_counter() - t0:.0f} s so far)")
+    training = train_shipped_surrogates(data_path, log=log) if retrain else None
+    surrogate = surrogate_stage(data_path, out_dir, log=log)
+    log(f"wrote {out_dir}/surrogate_horizon.json, .md and figures in {time.perf_counter() - t0:.0f} s")
+    return {"dataset": check, "calibration": report, "surrogate": surrogate, "training": training}

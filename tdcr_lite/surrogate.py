@@ -39,7 +39,7 @@ class SurrogateConfig:
     hidden: int = 128  # GRU cells per layer (or MLP width)
     layers: int = 2  # stacked GRU cells (or MLP hidden layers)
     head_hidden: int = 128  # width of the residual head
-    dropout: float = 0.05  # on the GRU candidate and in the head
+    dropout: float = 0.3  # on the GRU candidate and in the head (the authors' value; less overfits the tiny data)
 
     def __post_init__(self):
         if self.kind not in ("gru", "mlp"):

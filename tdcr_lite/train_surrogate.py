@@ -5,9 +5,11 @@ For each window of the training sessions, starting at row s:
      (the state is detached);
   2. rollout: from the real o_{s+N_i-1}, predict o_{s+N_i} .. o_{s+N_i+N_p-1} auto-regressively, each prediction
      fed back, under the logged actions;
-  3. loss = mean over steps and batch of sum_c w_c (o_hat_c - o_c)^2 on the denormalised predictions, with the
-     authors' weights (motor lengths 0.8 /mm^2, motor velocities 0.08 /(mm/s)^2, position 0.0015 /mm^2,
-     rotation vector 12 /rad^2).
+  3. loss = mean over steps and batch of sum_c w_c (o_hat_c - o_c)^2 on the denormalised predictions.
+     The authors weighted motor lengths 0.8 /mm^2, motor velocities 0.08 /(mm/s)^2, position 0.0015 /mm^2 and the
+     rotation vector 12 /rad^2; on this robot that loss is dominated by the motor lengths and the tip position is
+     learned poorly, so the defaults here weight the pose more (position 0.05 /mm^2, rotation 160 /rad^2, so that
+     1 deg weighs like 1 mm; motor lengths 0.5, velocities 0.01). Pass the authors' values to compare.
 Adam, gradient clipping, validation on held-out sessions, the best validation checkpoint kept. Every
 `checkpoint_every` iterations the full training state (weights, optimiser, RNG states, history) is saved
 atomically to `<out>.last.pt`, and a new call with the same configuration resumes from it.
@@ -29,23 +31,23 @@ from .surrogate import Surrogate, SurrogateConfig, load, save
 
 @dataclass(frozen=True)
 class SurrogateTrainConfig:
-    iterations: int = 3000
+    iterations: int = 2500
     batch_size: int = 64
     warmup_steps: int = 50  # N_i, real steps before the prediction starts
     rollout_steps: int = 50  # auto-regressive steps in the loss
     lr: float = 2e-3
     lr_final: float = 1e-4  # cosine decay to this learning rate
-    weight_decay: float = 1e-5
+    weight_decay: float = 3e-4  # the authors' value
     grad_clip: float = 2.0
     val_every: int = 250
     val_windows: int = 192
     checkpoint_every: int = 250
     seed: int = 0
     split_seed: int = 0  # seed of data.split_sessions
-    weight_motor: float = 0.8  # loss weight of motor lengths, 1/mm^2
-    weight_velocity: float = 0.08  # loss weight of motor velocities, 1/(mm/s)^2
-    weight_position: float = 0.0015  # loss weight of tip position, 1/mm^2
-    weight_rotation: float = 12.0  # loss weight of the rotation vector, 1/rad^2
+    weight_motor: float = 0.5  # loss weight of motor lengths, 1/mm^2 (authors: 0.8)
+    weight_velocity: float = 0.01  # loss weight of motor velocities, 1/(mm/s)^2 (authors: 0.08)
+    weight_position: float = 0.05  # loss weight of tip position, 1/mm^2 (authors: 0.0015)
+    weight_rotation: float = 160.0  # loss weight of the rotation vector, 1/rad^2 (authors: 12)
 
     def loss_weights(self) -> torch.Tensor:
         w = torch.empty(24)

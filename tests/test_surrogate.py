@@ -139,3 +139,34 @@ def test_zero_order_hold_and_horizon_errors(tiny):
     res = prediction.horizon_errors(prediction.ZeroOrderHold(), tiny, [4, 5], warmup=5, horizon=20, n_windows=10)
     assert len(res["position_mm"]) == 20 and res["windows"] == 10
     assert res["position_mm"][-1] > res["position_mm"][0]  # the robot moves away from where it was
+
+
+def test_report_figures_and_tables_from_small_models(tiny, norm, tmp_path):
+    from tdcr_lite import surrogate_report
+
+    models = {"GRU surrogate (eq. 1)": Surrogate(SMALL, norm).eval(),
+              "memoryless MLP": Surrogate(dataclasses.replace(SMALL, kind="mlp"), norm).eval(),
+              "nominal kinematics": prediction.NominalKinematics(), "zero-order hold": prediction.ZeroOrderHold()}
+    result = surrogate_report.evaluate(tiny, models, n_windows=4, horizon=60, warmup=10)
+    report = surrogate_report.write(result, tmp_path)
+    rows = report["summary"]["models"]
+    assert set(rows) == set(models) and all(np.isfinite(v) for r in rows.values() for v in r.values())
+    ratio = rows["GRU surrogate (eq. 1)"]["position_mm_50"] / min(rows[n]["position_mm_50"] for n in list(models)[1:])
+    assert report["summary"]["ratio_50_to_best_baseline"] == pytest.approx(ratio)
+    for name in ("surrogate_horizon.json", "surrogate_horizon.md", "surrogate_horizon.png", "surrogate_long_run.png"):
+        assert (tmp_path / name).stat().st_size > 500
+    assert len(result["long_run"]["zero-order hold"]["position_mm"]) == 75 * 50 - 10
+
+
+def test_cli_trains_and_resumes(tmp_path, capsys):
+    from tdcr_lite.cli import main
+
+    data_path = tmp_path / "d.npz"
+    assert main(["make-data", "--sessions", "6", "--duration", "4", "--out", str(data_path)]) == 0
+    out = tmp_path / "s.pt"
+    assert main(["train-surrogate", "--data", str(data_path), "--out", str(out), "--iterations", "2"]) == 0
+    assert "2 iterations" in capsys.readouterr().out
+    model, payload = surrogate.load(out)
+    assert payload["meta"]["iteration"] == 2 and payload["meta"]["split"]["train"]
+    assert main(["train-surrogate", "--data", str(data_path), "--out", str(out), "--iterations", "3"]) == 2
+    assert "another model or training configuration" in capsys.readouterr().err

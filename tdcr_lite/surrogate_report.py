@@ -1,0 +1,86 @@
+"""Issue 3's evaluation: the shipped surrogate against its baselines, on held-out test sessions and on a long
+free run of the robot. Writes figures/surrogate_horizon.{json,md,png} and figures/surrogate_long_run.png."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+import numpy as np
+import torch
+
+from . import __version__, data, prediction, surrogate
+from .atomic import atomic_write, save_figure, write_json
+from .collect import CollectionConfig, collect
+
+SURROGATE_PATH = Path("data_sample") / "surrogate_tiny.pt"
+MLP_PATH = Path("data_sample") / "mlp_tiny.pt"
+LONG_RUN = CollectionConfig(n_sessions=1, duration_s=75.0, seed=1000)  # a fresh session, never in the dataset
+REPORT_HORIZONS = (1, 50, 250)
+
+
+def load_models(surrogate_path=SURROGATE_PATH, mlp_path=MLP_PATH, device="cpu") -> dict:
+    """The four predictors compared in notebook 01, by display name."""
+    gru, _ = surrogate.load(surrogate_path, device)
+    mlp, _ = surrogate.load(mlp_path, device)
+    return {"GRU surrogate (eq. 1)": gru, "memoryless MLP": mlp,
+            "nominal kinematics": prediction.NominalKinematics(), "zero-order hold": prediction.ZeroOrderHold()}
+
+
+def long_run() -> dict:
+    """75 s of the collection protocol on a session the models have never seen (arrays as in a Dataset)."""
+    return collect(LONG_RUN)["arrays"]
+
+
+def evaluate(dataset: data.Dataset, models: dict, n_windows: int = 256, horizon: int = 250, warmup: int = 50) -> dict:
+    split = data.split_sessions(dataset.session_ids)
+    curves = {name: prediction.horizon_errors(m, dataset, split["test"], warmup=warmup, horizon=horizon,
+                                              n_windows=n_windows) for name, m in models.items()}
+    run = long_run()
+    runs = {name: prediction.free_run(m, run["obs"], run["action"], run["true_pose"], warmup=warmup)
+            for name, m in models.items()}
+    return {"curves": curves, "long_run": runs, "test_sessions": split["test"], "long_run_config": LONG_RUN}
+
+
+def summary(result: dict) -> dict:
+    """Errors at the report horizons, the 50-step ratio to the best baseline, and the long-run means."""
+    rows = {}
+    for name, c in result["curves"].items():
+        horizons = [k for k in REPORT_HORIZONS if k <= len(c["position_mm"])]
+        rows[name] = {f"position_mm_{k}": c["position_mm"][k - 1] for k in horizons}
+        rows[name].update({f"orientation_deg_{k}": c["orientation_deg"][k - 1] for k in horizons})
+        lr = result["long_run"][name]
+        rows[name]["long_run_position_mm"] = float(np.mean(lr["position_mm"]))
+        rows[name]["long_run_orientation_deg"] = float(np.mean(lr["orientation_deg"]))
+    names = list(rows)
+    best_baseline = min(rows[n]["position_mm_50"] for n in names[1:])
+    return {"models": rows, "ratio_50_to_best_baseline": rows[names[0]]["position_mm_50"] / best_baseline}
+
+
+def write(result: dict, out_dir="figures", history: dict | None = None) -> dict:
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from . import plots
+
+    out = Path(out_dir)
+    s = summary(result)
+    report = {"summary": s, "curves": result["curves"], "test_sessions": result["test_sessions"],
+              "long_run_seed": result["long_run_config"].seed, "long_run_s": result["long_run_config"].duration_s,
+              "tdcr_lite_version": __version__, "command": "tdcr-lite reproduce"}
+    if history is not None:
+        report["training"] = history
+    write_json(out / "surrogate_horizon.json", report)
+    lines = ["| model | pos. 1 step (mm) | pos. 50 steps (mm) | pos. 250 steps (mm) | orient. 50 steps (deg) | 74 s free run (mm) |",
+             "| --- | --- | --- | --- | --- | --- |"]
+    for name, r in s["models"].items():
+        lines.append(f"| {name} | {r['position_mm_1']:.2f} | {r['position_mm_50']:.2f} | {r.get('position_mm_250', float('nan')):.2f} | "
+                     f"{r['orientation_deg_50']:.2f} | {r['long_run_position_mm']:.1f} |")
+    lines.append("")
+    lines.append(f"50-step position error of the surrogate / best baseline: {s['ratio_50_to_best_baseline']:.2f}")
+    with atomic_write(out / "surrogate_horizon.md", "w") as f:
+        f.write("# Surrogate prediction error versus horizon (test sessions, `tdcr-lite reproduce`)\n\n" + "\n".join(lines) + "\n")
+    for name, fig in (("surrogate_horizon.png", plots.horizon_curves(result["curves"])),
+                      ("surrogate_long_run.png", plots.long_run(result["long_run"]))):
+        save_figure(fig, out / name)
+        plt.close(fig)
+    return report
