@@ -118,6 +118,11 @@ def _arc_map(dtype: torch.dtype, device: torch.device) -> torch.Tensor:
     return torch.as_tensor(_ARC_MAP, dtype=dtype, device=device)
 
 
+@functools.lru_cache(maxsize=16)
+def _homogeneous_row(dtype: torch.dtype, device: torch.device) -> torch.Tensor:
+    return torch.tensor([0.0, 0.0, 0.0, 1.0], dtype=dtype, device=device)
+
+
 def _arc(w2: torch.Tensor, length_mm: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """One constant-curvature arc: bending vector w2 (..., 2) rad, length (...) mm -> R (..., 3, 3), p (..., 3)."""
     cos, sinc, f1 = so3.rodrigues_coefficients((w2 * w2).sum(-1))
@@ -137,7 +142,7 @@ def forward_kinematics(xi: torch.Tensor, lengths_mm: torch.Tensor) -> tuple[torc
     """Tip pose T = T_1 T_2 T_3. xi (..., 6) rad, lengths (3,) mm -> position (..., 3) mm, rotation (..., 3, 3)."""
     rot, pos = section_transforms(xi, lengths_mm)
     # Homogeneous 4x4 transforms, composed with two matmuls.
-    bottom = torch.tensor([0.0, 0.0, 0.0, 1.0], dtype=xi.dtype, device=xi.device).expand(*rot.shape[:-2], 1, 4)
+    bottom = _homogeneous_row(xi.dtype, xi.device).expand(*rot.shape[:-2], 1, 4)
     t = torch.cat([torch.cat([rot, pos[..., None]], -1), bottom], -2)  # (..., 3, 4, 4)
     tip = t[..., 0, :, :] @ t[..., 1, :, :] @ t[..., 2, :, :]
     return tip[..., :3, 3], tip[..., :3, :3]

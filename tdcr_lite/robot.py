@@ -252,6 +252,7 @@ class SyntheticTDCR:
         self.lengths = self.true_geometry.lengths(self.dtype, self.device)  # (3,)
         # Outer products A_j^T A_j flattened, so that sum_j m_j A_j^T A_j is one matmul with the taut mask m.
         self.A_outer = (self.A[:, :, None] * self.A[:, None, :]).reshape(N_TENDONS, -1)  # (9, 36)
+        self._eye6 = torch.eye(6, dtype=self.dtype, device=self.device)
         self.k_t = p.tendon_stiffness_ratio / p.pitch_radius_mm**2  # 1/mm^2 (backbone stiffness K = I)
         self.route = t(tendon_section_routing())  # (9, 3)
         self.limits = t(np.repeat(p.motor_limits_mm, TENDONS_PER_SECTION))  # (9,)
@@ -396,21 +397,31 @@ class SyntheticTDCR:
         return (self.play @ self.weights) * torch.exp(-self.mu * self.bend_route)
 
     def _statics(self, q: torch.Tensor) -> torch.Tensor:
-        """Slack-aware equilibrium xi* (B, 6): (I + k_t A_S^T A_S) xi = k_t A_S^T (q_S + p) on the taut set S."""
+        """Slack-aware equilibrium xi* (B, 6): (I + k_t A_S^T A_S) xi = k_t A_S^T (q_S + p) on the taut set S.
+
+        Active set: solve on the last taut set, recompute which tendons are taut, repeat until it stops changing.
+        The system matrix depends only on the taut set, so its inverse is kept while the set stays the same.
+        """
         pull = q + self.pretension
-        eye = torch.eye(6, dtype=self.dtype, device=self.device)
         taut = self.taut
         for _ in range(self.params.active_set_iterations):
-            m = taut.to(self.dtype)
-            lhs = eye + self.k_t * (m @ self.A_outer).view(-1, 6, 6)
-            rhs = self.k_t * (m * pull) @ self.A
-            xi = torch.linalg.solve(lhs, rhs)
+            xi = (self._system_inverse(taut) @ (self.k_t * (taut.to(self.dtype) * pull) @ self.A)[..., None]).squeeze(-1)
             new_taut = pull - xi @ self.A.T > 0
             if torch.equal(new_taut, taut):  # converged: the solve used the right taut set
                 break
             taut = new_taut
         self.taut = new_taut
         return xi
+
+    def _system_inverse(self, taut: torch.Tensor) -> torch.Tensor:
+        """(I + k_t A_S^T A_S)^-1 for the taut sets (B, 9), cached for the last set seen."""
+        cached = getattr(self, "_inverse_cache", None)
+        if cached is not None and torch.equal(cached[0], taut):
+            return cached[1]
+        lhs = self._eye6 + self.k_t * (taut.to(self.dtype) @ self.A_outer).view(-1, 6, 6)
+        inverse = torch.linalg.inv(lhs)  # symmetric positive definite, condition number below 1 + k_t |A|^2
+        self._inverse_cache = (taut.clone(), inverse)
+        return inverse
 
     def _stick_slip(self, xi_dyn: torch.Tensor) -> torch.Tensor:
         """Per section: stay until |xi_dyn - xi| exceeds the static threshold, then trail by the kinetic one."""
