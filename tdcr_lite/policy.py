@@ -1,0 +1,74 @@
+"""The tracking policy of eq. (5): Delta a_t = pi_mu(o_t, h_t, a_{t-1}, r_t), a_t = constrain(a_{t-1} + Delta a_t).
+
+r_t = (T*_{t+1}, ..., T*_{t+N_r}) is the look-ahead window of the reference (eq. 6), poses of 6 numbers (position
+mm, rotation vector rad), or 3 numbers for the position-only variant. h_t is the surrogate's top-layer state
+(the surrogate runs beside the robot as the state estimator); the `use_state=False` variant ignores it.
+
+The network is an MLP (LayerNorm, ELU, dropout), the authors' code default; `PolicyConfig.paper()` is their size
+(4 x 1024, dropout 0.3). Inputs are normalised with the dataset statistics stored in the model: observations and
+actions as in the surrogate; the reference window relative to the current measured pose, scaled like the pose.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+
+from .actions import MAX_MOTOR_SPEED_MM_S, constrain_action
+from .data import Normalization
+from .robot import ACTION_DIM, OBS_DIM, POSE_SLICE
+
+
+@dataclass(frozen=True)
+class PolicyConfig:
+    hidden: int = 128  # width of each hidden layer
+    layers: int = 2  # hidden layers
+    dropout: float = 0.0  # after each hidden layer (the authors: 0.3)
+    lookahead: int = 50  # N_r, reference steps the policy sees
+    use_state: bool = True  # condition on the surrogate state h_t (the paper's policy)
+    position_only: bool = False  # 3-D references (position only)
+    state_dim: int = 128  # size of h_t (the surrogate's hidden width)
+
+    def __post_init__(self):
+        if min(self.hidden, self.layers, self.lookahead, self.state_dim) < 1 or not 0 <= self.dropout < 1:
+            raise ValueError("PolicyConfig: hidden, layers, lookahead, state_dim >= 1 and 0 <= dropout < 1 required")
+
+    @property
+    def reference_dim(self) -> int:
+        return 3 if self.position_only else 6
+
+    @staticmethod
+    def paper(state_dim: int = 1024, **overrides) -> "PolicyConfig":
+        return PolicyConfig(**{"hidden": 1024, "layers": 4, "dropout": 0.3, "state_dim": state_dim, **overrides})
+
+
+class Policy(nn.Module):
+    """pi_mu of eq. (5). forward(obs (B, 24), h (B, state_dim), a_prev (B, 9), ref (B, N_r, 3|6)) -> Delta a (B, 9)."""
+
+    def __init__(self, config: PolicyConfig, normalization: Normalization):
+        super().__init__()
+        self.config = config
+        for name in ("obs_mean", "obs_std", "action_std"):
+            self.register_buffer(name, torch.as_tensor(getattr(normalization, name), dtype=torch.float32))
+        n_in = OBS_DIM + ACTION_DIM + config.lookahead * config.reference_dim + (config.state_dim if config.use_state else 0)
+        layers, width = [], n_in
+        for _ in range(config.layers):
+            layers += [nn.Linear(width, config.hidden), nn.LayerNorm(config.hidden), nn.ELU(), nn.Dropout(config.dropout)]
+            width = config.hidden
+        layers.append(nn.Linear(width, ACTION_DIM))
+        self.net = nn.Sequential(*layers)
+
+    def forward(self, obs, h, a_prev, ref):
+        k = self.config.reference_dim
+        pose = obs[:, POSE_SLICE][:, :k]
+        scale = self.obs_std[POSE_SLICE][:k]
+        rel = ((ref - pose[:, None, :]) / scale).flatten(1)  # where the reference goes, seen from here
+        parts = [(obs - self.obs_mean) / self.obs_std, a_prev / self.action_std, rel]
+        if self.config.use_state:
+            parts.append(h)
+        return self.action_std * self.net(torch.cat(parts, -1))
+
+    def act(self, obs, h, a_prev, ref, max_speed_mm_s: float = MAX_MOTOR_SPEED_MM_S):
+        """a_t = constrain(a_{t-1} + pi(o_t, h_t, a_{t-1}, r_t)): the command sent to the robot (B, 9) mm/s."""  # eq. (5)
+        return constrain_action(a_prev + self(obs, h, a_prev, ref), max_speed_mm_s)
