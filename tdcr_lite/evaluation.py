@@ -1,0 +1,78 @@
+"""Closed-loop evaluation on the synthetic robot (never on the surrogate) and the authors' metrics.
+
+Protocol per trajectory: pre-position (a 3 s minimum-jerk motor move to the nominal IK of the first reference
+point), settle with the controller holding the first reference point, then track. Errors are measured on the
+robot's noise-free, latency-free pose:
+
+- position error: mean over steps of |p_{t+1} - p*_t| (mm): the reference logged at step t is the target of the
+  observation at t + 1;
+- orientation error: mean geodesic angle arccos((tr(R^T R*) - 1)/2) (deg);
+- smoothness: mean |a_t - a_{t-1}| (mm/s per step), which makes oscillation visible.
+Averages over trajectories are weighted by step count.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from .collect import follow_motor_path, minimum_jerk
+from .prediction import pose_errors
+from .robot import RobotParams, SyntheticTDCR
+from .trajectories import Reference
+
+EVAL_SEED = 2000  # the evaluation sessions' seed: physics never seen in the dataset (seed 0)
+
+
+@dataclass
+class TrackingResult:
+    name: str
+    speed_mm_s: float
+    steps: int
+    position_mm: float
+    orientation_deg: float
+    smoothness_mm_s: float
+    tip_mm: np.ndarray  # (T, 3) noise-free tip during tracking
+    actions: np.ndarray  # (T, 9)
+
+
+def track(controller, reference: Reference, params: RobotParams = RobotParams(), session_id: int = 0,
+          seed: int = EVAL_SEED, settle_s: float = 2.0) -> TrackingResult:
+    """Run a controller with act(obs, ref_now, ref_next) -> action along one reference on a fresh robot session."""
+    robot = SyntheticTDCR(params, [session_id], seed)
+    ref = torch.as_tensor(reference.poses, dtype=torch.float64)
+    l_start = robot.nominal.motors(torch.as_tensor(reference.config[0])).numpy()
+    n_move = int(round(3.0 / params.dt_s))
+    follow_motor_path(robot, np.concatenate([np.zeros((1, 9)), minimum_jerk(np.zeros(9), l_start, n_move)]))
+    obs = robot.last_observation
+    for _ in range(int(round(settle_s / params.dt_s))):
+        obs = robot.step(controller.act(obs, ref[:1], ref[:1]))
+    tips, rots, actions = [], [], []
+    for t in range(len(ref) - 1):
+        a = controller.act(obs, ref[t:t + 1], ref[t + 1:t + 2])
+        obs = robot.step(a)
+        p, r = robot.true_tip()
+        tips.append(robot.true_pose()[0])
+        actions.append(a[0])
+    tips, actions = torch.stack(tips), torch.stack(actions)
+    pos, rot = pose_errors(tips, ref[:-1])
+    smooth = (actions[1:] - actions[:-1]).norm(dim=-1).mean().item()
+    return TrackingResult(reference.name, reference.speed_mm_s, len(tips), pos.mean().item(), rot.mean().item(),
+                          smooth, tips[:, :3].numpy(), actions.numpy())
+
+
+def summarise(results: list) -> dict:
+    """Step-weighted averages per speed and overall: {speed or 'average': {'position_mm', 'orientation_deg'}}."""
+    out = {}
+    groups = {}
+    for r in results:
+        groups.setdefault(r.speed_mm_s, []).append(r)
+    groups["average"] = results
+    for key, rs in groups.items():
+        w = np.array([r.steps for r in rs], dtype=float)
+        out[key] = {"position_mm": float(np.average([r.position_mm for r in rs], weights=w)),
+                    "orientation_deg": float(np.average([r.orientation_deg for r in rs], weights=w)),
+                    "smoothness_mm_s": float(np.average([r.smoothness_mm_s for r in rs], weights=w))}
+    return out

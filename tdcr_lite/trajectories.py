@@ -1,0 +1,210 @@
+"""Evaluation references: the letters R, O, B, T and a straight line, and any user-given reference.
+
+Letters are stroke polylines about 120 mm tall and 80 mm wide (the line is 150 mm), corners rounded, resampled at
+constant speed (23, 38, 58 mm/s -> 0.46, 0.76, 1.16 mm per 20 ms step), drawn in the plane tangent to the
+workspace dome at the home tip. The orientation reference is reachable by construction: a smooth regularised
+inverse kinematics of the nominal model along the path,
+
+    xi_k = argmin |p(xi) - p*_k|^2 + w_smooth |xi - xi_{k-1}|^2 + w_home |xi - xi_home|^2   (Gauss-Newton, warm-started)
+
+and R*_k = R(xi_k). A reference is an array (T, 6): position (mm) and rotation vector (rad).
+"""
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from torch.func import jacrev
+
+from .calibration import home_config
+from .kinematics import forward_kinematics, pose_vector
+from .robot import RobotParams
+
+SPEEDS_MM_S = (23.0, 38.0, 58.0)
+LETTERS = ("R", "O", "B", "T", "line")
+
+
+def _arc(cx, cy, rx, ry, a0, a1, n=40):
+    a = np.linspace(a0, a1, n)
+    return np.stack([cx + rx * np.cos(a), cy + ry * np.sin(a)], -1)
+
+
+def letter_strokes(name: str) -> np.ndarray:
+    """The letter as one continuous 2-D polyline (N, 2) mm in its own plane (u right, w up), before rounding."""
+    h = 120.0
+    if name == "O":
+        return _arc(0, h / 2, 40, 60, math.pi / 2, math.pi / 2 + 2 * math.pi, 120)
+    if name == "R":
+        stem = np.array([[0, 0], [0, h]])
+        bowl = np.concatenate([[[0, h]], _arc(30, 90, 35, 30, math.pi / 2, -math.pi / 2, 40)[1:], [[0, 60]]])
+        leg = np.array([[0, 60], [25, 60], [70, 0]])
+        return np.concatenate([stem, bowl[1:], leg[1:]]) - [35, 0]
+    if name == "B":
+        stem = np.array([[0, 0], [0, h]])
+        top = np.concatenate([_arc(25, 90, 40, 30, math.pi / 2, -math.pi / 2, 40), [[0, 60]]])
+        bottom = np.concatenate([[[25, 60]], _arc(30, 30, 50, 30, math.pi / 2, -math.pi / 2, 40), [[0, 0]]])
+        return np.concatenate([stem, [[25, h]], top, bottom]) - [40, 0]
+    if name == "T":
+        return np.array([[-40, h], [40, h], [0, h], [0, 0]])
+    if name == "line":
+        return np.array([[-75.0, 60.0], [75.0, 60.0]])
+    if name == "figure8":  # the tuning trajectory of the Jacobian baseline (not a test letter)
+        a = np.linspace(0, 2 * math.pi, 200)
+        return np.stack([45 * np.sin(a), 60 + 50 * np.sin(a) * np.cos(a)], -1)
+    raise ValueError(f"unknown letter {name!r}; expected one of {LETTERS + ('figure8',)}")
+
+
+def resample(points: np.ndarray, step_mm: float, fillet_mm: float = 4.0) -> np.ndarray:
+    """Constant arc-length samples every step_mm along the polyline, corners rounded over about fillet_mm."""
+    pts = np.asarray(points, dtype=np.float64)
+    fine = 0.1  # mm, a dense resampling first
+    seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    s = np.concatenate([[0], np.cumsum(seg)])
+    grid = np.arange(0, s[-1] + 1e-9, fine)
+    dense = np.stack([np.interp(grid, s, pts[:, k]) for k in range(pts.shape[1])], -1)
+    k = max(1, int(round(fillet_mm / fine)))
+    if len(dense) > 2 * k + 1:  # moving average rounds the corners; the ends are kept in place
+        padded = np.concatenate([np.repeat(dense[:1], k, 0), dense, np.repeat(dense[-1:], k, 0)])
+        kernel = np.ones(2 * k + 1) / (2 * k + 1)
+        dense = np.stack([np.convolve(padded[:, d], kernel, mode="valid") for d in range(pts.shape[1])], -1)
+    seg = np.linalg.norm(np.diff(dense, axis=0), axis=1)
+    s = np.concatenate([[0], np.cumsum(seg)])
+    grid = np.arange(0, s[-1] + 1e-9, step_mm)
+    return np.stack([np.interp(grid, s, dense[:, d]) for d in range(dense.shape[1])], -1)
+
+
+def drawing_plane(params: RobotParams = RobotParams()):
+    """Origin (home tip) and the in-plane axes u (horizontal), w (towards +z), mm, of the tangent plane."""
+    nominal = params.nominal_model()
+    p_home = forward_kinematics(torch.as_tensor(home_config()), nominal.lengths_mm)[0].numpy()
+    n = p_home / np.linalg.norm(p_home)
+    u = np.cross([0.0, 0.0, 1.0], n)
+    u /= np.linalg.norm(u)
+    w = np.cross(n, u)
+    return p_home, u, w
+
+
+@dataclass
+class Reference:
+    name: str
+    speed_mm_s: float
+    poses: np.ndarray  # (T, 6): position mm, rotation vector rad
+    config: np.ndarray  # (T, 6) the nominal configuration xi (rad) behind it
+
+
+def solve_path_ik(points_mm: np.ndarray, params: RobotParams = RobotParams(), w_smooth: float = 10.0,
+                  w_home: float = 0.01, iterations: int = 4) -> tuple[np.ndarray, np.ndarray]:
+    """Regularised, warm-started Gauss-Newton IK of the nominal model along points (T, 3) mm.
+
+    Returns the configurations (T, 6) rad and the position residuals (T,) mm.
+    """
+    nominal = params.nominal_model()
+    lengths = nominal.lengths_mm
+    fk = lambda x: forward_kinematics(x, lengths)[0]  # noqa: E731
+    jac = jacrev(fk)
+    xi_home = torch.as_tensor(home_config())
+    xi = xi_home.clone()
+    eye = torch.eye(6, dtype=torch.float64)
+    out, resid = [], []
+    for p_star in torch.as_tensor(points_mm, dtype=torch.float64):
+        prev = xi.clone()
+        for _ in range(iterations):
+            j = jac(xi)
+            r = fk(xi) - p_star
+            lhs = j.T @ j + (w_smooth + w_home) * eye
+            rhs = j.T @ r + w_smooth * (xi - prev) + w_home * (xi - xi_home)
+            xi = xi - torch.linalg.solve(lhs, rhs)
+        out.append(xi.clone())
+        resid.append(float((fk(xi) - p_star).norm()))
+    return torch.stack(out).numpy(), np.asarray(resid)
+
+
+def reference_from_positions(points_mm: np.ndarray, name: str, speed_mm_s: float,
+                             params: RobotParams = RobotParams()) -> Reference:
+    """A 6-DOF reference from a position path: positions as given, orientations from the regularised IK."""
+    xi, _ = solve_path_ik(points_mm, params)
+    nominal = params.nominal_model()
+    _, rot = forward_kinematics(torch.as_tensor(xi), nominal.lengths_mm)
+    poses = pose_vector(torch.as_tensor(points_mm, dtype=torch.float64), rot).numpy()
+    return Reference(name, speed_mm_s, poses, xi)
+
+
+IK_SPACING_MM = 1.0  # the IK is solved once per letter on this arc-length grid, then interpolated per speed
+
+
+@functools.lru_cache(maxsize=32)
+def _letter_ik(name: str, params: RobotParams) -> tuple[np.ndarray, np.ndarray]:
+    """Configurations (N, 6) rad along the letter every IK_SPACING_MM of arc length, and the 2-D path (N, 2)."""
+    plane2d = resample(letter_strokes(name), IK_SPACING_MM) - [0.0, 60.0]  # centred on the home tip
+    xi, _ = solve_path_ik(_to_3d(plane2d, params), params)
+    return xi, plane2d
+
+
+def _to_3d(plane2d: np.ndarray, params: RobotParams) -> np.ndarray:
+    origin, u, w = drawing_plane(params)
+    return origin + plane2d[:, :1] * u + plane2d[:, 1:] * w
+
+
+def letter(name: str, speed_mm_s: float, params: RobotParams = RobotParams()) -> Reference:
+    """A test letter (or 'line', or the tuning 'figure8') at a tip speed, in the drawing plane."""
+    if speed_mm_s <= 0:
+        raise ValueError(f"speed_mm_s must be positive, got {speed_mm_s}")
+    step = speed_mm_s * params.dt_s
+    plane2d = resample(letter_strokes(name), step) - [0.0, 60.0]
+    xi_grid, _ = _letter_ik(name, params)
+    s = np.arange(len(plane2d)) * step / IK_SPACING_MM  # arc length in grid units
+    grid = np.arange(len(xi_grid))
+    xi = np.stack([np.interp(s, grid, xi_grid[:, k]) for k in range(6)], -1)
+    points = _to_3d(plane2d, params)
+    _, rot = forward_kinematics(torch.as_tensor(xi), params.nominal_model().lengths_mm)
+    poses = pose_vector(torch.as_tensor(points), rot).numpy()
+    return Reference(name, speed_mm_s, poses, xi)
+
+
+def test_references(params: RobotParams = RobotParams()) -> list:
+    """The 15 trajectory-speed pairs of Table I."""
+    return [letter(n, v, params) for v in SPEEDS_MM_S for n in LETTERS]
+
+
+def check_reference(poses, params: RobotParams = RobotParams(), tolerance_mm: float = 2.0,
+                    theta_limit_rad: float = 1.0, name: str = "reference") -> np.ndarray:
+    """Validate a user reference (T, 6) mm and rad; reject it, with the first offending step, if it leaves the
+    reachable workspace (the nominal IK misses a point by more than tolerance_mm, or needs a bend above
+    theta_limit_rad) or is not finite. Returns it as float64."""
+    poses = np.asarray(poses, dtype=np.float64)
+    if poses.ndim != 2 or poses.shape[1] != 6 or len(poses) < 2:
+        raise ValueError(f"{name}: expected an array (T, 6) with T >= 2 (position mm, rotation vector rad), got {poses.shape}")
+    bad = ~np.isfinite(poses).all(1)
+    if bad.any():
+        raise ValueError(f"{name}: NaN or inf at step {int(np.argmax(bad))}")
+    xi, resid = solve_path_ik(poses[:, :3], params, w_smooth=1.0, w_home=0.0, iterations=8)
+    theta = np.linalg.norm(xi.reshape(-1, 3, 2), axis=-1).max(1)
+    outside = (resid > tolerance_mm) | (theta > theta_limit_rad)
+    if outside.any():
+        k = int(np.argmax(outside))
+        raise ValueError(f"{name}: step {k} at {poses[k, :3].round(1).tolist()} mm is outside the reachable workspace "
+                         f"(IK misses it by {resid[k]:.1f} mm, bend {theta[k]:.2f} rad; limits {tolerance_mm} mm, "
+                         f"{theta_limit_rad} rad)")
+    return poses
+
+
+def load_reference(path) -> np.ndarray:
+    """Read a user reference from .npy or .csv (T rows of x, y, z mm, rx, ry, rz rad; a header line allowed)."""
+    from pathlib import Path
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: reference file not found")
+    if path.suffix == ".npy":
+        arr = np.load(path, allow_pickle=False)
+    elif path.suffix == ".csv":
+        try:
+            arr = np.loadtxt(path, delimiter=",", ndmin=2)
+        except ValueError:
+            arr = np.loadtxt(path, delimiter=",", ndmin=2, skiprows=1)
+    else:
+        raise ValueError(f"{path}: expected a .npy or .csv reference file")
+    return check_reference(arr, name=str(path))

@@ -1,0 +1,88 @@
+import numpy as np
+import pytest
+import torch
+
+from tdcr_lite import trajectories as T
+from tdcr_lite.actions import MAX_MOTOR_SPEED_MM_S
+from tdcr_lite.evaluation import summarise, track
+from tdcr_lite.jacobian import JacobianConfig, JacobianController
+from tdcr_lite.kinematics import forward_kinematics
+from tdcr_lite.robot import RobotParams
+
+
+@pytest.fixture(scope="module")
+def line38():
+    return T.letter("line", 38.0)
+
+
+def test_letters_have_the_stated_size_speed_and_plane():
+    origin, u, w = T.drawing_plane()
+    for name in ("R", "O", "B", "T"):
+        ref = T.letter(name, 23.0)
+        local = (ref.poses[:, :3] - origin) @ np.stack([u, w], 1)
+        height, width = np.ptp(local[:, 1]), np.ptp(local[:, 0])
+        assert 110 <= height <= 125 and 60 <= width <= 100, (name, height, width)
+        off_plane = (ref.poses[:, :3] - origin) @ np.cross(u, w)
+        assert np.abs(off_plane).max() < 1e-9
+        steps = np.linalg.norm(np.diff(ref.poses[:, :3], axis=0), axis=1)
+        assert np.median(steps) == pytest.approx(0.46, rel=1e-3) and steps.max() <= 0.46 + 1e-9
+
+
+def test_orientation_reference_is_reachable_on_the_nominal_model(line38):
+    nominal = RobotParams().nominal_model()
+    p, r = forward_kinematics(torch.as_tensor(line38.config), nominal.lengths_mm)
+    assert np.linalg.norm(p.numpy() - line38.poses[:, :3], axis=1).max() < 1.0
+    from tdcr_lite import so3
+
+    assert torch.allclose(so3.log(r), torch.as_tensor(line38.poses[:, 3:]), atol=1e-9)
+
+
+def test_user_reference_accepted_and_outside_rejected(tmp_path, line38):
+    path = tmp_path / "ref.csv"
+    np.savetxt(path, line38.poses[::10], delimiter=",", header="x,y,z,rx,ry,rz", comments="")
+    loaded = T.load_reference(path)
+    assert loaded.shape == (len(line38.poses[::10]), 6)
+    np.save(tmp_path / "ref.npy", line38.poses[::10])
+    assert T.load_reference(tmp_path / "ref.npy").shape == loaded.shape
+    far = line38.poses[::10].copy()
+    far[5, :3] = [0.0, 0.0, 700.0]  # beyond the 600 mm robot
+    with pytest.raises(ValueError, match=r"step 5 .* outside the reachable workspace"):
+        T.check_reference(far)
+    with pytest.raises(ValueError, match=r"expected an array \(T, 6\)"):
+        T.check_reference(np.zeros((5, 3)))
+    with pytest.raises(FileNotFoundError, match="reference file not found"):
+        T.load_reference(tmp_path / "none.csv")
+
+
+def test_jacobian_matches_finite_differences_and_actions_are_constrained(line38):
+    ctrl = JacobianController(JacobianConfig())
+    l = ctrl.nominal.motors(torch.as_tensor(line38.config[0]))[None]
+    j = ctrl.jacobian(l)[0]
+    eps = 1e-6
+    for k in range(9):
+        d = torch.zeros(1, 9, dtype=torch.float64)
+        d[0, k] = eps
+        p1, r1 = ctrl.nominal.tip(l + d)
+        p0, r0 = ctrl.nominal.tip(l - d)
+        assert torch.allclose((p1 - p0)[0] / (2 * eps), j[:3, k], atol=1e-5)
+        from tdcr_lite import so3
+
+        w = so3.log(r1 @ r0.transpose(-1, -2))[0] / (2 * eps)
+        assert torch.allclose(w, j[3:, k], atol=1e-6)
+    obs = torch.zeros(1, 24, dtype=torch.float64)
+    obs[0, :9] = l
+    obs[0, 18:21] = torch.as_tensor(line38.poses[0, :3]) + 50.0
+    a = ctrl.act(obs, torch.as_tensor(line38.poses[:1]), torch.as_tensor(line38.poses[1:2]))
+    assert a.abs().max() <= MAX_MOTOR_SPEED_MM_S + 1e-9
+    assert torch.allclose(a.view(3, 3).sum(-1), torch.zeros(3, dtype=torch.float64), atol=1e-9)
+
+
+def test_feedback_reduces_the_error_on_the_robot(line38):
+    ff = track(JacobianController(JacobianConfig(mode="feedforward")), line38)
+    hybrid = track(JacobianController(JacobianConfig(mode="hybrid", gain_per_s=3.0)), line38)
+    assert hybrid.position_mm < ff.position_mm
+    assert hybrid.steps == len(line38.poses) - 1 and hybrid.tip_mm.shape == (hybrid.steps, 3)
+    s = summarise([ff, hybrid])
+    assert set(s) == {38.0, "average"}
+    w = np.array([ff.steps, hybrid.steps])
+    assert s["average"]["position_mm"] == pytest.approx(np.average([ff.position_mm, hybrid.position_mm], weights=w))
