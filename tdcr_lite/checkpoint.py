@@ -62,3 +62,26 @@ def load(path, expected_format: str, expected_version: int) -> dict:
     if payload.get("sha256") != state_digest(payload.get("state_dict", {})):
         raise CheckpointError(f"{path}: weights do not match their SHA-256 digest (file modified or corrupt)")
     return payload
+
+
+def training_state(iteration: int, best: float, history: dict, configs: dict, optimiser, schedule, rng) -> dict:
+    """Everything a resumed run needs beside the weights: progress, optimiser, schedule and RNG states."""
+    return {"iteration": iteration, "best": best, "history": history, "configs": configs,
+            "optimiser": optimiser.state_dict(), "schedule": schedule.state_dict(),
+            "numpy_rng": rng.bit_generator.state, "torch_rng": torch.get_rng_state()}
+
+
+def restore_training(path, payload: dict, configs: dict, model, optimiser, schedule, rng) -> tuple[int, float, dict]:
+    """Load a saved training state into model, optimiser, schedule and RNGs; refuse one of another configuration.
+
+    Returns (iteration, best validation value, history)."""
+    ts = payload.get("train_state") or {}
+    if ts.get("configs") != configs:
+        raise CheckpointError(f"{path}: was made with another model or training configuration; "
+                              "delete it or pass resume=False")
+    model.load_state_dict(payload["state_dict"])
+    optimiser.load_state_dict(ts["optimiser"])
+    schedule.load_state_dict(ts["schedule"])
+    rng.bit_generator.state = ts["numpy_rng"]
+    torch.set_rng_state(ts["torch_rng"])
+    return ts["iteration"], ts["best"], ts["history"]

@@ -40,20 +40,24 @@ class TrackingResult:
 
 def track(controller, reference: Reference, params: RobotParams = RobotParams(), session_id: int = 0,
           seed: int = EVAL_SEED, settle_s: float = 2.0) -> TrackingResult:
-    """Run a controller with act(obs, ref_now, ref_next) -> action along one reference on a fresh robot session."""
+    """Run a controller along one reference on a fresh robot session.
+
+    The controller has reset() and act(obs (1, 24), reference (T, 6), t) -> action (1, 9) mm/s, where t is the
+    index of the reference point the next observation should reach; it may look ahead in `reference`."""
     robot = SyntheticTDCR(params, [session_id], seed)
     ref = torch.as_tensor(reference.poses, dtype=torch.float64)
     l_start = robot.nominal.motors(torch.as_tensor(reference.config[0])).numpy()
     n_move = int(round(3.0 / params.dt_s))
     follow_motor_path(robot, np.concatenate([np.zeros((1, 9)), minimum_jerk(np.zeros(9), l_start, n_move)]))
     obs = robot.last_observation
+    controller.reset()
+    hold = ref[:1].expand(len(ref), 6)  # settle on the first point
     for _ in range(int(round(settle_s / params.dt_s))):
-        obs = robot.step(controller.act(obs, ref[:1], ref[:1]))
-    tips, rots, actions = [], [], []
+        obs = robot.step(controller.act(obs, hold, 0))
+    tips, actions = [], []
     for t in range(len(ref) - 1):
-        a = controller.act(obs, ref[t:t + 1], ref[t + 1:t + 2])
+        a = controller.act(obs, ref, t)
         obs = robot.step(a)
-        p, r = robot.true_tip()
         tips.append(robot.true_pose()[0])
         actions.append(a[0])
     tips, actions = torch.stack(tips), torch.stack(actions)

@@ -40,7 +40,8 @@ class JacobianConfig:
 
 
 class JacobianController:
-    """Batched: act(obs (B, 24), ref_now (B, 6), ref_next (B, 6)) -> motor velocities (B, 9) mm/s."""
+    """act(obs (1, 24), reference (T, 6), t) -> motor velocities (1, 9) mm/s, tracking reference[t] next.
+    `command(obs, ref_now, ref_next)` is the batched law itself."""
 
     def __init__(self, config: JacobianConfig = JacobianConfig(), params: RobotParams = RobotParams()):
         self.config, self.params = config, params
@@ -64,7 +65,15 @@ class JacobianController:
             rows.append(torch.cat([jp, jw]))
         return torch.stack(rows)
 
-    def act(self, obs: torch.Tensor, ref_now: torch.Tensor, ref_next: torch.Tensor) -> torch.Tensor:
+    def reset(self) -> None:
+        """No internal state: eq. (4) is memoryless."""
+
+    def act(self, obs: torch.Tensor, reference: torch.Tensor, t: int) -> torch.Tensor:
+        nxt = min(t + 1, len(reference) - 1)
+        return self.command(obs, reference[t:t + 1], reference[nxt:nxt + 1])
+
+    def command(self, obs: torch.Tensor, ref_now: torch.Tensor, ref_next: torch.Tensor) -> torch.Tensor:
+        """Eq. (4) for a batch: obs (B, 24), ref_now (B, 6), ref_next (B, 6) -> (B, 9) mm/s."""
         cfg, dt = self.config, self.params.dt_s
         obs, ref_now, ref_next = obs.double(), ref_now.double(), ref_next.double()
         pose = obs[:, POSE_SLICE]

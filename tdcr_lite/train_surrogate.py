@@ -97,18 +97,10 @@ def train(dataset: data.Dataset, model_config: SurrogateConfig, cfg: SurrogateTr
     rng = np.random.default_rng(cfg.seed)
     history = {"iteration": [], "train_loss": [], "val_iteration": [], "val_loss": [], "val_pos_mm": [], "seconds": 0.0}
     start, best = 0, float("inf")
+    configs = {"model": asdict(model_config), "train": asdict(cfg)}
     if resume and last_path(out).exists():
         state = checkpoint.load(last_path(out), "tdcr_lite.surrogate", 1)
-        if state["train_state"]["train_config"] != asdict(cfg) or state["config"] != asdict(model_config):
-            raise checkpoint.CheckpointError(
-                f"{last_path(out)}: was made with another model or training configuration; delete it or pass resume=False")
-        model.load_state_dict(state["state_dict"])
-        ts = state["train_state"]
-        optimiser.load_state_dict(ts["optimiser"])
-        schedule.load_state_dict(ts["schedule"])
-        rng.bit_generator.state = ts["numpy_rng"]
-        torch.set_rng_state(ts["torch_rng"])
-        start, best, history = ts["iteration"], ts["best_val_loss"], ts["history"]
+        start, best, history = checkpoint.restore_training(last_path(out), state, configs, model, optimiser, schedule, rng)
         log(f"resuming {out} at iteration {start}")
 
     length = cfg.warmup_steps + cfg.rollout_steps
@@ -134,9 +126,7 @@ def train(dataset: data.Dataset, model_config: SurrogateConfig, cfg: SurrogateTr
             "dataset_obs_sha256": dataset.meta.get("sha256", {}).get("obs"), "tdcr_lite_version": __version__}
 
     def train_state(iteration):
-        return {"iteration": iteration, "best_val_loss": best, "history": history, "train_config": asdict(cfg),
-                "optimiser": optimiser.state_dict(), "schedule": schedule.state_dict(),
-                "numpy_rng": rng.bit_generator.state, "torch_rng": torch.get_rng_state()}
+        return checkpoint.training_state(iteration, best, history, configs, optimiser, schedule, rng)
 
     model.train()
     t0 = time.perf_counter() - history["seconds"]

@@ -72,7 +72,7 @@ def test_jacobian_matches_finite_differences_and_actions_are_constrained(line38)
     obs = torch.zeros(1, 24, dtype=torch.float64)
     obs[0, :9] = l
     obs[0, 18:21] = torch.as_tensor(line38.poses[0, :3]) + 50.0
-    a = ctrl.act(obs, torch.as_tensor(line38.poses[:1]), torch.as_tensor(line38.poses[1:2]))
+    a = ctrl.act(obs, torch.as_tensor(line38.poses), 0)
     assert a.abs().max() <= MAX_MOTOR_SPEED_MM_S + 1e-9
     assert torch.allclose(a.view(3, 3).sum(-1), torch.zeros(3, dtype=torch.float64), atol=1e-9)
 

@@ -1,0 +1,197 @@
+"""Training the tracking policy through the frozen surrogate (eq. 7-11), and deploying it on the robot.
+
+Each iteration: sample windows from the training sessions; warm up the surrogate state on N_i real steps; build
+the references from the measured future poses, augmented (section III) or not (the dataset's own path); roll the
+policy and the surrogate out for N_p steps (`bptt.rollout`) and step Adam on the gradient of eq. (11). The best
+policy on held-out validation windows is kept; the full training state is saved every `checkpoint_every`
+iterations to `<out>.last.pt`, from which a new call with the same configuration resumes.
+
+Deployment (`PolicyController`): the surrogate runs beside the robot as the state estimator, updated with the
+robot's real observations; the policy acts on (o_t, h_t, a_{t-1}, r_t); the action constraint applies.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+from . import __version__, bptt, checkpoint, data
+from .augmentation import AugmentationConfig, augment
+from .policy import Policy, PolicyConfig
+from .robot import POSE_SLICE
+from .surrogate import Surrogate
+
+FORMAT = "tdcr_lite.policy"
+FORMAT_VERSION = 1
+
+
+@dataclass(frozen=True)
+class PolicyTrainConfig:
+    iterations: int = 600
+    batch_size: int = 32
+    warmup_steps: int = 50  # N_i
+    horizon_steps: int = 100  # N_p (the paper: 250)
+    augment: bool = True  # section III on, or the dataset's own path as reference
+    augmentation: AugmentationConfig = field(default_factory=AugmentationConfig)
+    lr: float = 1e-3
+    lr_final: float = 1e-4
+    weight_decay: float = 0.0
+    grad_clip: float = 1.0
+    val_every: int = 100
+    val_windows: int = 64
+    checkpoint_every: int = 100
+    seed: int = 0
+    split_seed: int = 0
+    position_weight: float = 0.001 / 3  # eq. (9), 1/mm^2
+    rotation_weight: float = 40.0 / 3  # eq. (9), 1/rad^2
+    action_weight: float = 10.0 / 9  # alpha, 1/(mm/s)^2
+    discount: float = 1.0  # lambda
+
+    def weights(self) -> bptt.CostWeights:
+        return bptt.CostWeights(self.position_weight, self.rotation_weight, self.action_weight, self.discount)
+
+
+def last_path(out) -> Path:
+    out = Path(out)
+    return out.with_name(out.stem + ".last.pt")
+
+
+def make_window(dataset: data.Dataset, starts: np.ndarray, cfg: PolicyTrainConfig, lookahead: int,
+                position_only: bool, seed: int, device="cpu") -> bptt.Window:
+    """Windows at rows `starts`: N_i real steps, then N_p + N_r - 1 reference frames (augmented or not)."""
+    n_i, n_ref = cfg.warmup_steps, cfg.horizon_steps + lookahead - 1
+    idx = starts[:, None] + np.arange(n_i + n_ref)
+    obs = torch.as_tensor(dataset.obs[idx], device=device)
+    act = torch.as_tensor(dataset.action[idx[:, : n_i - 1]], device=device)
+    base = obs[:, n_i - 1:, POSE_SLICE].double()  # T_t, then the measured future poses
+    refs = augment(base, cfg.augmentation, seed=seed)[0] if cfg.augment else base[:, 1:]
+    refs = refs.to(obs.dtype)
+    return bptt.Window(obs[:, :n_i], act, refs[..., :3] if position_only else refs)
+
+
+def save_policy(path, policy: Policy, train_state=None, meta=None):
+    return checkpoint.save(path, {"format": FORMAT, "format_version": FORMAT_VERSION, "config": asdict(policy.config),
+                                  "normalization": {}, "state_dict": policy.state_dict(), "train_state": train_state,
+                                  "meta": meta or {}})
+
+
+def load_policy(path, device="cpu") -> tuple[Policy, dict]:
+    """Load a policy checkpoint (eval mode); its normalisation is in its weights (buffers)."""
+    payload = checkpoint.load(path, FORMAT, FORMAT_VERSION)
+    sd = payload["state_dict"]
+    if not all(k in sd for k in ("obs_mean", "obs_std", "action_std")):
+        raise checkpoint.CheckpointError(f"{path}: no normalisation buffers in the weights")
+    zeros24, zeros9 = [0.0] * 24, [0.0] * 9
+    norm = data.Normalization(sd["obs_mean"].numpy(), sd["obs_std"].numpy(), zeros9, sd["action_std"].numpy(),
+                              zeros24, zeros24, [])
+    policy = Policy(PolicyConfig(**payload["config"]), norm)
+    try:
+        policy.load_state_dict(payload["state_dict"])
+    except RuntimeError as exc:
+        raise checkpoint.CheckpointError(f"{path}: weights do not fit config {payload['config']}: {exc}") from exc
+    return policy.to(device).eval(), payload
+
+
+def train(dataset: data.Dataset, surrogate: Surrogate, policy_config: PolicyConfig, cfg: PolicyTrainConfig, out, *,
+          resume: bool = True, stop_after: int | None = None, progress: bool = True, log=print):
+    """Train (or resume) a policy through the frozen surrogate; keep the best validation policy at `out`."""
+    out = Path(out)
+    surrogate = bptt.frozen(surrogate)
+    split = data.split_sessions(dataset.session_ids, seed=cfg.split_seed)
+    norm = data.normalization(dataset, split["train"])
+    torch.manual_seed(cfg.seed)
+    policy = Policy(policy_config, norm)
+    opt = torch.optim.Adam(policy.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=cfg.iterations, eta_min=cfg.lr_final)
+    rng = np.random.default_rng(cfg.seed)
+    history = {"iteration": [], "train_objective": [], "val_iteration": [], "val_objective": [], "seconds": 0.0}
+    start, best = 0, float("inf")
+    config_record = {"policy": asdict(policy_config), "train": asdict(cfg)}
+    if resume and last_path(out).exists():
+        state = checkpoint.load(last_path(out), FORMAT, FORMAT_VERSION)
+        start, best, history = checkpoint.restore_training(last_path(out), state, config_record, policy, opt, sched, rng)
+        log(f"resuming {out} at iteration {start}")
+    length = cfg.warmup_steps + cfg.horizon_steps + policy_config.lookahead
+    train_starts = data.window_starts(dataset, split["train"], length)
+    val_starts = data.window_starts(dataset, split["val"], length)
+    val_starts = val_starts[np.linspace(0, len(val_starts) - 1, cfg.val_windows).astype(int)]
+    val_window = make_window(dataset, val_starts, cfg, policy_config.lookahead, policy_config.position_only, seed=12345)
+    weights = cfg.weights()
+    meta = {"split": split, "configs": config_record, "tdcr_lite_version": __version__,
+            "dataset_obs_sha256": dataset.meta.get("sha256", {}).get("obs")}
+    t0 = time.perf_counter() - history["seconds"]
+    policy.train()
+    bar = tqdm(range(start, cfg.iterations), initial=start, total=cfg.iterations, disable=not progress, desc="policy")
+    for it in bar:
+        starts = rng.choice(train_starts, cfg.batch_size)
+        window = make_window(dataset, starts, cfg, policy_config.lookahead, policy_config.position_only,
+                             seed=int(rng.integers(2**31)))
+        objective = bptt.rollout(policy, surrogate, window, cfg.horizon_steps, weights).objective
+        opt.zero_grad(set_to_none=True)
+        objective.backward()
+        torch.nn.utils.clip_grad_norm_(policy.parameters(), cfg.grad_clip)
+        opt.step()
+        sched.step()
+        done = it + 1
+        history["iteration"].append(done)
+        history["train_objective"].append(float(objective.detach()))
+        if done % cfg.val_every == 0 or done == cfg.iterations:
+            policy.eval()
+            with torch.no_grad():
+                val = float(bptt.rollout(policy, surrogate, val_window, cfg.horizon_steps, weights).objective)
+            policy.train()
+            history["val_iteration"].append(done)
+            history["val_objective"].append(val)
+            bar.set_postfix(val=f"{val:.3f}")
+            if val < best:
+                best = val
+                history["best_iteration"] = done
+                save_policy(out, policy, meta={**meta, "iteration": done, "val_objective": val})
+        interrupted = stop_after is not None and done - start >= stop_after and done < cfg.iterations
+        if done % cfg.checkpoint_every == 0 or done == cfg.iterations or interrupted:
+            history["seconds"] = time.perf_counter() - t0
+            save_policy(last_path(out), policy, meta=meta,
+                        train_state=checkpoint.training_state(done, best, history, config_record, opt, sched, rng))
+        if interrupted:
+            bar.close()
+            return policy.eval(), history
+    history["seconds"] = time.perf_counter() - t0
+    return load_policy(out)[0], history
+
+
+class PolicyController:
+    """The trained policy on the robot, with the surrogate as its state estimator (no gradient, eval mode).
+
+    act(obs (1, 24), reference (T, 6), t): first updates h with the previous (o_{t-1}, a_{t-1}) pair, then acts on
+    (o_t, h_t, a_{t-1}, r_t) with r_t = reference[t .. t + N_r - 1] (the end of the reference repeated)."""
+
+    def __init__(self, policy: Policy, surrogate: Surrogate):
+        self.policy, self.surrogate = policy.eval(), bptt.frozen(surrogate)
+        self.reset()
+
+    def reset(self) -> None:
+        self.h = None
+        self.prev = None  # (o_{t-1}, a_{t-1})
+
+    @torch.no_grad()
+    def act(self, obs: torch.Tensor, reference: torch.Tensor, t: int) -> torch.Tensor:
+        dtype = self.surrogate.obs_mean.dtype
+        obs = obs.to(dtype)
+        if self.h is None:
+            self.h = self.surrogate.initial_state(obs.shape[0])
+            a_prev = torch.zeros(obs.shape[0], 9, dtype=dtype)
+        else:
+            o_prev, a_prev = self.prev
+            self.h = self.surrogate.core(self.h, o_prev, a_prev)
+        n_r = self.policy.config.lookahead
+        idx = torch.clamp(torch.arange(t, t + n_r), max=len(reference) - 1)
+        ref = reference[idx].to(dtype)[None]
+        if self.policy.config.position_only:
+            ref = ref[..., :3]
+        a = self.policy.act(obs, self.h[:, -1], a_prev, ref)
+        self.prev = (obs, a)
+        return a

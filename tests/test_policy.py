@@ -1,0 +1,69 @@
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+
+from tdcr_lite import checkpoint, data, trajectories
+from tdcr_lite.actions import MAX_MOTOR_SPEED_MM_S
+from tdcr_lite.collect import CollectionConfig, collect
+from tdcr_lite.evaluation import track
+from tdcr_lite.policy import Policy, PolicyConfig
+from tdcr_lite.surrogate import Surrogate, SurrogateConfig
+from tdcr_lite.train_policy import PolicyController, PolicyTrainConfig, load_policy, save_policy, train
+
+PCFG = PolicyConfig(hidden=16, layers=1, lookahead=4, state_dim=8)
+TCFG = PolicyTrainConfig(iterations=4, batch_size=3, warmup_steps=5, horizon_steps=6, val_every=2, val_windows=4,
+                         checkpoint_every=2)
+
+
+@pytest.fixture(scope="module")
+def tiny():
+    return data.from_collection(collect(CollectionConfig(n_sessions=6, duration_s=3.0, seed=6)))
+
+
+@pytest.fixture(scope="module")
+def sur(tiny):
+    return Surrogate(SurrogateConfig(hidden=8, head_hidden=8), data.normalization(tiny, [0, 1, 2])).eval()
+
+
+@pytest.mark.parametrize("variant", [{}, {"use_state": False}, {"position_only": True}])
+def test_training_runs_for_each_variant_and_round_trips(tiny, sur, tmp_path, variant):
+    cfg = dataclasses.replace(PCFG, **variant)
+    policy, history = train(tiny, sur, cfg, TCFG, tmp_path / "p.pt", progress=False, log=lambda *a: None)
+    assert len(history["train_objective"]) == 4 and np.isfinite(history["train_objective"]).all()
+    assert all(p.grad is None for p in sur.parameters())  # the surrogate stayed frozen
+    back, payload = load_policy(tmp_path / "p.pt")
+    obs, h, a = torch.randn(2, 24), torch.randn(2, 8), torch.randn(2, 9)
+    ref = torch.randn(2, 4, cfg.reference_dim)
+    assert torch.equal(back(obs, h, a, ref), policy(obs, h, a, ref))
+    assert payload["meta"]["configs"]["policy"] == dataclasses.asdict(cfg)
+
+
+def test_resume_continues_the_same_run(tiny, sur, tmp_path):
+    _, a = train(tiny, sur, PCFG, TCFG, tmp_path / "a.pt", progress=False, log=lambda *x: None)
+    train(tiny, sur, PCFG, TCFG, tmp_path / "b.pt", stop_after=2, progress=False, log=lambda *x: None)
+    _, b = train(tiny, sur, PCFG, TCFG, tmp_path / "b.pt", progress=False, log=lambda *x: None)
+    assert a["train_objective"] == b["train_objective"]
+    with pytest.raises(checkpoint.CheckpointError, match="another model or training configuration"):
+        train(tiny, sur, dataclasses.replace(PCFG, hidden=8), TCFG, tmp_path / "b.pt", progress=False)
+
+
+def test_corrupt_policy_checkpoint_is_rejected(tiny, tmp_path):
+    norm = data.normalization(tiny, [0, 1])
+    path = save_policy(tmp_path / "p.pt", Policy(PCFG, norm))
+    path.write_bytes(path.read_bytes()[:100])
+    with pytest.raises(checkpoint.CheckpointError, match="unreadable checkpoint"):
+        load_policy(path)
+
+
+def test_every_deployed_action_satisfies_the_constraint(tiny, sur):
+    torch.manual_seed(0)
+    policy = Policy(PCFG, data.normalization(tiny, [0, 1]))
+    with torch.no_grad():
+        policy.net[-1].weight.mul_(200.0)  # an aggressive policy, to hit the limits
+    result = track(PolicyController(policy, sur), trajectories.letter("line", 58.0), settle_s=0.5)
+    a = torch.as_tensor(result.actions)
+    assert a.abs().max() <= MAX_MOTOR_SPEED_MM_S + 1e-6
+    assert a.view(-1, 3, 3).sum(-1).abs().max() < 1e-4
+    assert np.isfinite(result.position_mm)
