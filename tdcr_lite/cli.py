@@ -4,6 +4,7 @@
   make-data         collect a dataset on the synthetic robot and save it
   calibrate         measure the robot's calibration figures into figures/
   train-surrogate   train (or resume training) the dynamics surrogate of eq. (1), or the memoryless MLP
+  jacobian-sweep    the gain / damping sweep of the Jacobian baseline on its tuning trajectory
   info              describe a dataset file
 """
 from __future__ import annotations
@@ -56,6 +57,22 @@ def _train_surrogate(args) -> int:
     return 0
 
 
+def _jacobian_sweep(args) -> int:
+    from pathlib import Path
+
+    from .atomic import write_json
+    from .evaluation import sweep_jacobian
+
+    result = sweep_jacobian()
+    print(f"tuning trajectory {result['tuning']['trajectory']} at {result['tuning']['speed_mm_s']} mm/s")
+    print("mode         K (1/s)  damping  position (mm)  orientation (deg)  smoothness (mm/s per step)")
+    for r in result["rows"]:
+        print(f"{r['mode']:12s} {r['gain_per_s']:7.1f} {r['damping']:8.2f} {r['position_mm']:14.1f} "
+              f"{r['orientation_deg']:18.2f} {r['smoothness_mm_s']:12.2f}")
+    write_json(Path(args.out) / "jacobian_sweep.json", result)
+    return 0
+
+
 def _info(args) -> int:
     from . import data
 
@@ -99,6 +116,10 @@ def main(argv=None) -> int:
     p = sub.add_parser("calibrate", help="measure the robot's calibration figures")
     p.add_argument("--out", default="figures", help="output folder")
     p.set_defaults(run=_calibrate)
+
+    p = sub.add_parser("jacobian-sweep", help="sweep the Jacobian baseline's gain and damping")
+    p.add_argument("--out", default="figures", help="output folder for jacobian_sweep.json")
+    p.set_defaults(run=_jacobian_sweep)
 
     p = sub.add_parser("info", help="describe a dataset file")
     p.add_argument("path")

@@ -80,3 +80,28 @@ def summarise(results: list) -> dict:
                     "orientation_deg": float(np.average([r.orientation_deg for r in rs], weights=w)),
                     "smoothness_mm_s": float(np.average([r.smoothness_mm_s for r in rs], weights=w))}
     return out
+
+
+TUNING = ("figure8", 38.0)  # the tuning trajectory of the baseline: not one of the test letters
+
+
+def sweep_jacobian(gains=(1.0, 3.0, 5.0, 10.0, 20.0), dampings=(0.1, 0.3), modes=("feedback", "hybrid"),
+                   params: RobotParams = RobotParams()) -> dict:
+    """The documented gain and damping sweep of the Jacobian baseline on the tuning trajectory.
+
+    Returns {'rows': [{mode, gain_per_s, damping, position_mm, orientation_deg, smoothness_mm_s}],
+    'best': {mode: the row with the lowest position error}} (feedforward-only has no gain: one row)."""
+    from .jacobian import JacobianConfig, JacobianController
+    from .trajectories import letter
+
+    ref = letter(*TUNING, params)
+    rows = []
+    for mode in ("feedforward",) + tuple(modes):
+        for gain in ((0.0,) if mode == "feedforward" else gains):
+            for damping in dampings:
+                cfg = JacobianConfig(mode=mode, gain_per_s=gain, damping=damping)
+                r = track(JacobianController(cfg, params), ref, params)
+                rows.append({"mode": mode, "gain_per_s": gain, "damping": damping, "position_mm": r.position_mm,
+                             "orientation_deg": r.orientation_deg, "smoothness_mm_s": r.smoothness_mm_s})
+    best = {m: min((r for r in rows if r["mode"] == m), key=lambda r: r["position_mm"]) for m in ("feedforward",) + tuple(modes)}
+    return {"rows": rows, "best": best, "tuning": {"trajectory": TUNING[0], "speed_mm_s": TUNING[1]}}

@@ -86,3 +86,13 @@ def test_feedback_reduces_the_error_on_the_robot(line38):
     assert set(s) == {38.0, "average"}
     w = np.array([ff.steps, hybrid.steps])
     assert s["average"]["position_mm"] == pytest.approx(np.average([ff.position_mm, hybrid.position_mm], weights=w))
+
+
+def test_jacobian_sweep_picks_the_lowest_error_per_mode():
+    from tdcr_lite.evaluation import sweep_jacobian
+
+    result = sweep_jacobian(gains=(1.0, 5.0), dampings=(0.3,), modes=("hybrid",))
+    hybrid = [r for r in result["rows"] if r["mode"] == "hybrid"]
+    assert len(hybrid) == 2 and len(result["rows"]) == 3
+    assert result["best"]["hybrid"]["position_mm"] == min(r["position_mm"] for r in hybrid)
+    assert result["tuning"]["trajectory"] not in ("R", "O", "B", "T", "line")
