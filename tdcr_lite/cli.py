@@ -5,6 +5,7 @@
   calibrate         measure the robot's calibration figures into figures/
   train-surrogate   train (or resume training) the dynamics surrogate of eq. (1), or the memoryless MLP
   jacobian-sweep    the gain / damping sweep of the Jacobian baseline on its tuning trajectory
+  track             run a controller on the robot along a letter or a user reference (.npy / .csv)
   info              describe a dataset file
 """
 from __future__ import annotations
@@ -73,6 +74,38 @@ def _jacobian_sweep(args) -> int:
     return 0
 
 
+def _track(args) -> int:
+    import numpy as np
+
+    from . import trajectories
+    from .evaluation import track
+
+    if args.letter:
+        ref = trajectories.letter(args.letter, args.speed)
+    else:
+        poses = trajectories.load_reference(args.reference)
+        xi, _ = trajectories.solve_path_ik(poses[:, :3])
+        ref = trajectories.Reference(str(args.reference), float("nan"), poses, xi)
+    if args.controller == "jacobian":
+        from .jacobian import JacobianConfig, JacobianController
+
+        controller = JacobianController(JacobianConfig(mode=args.mode, gain_per_s=args.gain, damping=args.damping))
+    else:
+        from . import surrogate
+        from .train_policy import PolicyController, load_policy
+
+        controller = PolicyController(load_policy(args.policy)[0], surrogate.load(args.surrogate)[0])
+    result = track(controller, ref)
+    print(f"{ref.name}: {result.steps} steps, position error {result.position_mm:.2f} mm, orientation error "
+          f"{result.orientation_deg:.2f} deg, smoothness {result.smoothness_mm_s:.2f} mm/s per step")
+    if args.out:
+        from .atomic import atomic_write
+
+        with atomic_write(args.out, "wb") as f:
+            np.save(f, result.tip_mm)
+    return 0
+
+
 def _info(args) -> int:
     from . import data
 
@@ -120,6 +153,20 @@ def main(argv=None) -> int:
     p = sub.add_parser("jacobian-sweep", help="sweep the Jacobian baseline's gain and damping")
     p.add_argument("--out", default="figures", help="output folder for jacobian_sweep.json")
     p.set_defaults(run=_jacobian_sweep)
+
+    p = sub.add_parser("track", help="track a letter or a user reference on the robot")
+    which = p.add_mutually_exclusive_group(required=True)
+    which.add_argument("--letter", choices=("R", "O", "B", "T", "line"), help="a test letter")
+    which.add_argument("--reference", help="a user reference: .npy or .csv, T x 6 (x, y, z mm, rx, ry, rz rad)")
+    p.add_argument("--speed", type=float, default=23.0, help="tip speed for a letter, mm/s")
+    p.add_argument("--controller", choices=("jacobian", "policy"), default="jacobian")
+    p.add_argument("--mode", choices=("feedforward", "feedback", "hybrid"), default="hybrid", help="Jacobian variant")
+    p.add_argument("--gain", type=float, default=10.0, help="Jacobian gain K, 1/s (the sweep's best)")
+    p.add_argument("--damping", type=float, default=0.3, help="Jacobian relative damping (the sweep's best)")
+    p.add_argument("--policy", help="policy checkpoint (.pt) for --controller policy")
+    p.add_argument("--surrogate", default="data_sample/surrogate_tiny.pt", help="surrogate used as state estimator")
+    p.add_argument("--out", help="save the noise-free tip path (T x 3, mm) to this .npy")
+    p.set_defaults(run=_track)
 
     p = sub.add_parser("info", help="describe a dataset file")
     p.add_argument("path")

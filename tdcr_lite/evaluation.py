@@ -105,3 +105,9 @@ def sweep_jacobian(gains=(1.0, 3.0, 5.0, 10.0, 20.0), dampings=(0.1, 0.3), modes
                              "orientation_deg": r.orientation_deg, "smoothness_mm_s": r.smoothness_mm_s})
     best = {m: min((r for r in rows if r["mode"] == m), key=lambda r: r["position_mm"]) for m in ("feedforward",) + tuple(modes)}
     return {"rows": rows, "best": best, "tuning": {"trajectory": TUNING[0], "speed_mm_s": TUNING[1]}}
+
+
+def evaluate_all(controller, references: list, params: RobotParams = RobotParams()) -> tuple[list, dict]:
+    """Track every reference (e.g. the 15 trajectory-speed pairs of Table I); results and their summary."""
+    results = [track(controller, ref, params) for ref in references]
+    return results, summarise(results)

@@ -25,3 +25,19 @@ def test_calibrate_writes_numbers_and_figures(tmp_path):
     assert all(report["within_targets"].values())
     for name in ("robot_3d.png", "hysteresis_loop.png", "step_response.png", "path_dependence.png", "session_drift.png"):
         assert (tmp_path / name).stat().st_size > 10_000
+
+
+def test_track_a_user_reference_and_reject_one_outside(tmp_path, capsys):
+    import numpy as np
+
+    from tdcr_lite import trajectories
+
+    ref = trajectories.letter("line", 58.0).poses[::5]
+    np.save(tmp_path / "ref.npy", ref)
+    assert main(["track", "--reference", str(tmp_path / "ref.npy"), "--out", str(tmp_path / "tip.npy")]) == 0
+    assert "position error" in capsys.readouterr().out
+    assert np.load(tmp_path / "tip.npy").shape == (len(ref) - 1, 3)
+    ref[3, :3] = [400.0, 400.0, 100.0]
+    np.save(tmp_path / "far.npy", ref)
+    assert main(["track", "--reference", str(tmp_path / "far.npy")]) == 2
+    assert "outside the reachable workspace" in capsys.readouterr().err
