@@ -192,7 +192,7 @@ def explicit_gradient(policy: Policy, surrogate: Surrogate, window: Window, n_st
         return torch.cat([h2.flatten(), obs2[0], a[0], (a - a_prev)[0]])
 
     def cost(x, target):  # l(x_i)
-        obs, a, da = x[n_h:n_h + 24][None], x[n_h + 24:n_h + 33][None], x[n_h + 33:][None]
+        obs, da = x[n_h:n_h + 24][None], x[n_h + 33:][None]
         return step_cost(obs, target[None], da, weights, policy.config.position_only)[0]
 
     batch = window.obs.shape[0]

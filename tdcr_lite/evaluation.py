@@ -12,7 +12,6 @@ Averages over trajectories are weighted by step count.
 """
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 
 import numpy as np

@@ -6,7 +6,6 @@ from pathlib import Path
 
 import matplotlib
 import numpy as np
-import torch
 
 from . import __version__, data, prediction, surrogate
 from .atomic import atomic_write, save_figure, write_json

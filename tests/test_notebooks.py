@@ -1,7 +1,6 @@
 """A test of the notebook tests: nbval must fail when a checked output no longer matches."""
 import json
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path

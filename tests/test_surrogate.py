@@ -7,7 +7,7 @@ import torch
 from tdcr_lite import checkpoint, data, prediction, surrogate
 from tdcr_lite.collect import CollectionConfig, collect
 from tdcr_lite.surrogate import Surrogate, SurrogateConfig
-from tdcr_lite.train_surrogate import SurrogateTrainConfig, last_path, train
+from tdcr_lite.train_surrogate import SurrogateTrainConfig, train
 
 SMALL = SurrogateConfig(hidden=16, layers=2, head_hidden=16, dropout=0.1)
 QUICK = SurrogateTrainConfig(iterations=6, batch_size=4, warmup_steps=5, rollout_steps=6, val_every=3,
