@@ -170,3 +170,16 @@ def test_cli_trains_and_resumes(tmp_path, capsys):
     assert payload["meta"]["iteration"] == 2 and payload["meta"]["split"]["train"]
     assert main(["train-surrogate", "--data", str(data_path), "--out", str(out), "--iterations", "3"]) == 2
     assert "another model or training configuration" in capsys.readouterr().err
+
+
+def test_paper_size_configuration_runs_the_same_code(norm):
+    """The authors' 3 x 1024 surrogate and 4 x 1024 policy: one tiny BPTT step through the same code path."""
+    from tdcr_lite import bptt
+    from tdcr_lite.policy import Policy, PolicyConfig
+
+    big = bptt.frozen(Surrogate(SurrogateConfig.paper(), norm))
+    assert 16e6 < sum(p.numel() for p in big.parameters()) < 18e6
+    policy = Policy(PolicyConfig.paper(state_dim=1024, lookahead=3), norm)
+    window = bptt.Window(torch.randn(2, 3, 24), torch.randn(2, 2, 9), torch.randn(2, 4, 6))
+    bptt.rollout(policy, big, window, n_steps=2).objective.backward()
+    assert all(p.grad is not None for p in policy.parameters())
