@@ -159,6 +159,24 @@ def objective_at(policy: Policy, surrogate: Surrogate, window: Window, n_steps: 
                 p.copy_(original[n])
 
 
+def finite_difference_errors(policy: Policy, surrogate: Surrogate, window: Window, n_steps: int,
+                             directions: int = 5, eps: float = 1e-5, seed: int = 0,
+                             weights: CostWeights = CostWeights()) -> list:
+    """Relative error of the autograd gradient against central differences of J along random unit directions v:
+    |(J(mu + eps v) - J(mu - eps v)) / (2 eps) - grad . v| / |grad . v|, one value per direction (use float64)."""
+    grad = policy_gradient(policy, surrogate, window, n_steps, weights)
+    theta = flat_parameters(policy)
+    gen = torch.Generator().manual_seed(seed)
+    errors = []
+    for _ in range(directions):
+        v = torch.randn(theta.shape, dtype=theta.dtype, generator=gen)
+        v /= v.norm()
+        fd = (objective_at(policy, surrogate, window, n_steps, theta + eps * v, weights)
+              - objective_at(policy, surrogate, window, n_steps, theta - eps * v, weights)) / (2 * eps)
+        errors.append((abs(fd - grad @ v) / abs(grad @ v)).item())
+    return errors
+
+
 def flat_parameters(policy: Policy) -> torch.Tensor:
     return torch.cat([p.detach().flatten() for p in policy.parameters() if p.requires_grad])
 
@@ -276,9 +294,20 @@ def compare_estimators(policy, surrogate, windows: list, n_steps: int, noise_std
             "budget_rollouts": windows[0].obs.shape[0], "estimates": len(windows)}
 
 
+def window_at(dataset, starts, n_warmup: int, n_references: int, dtype=torch.float32, device="cpu") -> Window:
+    """Windows starting at rows `starts`: N_i real steps, then the next n_references measured poses as references."""
+    import numpy as np
+
+    idx = np.asarray(starts)[:, None] + np.arange(n_warmup + n_references)
+    obs = torch.as_tensor(dataset.obs[idx], dtype=dtype, device=device)
+    act = torch.as_tensor(dataset.action[idx[:, : n_warmup - 1]], dtype=dtype, device=device)
+    return Window(obs[:, :n_warmup], act, obs[:, n_warmup:, POSE_SLICE].clone())
+
+
 def sample_windows(dataset, sessions, batch: int, n_warmup: int, n_steps: int, lookahead: int, seed: int = 0,
                    dtype=torch.float32, reference_offset_mm=None) -> Window:
-    """A batch of data windows: N_i real steps, then the measured future poses as references (no augmentation).
+    """A batch of data windows at random rows of the sessions: N_i real steps, then the measured future poses as
+    references (no augmentation).
 
     reference_offset_mm: optional (3,) shift of the reference positions, to make a tracking error appear.
     """
@@ -288,10 +317,7 @@ def sample_windows(dataset, sessions, batch: int, n_warmup: int, n_steps: int, l
 
     length = n_warmup + n_steps + lookahead
     starts = np.random.default_rng(seed).choice(window_starts(dataset, sessions, length), batch)
-    idx = starts[:, None] + np.arange(length)
-    obs = torch.as_tensor(dataset.obs[idx], dtype=dtype)
-    act = torch.as_tensor(dataset.action[idx[:, : n_warmup - 1]], dtype=dtype)
-    refs = obs[:, n_warmup:, POSE_SLICE].clone()
+    window = window_at(dataset, starts, n_warmup, n_steps + lookahead, dtype)
     if reference_offset_mm is not None:
-        refs[..., :3] += torch.as_tensor(reference_offset_mm, dtype=dtype)
-    return Window(obs[:, :n_warmup], act, refs)
+        window.references[..., :3] += torch.as_tensor(reference_offset_mm, dtype=dtype)
+    return window

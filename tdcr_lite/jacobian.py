@@ -50,16 +50,15 @@ class JacobianController:
 
         def pose_parts(l):
             p, r = forward_kinematics(l @ pinv.T, lengths)
-            return p, r
+            return (p, r), r  # differentiate p and R; also return R itself
 
-        self._jac = jacrev(pose_parts)
+        self._jac = jacrev(pose_parts, has_aux=True)
 
     def jacobian(self, motor_mm: torch.Tensor) -> torch.Tensor:
         """J (B, 6, 9): [dp/dl; omega/dl] at the measured motor lengths (B, 9) mm."""
         rows = []
         for l in motor_mm.double():
-            jp, jr = self._jac(l)  # (3, 9), (3, 3, 9)
-            _, r = forward_kinematics(l @ self.nominal.tendon_pinv.T, self.nominal.lengths_mm)
+            (jp, jr), r = self._jac(l)  # (3, 9), (3, 3, 9), R (3, 3)
             omega = torch.einsum("ijk,lj->ilk", jr, r)  # dR R^T, skew in (i, l)
             jw = torch.stack([omega[2, 1], omega[0, 2], omega[1, 0]])
             rows.append(torch.cat([jp, jw]))

@@ -40,7 +40,7 @@ def compare_datasets(a: data.Dataset, b: data.Dataset) -> float:
     return worst
 
 
-def check_shipped_dataset(path=DEFAULT_DATA, work_dir="build") -> dict:
+def check_shipped_dataset(path=DEFAULT_DATA) -> dict:
     """Regenerate the sample dataset from its own stored config and compare it with the file."""
     shipped = data.load(path)
     cfg = CollectionConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in shipped.meta["collection"].items()})

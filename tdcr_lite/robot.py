@@ -253,6 +253,7 @@ class SyntheticTDCR:
         # Outer products A_j^T A_j flattened, so that sum_j m_j A_j^T A_j is one matmul with the taut mask m.
         self.A_outer = (self.A[:, :, None] * self.A[:, None, :]).reshape(N_TENDONS, -1)  # (9, 36)
         self._eye6 = torch.eye(6, dtype=self.dtype, device=self.device)
+        self._inverse_cache = None  # (taut set, system inverse) of the last statics solve
         self.k_t = p.tendon_stiffness_ratio / p.pitch_radius_mm**2  # 1/mm^2 (backbone stiffness K = I)
         self.route = t(tendon_section_routing())  # (9, 3)
         self.limits = t(np.repeat(p.motor_limits_mm, TENDONS_PER_SECTION))  # (9,)
@@ -415,7 +416,7 @@ class SyntheticTDCR:
 
     def _system_inverse(self, taut: torch.Tensor) -> torch.Tensor:
         """(I + k_t A_S^T A_S)^-1 for the taut sets (B, 9), cached for the last set seen."""
-        cached = getattr(self, "_inverse_cache", None)
+        cached = self._inverse_cache
         if cached is not None and torch.equal(cached[0], taut):
             return cached[1]
         lhs = self._eye6 + self.k_t * (taut.to(self.dtype) @ self.A_outer).view(-1, 6, 6)

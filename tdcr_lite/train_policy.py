@@ -63,14 +63,13 @@ def last_path(out) -> Path:
 def make_window(dataset: data.Dataset, starts: np.ndarray, cfg: PolicyTrainConfig, lookahead: int,
                 position_only: bool, seed: int, device="cpu") -> bptt.Window:
     """Windows at rows `starts`: N_i real steps, then N_p + N_r - 1 reference frames (augmented or not)."""
-    n_i, n_ref = cfg.warmup_steps, cfg.horizon_steps + lookahead - 1
-    idx = starts[:, None] + np.arange(n_i + n_ref)
-    obs = torch.as_tensor(dataset.obs[idx], device=device)
-    act = torch.as_tensor(dataset.action[idx[:, : n_i - 1]], device=device)
-    base = obs[:, n_i - 1:, POSE_SLICE].double()  # T_t, then the measured future poses
-    refs = augment(base, cfg.augmentation, seed=seed)[0] if cfg.augment else base[:, 1:]
-    refs = refs.to(obs.dtype)
-    return bptt.Window(obs[:, :n_i], act, refs[..., :3] if position_only else refs)
+    window = bptt.window_at(dataset, starts, cfg.warmup_steps, cfg.horizon_steps + lookahead - 1, device=device)
+    if cfg.augment:
+        base = torch.cat([window.obs[:, -1:, POSE_SLICE], window.references], 1).double()  # T_t, then the future
+        window.references = augment(base, cfg.augmentation, seed=seed)[0].to(window.obs.dtype)
+    if position_only:
+        window.references = window.references[..., :3]
+    return window
 
 
 def save_policy(path, policy: Policy, train_state=None, meta=None):

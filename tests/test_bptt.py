@@ -28,15 +28,8 @@ def setup64(tiny):
 
 def test_autograd_matches_central_finite_differences(setup64):
     sur, pol, win = setup64
-    g = bptt.policy_gradient(pol, sur, win, 6)
-    theta = bptt.flat_parameters(pol)
-    gen = torch.Generator().manual_seed(0)
-    for _ in range(4):
-        v = torch.randn(theta.shape, dtype=torch.float64, generator=gen)
-        v /= v.norm()
-        eps = 1e-5
-        fd = (bptt.objective_at(pol, sur, win, 6, theta + eps * v) - bptt.objective_at(pol, sur, win, 6, theta - eps * v)) / (2 * eps)
-        assert abs(fd - g @ v) <= 1e-5 * abs(g @ v)
+    errors = bptt.finite_difference_errors(pol, sur, win, 6, directions=4)
+    assert len(errors) == 4 and max(errors) <= 1e-5
 
 
 def test_explicit_sum_over_paths_matches_autograd(setup64):
