@@ -4,6 +4,7 @@
   make-data         collect a dataset on the synthetic robot and save it
   calibrate         measure the robot's calibration figures into figures/
   train-surrogate   train (or resume training) the dynamics surrogate of eq. (1), or the memoryless MLP
+  train-policy      train (or resume training) the shipped tracking policies through the surrogate (eq. 7-11)
   jacobian-sweep    the gain / damping sweep of the Jacobian baseline on its tuning trajectory
   track             run a controller on the robot along a letter or a user reference (.npy / .csv)
   info              describe a dataset file
@@ -55,6 +56,16 @@ def _train_surrogate(args) -> int:
     best = history.get("best_iteration")
     print(f"wrote {args.out}: {len(history['train_loss'])} iterations in {history['seconds']:.0f} s "
           f"({history['seconds'] / max(1, len(history['train_loss'])):.3f} s/it), best validation at iteration {best}")
+    return 0
+
+
+def _train_policy(args) -> int:
+    from .policy_report import SHIPPED, train_shipped
+
+    names = list(SHIPPED) if args.name == "all" else [args.name]
+    for name, r in train_shipped(args.data, names, iterations=args.iterations).items():
+        print(f"wrote {r['path']}: {r['iterations']} iterations in {r['seconds']:.0f} s, best validation at "
+              f"iteration {r['best_iteration']}")
     return 0
 
 
@@ -138,6 +149,13 @@ def main(argv=None) -> int:
     p.add_argument("--no-resume", action="store_true", help="start afresh even if a run state exists")
     p.add_argument("--device", default="cpu", help="cpu or cuda")
     p.set_defaults(run=_train_surrogate)
+
+    p = sub.add_parser("train-policy", help="train the shipped policies through the surrogate (resumes)")
+    p.add_argument("--name", choices=("all", "augmented", "non_augmented", "position_only"), default="all",
+                   help="which shipped policy (default: all three)")
+    p.add_argument("--data", default="data_sample/tdcr_sample.npz", help="dataset file (.npz)")
+    p.add_argument("--iterations", type=int, default=None, help="override the number of iterations")
+    p.set_defaults(run=_train_policy)
 
     p = sub.add_parser("make-data", help="collect a dataset on the synthetic robot")
     p.add_argument("--out", default="data_sample/tdcr_sample.npz", help="output file (.npz)")

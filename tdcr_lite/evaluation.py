@@ -19,7 +19,7 @@ import torch
 
 from .collect import follow_motor_path, minimum_jerk
 from .prediction import pose_errors
-from .robot import RobotParams, SyntheticTDCR
+from .robot import POSE_SLICE, RobotParams, SyntheticTDCR
 from .trajectories import Reference
 
 EVAL_SEED = 2000  # the evaluation sessions' seed: physics never seen in the dataset (seed 0)
@@ -37,12 +37,11 @@ class TrackingResult:
     actions: np.ndarray  # (T, 9)
 
 
-def track(controller, reference: Reference, params: RobotParams = RobotParams(), session_id: int = 0,
-          seed: int = EVAL_SEED, settle_s: float = 2.0) -> TrackingResult:
-    """Run a controller along one reference on a fresh robot session.
+def _settled(controller, reference: Reference, params: RobotParams, session_id: int, seed: int, settle_s: float,
+             on_step=None):
+    """Pre-position a fresh robot session and settle the controller on the first reference point.
 
-    The controller has reset() and act(obs (1, 24), reference (T, 6), t) -> action (1, 9) mm/s, where t is the
-    index of the reference point the next observation should reach; it may look ahead in `reference`."""
+    on_step(obs, action), if given, sees every settle step's (o_t, a_t) pair. Returns (robot, o_t, reference)."""
     robot = SyntheticTDCR(params, [session_id], seed)
     ref = torch.as_tensor(reference.poses, dtype=torch.float64)
     l_start = robot.nominal.motors(torch.as_tensor(reference.config[0])).numpy()
@@ -52,18 +51,60 @@ def track(controller, reference: Reference, params: RobotParams = RobotParams(),
     controller.reset()
     hold = ref[:1].expand(len(ref), 6)  # settle on the first point
     for _ in range(int(round(settle_s / params.dt_s))):
-        obs = robot.step(controller.act(obs, hold, 0))
+        a = controller.act(obs, hold, 0)
+        if on_step is not None:
+            on_step(obs, a)
+        obs = robot.step(a)
+    return robot, obs, ref
+
+
+def _result(reference: Reference, ref: torch.Tensor, poses: torch.Tensor, actions: torch.Tensor) -> TrackingResult:
+    pos, rot = pose_errors(poses, ref[:-1])
+    smooth = (actions[1:] - actions[:-1]).norm(dim=-1).mean().item()
+    return TrackingResult(reference.name, reference.speed_mm_s, len(poses), pos.mean().item(), rot.mean().item(),
+                          smooth, poses[:, :3].numpy(), actions.numpy())
+
+
+def track(controller, reference: Reference, params: RobotParams = RobotParams(), session_id: int = 0,
+          seed: int = EVAL_SEED, settle_s: float = 2.0) -> TrackingResult:
+    """Run a controller along one reference on a fresh robot session.
+
+    The controller has reset() and act(obs (1, 24), reference (T, 6), t) -> action (1, 9) mm/s, where t is the
+    index of the reference point the next observation should reach; it may look ahead in `reference`."""
+    robot, obs, ref = _settled(controller, reference, params, session_id, seed, settle_s)
     tips, actions = [], []
     for t in range(len(ref) - 1):
         a = controller.act(obs, ref, t)
         obs = robot.step(a)
         tips.append(robot.true_pose()[0])
         actions.append(a[0])
-    tips, actions = torch.stack(tips), torch.stack(actions)
-    pos, rot = pose_errors(tips, ref[:-1])
-    smooth = (actions[1:] - actions[:-1]).norm(dim=-1).mean().item()
-    return TrackingResult(reference.name, reference.speed_mm_s, len(tips), pos.mean().item(), rot.mean().item(),
-                          smooth, tips[:, :3].numpy(), actions.numpy())
+    return _result(reference, ref, torch.stack(tips), torch.stack(actions))
+
+
+@torch.no_grad()
+def track_on_surrogate(controller, reference: Reference, surrogate, params: RobotParams = RobotParams(),
+                       session_id: int = 0, seed: int = EVAL_SEED, settle_s: float = 2.0) -> TrackingResult:
+    """The same run with the learned surrogate as the plant: what the model *predicts* the error would be.
+
+    The robot is pre-positioned and settled exactly as in `track` while the surrogate filters the real (o, a)
+    pairs; from the first tracking step on, the surrogate's own predictions are the observations (eq. 1) and the
+    error is measured on its predicted pose. Only for comparing model-measured with robot-measured errors
+    (Fig. 3): a controller is judged on the robot, with `track`."""
+    dtype = surrogate.obs_mean.dtype
+    h = [surrogate.initial_state(1)]
+
+    def feed(o, a):
+        h[0] = surrogate.core(h[0], o.to(dtype), a.to(dtype))
+
+    _, obs, ref = _settled(controller, reference, params, session_id, seed, settle_s, on_step=feed)
+    obs, h = obs.to(dtype), h[0]
+    poses, actions = [], []
+    for t in range(len(ref) - 1):
+        a = controller.act(obs, ref, t).to(dtype)
+        h, obs = surrogate.step(h, obs, a)
+        poses.append(obs[0, POSE_SLICE].double())
+        actions.append(a[0].double())
+    return _result(reference, ref, torch.stack(poses), torch.stack(actions))
 
 
 def summarise(results: list) -> dict:
@@ -84,7 +125,7 @@ def summarise(results: list) -> dict:
 TUNING = ("figure8", 38.0)  # the tuning trajectory of the baseline: not one of the test letters
 
 
-def sweep_jacobian(gains=(1.0, 3.0, 5.0, 10.0, 20.0), dampings=(0.1, 0.3), modes=("feedback", "hybrid"),
+def sweep_jacobian(gains=(1.0, 2.0, 3.0, 5.0, 10.0, 20.0), dampings=(0.1, 0.3), modes=("feedback", "hybrid"),
                    params: RobotParams = RobotParams()) -> dict:
     """The documented gain and damping sweep of the Jacobian baseline on the tuning trajectory.
 

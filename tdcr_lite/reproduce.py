@@ -2,7 +2,8 @@
 
 Stages: (1) the dataset regenerates from its stored config; (2) the robot's calibration figures; (3) the shipped
 surrogate against its baselines (error versus horizon, a long free run). `retrain=True` retrains the shipped
-models from the data first (resumable). Later stages append the policies, Table I and the paper's figures.
+models from the data first (resumable). (4) Table I and Fig. 2: the shipped policies and the swept
+Jacobian baseline on the robot (`policy_report`); with `retrain=True` the policies are retrained first.
 """
 from __future__ import annotations
 
@@ -163,4 +164,11 @@ def reproduce(data_path=DEFAULT_DATA, out_dir="figures", retrain: bool = False, 
     training = train_shipped_surrogates(data_path, log=log) if retrain else None
     surrogate = surrogate_stage(data_path, out_dir, log=log)
     log(f"wrote {out_dir}/surrogate_horizon.json, .md and figures in {time.perf_counter() - t0:.0f} s")
-    return {"dataset": check, "calibration": report, "surrogate": surrogate, "training": training}
+    from . import policy_report
+
+    if retrain:
+        training = {"surrogates": training, "policies": policy_report.train_shipped(data_path, log=log)}
+    log("Table I: the shipped policies and the swept Jacobian baseline on the 15 trajectory-speed pairs")
+    table1 = policy_report.stage(out_dir, log=log)
+    log(f"wrote {out_dir}/table1.json, table1.md, fig2_tracking.png in {time.perf_counter() - t0:.0f} s")
+    return {"dataset": check, "calibration": report, "surrogate": surrogate, "training": training, "table1": table1}

@@ -13,7 +13,7 @@ A batch of B robots (one per session) is stepped at 50 Hz. Each step of 20 ms ru
           discretised exactly (zero-order hold)
       --> stick-slip: the configuration moves only once pulled past a static threshold, then lags by a kinetic one
       --> PCC forward kinematics with the true (not nominal) geometry --> true tip pose
-      --> motion capture: registration error, noise, latency of 1-3 steps; encoder quantisation.
+      --> motion capture: registration error, noise, latency of 2-4 steps; encoder quantisation.
 
 Observation o_t (B, 24) = (motor lengths l (9, mm), motor velocities v (9, mm/s), tip position (3, mm), tip
 rotation vector (3, rad)); see `OBS_SLICES`. The hidden state (`SyntheticTDCR.state`) makes the robot
@@ -64,7 +64,13 @@ OBS_NAMES = (
 
 @dataclass(frozen=True)
 class RobotParams:
-    """Every constant of the synthetic robot. Defaults follow `robot-design.md` and are calibrated in tests."""
+    """Every constant of the synthetic robot. Defaults follow `robot-design.md` and are calibrated in tests.
+
+    Recalibrated (robot-design.md, section 3) so that the swept Jacobian baseline fails the way the paper's does:
+    with the design's starting values a tuned hybrid controller tracked within ~7 mm. A lag-dominated backbone
+    (85 % of the motion follows a 0.6 s creep), 1.5x wider play and 2-4 steps of mocap latency bring its best
+    gain to ~24 mm on the tuning figure eight, with the error growing as the gain is raised.
+    """
 
     # --- timing and nominal geometry
     dt_s: float = 0.02  # control period, s (50 Hz)
@@ -84,7 +90,7 @@ class RobotParams:
     offset_std_mm: float = 0.7  # per-session zero offset of each tendon, std, mm
     offset_walk_mm_per_sqrt_s: float = 0.02  # within-session random walk of the offsets, mm/sqrt(s)
     # --- hysteresis, friction, capstan
-    play_widths_mm: tuple[float, ...] = (0.3, 0.8, 1.6, 2.6)  # half-widths h_i of the play operators, mm
+    play_widths_mm: tuple[float, ...] = (0.45, 1.2, 2.4, 3.9)  # half-widths h_i of the play operators, mm
     play_weights: tuple[float, ...] = (0.35, 0.30, 0.20, 0.15)  # weights w_i of the play operators (sum 1)
     friction_per_rad: float = 0.6  # beta: play widths grow by (1 + beta * route bend angle), 1/rad
     capstan_per_rad: float = 0.15  # mu: transmission loss exp(-mu * route bend angle), 1/rad
@@ -93,8 +99,8 @@ class RobotParams:
     pretension_mm: float = 1.5  # tendon pretension expressed as stretch at straight, mm
     active_set_iterations: int = 8  # max active-set passes per step (warm-started: usually 1; cold: <= 5 seen)
     # --- viscoelastic backbone
-    creep_fraction: float = 0.4  # share of the configuration that follows the slow creep
-    creep_time_constant_s: float = 1.5  # tau_s of the creep, s
+    creep_fraction: float = 0.85  # share of the configuration that follows the slow creep
+    creep_time_constant_s: float = 0.6  # tau_s of the creep, s
     mode_frequency_hz: float = 1.5  # natural frequency of the under-damped mode, Hz
     mode_damping_ratio: float = 0.15  # damping ratio zeta of that mode
     # --- stick-slip (per section, on the bend vector)
@@ -103,7 +109,7 @@ class RobotParams:
     # --- sensing (motion capture)
     position_noise_mm: float = 0.2  # mocap position noise, std, mm
     orientation_noise_deg: float = 0.1  # mocap orientation noise, std per axis, deg
-    latency_steps: tuple[int, int] = (1, 3)  # mocap latency drawn per session in [lo, hi], steps
+    latency_steps: tuple[int, int] = (2, 4)  # mocap latency drawn per session in [lo, hi], steps
     registration_position_mm: float = 0.3  # per-session mocap registration offset, std, mm
     registration_rotation_deg: float = 0.2  # per-session mocap registration rotation, std per axis, deg
     # --- session-to-session variation

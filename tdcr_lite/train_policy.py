@@ -159,7 +159,11 @@ def train(dataset: data.Dataset, surrogate: Surrogate, policy_config: PolicyConf
             bar.close()
             return policy.eval(), history
     history["seconds"] = time.perf_counter() - t0
-    return load_policy(out)[0], history
+    best_policy, payload = load_policy(out)
+    # the best checkpoint was written mid-run: record the finished run's length and time in it
+    save_policy(out, best_policy, meta={**payload["meta"], "iterations_total": cfg.iterations,
+                                        "training_seconds": history["seconds"]})
+    return best_policy, history
 
 
 class PolicyController:

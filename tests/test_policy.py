@@ -67,3 +67,19 @@ def test_every_deployed_action_satisfies_the_constraint(tiny, sur):
     assert a.abs().max() <= MAX_MOTOR_SPEED_MM_S + 1e-6
     assert a.view(-1, 3, 3).sum(-1).abs().max() < 1e-4
     assert np.isfinite(result.position_mm)
+
+
+def test_surrogate_as_plant_follows_its_own_predictions(tiny, sur):
+    """With a zero head the surrogate predicts no motion: the model-measured run must stand still at the
+    settled pose, whatever the controller does (and the robot-measured run, with the same controller, moves)."""
+    from tdcr_lite.evaluation import track_on_surrogate
+    from tdcr_lite.jacobian import JacobianController
+
+    frozen = Surrogate(sur.config, data.normalization(tiny, [0, 1, 2])).eval()
+    torch.nn.init.zeros_(frozen.head[-1].weight)
+    torch.nn.init.zeros_(frozen.head[-1].bias)
+    ref = trajectories.letter("line", 58.0)
+    model_run = track_on_surrogate(JacobianController(), ref, frozen, settle_s=0.5)
+    assert np.allclose(model_run.tip_mm, model_run.tip_mm[0], atol=1e-4)
+    robot_run = track(JacobianController(), ref, settle_s=0.5)
+    assert np.ptp(robot_run.tip_mm, axis=0).max() > 50.0 and model_run.position_mm > robot_run.position_mm

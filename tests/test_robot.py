@@ -138,7 +138,8 @@ def test_backbone_mode_is_discretised_exactly():
 def test_latency_and_noise_free_measurement(quiet_params):
     robot = SyntheticTDCR(quiet_params, range(6), seed=0)
     lat = robot.sessions.latency_steps
-    assert set(lat.tolist()) <= {1, 2, 3}
+    lo, hi = quiet_params.latency_steps
+    assert set(lat.tolist()) <= set(range(lo, hi + 1)) and len(set(lat.tolist())) > 1
     truth, meas = [], []
     for a in _random_actions(30, 6):
         meas.append(robot.step(a)[:, 18:24])
@@ -151,7 +152,8 @@ def test_latency_and_noise_free_measurement(quiet_params):
 
 def test_measurement_noise_has_the_stated_size():
     robot = SyntheticTDCR(RobotParams(), range(200), seed=0)
-    meas = torch.stack([robot.step(torch.zeros(200, 9, dtype=torch.float64))[:, 18:21] for _ in range(5)])
+    hi = RobotParams().latency_steps[1]  # skip the start, where the latency buffer repeats the first sample
+    meas = torch.stack([robot.step(torch.zeros(200, 9, dtype=torch.float64))[:, 18:21] for _ in range(hi + 5)])[hi:]
     resid = meas - meas.mean(0)  # static robot: the spread over time is the noise
     std = resid.std() * math.sqrt(5 / 4)
     assert 0.15 < std.item() < 0.25  # RobotParams.position_noise_mm = 0.2

@@ -1,0 +1,225 @@
+"""Table I and Fig. 2: the shipped policies and the swept Jacobian baseline tracking the test letters on the robot.
+
+Every number here comes from closed-loop runs on the synthetic robot (`evaluation.track`), never the surrogate.
+The shipped policies (`SHIPPED`) are trained by `train_shipped` with the configurations below; the Jacobian
+variants take the best gain and damping of each mode from the documented sweep (`evaluation.sweep_jacobian`).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, replace
+from pathlib import Path
+
+import numpy as np
+
+from . import data, surrogate_report, trajectories
+from .atomic import atomic_write, save_figure, write_json
+from .evaluation import evaluate_all, summarise, sweep_jacobian
+from .jacobian import JacobianConfig, JacobianController
+from .policy import PolicyConfig
+from .robot import RobotParams
+from .train_policy import PolicyController, PolicyTrainConfig, load_policy, train
+
+SHIPPED = {  # name -> (checkpoint, policy config, training config)
+    "augmented": ("data_sample/policy_augmented.pt", PolicyConfig(), PolicyTrainConfig(augment=True)),
+    "non_augmented": ("data_sample/policy_non_augmented.pt", PolicyConfig(), PolicyTrainConfig(augment=False)),
+    "position_only": ("data_sample/policy_position_only.pt", PolicyConfig(position_only=True),
+                      PolicyTrainConfig(augment=True)),
+}
+ROW_LABELS = {
+    "augmented": "Ours (w/ augmentation)",
+    "non_augmented": "Dataset ref (w/o aug.)",
+    "jacobian_hybrid": "Jacobian-based (hybrid)",
+    "jacobian_feedback": "Jacobian feedback-only",
+    "jacobian_feedforward": "Jacobian feedforward-only",
+    "position_only": "Ours (pos-only)",
+}
+# The paper's Table I (position mm, orientation deg) at 23 / 38 / 58 mm/s and the step average.
+PAPER_TABLE1 = {
+    "augmented": [(12.49, 4.9), (14.04, 6.4), (18.96, 6.9), (14.25, 5.8)],
+    "non_augmented": [(25.32, 7.2), (30.39, 8.2), (36.10, 10.0), (29.00, 8.1)],
+    "jacobian_hybrid": [(24.46, 23.1), (32.97, 21.9), (43.61, 20.9), (30.84, 22.3)],
+    "position_only": [(9.79, None), (13.41, None), (17.27, None), (12.37, None)],
+}
+FIG2_SPEED_MM_S = 38.0
+
+
+DEFAULT_DATA = Path("data_sample") / "tdcr_sample.npz"
+
+
+def train_shipped(data_path=DEFAULT_DATA, names=None, iterations: int | None = None, progress: bool = True,
+                  log=print) -> dict:
+    """Train (or resume) the shipped policies through the shipped surrogate; {name: training record}."""
+    from . import surrogate
+
+    dataset = data.load(data_path)
+    model, _ = surrogate.load(surrogate_report.SURROGATE_PATH)
+    records = {}
+    for name in names or SHIPPED:
+        path, pcfg, tcfg = SHIPPED[name]
+        if iterations is not None:
+            tcfg = replace(tcfg, iterations=iterations)
+        _, history = train(dataset, model, replace(pcfg, state_dim=model.config.hidden), tcfg, path,
+                           progress=progress, log=log)
+        records[name] = training_record(path)
+        log(f"trained {path}: {records[name]['iterations']} iterations in {records[name]['seconds']:.0f} s")
+    return records
+
+
+def training_record(path) -> dict:
+    """Iterations, training seconds and best iteration of a policy checkpoint, from its metadata."""
+    _, payload = load_policy(path)
+    meta = payload["meta"]
+    return {"path": str(path), "iterations": meta.get("iterations_total"), "seconds": meta.get("training_seconds"),
+            "best_iteration": meta.get("iteration"), "val_objective": meta.get("val_objective")}
+
+
+def controllers(sweep: dict, params: RobotParams = RobotParams(), names=None) -> dict:
+    """The Table I controllers: the shipped policies (with the shipped surrogate as state estimator) and the
+    three Jacobian variants at their best swept gain and damping."""
+    from . import surrogate
+
+    out = {}
+    model = None
+    for name in names or SHIPPED:
+        model = model or surrogate.load(surrogate_report.SURROGATE_PATH)[0]
+        out[name] = PolicyController(load_policy(SHIPPED[name][0])[0], model)
+    for mode, best in sweep["best"].items():
+        cfg = JacobianConfig(mode=mode, gain_per_s=best["gain_per_s"], damping=best["damping"])
+        out[f"jacobian_{mode}"] = JacobianController(cfg, params)
+    return out
+
+
+def evaluate(controllers_: dict, references: list, params: RobotParams = RobotParams(), log=print) -> dict:
+    """Track every reference with every controller: {name: {'results': [TrackingResult], 'summary', 'seconds'}}."""
+    out = {}
+    for name, ctrl in controllers_.items():
+        t0 = time.perf_counter()
+        results, summary = evaluate_all(ctrl, references, params)
+        out[name] = {"results": results, "summary": summary, "seconds": time.perf_counter() - t0}
+        avg = summary["average"]
+        log(f"  {name:22s} {avg['position_mm']:6.2f} mm {avg['orientation_deg']:5.2f} deg "
+            f"({out[name]['seconds']:.0f} s for {len(references)} runs)")
+    return out
+
+
+def table(evaluated: dict) -> dict:
+    """Table I as numbers: {name: {speed or 'average': {position_mm, orientation_deg, smoothness_mm_s}}} plus the
+    per-run rows and the ratios the issue asks about."""
+    speeds = [s for s in trajectories.SPEEDS_MM_S]
+    rows = {name: {str(k): v for k, v in e["summary"].items()} for name, e in evaluated.items()}
+    runs = {name: [{"trajectory": r.name, "speed_mm_s": r.speed_mm_s, "steps": r.steps, "position_mm": r.position_mm,
+                    "orientation_deg": r.orientation_deg, "smoothness_mm_s": r.smoothness_mm_s}
+                   for r in e["results"]] for name, e in evaluated.items()}
+    checks = {}
+    jac = [n for n in rows if n.startswith("jacobian_")]
+    if "augmented" in rows and jac:
+        for s in speeds + ["average"]:
+            key = str(s)
+            aug = rows["augmented"][key]
+            best_jac = min(jac, key=lambda n: rows[n][key]["position_mm"])
+            c = {"best_jacobian": best_jac,
+                 "position_ratio_to_best_jacobian": aug["position_mm"] / rows[best_jac][key]["position_mm"],
+                 "orientation_below_jacobian": aug["orientation_deg"] < rows["jacobian_hybrid"][key]["orientation_deg"]
+                 if "jacobian_hybrid" in rows else None}
+            if "non_augmented" in rows:
+                c["position_ratio_to_non_augmented"] = aug["position_mm"] / rows["non_augmented"][key]["position_mm"]
+            if "position_only" in rows:
+                c["position_only_not_worse"] = rows["position_only"][key]["position_mm"] <= aug["position_mm"]
+            checks[key] = c
+    return {"rows": rows, "runs": runs, "checks": checks, "speeds_mm_s": speeds,
+            "seconds": {name: e["seconds"] for name, e in evaluated.items()}}
+
+
+def markdown(tab: dict) -> str:
+    """Table I in the paper's layout, this reproduction beside the paper's numbers."""
+    keys = [str(s) for s in tab["speeds_mm_s"]] + ["average"]
+    head = " | ".join(f"{k} mm/s pos. (mm) | ori. (deg)" if k != "average" else "step average pos. (mm) | ori. (deg)"
+                      for k in keys)
+    lines = [f"| method | {head} |", "| --- |" + " --- |" * (2 * len(keys))]
+    for name in ROW_LABELS:
+        if name not in tab["rows"]:
+            continue
+        r = tab["rows"][name]
+        cells = " | ".join(f"{r[k]['position_mm']:.2f} | {r[k]['orientation_deg']:.1f}" for k in keys)
+        lines.append(f"| {ROW_LABELS[name]} | {cells} |")
+    lines += ["", "The paper's Table I (real robot):", "", f"| method | {head} |", "| --- |" + " --- |" * (2 * len(keys))]
+    for name, vals in PAPER_TABLE1.items():
+        cells = " | ".join(f"{p:.2f} | {'-' if o is None else f'{o:.1f}'}" for p, o in vals)
+        lines.append(f"| {ROW_LABELS[name]} | {cells} |")
+    if tab["checks"]:
+        lines += ["", "| speed | augmented / best Jacobian (pos.) | augmented / non-augmented (pos.) | "
+                  "augmented ori. below Jacobian | pos-only <= augmented |", "| --- | --- | --- | --- | --- |"]
+        for k, c in tab["checks"].items():
+            lines.append(f"| {k} | {c['position_ratio_to_best_jacobian']:.2f} ({c['best_jacobian']}) | "
+                         f"{c.get('position_ratio_to_non_augmented', float('nan')):.2f} | "
+                         f"{c['orientation_below_jacobian']} | {c.get('position_only_not_worse')} |")
+    return "\n".join(lines) + "\n"
+
+
+def plane_coordinates(points_mm: np.ndarray, params: RobotParams = RobotParams()) -> np.ndarray:
+    """(T, 3) mm -> (T, 2) mm in the drawing plane (u horizontal, w up), origin at the home tip."""
+    origin, u, w = trajectories.drawing_plane(params)
+    d = np.asarray(points_mm) - origin
+    return np.stack([d @ u, d @ w], -1)
+
+
+def fig2(evaluated: dict, references: list, speed_mm_s: float = FIG2_SPEED_MM_S,
+         names=("augmented", "jacobian_hybrid")):
+    """Fig. 2: xy tracking of R, O, B, T and the line at one speed: reference and each named controller."""
+    import matplotlib.pyplot as plt
+
+    refs = [r for r in references if r.speed_mm_s == speed_mm_s]
+    fig, axes = plt.subplots(1, len(refs), figsize=(3.0 * len(refs), 3.4))
+    axes = np.atleast_1d(axes)
+    for ax, ref in zip(axes, refs):
+        xy = plane_coordinates(ref.poses[:, :3])
+        ax.plot(xy[:, 0], xy[:, 1], "k--", lw=1.2, label="reference")
+        for name in names:
+            if name not in evaluated:
+                continue
+            run = next(r for r in evaluated[name]["results"] if r.name == ref.name and r.speed_mm_s == speed_mm_s)
+            txy = plane_coordinates(run.tip_mm)
+            ax.plot(txy[:, 0], txy[:, 1], lw=1.0, label=f"{ROW_LABELS.get(name, name)}: {run.position_mm:.1f} mm")
+        ax.set_title(f"{ref.name} at {speed_mm_s:g} mm/s")
+        ax.set_aspect("equal")
+        ax.set_xlabel("u (mm)")
+        ax.legend(fontsize=6, loc="lower center")
+    axes[0].set_ylabel("w (mm)")
+    fig.tight_layout()
+    return fig
+
+
+def write(tab: dict, evaluated: dict, references: list, sweep: dict, training: dict, out_dir="figures") -> dict:
+    """Write figures/table1.{json,md}, figures/fig2_tracking.png and figures/jacobian_sweep.json."""
+    import matplotlib.pyplot as plt
+
+    out = Path(out_dir)
+    report = {**tab, "training": training, "jacobian_sweep_best": sweep["best"],
+              "command": "tdcr-lite reproduce", "policy_configs": {n: {"policy": asdict(p), "train": asdict(t)}
+                                                                  for n, (_, p, t) in SHIPPED.items()}}
+    write_json(out / "table1.json", report)
+    write_json(out / "jacobian_sweep.json", sweep)
+    with atomic_write(out / "table1.md", "w") as f:
+        f.write("# Table I on the synthetic TDCR (`tdcr-lite reproduce`)\n\n" + markdown(tab))
+    fig = fig2(evaluated, references)
+    save_figure(fig, out / "fig2_tracking.png")
+    plt.close(fig)
+    return report
+
+
+def stage(out_dir="figures", params: RobotParams = RobotParams(), log=print) -> dict:
+    """Sweep the baseline, evaluate all controllers on the 15 trajectory-speed pairs, write Table I and Fig. 2."""
+    t0 = time.perf_counter()
+    sweep = sweep_jacobian(params=params)
+    log(f"  Jacobian sweep on {sweep['tuning']['trajectory']}: {time.perf_counter() - t0:.0f} s; best "
+        + ", ".join(f"{m} K={b['gain_per_s']:g} damping {b['damping']:g}" for m, b in sweep["best"].items()))
+    references = trajectories.test_references(params)
+    evaluated = evaluate(controllers(sweep, params), references, params, log=log)
+    training = {name: training_record(path) for name, (path, _, _) in SHIPPED.items()}
+    tab = table(evaluated)
+    report = write(tab, evaluated, references, sweep, training, out_dir)
+    for k, c in tab["checks"].items():
+        log(f"  {k:>7s}: augmented / best Jacobian {c['position_ratio_to_best_jacobian']:.2f}, / non-augmented "
+            f"{c.get('position_ratio_to_non_augmented', float('nan')):.2f}")
+    return report

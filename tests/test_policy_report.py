@@ -1,0 +1,65 @@
+"""Table I and Fig. 2 helpers on tiny, hand-made inputs (headless)."""
+import matplotlib
+
+matplotlib.use("Agg")
+import numpy as np
+import pytest
+
+from tdcr_lite import policy_report, trajectories
+from tdcr_lite.evaluation import TrackingResult, summarise
+
+
+def _run(name, speed, pos, rot, steps=10):
+    tip = np.tile(trajectories.drawing_plane()[0], (steps, 1))
+    return TrackingResult(name, speed, steps, pos, rot, 0.1, tip, np.zeros((steps, 9)))
+
+
+def _evaluated(errors):
+    """errors: {controller: (pos at each speed, rot)} -> the shape `policy_report.evaluate` returns."""
+    out = {}
+    for name, (pos, rot) in errors.items():
+        results = [_run(letter, v, p, rot) for v, p in zip(trajectories.SPEEDS_MM_S, pos) for letter in ("O", "line")]
+        out[name] = {"results": results, "summary": summarise(results), "seconds": 1.0}
+    return out
+
+
+@pytest.fixture
+def evaluated():
+    return _evaluated({"augmented": ((5, 6, 7), 1.0), "non_augmented": ((10, 10, 10), 2.0),
+                       "position_only": ((4, 6, 8), 3.0), "jacobian_hybrid": ((20, 30, 14), 5.0),
+                       "jacobian_feedback": ((25, 12, 40), 4.0)})
+
+
+def test_table_ratios_and_checks(evaluated):
+    tab = policy_report.table(evaluated)
+    c23, c38, c58 = (tab["checks"][str(v)] for v in trajectories.SPEEDS_MM_S)
+    assert c23["best_jacobian"] == "jacobian_hybrid" and c23["position_ratio_to_best_jacobian"] == pytest.approx(0.25)
+    assert c38["best_jacobian"] == "jacobian_feedback" and c38["position_ratio_to_best_jacobian"] == pytest.approx(0.5)
+    assert c58["position_ratio_to_best_jacobian"] == pytest.approx(0.5)
+    assert c38["position_ratio_to_non_augmented"] == pytest.approx(0.6)
+    assert c23["position_only_not_worse"] and c38["position_only_not_worse"] and not c58["position_only_not_worse"]
+    assert all(c["orientation_below_jacobian"] for c in tab["checks"].values())
+    assert tab["rows"]["augmented"]["average"]["position_mm"] == pytest.approx(6.0)
+    assert len(tab["runs"]["augmented"]) == 6
+
+
+def test_markdown_has_every_row_and_the_paper(evaluated):
+    md = policy_report.markdown(policy_report.table(evaluated))
+    for name in evaluated:
+        assert policy_report.ROW_LABELS[name] in md
+    assert "24.46" in md and "14.25" in md  # the paper's hybrid Jacobian and augmented rows
+    assert "| 0.25 (jacobian_hybrid) |" in md
+
+
+def test_fig2_draws_each_test_trajectory_at_one_speed(evaluated):
+    refs = [trajectories.Reference(n, 38.0, np.zeros((5, 6)) + [*trajectories.drawing_plane()[0], 0, 0, 0],
+                                   np.zeros((5, 6))) for n in ("O", "line")]
+    fig = policy_report.fig2(evaluated, refs)
+    assert len(fig.axes) == 2 and [a.get_title() for a in fig.axes] == ["O at 38 mm/s", "line at 38 mm/s"]
+    assert len(fig.axes[0].lines) == 3  # reference, augmented policy, hybrid Jacobian
+
+
+def test_plane_coordinates_of_the_drawing_axes():
+    origin, u, w = trajectories.drawing_plane()
+    xy = policy_report.plane_coordinates(np.stack([origin, origin + 3 * u, origin - 2 * w]))
+    assert np.allclose(xy, [[0, 0], [3, 0], [0, -2]])
