@@ -17,18 +17,8 @@ import numpy as np
 import torch
 
 from .collect import follow_motor_path, minimum_jerk
-from .kinematics import forward_kinematics, xi_from_angles
+from .kinematics import forward_kinematics, home_config, xi_from_angles  # noqa: F401 (home_config: re-exported)
 from .robot import RobotParams, SyntheticTDCR
-
-# The paper-like home configuration (robot-design.md): away from straight, planar and equal-angle singular sets.
-HOME_THETA_RAD = (0.45, 0.30, 0.35)
-HOME_PHI_RAD = (0.0, -math.pi / 3, math.pi / 3)
-
-
-def home_config() -> np.ndarray:
-    """xi (6,) rad of the home pose (tip near (269, -47, 517) mm on the nominal robot)."""
-    return xi_from_angles(HOME_THETA_RAD, HOME_PHI_RAD).numpy()
-
 
 @dataclass
 class HysteresisLoop:

@@ -103,9 +103,9 @@ def _track(args) -> int:
         controller = JacobianController(JacobianConfig(mode=args.mode, gain_per_s=args.gain, damping=args.damping))
     else:
         from . import surrogate
-        from .train_policy import PolicyController, load_policy
+        from .train_policy import load_controller
 
-        controller = PolicyController(load_policy(args.policy)[0], surrogate.load(args.surrogate)[0])
+        controller = load_controller(args.policy, surrogate.load(args.surrogate)[0])
     result = track(controller, ref)
     print(f"{ref.name}: {result.steps} steps, position error {result.position_mm:.2f} mm, orientation error "
           f"{result.orientation_deg:.2f} deg, smoothness {result.smoothness_mm_s:.2f} mm/s per step")

@@ -2,7 +2,11 @@
 stochastic perturbations, many sessions, each with its own drift.
 
 Per session:
-  1. random configuration waypoints xi (bend angle theta_k <= theta_fraction * theta_limit, random plane);
+  1. random configuration waypoints xi: a share `task_fraction` near the working (home) configuration, where the
+     test letters are drawn (xi_home + U(-task_spread, task_spread) per component), the rest anywhere (bend angle
+     theta_k <= theta_fraction * theta_limit, random plane). Uniform 6-D waypoints alone left the letters' region
+     sparse (their configurations were 13-15 mm of motor length from the nearest sample, against 2 mm between
+     neighbouring samples), and a policy trained through the surrogate exploited the model's errors there;
   2. minimum-jerk segments between them, 0.5-4 s each (stretched where the motors could not keep up), with
      occasional holds of 0.5-2 s that expose creep;
   3. mapped to motor lengths through the nominal tendon matrix, l = A_nom xi;
@@ -20,7 +24,7 @@ import numpy as np
 import torch
 
 from .actions import constrain_action
-from .kinematics import N_SECTIONS, N_TENDONS, NominalModel
+from .kinematics import N_SECTIONS, N_TENDONS, NominalModel, home_config
 from .robot import RobotParams, SyntheticTDCR
 
 
@@ -33,6 +37,8 @@ class CollectionConfig:
     seed: int = 0  # seeds the command plans, the session physics and the robot noise
     theta_limit_rad: float = 1.0  # bend-angle limit per section, rad
     theta_fraction: float = 0.8  # waypoints stay below this fraction of the limit
+    task_fraction: float = 0.75  # share of waypoints near the working (home) configuration
+    task_spread_rad: float = 0.25  # those waypoints: xi_home + U(-spread, spread) per component, rad
     segment_s: tuple[float, float] = (0.5, 4.0)  # duration of a move between waypoints, s
     hold_probability: float = 0.25  # chance of a hold after a move
     hold_s: tuple[float, float] = (0.5, 2.0)  # duration of a hold, s
@@ -49,6 +55,8 @@ class CollectionConfig:
             raise ValueError("CollectionConfig: n_sessions >= 1 and duration_s > 0 required")
         if not 0 < self.theta_fraction <= 1:
             raise ValueError("CollectionConfig.theta_fraction must be in (0, 1]")
+        if not 0 <= self.task_fraction <= 1 or self.task_spread_rad < 0:
+            raise ValueError("CollectionConfig: task_fraction in [0, 1] and task_spread_rad >= 0 required")
 
 
 def minimum_jerk(x0: np.ndarray, x1: np.ndarray, n: int) -> np.ndarray:
@@ -65,11 +73,15 @@ def plan_motor_path(cfg: CollectionConfig, nominal: NominalModel, max_speed_mm_s
     a_nom = nominal.tendon_matrix.cpu().numpy()
     pieces, segment_ids = [np.zeros((1, N_TENDONS))], []
     current = np.zeros(2 * N_SECTIONS)
+    home = home_config()
     seg = 0
     while sum(len(p) for p in pieces) < n_steps + 1:
         theta = cfg.theta_fraction * cfg.theta_limit_rad * np.sqrt(rng.uniform(0, 1, N_SECTIONS))
         phi = rng.uniform(0, 2 * math.pi, N_SECTIONS)
         target = np.stack([-theta * np.sin(phi), theta * np.cos(phi)], -1).reshape(-1)
+        near_task = home + rng.uniform(-cfg.task_spread_rad, cfg.task_spread_rad, 2 * N_SECTIONS)
+        if rng.uniform() < cfg.task_fraction:
+            target = near_task
         dl = np.abs(a_nom @ (target - current)).max()
         # Minimum jerk peaks at 1.875 x the mean speed: stretch the move so the motors can keep up.
         duration = max(rng.uniform(*cfg.segment_s), 1.875 * dl / (cfg.speed_margin * max_speed_mm_s))

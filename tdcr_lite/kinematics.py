@@ -23,6 +23,7 @@ and differentiable, with finite values and gradients at exactly zero curvature (
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -171,6 +172,16 @@ def xi_from_angles(theta_rad, phi_rad) -> torch.Tensor:
     theta = torch.as_tensor(theta_rad, dtype=torch.float64)
     phi = torch.as_tensor(phi_rad, dtype=torch.float64)
     return torch.stack((-theta * torch.sin(phi), theta * torch.cos(phi)), -1).flatten(-2)
+
+
+# The paper-like home configuration (robot-design.md): away from straight, planar and equal-angle singular sets.
+HOME_THETA_RAD = (0.45, 0.30, 0.35)
+HOME_PHI_RAD = (0.0, -math.pi / 3, math.pi / 3)
+
+
+def home_config() -> np.ndarray:
+    """xi (6,) rad of the home pose (tip near (269, -47, 517) mm on the nominal robot)."""
+    return xi_from_angles(HOME_THETA_RAD, HOME_PHI_RAD).numpy()
 
 
 def pose_vector(p_mm: torch.Tensor, rot: torch.Tensor) -> torch.Tensor:

@@ -18,7 +18,7 @@ from .evaluation import evaluate_all, summarise, sweep_jacobian
 from .jacobian import JacobianConfig, JacobianController
 from .policy import PolicyConfig
 from .robot import RobotParams
-from .train_policy import PolicyController, PolicyTrainConfig, load_policy, train
+from .train_policy import PolicyTrainConfig, load_controller, load_policy, train
 
 SHIPPED = {  # name -> (checkpoint, policy config, training config)
     "augmented": ("data_sample/policy_augmented.pt", PolicyConfig(), PolicyTrainConfig(augment=True)),
@@ -83,7 +83,7 @@ def controllers(sweep: dict, params: RobotParams = RobotParams(), names=None) ->
     model = None
     for name in names or SHIPPED:
         model = model or surrogate.load(surrogate_report.SURROGATE_PATH)[0]
-        out[name] = PolicyController(load_policy(SHIPPED[name][0])[0], model)
+        out[name] = load_controller(SHIPPED[name][0], model)
     for mode, best in sweep["best"].items():
         cfg = JacobianConfig(mode=mode, gain_per_s=best["gain_per_s"], damping=best["damping"])
         out[f"jacobian_{mode}"] = JacobianController(cfg, params)

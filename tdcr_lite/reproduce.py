@@ -8,6 +8,7 @@ Jacobian baseline on the robot (`policy_report`); with `retrain=True` the polici
 from __future__ import annotations
 
 import time
+from dataclasses import asdict
 from pathlib import Path
 
 import matplotlib
@@ -164,11 +165,88 @@ def reproduce(data_path=DEFAULT_DATA, out_dir="figures", retrain: bool = False, 
     training = train_shipped_surrogates(data_path, log=log) if retrain else None
     surrogate = surrogate_stage(data_path, out_dir, log=log)
     log(f"wrote {out_dir}/surrogate_horizon.json, .md and figures in {time.perf_counter() - t0:.0f} s")
-    from . import policy_report
+    from . import policy_report, sweeps
 
     if retrain:
-        training = {"surrogates": training, "policies": policy_report.train_shipped(data_path, log=log)}
+        training = {"surrogates": training, "policies": policy_report.train_shipped(data_path, log=log),
+                    "sweeps": sweeps.train_sweeps(data_path, log=log)}
     log("Table I: the shipped policies and the swept Jacobian baseline on the 15 trajectory-speed pairs")
     table1 = policy_report.stage(out_dir, log=log)
     log(f"wrote {out_dir}/table1.json, table1.md, fig2_tracking.png in {time.perf_counter() - t0:.0f} s")
-    return {"dataset": check, "calibration": report, "surrogate": surrogate, "training": training, "table1": table1}
+    log("Fig. 3-5: the N_p and N_r sweep policies and the shipped ones, on the robot and on the surrogate")
+    shipped = {name: path for name, (path, _, _) in policy_report.SHIPPED.items()}
+    sweep = sweeps.stage(out_dir, shipped=shipped, log=log)
+    fig1_figures(out_dir)
+    results = {"dataset": check, "calibration": report, "surrogate": surrogate, "training": training,
+               "table1": table1, "sweeps": sweep}
+    write_results(results, out_dir, time.perf_counter() - t0, retrain)
+    log(f"wrote {out_dir}/fig3-5, fig1_*.png and results.json in {time.perf_counter() - t0:.0f} s")
+    return results
+
+
+def fig1_figures(out_dir="figures", params: RobotParams = RobotParams()) -> None:
+    """Fig. 1 counterparts: the synthetic robot drawn at home and the training pipeline as a diagram."""
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    nominal = params.nominal_model()
+    fig = plots.robot_3d(np.stack([calibration.home_config()]), nominal.lengths_mm.numpy(), labels=["home"],
+                         workspace_mm=calibration.workspace_points(params, n=2000))
+    save_figure(fig, Path(out_dir) / "fig1_robot.png")
+    plt.close(fig)
+    fig = plots.pipeline_diagram()
+    save_figure(fig, Path(out_dir) / "fig1_pipeline.png")
+    plt.close(fig)
+
+
+def code_version() -> str:
+    """The package version and, when run from a git checkout, its commit (no network: a local git call)."""
+    import subprocess
+
+    try:
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                                cwd=Path(__file__).resolve().parent, timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        commit = ""
+    return f"{__version__}+{commit}" if commit else __version__
+
+
+def write_results(results: dict, out_dir, seconds: float, retrain: bool) -> dict:
+    """figures/results.json: every number of the run, with the seeds, configurations and code version."""
+    from . import policy_report, sweeps
+    from .evaluation import EVAL_SEED, TUNING
+
+    def numbers(x):  # drop the per-run arrays; keep what JSON can hold
+        if isinstance(x, dict):
+            return {str(k): numbers(v) for k, v in x.items() if k not in ("results",)}
+        if isinstance(x, (list, tuple)):
+            return [numbers(v) for v in x]
+        if isinstance(x, (np.floating, np.integer)):
+            return x.item()
+        if isinstance(x, np.ndarray):
+            return x.tolist() if x.size <= 64 else f"array {x.shape}"
+        return x if isinstance(x, (int, float, str, bool, type(None))) else str(x)
+
+    table1, sweep = results["table1"], results["sweeps"]
+    out = {
+        "command": "tdcr-lite reproduce" + (" --retrain" if retrain else ""),
+        "code_version": code_version(),
+        "seconds": seconds,
+        "seeds": {"dataset": SAMPLE_CONFIG.seed, "evaluation_robot": EVAL_SEED,
+                  "policy_training": {n: t.seed for n, (_, _, t) in policy_report.SHIPPED.items()}},
+        "configs": {"dataset": asdict(SAMPLE_CONFIG), "robot": RobotParams().to_dict(),
+                    "policies": table1["policy_configs"], "jacobian_tuning": list(TUNING),
+                    "sweeps": {"n_p": list(sweeps.N_P_VALUES), "n_r": list(sweeps.N_R_VALUES),
+                               "iterations": sweeps.SWEEP_ITERATIONS}},
+        "dataset": results["dataset"],
+        "calibration": results["calibration"]["numbers"],
+        "surrogate": results["surrogate"]["summary"],
+        "table1": {"rows": table1["rows"], "checks": table1["checks"], "training": table1["training"],
+                   "evaluation_seconds": table1["seconds"]},
+        "fig3": sweep.get("fig3"), "fig4_n_r_mm": sweep["n_r_curve_mm"], "fig5_n_p_mm": sweep["n_p_curve_mm"],
+        "np50_over_worst_np_ge150": sweep.get("np50_over_worst_np_ge150"),
+        "training": results["training"],
+    }
+    out = numbers(out)
+    write_json(Path(out_dir) / "results.json", out)
+    return out

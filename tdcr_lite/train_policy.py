@@ -166,35 +166,66 @@ def train(dataset: data.Dataset, surrogate: Surrogate, policy_config: PolicyConf
     return best_policy, history
 
 
+def load_controller(policy_path, surrogate: Surrogate, device="cpu") -> "PolicyController":
+    """A policy checkpoint deployed with the state-estimator warm-up it was trained with (its N_i)."""
+    policy, payload = load_policy(policy_path, device)
+    warmup = payload["meta"].get("configs", {}).get("train", {}).get("warmup_steps", PolicyTrainConfig.warmup_steps)
+    return PolicyController(policy, surrogate, warmup_steps=warmup)
+
+
 class PolicyController:
     """The trained policy on the robot, with the surrogate as its state estimator (no gradient, eval mode).
 
-    act(obs (1, 24), reference (T, 6), t): first updates h with the previous (o_{t-1}, a_{t-1}) pair, then acts on
-    (o_t, h_t, a_{t-1}, r_t) with r_t = reference[t .. t + N_r - 1] (the end of the reference repeated)."""
+    act(obs (1, 24), reference (T, 6), t): estimates h_t from the robot's real (o, a) pairs, then acts on
+    (o_t, h_t, a_{t-1}, r_t) with r_t = reference[t .. t + N_r - 1] (the end of the reference repeated).
 
-    def __init__(self, policy: Policy, surrogate: Surrogate):
+    h_t is re-warmed at every step from h = 0 over the last N_i - 1 real pairs, exactly the warm-up the policy saw
+    in training (`bptt.warm_start`). `warmup_steps=None` runs one filter from the start of the run instead: cheaper,
+    but over a long run its state drifts outside what training covered (on the robot the augmented policy's
+    error on O at 23 mm/s rose from 15 to 54 mm).
+    """
+
+    def __init__(self, policy: Policy, surrogate: Surrogate, warmup_steps: int | None = 50):
+        if warmup_steps is not None and warmup_steps < 2:
+            raise ValueError(f"warmup_steps: expected None or >= 2 (N_i), got {warmup_steps}")
         self.policy, self.surrogate = policy.eval(), bptt.frozen(surrogate)
+        self.warmup_steps = warmup_steps
         self.reset()
 
     def reset(self) -> None:
-        self.h = None
+        self.h = None  # the running filter's state (warmup_steps=None)
+        self.chains = None  # (n, B, L, H): chain k has filtered the last k + 1 real pairs from h = 0
         self.prev = None  # (o_{t-1}, a_{t-1})
+
+    def _state(self, batch: int) -> torch.Tensor:
+        if self.warmup_steps is None:
+            if self.h is None:
+                self.h = self.surrogate.initial_state(batch)
+            if self.prev is not None:
+                self.h = self.surrogate.core(self.h, *self.prev)
+            return self.h
+        if self.prev is None:
+            return self.surrogate.initial_state(batch)
+        # One batched step advances every staggered chain: the same result as re-filtering the window from zero
+        # at every step, at the cost of one surrogate call.
+        zero = self.surrogate.initial_state(batch)[None]
+        chains = zero if self.chains is None else torch.cat([zero, self.chains[: self.warmup_steps - 2]])
+        n = chains.shape[0]
+        o, a = (x[None].expand(n, *x.shape).reshape(n * batch, -1) for x in self.prev)
+        self.chains = self.surrogate.core(chains.reshape(n * batch, *chains.shape[2:]), o, a).reshape(chains.shape)
+        return self.chains[-1]
 
     @torch.no_grad()
     def act(self, obs: torch.Tensor, reference: torch.Tensor, t: int) -> torch.Tensor:
         dtype = self.surrogate.obs_mean.dtype
         obs = obs.to(dtype)
-        if self.h is None:
-            self.h = self.surrogate.initial_state(obs.shape[0])
-            a_prev = torch.zeros(obs.shape[0], 9, dtype=dtype)
-        else:
-            o_prev, a_prev = self.prev
-            self.h = self.surrogate.core(self.h, o_prev, a_prev)
+        h = self._state(obs.shape[0])
+        a_prev = torch.zeros(obs.shape[0], 9, dtype=dtype) if self.prev is None else self.prev[1]
         n_r = self.policy.config.lookahead
         idx = torch.clamp(torch.arange(t, t + n_r), max=len(reference) - 1)
         ref = reference[idx].to(dtype)[None]
         if self.policy.config.position_only:
             ref = ref[..., :3]
-        a = self.policy.act(obs, self.h[:, -1], a_prev, ref)
+        a = self.policy.act(obs, h[:, -1], a_prev, ref)
         self.prev = (obs, a)
         return a

@@ -160,3 +160,24 @@ def test_normalisation_uses_the_training_split_only(tiny):
     back = data.Normalization.from_dict(json.loads(json.dumps(norm.to_dict())))
     np.testing.assert_array_equal(back.delta_std, norm.delta_std)
     assert (norm.obs_std > 0).all() and back.sessions == [0, 1]
+
+
+def test_task_waypoints_concentrate_data_near_the_working_configuration():
+    import torch
+
+    from tdcr_lite.collect import plan_motor_path
+    from tdcr_lite.kinematics import home_config
+    from tdcr_lite.robot import RobotParams
+
+    params = RobotParams()
+    nominal = params.nominal_model()
+    home_l = nominal.motors(torch.as_tensor(home_config())).numpy()
+    plan = lambda cfg: plan_motor_path(cfg, nominal, params.max_motor_speed_mm_s, params.dt_s,  # noqa: E731
+                                       np.random.default_rng(0))[0]
+    only_home = plan(CollectionConfig(duration_s=20.0, task_fraction=1.0, task_spread_rad=0.0))
+    first_arrival = np.argmax(np.abs(only_home - home_l).max(1) < 1e-9)
+    assert first_arrival > 0 and np.abs(only_home[first_arrival:] - home_l).max() < 1e-9
+    near = lambda path: (np.linalg.norm(path - home_l, axis=1) < 20.0).mean()  # noqa: E731  share within 20 mm
+    assert near(plan(CollectionConfig(duration_s=60.0))) > 2 * near(plan(CollectionConfig(duration_s=60.0, task_fraction=0.0)))
+    with pytest.raises(ValueError, match="task_fraction"):
+        CollectionConfig(task_fraction=1.5)

@@ -83,3 +83,18 @@ def test_surrogate_as_plant_follows_its_own_predictions(tiny, sur):
     assert np.allclose(model_run.tip_mm, model_run.tip_mm[0], atol=1e-4)
     robot_run = track(JacobianController(), ref, settle_s=0.5)
     assert np.ptp(robot_run.tip_mm, axis=0).max() > 50.0 and model_run.position_mm > robot_run.position_mm
+
+
+def test_deployed_state_is_the_training_warm_up_over_the_last_real_steps(tiny, sur):
+    """h_t on the robot = the surrogate filtered from zero over the last N_i - 1 real (o, a) pairs (bptt.warm_start)."""
+    policy = Policy(PCFG, data.normalization(tiny, [0, 1]))
+    ctrl = PolicyController(policy, sur, warmup_steps=4)
+    obs = torch.as_tensor(tiny.obs[:8])
+    ref = torch.zeros(10, 6)
+    actions = [ctrl.act(obs[k:k + 1], ref, 0) for k in range(7)]
+    h = ctrl._state(1)  # the state for o_7, from pairs 4..6
+    pairs_o, pairs_a = obs[4:7][None], torch.cat(actions[4:7])[None]
+    assert torch.allclose(h, sur.filter(pairs_o, pairs_a), atol=1e-6)
+    assert not torch.allclose(h, sur.filter(obs[:7][None], torch.cat(actions)[None]), atol=1e-4)
+    with pytest.raises(ValueError, match="warmup_steps"):
+        PolicyController(policy, sur, warmup_steps=1)

@@ -1,0 +1,177 @@
+"""Fig. 3-5: the rollout horizon N_p, the look-ahead N_r, and how well the surrogate predicts robot errors.
+
+Fig. 4 and Fig. 5 train one policy per N_r or N_p value (the shipped augmented configuration otherwise, with a
+shorter training budget) and measure each on the robot. Fig. 3 takes every policy at hand (the sweeps and the
+shipped ones) and compares its error measured with the surrogate as the plant (`evaluation.track_on_surrogate`)
+against its error on the robot (`evaluation.track`): if the model ranks policies the way the robot does, it can
+be used to select them offline.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from . import data, surrogate_report, trajectories
+from .evaluation import track, track_on_surrogate
+from .policy import PolicyConfig
+from .train_policy import PolicyTrainConfig, load_controller, train
+
+SWEEP_DIR = Path("data_sample") / "sweeps"
+N_P_VALUES = (50, 100, 150, 200, 250)  # Fig. 5
+N_R_VALUES = (1, 10, 25, 50, 75)  # Fig. 4
+SWEEP_ITERATIONS = 300  # per sweep policy (the shipped policies: PolicyTrainConfig().iterations)
+SWEEP_LETTERS = trajectories.LETTERS  # evaluated at one speed
+SWEEP_SPEED_MM_S = 38.0
+BASE_N_P = PolicyTrainConfig().horizon_steps
+BASE_N_R = PolicyConfig().lookahead
+
+
+def sweep_configs() -> dict:
+    """{name: (checkpoint path, PolicyConfig, PolicyTrainConfig)} for every sweep policy."""
+    out = {}
+    base_t = PolicyTrainConfig(iterations=SWEEP_ITERATIONS, augment=True)
+    for n_p in N_P_VALUES:
+        out[f"np{n_p}"] = (SWEEP_DIR / f"policy_np{n_p}.pt", PolicyConfig(), replace(base_t, horizon_steps=n_p))
+    for n_r in N_R_VALUES:
+        if n_r == BASE_N_R and f"np{BASE_N_P}" in out:
+            continue  # the same configuration as the N_p sweep's base point
+        out[f"nr{n_r}"] = (SWEEP_DIR / f"policy_nr{n_r}.pt", PolicyConfig(lookahead=n_r), base_t)
+    return out
+
+
+def point_name(axis: str, value: int) -> str:
+    """The sweep policy behind one point of Fig. 4 ('nr') or Fig. 5 ('np')."""
+    if axis == "nr" and value == BASE_N_R:
+        return f"np{BASE_N_P}"
+    return f"{axis}{value}"
+
+
+def train_sweeps(data_path="data_sample/tdcr_sample.npz", names=None, progress: bool = True, log=print) -> dict:
+    """Train (or resume) the sweep policies through the shipped surrogate; {name: seconds}."""
+    from . import surrogate
+
+    dataset = data.load(data_path)
+    model, _ = surrogate.load(surrogate_report.SURROGATE_PATH)
+    seconds = {}
+    for name, (path, pcfg, tcfg) in sweep_configs().items():
+        if names is not None and name not in names:
+            continue
+        _, history = train(dataset, model, replace(pcfg, state_dim=model.config.hidden), tcfg, path,
+                           progress=progress, log=log)
+        seconds[name] = history["seconds"]
+        log(f"trained {path} in {history['seconds']:.0f} s")
+    return seconds
+
+
+def evaluate_policies(paths: dict, references: list | None = None, log=print) -> dict:
+    """Each policy on the robot and on the surrogate along the same references.
+
+    Returns {name: {'robot_mm': [...], 'surrogate_mm': [...], 'trajectories': [...], 'robot_mean_mm',
+    'surrogate_mean_mm', 'seconds'}} (position errors, mm)."""
+    from . import surrogate
+
+    model, _ = surrogate.load(surrogate_report.SURROGATE_PATH)
+    references = references or [trajectories.letter(n, SWEEP_SPEED_MM_S) for n in SWEEP_LETTERS]
+    out = {}
+    for name, path in paths.items():
+        t0 = time.perf_counter()
+        ctrl = load_controller(path, model)
+        robot = [track(ctrl, ref).position_mm for ref in references]
+        model_err = [track_on_surrogate(ctrl, ref, model).position_mm for ref in references]
+        out[name] = {"trajectories": [f"{r.name}@{r.speed_mm_s:g}" for r in references], "robot_mm": robot,
+                     "surrogate_mm": model_err, "robot_mean_mm": float(np.mean(robot)),
+                     "surrogate_mean_mm": float(np.mean(model_err)), "seconds": time.perf_counter() - t0}
+        log(f"  {name:16s} robot {out[name]['robot_mean_mm']:6.1f} mm, surrogate {out[name]['surrogate_mean_mm']:6.1f} mm")
+    return out
+
+
+def correlation(evaluated: dict) -> dict:
+    """Fig. 3 numbers: least-squares line robot = slope * surrogate + intercept over the policies, and Pearson r."""
+    x = np.array([e["surrogate_mean_mm"] for e in evaluated.values()])
+    y = np.array([e["robot_mean_mm"] for e in evaluated.values()])
+    if len(x) < 3:
+        raise ValueError(f"correlation: need at least 3 policies, got {len(x)}")
+    slope, intercept = np.polyfit(x, y, 1)
+    return {"slope": float(slope), "intercept_mm": float(intercept), "pearson_r": float(np.corrcoef(x, y)[0, 1]),
+            "n_policies": len(x)}
+
+
+def curve(evaluated: dict, axis: str, values) -> dict:
+    """Fig. 4 ('nr') or Fig. 5 ('np') numbers: {value: mean robot position error, mm} for the values at hand."""
+    return {int(v): evaluated[point_name(axis, v)]["robot_mean_mm"] for v in values
+            if point_name(axis, v) in evaluated}
+
+
+def fig3(evaluated: dict, fit: dict):
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(4.5, 4.2))
+    x = np.array([e["surrogate_mean_mm"] for e in evaluated.values()])
+    y = np.array([e["robot_mean_mm"] for e in evaluated.values()])
+    ax.scatter(x, y, c="C0")
+    for name, xi, yi in zip(evaluated, x, y):
+        ax.annotate(name, (xi, yi), fontsize=6, xytext=(3, 3), textcoords="offset points")
+    grid = np.linspace(0, max(x.max(), 1.0) * 1.1, 10)
+    ax.plot(grid, fit["slope"] * grid + fit["intercept_mm"], "k--",
+            label=f"slope {fit['slope']:.2f}, r = {fit['pearson_r']:.2f}")
+    ax.set_xlabel("error with the surrogate as plant (mm)")
+    ax.set_ylabel("error on the robot (mm)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def fig_curve(points: dict, xlabel: str, title: str):
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(4.5, 3.4))
+    ks = sorted(points)
+    ax.plot(ks, [points[k] for k in ks], "o-")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(f"robot position error at {SWEEP_SPEED_MM_S:g} mm/s (mm)")
+    ax.set_title(title, fontsize=9)
+    ax.set_ylim(bottom=0)
+    fig.tight_layout()
+    return fig
+
+
+def stage(out_dir="figures", shipped: dict | None = None, log=print) -> dict:
+    """Evaluate the sweep policies (and the shipped ones, for Fig. 3); write figures/fig3-5 and sweeps.json."""
+    import matplotlib.pyplot as plt
+
+    from .atomic import save_figure, write_json
+
+    out = Path(out_dir)
+    paths = {name: path for name, (path, _, _) in sweep_configs().items() if Path(path).exists()}
+    missing = sorted(set(sweep_configs()) - set(paths))
+    if missing:
+        log(f"  sweep policies missing ({', '.join(missing)}): train them with `tdcr-lite reproduce --retrain`")
+    paths.update(shipped or {})
+    evaluated = evaluate_policies(paths, log=log)
+    report = {"evaluated": evaluated, "n_p_curve_mm": curve(evaluated, "np", N_P_VALUES),
+              "n_r_curve_mm": curve(evaluated, "nr", N_R_VALUES), "speed_mm_s": SWEEP_SPEED_MM_S,
+              "letters": list(SWEEP_LETTERS), "iterations_per_sweep_policy": SWEEP_ITERATIONS}
+    figures = {}
+    if len(evaluated) >= 3:
+        report["fig3"] = correlation(evaluated)
+        figures["fig3_surrogate_vs_robot.png"] = fig3(evaluated, report["fig3"])
+    if report["n_r_curve_mm"]:
+        figures["fig4_lookahead.png"] = fig_curve(report["n_r_curve_mm"], "look-ahead N_r (steps)",
+                                                  f"Fig. 4: error vs N_r (N_p = {BASE_N_P})")
+    if report["n_p_curve_mm"]:
+        figures["fig5_horizon.png"] = fig_curve(report["n_p_curve_mm"], "rollout horizon N_p (steps)",
+                                                f"Fig. 5: error vs N_p (N_r = {BASE_N_R})")
+    for name, fig in figures.items():
+        save_figure(fig, out / name)
+        plt.close(fig)
+    np_curve = report["n_p_curve_mm"]
+    if 50 in np_curve and any(k >= 150 for k in np_curve):
+        report["np50_over_worst_np_ge150"] = np_curve[50] / max(v for k, v in np_curve.items() if k >= 150)
+    write_json(out / "sweeps.json", report)
+    if "fig3" in report:
+        log(f"  Fig. 3: slope {report['fig3']['slope']:.2f}, Pearson r {report['fig3']['pearson_r']:.2f} over "
+            f"{report['fig3']['n_policies']} policies")
+    return report

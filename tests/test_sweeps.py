@@ -1,0 +1,46 @@
+"""Fig. 3-5 helpers on hand-made numbers (headless)."""
+import matplotlib
+
+matplotlib.use("Agg")
+import numpy as np
+import pytest
+
+from tdcr_lite import sweeps
+
+
+def _ev(pairs):
+    return {name: {"surrogate_mean_mm": s, "robot_mean_mm": r} for name, (s, r) in pairs.items()}
+
+
+def test_correlation_recovers_a_known_line():
+    ev = _ev({f"p{k}": (s, 0.45 * s + 3.0) for k, s in enumerate([5.0, 10.0, 20.0, 40.0])})
+    fit = sweeps.correlation(ev)
+    assert fit["slope"] == pytest.approx(0.45) and fit["intercept_mm"] == pytest.approx(3.0)
+    assert fit["pearson_r"] == pytest.approx(1.0) and fit["n_policies"] == 4
+    noisy = _ev({"a": (1.0, 5.0), "b": (2.0, 1.0), "c": (3.0, 4.0), "d": (4.0, 2.0)})
+    assert abs(sweeps.correlation(noisy)["pearson_r"]) < 0.5
+    with pytest.raises(ValueError, match="at least 3"):
+        sweeps.correlation(_ev({"a": (1.0, 1.0), "b": (2.0, 2.0)}))
+
+
+def test_sweep_configs_share_the_base_point_and_vary_one_thing():
+    cfgs = sweeps.sweep_configs()
+    assert {f"np{v}" for v in sweeps.N_P_VALUES} <= set(cfgs)
+    assert f"nr{sweeps.BASE_N_R}" not in cfgs  # the N_p sweep's base point serves both figures
+    for v in sweeps.N_P_VALUES:
+        _, p, t = cfgs[f"np{v}"]
+        assert t.horizon_steps == v and p.lookahead == sweeps.BASE_N_R and t.augment
+    for v in sweeps.N_R_VALUES:
+        _, p, t = cfgs[sweeps.point_name("nr", v)]
+        assert p.lookahead == v and t.horizon_steps == sweeps.BASE_N_P
+    ev = {name: {"robot_mean_mm": float(k)} for k, name in enumerate(cfgs)}
+    nr = sweeps.curve(ev, "nr", sweeps.N_R_VALUES)
+    assert sorted(nr) == sorted(sweeps.N_R_VALUES) and nr[sweeps.BASE_N_R] == ev[f"np{sweeps.BASE_N_P}"]["robot_mean_mm"]
+
+
+def test_figures_draw_headless():
+    ev = _ev({"a": (5.0, 4.0), "b": (10.0, 8.0), "c": (20.0, 11.0)})
+    fig = sweeps.fig3(ev, sweeps.correlation(ev))
+    assert len(fig.axes[0].collections) == 1 and "slope" in fig.axes[0].get_legend().get_texts()[0].get_text()
+    fig = sweeps.fig_curve({50: 30.0, 100: 12.0, 250: 10.0}, "N_p", "t")
+    assert np.allclose(fig.axes[0].lines[0].get_ydata(), [30.0, 12.0, 10.0])
