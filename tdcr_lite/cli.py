@@ -5,6 +5,7 @@
   calibrate         measure the robot's calibration figures into figures/
   train-surrogate   train (or resume training) the dynamics surrogate of eq. (1), or the memoryless MLP
   train-policy      train (or resume training) the shipped tracking policies through the surrogate (eq. 7-11)
+  tune-policy       the documented choice of the action weight alpha on the tuning figure eight
   jacobian-sweep    the gain / damping sweep of the Jacobian baseline on its tuning trajectory
   track             run a controller on the robot along a letter or a user reference (.npy / .csv)
   info              describe a dataset file
@@ -63,9 +64,22 @@ def _train_policy(args) -> int:
     from .policy_report import SHIPPED, train_shipped
 
     names = list(SHIPPED) if args.name == "all" else [args.name]
-    for name, r in train_shipped(args.data, names, iterations=args.iterations).items():
+    if args.out and len(names) != 1:
+        raise SystemExit("train-policy: --out needs one --name")
+    records = train_shipped(args.data, names, iterations=args.iterations, action_weight=args.action_weight,
+                            out=args.out)
+    for name, r in records.items():
         print(f"wrote {r['path']}: {r['iterations']} iterations in {r['seconds']:.0f} s, best validation at "
               f"iteration {r['best_iteration']}")
+    return 0
+
+
+def _tune_policy(args) -> int:
+    from .policy_report import tune_action_weight
+
+    report = tune_action_weight(data_path=args.data, out_dir=args.out)
+    print(f"best alpha {report['best_action_weight']:.5f} (shipped: {report['shipped_action_weight']:.5f}); "
+          f"wrote {args.out}/action_weight_tuning.json")
     return 0
 
 
@@ -155,7 +169,14 @@ def main(argv=None) -> int:
                    help="which shipped policy (default: all three)")
     p.add_argument("--data", default="data_sample/tdcr_sample.npz", help="dataset file (.npz)")
     p.add_argument("--iterations", type=int, default=None, help="override the number of iterations")
+    p.add_argument("--action-weight", type=float, default=None, help="override alpha of eq. (9), 1/(mm/s)^2")
+    p.add_argument("--out", default=None, help="write here instead of the shipped checkpoint (one --name)")
     p.set_defaults(run=_train_policy)
+
+    p = sub.add_parser("tune-policy", help="choose alpha of eq. (9) on the tuning trajectory (resumes)")
+    p.add_argument("--data", default="data_sample/tdcr_sample.npz", help="dataset file (.npz)")
+    p.add_argument("--out", default="figures", help="output folder")
+    p.set_defaults(run=_tune_policy)
 
     p = sub.add_parser("make-data", help="collect a dataset on the synthetic robot")
     p.add_argument("--out", default="data_sample/tdcr_sample.npz", help="output file (.npz)")

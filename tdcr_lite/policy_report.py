@@ -20,11 +20,16 @@ from .policy import PolicyConfig
 from .robot import RobotParams
 from .train_policy import PolicyTrainConfig, load_controller, load_policy, train
 
+# alpha of eq. (9), 1/(mm/s)^2, for the shipped policies: chosen like the Jacobian's gain, on the tuning figure
+# eight (never a test letter), among policies trained with the authors' 10/9 and smaller values (README, Table I).
+SHIPPED_ACTION_WEIGHT = 0.1111  # the authors 10/9, divided by 10
 SHIPPED = {  # name -> (checkpoint, policy config, training config)
-    "augmented": ("data_sample/policy_augmented.pt", PolicyConfig(), PolicyTrainConfig(augment=True)),
-    "non_augmented": ("data_sample/policy_non_augmented.pt", PolicyConfig(), PolicyTrainConfig(augment=False)),
+    "augmented": ("data_sample/policy_augmented.pt", PolicyConfig(),
+                  PolicyTrainConfig(augment=True, action_weight=SHIPPED_ACTION_WEIGHT)),
+    "non_augmented": ("data_sample/policy_non_augmented.pt", PolicyConfig(),
+                      PolicyTrainConfig(augment=False, action_weight=SHIPPED_ACTION_WEIGHT)),
     "position_only": ("data_sample/policy_position_only.pt", PolicyConfig(position_only=True),
-                      PolicyTrainConfig(augment=True)),
+                      PolicyTrainConfig(augment=True, action_weight=SHIPPED_ACTION_WEIGHT)),
 }
 ROW_LABELS = {
     "augmented": "Ours (w/ augmentation)",
@@ -48,8 +53,9 @@ DEFAULT_DATA = Path("data_sample") / "tdcr_sample.npz"
 
 
 def train_shipped(data_path=DEFAULT_DATA, names=None, iterations: int | None = None, progress: bool = True,
-                  log=print) -> dict:
-    """Train (or resume) the shipped policies through the shipped surrogate; {name: training record}."""
+                  log=print, action_weight: float | None = None, out=None) -> dict:
+    """Train (or resume) the shipped policies through the shipped surrogate; {name: training record}.
+    iterations / action_weight override the shipped configuration, out the checkpoint path (one name)."""
     from . import surrogate
 
     dataset = data.load(data_path)
@@ -57,8 +63,11 @@ def train_shipped(data_path=DEFAULT_DATA, names=None, iterations: int | None = N
     records = {}
     for name in names or SHIPPED:
         path, pcfg, tcfg = SHIPPED[name]
+        path = out or path
         if iterations is not None:
             tcfg = replace(tcfg, iterations=iterations)
+        if action_weight is not None:
+            tcfg = replace(tcfg, action_weight=action_weight)
         _, history = train(dataset, model, replace(pcfg, state_dim=model.config.hidden), tcfg, path,
                            progress=progress, log=log)
         records[name] = training_record(path)
@@ -222,4 +231,40 @@ def stage(out_dir="figures", params: RobotParams = RobotParams(), log=print) -> 
     for k, c in tab["checks"].items():
         log(f"  {k:>7s}: augmented / best Jacobian {c['position_ratio_to_best_jacobian']:.2f}, / non-augmented "
             f"{c.get('position_ratio_to_non_augmented', float('nan')):.2f}")
+    return report
+
+
+TUNING_DIR = Path("data_sample") / "tuning"
+ACTION_WEIGHTS = (10.0 / 9, 0.4, 0.1111, 0.04, 0.01111)  # candidates for alpha, 1/(mm/s)^2; the first is the authors'
+
+
+def tune_action_weight(weights=ACTION_WEIGHTS, data_path=DEFAULT_DATA, out_dir="figures", tuning_dir=TUNING_DIR,
+                       progress: bool = True, log=print) -> dict:
+    """The documented choice of alpha: one augmented policy per value (the shipped configuration otherwise),
+    each tracking the tuning figure eight (the Jacobian's tuning trajectory, not a test letter) at the three
+    speeds on the robot; the lowest step-weighted position error wins. Resumable; writes
+    figures/action_weight_tuning.json."""
+    from . import surrogate
+    from .atomic import write_json
+    from .evaluation import TUNING, summarise, track
+
+    dataset = data.load(data_path)
+    model, _ = surrogate.load(surrogate_report.SURROGATE_PATH)
+    _, pcfg, tcfg = SHIPPED["augmented"]
+    refs = [trajectories.letter(TUNING[0], v) for v in trajectories.SPEEDS_MM_S]
+    rows = []
+    for w in weights:
+        path = Path(tuning_dir) / f"policy_alpha_{w:.5f}.pt"
+        train(dataset, model, replace(pcfg, state_dim=model.config.hidden), replace(tcfg, action_weight=w), path,
+              progress=progress, log=log)
+        ctrl = load_controller(path, model)
+        summary = summarise([track(ctrl, r) for r in refs])
+        rows.append({"action_weight": w, "checkpoint": str(path),
+                     **{str(k): v for k, v in summary.items()}})
+        log(f"  alpha {w:.5f}: {summary['average']['position_mm']:.2f} mm, {summary['average']['orientation_deg']:.2f} deg")
+    best = min(rows, key=lambda r: r["average"]["position_mm"])
+    report = {"rows": rows, "best_action_weight": best["action_weight"], "shipped_action_weight": SHIPPED_ACTION_WEIGHT,
+              "tuning_trajectory": TUNING[0], "speeds_mm_s": list(trajectories.SPEEDS_MM_S),
+              "command": "tdcr-lite tune-policy"}
+    write_json(Path(out_dir) / "action_weight_tuning.json", report)
     return report

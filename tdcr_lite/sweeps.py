@@ -17,6 +17,7 @@ import numpy as np
 from . import data, surrogate_report, trajectories
 from .evaluation import track, track_on_surrogate
 from .policy import PolicyConfig
+from .policy_report import SHIPPED
 from .train_policy import PolicyTrainConfig, load_controller, train
 
 SWEEP_DIR = Path("data_sample") / "sweeps"
@@ -32,7 +33,7 @@ BASE_N_R = PolicyConfig().lookahead
 def sweep_configs() -> dict:
     """{name: (checkpoint path, PolicyConfig, PolicyTrainConfig)} for every sweep policy."""
     out = {}
-    base_t = PolicyTrainConfig(iterations=SWEEP_ITERATIONS, augment=True)
+    base_t = replace(SHIPPED["augmented"][2], iterations=SWEEP_ITERATIONS)
     for n_p in N_P_VALUES:
         out[f"np{n_p}"] = (SWEEP_DIR / f"policy_np{n_p}.pt", PolicyConfig(), replace(base_t, horizon_steps=n_p))
     for n_r in N_R_VALUES:

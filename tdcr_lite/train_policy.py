@@ -48,7 +48,7 @@ class PolicyTrainConfig:
     split_seed: int = 0
     position_weight: float = 0.001 / 3  # eq. (9), 1/mm^2
     rotation_weight: float = 40.0 / 3  # eq. (9), 1/rad^2
-    action_weight: float = 10.0 / 9  # alpha, 1/(mm/s)^2
+    action_weight: float = 10.0 / 9  # alpha, 1/(mm/s)^2: the authors' (shipped: policy_report.SHIPPED_ACTION_WEIGHT)
     discount: float = 1.0  # lambda
 
     def weights(self) -> bptt.CostWeights:

@@ -1,0 +1,57 @@
+"""The stored figure data (figures/*.json, written by `tdcr-lite reproduce`) regenerate from the shipped inputs."""
+import json
+from pathlib import Path
+
+import pytest
+
+from tdcr_lite import policy_report, surrogate, sweeps, trajectories
+from tdcr_lite.evaluation import track, track_on_surrogate
+from tdcr_lite.jacobian import JacobianConfig, JacobianController
+from tdcr_lite.train_policy import load_controller
+
+ROOT = Path(__file__).resolve().parents[1]
+FIG = ROOT / "figures"
+
+
+@pytest.fixture(scope="module")
+def model():
+    return surrogate.load(ROOT / "data_sample" / "surrogate_tiny.pt")[0]
+
+
+def _stored_run(table, name, trajectory, speed):
+    return next(r for r in table["runs"][name] if r["trajectory"] == trajectory and r["speed_mm_s"] == speed)
+
+
+def test_table1_runs_regenerate(model):
+    table = json.loads((FIG / "table1.json").read_text())
+    ref = trajectories.letter("line", 58.0)
+    best = table["jacobian_sweep_best"]["hybrid"]
+    runs = {"augmented": load_controller(ROOT / policy_report.SHIPPED["augmented"][0], model),
+            "jacobian_hybrid": JacobianController(JacobianConfig("hybrid", best["gain_per_s"], best["damping"]))}
+    for name, ctrl in runs.items():
+        again = track(ctrl, ref)
+        stored = _stored_run(table, name, "line", 58.0)
+        assert again.position_mm == pytest.approx(stored["position_mm"], abs=0.01), name
+        assert again.orientation_deg == pytest.approx(stored["orientation_deg"], abs=0.01), name
+
+
+def test_sweep_point_and_fit_regenerate(model):
+    sweep = json.loads((FIG / "sweeps.json").read_text())
+    name = "augmented"
+    ctrl = load_controller(ROOT / policy_report.SHIPPED[name][0], model)
+    k = sweep["evaluated"][name]["trajectories"].index("line@38")
+    ref = trajectories.letter("line", 38.0)
+    assert track(ctrl, ref).position_mm == pytest.approx(sweep["evaluated"][name]["robot_mm"][k], abs=0.01)
+    assert track_on_surrogate(ctrl, ref, model).position_mm == pytest.approx(sweep["evaluated"][name]["surrogate_mm"][k], abs=0.01)
+    fit = sweeps.correlation(sweep["evaluated"])
+    assert fit["pearson_r"] == pytest.approx(sweep["fig3"]["pearson_r"], abs=1e-9)
+
+
+def test_results_json_agrees_with_the_tables():
+    results = json.loads((FIG / "results.json").read_text())
+    table = json.loads((FIG / "table1.json").read_text())
+    assert results["table1"]["rows"] == table["rows"]
+    assert results["seeds"]["dataset"] == 0 and results["command"].startswith("tdcr-lite reproduce")
+    for png in ("fig1_robot.png", "fig1_pipeline.png", "fig2_tracking.png", "fig3_surrogate_vs_robot.png",
+                "fig4_lookahead.png", "fig5_horizon.png"):
+        assert (FIG / png).stat().st_size > 5_000, png
