@@ -179,7 +179,7 @@ def fig2(evaluated: dict, references: list, speed_mm_s: float = FIG2_SPEED_MM_S,
     import matplotlib.pyplot as plt
 
     refs = [r for r in references if r.speed_mm_s == speed_mm_s]
-    fig, axes = plt.subplots(1, len(refs), figsize=(3.0 * len(refs), 3.4))
+    fig, axes = plt.subplots(1, len(refs), figsize=(3.0 * len(refs), 4.0))
     axes = np.atleast_1d(axes)
     for ax, ref in zip(axes, refs):
         xy = plane_coordinates(ref.poses[:, :3])
@@ -191,9 +191,9 @@ def fig2(evaluated: dict, references: list, speed_mm_s: float = FIG2_SPEED_MM_S,
             txy = plane_coordinates(run.tip_mm)
             ax.plot(txy[:, 0], txy[:, 1], lw=1.0, label=f"{ROW_LABELS.get(name, name)}: {run.position_mm:.1f} mm")
         ax.set_title(f"{ref.name} at {speed_mm_s:g} mm/s")
-        ax.set_aspect("equal")
+        ax.set_aspect("equal", adjustable="datalim")  # same box for every letter, the line included
         ax.set_xlabel("u (mm)")
-        ax.legend(fontsize=6, loc="lower center")
+        ax.legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.18))
     axes[0].set_ylabel("w (mm)")
     fig.tight_layout()
     return fig
