@@ -114,7 +114,13 @@ def _track(args) -> int:
     if args.controller == "jacobian":
         from .jacobian import JacobianConfig, JacobianController
 
-        controller = JacobianController(JacobianConfig(mode=args.mode, gain_per_s=args.gain, damping=args.damping))
+        gain, damping = args.gain, args.damping
+        if gain is None or damping is None:
+            best = _swept_jacobian(args.mode, args.sweep)
+            gain = best["gain_per_s"] if gain is None else gain
+            damping = best["damping"] if damping is None else damping
+        controller = JacobianController(JacobianConfig(mode=args.mode, gain_per_s=gain, damping=damping))
+        print(f"Jacobian {args.mode}: K = {gain:g} /s, damping {damping:g}")
     else:
         from . import surrogate
         from .train_policy import load_controller
@@ -129,6 +135,21 @@ def _track(args) -> int:
         with atomic_write(args.out, "wb") as f:
             np.save(f, result.tip_mm)
     return 0
+
+
+def _swept_jacobian(mode: str, path) -> dict:
+    """The documented sweep's best gain and damping for a Jacobian variant (figures/jacobian_sweep.json)."""
+    import json
+    from pathlib import Path
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no Jacobian sweep found; run `tdcr-lite jacobian-sweep` or pass --gain and "
+                                f"--damping")
+    best = json.loads(path.read_text()).get("best", {})
+    if mode not in best:
+        raise ValueError(f"{path}: no swept best for mode {mode!r} (has {sorted(best)})")
+    return best[mode]
 
 
 def _info(args) -> int:
@@ -195,14 +216,17 @@ def main(argv=None) -> int:
 
     p = sub.add_parser("track", help="track a letter or a user reference on the robot")
     which = p.add_mutually_exclusive_group(required=True)
-    which.add_argument("--letter", choices=("R", "O", "B", "T", "line"), help="a test letter")
+    which.add_argument("--letter", choices=("R", "O", "B", "T", "line", "figure8"),
+                       help="a test letter, or the tuning figure eight")
     which.add_argument("--reference", help="a user reference: .npy or .csv, T x 6 (x, y, z mm, rx, ry, rz rad)")
     p.add_argument("--speed", type=float, default=23.0, help="tip speed for a letter, mm/s")
     p.add_argument("--controller", choices=("jacobian", "policy"), default="jacobian")
     p.add_argument("--mode", choices=("feedforward", "feedback", "hybrid"), default="hybrid", help="Jacobian variant")
-    p.add_argument("--gain", type=float, default=10.0, help="Jacobian gain K, 1/s (the sweep's best)")
-    p.add_argument("--damping", type=float, default=0.3, help="Jacobian relative damping (the sweep's best)")
-    p.add_argument("--policy", help="policy checkpoint (.pt) for --controller policy")
+    p.add_argument("--gain", type=float, default=None, help="Jacobian gain K, 1/s (default: the sweep's best)")
+    p.add_argument("--damping", type=float, default=None, help="Jacobian relative damping (default: the sweep's best)")
+    p.add_argument("--sweep", default="figures/jacobian_sweep.json", help="the sweep the defaults come from")
+    p.add_argument("--policy", default="data_sample/policy_augmented.pt",
+                   help="policy checkpoint (.pt) for --controller policy (default: the shipped augmented one)")
     p.add_argument("--surrogate", default="data_sample/surrogate_tiny.pt", help="surrogate used as state estimator")
     p.add_argument("--out", help="save the noise-free tip path (T x 3, mm) to this .npy")
     p.set_defaults(run=_track)

@@ -1,4 +1,5 @@
 import json
+from pathlib import Path
 
 from tdcr_lite.cli import main
 
@@ -41,3 +42,19 @@ def test_track_a_user_reference_and_reject_one_outside(tmp_path, capsys):
     np.save(tmp_path / "far.npy", ref)
     assert main(["track", "--reference", str(tmp_path / "far.npy")]) == 2
     assert "outside the reachable workspace" in capsys.readouterr().err
+
+
+def test_track_with_the_shipped_policy_and_the_swept_jacobian(tmp_path, capsys):
+    import numpy as np
+
+    from tdcr_lite import trajectories
+
+    ref = trajectories.letter("line", 58.0).poses[::4]
+    np.save(tmp_path / "ref.npy", ref)
+    assert main(["track", "--reference", str(tmp_path / "ref.npy"), "--controller", "policy"]) == 0
+    assert "position error" in capsys.readouterr().out
+    sweep = json.loads(Path("figures/jacobian_sweep.json").read_text())["best"]["feedback"]
+    assert main(["track", "--reference", str(tmp_path / "ref.npy"), "--mode", "feedback"]) == 0
+    assert f"K = {sweep['gain_per_s']:g} /s, damping {sweep['damping']:g}" in capsys.readouterr().out
+    assert main(["track", "--letter", "line", "--sweep", str(tmp_path / "none.json")]) == 2
+    assert "no Jacobian sweep found" in capsys.readouterr().err
