@@ -16,7 +16,10 @@ import argparse
 import shlex
 import sys
 
+from .data import DEFAULT_PATH
 from .runtime import configure_threads
+
+DATA = str(DEFAULT_PATH)  # the shipped dataset
 
 
 def _make_data(args) -> int:
@@ -170,7 +173,7 @@ def main(argv=None) -> int:
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("reproduce", help="the main job (dataset check, calibration figures)")
-    p.add_argument("--data", default="data_sample/tdcr_sample.npz", help="dataset file (.npz)")
+    p.add_argument("--data", default=DATA, help="dataset file (.npz)")
     p.add_argument("--out", default="figures", help="output folder")
     p.add_argument("--retrain", action="store_true", help="retrain the shipped models from the data first")
     p.set_defaults(run=_reproduce)
@@ -178,7 +181,7 @@ def main(argv=None) -> int:
     p = sub.add_parser("train-surrogate", help="train the dynamics surrogate (resumes an interrupted run)")
     p.add_argument("--kind", choices=("gru", "mlp"), default="gru", help="recurrent surrogate or memoryless MLP")
     p.add_argument("--paper", action="store_true", help="the paper's size (3 x 1024 GRU): GPU work")
-    p.add_argument("--data", default="data_sample/tdcr_sample.npz", help="dataset file (.npz)")
+    p.add_argument("--data", default=DATA, help="dataset file (.npz)")
     p.add_argument("--out", default="data_sample/surrogate_tiny.pt", help="best checkpoint (.pt)")
     p.add_argument("--iterations", type=int, default=None, help="override the number of iterations")
     p.add_argument("--no-resume", action="store_true", help="start afresh even if a run state exists")
@@ -188,19 +191,19 @@ def main(argv=None) -> int:
     p = sub.add_parser("train-policy", help="train the shipped policies through the surrogate (resumes)")
     p.add_argument("--name", choices=("all", "augmented", "non_augmented", "position_only"), default="all",
                    help="which shipped policy (default: all three)")
-    p.add_argument("--data", default="data_sample/tdcr_sample.npz", help="dataset file (.npz)")
+    p.add_argument("--data", default=DATA, help="dataset file (.npz)")
     p.add_argument("--iterations", type=int, default=None, help="override the number of iterations")
     p.add_argument("--action-weight", type=float, default=None, help="override alpha of eq. (9), 1/(mm/s)^2")
     p.add_argument("--out", default=None, help="write here instead of the shipped checkpoint (one --name)")
     p.set_defaults(run=_train_policy)
 
     p = sub.add_parser("tune-policy", help="choose alpha of eq. (9) on the tuning trajectory (resumes)")
-    p.add_argument("--data", default="data_sample/tdcr_sample.npz", help="dataset file (.npz)")
+    p.add_argument("--data", default=DATA, help="dataset file (.npz)")
     p.add_argument("--out", default="figures", help="output folder")
     p.set_defaults(run=_tune_policy)
 
     p = sub.add_parser("make-data", help="collect a dataset on the synthetic robot")
-    p.add_argument("--out", default="data_sample/tdcr_sample.npz", help="output file (.npz)")
+    p.add_argument("--out", default=DATA, help="output file (.npz)")
     p.add_argument("--sessions", type=int, default=40, help="number of sessions")
     p.add_argument("--duration", type=float, default=30.0, help="seconds per session")
     p.add_argument("--seed", type=int, default=0, help="seed of commands, session physics and noise")

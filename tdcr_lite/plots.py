@@ -161,38 +161,34 @@ def long_run(runs: dict, seconds: float = 75.0):
     return fig
 
 
-PIPELINE_STAGES = (
-    ("synthetic TDCR\n(robot.py)", "logged sessions\n(collect.py, data.py)"),
-    ("logged sessions\n(collect.py, data.py)", "surrogate, eq. (1)\n(train_surrogate.py)"),
-    ("surrogate, eq. (1)\n(train_surrogate.py)", "BPTT policy training\neq. (7)-(11) (train_policy.py)"),
-    ("reference augmentation\nsection III (augmentation.py)", "BPTT policy training\neq. (7)-(11) (train_policy.py)"),
-    ("BPTT policy training\neq. (7)-(11) (train_policy.py)", "deployment on the\nsynthetic TDCR (evaluation.py)"),
-)
+PIPELINE_BOXES = {  # key -> (label naming the module behind it, centre in axes units)
+    "robot": ("synthetic TDCR\n(robot.py)", (0.15, 0.75)),
+    "data": ("logged sessions\n(collect.py, data.py)", (0.5, 0.75)),
+    "surrogate": ("surrogate, eq. (1)\n(train_surrogate.py)", (0.85, 0.75)),
+    "augmentation": ("reference augmentation\nsection III (augmentation.py)", (0.5, 0.25)),
+    "training": ("BPTT policy training\neq. (7)-(11) (train_policy.py)", (0.85, 0.25)),
+    "deployment": ("deployment on the\nsynthetic TDCR (evaluation.py)", (1.2, 0.25)),
+}
+PIPELINE_STAGES = (("robot", "data"), ("data", "surrogate"), ("surrogate", "training"), ("augmentation", "training"),
+                   ("training", "deployment"))
 
 
 def pipeline_diagram():
     """Fig. 1 (right): the training pipeline as boxes and arrows, each box naming the module behind it."""
-    boxes = {
-        "synthetic TDCR\n(robot.py)": (0.15, 0.75),
-        "logged sessions\n(collect.py, data.py)": (0.5, 0.75),
-        "surrogate, eq. (1)\n(train_surrogate.py)": (0.85, 0.75),
-        "reference augmentation\nsection III (augmentation.py)": (0.5, 0.25),
-        "BPTT policy training\neq. (7)-(11) (train_policy.py)": (0.85, 0.25),
-        "deployment on the\nsynthetic TDCR (evaluation.py)": (1.2, 0.25),
-    }
+    boxes = {key: centre for key, (_, centre) in PIPELINE_BOXES.items()}
     fig, ax = plt.subplots(figsize=(10, 3.4))
     ax.set_axis_off()
     ax.set_xlim(0.0, 1.35)
     ax.set_ylim(0.0, 1.0)
-    artists = {text: ax.text(x, y, text, ha="center", va="center", fontsize=8,
-                             bbox={"boxstyle": "round,pad=0.5", "fc": "whitesmoke", "ec": "0.3"})
-               for text, (x, y) in boxes.items()}
+    artists = {key: ax.text(x, y, text, ha="center", va="center", fontsize=8,
+                            bbox={"boxstyle": "round,pad=0.5", "fc": "whitesmoke", "ec": "0.3"})
+               for key, (text, (x, y)) in PIPELINE_BOXES.items()}
     fig.canvas.draw()  # measure the boxes so the arrows run edge to edge
     to_data = ax.transData.inverted()
     half = {}
-    for text, artist in artists.items():
+    for key, artist in artists.items():
         (x0, y0), (x1, y1) = to_data.transform(artist.get_bbox_patch().get_window_extent())
-        half[text] = ((x1 - x0) / 2, (y1 - y0) / 2)
+        half[key] = ((x1 - x0) / 2, (y1 - y0) / 2)
     for a, b in PIPELINE_STAGES:
         (x0, y0), (x1, y1) = boxes[a], boxes[b]
         dx, dy = np.sign(x1 - x0), np.sign(y1 - y0)  # arrows are horizontal or vertical

@@ -49,27 +49,35 @@ PAPER_TABLE1 = {
 FIG2_SPEED_MM_S = 38.0
 
 
-DEFAULT_DATA = Path("data_sample") / "tdcr_sample.npz"
+
+def shipped_surrogate():
+    """The shipped GRU surrogate (eval mode): the model every policy here trains through and deploys with."""
+    from . import surrogate
+
+    return surrogate.load(surrogate_report.SURROGATE_PATH)[0]
 
 
-def train_shipped(data_path=DEFAULT_DATA, names=None, iterations: int | None = None, progress: bool = True,
+def train_configs(configs: dict, data_path=data.DEFAULT_PATH, progress: bool = True, log=print) -> dict:
+    """Train (or resume) each {name: (checkpoint, PolicyConfig, PolicyTrainConfig)} through the shipped surrogate,
+    its state size taken from the surrogate; {name: training history}."""
+    dataset, model = data.load(data_path), shipped_surrogate()
+    histories = {}
+    for name, (path, pcfg, tcfg) in configs.items():
+        _, histories[name] = train(dataset, model, replace(pcfg, state_dim=model.config.hidden), tcfg, path,
+                                   progress=progress, log=log)
+    return histories
+
+
+def train_shipped(data_path=data.DEFAULT_PATH, names=None, iterations: int | None = None, progress: bool = True,
                   log=print, action_weight: float | None = None, out=None) -> dict:
     """Train (or resume) the shipped policies through the shipped surrogate; {name: training record}.
     iterations / action_weight override the shipped configuration, out the checkpoint path (one name)."""
-    from . import surrogate
-
-    dataset = data.load(data_path)
-    model, _ = surrogate.load(surrogate_report.SURROGATE_PATH)
+    overrides = {k: v for k, v in (("iterations", iterations), ("action_weight", action_weight)) if v is not None}
+    configs = {name: (out or SHIPPED[name][0], SHIPPED[name][1], replace(SHIPPED[name][2], **overrides))
+               for name in names or SHIPPED}
+    train_configs(configs, data_path, progress, log)
     records = {}
-    for name in names or SHIPPED:
-        path, pcfg, tcfg = SHIPPED[name]
-        path = out or path
-        if iterations is not None:
-            tcfg = replace(tcfg, iterations=iterations)
-        if action_weight is not None:
-            tcfg = replace(tcfg, action_weight=action_weight)
-        _, history = train(dataset, model, replace(pcfg, state_dim=model.config.hidden), tcfg, path,
-                           progress=progress, log=log)
+    for name, (path, _, _) in configs.items():
         records[name] = training_record(path)
         log(f"trained {path}: {records[name]['iterations']} iterations in {records[name]['seconds']:.0f} s")
     return records
@@ -86,13 +94,9 @@ def training_record(path) -> dict:
 def controllers(sweep: dict, params: RobotParams = RobotParams(), names=None) -> dict:
     """The Table I controllers: the shipped policies (with the shipped surrogate as state estimator) and the
     three Jacobian variants at their best swept gain and damping."""
-    from . import surrogate
-
-    out = {}
-    model = None
-    for name in names or SHIPPED:
-        model = model or surrogate.load(surrogate_report.SURROGATE_PATH)[0]
-        out[name] = load_controller(SHIPPED[name][0], model)
+    names = list(SHIPPED) if names is None else list(names)
+    model = shipped_surrogate() if names else None
+    out = {name: load_controller(SHIPPED[name][0], model) for name in names}
     for mode, best in sweep["best"].items():
         cfg = JacobianConfig(mode=mode, gain_per_s=best["gain_per_s"], damping=best["damping"])
         out[f"jacobian_{mode}"] = JacobianController(cfg, params)
@@ -115,7 +119,7 @@ def evaluate(controllers_: dict, references: list, params: RobotParams = RobotPa
 def table(evaluated: dict) -> dict:
     """Table I as numbers: {name: {speed or 'average': {position_mm, orientation_deg, smoothness_mm_s}}} plus the
     per-run rows and the ratios the issue asks about."""
-    speeds = [s for s in trajectories.SPEEDS_MM_S]
+    speeds = list(trajectories.SPEEDS_MM_S)
     rows = {name: {str(k): v for k, v in e["summary"].items()} for name, e in evaluated.items()}
     runs = {name: [{"trajectory": r.name, "speed_mm_s": r.speed_mm_s, "steps": r.steps, "position_mm": r.position_mm,
                     "orientation_deg": r.orientation_deg, "smoothness_mm_s": r.smoothness_mm_s}
@@ -238,30 +242,27 @@ TUNING_DIR = Path("data_sample") / "tuning"
 ACTION_WEIGHTS = (10.0 / 9, 0.4, 0.1111, 0.04, 0.01111)  # candidates for alpha, 1/(mm/s)^2; the first is the authors'
 
 
-def tune_action_weight(weights=ACTION_WEIGHTS, data_path=DEFAULT_DATA, out_dir="figures", tuning_dir=TUNING_DIR,
-                       progress: bool = True, log=print) -> dict:
+def tune_action_weight(weights=ACTION_WEIGHTS, data_path=data.DEFAULT_PATH, out_dir="figures",
+                       tuning_dir=TUNING_DIR, progress: bool = True, log=print) -> dict:
     """The documented choice of alpha: one augmented policy per value (the shipped configuration otherwise),
     each tracking the tuning figure eight (the Jacobian's tuning trajectory, not a test letter) at the three
     speeds on the robot; the lowest step-weighted position error wins. Resumable; writes
     figures/action_weight_tuning.json."""
-    from . import surrogate
     from .atomic import write_json
     from .evaluation import TUNING, summarise, track
 
-    dataset = data.load(data_path)
-    model, _ = surrogate.load(surrogate_report.SURROGATE_PATH)
     _, pcfg, tcfg = SHIPPED["augmented"]
+    configs = {w: (Path(tuning_dir) / f"policy_alpha_{w:.5f}.pt", pcfg, replace(tcfg, action_weight=w)) for w in weights}
+    train_configs(configs, data_path, progress, log)
+    model = shipped_surrogate()
     refs = [trajectories.letter(TUNING[0], v) for v in trajectories.SPEEDS_MM_S]
     rows = []
-    for w in weights:
-        path = Path(tuning_dir) / f"policy_alpha_{w:.5f}.pt"
-        train(dataset, model, replace(pcfg, state_dim=model.config.hidden), replace(tcfg, action_weight=w), path,
-              progress=progress, log=log)
+    for w, (path, _, _) in configs.items():
         ctrl = load_controller(path, model)
         summary = summarise([track(ctrl, r) for r in refs])
-        rows.append({"action_weight": w, "checkpoint": str(path),
-                     **{str(k): v for k, v in summary.items()}})
-        log(f"  alpha {w:.5f}: {summary['average']['position_mm']:.2f} mm, {summary['average']['orientation_deg']:.2f} deg")
+        rows.append({"action_weight": w, "checkpoint": str(path), **{str(k): v for k, v in summary.items()}})
+        log(f"  alpha {w:.5f}: {summary['average']['position_mm']:.2f} mm, "
+            f"{summary['average']['orientation_deg']:.2f} deg")
     best = min(rows, key=lambda r: r["average"]["position_mm"])
     report = {"rows": rows, "best_action_weight": best["action_weight"], "shipped_action_weight": SHIPPED_ACTION_WEIGHT,
               "tuning_trajectory": TUNING[0], "speeds_mm_s": list(trajectories.SPEEDS_MM_S),

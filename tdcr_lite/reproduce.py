@@ -19,7 +19,7 @@ from .atomic import atomic_write, save_figure, write_json
 from .collect import CollectionConfig, collect
 from .robot import RobotParams
 
-DEFAULT_DATA = Path("data_sample") / "tdcr_sample.npz"
+DEFAULT_DATA = data.DEFAULT_PATH
 SAMPLE_CONFIG = CollectionConfig()  # the shipped dataset: 40 sessions x 30 s, seed 0
 DATA_TOLERANCE = 1e-4  # max |difference| accepted between a regenerated and the shipped dataset (float32 rounding)
 

@@ -14,11 +14,11 @@ from pathlib import Path
 
 import numpy as np
 
-from . import data, surrogate_report, trajectories
+from . import data, trajectories
 from .evaluation import track, track_on_surrogate
 from .policy import PolicyConfig
-from .policy_report import SHIPPED
-from .train_policy import PolicyTrainConfig, load_controller, train
+from .policy_report import SHIPPED, shipped_surrogate, train_configs
+from .train_policy import PolicyTrainConfig, load_controller
 
 SWEEP_DIR = Path("data_sample") / "sweeps"
 N_P_VALUES = (50, 100, 150, 200, 250)  # Fig. 5
@@ -50,21 +50,13 @@ def point_name(axis: str, value: int) -> str:
     return f"{axis}{value}"
 
 
-def train_sweeps(data_path="data_sample/tdcr_sample.npz", names=None, progress: bool = True, log=print) -> dict:
+def train_sweeps(data_path=data.DEFAULT_PATH, names=None, progress: bool = True, log=print) -> dict:
     """Train (or resume) the sweep policies through the shipped surrogate; {name: seconds}."""
-    from . import surrogate
-
-    dataset = data.load(data_path)
-    model, _ = surrogate.load(surrogate_report.SURROGATE_PATH)
-    seconds = {}
-    for name, (path, pcfg, tcfg) in sweep_configs().items():
-        if names is not None and name not in names:
-            continue
-        _, history = train(dataset, model, replace(pcfg, state_dim=model.config.hidden), tcfg, path,
-                           progress=progress, log=log)
-        seconds[name] = history["seconds"]
-        log(f"trained {path} in {history['seconds']:.0f} s")
-    return seconds
+    configs = {n: c for n, c in sweep_configs().items() if names is None or n in names}
+    histories = train_configs(configs, data_path, progress, log)
+    for name, (path, _, _) in configs.items():
+        log(f"trained {path} in {histories[name]['seconds']:.0f} s")
+    return {name: h["seconds"] for name, h in histories.items()}
 
 
 def evaluate_policies(paths: dict, references: list | None = None, log=print) -> dict:
@@ -72,9 +64,7 @@ def evaluate_policies(paths: dict, references: list | None = None, log=print) ->
 
     Returns {name: {'robot_mm': [...], 'surrogate_mm': [...], 'trajectories': [...], 'robot_mean_mm',
     'surrogate_mean_mm', 'seconds'}} (position errors, mm)."""
-    from . import surrogate
-
-    model, _ = surrogate.load(surrogate_report.SURROGATE_PATH)
+    model = shipped_surrogate()
     references = references or [trajectories.letter(n, SWEEP_SPEED_MM_S) for n in SWEEP_LETTERS]
     out = {}
     for name, path in paths.items():
