@@ -6,6 +6,7 @@ i = 1..N_p let the policy act and the surrogate predict:
     a_{t+i-1} = constrain(a_{t+i-2} + pi_mu(o_hat_{t+i-1}, h_{t+i-1}, a_{t+i-2}, r_{t+i-1}))         eq. (5)
     h_{t+i}, o_hat_{t+i} = surrogate(h_{t+i-1}, o_hat_{t+i-1}, a_{t+i-1})                           eq. (1)
     l_{t+i} = w_p |p_hat - p*|^2 + w_R d(R_hat, R*)^2 + alpha |Delta a_{t+i-1}|^2                   eq. (9)
+              (+ beta |a_{t+i-1}|^2: not in the paper, 0 by default; see CostWeights.motion)
     J = 1/N_p sum_i lambda^{i-1} l_{t+i}, averaged over the batch                                  eq. (7)
 
 with d(R_hat, R*)^2 = |R_hat - R*|_F^2 / 2 (chordal: = theta^2 for small angles, smooth everywhere). The
@@ -41,18 +42,29 @@ from .surrogate import Surrogate
 @dataclass(frozen=True)
 class CostWeights:
     """Weights of eq. (9). Defaults: the authors' 0.001 x MSE(position, mm^2) + 40 x MSE(rotation vector, rad^2)
-    + 10 x MSE(Delta a, (mm/s)^2), written as squared norms (a mean over 3, 3 and 9 numbers)."""
+    + 10 x MSE(Delta a, (mm/s)^2), written as squared norms (a mean over 3, 3 and 9 numbers).
+
+    `motion` (beta) adds beta |a|^2, a penalty on the commanded motor speeds themselves. It is not in the paper
+    (0 gives eq. (9) exactly). A position-only reference fixes 3 of the 6 configuration degrees of freedom; with
+    nothing holding the other 3, the configuration wanders off along them over a long run. beta makes motion that
+    does not help tracking cost something, as the minimum-norm solution of a pseudo-inverse Jacobian does."""
 
     position: float = 0.001 / 3  # 1/mm^2
     rotation: float = 40.0 / 3  # 1/rad^2
     action: float = 10.0 / 9  # alpha, 1/(mm/s)^2
     discount: float = 1.0  # lambda of eq. (7)
+    motion: float = 0.0  # beta, 1/(mm/s)^2: beta |a|^2 (not in the paper)
 
 
-def step_cost(obs_pred, target, delta_a, w: CostWeights, position_only: bool = False):
-    """l of eq. (9) per sample. obs_pred (B, 24), target (B, 6 or 3), delta_a (B, 9) -> (B,)."""
+def step_cost(obs_pred, target, delta_a, w: CostWeights, position_only: bool = False, action=None):
+    """l of eq. (9) per sample. obs_pred (B, 24), target (B, 6 or 3), delta_a (B, 9), action a (B, 9) mm/s
+    (needed only when w.motion > 0) -> (B,)."""
     pose = obs_pred[:, POSE_SLICE]
     cost = w.position * ((pose[:, :3] - target[:, :3]) ** 2).sum(-1) + w.action * (delta_a ** 2).sum(-1)
+    if w.motion:
+        if action is None:
+            raise ValueError("step_cost: CostWeights.motion > 0 needs the action a (B, 9)")
+        cost = cost + w.motion * (action ** 2).sum(-1)
     if not position_only:
         chordal = ((so3.exp(pose[:, 3:]) - so3.exp(target[:, 3:])) ** 2).sum((-1, -2))
         cost = cost + w.rotation * 0.5 * chordal
@@ -113,7 +125,7 @@ def rollout(policy: Policy, surrogate: Surrogate, window: Window, n_steps: int, 
             delta = mean
         a = constrain_action(state[2] + delta, MAX_MOTOR_SPEED_MM_S)
         h, obs = surrogate.step(state[1], state[0], a)
-        costs.append(step_cost(obs, window.references[:, i], a - state[2], weights, policy.config.position_only))
+        costs.append(step_cost(obs, window.references[:, i], a - state[2], weights, policy.config.position_only, a))
         actions.append(a)
         preds.append(obs)
         a_prev = a
@@ -210,8 +222,8 @@ def explicit_gradient(policy: Policy, surrogate: Surrogate, window: Window, n_st
         return torch.cat([h2.flatten(), obs2[0], a[0], (a - a_prev)[0]])
 
     def cost(x, target):  # l(x_i)
-        obs, da = x[n_h:n_h + 24][None], x[n_h + 33:][None]
-        return step_cost(obs, target[None], da, weights, policy.config.position_only)[0]
+        obs, a, da = x[n_h:n_h + 24][None], x[n_h + 24:n_h + 33][None], x[n_h + 33:][None]
+        return step_cost(obs, target[None], da, weights, policy.config.position_only, a)[0]
 
     batch = window.obs.shape[0]
     total = torch.zeros(n_steps, theta.numel(), dtype=theta.dtype, device=theta.device)  # by lag

@@ -5,7 +5,7 @@
   calibrate         measure the robot's calibration figures into figures/
   train-surrogate   train (or resume training) the dynamics surrogate of eq. (1), or the memoryless MLP
   train-policy      train (or resume training) the shipped tracking policies through the surrogate (eq. 7-11)
-  tune-policy       the documented choice of the action weight alpha on the tuning figure eight
+  tune-policy       the documented choices of alpha, N_p and beta on the tuning figure eight
   jacobian-sweep    the gain / damping sweep of the Jacobian baseline on its tuning trajectory
   track             run a controller on the robot along a letter or a user reference (.npy / .csv)
   info              describe a dataset file
@@ -78,11 +78,12 @@ def _train_policy(args) -> int:
 
 
 def _tune_policy(args) -> int:
-    from .policy_report import tune_action_weight
+    from .policy_report import TUNINGS
 
-    report = tune_action_weight(data_path=args.data, out_dir=args.out)
-    print(f"best alpha {report['best_action_weight']:.5f} (shipped: {report['shipped_action_weight']:.5f}); "
-          f"wrote {args.out}/action_weight_tuning.json")
+    for what in (list(TUNINGS) if args.what == "all" else [args.what]):
+        report = TUNINGS[what](data_path=args.data, out_dir=args.out)
+        field = next(k[len("best_"):] for k in report if k.startswith("best_"))
+        print(f"{what}: best {field} {report['best_' + field]:g} (shipped: {report['shipped_' + field]:g})")
     return 0
 
 
@@ -197,7 +198,10 @@ def main(argv=None) -> int:
     p.add_argument("--out", default=None, help="write here instead of the shipped checkpoint (one --name)")
     p.set_defaults(run=_train_policy)
 
-    p = sub.add_parser("tune-policy", help="choose alpha of eq. (9) on the tuning trajectory (resumes)")
+    p = sub.add_parser("tune-policy", help="choose alpha, N_p and the position-only beta on the tuning trajectory "
+                                           "(resumes)")
+    p.add_argument("--what", choices=("all", "alpha", "horizon", "motion"), default="all",
+                   help="which choice (default: all, in that order); each writes its figures/*_tuning.json")
     p.add_argument("--data", default=DATA, help="dataset file (.npz)")
     p.add_argument("--out", default="figures", help="output folder")
     p.set_defaults(run=_tune_policy)

@@ -21,15 +21,17 @@ from .robot import RobotParams
 from .train_policy import PolicyTrainConfig, load_controller, load_policy, train
 
 # alpha of eq. (9), 1/(mm/s)^2, for the shipped policies: chosen like the Jacobian's gain, on the tuning figure
-# eight (never a test letter), among policies trained with the authors' 10/9 and smaller values (README, Table I).
+# eight (never a test letter), among policies trained with the authors' 10/9 and smaller values (README, Table I),
+# at N_p = 100 (`tune_action_weight`).
 SHIPPED_ACTION_WEIGHT = 0.1111  # the authors 10/9, divided by 10
+SHIPPED_HORIZON = 250  # N_p, steps (the paper's), chosen the same way at that alpha (`tune_horizon`)
+SHIPPED_MOTION_WEIGHT = 1e-3  # beta of the position-only policy, 1/(mm/s)^2 (`tune_motion_weight`; not in the paper)
+_SHIPPED_TRAIN = PolicyTrainConfig(augment=True, action_weight=SHIPPED_ACTION_WEIGHT, horizon_steps=SHIPPED_HORIZON)
 SHIPPED = {  # name -> (checkpoint, policy config, training config)
-    "augmented": ("data_sample/policy_augmented.pt", PolicyConfig(),
-                  PolicyTrainConfig(augment=True, action_weight=SHIPPED_ACTION_WEIGHT)),
-    "non_augmented": ("data_sample/policy_non_augmented.pt", PolicyConfig(),
-                      PolicyTrainConfig(augment=False, action_weight=SHIPPED_ACTION_WEIGHT)),
+    "augmented": ("data_sample/policy_augmented.pt", PolicyConfig(), _SHIPPED_TRAIN),
+    "non_augmented": ("data_sample/policy_non_augmented.pt", PolicyConfig(), replace(_SHIPPED_TRAIN, augment=False)),
     "position_only": ("data_sample/policy_position_only.pt", PolicyConfig(position_only=True),
-                      PolicyTrainConfig(augment=True, action_weight=SHIPPED_ACTION_WEIGHT)),
+                      replace(_SHIPPED_TRAIN, motion_weight=SHIPPED_MOTION_WEIGHT)),
 }
 ROW_LABELS = {
     "augmented": "Ours (w/ augmentation)",
@@ -239,33 +241,80 @@ def stage(out_dir="figures", params: RobotParams = RobotParams(), log=print) -> 
 
 
 TUNING_DIR = Path("data_sample") / "tuning"
+# The documented choices of the shipped training configuration, made one after the other on the tuning figure
+# eight (never a test letter): alpha at the default N_p = 100, then N_p at that alpha, then the position-only
+# policy's motion weight beta (not in the paper) at that N_p.
 ACTION_WEIGHTS = (10.0 / 9, 0.4, 0.1111, 0.04, 0.01111)  # candidates for alpha, 1/(mm/s)^2; the first is the authors'
+ALPHA_TUNING_HORIZON = PolicyTrainConfig().horizon_steps  # N_p while alpha was chosen
+HORIZONS = (100, 250)  # candidates for N_p, steps; 250 is the paper's
+MOTION_WEIGHTS = (0.0, 1e-5, 1e-4, 1e-3, 1e-2)  # candidates for beta of the position-only policy, 1/(mm/s)^2; 0 is eq. (9)
+
+
+def tuning_error(path, model=None, params: RobotParams = RobotParams()) -> dict:
+    """One policy checkpoint on the tuning figure eight at the three speeds, on the robot: summarise(...)."""
+    from .evaluation import TUNING, track
+
+    ctrl = load_controller(path, model or shipped_surrogate())
+    return summarise([track(ctrl, trajectories.letter(TUNING[0], v, params), params) for v in trajectories.SPEEDS_MM_S])
+
+
+def _tune(field: str, candidates: dict, shipped_value, report_name: str, data_path, out_dir, progress, log) -> dict:
+    """Train (or resume) {value: (checkpoint, PolicyConfig, PolicyTrainConfig)}, measure each with
+    `tuning_error`, keep the lowest step-weighted position error; write figures/<report_name>."""
+    from .atomic import write_json
+    from .evaluation import TUNING
+
+    train_configs(candidates, data_path, progress, log)
+    model = shipped_surrogate()
+    rows = []
+    for value, (path, _, _) in candidates.items():
+        summary = tuning_error(path, model)
+        rows.append({field: value, "checkpoint": str(path), **{str(k): v for k, v in summary.items()}})
+        log(f"  {field} {value:g}: {summary['average']['position_mm']:.2f} mm, "
+            f"{summary['average']['orientation_deg']:.2f} deg")
+    best = min(rows, key=lambda r: r["average"]["position_mm"])
+    report = {"rows": rows, f"best_{field}": best[field], f"shipped_{field}": shipped_value,
+              "tuning_trajectory": TUNING[0], "speeds_mm_s": list(trajectories.SPEEDS_MM_S),
+              "command": "tdcr-lite tune-policy"}
+    write_json(Path(out_dir) / report_name, report)
+    return report
 
 
 def tune_action_weight(weights=ACTION_WEIGHTS, data_path=data.DEFAULT_PATH, out_dir="figures",
                        tuning_dir=TUNING_DIR, progress: bool = True, log=print) -> dict:
-    """The documented choice of alpha: one augmented policy per value (the shipped configuration otherwise),
-    each tracking the tuning figure eight (the Jacobian's tuning trajectory, not a test letter) at the three
-    speeds on the robot; the lowest step-weighted position error wins. Resumable; writes
-    figures/action_weight_tuning.json."""
-    from .atomic import write_json
-    from .evaluation import TUNING, summarise, track
-
+    """The documented choice of alpha: one augmented policy per value (the shipped configuration otherwise, at
+    N_p = ALPHA_TUNING_HORIZON), each tracking the tuning figure eight at the three speeds on the robot; the
+    lowest step-weighted position error wins. Resumable; writes figures/action_weight_tuning.json."""
     _, pcfg, tcfg = SHIPPED["augmented"]
+    tcfg = replace(tcfg, horizon_steps=ALPHA_TUNING_HORIZON)
     configs = {w: (Path(tuning_dir) / f"policy_alpha_{w:.5f}.pt", pcfg, replace(tcfg, action_weight=w)) for w in weights}
-    train_configs(configs, data_path, progress, log)
-    model = shipped_surrogate()
-    refs = [trajectories.letter(TUNING[0], v) for v in trajectories.SPEEDS_MM_S]
-    rows = []
-    for w, (path, _, _) in configs.items():
-        ctrl = load_controller(path, model)
-        summary = summarise([track(ctrl, r) for r in refs])
-        rows.append({"action_weight": w, "checkpoint": str(path), **{str(k): v for k, v in summary.items()}})
-        log(f"  alpha {w:.5f}: {summary['average']['position_mm']:.2f} mm, "
-            f"{summary['average']['orientation_deg']:.2f} deg")
-    best = min(rows, key=lambda r: r["average"]["position_mm"])
-    report = {"rows": rows, "best_action_weight": best["action_weight"], "shipped_action_weight": SHIPPED_ACTION_WEIGHT,
-              "tuning_trajectory": TUNING[0], "speeds_mm_s": list(trajectories.SPEEDS_MM_S),
-              "command": "tdcr-lite tune-policy"}
-    write_json(Path(out_dir) / "action_weight_tuning.json", report)
-    return report
+    return _tune("action_weight", configs, SHIPPED_ACTION_WEIGHT, "action_weight_tuning.json", data_path, out_dir,
+                 progress, log)
+
+
+def tune_horizon(horizons=HORIZONS, data_path=data.DEFAULT_PATH, out_dir="figures", tuning_dir=TUNING_DIR,
+                 progress: bool = True, log=print) -> dict:
+    """The documented choice of N_p for the shipped policies: the augmented policy at the shipped alpha, one per
+    horizon, on the tuning figure eight. Writes figures/horizon_tuning.json."""
+    _, pcfg, tcfg = SHIPPED["augmented"]
+    configs = {n: (Path(tuning_dir) / f"policy_np{n}.pt", pcfg, replace(tcfg, horizon_steps=n)) for n in horizons}
+    if ALPHA_TUNING_HORIZON in configs and tcfg.action_weight in ACTION_WEIGHTS:  # the same run as alpha's: reuse it
+        configs[ALPHA_TUNING_HORIZON] = (Path(tuning_dir) / f"policy_alpha_{tcfg.action_weight:.5f}.pt", pcfg,
+                                         replace(tcfg, horizon_steps=ALPHA_TUNING_HORIZON))
+    return _tune("horizon_steps", configs, tcfg.horizon_steps, "horizon_tuning.json", data_path, out_dir,
+                 progress, log)
+
+
+def tune_motion_weight(weights=MOTION_WEIGHTS, data_path=data.DEFAULT_PATH, out_dir="figures",
+                       tuning_dir=TUNING_DIR, progress: bool = True, log=print) -> dict:
+    """The documented choice of beta (bptt.CostWeights.motion) for the position-only policy, on the tuning figure
+    eight (position error only counts: the policy is not given an orientation). Writes
+    figures/motion_weight_tuning.json."""
+    _, pcfg, tcfg = SHIPPED["position_only"]
+    configs = {b: (Path(tuning_dir) / f"policy_position_only_beta_{b:g}.pt", pcfg, replace(tcfg, motion_weight=b))
+               for b in weights}
+    return _tune("motion_weight", configs, tcfg.motion_weight, "motion_weight_tuning.json", data_path, out_dir,
+                 progress, log)
+
+
+TUNINGS = {"alpha": tune_action_weight, "horizon": tune_horizon, "motion": tune_motion_weight}

@@ -1,10 +1,10 @@
 """Fig. 3-5: the rollout horizon N_p, the look-ahead N_r, and how well the surrogate predicts robot errors.
 
 Fig. 4 and Fig. 5 train one policy per N_r or N_p value (the shipped augmented configuration otherwise, with a
-shorter training budget) and measure each on the robot. Fig. 3 takes every policy at hand (the sweeps and the
-shipped ones) and compares its error measured with the surrogate as the plant (`evaluation.track_on_surrogate`)
-against its error on the robot (`evaluation.track`): if the model ranks policies the way the robot does, it can
-be used to select them offline.
+shorter training budget and, for Fig. 4, N_p = BASE_N_P to fit the CPU budget) and measure each on the robot.
+Fig. 3 takes every policy at hand (the sweeps and the shipped ones) and compares its error measured with the
+surrogate as the plant (`evaluation.track_on_surrogate`) against its error on the robot (`evaluation.track`): if
+the model ranks policies the way the robot does, it can be used to select them offline.
 """
 from __future__ import annotations
 
@@ -26,14 +26,14 @@ N_R_VALUES = (1, 10, 25, 50, 75)  # Fig. 4
 SWEEP_ITERATIONS = 300  # per sweep policy (the shipped policies: PolicyTrainConfig().iterations)
 SWEEP_LETTERS = trajectories.LETTERS  # evaluated at one speed
 SWEEP_SPEED_MM_S = 38.0
-BASE_N_P = PolicyTrainConfig().horizon_steps
+BASE_N_P = PolicyTrainConfig().horizon_steps  # N_p of the N_r sweep (100; the shipped policies may use more)
 BASE_N_R = PolicyConfig().lookahead
 
 
 def sweep_configs() -> dict:
     """{name: (checkpoint path, PolicyConfig, PolicyTrainConfig)} for every sweep policy."""
     out = {}
-    base_t = replace(SHIPPED["augmented"][2], iterations=SWEEP_ITERATIONS)
+    base_t = replace(SHIPPED["augmented"][2], iterations=SWEEP_ITERATIONS, horizon_steps=BASE_N_P)
     for n_p in N_P_VALUES:
         out[f"np{n_p}"] = (SWEEP_DIR / f"policy_np{n_p}.pt", PolicyConfig(), replace(base_t, horizon_steps=n_p))
     for n_r in N_R_VALUES:

@@ -50,9 +50,11 @@ class PolicyTrainConfig:
     rotation_weight: float = 40.0 / 3  # eq. (9), 1/rad^2
     action_weight: float = 10.0 / 9  # alpha, 1/(mm/s)^2: the authors' (shipped: policy_report.SHIPPED_ACTION_WEIGHT)
     discount: float = 1.0  # lambda
+    motion_weight: float = 0.0  # beta, 1/(mm/s)^2: beta |a|^2, not in the paper (bptt.CostWeights.motion)
 
     def weights(self) -> bptt.CostWeights:
-        return bptt.CostWeights(self.position_weight, self.rotation_weight, self.action_weight, self.discount)
+        return bptt.CostWeights(self.position_weight, self.rotation_weight, self.action_weight, self.discount,
+                                self.motion_weight)
 
 
 def last_path(out) -> Path:

@@ -49,6 +49,19 @@ def test_explicit_gradient_with_discount(setup64):
     assert not torch.allclose(g, bptt.policy_gradient(pol, sur, win, 6))
 
 
+def test_motion_penalty_adds_beta_a_squared_and_explicit_gradient_agrees(setup64):
+    sur, pol, win = setup64
+    w = bptt.CostWeights(motion=1e-3)
+    r0, r1 = bptt.rollout(pol, sur, win, 6), bptt.rollout(pol, sur, win, 6, w)
+    a = torch.stack(r1.actions, 1)  # (B, N_p, 9): the same actions (the cost does not change the policy)
+    assert torch.allclose(r1.costs - r0.costs, 1e-3 * (a ** 2).sum(-1), atol=1e-10)
+    g = bptt.policy_gradient(pol, sur, win, 6, w)
+    assert (bptt.explicit_gradient(pol, sur, win, 6, w)["gradient"] - g).norm() <= 1e-8 * g.norm()
+    assert not torch.allclose(g, bptt.policy_gradient(pol, sur, win, 6))
+    with pytest.raises(ValueError, match="needs the action"):
+        bptt.step_cost(r1.predictions[:, 0], win.references[:, 0], a[:, 0], w)
+
+
 def test_surrogate_frozen_but_gradients_flow_through_it(setup64):
     sur, pol, win = setup64
     pol.zero_grad()

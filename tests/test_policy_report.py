@@ -1,4 +1,6 @@
 """Table I and Fig. 2 helpers on tiny, hand-made inputs (headless)."""
+import dataclasses
+
 import matplotlib
 
 matplotlib.use("Agg")
@@ -63,3 +65,41 @@ def test_plane_coordinates_of_the_drawing_axes():
     origin, u, w = trajectories.drawing_plane()
     xy = policy_report.plane_coordinates(np.stack([origin, origin + 3 * u, origin - 2 * w]))
     assert np.allclose(xy, [[0, 0], [3, 0], [0, -2]])
+
+
+def test_tune_trains_each_candidate_measures_it_and_keeps_the_lowest(tmp_path):
+    """The tuning helper on two tiny candidates: every row measured on the tuning trajectory, the best the min,
+    and a second call resumes the finished runs and reports the same numbers."""
+    import json
+
+    from tdcr_lite.policy import PolicyConfig
+    from tdcr_lite.train_policy import PolicyTrainConfig
+
+    base = PolicyTrainConfig(iterations=2, batch_size=4, warmup_steps=10, horizon_steps=10, val_every=1,
+                             val_windows=4, checkpoint_every=1)
+    candidates = {w: (tmp_path / f"p{w}.pt", PolicyConfig(lookahead=5), dataclasses.replace(base, action_weight=w))
+                  for w in (1.0, 0.1)}
+    report = policy_report._tune("action_weight", candidates, 0.1, "t.json", policy_report.data.DEFAULT_PATH,
+                                 tmp_path, progress=False, log=lambda *a: None)
+    rows = report["rows"]
+    assert [r["action_weight"] for r in rows] == [1.0, 0.1]
+    for r in rows:
+        assert set(r) >= {"23.0", "38.0", "58.0", "average"} and r["average"]["position_mm"] > 0
+    best = min(rows, key=lambda r: r["average"]["position_mm"])
+    assert report["best_action_weight"] == best["action_weight"]
+    assert json.loads((tmp_path / "t.json").read_text())["rows"] == json.loads(json.dumps(rows))
+    again = policy_report._tune("action_weight", candidates, 0.1, "t.json", policy_report.data.DEFAULT_PATH,
+                                tmp_path, progress=False, log=lambda *a: None)
+    assert again["rows"] == rows
+
+
+def test_horizon_tuning_reuses_the_alpha_run_of_the_same_configuration(monkeypatch):
+    seen = {}
+    monkeypatch.setattr(policy_report, "_tune", lambda field, configs, *a, **k: seen.update(configs))
+    policy_report.tune_horizon()
+    alpha = policy_report.SHIPPED_ACTION_WEIGHT
+    path, _, cfg = seen[policy_report.ALPHA_TUNING_HORIZON]
+    assert path.name == f"policy_alpha_{alpha:.5f}.pt"
+    shipped = policy_report.SHIPPED["augmented"][2]
+    assert cfg == dataclasses.replace(shipped, horizon_steps=policy_report.ALPHA_TUNING_HORIZON)
+    assert set(seen) == set(policy_report.HORIZONS)

@@ -55,3 +55,16 @@ def test_results_json_agrees_with_the_tables():
     for png in ("fig1_robot.png", "fig1_pipeline.png", "fig2_tracking.png", "fig3_surrogate_vs_robot.png",
                 "fig4_lookahead.png", "fig5_horizon.png"):
         assert (FIG / png).stat().st_size > 5_000, png
+
+
+@pytest.mark.parametrize("report, field, shipped", [
+    ("action_weight_tuning.json", "action_weight", lambda: policy_report.SHIPPED["augmented"][2].action_weight),
+    ("horizon_tuning.json", "horizon_steps", lambda: policy_report.SHIPPED["augmented"][2].horizon_steps),
+    ("motion_weight_tuning.json", "motion_weight", lambda: policy_report.SHIPPED["position_only"][2].motion_weight),
+])
+def test_shipped_configuration_is_what_the_documented_tuning_chose(report, field, shipped):
+    stored = json.loads((FIG / report).read_text())
+    rows = stored["rows"]
+    best = min(rows, key=lambda r: r["average"]["position_mm"])
+    assert stored[f"best_{field}"] == best[field] == shipped()
+    assert stored["tuning_trajectory"] == "figure8"  # never a test letter

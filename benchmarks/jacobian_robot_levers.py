@@ -1,0 +1,67 @@
+"""Which robot parameters make the Jacobian baseline fail the way the paper's does? (issue 2's open gap)
+
+The paper's damped-least-squares Jacobian tracks at 24 / 33 / 44 mm and ~21 deg; on the shipped robot the best
+swept variant reaches ~6 mm and ~1 deg at 23 mm/s. This script changes one group of robot parameters at a time
+and prints, for each variant, the robot's calibration figures (which must stay inside their targets) and the
+Jacobian's position / orientation error on the tuning figure eight (never a test letter) at 23 and 58 mm/s, for
+a few gains of the feedback-only and hybrid variants. It prints figures; it asserts nothing.
+
+    python benchmarks/jacobian_robot_levers.py [--variants NAME ...]
+"""
+from __future__ import annotations
+
+import argparse
+import time
+from dataclasses import replace
+
+import torch
+
+from tdcr_lite import calibration
+from tdcr_lite.evaluation import TUNING, track
+from tdcr_lite.jacobian import JacobianConfig, JacobianController
+from tdcr_lite.robot import RobotParams
+from tdcr_lite.trajectories import letter
+
+VARIANTS = {  # name -> RobotParams overrides
+    "shipped": {},
+    "stick_slip_x2": {"static_friction_rad": 0.016, "kinetic_friction_rad": 0.005},
+    "soft_tendons": {"tendon_stiffness_ratio": 4.0},
+    "geometry_x4": {"angle_error_deg": 12.0, "radius_error_frac": 0.2, "length_error_frac": 0.05},
+    "latency_5_7": {"latency_steps": (5, 7)},
+    "mode_0p9hz": {"mode_frequency_hz": 0.9, "mode_damping_ratio": 0.08},
+    "mode_0p9hz_less_creep": {"mode_frequency_hz": 0.9, "mode_damping_ratio": 0.08, "creep_fraction": 0.6},
+}
+CONTROLLERS = (("feedback", (3.0, 10.0, 20.0), 0.3), ("hybrid", (2.0, 5.0, 10.0), 0.1))  # mode, gains 1/s, damping
+SPEEDS_MM_S = (23.0, 58.0)
+
+
+def run_variant(name: str, overrides: dict) -> None:
+    params = replace(RobotParams(), **overrides)
+    t0 = time.perf_counter()
+    loop, step, path = (calibration.hysteresis_loop(params), calibration.step_response(params),
+                        calibration.path_dependence(params))
+    print(f"\n== {name} {overrides}\n   hysteresis {100 * loop.ratio:.1f} % of travel (5-25), lag "
+          f"{step.time_constant_s:.2f} s (0.1-1), path dependence {path.distance_mm:.1f} mm (>= 2)")
+    for speed in SPEEDS_MM_S:
+        ref = letter(TUNING[0], speed, params)
+        for mode, gains, damping in CONTROLLERS:
+            cells = []
+            for gain in gains:
+                r = track(JacobianController(JacobianConfig(mode, gain, damping), params), ref, params)
+                cells.append(f"K={gain:g}: {r.position_mm:5.1f} mm {r.orientation_deg:4.1f} deg")
+            print(f"   {TUNING[0]}@{speed:g} {mode:8s} d={damping:g}  " + " | ".join(cells))
+    print(f"   ({time.perf_counter() - t0:.0f} s)")
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--variants", nargs="+", choices=sorted(VARIANTS), default=list(VARIANTS))
+    ap.add_argument("--threads", type=int, default=1, help="torch threads (1 is fastest on a busy 2-core machine)")
+    args = ap.parse_args(argv)
+    torch.set_num_threads(args.threads)
+    for name in args.variants:
+        run_variant(name, VARIANTS[name])
+
+
+if __name__ == "__main__":
+    main()
