@@ -70,7 +70,7 @@ def _train_policy(args) -> int:
     if args.out and len(names) != 1:
         raise SystemExit("train-policy: --out needs one --name")
     records = train_shipped(args.data, names, iterations=args.iterations, action_weight=args.action_weight,
-                            out=args.out)
+                            out=args.out, horizon_steps=args.horizon, motion_weight=args.motion_weight)
     for name, r in records.items():
         print(f"wrote {r['path']}: {r['iterations']} iterations in {r['seconds']:.0f} s, best validation at "
               f"iteration {r['best_iteration']}")
@@ -195,6 +195,9 @@ def main(argv=None) -> int:
     p.add_argument("--data", default=DATA, help="dataset file (.npz)")
     p.add_argument("--iterations", type=int, default=None, help="override the number of iterations")
     p.add_argument("--action-weight", type=float, default=None, help="override alpha of eq. (9), 1/(mm/s)^2")
+    p.add_argument("--horizon", type=int, default=None, help="override N_p, steps")
+    p.add_argument("--motion-weight", type=float, default=None,
+                   help="override beta (penalty on |a|^2, not in the paper), 1/(mm/s)^2")
     p.add_argument("--out", default=None, help="write here instead of the shipped checkpoint (one --name)")
     p.set_defaults(run=_train_policy)
 

@@ -71,10 +71,13 @@ def train_configs(configs: dict, data_path=data.DEFAULT_PATH, progress: bool = T
 
 
 def train_shipped(data_path=data.DEFAULT_PATH, names=None, iterations: int | None = None, progress: bool = True,
-                  log=print, action_weight: float | None = None, out=None) -> dict:
+                  log=print, action_weight: float | None = None, out=None, horizon_steps: int | None = None,
+                  motion_weight: float | None = None) -> dict:
     """Train (or resume) the shipped policies through the shipped surrogate; {name: training record}.
-    iterations / action_weight override the shipped configuration, out the checkpoint path (one name)."""
-    overrides = {k: v for k, v in (("iterations", iterations), ("action_weight", action_weight)) if v is not None}
+    iterations / action_weight / horizon_steps / motion_weight override the shipped configuration, out the
+    checkpoint path (one name)."""
+    overrides = {k: v for k, v in (("iterations", iterations), ("action_weight", action_weight),
+                                   ("horizon_steps", horizon_steps), ("motion_weight", motion_weight)) if v is not None}
     configs = {name: (out or SHIPPED[name][0], SHIPPED[name][1], replace(SHIPPED[name][2], **overrides))
                for name in names or SHIPPED}
     train_configs(configs, data_path, progress, log)

@@ -58,3 +58,16 @@ def test_track_with_the_shipped_policy_and_the_swept_jacobian(tmp_path, capsys):
     assert f"K = {sweep['gain_per_s']:g} /s, damping {sweep['damping']:g}" in capsys.readouterr().out
     assert main(["track", "--letter", "line", "--sweep", str(tmp_path / "none.json")]) == 2
     assert "no Jacobian sweep found" in capsys.readouterr().err
+
+
+def test_train_policy_overrides_reach_the_checkpoint(tmp_path, capsys):
+    out = tmp_path / "p.pt"
+    assert main(["train-policy", "--name", "position_only", "--iterations", "2", "--horizon", "10",
+                 "--motion-weight", "0.002", "--action-weight", "0.5", "--out", str(out)]) == 0
+    assert f"wrote {out}: 2 iterations" in capsys.readouterr().out
+    from tdcr_lite.train_policy import load_policy
+
+    policy, payload = load_policy(out)
+    train = payload["meta"]["configs"]["train"]
+    assert (train["iterations"], train["horizon_steps"], train["motion_weight"], train["action_weight"]) == (2, 10, 0.002, 0.5)
+    assert policy.config.position_only
