@@ -79,6 +79,7 @@ def plan_motor_path(cfg: CollectionConfig, nominal: NominalModel, max_speed_mm_s
         theta = cfg.theta_fraction * cfg.theta_limit_rad * np.sqrt(rng.uniform(0, 1, N_SECTIONS))
         phi = rng.uniform(0, 2 * math.pi, N_SECTIONS)
         target = np.stack([-theta * np.sin(phi), theta * np.cos(phi)], -1).reshape(-1)
+        # Both kinds are drawn every time, so the random stream (and the dataset) does not depend on the choice.
         near_task = home + rng.uniform(-cfg.task_spread_rad, cfg.task_spread_rad, 2 * N_SECTIONS)
         if rng.uniform() < cfg.task_fraction:
             target = near_task

@@ -14,7 +14,7 @@ import numpy as np
 
 from . import data, surrogate_report, trajectories
 from .atomic import atomic_write, save_figure, write_json
-from .evaluation import evaluate_all, summarise, sweep_jacobian
+from .evaluation import TUNING, evaluate_all, summarise, sweep_jacobian, track
 from .jacobian import JacobianConfig, JacobianController
 from .policy import PolicyConfig
 from .robot import RobotParams
@@ -255,8 +255,6 @@ MOTION_WEIGHTS = (0.0, 1e-5, 1e-4, 1e-3, 1e-2)  # candidates for beta of the pos
 
 def tuning_error(path, model=None, params: RobotParams = RobotParams()) -> dict:
     """One policy checkpoint on the tuning figure eight at the three speeds, on the robot: summarise(...)."""
-    from .evaluation import TUNING, track
-
     ctrl = load_controller(path, model or shipped_surrogate())
     return summarise([track(ctrl, trajectories.letter(TUNING[0], v, params), params) for v in trajectories.SPEEDS_MM_S])
 
@@ -264,9 +262,6 @@ def tuning_error(path, model=None, params: RobotParams = RobotParams()) -> dict:
 def _tune(field: str, candidates: dict, shipped_value, report_name: str, data_path, out_dir, progress, log) -> dict:
     """Train (or resume) {value: (checkpoint, PolicyConfig, PolicyTrainConfig)}, measure each with
     `tuning_error`, keep the lowest step-weighted position error; write figures/<report_name>."""
-    from .atomic import write_json
-    from .evaluation import TUNING
-
     train_configs(candidates, data_path, progress, log)
     model = shipped_surrogate()
     rows = []
@@ -283,6 +278,10 @@ def _tune(field: str, candidates: dict, shipped_value, report_name: str, data_pa
     return report
 
 
+def _alpha_checkpoint(tuning_dir, alpha: float) -> Path:
+    return Path(tuning_dir) / f"policy_alpha_{alpha:.5f}.pt"
+
+
 def tune_action_weight(weights=ACTION_WEIGHTS, data_path=data.DEFAULT_PATH, out_dir="figures",
                        tuning_dir=TUNING_DIR, progress: bool = True, log=print) -> dict:
     """The documented choice of alpha: one augmented policy per value (the shipped configuration otherwise, at
@@ -290,7 +289,7 @@ def tune_action_weight(weights=ACTION_WEIGHTS, data_path=data.DEFAULT_PATH, out_
     lowest step-weighted position error wins. Resumable; writes figures/action_weight_tuning.json."""
     _, pcfg, tcfg = SHIPPED["augmented"]
     tcfg = replace(tcfg, horizon_steps=ALPHA_TUNING_HORIZON)
-    configs = {w: (Path(tuning_dir) / f"policy_alpha_{w:.5f}.pt", pcfg, replace(tcfg, action_weight=w)) for w in weights}
+    configs = {w: (_alpha_checkpoint(tuning_dir, w), pcfg, replace(tcfg, action_weight=w)) for w in weights}
     return _tune("action_weight", configs, SHIPPED_ACTION_WEIGHT, "action_weight_tuning.json", data_path, out_dir,
                  progress, log)
 
@@ -302,7 +301,7 @@ def tune_horizon(horizons=HORIZONS, data_path=data.DEFAULT_PATH, out_dir="figure
     _, pcfg, tcfg = SHIPPED["augmented"]
     configs = {n: (Path(tuning_dir) / f"policy_np{n}.pt", pcfg, replace(tcfg, horizon_steps=n)) for n in horizons}
     if ALPHA_TUNING_HORIZON in configs and tcfg.action_weight in ACTION_WEIGHTS:  # the same run as alpha's: reuse it
-        configs[ALPHA_TUNING_HORIZON] = (Path(tuning_dir) / f"policy_alpha_{tcfg.action_weight:.5f}.pt", pcfg,
+        configs[ALPHA_TUNING_HORIZON] = (_alpha_checkpoint(tuning_dir, tcfg.action_weight), pcfg,
                                          replace(tcfg, horizon_steps=ALPHA_TUNING_HORIZON))
     return _tune("horizon_steps", configs, tcfg.horizon_steps, "horizon_tuning.json", data_path, out_dir,
                  progress, log)

@@ -17,6 +17,7 @@ import numpy as np
 from . import __version__, calibration, data, plots
 from .atomic import atomic_write, save_figure, write_json
 from .collect import CollectionConfig, collect
+from .kinematics import home_config
 from .robot import RobotParams
 
 DEFAULT_DATA = data.DEFAULT_PATH
@@ -76,7 +77,7 @@ def calibration_figures(out_dir="figures", params: RobotParams = RobotParams()) 
     nominal = params.nominal_model()
     figures = {
         "robot_3d.png": plots.robot_3d(
-            np.stack([calibration.home_config(), np.zeros(6)]), nominal.lengths_mm.numpy(), labels=["home", "straight"],
+            np.stack([home_config(), np.zeros(6)]), nominal.lengths_mm.numpy(), labels=["home", "straight"],
             workspace_mm=calibration.workspace_points(params, n=3000)),
         "hysteresis_loop.png": plots.hysteresis(loop),
         "step_response.png": plots.step_response(step),
@@ -190,7 +191,7 @@ def fig1_figures(out_dir="figures", params: RobotParams = RobotParams()) -> None
     import matplotlib.pyplot as plt
 
     nominal = params.nominal_model()
-    fig = plots.robot_3d(np.stack([calibration.home_config()]), nominal.lengths_mm.numpy(), labels=["home"],
+    fig = plots.robot_3d(np.stack([home_config()]), nominal.lengths_mm.numpy(), labels=["home"],
                          workspace_mm=calibration.workspace_points(params, n=2000))
     save_figure(fig, Path(out_dir) / "fig1_robot.png")
     plt.close(fig)

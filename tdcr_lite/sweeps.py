@@ -79,10 +79,15 @@ def evaluate_policies(paths: dict, references: list | None = None, log=print) ->
     return out
 
 
+def _points(evaluated: dict) -> tuple[np.ndarray, np.ndarray]:
+    """Fig. 3's points: (surrogate-measured, robot-measured) mean position error per policy, mm."""
+    return (np.array([e["surrogate_mean_mm"] for e in evaluated.values()]),
+            np.array([e["robot_mean_mm"] for e in evaluated.values()]))
+
+
 def correlation(evaluated: dict) -> dict:
     """Fig. 3 numbers: least-squares line robot = slope * surrogate + intercept over the policies, and Pearson r."""
-    x = np.array([e["surrogate_mean_mm"] for e in evaluated.values()])
-    y = np.array([e["robot_mean_mm"] for e in evaluated.values()])
+    x, y = _points(evaluated)
     if len(x) < 3:
         raise ValueError(f"correlation: need at least 3 policies, got {len(x)}")
     slope, intercept = np.polyfit(x, y, 1)
@@ -100,8 +105,7 @@ def fig3(evaluated: dict, fit: dict):
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(4.5, 4.2))
-    x = np.array([e["surrogate_mean_mm"] for e in evaluated.values()])
-    y = np.array([e["robot_mean_mm"] for e in evaluated.values()])
+    x, y = _points(evaluated)
     ax.scatter(x, y, c="C0")
     for name, xi, yi in zip(evaluated, x, y):
         ax.annotate(name, (xi, yi), fontsize=6, xytext=(3, 3), textcoords="offset points")
@@ -136,8 +140,9 @@ def stage(out_dir="figures", shipped: dict | None = None, log=print) -> dict:
     from .atomic import save_figure, write_json
 
     out = Path(out_dir)
-    paths = {name: path for name, (path, _, _) in sweep_configs().items() if Path(path).exists()}
-    missing = sorted(set(sweep_configs()) - set(paths))
+    configs = sweep_configs()
+    paths = {name: path for name, (path, _, _) in configs.items() if Path(path).exists()}
+    missing = sorted(set(configs) - set(paths))
     if missing:
         log(f"  sweep policies missing ({', '.join(missing)}): train them with `tdcr-lite reproduce --retrain`")
     paths.update(shipped or {})

@@ -182,30 +182,23 @@ class PolicyController:
     (o_t, h_t, a_{t-1}, r_t) with r_t = reference[t .. t + N_r - 1] (the end of the reference repeated).
 
     h_t is re-warmed at every step from h = 0 over the last N_i - 1 real pairs, exactly the warm-up the policy saw
-    in training (`bptt.warm_start`). `warmup_steps=None` runs one filter from the start of the run instead: cheaper,
-    but over a long run its state drifts outside what training covered (on the robot the augmented policy's
-    error on O at 23 mm/s rose from 15 to 54 mm).
+    in training (`bptt.warm_start`). One filter running from the start of the run instead is cheaper, but over a
+    long run its state drifts outside what training covered (on the robot the augmented policy's error on O at
+    23 mm/s rose from 15 to 54 mm).
     """
 
-    def __init__(self, policy: Policy, surrogate: Surrogate, warmup_steps: int | None = 50):
-        if warmup_steps is not None and warmup_steps < 2:
-            raise ValueError(f"warmup_steps: expected None or >= 2 (N_i), got {warmup_steps}")
+    def __init__(self, policy: Policy, surrogate: Surrogate, warmup_steps: int = 50):
+        if warmup_steps < 2:
+            raise ValueError(f"warmup_steps: expected >= 2 (N_i), got {warmup_steps}")
         self.policy, self.surrogate = policy.eval(), bptt.frozen(surrogate)
         self.warmup_steps = warmup_steps
         self.reset()
 
     def reset(self) -> None:
-        self.h = None  # the running filter's state (warmup_steps=None)
         self.chains = None  # (n, B, L, H): chain k has filtered the last k + 1 real pairs from h = 0
         self.prev = None  # (o_{t-1}, a_{t-1})
 
     def _state(self, batch: int) -> torch.Tensor:
-        if self.warmup_steps is None:
-            if self.h is None:
-                self.h = self.surrogate.initial_state(batch)
-            if self.prev is not None:
-                self.h = self.surrogate.core(self.h, *self.prev)
-            return self.h
         if self.prev is None:
             return self.surrogate.initial_state(batch)
         # One batched step advances every staggered chain: the same result as re-filtering the window from zero

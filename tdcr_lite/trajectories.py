@@ -19,8 +19,7 @@ import numpy as np
 import torch
 from torch.func import jacrev
 
-from .calibration import home_config
-from .kinematics import forward_kinematics, pose_vector
+from .kinematics import forward_kinematics, home_config, pose_vector
 from .robot import RobotParams
 
 SPEEDS_MM_S = (23.0, 38.0, 58.0)
