@@ -26,12 +26,33 @@ from .train_policy import PolicyTrainConfig, load_controller, load_policy, train
 SHIPPED_ACTION_WEIGHT = 0.1111  # the authors 10/9, divided by 10
 SHIPPED_HORIZON = 250  # N_p, steps (the paper's), chosen the same way at that alpha (`tune_horizon`)
 SHIPPED_MOTION_WEIGHT = 1e-3  # beta of the position-only policy, 1/(mm/s)^2 (`tune_motion_weight`; not in the paper)
-_SHIPPED_TRAIN = PolicyTrainConfig(augment=True, action_weight=SHIPPED_ACTION_WEIGHT, horizon_steps=SHIPPED_HORIZON)
+SHIPPED_ORIENTATION_AMPLITUDE_RAD = 0.0  # A_b = A_s,max = A_w for orientation, rad (paper 0.1; `tune_orientation_amplitude`)
+SHIPPED_POSITION_SCALE = 1.0  # A_b, A_s,max, A_w for position x this (paper 1: 20, 25, 20 mm; `tune_position_scale`)
+
+
+def with_amplitudes(cfg: PolicyTrainConfig, orientation_rad: float | None = None,
+                    position_scale: float | None = None) -> PolicyTrainConfig:
+    """cfg with section III's three orientation amplitudes (bias, sine, step) set to orientation_rad (rad) and/or
+    its three position amplitudes multiplied by position_scale."""
+    aug = cfg.augmentation
+    if orientation_rad is not None:
+        aug = replace(aug, bias_rad=orientation_rad, sine_amplitude_rad=orientation_rad, step_rad=orientation_rad)
+    if position_scale is not None:
+        aug = replace(aug, bias_mm=aug.bias_mm * position_scale, step_mm=aug.step_mm * position_scale,
+                      sine_amplitude_mm=aug.sine_amplitude_mm * position_scale)
+    return replace(cfg, augmentation=aug)
+
+
+# The paper's augmentation at the tuned alpha and N_p. The non-augmented policy does not augment and the
+# position-only one never sees an orientation reference, so the amplitudes chosen after N_p concern neither.
+_TUNED_TRAIN = PolicyTrainConfig(augment=True, action_weight=SHIPPED_ACTION_WEIGHT, horizon_steps=SHIPPED_HORIZON)
+_ORIENTATION_TUNED_TRAIN = with_amplitudes(_TUNED_TRAIN, orientation_rad=SHIPPED_ORIENTATION_AMPLITUDE_RAD)
 SHIPPED = {  # name -> (checkpoint, policy config, training config)
-    "augmented": ("data_sample/policy_augmented.pt", PolicyConfig(), _SHIPPED_TRAIN),
-    "non_augmented": ("data_sample/policy_non_augmented.pt", PolicyConfig(), replace(_SHIPPED_TRAIN, augment=False)),
+    "augmented": ("data_sample/policy_augmented.pt", PolicyConfig(),
+                  with_amplitudes(_ORIENTATION_TUNED_TRAIN, position_scale=SHIPPED_POSITION_SCALE)),
+    "non_augmented": ("data_sample/policy_non_augmented.pt", PolicyConfig(), replace(_TUNED_TRAIN, augment=False)),
     "position_only": ("data_sample/policy_position_only.pt", PolicyConfig(position_only=True),
-                      replace(_SHIPPED_TRAIN, motion_weight=SHIPPED_MOTION_WEIGHT)),
+                      replace(_TUNED_TRAIN, motion_weight=SHIPPED_MOTION_WEIGHT)),
 }
 ROW_LABELS = {
     "augmented": "Ours (w/ augmentation)",
@@ -246,11 +267,14 @@ def stage(out_dir="figures", params: RobotParams = RobotParams(), log=print) -> 
 TUNING_DIR = Path("data_sample") / "tuning"
 # The documented choices of the shipped training configuration, made one after the other on the tuning figure
 # eight (never a test letter): alpha at the default N_p = 100, then N_p at that alpha, then the position-only
-# policy's motion weight beta (not in the paper) at that N_p.
+# policy's motion weight beta (not in the paper) at that N_p, then the augmentation's orientation amplitude, then
+# the scale of its position amplitudes.
 ACTION_WEIGHTS = (10.0 / 9, 0.4, 0.1111, 0.04, 0.01111)  # candidates for alpha, 1/(mm/s)^2; the first is the authors'
 ALPHA_TUNING_HORIZON = PolicyTrainConfig().horizon_steps  # N_p while alpha was chosen
 HORIZONS = (100, 250)  # candidates for N_p, steps; 250 is the paper's
 MOTION_WEIGHTS = (0.0, 1e-5, 1e-4, 1e-3, 1e-2)  # candidates for beta of the position-only policy, 1/(mm/s)^2; 0 is eq. (9)
+ORIENTATION_AMPLITUDES_RAD = (0.1, 0.05, 0.0)  # candidates for the orientation amplitudes, rad; 0.1 is the paper's
+POSITION_SCALES = (1.0, 0.5, 0.25)  # candidates for the scale of the position amplitudes; 1 is the paper's
 
 
 def tuning_error(path, model=None, params: RobotParams = RobotParams()) -> dict:
@@ -287,8 +311,7 @@ def tune_action_weight(weights=ACTION_WEIGHTS, data_path=data.DEFAULT_PATH, out_
     """The documented choice of alpha: one augmented policy per value (the shipped configuration otherwise, at
     N_p = ALPHA_TUNING_HORIZON), each tracking the tuning figure eight at the three speeds on the robot; the
     lowest step-weighted position error wins. Resumable; writes figures/action_weight_tuning.json."""
-    _, pcfg, tcfg = SHIPPED["augmented"]
-    tcfg = replace(tcfg, horizon_steps=ALPHA_TUNING_HORIZON)
+    pcfg, tcfg = SHIPPED["augmented"][1], replace(_TUNED_TRAIN, horizon_steps=ALPHA_TUNING_HORIZON)
     configs = {w: (_alpha_checkpoint(tuning_dir, w), pcfg, replace(tcfg, action_weight=w)) for w in weights}
     return _tune("action_weight", configs, SHIPPED_ACTION_WEIGHT, "action_weight_tuning.json", data_path, out_dir,
                  progress, log)
@@ -298,7 +321,7 @@ def tune_horizon(horizons=HORIZONS, data_path=data.DEFAULT_PATH, out_dir="figure
                  progress: bool = True, log=print) -> dict:
     """The documented choice of N_p for the shipped policies: the augmented policy at the shipped alpha, one per
     horizon, on the tuning figure eight. Writes figures/horizon_tuning.json."""
-    _, pcfg, tcfg = SHIPPED["augmented"]
+    pcfg, tcfg = SHIPPED["augmented"][1], _TUNED_TRAIN
     configs = {n: (Path(tuning_dir) / f"policy_np{n}.pt", pcfg, replace(tcfg, horizon_steps=n)) for n in horizons}
     if ALPHA_TUNING_HORIZON in configs and tcfg.action_weight in ACTION_WEIGHTS:  # the same run as alpha's: reuse it
         configs[ALPHA_TUNING_HORIZON] = (_alpha_checkpoint(tuning_dir, tcfg.action_weight), pcfg,
@@ -319,4 +342,39 @@ def tune_motion_weight(weights=MOTION_WEIGHTS, data_path=data.DEFAULT_PATH, out_
                  progress, log)
 
 
-TUNINGS = {"alpha": tune_action_weight, "horizon": tune_horizon, "motion": tune_motion_weight}
+def tune_orientation_amplitude(amplitudes=ORIENTATION_AMPLITUDES_RAD, data_path=data.DEFAULT_PATH, out_dir="figures",
+                               tuning_dir=TUNING_DIR, progress: bool = True, log=print) -> dict:
+    """The documented choice of the orientation amplitudes of section III (bias, sine and step set alike) for the
+    augmented policy at the tuned alpha and N_p, on the tuning figure eight. The paper's +-0.1 rad asks, at a given
+    position, for orientations the 6-DOF robot may only reach elsewhere; this measures what that costs here.
+    Writes figures/orientation_amplitude_tuning.json."""
+    pcfg = SHIPPED["augmented"][1]
+    configs = {a: (_orientation_checkpoint(tuning_dir, a), pcfg, with_amplitudes(_TUNED_TRAIN, orientation_rad=a))
+               for a in amplitudes}
+    paper = _TUNED_TRAIN.augmentation.bias_rad
+    if paper in configs and SHIPPED_HORIZON in HORIZONS:  # the paper's amplitude is horizon tuning's run: reuse it
+        configs[paper] = (Path(tuning_dir) / f"policy_np{SHIPPED_HORIZON}.pt", pcfg, _TUNED_TRAIN)
+    return _tune("orientation_amplitude_rad", configs, SHIPPED_ORIENTATION_AMPLITUDE_RAD,
+                 "orientation_amplitude_tuning.json", data_path, out_dir, progress, log)
+
+
+def _orientation_checkpoint(tuning_dir, amplitude_rad: float) -> Path:
+    return Path(tuning_dir) / f"policy_ori_{amplitude_rad:g}.pt"
+
+
+def tune_position_scale(scales=POSITION_SCALES, data_path=data.DEFAULT_PATH, out_dir="figures",
+                        tuning_dir=TUNING_DIR, progress: bool = True, log=print) -> dict:
+    """The documented choice of the position amplitudes of section III (bias, sine and step, scaled together) at
+    the chosen orientation amplitude, on the tuning figure eight. Writes figures/position_scale_tuning.json."""
+    pcfg = SHIPPED["augmented"][1]
+    configs = {s: (Path(tuning_dir) / f"policy_ori_{SHIPPED_ORIENTATION_AMPLITUDE_RAD:g}_pos_{s:g}.pt", pcfg,
+                   with_amplitudes(_ORIENTATION_TUNED_TRAIN, position_scale=s)) for s in scales}
+    if 1.0 in configs and SHIPPED_ORIENTATION_AMPLITUDE_RAD in ORIENTATION_AMPLITUDES_RAD:  # orientation's run
+        configs[1.0] = (_orientation_checkpoint(tuning_dir, SHIPPED_ORIENTATION_AMPLITUDE_RAD), pcfg,
+                        _ORIENTATION_TUNED_TRAIN)
+    return _tune("position_scale", configs, SHIPPED_POSITION_SCALE, "position_scale_tuning.json", data_path,
+                 out_dir, progress, log)
+
+
+TUNINGS = {"alpha": tune_action_weight, "horizon": tune_horizon, "motion": tune_motion_weight,
+           "orientation": tune_orientation_amplitude, "position": tune_position_scale}

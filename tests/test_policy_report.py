@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from tdcr_lite import policy_report, trajectories
+from tdcr_lite.augmentation import AugmentationConfig
 from tdcr_lite.evaluation import TrackingResult, summarise
 
 
@@ -93,13 +94,52 @@ def test_tune_trains_each_candidate_measures_it_and_keeps_the_lowest(tmp_path):
     assert again["rows"] == rows
 
 
-def test_horizon_tuning_reuses_the_alpha_run_of_the_same_configuration(monkeypatch):
+def _tuning_candidates(monkeypatch, tune) -> dict:
+    """{value: (checkpoint, policy config, training config)} that a tuning function would train."""
     seen = {}
     monkeypatch.setattr(policy_report, "_tune", lambda field, configs, *a, **k: seen.update(configs))
-    policy_report.tune_horizon()
+    tune()
+    return seen
+
+
+def test_horizon_tuning_reuses_the_alpha_run_of_the_same_configuration(monkeypatch):
+    alphas = _tuning_candidates(monkeypatch, policy_report.tune_action_weight)
+    horizons = _tuning_candidates(monkeypatch, policy_report.tune_horizon)
     alpha = policy_report.SHIPPED_ACTION_WEIGHT
-    path, _, cfg = seen[policy_report.ALPHA_TUNING_HORIZON]
-    assert path.name == f"policy_alpha_{alpha:.5f}.pt"
+    path, _, cfg = horizons[policy_report.ALPHA_TUNING_HORIZON]
+    assert path.name == f"policy_alpha_{alpha:.5f}.pt" and (path, cfg) == (alphas[alpha][0], alphas[alpha][2])
+    assert set(horizons) == set(policy_report.HORIZONS)
+    for n, (_, _, c) in horizons.items():  # chosen before the orientation amplitude: the paper's augmentation
+        assert c.horizon_steps == n and c.augmentation == AugmentationConfig()
+
+
+def test_orientation_tuning_reuses_the_horizon_run_and_varies_only_the_orientation_amplitudes(monkeypatch):
+    horizons = _tuning_candidates(monkeypatch, policy_report.tune_horizon)
+    amplitudes = _tuning_candidates(monkeypatch, policy_report.tune_orientation_amplitude)
+    assert set(amplitudes) == set(policy_report.ORIENTATION_AMPLITUDES_RAD)
+    paper = AugmentationConfig().bias_rad
+    shipped_n = policy_report.SHIPPED_HORIZON
+    assert amplitudes[paper][0] == horizons[shipped_n][0] and amplitudes[paper][2] == horizons[shipped_n][2]
+    for a, (path, _, cfg) in amplitudes.items():
+        aug = cfg.augmentation
+        assert (aug.bias_rad, aug.sine_amplitude_rad, aug.step_rad) == (a, a, a)
+        assert dataclasses.replace(aug, bias_rad=paper, sine_amplitude_rad=paper, step_rad=paper) == AugmentationConfig()
+        assert cfg.horizon_steps == shipped_n and cfg.action_weight == policy_report.SHIPPED_ACTION_WEIGHT
     shipped = policy_report.SHIPPED["augmented"][2]
-    assert cfg == dataclasses.replace(shipped, horizon_steps=policy_report.ALPHA_TUNING_HORIZON)
-    assert set(seen) == set(policy_report.HORIZONS)
+    assert shipped == amplitudes[policy_report.SHIPPED_ORIENTATION_AMPLITUDE_RAD][2]
+
+
+def test_position_scale_tuning_reuses_the_chosen_orientation_run_and_scales_only_position(monkeypatch):
+    amplitudes = _tuning_candidates(monkeypatch, policy_report.tune_orientation_amplitude)
+    scales = _tuning_candidates(monkeypatch, policy_report.tune_position_scale)
+    assert set(scales) == set(policy_report.POSITION_SCALES)
+    chosen = amplitudes[policy_report.SHIPPED_ORIENTATION_AMPLITUDE_RAD]
+    assert scales[1.0][0] == chosen[0] and scales[1.0][2] == chosen[2]
+    paper = AugmentationConfig()
+    for s, (_, _, cfg) in scales.items():
+        aug = cfg.augmentation
+        assert (aug.bias_mm, aug.sine_amplitude_mm, aug.step_mm) == pytest.approx(
+            (s * paper.bias_mm, s * paper.sine_amplitude_mm, s * paper.step_mm))
+        assert aug.bias_rad == policy_report.SHIPPED_ORIENTATION_AMPLITUDE_RAD
+        assert dataclasses.replace(cfg, augmentation=chosen[2].augmentation) == chosen[2]
+    assert policy_report.SHIPPED["augmented"][2] == scales[policy_report.SHIPPED_POSITION_SCALE][2]

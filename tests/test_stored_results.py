@@ -5,6 +5,7 @@ from pathlib import Path
 import pytest
 
 from tdcr_lite import policy_report, surrogate, sweeps, trajectories
+from tdcr_lite.augmentation import AugmentationConfig
 from tdcr_lite.evaluation import track, track_on_surrogate
 from tdcr_lite.jacobian import JacobianConfig, JacobianController
 from tdcr_lite.train_policy import load_controller
@@ -61,6 +62,10 @@ def test_results_json_agrees_with_the_tables():
     ("action_weight_tuning.json", "action_weight", lambda: policy_report.SHIPPED["augmented"][2].action_weight),
     ("horizon_tuning.json", "horizon_steps", lambda: policy_report.SHIPPED["augmented"][2].horizon_steps),
     ("motion_weight_tuning.json", "motion_weight", lambda: policy_report.SHIPPED["position_only"][2].motion_weight),
+    ("orientation_amplitude_tuning.json", "orientation_amplitude_rad",
+     lambda: policy_report.SHIPPED["augmented"][2].augmentation.bias_rad),
+    ("position_scale_tuning.json", "position_scale",
+     lambda: policy_report.SHIPPED["augmented"][2].augmentation.bias_mm / AugmentationConfig().bias_mm),
 ])
 def test_shipped_configuration_is_what_the_documented_tuning_chose(report, field, shipped):
     stored = json.loads((FIG / report).read_text())
