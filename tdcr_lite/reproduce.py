@@ -201,15 +201,21 @@ def fig1_figures(out_dir="figures", params: RobotParams = RobotParams()) -> None
 
 
 def code_version() -> str:
-    """The package version and, when run from a git checkout, its commit (no network: a local git call)."""
+    """The package version and, when run from a git checkout, its commit, with '.dirty' when the package's own
+    files differ from that commit (no network: local git calls)."""
     import subprocess
 
+    here = Path(__file__).resolve().parent
     try:
         commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                                cwd=Path(__file__).resolve().parent, timeout=10).stdout.strip()
+                                cwd=here, timeout=10).stdout.strip()
+        changed = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", "."],
+                                 capture_output=True, text=True, cwd=here, timeout=10).stdout.strip()
     except (OSError, subprocess.SubprocessError):
-        commit = ""
-    return f"{__version__}+{commit}" if commit else __version__
+        commit, changed = "", ""
+    if not commit:
+        return __version__
+    return f"{__version__}+{commit}" + (".dirty" if changed else "")
 
 
 def write_results(results: dict, out_dir, seconds: float, retrain: bool) -> dict:

@@ -73,3 +73,19 @@ def test_shipped_configuration_is_what_the_documented_tuning_chose(report, field
     best = min(rows, key=lambda r: r["average"]["position_mm"])
     assert stored[f"best_{field}"] == best[field] == shipped()
     assert stored["tuning_trajectory"] == "figure8"  # never a test letter
+
+
+@pytest.mark.parametrize("status, suffix", [("", ""), (" M tdcr_lite/robot.py", ".dirty")])
+def test_code_version_names_the_commit_and_flags_changed_package_files(monkeypatch, status, suffix):
+    import subprocess
+    from types import SimpleNamespace
+
+    from tdcr_lite import __version__, reproduce
+
+    def fake_run(cmd, **kwargs):
+        return SimpleNamespace(stdout="abc1234\n" if "rev-parse" in cmd else status)
+
+    monkeypatch.setattr(subprocess, "run", fake_run)
+    assert reproduce.code_version() == f"{__version__}+abc1234{suffix}"
+    monkeypatch.setattr(subprocess, "run", lambda *a, **k: (_ for _ in ()).throw(OSError("no git")))
+    assert reproduce.code_version() == __version__
