@@ -5,7 +5,7 @@
   calibrate         measure the robot's calibration figures into figures/
   train-surrogate   train (or resume training) the dynamics surrogate of eq. (1), or the memoryless MLP
   train-policy      train (or resume training) the shipped tracking policies through the surrogate (eq. 7-11)
-  tune-policy       the documented choices of alpha, N_p, beta and the augmentation amplitudes on the tuning figure eight
+  tune-policy       the documented choices of alpha, N_p, beta and the augmentation on the tuning figure eight
   jacobian-sweep    the gain / damping sweep of the Jacobian baseline on its tuning trajectory
   track             run a controller on the robot along a letter or a user reference (.npy / .csv)
   info              describe a dataset file
@@ -201,9 +201,10 @@ def main(argv=None) -> int:
     p.add_argument("--out", default=None, help="write here instead of the shipped checkpoint (one --name)")
     p.set_defaults(run=_train_policy)
 
-    p = sub.add_parser("tune-policy", help="choose alpha, N_p, the position-only beta and the augmentation amplitudes "
-                                           "on the tuning trajectory (resumes)")
-    p.add_argument("--what", choices=("all", "alpha", "horizon", "motion", "orientation", "position"), default="all",
+    p = sub.add_parser("tune-policy", help="choose alpha, N_p, the position-only beta and the augmentation's "
+                                           "amplitudes and mask on the tuning trajectory (resumes)")
+    p.add_argument("--what", choices=("all", "alpha", "horizon", "motion", "orientation", "position", "mask"),
+                   default="all",
                    help="which choice (default: all, in that order); each writes its figures/*_tuning.json")
     p.add_argument("--data", default=DATA, help="dataset file (.npz)")
     p.add_argument("--out", default="figures", help="output folder")

@@ -26,8 +26,9 @@ from .train_policy import PolicyTrainConfig, load_controller, load_policy, train
 SHIPPED_ACTION_WEIGHT = 0.1111  # the authors 10/9, divided by 10
 SHIPPED_HORIZON = 250  # N_p, steps (the paper's), chosen the same way at that alpha (`tune_horizon`)
 SHIPPED_MOTION_WEIGHT = 1e-3  # beta of the position-only policy, 1/(mm/s)^2 (`tune_motion_weight`; not in the paper)
-SHIPPED_ORIENTATION_AMPLITUDE_RAD = 0.0  # A_b = A_s,max = A_w for orientation, rad (paper 0.1; `tune_orientation_amplitude`)
+SHIPPED_ORIENTATION_AMPLITUDE_RAD = 0.0  # orientation A_b = A_s,max = A_w, rad (paper 0.1; tune_orientation_amplitude)
 SHIPPED_POSITION_SCALE = 1.0  # A_b, A_s,max, A_w for position x this (paper 1: 20, 25, 20 mm; `tune_position_scale`)
+SHIPPED_MASK_PROBABILITY = 0.75  # P(M_d = 1): follow the moving path in dimension d (paper 0.5; tune_mask_probability)
 
 
 def with_amplitudes(cfg: PolicyTrainConfig, orientation_rad: float | None = None,
@@ -43,13 +44,22 @@ def with_amplitudes(cfg: PolicyTrainConfig, orientation_rad: float | None = None
     return replace(cfg, augmentation=aug)
 
 
-# The paper's augmentation at the tuned alpha and N_p. The non-augmented policy does not augment and the
-# position-only one never sees an orientation reference, so the amplitudes chosen after N_p concern neither.
+# The paper's augmentation at the tuned alpha and N_p. The augmentation choices made after that (amplitudes, mask)
+# are the 6-D augmented policy's: the non-augmented policy does not augment, and the position-only policy keeps the
+# paper's augmentation, with which its beta was tuned (the later choices were not repeated for it).
 _TUNED_TRAIN = PolicyTrainConfig(augment=True, action_weight=SHIPPED_ACTION_WEIGHT, horizon_steps=SHIPPED_HORIZON)
 _ORIENTATION_TUNED_TRAIN = with_amplitudes(_TUNED_TRAIN, orientation_rad=SHIPPED_ORIENTATION_AMPLITUDE_RAD)
+_AMPLITUDES_TUNED_TRAIN = with_amplitudes(_ORIENTATION_TUNED_TRAIN, position_scale=SHIPPED_POSITION_SCALE)
+
+
+def with_mask_probability(cfg: PolicyTrainConfig, p: float) -> PolicyTrainConfig:
+    """cfg with section III's mixing-mask probability P(M_d = 1) set to p."""
+    return replace(cfg, augmentation=replace(cfg.augmentation, mask_probability=p))
+
+
 SHIPPED = {  # name -> (checkpoint, policy config, training config)
     "augmented": ("data_sample/policy_augmented.pt", PolicyConfig(),
-                  with_amplitudes(_ORIENTATION_TUNED_TRAIN, position_scale=SHIPPED_POSITION_SCALE)),
+                  with_mask_probability(_AMPLITUDES_TUNED_TRAIN, SHIPPED_MASK_PROBABILITY)),
     "non_augmented": ("data_sample/policy_non_augmented.pt", PolicyConfig(), replace(_TUNED_TRAIN, augment=False)),
     "position_only": ("data_sample/policy_position_only.pt", PolicyConfig(position_only=True),
                       replace(_TUNED_TRAIN, motion_weight=SHIPPED_MOTION_WEIGHT)),
@@ -268,13 +278,14 @@ TUNING_DIR = Path("data_sample") / "tuning"
 # The documented choices of the shipped training configuration, made one after the other on the tuning figure
 # eight (never a test letter): alpha at the default N_p = 100, then N_p at that alpha, then the position-only
 # policy's motion weight beta (not in the paper) at that N_p, then the augmentation's orientation amplitude, then
-# the scale of its position amplitudes.
+# the scale of its position amplitudes, then its mixing mask.
 ACTION_WEIGHTS = (10.0 / 9, 0.4, 0.1111, 0.04, 0.01111)  # candidates for alpha, 1/(mm/s)^2; the first is the authors'
 ALPHA_TUNING_HORIZON = PolicyTrainConfig().horizon_steps  # N_p while alpha was chosen
 HORIZONS = (100, 250)  # candidates for N_p, steps; 250 is the paper's
 MOTION_WEIGHTS = (0.0, 1e-5, 1e-4, 1e-3, 1e-2)  # candidates for beta of the position-only policy, 1/(mm/s)^2; 0 is eq. (9)
 ORIENTATION_AMPLITUDES_RAD = (0.1, 0.05, 0.0)  # candidates for the orientation amplitudes, rad; 0.1 is the paper's
 POSITION_SCALES = (1.0, 0.5, 0.25)  # candidates for the scale of the position amplitudes; 1 is the paper's
+MASK_PROBABILITIES = (0.5, 0.75, 1.0)  # candidates for P(M_d = 1); 0.5 is the paper's, 1 always follows the path
 
 
 def tuning_error(path, model=None, params: RobotParams = RobotParams()) -> dict:
@@ -362,19 +373,39 @@ def _orientation_checkpoint(tuning_dir, amplitude_rad: float) -> Path:
     return Path(tuning_dir) / f"policy_ori_{amplitude_rad:g}.pt"
 
 
+def _position_checkpoint(tuning_dir, scale: float) -> Path:
+    """The position-scale run; scale 1 is the orientation tuning's run of the same configuration."""
+    if scale == 1.0 and SHIPPED_ORIENTATION_AMPLITUDE_RAD in ORIENTATION_AMPLITUDES_RAD:
+        return _orientation_checkpoint(tuning_dir, SHIPPED_ORIENTATION_AMPLITUDE_RAD)
+    return Path(tuning_dir) / f"policy_ori_{SHIPPED_ORIENTATION_AMPLITUDE_RAD:g}_pos_{scale:g}.pt"
+
+
 def tune_position_scale(scales=POSITION_SCALES, data_path=data.DEFAULT_PATH, out_dir="figures",
                         tuning_dir=TUNING_DIR, progress: bool = True, log=print) -> dict:
     """The documented choice of the position amplitudes of section III (bias, sine and step, scaled together) at
     the chosen orientation amplitude, on the tuning figure eight. Writes figures/position_scale_tuning.json."""
     pcfg = SHIPPED["augmented"][1]
-    configs = {s: (Path(tuning_dir) / f"policy_ori_{SHIPPED_ORIENTATION_AMPLITUDE_RAD:g}_pos_{s:g}.pt", pcfg,
+    configs = {s: (_position_checkpoint(tuning_dir, s), pcfg,
                    with_amplitudes(_ORIENTATION_TUNED_TRAIN, position_scale=s)) for s in scales}
-    if 1.0 in configs and SHIPPED_ORIENTATION_AMPLITUDE_RAD in ORIENTATION_AMPLITUDES_RAD:  # orientation's run
-        configs[1.0] = (_orientation_checkpoint(tuning_dir, SHIPPED_ORIENTATION_AMPLITUDE_RAD), pcfg,
-                        _ORIENTATION_TUNED_TRAIN)
     return _tune("position_scale", configs, SHIPPED_POSITION_SCALE, "position_scale_tuning.json", data_path,
                  out_dir, progress, log)
 
 
+def tune_mask_probability(probabilities=MASK_PROBABILITIES, data_path=data.DEFAULT_PATH, out_dir="figures",
+                          tuning_dir=TUNING_DIR, progress: bool = True, log=print) -> dict:
+    """The documented choice of the mixing mask's P(M_d = 1) at the chosen amplitudes, on the tuning figure eight.
+    With M_d = 0 a dimension's reference is the first pose plus the perturbations: a target to converge to rather
+    than a path to anticipate. Writes figures/mask_probability_tuning.json."""
+    pcfg = SHIPPED["augmented"][1]
+    stem = f"policy_ori_{SHIPPED_ORIENTATION_AMPLITUDE_RAD:g}_pos_{SHIPPED_POSITION_SCALE:g}"
+    configs = {p: (Path(tuning_dir) / f"{stem}_mask_{p:g}.pt", pcfg, with_mask_probability(_AMPLITUDES_TUNED_TRAIN, p))
+               for p in probabilities}
+    paper = _AMPLITUDES_TUNED_TRAIN.augmentation.mask_probability
+    if paper in configs:  # the position-scale tuning's run of the same configuration: reuse it
+        configs[paper] = (_position_checkpoint(tuning_dir, SHIPPED_POSITION_SCALE), pcfg, _AMPLITUDES_TUNED_TRAIN)
+    return _tune("mask_probability", configs, SHIPPED_MASK_PROBABILITY, "mask_probability_tuning.json", data_path,
+                 out_dir, progress, log)
+
+
 TUNINGS = {"alpha": tune_action_weight, "horizon": tune_horizon, "motion": tune_motion_weight,
-           "orientation": tune_orientation_amplitude, "position": tune_position_scale}
+           "orientation": tune_orientation_amplitude, "position": tune_position_scale, "mask": tune_mask_probability}

@@ -123,10 +123,12 @@ def test_orientation_tuning_reuses_the_horizon_run_and_varies_only_the_orientati
     for a, (path, _, cfg) in amplitudes.items():
         aug = cfg.augmentation
         assert (aug.bias_rad, aug.sine_amplitude_rad, aug.step_rad) == (a, a, a)
-        assert dataclasses.replace(aug, bias_rad=paper, sine_amplitude_rad=paper, step_rad=paper) == AugmentationConfig()
+        as_paper = dataclasses.replace(aug, bias_rad=paper, sine_amplitude_rad=paper, step_rad=paper)
+        assert as_paper == AugmentationConfig()
         assert cfg.horizon_steps == shipped_n and cfg.action_weight == policy_report.SHIPPED_ACTION_WEIGHT
-    shipped = policy_report.SHIPPED["augmented"][2]
-    assert shipped == amplitudes[policy_report.SHIPPED_ORIENTATION_AMPLITUDE_RAD][2]
+    shipped = policy_report.SHIPPED["augmented"][2]  # the mask was chosen after the amplitudes
+    shipped_before_mask = policy_report.with_mask_probability(shipped, AugmentationConfig().mask_probability)
+    assert shipped_before_mask == amplitudes[policy_report.SHIPPED_ORIENTATION_AMPLITUDE_RAD][2]
 
 
 def test_position_scale_tuning_reuses_the_chosen_orientation_run_and_scales_only_position(monkeypatch):
@@ -142,4 +144,20 @@ def test_position_scale_tuning_reuses_the_chosen_orientation_run_and_scales_only
             (s * paper.bias_mm, s * paper.sine_amplitude_mm, s * paper.step_mm))
         assert aug.bias_rad == policy_report.SHIPPED_ORIENTATION_AMPLITUDE_RAD
         assert dataclasses.replace(cfg, augmentation=chosen[2].augmentation) == chosen[2]
-    assert policy_report.SHIPPED["augmented"][2] == scales[policy_report.SHIPPED_POSITION_SCALE][2]
+    shipped = policy_report.SHIPPED["augmented"][2]
+    before_mask = policy_report.with_mask_probability(shipped, paper.mask_probability)
+    assert before_mask == scales[policy_report.SHIPPED_POSITION_SCALE][2]
+
+
+def test_mask_tuning_reuses_the_chosen_amplitude_run_and_varies_only_the_mask(monkeypatch):
+    scales = _tuning_candidates(monkeypatch, policy_report.tune_position_scale)
+    masks = _tuning_candidates(monkeypatch, policy_report.tune_mask_probability)
+    assert set(masks) == set(policy_report.MASK_PROBABILITIES)
+    chosen = scales[policy_report.SHIPPED_POSITION_SCALE]
+    paper = AugmentationConfig().mask_probability
+    assert masks[paper][0] == chosen[0] and masks[paper][2] == chosen[2]
+    for p, (_, _, cfg) in masks.items():
+        assert cfg.augmentation.mask_probability == p
+        assert dataclasses.replace(cfg.augmentation, mask_probability=paper) == chosen[2].augmentation
+        assert dataclasses.replace(cfg, augmentation=chosen[2].augmentation) == chosen[2]
+    assert policy_report.SHIPPED["augmented"][2] == masks[policy_report.SHIPPED_MASK_PROBABILITY][2]

@@ -66,6 +66,8 @@ def test_results_json_agrees_with_the_tables():
      lambda: policy_report.SHIPPED["augmented"][2].augmentation.bias_rad),
     ("position_scale_tuning.json", "position_scale",
      lambda: policy_report.SHIPPED["augmented"][2].augmentation.bias_mm / AugmentationConfig().bias_mm),
+    ("mask_probability_tuning.json", "mask_probability",
+     lambda: policy_report.SHIPPED["augmented"][2].augmentation.mask_probability),
 ])
 def test_shipped_configuration_is_what_the_documented_tuning_chose(report, field, shipped):
     stored = json.loads((FIG / report).read_text())
