@@ -313,6 +313,16 @@ def _tune(field: str, candidates: dict, shipped_value, report_name: str, data_pa
     return report
 
 
+def tuning_lines(report: dict) -> list[str]:
+    """One line per candidate of a stored tuning report (figures/*_tuning.json): its value, the step-weighted
+    errors on the tuning figure eight (mm, deg) and the position error at each speed (mm)."""
+    field = next(k[len("best_"):] for k in report if k.startswith("best_"))
+    speeds = [str(v) for v in report["speeds_mm_s"]]
+    return [f"{field} {row[field]:7g}: figure eight {row['average']['position_mm']:6.2f} mm, "
+            f"{row['average']['orientation_deg']:5.2f} deg ({' / '.join(f'{float(v):g}' for v in speeds)} mm/s: "
+            + " / ".join(f"{row[k]['position_mm']:.1f}" for k in speeds) + ")" for row in report["rows"]]
+
+
 def _alpha_checkpoint(tuning_dir, alpha: float) -> Path:
     return Path(tuning_dir) / f"policy_alpha_{alpha:.5f}.pt"
 

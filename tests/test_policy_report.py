@@ -102,6 +102,16 @@ def _tuning_candidates(monkeypatch, tune) -> dict:
     return seen
 
 
+def _chained_tuning(monkeypatch, earlier, later, chosen, reused, values) -> tuple:
+    """The candidates of `later` (checked to be `values`) and `earlier`'s run at its chosen value, checked to be
+    `later`'s own candidate `reused` (the same checkpoint and configuration)."""
+    before = _tuning_candidates(monkeypatch, earlier)
+    after = _tuning_candidates(monkeypatch, later)
+    assert set(after) == set(values)
+    assert (after[reused][0], after[reused][2]) == (before[chosen][0], before[chosen][2])
+    return before[chosen], after
+
+
 def test_horizon_tuning_reuses_the_alpha_run_of_the_same_configuration(monkeypatch):
     alphas = _tuning_candidates(monkeypatch, policy_report.tune_action_weight)
     horizons = _tuning_candidates(monkeypatch, policy_report.tune_horizon)
@@ -114,12 +124,10 @@ def test_horizon_tuning_reuses_the_alpha_run_of_the_same_configuration(monkeypat
 
 
 def test_orientation_tuning_reuses_the_horizon_run_and_varies_only_the_orientation_amplitudes(monkeypatch):
-    horizons = _tuning_candidates(monkeypatch, policy_report.tune_horizon)
-    amplitudes = _tuning_candidates(monkeypatch, policy_report.tune_orientation_amplitude)
-    assert set(amplitudes) == set(policy_report.ORIENTATION_AMPLITUDES_RAD)
     paper = AugmentationConfig().bias_rad
     shipped_n = policy_report.SHIPPED_HORIZON
-    assert amplitudes[paper][0] == horizons[shipped_n][0] and amplitudes[paper][2] == horizons[shipped_n][2]
+    _, amplitudes = _chained_tuning(monkeypatch, policy_report.tune_horizon, policy_report.tune_orientation_amplitude,
+                                    shipped_n, paper, policy_report.ORIENTATION_AMPLITUDES_RAD)
     for a, (path, _, cfg) in amplitudes.items():
         aug = cfg.augmentation
         assert (aug.bias_rad, aug.sine_amplitude_rad, aug.step_rad) == (a, a, a)
@@ -132,11 +140,9 @@ def test_orientation_tuning_reuses_the_horizon_run_and_varies_only_the_orientati
 
 
 def test_position_scale_tuning_reuses_the_chosen_orientation_run_and_scales_only_position(monkeypatch):
-    amplitudes = _tuning_candidates(monkeypatch, policy_report.tune_orientation_amplitude)
-    scales = _tuning_candidates(monkeypatch, policy_report.tune_position_scale)
-    assert set(scales) == set(policy_report.POSITION_SCALES)
-    chosen = amplitudes[policy_report.SHIPPED_ORIENTATION_AMPLITUDE_RAD]
-    assert scales[1.0][0] == chosen[0] and scales[1.0][2] == chosen[2]
+    chosen, scales = _chained_tuning(monkeypatch, policy_report.tune_orientation_amplitude,
+                                     policy_report.tune_position_scale, policy_report.SHIPPED_ORIENTATION_AMPLITUDE_RAD,
+                                     1.0, policy_report.POSITION_SCALES)
     paper = AugmentationConfig()
     for s, (_, _, cfg) in scales.items():
         aug = cfg.augmentation
@@ -150,14 +156,22 @@ def test_position_scale_tuning_reuses_the_chosen_orientation_run_and_scales_only
 
 
 def test_mask_tuning_reuses_the_chosen_amplitude_run_and_varies_only_the_mask(monkeypatch):
-    scales = _tuning_candidates(monkeypatch, policy_report.tune_position_scale)
-    masks = _tuning_candidates(monkeypatch, policy_report.tune_mask_probability)
-    assert set(masks) == set(policy_report.MASK_PROBABILITIES)
-    chosen = scales[policy_report.SHIPPED_POSITION_SCALE]
     paper = AugmentationConfig().mask_probability
-    assert masks[paper][0] == chosen[0] and masks[paper][2] == chosen[2]
+    chosen, masks = _chained_tuning(monkeypatch, policy_report.tune_position_scale,
+                                    policy_report.tune_mask_probability, policy_report.SHIPPED_POSITION_SCALE,
+                                    paper, policy_report.MASK_PROBABILITIES)
     for p, (_, _, cfg) in masks.items():
         assert cfg.augmentation.mask_probability == p
         assert dataclasses.replace(cfg.augmentation, mask_probability=paper) == chosen[2].augmentation
         assert dataclasses.replace(cfg, augmentation=chosen[2].augmentation) == chosen[2]
     assert policy_report.SHIPPED["augmented"][2] == masks[policy_report.SHIPPED_MASK_PROBABILITY][2]
+
+
+def test_tuning_lines_give_each_candidate_its_value_and_errors():
+    row = lambda v, mm: {"motion_weight": v, "23.0": {"position_mm": mm}, "58.0": {"position_mm": mm + 2},
+                         "average": {"position_mm": mm + 1, "orientation_deg": 1.5}}
+    report = {"rows": [row(0.0, 30.0), row(1e-3, 10.0)], "best_motion_weight": 1e-3, "shipped_motion_weight": 1e-3,
+              "speeds_mm_s": [23.0, 58.0]}
+    lines = policy_report.tuning_lines(report)
+    assert len(lines) == 2 and lines[1].startswith("motion_weight   0.001: figure eight  11.00 mm,  1.50 deg")
+    assert lines[0].endswith("(23 / 58 mm/s: 30.0 / 32.0)")
