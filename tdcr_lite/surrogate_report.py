@@ -15,6 +15,7 @@ SURROGATE_PATH = Path("data_sample") / "surrogate_tiny.pt"
 MLP_PATH = Path("data_sample") / "mlp_tiny.pt"
 LONG_RUN = CollectionConfig(n_sessions=1, duration_s=75.0, seed=1000)  # a fresh session, never in the dataset
 REPORT_HORIZONS = (1, 50, 250)
+GAP_HORIZON = 50  # steps: the horizon at which training-session and test-session errors are compared
 
 
 def load_models(surrogate_path=SURROGATE_PATH, mlp_path=MLP_PATH, device="cpu") -> dict:
@@ -31,13 +32,20 @@ def long_run() -> dict:
 
 
 def evaluate(dataset: data.Dataset, models: dict, n_windows: int = 256, horizon: int = 250, warmup: int = 50) -> dict:
+    """Error-versus-horizon curves on the test sessions, a long free run, and, for the learned models, the same
+    curves up to 50 steps on their own training sessions (the generalisation gap: how much of the test error is
+    having seen too few sessions rather than lacking memory)."""
     split = data.split_sessions(dataset.session_ids)
     curves = {name: prediction.horizon_errors(m, dataset, split["test"], warmup=warmup, horizon=horizon,
                                               n_windows=n_windows) for name, m in models.items()}
+    train_curves = {name: prediction.horizon_errors(m, dataset, split["train"], warmup=warmup,
+                                                    horizon=min(horizon, GAP_HORIZON), n_windows=n_windows)
+                    for name, m in models.items() if isinstance(m, surrogate.Surrogate)}
     run = long_run()
     runs = {name: prediction.free_run(m, run["obs"], run["action"], run["true_pose"], warmup=warmup)
             for name, m in models.items()}
-    return {"curves": curves, "long_run": runs, "test_sessions": split["test"], "long_run_config": LONG_RUN}
+    return {"curves": curves, "train_curves": train_curves, "long_run": runs, "test_sessions": split["test"],
+            "long_run_config": LONG_RUN}
 
 
 def summary(result: dict) -> dict:
@@ -50,9 +58,17 @@ def summary(result: dict) -> dict:
         lr = result["long_run"][name]
         rows[name]["long_run_position_mm"] = float(np.mean(lr["position_mm"]))
         rows[name]["long_run_orientation_deg"] = float(np.mean(lr["orientation_deg"]))
+        train = result.get("train_curves", {}).get(name)
+        if train is not None and len(train["position_mm"]) >= GAP_HORIZON:
+            rows[name][f"train_position_mm_{GAP_HORIZON}"] = train["position_mm"][GAP_HORIZON - 1]
     names = list(rows)
     best_baseline = min(rows[n]["position_mm_50"] for n in names[1:])
-    return {"models": rows, "ratio_50_to_best_baseline": rows[names[0]]["position_mm_50"] / best_baseline}
+    out = {"models": rows, "ratio_50_to_best_baseline": rows[names[0]]["position_mm_50"] / best_baseline}
+    gap = f"train_position_mm_{GAP_HORIZON}"
+    learned = [n for n in names[1:] if gap in rows[n]]
+    if gap in rows[names[0]] and learned:  # the same ratio where the models have seen the trajectories
+        out["ratio_50_training_sessions"] = rows[names[0]][gap] / min(rows[n][gap] for n in learned)
+    return out
 
 
 def write(result: dict, out_dir="figures", history: dict | None = None) -> dict:
@@ -63,19 +79,27 @@ def write(result: dict, out_dir="figures", history: dict | None = None) -> dict:
 
     out = Path(out_dir)
     s = summary(result)
-    report = {"summary": s, "curves": result["curves"], "test_sessions": result["test_sessions"],
+    report = {"summary": s, "curves": result["curves"], "train_curves": result.get("train_curves", {}),
+              "test_sessions": result["test_sessions"],
               "long_run_seed": result["long_run_config"].seed, "long_run_s": result["long_run_config"].duration_s,
               "tdcr_lite_version": __version__, "command": "tdcr-lite reproduce"}
     if history is not None:
         report["training"] = history
     write_json(out / "surrogate_horizon.json", report)
-    lines = ["| model | pos. 1 step (mm) | pos. 50 steps (mm) | pos. 250 steps (mm) | orient. 50 steps (deg) | 74 s free run (mm) |",
-             "| --- | --- | --- | --- | --- | --- |"]
+    gap = f"train_position_mm_{GAP_HORIZON}"
+    lines = ["| model | pos. 1 step (mm) | pos. 50 steps (mm) | pos. 250 steps (mm) | orient. 50 steps (deg) | 74 s free run (mm) "
+             "| pos. 50 steps, training sessions (mm) |",
+             "| --- | --- | --- | --- | --- | --- | --- |"]
     for name, r in s["models"].items():
+        seen = f"{r[gap]:.2f}" if gap in r else "-"
         lines.append(f"| {name} | {r['position_mm_1']:.2f} | {r['position_mm_50']:.2f} | {r.get('position_mm_250', float('nan')):.2f} | "
-                     f"{r['orientation_deg_50']:.2f} | {r['long_run_position_mm']:.1f} |")
+                     f"{r['orientation_deg_50']:.2f} | {r['long_run_position_mm']:.1f} | {seen} |")
     lines.append("")
     lines.append(f"50-step position error of the surrogate / best baseline: {s['ratio_50_to_best_baseline']:.2f}")
+    if "ratio_50_training_sessions" in s:
+        lines.append(f"The same ratio on the sessions the learned models were trained on: {s['ratio_50_training_sessions']:.2f}")
+    lines += [f"{name}: test / training sessions at 50 steps = {r['position_mm_50'] / r[gap]:.2f}"
+              for name, r in s["models"].items() if gap in r]
     with atomic_write(out / "surrogate_horizon.md", "w") as f:
         f.write("# Surrogate prediction error versus horizon (test sessions, `tdcr-lite reproduce`)\n\n" + "\n".join(lines) + "\n")
     for name, fig in (("surrogate_horizon.png", plots.horizon_curves(result["curves"])),

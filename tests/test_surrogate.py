@@ -153,6 +153,16 @@ def test_report_figures_and_tables_from_small_models(tiny, norm, tmp_path):
     assert set(rows) == set(models) and all(np.isfinite(v) for r in rows.values() for v in r.values())
     ratio = rows["GRU surrogate (eq. 1)"]["position_mm_50"] / min(rows[n]["position_mm_50"] for n in list(models)[1:])
     assert report["summary"]["ratio_50_to_best_baseline"] == pytest.approx(ratio)
+    # The training-session column exists for the learned models only, and comes from the training split.
+    assert set(result["train_curves"]) == {"GRU surrogate (eq. 1)", "memoryless MLP"}
+    assert all("train_position_mm_50" in rows[n] for n in result["train_curves"])
+    assert "train_position_mm_50" not in rows["zero-order hold"]
+    split = data.split_sessions(tiny.session_ids)
+    again = prediction.horizon_errors(models["memoryless MLP"], tiny, split["train"], warmup=10, horizon=50, n_windows=4)
+    assert rows["memoryless MLP"]["train_position_mm_50"] == pytest.approx(again["position_mm"][49])
+    assert rows["memoryless MLP"]["train_position_mm_50"] != pytest.approx(rows["memoryless MLP"]["position_mm_50"])
+    assert report["summary"]["ratio_50_training_sessions"] == pytest.approx(
+        rows["GRU surrogate (eq. 1)"]["train_position_mm_50"] / rows["memoryless MLP"]["train_position_mm_50"])
     for name in ("surrogate_horizon.json", "surrogate_horizon.md", "surrogate_horizon.png", "surrogate_long_run.png"):
         assert (tmp_path / name).stat().st_size > 500
     assert len(result["long_run"]["zero-order hold"]["position_mm"]) == 75 * 50 - 10

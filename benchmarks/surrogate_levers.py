@@ -1,0 +1,126 @@
+"""Why is the GRU surrogate only a little better than the memoryless MLP? (issue 3's open gap)
+
+Issue 3 asks for the surrogate's 50-step position error to be at most half the best baseline's; the shipped tiny
+models reach 0.88. This script trains the GRU surrogate and the memoryless MLP the same way (the shipped
+`SurrogateTrainConfig`, so the same 2,500 iterations, ~8 and ~2 minutes on one core) on variants of the data, the
+robot or the training, and prints for each the 1 / 50 / 250-step position errors on the variant's own test
+sessions, the 50-step ratio, and the 50-step errors on the sessions each model was trained on (the
+generalisation gap). The `time_split` variant trains on the first 24 s of each training session and also reports
+the last 6 s of those sessions (seen sessions, new trajectories) beside unseen sessions. It prints figures; it
+asserts nothing. Models and datasets go to --workdir (reused on a rerun: training resumes or is skipped).
+
+    python benchmarks/surrogate_levers.py [--variants NAME ...] [--kinds gru mlp] [--workdir DIR] [--policies]
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from tdcr_lite import data, prediction, surrogate
+from tdcr_lite.collect import CollectionConfig, collect
+from tdcr_lite.robot import RobotParams
+from tdcr_lite.surrogate import SurrogateConfig
+from tdcr_lite.train_surrogate import SurrogateTrainConfig, train
+
+TIME_SPLIT_STEP = 1200  # time_split: rows from this step on (24 s at 50 Hz) are held out of training
+VARIANTS = {  # name -> (CollectionConfig overrides, RobotParams overrides, SurrogateTrainConfig overrides)
+    "shipped_data": ({}, {}, {}),
+    "sessions_x5": ({"n_sessions": 200, "seed": 7}, {}, {}),  # 5 x the data (34 MB, not shipped: the cap is 10 MB)
+    "sessions_x5_long": ({"n_sessions": 200, "seed": 7}, {}, {"iterations": 7500}),  # and 3 x the training (~25 min)
+    "sessions_80x15s": ({"n_sessions": 80, "duration_s": 15.0}, {}, {}),  # same size, twice the sessions
+    "rollout_100": ({}, {}, {"rollout_steps": 100}),
+    "mode_0p9hz": ({}, {"mode_frequency_hz": 0.9, "mode_damping_ratio": 0.08, "creep_fraction": 0.6}, {}),
+    "time_split": ({}, {}, {}),
+}
+
+
+def _time_split(dataset: data.Dataset) -> data.Dataset:
+    """The late rows of every session become session id + 1000 (their own, never trained on)."""
+    session = dataset.session.copy()
+    session[dataset.step >= TIME_SPLIT_STEP] += 1000
+    return dataclasses.replace(dataset, session=session.astype(np.int32))
+
+
+def _error_50(model, dataset, sessions) -> float:
+    return prediction.horizon_errors(model, dataset, sessions, horizon=50)["position_mm"][49]
+
+
+def run_variant(name: str, kinds, workdir: Path, iterations: int | None = None, policies: bool = False) -> None:
+    coll, robot, training = VARIANTS[name]
+    if iterations is not None:  # a quick smoke run; the figures in the README use the shipped 2,500
+        training = {**training, "iterations": iterations, "val_every": iterations, "checkpoint_every": iterations}
+    workdir.mkdir(parents=True, exist_ok=True)
+    data_path = data.DEFAULT_PATH if not coll and not robot else workdir / f"{name}.npz"  # the shipped file as is
+    if not data_path.exists():
+        data.save(data.from_collection(collect(CollectionConfig(**coll), dataclasses.replace(RobotParams(), **robot))),
+                  data_path)
+    dataset = data.load(data_path)
+    split = data.split_sessions(dataset.session_ids)
+    if name == "time_split":
+        dataset = _time_split(dataset)
+    # train() splits the sessions itself; for time_split the late parts (ids + 1000) must stay out of every split
+    late = [s + 1000 for s in split["train"]]
+    train_data = dataset.select(split["train"] + split["val"] + split["test"]) if name == "time_split" else dataset
+    print(f"\n== {name} {coll} {robot} {training}")
+    errors = {}
+    for kind in kinds:
+        out = workdir / f"{name}_{kind}.pt"
+        t0 = time.perf_counter()
+        model, history = train(train_data, SurrogateConfig(kind=kind), SurrogateTrainConfig(**training), out,
+                               progress=False, log=lambda *a: None)
+        curve = prediction.horizon_errors(model, dataset, split["test"], horizon=250)["position_mm"]
+        errors[kind] = curve[49]
+        line = (f"   {kind}: 1 / 50 / 250 steps {curve[0]:.2f} / {curve[49]:.2f} / {curve[249]:.2f} mm; "
+                f"training sessions at 50 steps {_error_50(model, dataset, split['train']):.2f} mm")
+        if name == "time_split":
+            line += f"; last 6 s of the training sessions {_error_50(model, dataset, late):.2f} mm"
+        print(line + f" ({history['seconds']:.0f} s of training, {time.perf_counter() - t0:.0f} s here)", flush=True)
+    if {"gru", "mlp"} <= set(errors):
+        print(f"   GRU / MLP at 50 steps on the test sessions: {errors['gru'] / errors['mlp']:.2f}")
+    if policies:
+        policies_through(workdir / f"{name}_gru.pt", workdir / name)
+
+
+def policies_through(surrogate_path: Path, prefix: Path) -> None:
+    """Train the shipped augmented and non-augmented policy configurations through this GRU (on the shipped
+    dataset's windows, ~15 min each) and print their position errors on the robot: does a surrogate that predicts
+    better make a better policy?"""
+    from tdcr_lite import policy_report, trajectories
+    from tdcr_lite.evaluation import evaluate_all
+    from tdcr_lite.train_policy import load_controller
+    from tdcr_lite.train_policy import train as train_policy
+
+    model, _ = surrogate.load(surrogate_path)
+    references = trajectories.test_references()
+    for name in ("augmented", "non_augmented"):
+        _, pcfg, tcfg = policy_report.SHIPPED[name]
+        out = Path(f"{prefix}_policy_{name}.pt")
+        train_policy(data.load(data.DEFAULT_PATH), model, dataclasses.replace(pcfg, state_dim=model.config.hidden),
+                     tcfg, out, progress=False, log=lambda *a: None)
+        _, summary = evaluate_all(load_controller(out, model), references)
+        cells = " / ".join(f"{summary[k]['position_mm']:.2f}" for k in summary)
+        print(f"   {name} policy through it, on the robot (mm, {' / '.join(f'{k:g}' if isinstance(k, float) else k for k in summary)}): {cells}", flush=True)
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--variants", nargs="+", choices=sorted(VARIANTS), default=["shipped_data", "sessions_x5"])
+    ap.add_argument("--kinds", nargs="+", choices=("gru", "mlp"), default=["gru", "mlp"])
+    ap.add_argument("--workdir", type=Path, default=Path("build") / "surrogate_levers")
+    ap.add_argument("--policies", action="store_true",
+                    help="also train the shipped augmented and non-augmented policies through each variant's GRU")
+    ap.add_argument("--iterations", type=int, help="override the training length (a quick smoke run)")
+    ap.add_argument("--threads", type=int, default=1, help="torch threads (1 is fastest on a busy 2-core machine)")
+    args = ap.parse_args(argv)
+    torch.set_num_threads(args.threads)
+    for name in args.variants:
+        run_variant(name, args.kinds, args.workdir, args.iterations, args.policies)
+
+
+if __name__ == "__main__":
+    main()
