@@ -32,6 +32,11 @@ VARIANTS = {  # name -> RobotParams overrides
     "mode_0p9hz_less_creep": {"mode_frequency_hz": 0.9, "mode_damping_ratio": 0.08, "creep_fraction": 0.6},
     "mode_less_creep_latency_5_7": {"mode_frequency_hz": 0.9, "mode_damping_ratio": 0.08, "creep_fraction": 0.6,
                                     "latency_steps": (5, 7)},
+    # torsion: the nominal model's bending directions and tip orientation go wrong with the configuration
+    "torsion_0p1": {"torsion_per_rad": 0.1},
+    "torsion_0p15": {"torsion_per_rad": 0.15},
+    "torsion_0p2": {"torsion_per_rad": 0.2},
+    "torsion_0p25": {"torsion_per_rad": 0.25},
 }
 CONTROLLERS = (("feedback", (3.0, 10.0, 20.0), 0.3), ("hybrid", (2.0, 5.0, 10.0), 0.1))  # mode, gains 1/s, damping
 SPEEDS_MM_S = (23.0, 58.0)

@@ -36,6 +36,7 @@ VARIANTS = {  # name -> (CollectionConfig overrides, RobotParams overrides, Surr
     "rollout_100": ({}, {}, {"rollout_steps": 100}),
     "mode_0p9hz": ({}, {"mode_frequency_hz": 0.9, "mode_damping_ratio": 0.08, "creep_fraction": 0.6}, {}),
     "time_split": ({}, {}, {}),
+    "torsion_0p2": ({}, {"torsion_per_rad": 0.2}, {}),  # a robot the nominal Jacobian fails on (jacobian_robot_levers)
 }
 
 
@@ -82,29 +83,47 @@ def run_variant(name: str, kinds, workdir: Path, iterations: int | None = None, 
         print(line + f" ({history['seconds']:.0f} s of training, {time.perf_counter() - t0:.0f} s here)", flush=True)
     if {"gru", "mlp"} <= set(errors):
         print(f"   GRU / MLP at 50 steps on the test sessions: {errors['gru'] / errors['mlp']:.2f}")
-    if policies:
-        policies_through(workdir / f"{name}_gru.pt", workdir / name)
+    if policies:  # a robot variant's policies learn from its own data; the others from the shipped dataset
+        policies_through(workdir / f"{name}_gru.pt", workdir / name, data_path if robot else data.DEFAULT_PATH,
+                         dataclasses.replace(RobotParams(), **robot), iterations)
 
 
-def policies_through(surrogate_path: Path, prefix: Path) -> None:
-    """Train the shipped augmented and non-augmented policy configurations through this GRU (on the shipped
-    dataset's windows, ~15 min each) and print their position errors on the robot: does a surrogate that predicts
-    better make a better policy?"""
+def policies_through(surrogate_path: Path, prefix: Path, data_path, params: RobotParams,
+                     iterations: int | None = None) -> None:
+    """Train the shipped augmented and non-augmented policy configurations through this GRU (on the windows of
+    data_path, ~15 min each) and print their errors on the robot `params`, beside the feedback-only and hybrid
+    Jacobian baselines at their swept best on that robot: does a surrogate that predicts better make a better
+    policy, and does a robot the Jacobian fails on leave room for one?"""
     from tdcr_lite import policy_report, trajectories
-    from tdcr_lite.evaluation import evaluate_all
+    from tdcr_lite.evaluation import evaluate_all, sweep_jacobian
+    from tdcr_lite.jacobian import JacobianConfig, JacobianController
     from tdcr_lite.train_policy import load_controller
     from tdcr_lite.train_policy import train as train_policy
 
     model, _ = surrogate.load(surrogate_path)
-    references = trajectories.test_references()
+    references = trajectories.test_references(params)
     for name in ("augmented", "non_augmented"):
         _, pcfg, tcfg = policy_report.SHIPPED[name]
+        if iterations is not None:  # smoke run
+            tcfg = dataclasses.replace(tcfg, iterations=iterations, val_every=iterations, checkpoint_every=iterations)
         out = Path(f"{prefix}_policy_{name}.pt")
-        train_policy(data.load(data.DEFAULT_PATH), model, dataclasses.replace(pcfg, state_dim=model.config.hidden),
+        train_policy(data.load(data_path), model, dataclasses.replace(pcfg, state_dim=model.config.hidden),
                      tcfg, out, progress=False, log=lambda *a: None)
-        _, summary = evaluate_all(load_controller(out, model), references)
-        cells = " / ".join(f"{summary[k]['position_mm']:.2f}" for k in summary)
-        print(f"   {name} policy through it, on the robot (mm, {' / '.join(f'{k:g}' if isinstance(k, float) else k for k in summary)}): {cells}", flush=True)
+        _, summary = evaluate_all(load_controller(out, model), references, params)
+        print(f"   {name} policy through it, on the robot: {_cells(summary)}", flush=True)
+    sweep = sweep_jacobian(params=params)
+    for mode in ("feedback", "hybrid"):
+        best = sweep["best"][mode]
+        ctrl = JacobianController(JacobianConfig(mode, best["gain_per_s"], best["damping"]), params)
+        _, summary = evaluate_all(ctrl, references, params)
+        print(f"   Jacobian {mode} (swept: K = {best['gain_per_s']:g} /s, damping {best['damping']:g}): "
+              f"{_cells(summary)}", flush=True)
+
+
+def _cells(summary: dict) -> str:
+    """'pos / ori' per speed and on average, mm and deg."""
+    return " | ".join(f"{k:g} mm/s" if isinstance(k, float) else k for k in summary) + ": " + " | ".join(
+        f"{v['position_mm']:.2f} mm {v['orientation_deg']:.1f} deg" for v in summary.values())
 
 
 def main(argv=None) -> None:

@@ -139,9 +139,19 @@ def section_transforms(xi: torch.Tensor, lengths_mm: torch.Tensor) -> tuple[torc
     return _arc(xi.unflatten(-1, (N_SECTIONS, 2)), lengths_mm)
 
 
-def forward_kinematics(xi: torch.Tensor, lengths_mm: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """Tip pose T = T_1 T_2 T_3. xi (..., 6) rad, lengths (3,) mm -> position (..., 3) mm, rotation (..., 3, 3)."""
+def forward_kinematics(xi: torch.Tensor, lengths_mm: torch.Tensor,
+                       twist_rad: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+    """Tip pose T = T_1 T_2 T_3. xi (..., 6) rad, lengths (3,) mm -> position (..., 3) mm, rotation (..., 3, 3).
+
+    twist_rad (..., 3), optional: section k's end is also turned about its own axis by twist_k (torsion, which
+    PCC leaves out), T_k = [R_k Rz(twist_k), p_k]; everything distal turns with it.
+    """
     rot, pos = section_transforms(xi, lengths_mm)
+    if twist_rad is not None:
+        c, s = torch.cos(twist_rad), torch.sin(twist_rad)
+        zero, one = torch.zeros_like(c), torch.ones_like(c)
+        rz = torch.stack([c, -s, zero, s, c, zero, zero, zero, one], -1).unflatten(-1, (3, 3))  # (..., 3, 3, 3)
+        rot = rot @ rz
     # Homogeneous 4x4 transforms, composed with two matmuls.
     bottom = _homogeneous_row(xi.dtype, xi.device).expand(*rot.shape[:-2], 1, 4)
     t = torch.cat([torch.cat([rot, pos[..., None]], -1), bottom], -2)  # (..., 3, 4, 4)

@@ -82,6 +82,9 @@ class RobotParams:
     radius_error_frac: float = 0.08  # tendon radius error, uniform +- fraction
     angle_error_deg: float = 3.0  # tendon angle error, uniform +- deg
     length_error_frac: float = 0.02  # section length error, uniform +- fraction
+    torsion_per_rad: float = 0.0  # section k twists about its axis by this x the bend of the sections beyond it
+    #   (the load of the distal tendons routed through it), rad/rad; PCC and the nominal model have none. 0 here:
+    #   a lever measured in benchmarks/jacobian_robot_levers.py, not (yet) part of the shipped robot
     # --- motors
     max_motor_speed_mm_s: float = MAX_MOTOR_SPEED_MM_S  # velocity limit of the motors and of the constraint, mm/s
     motor_limits_mm: tuple[float, float, float] = (45.0, 90.0, 135.0)  # |l| limit per group (section), mm
@@ -449,7 +452,11 @@ class SyntheticTDCR:
         return theta @ self.route.T
 
     def _true_tip(self):
-        return forward_kinematics(self.xi, self.lengths)
+        if self.params.torsion_per_rad == 0:
+            return forward_kinematics(self.xi, self.lengths)
+        theta = torch.linalg.vector_norm(self.xi.view(-1, N_SECTIONS, 2), dim=-1)  # (B, 3) bend angles, rad
+        distal = theta.flip(-1).cumsum(-1).flip(-1) - theta  # bend of the sections beyond each one, rad
+        return forward_kinematics(self.xi, self.lengths, self.params.torsion_per_rad * distal)
 
     def _quantise(self, motor: torch.Tensor) -> torch.Tensor:
         res = self.params.encoder_resolution_mm

@@ -105,3 +105,21 @@ def test_geometry_rejects_bad_input():
         K.Geometry((1.0, 2.0), (1.0,) * 9, (0.0,) * 9)
     with pytest.raises(ValueError, match="positive"):
         K.Geometry((1.0, 2.0, -3.0), (1.0,) * 9, (0.0,) * 9)
+
+
+def test_section_twist_turns_everything_distal_about_the_section_axis():
+    xi = torch.tensor([0.2, -0.1, 0.3, 0.25, -0.2, 0.1], dtype=torch.float64)
+    p0, r0 = K.forward_kinematics(xi, L)
+    p_zero, r_zero = K.forward_kinematics(xi, L, torch.zeros(3, dtype=torch.float64))
+    assert torch.allclose(p_zero, p0, atol=1e-12) and torch.allclose(r_zero, r0, atol=1e-14)
+    # Straight: the tip stays on the axis, turned about z by the summed twist.
+    tau = torch.tensor([0.1, -0.3, 0.5], dtype=torch.float64)
+    p, r = K.forward_kinematics(torch.zeros(6, dtype=torch.float64), L, tau)
+    assert torch.allclose(p, torch.tensor([0.0, 0.0, 600.0], dtype=torch.float64), atol=1e-12)
+    assert torch.allclose(r, so3.exp(torch.tensor([0.0, 0.0, 0.3], dtype=torch.float64)), atol=1e-14)
+    # A twist of the last section turns the tip frame only; of the first, it moves the distal sections too.
+    p3, r3 = K.forward_kinematics(xi, L, torch.tensor([0.0, 0.0, 0.4], dtype=torch.float64))
+    assert torch.allclose(p3, p0, atol=1e-12)
+    assert torch.allclose(r3, r0 @ so3.exp(torch.tensor([0.0, 0.0, 0.4], dtype=torch.float64)), atol=1e-14)
+    p1, _ = K.forward_kinematics(xi, L, torch.tensor([0.4, 0.0, 0.0], dtype=torch.float64))
+    assert (p1 - p0).norm() > 10.0

@@ -1,3 +1,4 @@
+import dataclasses
 import math
 
 import numpy as np
@@ -202,6 +203,20 @@ def test_true_robot_differs_from_nominal_but_not_wildly():
     xi = torch.tensor([0.3, 0.2, -0.1, 0.3, 0.2, 0.1], dtype=torch.float64)
     d = (forward_kinematics(xi, true.lengths())[0] - forward_kinematics(xi, nominal.lengths())[0]).norm()
     assert 0.5 < d.item() < 30.0
+
+
+def test_torsion_twists_each_section_by_the_bend_beyond_it():
+    """torsion_per_rad = c: section 1 twists by c (theta_2 + theta_3), section 2 by c theta_3, section 3 not."""
+    c = 0.2
+    twisted = SyntheticTDCR(dataclasses.replace(RobotParams(), torsion_per_rad=c), session_ids=[0])
+    plain = SyntheticTDCR(RobotParams(), session_ids=[0])
+    xi = torch.tensor([[0.1, 0.0, 0.0, 0.3, -0.4, 0.0]], dtype=torch.float64)  # bends 0.1, 0.3, 0.4 rad
+    twisted.xi, plain.xi = xi.clone(), xi.clone()
+    expected = forward_kinematics(xi, twisted.lengths, torch.tensor([[c * 0.7, c * 0.4, 0.0]], dtype=torch.float64))
+    p, r = twisted.true_tip()
+    assert torch.allclose(p, expected[0], atol=1e-10) and torch.allclose(r, expected[1], atol=1e-12)
+    assert (p - plain.true_tip()[0]).norm() > 5.0  # mm: a real change of the tip
+    assert torch.allclose(plain.true_tip()[0], forward_kinematics(xi, plain.lengths)[0])  # default: no torsion
 
 
 def test_collection_is_deterministic_and_covers_the_paper_speed_range():
