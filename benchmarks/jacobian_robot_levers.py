@@ -6,7 +6,7 @@ and prints, for each variant, the robot's calibration figures (which must stay i
 Jacobian's position / orientation error on the tuning figure eight (never a test letter) at 23 and 58 mm/s, for
 a few gains of the feedback-only and hybrid variants. It prints figures; it asserts nothing.
 
-    python benchmarks/jacobian_robot_levers.py [--variants NAME ...]
+    python benchmarks/jacobian_robot_levers.py [--variants NAME ...] [--reachability]
 """
 from __future__ import annotations
 
@@ -14,6 +14,7 @@ import argparse
 import time
 from dataclasses import replace
 
+import numpy as np
 import torch
 
 from tdcr_lite import calibration
@@ -60,14 +61,30 @@ def run_variant(name: str, overrides: dict) -> None:
     print(f"   ({time.perf_counter() - t0:.0f} s)")
 
 
+def reachability(params: RobotParams, speed_mm_s: float = 38.0, every: int = 20) -> tuple[float, float]:
+    """How closely the true robot can reach every `every`-th pose of the test letters' references (made on the
+    nominal model): mean residual position (mm) and orientation (deg), what no controller can beat there."""
+    from tdcr_lite.trajectories import LETTERS, true_reach_error
+
+    poses = np.concatenate([letter(n, speed_mm_s, params).poses[::every] for n in LETTERS])
+    pos, ori = true_reach_error(poses, params)
+    return float(pos.mean()), float(ori.mean())
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--variants", nargs="+", choices=sorted(VARIANTS), default=list(VARIANTS))
     ap.add_argument("--threads", type=int, default=1, help="torch threads (1 is fastest on a busy 2-core machine)")
+    ap.add_argument("--reachability", action="store_true",
+                    help="only print how closely the true robot can reach the letters' references (no tracking)")
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
     for name in args.variants:
-        run_variant(name, VARIANTS[name])
+        if args.reachability:
+            pos, ori = reachability(replace(RobotParams(), **VARIANTS[name]))
+            print(f"{name:28s} best reachable: {pos:5.2f} mm {ori:5.2f} deg (mean over the letters at 38 mm/s)")
+        else:
+            run_variant(name, VARIANTS[name])
 
 
 if __name__ == "__main__":

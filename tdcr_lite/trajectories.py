@@ -190,6 +190,40 @@ def check_reference(poses, params: RobotParams = RobotParams(), tolerance_mm: fl
     return poses
 
 
+def true_reach_error(poses, params: RobotParams = RobotParams(), orientation_weight_mm_per_rad: float = 100.0,
+                     rounds: int = 5) -> tuple[np.ndarray, np.ndarray]:
+    """How closely the *true* robot (its own geometry, and torsion if any) can reach each pose (T, 6) mm and rad:
+    min over xi of |p(xi) - p*|^2 + w^2 |Log(R*^T R(xi))|^2 per pose, by L-BFGS from straight. References are made
+    on the nominal model; this is the floor no controller can beat on the robot. Returns the residual position (T,)
+    mm and orientation (T,) deg errors."""
+    from . import so3
+    from .robot import SyntheticTDCR
+
+    target = torch.as_tensor(np.asarray(poses, dtype=np.float64))
+    target_r = so3.exp(target[:, 3:])
+    robot = SyntheticTDCR(params)
+    xi = torch.zeros(len(target), 6, dtype=torch.float64, requires_grad=True)
+    opt = torch.optim.LBFGS([xi], max_iter=500, line_search_fn="strong_wolfe")
+
+    def residual():
+        robot.xi = xi  # the robot's own true kinematics, differentiable in xi
+        p, r = robot.true_tip()
+        return p - target[:, :3], so3.log(target_r.transpose(-1, -2) @ r)
+
+    def closure():
+        opt.zero_grad()
+        dp, dr = residual()
+        loss = (dp**2).sum() + orientation_weight_mm_per_rad**2 * (dr**2).sum()
+        loss.backward()
+        return loss
+
+    for _ in range(rounds):
+        opt.step(closure)
+    with torch.no_grad():
+        dp, dr = residual()
+    return dp.norm(dim=-1).numpy(), torch.rad2deg(dr.norm(dim=-1)).numpy()
+
+
 def load_reference(path) -> np.ndarray:
     """Read a user reference from .npy or .csv (T rows of x, y, z mm, rx, ry, rz rad; a header line allowed)."""
     from pathlib import Path

@@ -96,3 +96,16 @@ def test_jacobian_sweep_picks_the_lowest_error_per_mode():
     assert len(hybrid) == 2 and len(result["rows"]) == 3
     assert result["best"]["hybrid"]["position_mm"] == min(r["position_mm"] for r in hybrid)
     assert result["tuning"]["trajectory"] not in ("R", "O", "B", "T", "line")
+
+
+def test_letters_are_reachable_by_the_true_robot_but_not_by_a_twisted_one():
+    """The references are made on the nominal model; the shipped true robot can reach them (so a tracking error
+    is the controller's), a robot with section torsion cannot, in position and orientation together."""
+    import dataclasses
+
+    poses = T.letter("O", 38.0).poses[::60]
+    pos, ori = T.true_reach_error(poses)
+    assert pos.mean() < 2.0 and ori.mean() < 1.0
+    twisted = dataclasses.replace(RobotParams(), torsion_per_rad=0.2)
+    _, ori_twisted = T.true_reach_error(poses, twisted)
+    assert ori_twisted.mean() > 3.0
