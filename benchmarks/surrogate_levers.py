@@ -37,6 +37,7 @@ VARIANTS = {  # name -> (CollectionConfig overrides, RobotParams overrides, Surr
     "mode_0p9hz": ({}, {"mode_frequency_hz": 0.9, "mode_damping_ratio": 0.08, "creep_fraction": 0.6}, {}),
     "time_split": ({}, {}, {}),
     "torsion_0p2": ({}, {"torsion_per_rad": 0.2}, {}),  # a robot the nominal Jacobian fails on (jacobian_robot_levers)
+    "torsion_0p1": ({}, {"torsion_per_rad": 0.1}, {}),  # milder: reachability floor 1.45 mm / 3.62 deg
 }
 
 
