@@ -159,6 +159,16 @@ class RobotParams:
         return RobotParams(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
 
 
+def true_kinematics(xi: torch.Tensor, lengths_mm: torch.Tensor, torsion_per_rad: float = 0.0):
+    """The true robot's tip (position (B, 3) mm, rotation (B, 3, 3)) for configurations xi (B, 6) rad: PCC with the
+    true lengths, each section twisted by torsion_per_rad x the bend of the sections beyond it. Differentiable."""
+    if torsion_per_rad == 0:
+        return forward_kinematics(xi, lengths_mm)
+    theta = torch.linalg.vector_norm(xi.view(-1, N_SECTIONS, 2), dim=-1)  # (B, 3) bend angles, rad
+    distal = theta.flip(-1).cumsum(-1).flip(-1) - theta  # bend of the sections beyond each one, rad
+    return forward_kinematics(xi, lengths_mm, torsion_per_rad * distal)
+
+
 @dataclass
 class SessionParams:
     """Per-session physics, one row per robot of the batch (numpy, float64)."""
@@ -452,11 +462,7 @@ class SyntheticTDCR:
         return theta @ self.route.T
 
     def _true_tip(self):
-        if self.params.torsion_per_rad == 0:
-            return forward_kinematics(self.xi, self.lengths)
-        theta = torch.linalg.vector_norm(self.xi.view(-1, N_SECTIONS, 2), dim=-1)  # (B, 3) bend angles, rad
-        distal = theta.flip(-1).cumsum(-1).flip(-1) - theta  # bend of the sections beyond each one, rad
-        return forward_kinematics(self.xi, self.lengths, self.params.torsion_per_rad * distal)
+        return true_kinematics(self.xi, self.lengths, self.params.torsion_per_rad)
 
     def _quantise(self, motor: torch.Tensor) -> torch.Tensor:
         res = self.params.encoder_resolution_mm

@@ -197,17 +197,16 @@ def true_reach_error(poses, params: RobotParams = RobotParams(), orientation_wei
     on the nominal model; this is the floor no controller can beat on the robot. Returns the residual position (T,)
     mm and orientation (T,) deg errors."""
     from . import so3
-    from .robot import SyntheticTDCR
+    from .robot import true_kinematics
 
     target = torch.as_tensor(np.asarray(poses, dtype=np.float64))
     target_r = so3.exp(target[:, 3:])
-    robot = SyntheticTDCR(params)
+    lengths = params.true_geometry().lengths()
     xi = torch.zeros(len(target), 6, dtype=torch.float64, requires_grad=True)
     opt = torch.optim.LBFGS([xi], max_iter=500, line_search_fn="strong_wolfe")
 
     def residual():
-        robot.xi = xi  # the robot's own true kinematics, differentiable in xi
-        p, r = robot.true_tip()
+        p, r = true_kinematics(xi, lengths, params.torsion_per_rad)
         return p - target[:, :3], so3.log(target_r.transpose(-1, -2) @ r)
 
     def closure():
