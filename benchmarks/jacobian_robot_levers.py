@@ -6,7 +6,10 @@ and prints, for each variant, the robot's calibration figures (which must stay i
 Jacobian's position / orientation error on the tuning figure eight (never a test letter) at 23 and 58 mm/s, for
 a few gains of the feedback-only and hybrid variants. It prints figures; it asserts nothing.
 
-    python benchmarks/jacobian_robot_levers.py [--variants NAME ...] [--reachability]
+    python benchmarks/jacobian_robot_levers.py [--variants NAME ...] [--reachability] [--ik-model nominal|true]
+
+--ik-model true solves the references' IK on each variant's true kinematics (reachable by construction) instead
+of the nominal model (the default, as the shipped references).
 """
 from __future__ import annotations
 
@@ -43,7 +46,7 @@ CONTROLLERS = (("feedback", (3.0, 10.0, 20.0), 0.3), ("hybrid", (2.0, 5.0, 10.0)
 SPEEDS_MM_S = (23.0, 58.0)
 
 
-def run_variant(name: str, overrides: dict) -> None:
+def run_variant(name: str, overrides: dict, ik_model: str = "nominal") -> None:
     params = replace(RobotParams(), **overrides)
     t0 = time.perf_counter()
     loop, step, path = (calibration.hysteresis_loop(params), calibration.step_response(params),
@@ -51,7 +54,7 @@ def run_variant(name: str, overrides: dict) -> None:
     print(f"\n== {name} {overrides}\n   hysteresis {100 * loop.ratio:.1f} % of travel (5-25), lag "
           f"{step.time_constant_s:.2f} s (0.1-1), path dependence {path.distance_mm:.1f} mm (>= 2)")
     for speed in SPEEDS_MM_S:
-        ref = letter(TUNING[0], speed, params)
+        ref = letter(TUNING[0], speed, params, ik_model)
         for mode, gains, damping in CONTROLLERS:
             cells = []
             for gain in gains:
@@ -61,12 +64,13 @@ def run_variant(name: str, overrides: dict) -> None:
     print(f"   ({time.perf_counter() - t0:.0f} s)")
 
 
-def reachability(params: RobotParams, speed_mm_s: float = 38.0, every: int = 20) -> tuple[float, float]:
-    """How closely the true robot can reach every `every`-th pose of the test letters' references (made on the
-    nominal model): mean residual position (mm) and orientation (deg), what no controller can beat there."""
+def reachability(params: RobotParams, speed_mm_s: float = 38.0, every: int = 20,
+                 ik_model: str = "nominal") -> tuple[float, float]:
+    """How closely the true robot can reach every `every`-th pose of the test letters' references (their IK on
+    ik_model): mean residual position (mm) and orientation (deg), what no controller can beat there."""
     from tdcr_lite.trajectories import LETTERS, true_reach_error
 
-    poses = np.concatenate([letter(n, speed_mm_s, params).poses[::every] for n in LETTERS])
+    poses = np.concatenate([letter(n, speed_mm_s, params, ik_model).poses[::every] for n in LETTERS])
     pos, ori = true_reach_error(poses, params)
     return float(pos.mean()), float(ori.mean())
 
@@ -77,14 +81,16 @@ def main(argv=None) -> None:
     ap.add_argument("--threads", type=int, default=1, help="torch threads (1 is fastest on a busy 2-core machine)")
     ap.add_argument("--reachability", action="store_true",
                     help="only print how closely the true robot can reach the letters' references (no tracking)")
+    ap.add_argument("--ik-model", choices=("nominal", "true"), default="nominal",
+                    help="the kinematics the references' IK is solved on (default: nominal, as shipped)")
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
     for name in args.variants:
         if args.reachability:
-            pos, ori = reachability(replace(RobotParams(), **VARIANTS[name]))
+            pos, ori = reachability(replace(RobotParams(), **VARIANTS[name]), ik_model=args.ik_model)
             print(f"{name:28s} best reachable: {pos:5.2f} mm {ori:5.2f} deg (mean over the letters at 38 mm/s)")
         else:
-            run_variant(name, VARIANTS[name])
+            run_variant(name, VARIANTS[name], args.ik_model)
 
 
 if __name__ == "__main__":

@@ -10,6 +10,10 @@ the last 6 s of those sessions (seen sessions, new trajectories) beside unseen s
 asserts nothing. Models and datasets go to --workdir (reused on a rerun: training resumes or is skipped).
 
     python benchmarks/surrogate_levers.py [--variants NAME ...] [--kinds gru mlp] [--workdir DIR] [--policies]
+                                          [--ik-model nominal|true]
+
+--ik-model true evaluates the policies and the Jacobian on references whose IK is solved on the variant robot's
+own kinematics (reachable by construction) instead of the nominal model (the default, as shipped).
 """
 from __future__ import annotations
 
@@ -38,7 +42,12 @@ VARIANTS = {  # name -> (CollectionConfig overrides, RobotParams overrides, Surr
     "time_split": ({}, {}, {}),
     "torsion_0p2": ({}, {"torsion_per_rad": 0.2}, {}),  # a robot the nominal Jacobian fails on (jacobian_robot_levers)
     "torsion_0p1": ({}, {"torsion_per_rad": 0.1}, {}),  # milder: reachability floor 1.45 mm / 3.62 deg
+    # the paper's "policies fail out of distribution": waypoints with fewer (or none) near the letters' region
+    "task_fraction_0p4": ({"task_fraction": 0.4}, {}, {}),
+    "task_fraction_0": ({"task_fraction": 0.0}, {}, {}),  # uniform waypoints (robot-design.md, section 4)
 }
+# --policies trains on the variant's own dataset, except these, whose recorded figures used the shipped one
+POLICIES_ON_SHIPPED_DATA = {"sessions_x5", "sessions_x5_long", "sessions_80x15s"}
 
 
 def _time_split(dataset: data.Dataset) -> data.Dataset:
@@ -52,7 +61,8 @@ def _error_50(model, dataset, sessions) -> float:
     return prediction.horizon_errors(model, dataset, sessions, horizon=50)["position_mm"][49]
 
 
-def run_variant(name: str, kinds, workdir: Path, iterations: int | None = None, policies: bool = False) -> None:
+def run_variant(name: str, kinds, workdir: Path, iterations: int | None = None, policies: bool = False,
+                ik_model: str = "nominal") -> None:
     coll, robot, training = VARIANTS[name]
     if iterations is not None:  # a quick smoke run; the figures in the README use the shipped 2,500
         training = {**training, "iterations": iterations, "val_every": iterations, "checkpoint_every": iterations}
@@ -84,13 +94,14 @@ def run_variant(name: str, kinds, workdir: Path, iterations: int | None = None, 
         print(line + f" ({history['seconds']:.0f} s of training, {time.perf_counter() - t0:.0f} s here)", flush=True)
     if {"gru", "mlp"} <= set(errors):
         print(f"   GRU / MLP at 50 steps on the test sessions: {errors['gru'] / errors['mlp']:.2f}")
-    if policies:  # a robot variant's policies learn from its own data; the others from the shipped dataset
-        policies_through(workdir / f"{name}_gru.pt", workdir / name, data_path if robot else data.DEFAULT_PATH,
-                         dataclasses.replace(RobotParams(), **robot), iterations)
+    if policies:
+        policy_data = data.DEFAULT_PATH if name in POLICIES_ON_SHIPPED_DATA else data_path
+        policies_through(workdir / f"{name}_gru.pt", workdir / name, policy_data,
+                         dataclasses.replace(RobotParams(), **robot), iterations, ik_model)
 
 
 def policies_through(surrogate_path: Path, prefix: Path, data_path, params: RobotParams,
-                     iterations: int | None = None) -> None:
+                     iterations: int | None = None, ik_model: str = "nominal") -> None:
     """Train the shipped augmented and non-augmented policy configurations through this GRU (on the windows of
     data_path, ~15 min each) and print their errors on the robot `params`, beside the feedback-only and hybrid
     Jacobian baselines at their swept best on that robot: does a surrogate that predicts better make a better
@@ -102,7 +113,7 @@ def policies_through(surrogate_path: Path, prefix: Path, data_path, params: Robo
     from tdcr_lite.train_policy import train as train_policy
 
     model, _ = surrogate.load(surrogate_path)
-    references = trajectories.test_references(params)
+    references = trajectories.test_references(params, ik_model)
     for name in ("augmented", "non_augmented"):
         _, pcfg, tcfg = policy_report.SHIPPED[name]
         if iterations is not None:  # smoke run
@@ -112,7 +123,7 @@ def policies_through(surrogate_path: Path, prefix: Path, data_path, params: Robo
                      tcfg, out, progress=False, log=lambda *a: None)
         _, summary = evaluate_all(load_controller(out, model), references, params)
         print(f"   {name} policy through it, on the robot: {_cells(summary)}", flush=True)
-    sweep = sweep_jacobian(params=params)
+    sweep = sweep_jacobian(params=params, ik_model=ik_model)
     for mode in ("feedback", "hybrid"):
         best = sweep["best"][mode]
         ctrl = JacobianController(JacobianConfig(mode, best["gain_per_s"], best["damping"]), params)
@@ -136,10 +147,12 @@ def main(argv=None) -> None:
                     help="also train the shipped augmented and non-augmented policies through each variant's GRU")
     ap.add_argument("--iterations", type=int, help="override the training length (a quick smoke run)")
     ap.add_argument("--threads", type=int, default=1, help="torch threads (1 is fastest on a busy 2-core machine)")
+    ap.add_argument("--ik-model", choices=("nominal", "true"), default="nominal",
+                    help="the kinematics the evaluation references' IK is solved on (default: nominal, as shipped)")
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
     for name in args.variants:
-        run_variant(name, args.kinds, args.workdir, args.iterations, args.policies)
+        run_variant(name, args.kinds, args.workdir, args.iterations, args.policies, args.ik_model)
 
 
 if __name__ == "__main__":

@@ -126,15 +126,16 @@ TUNING = ("figure8", 38.0)  # the tuning trajectory of the baseline: not one of 
 
 
 def sweep_jacobian(gains=(1.0, 2.0, 3.0, 5.0, 10.0, 20.0), dampings=(0.1, 0.3), modes=("feedback", "hybrid"),
-                   params: RobotParams = RobotParams()) -> dict:
-    """The documented gain and damping sweep of the Jacobian baseline on the tuning trajectory.
+                   params: RobotParams = RobotParams(), ik_model: str = "nominal") -> dict:
+    """The documented gain and damping sweep of the Jacobian baseline on the tuning trajectory (its orientation
+    from the IK of ik_model, see trajectories).
 
     Returns {'rows': [{mode, gain_per_s, damping, position_mm, orientation_deg, smoothness_mm_s}],
     'best': {mode: the row with the lowest position error}} (feedforward-only has no gain: one row)."""
     from .jacobian import JacobianConfig, JacobianController
     from .trajectories import letter
 
-    ref = letter(*TUNING, params)
+    ref = letter(*TUNING, params, ik_model)
     rows = []
     for mode in ("feedforward",) + tuple(modes):
         for gain in ((0.0,) if mode == "feedforward" else gains):

@@ -160,11 +160,11 @@ class RobotParams:
 
 
 def true_kinematics(xi: torch.Tensor, lengths_mm: torch.Tensor, torsion_per_rad: float = 0.0):
-    """The true robot's tip (position (B, 3) mm, rotation (B, 3, 3)) for configurations xi (B, 6) rad: PCC with the
-    true lengths, each section twisted by torsion_per_rad x the bend of the sections beyond it. Differentiable."""
+    """The true robot's tip (position (..., 3) mm, rotation (..., 3, 3)) for configurations xi (..., 6) rad: PCC with
+    the true lengths, each section twisted by torsion_per_rad x the bend of the sections beyond it. Differentiable."""
     if torsion_per_rad == 0:
         return forward_kinematics(xi, lengths_mm)
-    theta = torch.linalg.vector_norm(xi.view(-1, N_SECTIONS, 2), dim=-1)  # (B, 3) bend angles, rad
+    theta = torch.linalg.vector_norm(xi.reshape(*xi.shape[:-1], N_SECTIONS, 2), dim=-1)  # (..., 3) bend angles, rad
     distal = theta.flip(-1).cumsum(-1).flip(-1) - theta  # bend of the sections beyond each one, rad
     return forward_kinematics(xi, lengths_mm, torsion_per_rad * distal)
 

@@ -8,6 +8,12 @@ inverse kinematics of the nominal model along the path,
     xi_k = argmin |p(xi) - p*_k|^2 + w_smooth |xi - xi_{k-1}|^2 + w_home |xi - xi_home|^2   (Gauss-Newton, warm-started)
 
 and R*_k = R(xi_k). A reference is an array (T, 6): position (mm) and rotation vector (rad).
+
+`ik_model="nominal"` (the default, as robot-design.md and, presumably, the paper) solves that IK on the nominal
+model; on a robot whose true kinematics differ in kind (torsion) such a reference cannot be reached in position and
+orientation together (`true_reach_error`). `ik_model="true"` solves it on the true robot's own kinematics instead
+(its geometry and torsion): reachable by construction, for asking what a controller does when the target itself
+is not the obstacle. Controllers never see the model behind a reference, only its poses.
 """
 from __future__ import annotations
 
@@ -20,10 +26,22 @@ import torch
 from torch.func import jacrev
 
 from .kinematics import forward_kinematics, home_config, pose_vector
-from .robot import RobotParams
+from .robot import RobotParams, true_kinematics
 
 SPEEDS_MM_S = (23.0, 38.0, 58.0)
 LETTERS = ("R", "O", "B", "T", "line")
+IK_MODELS = ("nominal", "true")
+
+
+def path_kinematics(params: RobotParams, ik_model: str = "nominal"):
+    """The kinematics a reference is solved on: xi (..., 6) rad -> (position (..., 3) mm, rotation (..., 3, 3))."""
+    if ik_model == "nominal":
+        lengths = params.nominal_model().lengths_mm
+        return lambda xi: forward_kinematics(xi, lengths)
+    if ik_model == "true":
+        lengths = params.true_geometry().lengths()
+        return lambda xi: true_kinematics(xi, lengths, params.torsion_per_rad)
+    raise ValueError(f"ik_model must be one of {IK_MODELS}, got {ik_model!r}")
 
 
 def _arc(cx, cy, rx, ry, a0, a1, n=40):
@@ -91,18 +109,18 @@ class Reference:
     name: str
     speed_mm_s: float
     poses: np.ndarray  # (T, 6): position mm, rotation vector rad
-    config: np.ndarray  # (T, 6) the nominal configuration xi (rad) behind it
+    config: np.ndarray  # (T, 6) the configuration xi (rad) of the IK model behind it
 
 
 def solve_path_ik(points_mm: np.ndarray, params: RobotParams = RobotParams(), w_smooth: float = 10.0,
-                  w_home: float = 0.01, iterations: int = 4) -> tuple[np.ndarray, np.ndarray]:
-    """Regularised, warm-started Gauss-Newton IK of the nominal model along points (T, 3) mm.
+                  w_home: float = 0.01, iterations: int = 4, ik_model: str = "nominal") -> tuple[np.ndarray, np.ndarray]:
+    """Regularised, warm-started Gauss-Newton IK along points (T, 3) mm, on the nominal model (or the true robot's
+    kinematics, ik_model="true").
 
     Returns the configurations (T, 6) rad and the position residuals (T,) mm.
     """
-    nominal = params.nominal_model()
-    lengths = nominal.lengths_mm
-    fk = lambda x: forward_kinematics(x, lengths)[0]  # noqa: E731
+    kin = path_kinematics(params, ik_model)
+    fk = lambda x: kin(x)[0]  # noqa: E731
     jac = jacrev(fk)
     xi_home = torch.as_tensor(home_config())
     xi = xi_home.clone()
@@ -122,11 +140,10 @@ def solve_path_ik(points_mm: np.ndarray, params: RobotParams = RobotParams(), w_
 
 
 def reference_from_positions(points_mm: np.ndarray, name: str, speed_mm_s: float,
-                             params: RobotParams = RobotParams()) -> Reference:
+                             params: RobotParams = RobotParams(), ik_model: str = "nominal") -> Reference:
     """A 6-DOF reference from a position path: positions as given, orientations from the regularised IK."""
-    xi, _ = solve_path_ik(points_mm, params)
-    nominal = params.nominal_model()
-    _, rot = forward_kinematics(torch.as_tensor(xi), nominal.lengths_mm)
+    xi, _ = solve_path_ik(points_mm, params, ik_model=ik_model)
+    _, rot = path_kinematics(params, ik_model)(torch.as_tensor(xi))
     poses = pose_vector(torch.as_tensor(points_mm, dtype=torch.float64), rot).numpy()
     return Reference(name, speed_mm_s, poses, xi)
 
@@ -135,10 +152,10 @@ IK_SPACING_MM = 1.0  # the IK is solved once per letter on this arc-length grid,
 
 
 @functools.lru_cache(maxsize=32)
-def _letter_ik(name: str, params: RobotParams) -> tuple[np.ndarray, np.ndarray]:
+def _letter_ik(name: str, params: RobotParams, ik_model: str = "nominal") -> tuple[np.ndarray, np.ndarray]:
     """Configurations (N, 6) rad along the letter every IK_SPACING_MM of arc length, and the 2-D path (N, 2)."""
     plane2d = resample(letter_strokes(name), IK_SPACING_MM) - [0.0, 60.0]  # centred on the home tip
-    xi, _ = solve_path_ik(_to_3d(plane2d, params), params)
+    xi, _ = solve_path_ik(_to_3d(plane2d, params), params, ik_model=ik_model)
     return xi, plane2d
 
 
@@ -147,25 +164,26 @@ def _to_3d(plane2d: np.ndarray, params: RobotParams) -> np.ndarray:
     return origin + plane2d[:, :1] * u + plane2d[:, 1:] * w
 
 
-def letter(name: str, speed_mm_s: float, params: RobotParams = RobotParams()) -> Reference:
-    """A test letter (or 'line', or the tuning 'figure8') at a tip speed, in the drawing plane."""
+def letter(name: str, speed_mm_s: float, params: RobotParams = RobotParams(), ik_model: str = "nominal") -> Reference:
+    """A test letter (or 'line', or the tuning 'figure8') at a tip speed, in the drawing plane; its orientation
+    from the IK of ik_model ('nominal' or 'true', see the module docstring)."""
     if speed_mm_s <= 0:
         raise ValueError(f"speed_mm_s must be positive, got {speed_mm_s}")
     step = speed_mm_s * params.dt_s
     plane2d = resample(letter_strokes(name), step) - [0.0, 60.0]
-    xi_grid, _ = _letter_ik(name, params)
+    xi_grid, _ = _letter_ik(name, params, ik_model)
     s = np.arange(len(plane2d)) * step / IK_SPACING_MM  # arc length in grid units
     grid = np.arange(len(xi_grid))
     xi = np.stack([np.interp(s, grid, xi_grid[:, k]) for k in range(6)], -1)
     points = _to_3d(plane2d, params)
-    _, rot = forward_kinematics(torch.as_tensor(xi), params.nominal_model().lengths_mm)
+    _, rot = path_kinematics(params, ik_model)(torch.as_tensor(xi))
     poses = pose_vector(torch.as_tensor(points), rot).numpy()
     return Reference(name, speed_mm_s, poses, xi)
 
 
-def test_references(params: RobotParams = RobotParams()) -> list:
+def test_references(params: RobotParams = RobotParams(), ik_model: str = "nominal") -> list:
     """The 15 trajectory-speed pairs of Table I."""
-    return [letter(n, v, params) for v in SPEEDS_MM_S for n in LETTERS]
+    return [letter(n, v, params, ik_model) for v in SPEEDS_MM_S for n in LETTERS]
 
 
 def check_reference(poses, params: RobotParams = RobotParams(), tolerance_mm: float = 2.0,
@@ -194,10 +212,9 @@ def true_reach_error(poses, params: RobotParams = RobotParams(), orientation_wei
                      rounds: int = 5) -> tuple[np.ndarray, np.ndarray]:
     """How closely the *true* robot (its own geometry, and torsion if any) can reach each pose (T, 6) mm and rad:
     min over xi of |p(xi) - p*|^2 + w^2 |Log(R*^T R(xi))|^2 per pose, by L-BFGS from straight. References are made
-    on the nominal model; this is the floor no controller can beat on the robot. Returns the residual position (T,)
+    on the nominal model by default; this is the floor no controller can beat on the robot. Returns the residual position (T,)
     mm and orientation (T,) deg errors."""
     from . import so3
-    from .robot import true_kinematics
 
     target = torch.as_tensor(np.asarray(poses, dtype=np.float64))
     target_r = so3.exp(target[:, 3:])

@@ -109,3 +109,19 @@ def test_letters_are_reachable_by_the_true_robot_but_not_by_a_twisted_one():
     twisted = dataclasses.replace(RobotParams(), torsion_per_rad=0.2)
     _, ori_twisted = T.true_reach_error(poses, twisted)
     assert ori_twisted.mean() > 3.0
+
+
+def test_references_solved_on_the_true_robot_are_reachable_by_it():
+    """ik_model='true' solves the reference's IK on the twisted robot's own kinematics: the same letter positions
+    (the nominal references' ones), and an orientation that robot can reach, unlike the nominal reference's."""
+    import dataclasses
+
+    twisted = dataclasses.replace(RobotParams(), torsion_per_rad=0.2)
+    nominal = T.letter("O", 38.0, twisted)
+    true = T.letter("O", 38.0, twisted, ik_model="true")
+    assert np.allclose(true.poses[:, :3], nominal.poses[:, :3])
+    pos, ori = T.true_reach_error(true.poses[::60], twisted)
+    _, ori_nominal = T.true_reach_error(nominal.poses[::60], twisted)
+    assert pos.mean() < 1.0 and ori.mean() < 0.5 and ori_nominal.mean() > 3.0
+    with pytest.raises(ValueError, match="ik_model"):
+        T.letter("O", 38.0, twisted, ik_model="real")
