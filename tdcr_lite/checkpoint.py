@@ -64,21 +64,32 @@ def load(path, expected_format: str, expected_version: int) -> dict:
     return payload
 
 
-def training_state(iteration: int, best: float, history: dict, configs: dict, optimiser, schedule, rng) -> dict:
-    """Everything a resumed run needs beside the weights: progress, optimiser, schedule and RNG states."""
+def training_state(iteration: int, best: float, history: dict, configs: dict, optimiser, schedule, rng,
+                   provenance: dict | None = None) -> dict:
+    """Everything a resumed run needs beside the weights: progress, optimiser, schedule and RNG states, and the
+    provenance {what: digest} of its inputs (the dataset; for a policy, the frozen surrogate)."""
     return {"iteration": iteration, "best": best, "history": history, "configs": configs,
             "optimiser": optimiser.state_dict(), "schedule": schedule.state_dict(),
-            "numpy_rng": rng.bit_generator.state, "torch_rng": torch.get_rng_state()}
+            "numpy_rng": rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
+            "provenance": dict(provenance or {})}
 
 
-def restore_training(path, payload: dict, configs: dict, model, optimiser, schedule, rng) -> tuple[int, float, dict]:
-    """Load a saved training state into model, optimiser, schedule and RNGs; refuse one of another configuration.
+def restore_training(path, payload: dict, configs: dict, model, optimiser, schedule, rng,
+                     provenance: dict | None = None) -> tuple[int, float, dict]:
+    """Load a saved training state into model, optimiser, schedule and RNGs; refuse one of another configuration
+    or made from other inputs (a digest in `provenance` that differs from the saved one; states saved before
+    provenance was recorded have none and are accepted).
 
     Returns (iteration, best validation value, history)."""
     ts = payload.get("train_state") or {}
     if ts.get("configs") != configs:
         raise CheckpointError(f"{path}: was made with another model or training configuration; "
                               "delete it or pass resume=False")
+    saved = ts.get("provenance") or {}
+    for what, digest in (provenance or {}).items():
+        if what in saved and saved[what] != digest:
+            raise CheckpointError(f"{path}: was trained on another {what} (sha256 {saved[what][:12]}..., this one "
+                                  f"{digest[:12]}...); delete it or pass resume=False")
     model.load_state_dict(payload["state_dict"])
     optimiser.load_state_dict(ts["optimiser"])
     schedule.load_state_dict(ts["schedule"])

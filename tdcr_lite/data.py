@@ -88,6 +88,13 @@ class Dataset:
     def arrays(self) -> dict:
         return {name: getattr(self, name) for name in ARRAY_SPECS}
 
+    def fingerprint(self) -> str:
+        """SHA-256 over every array (dtype, shape, bytes): what a resumed training run checks it trains on."""
+        h = hashlib.sha256()
+        for name, a in self.arrays().items():
+            h.update(f"{name}|{_checksum(a)}|".encode())
+        return h.hexdigest()
+
 
 def _checksum(a: np.ndarray) -> str:
     h = hashlib.sha256()

@@ -112,9 +112,11 @@ def train(dataset: data.Dataset, surrogate: Surrogate, policy_config: PolicyConf
     history = {"iteration": [], "train_objective": [], "val_iteration": [], "val_objective": [], "seconds": 0.0}
     start, best = 0, float("inf")
     config_record = {"policy": asdict(policy_config), "train": asdict(cfg)}
+    provenance = {"dataset": dataset.fingerprint(), "surrogate": checkpoint.state_digest(surrogate.state_dict())}
     if resume and last_path(out).exists():
         state = checkpoint.load(last_path(out), FORMAT, FORMAT_VERSION)
-        start, best, history = checkpoint.restore_training(last_path(out), state, config_record, policy, opt, sched, rng)
+        start, best, history = checkpoint.restore_training(last_path(out), state, config_record, policy, opt, sched,
+                                                           rng, provenance)
         log(f"resuming {out} at iteration {start}")
     length = cfg.warmup_steps + cfg.horizon_steps + policy_config.lookahead
     train_starts = data.window_starts(dataset, split["train"], length)
@@ -156,7 +158,8 @@ def train(dataset: data.Dataset, surrogate: Surrogate, policy_config: PolicyConf
         if done % cfg.checkpoint_every == 0 or done == cfg.iterations or interrupted:
             history["seconds"] = time.perf_counter() - t0
             save_policy(last_path(out), policy, meta=meta,
-                        train_state=checkpoint.training_state(done, best, history, config_record, opt, sched, rng))
+                        train_state=checkpoint.training_state(done, best, history, config_record, opt, sched, rng,
+                                                              provenance))
         if interrupted:
             bar.close()
             return policy.eval(), history

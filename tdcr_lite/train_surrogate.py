@@ -109,9 +109,11 @@ def train(dataset: data.Dataset, model_config: SurrogateConfig, cfg: SurrogateTr
     history = {"iteration": [], "train_loss": [], "val_iteration": [], "val_loss": [], "val_pos_mm": [], "seconds": 0.0}
     start, best = 0, float("inf")
     configs = {"model": asdict(model_config), "train": asdict(cfg)}
+    provenance = {"dataset": dataset.fingerprint()}
     if resume and last_path(out).exists():
         state = checkpoint.load(last_path(out), "tdcr_lite.surrogate", 1)
-        start, best, history = checkpoint.restore_training(last_path(out), state, configs, model, optimiser, schedule, rng)
+        start, best, history = checkpoint.restore_training(last_path(out), state, configs, model, optimiser, schedule,
+                                                           rng, provenance)
         log(f"resuming {out} at iteration {start}")
 
     length = cfg.warmup_steps + cfg.rollout_steps
@@ -137,7 +139,7 @@ def train(dataset: data.Dataset, model_config: SurrogateConfig, cfg: SurrogateTr
             "dataset_obs_sha256": dataset.meta.get("sha256", {}).get("obs"), "tdcr_lite_version": __version__}
 
     def train_state(iteration):
-        return checkpoint.training_state(iteration, best, history, configs, optimiser, schedule, rng)
+        return checkpoint.training_state(iteration, best, history, configs, optimiser, schedule, rng, provenance)
 
     model.train()
     t0 = time.perf_counter() - history["seconds"]

@@ -47,6 +47,10 @@ def test_resume_continues_the_same_run(tiny, sur, tmp_path):
     assert a["train_objective"] == b["train_objective"]
     with pytest.raises(checkpoint.CheckpointError, match="another model or training configuration"):
         train(tiny, sur, dataclasses.replace(PCFG, hidden=8), TCFG, tmp_path / "b.pt", progress=False)
+    torch.manual_seed(1)  # a surrogate of the same configuration, other weights: its training state is not b's
+    other = Surrogate(sur.config, data.normalization(tiny, [0, 1, 2])).eval()
+    with pytest.raises(checkpoint.CheckpointError, match="was trained on another surrogate"):
+        train(tiny, other, PCFG, TCFG, tmp_path / "b.pt", progress=False)
 
 
 def test_corrupt_policy_checkpoint_is_rejected(tiny, tmp_path):

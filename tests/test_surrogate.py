@@ -118,6 +118,14 @@ def test_resume_refuses_another_configuration(tiny, tmp_path):
         train(tiny, dataclasses.replace(SMALL, hidden=8), QUICK, tmp_path / "m.pt", progress=False)
 
 
+def test_resume_refuses_a_state_trained_on_another_dataset(tiny, tmp_path):
+    train(tiny, SMALL, QUICK, tmp_path / "m.pt", progress=False, log=lambda *a: None)
+    other = dataclasses.replace(tiny, obs=tiny.obs + np.float32(0.5))
+    assert other.fingerprint() != tiny.fingerprint() and tiny.fingerprint() == dataclasses.replace(tiny).fingerprint()
+    with pytest.raises(checkpoint.CheckpointError, match="m.last.pt: was trained on another dataset"):
+        train(other, SMALL, QUICK, tmp_path / "m.pt", progress=False)
+
+
 def test_nominal_baseline_is_exact_on_the_ideal_robot():
     """Driven through the nominal model itself, the nominal baseline predicts the pose exactly."""
     base = prediction.NominalKinematics()
