@@ -29,7 +29,7 @@ def best_of(fn, repeats: int) -> float:
     return min(times)
 
 
-def main() -> None:
+def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--batch", type=int, default=256)
     p.add_argument("--steps", type=int, default=250, help="N_p")
@@ -37,7 +37,7 @@ def main() -> None:
     p.add_argument("--warmup", type=int, default=50, help="N_i")
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--threads", type=int, default=1)
-    args = p.parse_args()
+    args = p.parse_args(argv)
     configure_threads(args.threads)
     ds = data.load("data_sample/tdcr_sample.npz")
     model, _ = surrogate.load("data_sample/surrogate_tiny.pt")

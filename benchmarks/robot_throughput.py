@@ -37,12 +37,12 @@ def measure(batch: int, steps: int, repeats: int, device: str) -> float:
     return batch * steps / best
 
 
-def main() -> None:
+def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--repeats", type=int, default=5)
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     configure_threads(args.threads)
     print(f"torch {torch.__version__}, {platform.processor() or platform.machine()}, threads {args.threads}, device {args.device}")
     for batch, steps in ((1, 2000), (1024, 200)):

@@ -1,0 +1,50 @@
+"""The benchmark scripts print figures and assert nothing; these tests keep them runnable: every one loads and parses
+its command line, and the helpers the issue-6 benchmarks rely on do what their figures assume."""
+import dataclasses
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from tdcr_lite import policy_report, trajectories
+from tdcr_lite.kinematics import forward_kinematics
+from tdcr_lite.robot import RobotParams
+
+BENCHMARKS = Path(__file__).resolve().parent.parent / "benchmarks"
+
+
+def _load(name: str):
+    spec = importlib.util.spec_from_file_location(f"benchmark_{name}", BENCHMARKS / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.parametrize("script", sorted(p.stem for p in BENCHMARKS.glob("*.py")))
+def test_every_benchmark_loads_and_parses_its_command_line(script, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        _load(script).main(["--help"])
+    assert exit_.value.code == 0
+    assert "usage:" in capsys.readouterr().out
+
+
+def test_policy_seeds_reuses_the_shipped_checkpoint_and_only_changes_the_seed(tmp_path):
+    seeds = _load("policy_seeds")
+    shipped_path, _, shipped_cfg = policy_report.SHIPPED["augmented"]
+    path, _, cfg = seeds.checkpoint_for("augmented", shipped_cfg.seed, tmp_path)
+    assert str(path) == shipped_path and cfg == shipped_cfg
+    path, _, cfg = seeds.checkpoint_for("augmented", shipped_cfg.seed + 1, tmp_path)
+    assert path.parent == tmp_path and cfg.seed == shipped_cfg.seed + 1
+    assert dataclasses.replace(cfg, seed=shipped_cfg.seed) == shipped_cfg
+
+
+def test_recovery_benchmark_starts_the_robot_the_asked_distance_off():
+    recovery = _load("recovery_from_offset")
+    ref = trajectories.letter("line", 58.0)
+    start = recovery.started_off(ref, 20.0)
+    lengths = RobotParams().nominal_model().lengths_mm
+    p0 = forward_kinematics(torch.as_tensor(start.config[0]), lengths)[0].numpy()
+    assert abs(np.linalg.norm(p0 - ref.poses[0, :3]) - 20.0) < 1.0  # nominal IK: the pre-positioning model
+    assert np.array_equal(start.poses, ref.poses) and np.array_equal(start.config[1:], ref.config[1:])
