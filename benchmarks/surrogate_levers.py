@@ -10,7 +10,7 @@ the last 6 s of those sessions (seen sessions, new trajectories) beside unseen s
 asserts nothing. Models and datasets go to --workdir (reused on a rerun: training resumes or is skipped).
 
     python benchmarks/surrogate_levers.py [--variants NAME ...] [--kinds gru mlp] [--workdir DIR] [--policies]
-                                          [--ik-model nominal|true]
+                                          [--ik-model nominal|true] [--policy-seed N] [--policy-names NAME ...]
 
 --ik-model true evaluates the policies and the Jacobian on references whose IK is solved on the variant robot's
 own kinematics (reachable by construction) instead of the nominal model (the default, as shipped).
@@ -62,7 +62,7 @@ def _error_50(model, dataset, sessions) -> float:
 
 
 def run_variant(name: str, kinds, workdir: Path, iterations: int | None = None, policies: bool = False,
-                ik_model: str = "nominal") -> None:
+                ik_model: str = "nominal", policy_seed: int | None = None, policy_names=None) -> None:
     coll, robot, training = VARIANTS[name]
     if iterations is not None:  # a quick smoke run; the figures in the README use the shipped 2,500
         training = {**training, "iterations": iterations, "val_every": iterations, "checkpoint_every": iterations}
@@ -97,11 +97,12 @@ def run_variant(name: str, kinds, workdir: Path, iterations: int | None = None, 
     if policies:
         policy_data = data.DEFAULT_PATH if name in POLICIES_ON_SHIPPED_DATA else data_path
         policies_through(workdir / f"{name}_gru.pt", workdir / name, policy_data,
-                         dataclasses.replace(RobotParams(), **robot), iterations, ik_model)
+                         dataclasses.replace(RobotParams(), **robot), iterations, ik_model, policy_seed, policy_names)
 
 
 def policies_through(surrogate_path: Path, prefix: Path, data_path, params: RobotParams,
-                     iterations: int | None = None, ik_model: str = "nominal") -> None:
+                     iterations: int | None = None, ik_model: str = "nominal", seed: int | None = None,
+                     names=None) -> None:
     """Train the shipped augmented and non-augmented policy configurations through this GRU (on the windows of
     data_path, ~15 min each) and print their errors on the robot `params`, beside the feedback-only and hybrid
     Jacobian baselines at their swept best on that robot: does a surrogate that predicts better make a better
@@ -114,11 +115,13 @@ def policies_through(surrogate_path: Path, prefix: Path, data_path, params: Robo
 
     model, _ = surrogate.load(surrogate_path)
     references = trajectories.test_references(params, ik_model)
-    for name in ("augmented", "non_augmented"):
+    for name in names or ("augmented", "non_augmented"):
         _, pcfg, tcfg = policy_report.SHIPPED[name]
         if iterations is not None:  # smoke run
             tcfg = dataclasses.replace(tcfg, iterations=iterations, val_every=iterations, checkpoint_every=iterations)
         out = Path(f"{prefix}_policy_{name}.pt")
+        if seed is not None and seed != tcfg.seed:  # another training seed, beside the first
+            tcfg, out = dataclasses.replace(tcfg, seed=seed), Path(f"{prefix}_policy_{name}_seed{seed}.pt")
         train_policy(data.load(data_path), model, dataclasses.replace(pcfg, state_dim=model.config.hidden),
                      tcfg, out, progress=False, log=lambda *a: None)
         _, summary = evaluate_all(load_controller(out, model), references, params)
@@ -149,10 +152,14 @@ def main(argv=None) -> None:
     ap.add_argument("--threads", type=int, default=1, help="torch threads (1 is fastest on a busy 2-core machine)")
     ap.add_argument("--ik-model", choices=("nominal", "true"), default="nominal",
                     help="the kinematics the evaluation references' IK is solved on (default: nominal, as shipped)")
+    ap.add_argument("--policy-seed", type=int, help="train the --policies with this training seed (default: shipped)")
+    ap.add_argument("--policy-names", nargs="+", choices=("augmented", "non_augmented"),
+                    help="which policies --policies trains (default: both)")
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
     for name in args.variants:
-        run_variant(name, args.kinds, args.workdir, args.iterations, args.policies, args.ik_model)
+        run_variant(name, args.kinds, args.workdir, args.iterations, args.policies, args.ik_model, args.policy_seed,
+                    args.policy_names)
 
 
 if __name__ == "__main__":
