@@ -24,7 +24,7 @@ from tdcr_lite import calibration
 from tdcr_lite.evaluation import TUNING, track
 from tdcr_lite.jacobian import JacobianConfig, JacobianController
 from tdcr_lite.robot import RobotParams
-from tdcr_lite.trajectories import letter
+from tdcr_lite.trajectories import IK_MODELS, letter
 
 VARIANTS = {  # name -> RobotParams overrides
     "shipped": {},
@@ -81,7 +81,7 @@ def main(argv=None) -> None:
     ap.add_argument("--threads", type=int, default=1, help="torch threads (1 is fastest on a busy 2-core machine)")
     ap.add_argument("--reachability", action="store_true",
                     help="only print how closely the true robot can reach the letters' references (no tracking)")
-    ap.add_argument("--ik-model", choices=("nominal", "true"), default="nominal",
+    ap.add_argument("--ik-model", choices=IK_MODELS, default="nominal",
                     help="the kinematics the references' IK is solved on (default: nominal, as shipped)")
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)

@@ -44,8 +44,8 @@ def main(argv=None) -> None:
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
     sweep = json.loads(Path(args.sweep).read_text())
-    sweep["best"] = {m: sweep["best"][m] for m in ("feedback", "hybrid")}
-    controllers = policy_report.controllers(sweep, names=["augmented", "non_augmented"])
+    controllers = policy_report.controllers(sweep, names=["augmented", "non_augmented"],
+                                            jacobian_modes=("feedback", "hybrid"))
     first = int(round(FIRST_S / RobotParams().dt_s))
     for offset in (0.0, args.offset_mm):
         for name in ("O", "line"):

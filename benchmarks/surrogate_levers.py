@@ -30,6 +30,7 @@ from tdcr_lite.collect import CollectionConfig, collect
 from tdcr_lite.robot import RobotParams
 from tdcr_lite.surrogate import SurrogateConfig
 from tdcr_lite.train_surrogate import SurrogateTrainConfig, train
+from tdcr_lite.trajectories import IK_MODELS
 
 TIME_SPLIT_STEP = 1200  # time_split: rows from this step on (24 s at 50 Hz) are held out of training
 VARIANTS = {  # name -> (CollectionConfig overrides, RobotParams overrides, SurrogateTrainConfig overrides)
@@ -109,7 +110,6 @@ def policies_through(surrogate_path: Path, prefix: Path, data_path, params: Robo
     policy, and does a robot the Jacobian fails on leave room for one?"""
     from tdcr_lite import policy_report, trajectories
     from tdcr_lite.evaluation import evaluate_all, sweep_jacobian
-    from tdcr_lite.jacobian import JacobianConfig, JacobianController
     from tdcr_lite.train_policy import load_controller
     from tdcr_lite.train_policy import train as train_policy
 
@@ -127,10 +127,10 @@ def policies_through(surrogate_path: Path, prefix: Path, data_path, params: Robo
         _, summary = evaluate_all(load_controller(out, model), references, params)
         print(f"   {name} policy through it, on the robot: {_cells(summary)}", flush=True)
     sweep = sweep_jacobian(params=params, ik_model=ik_model)
+    jacobians = policy_report.controllers(sweep, params, names=[], jacobian_modes=("feedback", "hybrid"))
     for mode in ("feedback", "hybrid"):
         best = sweep["best"][mode]
-        ctrl = JacobianController(JacobianConfig(mode, best["gain_per_s"], best["damping"]), params)
-        _, summary = evaluate_all(ctrl, references, params)
+        _, summary = evaluate_all(jacobians[f"jacobian_{mode}"], references, params)
         print(f"   Jacobian {mode} (swept: K = {best['gain_per_s']:g} /s, damping {best['damping']:g}): "
               f"{_cells(summary)}", flush=True)
 
@@ -150,7 +150,7 @@ def main(argv=None) -> None:
                     help="also train the shipped augmented and non-augmented policies through each variant's GRU")
     ap.add_argument("--iterations", type=int, help="override the training length (a quick smoke run)")
     ap.add_argument("--threads", type=int, default=1, help="torch threads (1 is fastest on a busy 2-core machine)")
-    ap.add_argument("--ik-model", choices=("nominal", "true"), default="nominal",
+    ap.add_argument("--ik-model", choices=IK_MODELS, default="nominal",
                     help="the kinematics the evaluation references' IK is solved on (default: nominal, as shipped)")
     ap.add_argument("--policy-seed", type=int, help="train the --policies with this training seed (default: shipped)")
     ap.add_argument("--policy-names", nargs="+", choices=("augmented", "non_augmented"),

@@ -127,13 +127,14 @@ def training_record(path) -> dict:
             "best_iteration": meta.get("iteration"), "val_objective": meta.get("val_objective")}
 
 
-def controllers(sweep: dict, params: RobotParams = RobotParams(), names=None) -> dict:
-    """The Table I controllers: the shipped policies (with the shipped surrogate as state estimator) and the
-    three Jacobian variants at their best swept gain and damping."""
+def controllers(sweep: dict, params: RobotParams = RobotParams(), names=None, jacobian_modes=None) -> dict:
+    """The Table I controllers: the shipped policies `names` (default all; with the shipped surrogate as state
+    estimator) and the Jacobian variants `jacobian_modes` (default all three) at their best swept gain and damping."""
     names = list(SHIPPED) if names is None else list(names)
     model = shipped_surrogate() if names else None
     out = {name: load_controller(SHIPPED[name][0], model) for name in names}
-    for mode, best in sweep["best"].items():
+    for mode in sweep["best"] if jacobian_modes is None else jacobian_modes:
+        best = sweep["best"][mode]
         cfg = JacobianConfig(mode=mode, gain_per_s=best["gain_per_s"], damping=best["damping"])
         out[f"jacobian_{mode}"] = JacobianController(cfg, params)
     return out

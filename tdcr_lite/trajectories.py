@@ -218,12 +218,12 @@ def true_reach_error(poses, params: RobotParams = RobotParams(), orientation_wei
 
     target = torch.as_tensor(np.asarray(poses, dtype=np.float64))
     target_r = so3.exp(target[:, 3:])
-    lengths = params.true_geometry().lengths()
+    kin = path_kinematics(params, "true")
     xi = torch.zeros(len(target), 6, dtype=torch.float64, requires_grad=True)
     opt = torch.optim.LBFGS([xi], max_iter=500, line_search_fn="strong_wolfe")
 
     def residual():
-        p, r = true_kinematics(xi, lengths, params.torsion_per_rad)
+        p, r = kin(xi)
         return p - target[:, :3], so3.log(target_r.transpose(-1, -2) @ r)
 
     def closure():

@@ -1,3 +1,5 @@
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
@@ -101,8 +103,6 @@ def test_jacobian_sweep_picks_the_lowest_error_per_mode():
 def test_letters_are_reachable_by_the_true_robot_but_not_by_a_twisted_one():
     """The references are made on the nominal model; the shipped true robot can reach them (so a tracking error
     is the controller's), a robot with section torsion cannot, in position and orientation together."""
-    import dataclasses
-
     poses = T.letter("O", 38.0).poses[::60]
     pos, ori = T.true_reach_error(poses)
     assert pos.mean() < 2.0 and ori.mean() < 1.0
@@ -114,8 +114,6 @@ def test_letters_are_reachable_by_the_true_robot_but_not_by_a_twisted_one():
 def test_references_solved_on_the_true_robot_are_reachable_by_it():
     """ik_model='true' solves the reference's IK on the twisted robot's own kinematics: the same letter positions
     (the nominal references' ones), and an orientation that robot can reach, unlike the nominal reference's."""
-    import dataclasses
-
     twisted = dataclasses.replace(RobotParams(), torsion_per_rad=0.2)
     nominal = T.letter("O", 38.0, twisted)
     true = T.letter("O", 38.0, twisted, ik_model="true")
