@@ -21,7 +21,7 @@ from .robot import RobotParams
 from .train_policy import PolicyTrainConfig, load_controller, load_policy, train
 
 # alpha of eq. (9), 1/(mm/s)^2, for the shipped policies: chosen like the Jacobian's gain, on the tuning figure
-# eight (never a test letter), among policies trained with the authors' 10/9 and smaller values (README, Table I),
+# eight (never a test letter), among policies trained with the authors' 10/9 and smaller values (docs/tuning.md),
 # at N_p = 100 (`tune_action_weight`).
 SHIPPED_ACTION_WEIGHT = 0.1111  # the authors 10/9, divided by 10
 SHIPPED_HORIZON = 250  # N_p, steps (the paper's), chosen the same way at that alpha (`tune_horizon`)

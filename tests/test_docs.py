@@ -1,0 +1,75 @@
+"""The README and docs/ stay true to the repository: their links resolve and README's Table I is the stored one."""
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+from tdcr_lite import policy_report
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+LINK = re.compile(r"\[[^\]]*\]\(([^)\s]+)\)")
+
+
+def github_anchor(heading: str) -> str:
+    """The anchor GitHub gives a markdown heading: lower case, punctuation dropped, spaces to hyphens."""
+    text = heading.strip().lower()
+    text = re.sub(r"[^\w\- ]", "", text)
+    return text.replace(" ", "-")
+
+
+def anchors(path: Path) -> set[str]:
+    return {github_anchor(line.lstrip("#")) for line in path.read_text().splitlines() if line.startswith("#")}
+
+
+def test_anchor_rule():
+    assert github_anchor(" Results: the paper against this reproduction") == "results-the-paper-against-this-reproduction"
+    assert github_anchor("1. Augmentation against no augmentation") == "1-augmentation-against-no-augmentation"
+
+
+def test_docs_exist():
+    names = {p.name for p in DOCS}
+    assert {"README.md", "findings.md", "tuning.md"} <= names
+
+
+@pytest.mark.parametrize("doc", DOCS, ids=lambda p: p.name)
+def test_relative_links_resolve(doc):
+    """Every relative link (files, figures, #anchors) in README.md and docs/*.md points at something that exists."""
+    broken = []
+    for target in LINK.findall(doc.read_text()):
+        if re.match(r"[a-z]+://", target):
+            continue  # no network at test time; external links are not checked
+        file_part, _, anchor = target.partition("#")
+        path = (doc.parent / file_part).resolve() if file_part else doc
+        if not path.exists():
+            broken.append(f"{target}: no file {path.relative_to(ROOT) if ROOT in path.parents else path}")
+        elif anchor and anchor not in anchors(path):
+            broken.append(f"{target}: no heading #{anchor} in {path.name}")
+    assert not broken, f"{doc.name}: " + "; ".join(broken)
+
+
+def _readme_table1() -> dict[str, list[tuple[float, float]]]:
+    """README's Table I: label -> [(position mm, orientation deg)] at 23 / 38 / 58 mm/s and the average."""
+    rows = {}
+    for line in (ROOT / "README.md").read_text().splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) >= 5 and all(re.fullmatch(r"[\d.]+ / [\d.]+", c) for c in cells[1:5]):
+            rows[cells[0]] = [tuple(float(x) for x in c.split(" / ")) for c in cells[1:5]]
+    return rows
+
+
+def test_readme_table1_is_the_stored_table():
+    """A number in README's Table I that no longer matches figures/table1.json (written by the main job) fails."""
+    stored = json.loads((ROOT / "figures" / "table1.json").read_text())["rows"]
+    readme = _readme_table1()
+    checked = 0
+    for name, label in policy_report.ROW_LABELS.items():
+        row = next((v for k, v in readme.items() if k.startswith(label.rstrip(")"))), None)
+        assert row is not None, f"README.md: no Table I row for {label!r}"
+        for (pos, ori), column in zip(row, ("23.0", "38.0", "58.0", "average")):
+            want = stored[name][column]
+            assert pos == round(want["position_mm"], 2), (label, column, pos, want["position_mm"])
+            assert ori == round(want["orientation_deg"], 1), (label, column, ori, want["orientation_deg"])
+            checked += 1
+    assert checked == 4 * len(policy_report.ROW_LABELS)
