@@ -6,10 +6,14 @@ and prints, for each variant, the robot's calibration figures (which must stay i
 Jacobian's position / orientation error on the tuning figure eight (never a test letter) at 23 and 58 mm/s, for
 a few gains of the feedback-only and hybrid variants. It prints figures; it asserts nothing.
 
-    python benchmarks/jacobian_robot_levers.py [--variants NAME ...] [--reachability] [--ik-model nominal|true]
+    python benchmarks/jacobian_robot_levers.py [--variants NAME ...] [--reachability] [--setpoint-hold]
+                                               [--ik-model nominal|true]
 
 --ik-model true solves the references' IK on each variant's true kinematics (reachable by construction) instead
-of the nominal model (the default, as the shipped references).
+of the nominal model (the default, as the shipped references). --setpoint-hold prints, instead of the tracking
+errors, how much the baseline keeps the tip moving by itself while holding a setpoint (the main job's
+`figures/setpoint_hold.json`) at rising gains: with `--variants shipped no_mocap_noise no_mocap_latency
+no_mocap_noise_no_latency`, what drives that oscillation.
 """
 from __future__ import annotations
 
@@ -41,6 +45,12 @@ VARIANTS = {  # name -> RobotParams overrides
     "torsion_0p15": {"torsion_per_rad": 0.15},
     "torsion_0p2": {"torsion_per_rad": 0.2},
     "torsion_0p25": {"torsion_per_rad": 0.25},
+    "torsion_0p35": {"torsion_per_rad": 0.35},
+    "torsion_0p5": {"torsion_per_rad": 0.5},
+    # what drives the self-excited oscillation (--setpoint-hold): the sensor's noise, its latency
+    "no_mocap_noise": {"position_noise_mm": 0.0, "orientation_noise_deg": 0.0},
+    "no_mocap_latency": {"latency_steps": (0, 0)},
+    "no_mocap_noise_no_latency": {"position_noise_mm": 0.0, "orientation_noise_deg": 0.0, "latency_steps": (0, 0)},
 }
 CONTROLLERS = (("feedback", (3.0, 10.0, 20.0), 0.3), ("hybrid", (2.0, 5.0, 10.0), 0.1))  # mode, gains 1/s, damping
 SPEEDS_MM_S = (23.0, 58.0)
@@ -64,6 +74,22 @@ def run_variant(name: str, overrides: dict, ik_model: str = "nominal") -> None:
     print(f"   ({time.perf_counter() - t0:.0f} s)")
 
 
+def setpoint_holds(name: str, overrides: dict, gains=(2.0, 10.0, 20.0)) -> None:
+    """The setpoint hold of the main job (`evaluation.oscillation_sweep`) on a variant: how much the Jacobian
+    baseline keeps the tip moving by itself over the last seconds, at rising gains."""
+    from tdcr_lite.evaluation import HOLD_TAIL_S, oscillation_sweep
+
+    t0 = time.perf_counter()
+    rows = oscillation_sweep(gains, tuple((mode, damping) for mode, _, damping in CONTROLLERS),
+                             replace(RobotParams(), **overrides))
+    print(f"\n== {name} {overrides}: setpoint hold, last {HOLD_TAIL_S:g} s, peak to peak / rms speed")
+    for mode, _, damping in CONTROLLERS:
+        cells = [f"K={r['gain_per_s']:g}: {r['tail_peak_to_peak_mm']:5.1f} mm {r['tail_speed_rms_mm_s']:5.1f} mm/s"
+                 for r in rows if r["mode"] == mode]
+        print(f"   {mode:8s} d={damping:g}  " + " | ".join(cells))
+    print(f"   ({time.perf_counter() - t0:.0f} s)")
+
+
 def reachability(params: RobotParams, speed_mm_s: float = 38.0, every: int = 20,
                  ik_model: str = "nominal") -> tuple[float, float]:
     """How closely the true robot can reach every `every`-th pose of the test letters' references (their IK on
@@ -81,12 +107,16 @@ def main(argv=None) -> None:
     ap.add_argument("--threads", type=int, default=1, help="torch threads (1 is fastest on a busy 2-core machine)")
     ap.add_argument("--reachability", action="store_true",
                     help="only print how closely the true robot can reach the letters' references (no tracking)")
+    ap.add_argument("--setpoint-hold", action="store_true",
+                    help="only the setpoint hold at rising gains (self-excited oscillation), no tracking")
     ap.add_argument("--ik-model", choices=IK_MODELS, default="nominal",
                     help="the kinematics the references' IK is solved on (default: nominal, as shipped)")
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
     for name in args.variants:
-        if args.reachability:
+        if args.setpoint_hold:
+            setpoint_holds(name, VARIANTS[name])
+        elif args.reachability:
             pos, ori = reachability(replace(RobotParams(), **VARIANTS[name]), ik_model=args.ik_model)
             print(f"{name:28s} best reachable: {pos:5.2f} mm {ori:5.2f} deg (mean over the letters at 38 mm/s)")
         else:

@@ -103,6 +103,23 @@ def _jacobian_sweep(args) -> int:
     return 0
 
 
+def _setpoint_hold(args) -> int:
+    import json
+    from pathlib import Path
+
+    from .policy_report import oscillation_stage
+
+    sweep_path = Path(args.sweep)
+    try:
+        best = json.loads(sweep_path.read_text())["best"]
+    except (OSError, ValueError, KeyError) as e:
+        raise ValueError(f"{sweep_path}: cannot read the Jacobian sweep's 'best' rows ({type(e).__name__}: {e}); "
+                         "run `tdcr-lite jacobian-sweep` first") from e
+    oscillation_stage(best, args.out)
+    print(f"wrote {Path(args.out) / 'setpoint_hold.json'} and setpoint_hold.png")
+    return 0
+
+
 def _track(args) -> int:
     import numpy as np
 
@@ -224,6 +241,12 @@ def main(argv=None) -> int:
     p = sub.add_parser("jacobian-sweep", help="sweep the Jacobian baseline's gain and damping")
     p.add_argument("--out", default="figures", help="output folder for jacobian_sweep.json")
     p.set_defaults(run=_jacobian_sweep)
+
+    p = sub.add_parser("setpoint-hold", help="the Jacobian baseline at rising gains and the policies holding a "
+                       "setpoint step: self-excited oscillation")
+    p.add_argument("--out", default="figures", help="output folder for setpoint_hold.json and .png")
+    p.add_argument("--sweep", default="figures/jacobian_sweep.json", help="the sweep the dampings come from")
+    p.set_defaults(run=_setpoint_hold)
 
     p = sub.add_parser("track", help="track a letter or a user reference on the robot")
     which = p.add_mutually_exclusive_group(required=True)

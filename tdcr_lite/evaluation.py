@@ -9,6 +9,10 @@ robot's noise-free, latency-free pose:
 - orientation error: mean geodesic angle arccos((tr(R^T R*) - 1)/2) (deg);
 - smoothness: mean |a_t - a_{t-1}| (mm/s per step), which makes oscillation visible.
 Averages over trajectories are weighted by step count.
+
+Self-excited oscillation (`setpoint_hold`): after a step of the setpoint (`trajectories.setpoint_step`) the
+reference stands still; over the last tail_s seconds, the tip's peak-to-peak excursion (largest over x, y, z, mm)
+and its rms speed (mm/s) measure how much the controller keeps it moving by itself.
 """
 from __future__ import annotations
 
@@ -23,6 +27,8 @@ from .robot import POSE_SLICE, RobotParams, SyntheticTDCR
 from .trajectories import Reference
 
 EVAL_SEED = 2000  # the evaluation sessions' seed: physics never seen in the dataset (seed 0)
+HOLD_TAIL_S = 4.0  # s: the end of a setpoint hold that is measured, well after the step has settled
+HOLD_SETTLE_S = 5.0  # s: settle on the first setpoint before the run, longer than for a letter so the step starts at rest
 
 
 @dataclass
@@ -152,3 +158,41 @@ def evaluate_all(controller, references: list, params: RobotParams = RobotParams
     """Track every reference (e.g. the 15 trajectory-speed pairs of Table I); results and their summary."""
     results = [track(controller, ref, params) for ref in references]
     return results, summarise(results)
+
+
+def setpoint_hold(controller, reference: Reference, params: RobotParams = RobotParams(), tail_s: float = HOLD_TAIL_S,
+                  settle_s: float = HOLD_SETTLE_S, session_id: int = 0, seed: int = EVAL_SEED) -> dict:
+    """Track a setpoint step (`trajectories.setpoint_step`) on the robot after settle_s (s) on its first point;
+    measure the last tail_s seconds, where the reference stands still. Returns {'tail_peak_to_peak_mm', 'tail_speed_rms_mm_s', 'tail_error_mm' (mean
+    distance to the setpoint, mm), 'orientation_deg' (whole run), 'time_s' (T,), 'tip_mm' (T, 3)}."""
+    n_tail = int(round(tail_s / params.dt_s))
+    target = np.asarray(reference.poses[1:, :3])
+    if n_tail < 2 or n_tail >= len(target) or np.ptp(target[-n_tail:], axis=0).max() > 0:
+        raise ValueError(f"setpoint_hold: the reference {reference.name!r} must stand still over the last "
+                         f"tail_s = {tail_s} s of its {len(target) * params.dt_s:.1f} s")
+    r = track(controller, reference, params, session_id, seed, settle_s)
+    tail = r.tip_mm[-n_tail:]
+    speed = np.linalg.norm(np.diff(tail, axis=0), axis=1) / params.dt_s
+    return {"tail_peak_to_peak_mm": float(np.ptp(tail, axis=0).max()),
+            "tail_speed_rms_mm_s": float(np.sqrt(np.mean(speed ** 2))),
+            "tail_error_mm": float(np.linalg.norm(tail - target[-n_tail:], axis=1).mean()),
+            "orientation_deg": r.orientation_deg,
+            "time_s": np.arange(1, len(r.tip_mm) + 1) * params.dt_s, "tip_mm": r.tip_mm}
+
+
+def oscillation_sweep(gains=(2.0, 5.0, 10.0, 20.0), modes=(("feedback", 0.3), ("hybrid", 0.1)),
+                      params: RobotParams = RobotParams(), reference: Reference | None = None) -> list:
+    """The Jacobian baseline holding a setpoint step at rising gains: one `setpoint_hold` row per (mode, damping)
+    in modes and gain (1/s) in gains, with 'mode', 'damping' and 'gain_per_s' added (time_s / tip_mm dropped)."""
+    from .jacobian import JacobianConfig, JacobianController
+    from .trajectories import setpoint_step
+
+    reference = setpoint_step(params=params) if reference is None else reference
+    rows = []
+    for mode, damping in modes:
+        for gain in gains:
+            ctrl = JacobianController(JacobianConfig(mode=mode, gain_per_s=gain, damping=damping), params)
+            hold = setpoint_hold(ctrl, reference, params)
+            rows.append({"mode": mode, "damping": damping, "gain_per_s": gain,
+                         **{k: v for k, v in hold.items() if k not in ("time_s", "tip_mm")}})
+    return rows

@@ -195,3 +195,24 @@ def pipeline_diagram():
         ax.annotate("", (x1 - dx * half[b][0], y1 - dy * half[b][1]), (x0 + dx * half[a][0], y0 + dy * half[a][1]),
                     arrowprops={"arrowstyle": "->", "lw": 1.2, "shrinkA": 2, "shrinkB": 2})
     return fig
+
+
+def setpoint_hold(holds: dict, start_mm, step_mm, step_at_s: float, tail_s: float):
+    """Tip displacement from the first setpoint start_mm (3,) along the step step_mm (3,) (mm) over time for each
+    {label: setpoint_hold result}: the Jacobian baseline at rising gains against the learned policies; the legend
+    gives each one's motion over the last tail_s (s)."""
+    start_mm, step_mm = np.asarray(start_mm, dtype=float), np.asarray(step_mm, dtype=float)
+    unit = step_mm / np.linalg.norm(step_mm)
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for label, hold in holds.items():
+        ax.plot(hold["time_s"], (hold["tip_mm"] - start_mm) @ unit, lw=1.0,
+                label=f"{label}: last {tail_s:g} s {hold['tail_peak_to_peak_mm']:.1f} mm peak to peak, "
+                      f"{hold['tail_speed_rms_mm_s']:.1f} mm/s rms")
+    t = next(iter(holds.values()))["time_s"]
+    ax.plot(t, np.where(t >= step_at_s, np.linalg.norm(step_mm), 0.0), "k--", lw=1.2, label="setpoint")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("tip along the step (mm)")
+    ax.set_title("Holding a setpoint after a step, on the robot")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    return fig

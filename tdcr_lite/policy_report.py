@@ -14,7 +14,7 @@ import numpy as np
 
 from . import data, surrogate_report, trajectories
 from .atomic import atomic_write, save_figure, write_json
-from .evaluation import TUNING, evaluate_all, summarise, sweep_jacobian, track
+from .evaluation import HOLD_TAIL_S, TUNING, evaluate_all, oscillation_sweep, setpoint_hold, summarise, sweep_jacobian, track
 from .jacobian import JacobianConfig, JacobianController
 from .policy import PolicyConfig
 from .robot import RobotParams
@@ -288,6 +288,45 @@ ORIENTATION_AMPLITUDES_RAD = (0.1, 0.05, 0.0)  # candidates for the orientation 
 POSITION_SCALES = (1.0, 0.5, 0.25)  # candidates for the scale of the position amplitudes; 1 is the paper's
 MASK_PROBABILITIES = (0.5, 0.75, 1.0)  # candidates for P(M_d = 1); 0.5 is the paper's, 1 always follows the path
 
+
+OSCILLATION_GAINS = (2.0, 5.0, 10.0, 20.0)  # K, 1/s: from below to the top of the swept range
+
+
+def oscillation_stage(best: dict, out_dir="figures", params: RobotParams = RobotParams(), log=print) -> dict:
+    """Self-excited oscillation (robot-design.md, section 3): the Jacobian baseline at rising gains, at each
+    variant's swept damping, and the augmented and non-augmented policies, holding a setpoint step on the robot
+    (`evaluation.setpoint_hold`). best: the swept best row per Jacobian mode (`sweep_jacobian(...)["best"]`).
+    Writes figures/setpoint_hold.{json,png}."""
+    import matplotlib.pyplot as plt
+
+    from . import plots
+
+    t0 = time.perf_counter()
+    reference = trajectories.setpoint_step(params=params)
+    modes = tuple((m, best[m]["damping"]) for m in ("feedback", "hybrid"))
+    rows = oscillation_sweep(OSCILLATION_GAINS, modes, params, reference)
+    holds = {f"Jacobian feedback-only, K = {g:g} /s": setpoint_hold(
+        JacobianController(JacobianConfig("feedback", g, modes[0][1]), params), reference, params)
+        for g in (OSCILLATION_GAINS[0], OSCILLATION_GAINS[-1])}
+    policies = controllers({"best": best}, params, names=("augmented", "non_augmented"), jacobian_modes=())
+    for name, ctrl in policies.items():
+        holds[ROW_LABELS[name]] = hold = setpoint_hold(ctrl, reference, params)
+        rows.append({"mode": name, **{k: v for k, v in hold.items() if k not in ("time_s", "tip_mm")}})
+    for r in rows:
+        log(f"  setpoint hold {r['mode']:>13s} {'K = %4g /s' % r['gain_per_s'] if 'gain_per_s' in r else '':>10s}: "
+            f"last {HOLD_TAIL_S:g} s {r['tail_peak_to_peak_mm']:5.1f} mm peak to peak, {r['tail_speed_rms_mm_s']:5.1f} mm/s rms, "
+            f"{r['tail_error_mm']:4.1f} mm from the setpoint")
+    step = reference.poses[-1, :3] - reference.poses[0, :3]
+    step_at_s = float(np.argmax(np.linalg.norm(reference.poses[:, :3] - reference.poses[0, :3], axis=1) > 0)
+                      * params.dt_s)
+    report = {"rows": rows, "step_mm": step.tolist(), "step_at_s": step_at_s, "reference": reference.name,
+              "tail_s": HOLD_TAIL_S, "seconds": time.perf_counter() - t0,
+              "command": "tdcr-lite setpoint-hold (a stage of tdcr-lite reproduce)"}
+    write_json(Path(out_dir) / "setpoint_hold.json", report)
+    fig = plots.setpoint_hold(holds, reference.poses[0, :3], step, step_at_s, HOLD_TAIL_S)
+    save_figure(fig, Path(out_dir) / "setpoint_hold.png")
+    plt.close(fig)
+    return report
 
 def tuning_error(path, model=None, params: RobotParams = RobotParams()) -> dict:
     """One policy checkpoint on the tuning figure eight at the three speeds, on the robot: summarise(...)."""

@@ -3,7 +3,8 @@
 Stages: (1) the dataset regenerates from its stored config; (2) the robot's calibration figures; (3) the shipped
 surrogate against its baselines (error versus horizon, a long free run). `retrain=True` retrains the shipped
 models from the data first (resumable). (4) Table I and Fig. 2: the shipped policies and the swept
-Jacobian baseline on the robot (`policy_report`); with `retrain=True` the policies are retrained first.
+Jacobian baseline on the robot (`policy_report`); with `retrain=True` the policies are retrained first. (5) The
+baseline's self-excited oscillation at rising gains, against the policies, holding a setpoint step. (6) Fig. 3-5.
 """
 from __future__ import annotations
 
@@ -175,12 +176,15 @@ def reproduce(data_path=DEFAULT_DATA, out_dir="figures", retrain: bool = False, 
     log("Table I: the shipped policies and the swept Jacobian baseline on the 15 trajectory-speed pairs")
     table1 = policy_report.stage(out_dir, log=log)
     log(f"wrote {out_dir}/table1.json, table1.md, fig2_tracking.png in {time.perf_counter() - t0:.0f} s")
+    log("Self-excited oscillation: the Jacobian baseline at rising gains and the policies holding a setpoint step")
+    hold = policy_report.oscillation_stage(table1["jacobian_sweep_best"], out_dir, log=log)
+    log(f"wrote {out_dir}/setpoint_hold.json, setpoint_hold.png in {time.perf_counter() - t0:.0f} s")
     log("Fig. 3-5: the N_p and N_r sweep policies and the shipped ones, on the robot and on the surrogate")
     shipped = {name: path for name, (path, _, _) in policy_report.SHIPPED.items()}
     sweep = sweeps.stage(out_dir, shipped=shipped, log=log)
     fig1_figures(out_dir)
     results = {"dataset": check, "calibration": report, "surrogate": surrogate, "training": training,
-               "table1": table1, "sweeps": sweep}
+               "table1": table1, "setpoint_hold": hold, "sweeps": sweep}
     write_results(results, out_dir, time.perf_counter() - t0, retrain)
     log(f"wrote {out_dir}/fig3-5, fig1_*.png and results.json in {time.perf_counter() - t0:.0f} s")
     return results
@@ -251,6 +255,7 @@ def write_results(results: dict, out_dir, seconds: float, retrain: bool) -> dict
         "surrogate": results["surrogate"]["summary"],
         "table1": {"rows": table1["rows"], "checks": table1["checks"], "training": table1["training"],
                    "evaluation_seconds": table1["seconds"]},
+        "setpoint_hold": results["setpoint_hold"]["rows"],
         "fig3": sweep.get("fig3"), "fig4_n_r_mm": sweep["n_r_curve_mm"], "fig5_n_p_mm": sweep["n_p_curve_mm"],
         "np50_over_worst_np_ge150": sweep.get("np50_over_worst_np_ge150"),
         "training": results["training"],

@@ -181,6 +181,25 @@ def letter(name: str, speed_mm_s: float, params: RobotParams = RobotParams(), ik
     return Reference(name, speed_mm_s, poses, xi)
 
 
+def setpoint_step(step_mm=(15.0, 0.0, 0.0), step_at_s: float = 1.0, duration_s: float = 10.0, start: str = "O",
+                  params: RobotParams = RobotParams(), ik_model: str = "nominal") -> Reference:
+    """A setpoint-regulation reference (T, 6): hold the first pose of letter `start`, then at step_at_s (s) move
+    the target position by step_mm (3,) mm (world frame) and hold it until duration_s (s). Both orientations come
+    from the same regularised IK as the letters, so the step is reachable. The reference stands still after the
+    step: a controller that keeps the tip moving there oscillates by itself (`evaluation.setpoint_hold`).
+    speed_mm_s is reported as 0."""
+    step_mm = np.asarray(step_mm, dtype=np.float64)
+    if step_mm.shape != (3,) or not np.isfinite(step_mm).all():
+        raise ValueError(f"setpoint_step: step_mm must be 3 finite numbers (mm), got {step_mm.tolist()}")
+    n, n_before = int(round(duration_s / params.dt_s)), int(round(step_at_s / params.dt_s))
+    if not 0 < n_before < n:
+        raise ValueError(f"setpoint_step: need 0 < step_at_s < duration_s, got {step_at_s} and {duration_s} s")
+    p0 = letter(start, SPEEDS_MM_S[0], params, ik_model).poses[0, :3]
+    two = reference_from_positions(np.stack([p0, p0 + step_mm]), f"step {start}", 1.0, params, ik_model)
+    after = (np.arange(n) >= n_before).astype(int)
+    return Reference(f"step from {start}", 0.0, two.poses[after], two.config[after])
+
+
 def test_references(params: RobotParams = RobotParams(), ik_model: str = "nominal") -> list:
     """The 15 trajectory-speed pairs of Table I."""
     return [letter(n, v, params, ik_model) for v in SPEEDS_MM_S for n in LETTERS]

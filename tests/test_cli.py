@@ -71,3 +71,13 @@ def test_train_policy_overrides_reach_the_checkpoint(tmp_path, capsys):
     train = payload["meta"]["configs"]["train"]
     assert (train["iterations"], train["horizon_steps"], train["motion_weight"], train["action_weight"]) == (2, 10, 0.002, 0.5)
     assert policy.config.position_only
+
+
+def test_setpoint_hold_needs_a_sweep(tmp_path, capsys):
+    assert main(["setpoint-hold", "--sweep", str(tmp_path / "none.json"), "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "none.json: cannot read the Jacobian sweep's 'best' rows" in err and "jacobian-sweep" in err
+    (tmp_path / "bad.json").write_text('{"rows": []}')
+    assert main(["setpoint-hold", "--sweep", str(tmp_path / "bad.json"), "--out", str(tmp_path)]) == 2
+    assert "bad.json" in capsys.readouterr().err
+    assert not (tmp_path / "setpoint_hold.json").exists()

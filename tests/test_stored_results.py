@@ -53,8 +53,9 @@ def test_results_json_agrees_with_the_tables():
     table = json.loads((FIG / "table1.json").read_text())
     assert results["table1"]["rows"] == table["rows"]
     assert results["seeds"]["dataset"] == 0 and results["command"].startswith("tdcr-lite reproduce")
+    assert results["setpoint_hold"] == json.loads((FIG / "setpoint_hold.json").read_text())["rows"]
     for png in ("fig1_robot.png", "fig1_pipeline.png", "fig2_tracking.png", "fig3_surrogate_vs_robot.png",
-                "fig4_lookahead.png", "fig5_horizon.png"):
+                "fig4_lookahead.png", "fig5_horizon.png", "setpoint_hold.png"):
         assert (FIG / png).stat().st_size > 5_000, png
 
 
@@ -91,3 +92,20 @@ def test_code_version_names_the_commit_and_flags_changed_package_files(monkeypat
     assert reproduce.code_version() == f"{__version__}+abc1234{suffix}"
     monkeypatch.setattr(subprocess, "run", lambda *a, **k: (_ for _ in ()).throw(OSError("no git")))
     assert reproduce.code_version() == __version__
+
+
+def test_setpoint_hold_rows_regenerate(model):
+    """figures/setpoint_hold.json: the oscillating Jacobian row and the augmented policy's row, repeated live."""
+    from tdcr_lite.evaluation import setpoint_hold
+
+    stored = json.loads((FIG / "setpoint_hold.json").read_text())
+    reference = trajectories.setpoint_step()
+    assert stored["reference"] == reference.name
+    jac = next(r for r in stored["rows"] if r["mode"] == "feedback" and r["gain_per_s"] == 20.0)
+    runs = {"augmented": (load_controller(ROOT / policy_report.SHIPPED["augmented"][0], model),
+                          next(r for r in stored["rows"] if r["mode"] == "augmented")),
+            "feedback K=20": (JacobianController(JacobianConfig("feedback", 20.0, jac["damping"])), jac)}
+    for name, (ctrl, row) in runs.items():
+        again = setpoint_hold(ctrl, reference)
+        for key in ("tail_peak_to_peak_mm", "tail_speed_rms_mm_s", "tail_error_mm"):
+            assert again[key] == pytest.approx(row[key], abs=0.01), (name, key)

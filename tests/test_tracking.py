@@ -123,3 +123,32 @@ def test_references_solved_on_the_true_robot_are_reachable_by_it():
     assert pos.mean() < 1.0 and ori.mean() < 0.5 and ori_nominal.mean() > 3.0
     with pytest.raises(ValueError, match="ik_model"):
         T.letter("O", 38.0, twisted, ik_model="real")
+
+
+def test_setpoint_step_holds_steps_and_stands_still():
+    ref = T.setpoint_step(step_mm=(15.0, 0.0, 0.0), step_at_s=1.0, duration_s=10.0)
+    assert ref.poses.shape == (500, 6) and ref.config.shape == (500, 6)
+    moved = np.linalg.norm(ref.poses[:, :3] - ref.poses[0, :3], axis=1)
+    assert np.all(moved[:50] == 0) and np.allclose(moved[50:], 15.0)
+    assert np.allclose(ref.poses[0, :3], T.letter("O", 23.0).poses[0, :3])
+    with pytest.raises(ValueError, match="step_mm"):
+        T.setpoint_step(step_mm=(1.0, np.nan, 0.0))
+    with pytest.raises(ValueError, match="step_at_s"):
+        T.setpoint_step(step_at_s=12.0, duration_s=10.0)
+
+
+def test_setpoint_hold_refuses_a_moving_reference(line38):
+    from tdcr_lite.evaluation import setpoint_hold
+
+    with pytest.raises(ValueError, match="stand still"):
+        setpoint_hold(JacobianController(), line38)
+
+
+def test_jacobian_oscillates_by_itself_once_the_gain_is_raised():
+    """robot-design.md, section 3: the baseline holds a setpoint at a low gain and keeps the tip moving at a high
+    one, with the reference standing still (measured: K = 2 /s 3.6 mm / 1.4 mm/s, K = 20 /s 17.7 mm / 26.6 mm/s)."""
+    from tdcr_lite.evaluation import oscillation_sweep
+
+    low, high = oscillation_sweep(gains=(2.0, 20.0), modes=(("feedback", 0.3),))
+    assert low["tail_peak_to_peak_mm"] < 6.0 and low["tail_speed_rms_mm_s"] < 3.0
+    assert high["tail_peak_to_peak_mm"] > 10.0 and high["tail_speed_rms_mm_s"] > 5 * low["tail_speed_rms_mm_s"]
