@@ -6,8 +6,8 @@ and prints, for each variant, the robot's calibration figures (which must stay i
 Jacobian's position / orientation error on the tuning figure eight (never a test letter) at 23 and 58 mm/s, for
 a few gains of the feedback-only and hybrid variants. It prints figures; it asserts nothing.
 
-    python benchmarks/jacobian_robot_levers.py [--variants NAME ...] [--reachability] [--setpoint-hold]
-                                               [--ik-model nominal|true]
+    python benchmarks/jacobian_robot_levers.py [--variants NAME ...] [--reachability]
+                                               [--setpoint-hold [--sessions N]] [--ik-model nominal|true]
 
 --ik-model true solves the references' IK on each variant's true kinematics (reachable by construction) instead
 of the nominal model (the default, as the shipped references). --setpoint-hold prints, instead of the tracking
@@ -74,19 +74,22 @@ def run_variant(name: str, overrides: dict, ik_model: str = "nominal") -> None:
     print(f"   ({time.perf_counter() - t0:.0f} s)")
 
 
-def setpoint_holds(name: str, overrides: dict, gains=(2.0, 10.0, 20.0)) -> None:
+def setpoint_holds(name: str, overrides: dict, gains=(2.0, 10.0, 20.0), sessions=(0,)) -> None:
     """The setpoint hold of the main job (`evaluation.oscillation_sweep`) on a variant: how much the Jacobian
-    baseline keeps the tip moving by itself over the last seconds, at rising gains."""
+    baseline keeps the tip moving by itself over the last seconds, at rising gains, on each evaluation session
+    (the main job uses session 0; others draw other physics and sensor latency)."""
     from tdcr_lite.evaluation import HOLD_TAIL_S, oscillation_sweep
 
     t0 = time.perf_counter()
-    rows = oscillation_sweep(gains, tuple((mode, damping) for mode, _, damping in CONTROLLERS),
-                             replace(RobotParams(), **overrides))
+    params = replace(RobotParams(), **overrides)
+    modes = tuple((mode, damping) for mode, _, damping in CONTROLLERS)
     print(f"\n== {name} {overrides}: setpoint hold, last {HOLD_TAIL_S:g} s, peak to peak / rms speed")
-    for mode, _, damping in CONTROLLERS:
-        cells = [f"K={r['gain_per_s']:g}: {r['tail_peak_to_peak_mm']:5.1f} mm {r['tail_speed_rms_mm_s']:5.1f} mm/s"
-                 for r in rows if r["mode"] == mode]
-        print(f"   {mode:8s} d={damping:g}  " + " | ".join(cells))
+    for session in sessions:
+        rows = oscillation_sweep(gains, modes, params, session_id=session)
+        for mode, damping in modes:
+            cells = [f"K={r['gain_per_s']:g}: {r['tail_peak_to_peak_mm']:5.1f} mm {r['tail_speed_rms_mm_s']:5.1f} mm/s"
+                     for r in rows if r["mode"] == mode]
+            print(f"   session {session} {mode:8s} d={damping:g}  " + " | ".join(cells))
     print(f"   ({time.perf_counter() - t0:.0f} s)")
 
 
@@ -109,13 +112,15 @@ def main(argv=None) -> None:
                     help="only print how closely the true robot can reach the letters' references (no tracking)")
     ap.add_argument("--setpoint-hold", action="store_true",
                     help="only the setpoint hold at rising gains (self-excited oscillation), no tracking")
+    ap.add_argument("--sessions", type=int, default=1,
+                    help="with --setpoint-hold: evaluation sessions 0 .. N-1 (other physics and latency draws)")
     ap.add_argument("--ik-model", choices=IK_MODELS, default="nominal",
                     help="the kinematics the references' IK is solved on (default: nominal, as shipped)")
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
     for name in args.variants:
         if args.setpoint_hold:
-            setpoint_holds(name, VARIANTS[name])
+            setpoint_holds(name, VARIANTS[name], sessions=range(args.sessions))
         elif args.reachability:
             pos, ori = reachability(replace(RobotParams(), **VARIANTS[name]), ik_model=args.ik_model)
             print(f"{name:28s} best reachable: {pos:5.2f} mm {ori:5.2f} deg (mean over the letters at 38 mm/s)")

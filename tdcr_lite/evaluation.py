@@ -181,9 +181,11 @@ def setpoint_hold(controller, reference: Reference, params: RobotParams = RobotP
 
 
 def oscillation_sweep(gains=(2.0, 5.0, 10.0, 20.0), modes=(("feedback", 0.3), ("hybrid", 0.1)),
-                      params: RobotParams = RobotParams(), reference: Reference | None = None) -> list:
+                      params: RobotParams = RobotParams(), reference: Reference | None = None,
+                      session_id: int = 0) -> list:
     """The Jacobian baseline holding a setpoint step at rising gains: one `setpoint_hold` row per (mode, damping)
-    in modes and gain (1/s) in gains, with 'mode', 'damping' and 'gain_per_s' added (time_s / tip_mm dropped)."""
+    in modes and gain (1/s) in gains, on evaluation session session_id, with 'mode', 'damping' and 'gain_per_s'
+    added (time_s / tip_mm dropped)."""
     from .jacobian import JacobianConfig, JacobianController
     from .trajectories import setpoint_step
 
@@ -192,7 +194,7 @@ def oscillation_sweep(gains=(2.0, 5.0, 10.0, 20.0), modes=(("feedback", 0.3), ("
     for mode, damping in modes:
         for gain in gains:
             ctrl = JacobianController(JacobianConfig(mode=mode, gain_per_s=gain, damping=damping), params)
-            hold = setpoint_hold(ctrl, reference, params)
+            hold = setpoint_hold(ctrl, reference, params, session_id=session_id)
             rows.append({"mode": mode, "damping": damping, "gain_per_s": gain,
                          **{k: v for k, v in hold.items() if k not in ("time_s", "tip_mm")}})
     return rows
