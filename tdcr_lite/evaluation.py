@@ -160,11 +160,15 @@ def evaluate_all(controller, references: list, params: RobotParams = RobotParams
     return results, summarise(results)
 
 
+HOLD_TRACES = ("time_s", "tip_mm")  # the per-step arrays of a setpoint_hold result; the rest are its numbers
+
+
 def setpoint_hold(controller, reference: Reference, params: RobotParams = RobotParams(), tail_s: float = HOLD_TAIL_S,
                   settle_s: float = HOLD_SETTLE_S, session_id: int = 0, seed: int = EVAL_SEED) -> dict:
     """Track a setpoint step (`trajectories.setpoint_step`) on the robot after settle_s (s) on its first point;
-    measure the last tail_s seconds, where the reference stands still. Returns {'tail_peak_to_peak_mm', 'tail_speed_rms_mm_s', 'tail_error_mm' (mean
-    distance to the setpoint, mm), 'orientation_deg' (whole run), 'time_s' (T,), 'tip_mm' (T, 3)}."""
+    measure the last tail_s seconds, where the reference stands still. Returns {'tail_peak_to_peak_mm',
+    'tail_speed_rms_mm_s', 'tail_error_mm' (mean distance to the setpoint, mm), 'orientation_deg' (whole run),
+    'time_s' (T,), 'tip_mm' (T, 3)}."""
     n_tail = int(round(tail_s / params.dt_s))
     target = np.asarray(reference.poses[1:, :3])
     if n_tail < 2 or n_tail >= len(target) or np.ptp(target[-n_tail:], axis=0).max() > 0:
@@ -183,9 +187,9 @@ def setpoint_hold(controller, reference: Reference, params: RobotParams = RobotP
 def oscillation_sweep(gains=(2.0, 5.0, 10.0, 20.0), modes=(("feedback", 0.3), ("hybrid", 0.1)),
                       params: RobotParams = RobotParams(), reference: Reference | None = None,
                       session_id: int = 0) -> list:
-    """The Jacobian baseline holding a setpoint step at rising gains: one `setpoint_hold` row per (mode, damping)
-    in modes and gain (1/s) in gains, on evaluation session session_id, with 'mode', 'damping' and 'gain_per_s'
-    added (time_s / tip_mm dropped)."""
+    """The Jacobian baseline holding a setpoint step at rising gains: one `setpoint_hold` result per (mode,
+    damping) in modes and gain (1/s) in gains, on evaluation session session_id, with 'mode', 'damping' and
+    'gain_per_s' added (`hold_numbers` drops its traces)."""
     from .jacobian import JacobianConfig, JacobianController
     from .trajectories import setpoint_step
 
@@ -194,7 +198,11 @@ def oscillation_sweep(gains=(2.0, 5.0, 10.0, 20.0), modes=(("feedback", 0.3), ("
     for mode, damping in modes:
         for gain in gains:
             ctrl = JacobianController(JacobianConfig(mode=mode, gain_per_s=gain, damping=damping), params)
-            hold = setpoint_hold(ctrl, reference, params, session_id=session_id)
             rows.append({"mode": mode, "damping": damping, "gain_per_s": gain,
-                         **{k: v for k, v in hold.items() if k not in ("time_s", "tip_mm")}})
+                         **setpoint_hold(ctrl, reference, params, session_id=session_id)})
     return rows
+
+
+def hold_numbers(hold: dict) -> dict:
+    """A setpoint_hold result (or oscillation_sweep row) without its per-step traces: what is stored in JSON."""
+    return {k: v for k, v in hold.items() if k not in HOLD_TRACES}

@@ -14,7 +14,8 @@ import numpy as np
 
 from . import data, surrogate_report, trajectories
 from .atomic import atomic_write, save_figure, write_json
-from .evaluation import HOLD_TAIL_S, TUNING, evaluate_all, oscillation_sweep, setpoint_hold, summarise, sweep_jacobian, track
+from .evaluation import (HOLD_TAIL_S, TUNING, evaluate_all, hold_numbers, oscillation_sweep, setpoint_hold, summarise,
+                         sweep_jacobian, track)
 from .jacobian import JacobianConfig, JacobianController
 from .policy import PolicyConfig
 from .robot import RobotParams
@@ -304,14 +305,15 @@ def oscillation_stage(best: dict, out_dir="figures", params: RobotParams = Robot
     t0 = time.perf_counter()
     reference = trajectories.setpoint_step(params=params)
     modes = tuple((m, best[m]["damping"]) for m in ("feedback", "hybrid"))
-    rows = oscillation_sweep(OSCILLATION_GAINS, modes, params, reference)
-    holds = {f"Jacobian feedback-only, K = {g:g} /s": setpoint_hold(
-        JacobianController(JacobianConfig("feedback", g, modes[0][1]), params), reference, params)
-        for g in (OSCILLATION_GAINS[0], OSCILLATION_GAINS[-1])}
+    runs = oscillation_sweep(OSCILLATION_GAINS, modes, params, reference)
+    # the figure: feedback-only at the lowest and the highest gain of the sweep, then the policies
+    holds = {f"Jacobian feedback-only, K = {r['gain_per_s']:g} /s": r for r in runs
+             if r["mode"] == "feedback" and r["gain_per_s"] in (OSCILLATION_GAINS[0], OSCILLATION_GAINS[-1])}
     policies = controllers({"best": best}, params, names=("augmented", "non_augmented"), jacobian_modes=())
     for name, ctrl in policies.items():
-        holds[ROW_LABELS[name]] = hold = setpoint_hold(ctrl, reference, params)
-        rows.append({"mode": name, **{k: v for k, v in hold.items() if k not in ("time_s", "tip_mm")}})
+        holds[ROW_LABELS[name]] = hold = {"mode": name, **setpoint_hold(ctrl, reference, params)}
+        runs.append(hold)
+    rows = [hold_numbers(r) for r in runs]
     for r in rows:
         log(f"  setpoint hold {r['mode']:>13s} {'K = %4g /s' % r['gain_per_s'] if 'gain_per_s' in r else '':>10s}: "
             f"last {HOLD_TAIL_S:g} s {r['tail_peak_to_peak_mm']:5.1f} mm peak to peak, {r['tail_speed_rms_mm_s']:5.1f} mm/s rms, "
@@ -327,6 +329,7 @@ def oscillation_stage(best: dict, out_dir="figures", params: RobotParams = Robot
     save_figure(fig, Path(out_dir) / "setpoint_hold.png")
     plt.close(fig)
     return report
+
 
 def tuning_error(path, model=None, params: RobotParams = RobotParams()) -> dict:
     """One policy checkpoint on the tuning figure eight at the three speeds, on the robot: summarise(...)."""
