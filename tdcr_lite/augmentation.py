@@ -20,7 +20,9 @@ base keeps its z component, since this robot's z component is not zero.)
 
 Consistency. `ReferenceAugmenter` draws the per-sample parameters once, at the start of a rollout, and then
 generates frames strictly in order, one random-walk draw per frame: a frame, once generated, never changes,
-and generating frames in one call or in many gives identical values. `window(t, n)` slides over them.
+and generating frames in one call or in many gives the same values (the same draws; the rotations agree to
+float64 rounding, a few 1e-16, since torch vectorises them differently over different shapes). `window(t, n)`
+slides over them.
 """
 from __future__ import annotations
 
@@ -117,36 +119,37 @@ class ReferenceAugmenter:
 
     @torch.no_grad()  # references are data, not part of the graph
     def extend(self, base: torch.Tensor) -> torch.Tensor:
-        """Generate the next k frames from the measured poses base (B, k, 6). Returns them, (B, k, 6)."""
+        """Generate the next k frames from the measured poses base (B, k, 6). Returns them, (B, k, 6).
+
+        Frame i (counted from 1 over all calls) is computed from its own draws only, so the k frames are built
+        at once; the random walk's draws are taken in frame order (jump, then size, per frame)."""
         cfg, g = self.config, self.generator
         if base.ndim != 3 or base.shape[0] != self.start.shape[0] or base.shape[-1] != 6:
             raise ValueError(f"base: expected ({self.start.shape[0]}, k, 6) poses, got {tuple(base.shape)}")
         base = base.double()
-        out = []
-        step_scale = cfg.scale("step").to(base.device)
-        for k in range(base.shape[1]):
-            self.step_index += 1
-            i = self.step_index
-            # Random walk: one Bernoulli mask and one magnitude per dimension and frame, always drawn.
-            jump = torch.rand(self.walk.shape, generator=g, device=base.device, dtype=torch.float64) < cfg.step_probability
-            size = (2 * torch.rand(self.walk.shape, generator=g, device=base.device, dtype=torch.float64) - 1) * step_scale
-            self.walk = self.walk + jump * size
-            frame = base[:, k]
-            mixed = frame.clone()  # mixing mask: path or first pose, per perturbed dimension
-            mixed[:, :5] = torch.where(self.mask, frame[:, :5], self.start[:, :5])
-            bias = self.bias if cfg.use_bias else torch.zeros_like(self.bias)
-            sine = (self.amplitude * torch.sin(2 * math.pi * self.cycles_per_step * i + self.phase)) if cfg.use_sine \
-                else torch.zeros_like(self.bias)
-            walk = self.walk if cfg.use_walk else torch.zeros_like(self.walk)
-            delta = bias + sine + walk
-            position = mixed[:, :3] + delta[:, :3]
-            rot_delta = torch.cat([delta[:, 3:], torch.zeros_like(delta[:, :1])], -1)
-            rotation = so3.log(so3.exp(rot_delta) @ so3.exp(mixed[:, 3:]))
-            ref = torch.cat([position, rotation], -1)
-            out.append(ref)
-            for name, value in (("base", mixed), ("bias", bias), ("sine", sine), ("walk", walk)):
-                self._parts[name].append(value)
-        frames = torch.stack(out, 1)
+        n_frames, dev = base.shape[1], base.device
+        i = torch.arange(self.step_index + 1, self.step_index + n_frames + 1, dtype=torch.float64, device=dev)
+        self.step_index += n_frames
+        # Random walk: one Bernoulli mask and one magnitude per dimension and frame, always drawn.
+        draws = torch.rand(n_frames, 2, *self.walk.shape, generator=g, device=dev, dtype=torch.float64)
+        jump = draws[:, 0] < cfg.step_probability
+        size = (2 * draws[:, 1] - 1) * cfg.scale("step").to(dev)
+        walks = torch.cumsum(torch.cat([self.walk[None], jump * size]), 0)  # walk before, then after each frame
+        self.walk, walks = walks[-1], walks[1:].transpose(0, 1)  # (B, 5), (B, k, 5)
+        mixed = base.clone()  # mixing mask: path or first pose, per perturbed dimension
+        mixed[..., :5] = torch.where(self.mask[:, None], base[..., :5], self.start[:, None, :5])
+        zeros = torch.zeros_like(walks)
+        bias = self.bias[:, None].expand_as(walks) if cfg.use_bias else zeros
+        sine = (self.amplitude[:, None] * torch.sin(2 * math.pi * self.cycles_per_step[:, None] * i[:, None]
+                                                    + self.phase[:, None])) if cfg.use_sine else zeros
+        walk = walks if cfg.use_walk else zeros
+        delta = bias + sine + walk  # the perturbations of eq. (11)-(13), summed
+        position = mixed[..., :3] + delta[..., :3]
+        rot_delta = torch.cat([delta[..., 3:], torch.zeros_like(delta[..., :1])], -1)
+        rotation = so3.log(so3.exp(rot_delta) @ so3.exp(mixed[..., 3:]))
+        frames = torch.cat([position, rotation], -1)
+        for name, value in (("base", mixed), ("bias", bias), ("sine", sine), ("walk", walk)):
+            self._parts[name].append(value)
         self._frames.append(frames)
         return frames
 
@@ -164,7 +167,7 @@ class ReferenceAugmenter:
         """'base' (B, n, 6), the masked base; 'bias', 'sine', 'walk' (B, n, 5) in mm and rad."""
         if not self._parts["base"]:
             raise ValueError("no frames generated yet: call extend() first")
-        return {k: torch.stack(v, 1) for k, v in self._parts.items()}
+        return {k: torch.cat(v, 1) for k, v in self._parts.items()}
 
     def window(self, t: int, length: int) -> torch.Tensor:
         """Frames t .. t + length - 1 (0-based), the look-ahead window r_t. (B, length, 6)."""

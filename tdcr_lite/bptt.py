@@ -57,16 +57,16 @@ class CostWeights:
 
 
 def step_cost(obs_pred, target, delta_a, w: CostWeights, position_only: bool = False, action=None):
-    """l of eq. (9) per sample. obs_pred (B, 24), target (B, 6 or 3), delta_a (B, 9), action a (B, 9) mm/s
-    (needed only when w.motion > 0) -> (B,)."""
-    pose = obs_pred[:, POSE_SLICE]
-    cost = w.position * ((pose[:, :3] - target[:, :3]) ** 2).sum(-1) + w.action * (delta_a ** 2).sum(-1)
+    """l of eq. (9) per sample (and step). obs_pred (..., 24), target (..., 6 or 3), delta_a (..., 9), action a
+    (..., 9) mm/s (needed only when w.motion > 0) -> (...)."""
+    pose = obs_pred[..., POSE_SLICE]
+    cost = w.position * ((pose[..., :3] - target[..., :3]) ** 2).sum(-1) + w.action * (delta_a ** 2).sum(-1)
     if w.motion:
         if action is None:
-            raise ValueError("step_cost: CostWeights.motion > 0 needs the action a (B, 9)")
+            raise ValueError("step_cost: CostWeights.motion > 0 needs the action a (..., 9)")
         cost = cost + w.motion * (action ** 2).sum(-1)
     if not position_only:
-        chordal = ((so3.exp(pose[:, 3:]) - so3.exp(target[:, 3:])) ** 2).sum((-1, -2))
+        chordal = ((so3.exp(pose[..., 3:]) - so3.exp(target[..., 3:])) ** 2).sum((-1, -2))
         cost = cost + w.rotation * 0.5 * chordal
     return cost
 
@@ -111,11 +111,12 @@ def rollout(policy: Policy, surrogate: Surrogate, window: Window, n_steps: int, 
         raise ValueError(f"references: need {n_steps + n_r - 1} steps for N_p = {n_steps}, N_r = {n_r}, "
                          f"got {window.references.shape[1]}")
     h, obs, a_prev = warm_start(surrogate, window)
-    costs, actions, preds, log_prob = [], [], [], 0.0
-    for i in range(n_steps):
+    actions, preds, log_prob = [], [], 0.0
+    a_start = a_prev
+    for i in range(n_steps):  # the recurrence: only what step i + 1 needs is computed inside the loop
         ref = window.references[:, i:i + n_r]
         state = (obs.detach(), h.detach(), a_prev.detach()) if score_function else (obs, h, a_prev)
-        mean = policy(state[0], state[1][:, -1], state[2], ref)
+        mean = policy(state[0], state[1][:, -1], state[2], ref)  # eq. (5)
         if noise_std > 0:
             eps = torch.randn(mean.shape, generator=generator, dtype=mean.dtype, device=mean.device)
             delta = (mean.detach() if score_function else mean) + noise_std * eps
@@ -124,15 +125,18 @@ def rollout(policy: Policy, surrogate: Surrogate, window: Window, n_steps: int, 
         else:
             delta = mean
         a = constrain_action(state[2] + delta, MAX_MOTOR_SPEED_MM_S)
-        h, obs = surrogate.step(state[1], state[0], a)
-        costs.append(step_cost(obs, window.references[:, i], a - state[2], weights, policy.config.position_only, a))
+        h, obs = surrogate.step(state[1], state[0], a)  # eq. (1)
         actions.append(a)
         preds.append(obs)
         a_prev = a
-    costs = torch.stack(costs, 1)
+    # eq. (9) for all N_p steps at once (each l_{t+i} depends only on step i's prediction and actions)
+    preds_t, actions_t = torch.stack(preds, 1), torch.stack(actions, 1)  # (B, N_p, 24), (B, N_p, 9)
+    previous = torch.cat([a_start[:, None], actions_t[:, :-1]], 1)  # a_{t+i-2}: Delta a = a - previous
+    costs = step_cost(preds_t, window.references[:, :n_steps], actions_t - previous, weights,
+                      policy.config.position_only, actions_t)
     discount = weights.discount ** torch.arange(n_steps, dtype=costs.dtype, device=costs.device)
-    objective = (costs * discount).sum(1).mean() / n_steps
-    return Rollout(costs, objective, actions, torch.stack(preds, 1), log_prob if score_function else None)
+    objective = (costs * discount).sum(1).mean() / n_steps  # eq. (7)
+    return Rollout(costs, objective, actions, preds_t, log_prob if score_function else None)
 
 
 def frozen(surrogate: Surrogate) -> Surrogate:

@@ -7,7 +7,7 @@
   train-policy      train (or resume training) the shipped tracking policies through the surrogate (eq. 7-11)
   tune-policy       the documented choices of alpha, N_p, beta and the augmentation on the tuning figure eight
   jacobian-sweep    the gain / damping sweep of the Jacobian baseline on its tuning trajectory
-  track             run a controller on the robot along a letter or a user reference (.npy / .csv)
+  track             run a controller on the robot along letters or user references (.npy / .csv), in one batch
   info              describe a dataset file
 """
 from __future__ import annotations
@@ -124,14 +124,18 @@ def _track(args) -> int:
     import numpy as np
 
     from . import trajectories
-    from .evaluation import track
+    from .evaluation import track_many
 
     if args.letter:
-        ref = trajectories.letter(args.letter, args.speed)
+        refs = [trajectories.letter(name, args.speed) for name in args.letter]
     else:
-        poses = trajectories.load_reference(args.reference)
-        xi, _ = trajectories.solve_path_ik(poses[:, :3])
-        ref = trajectories.Reference(str(args.reference), float("nan"), poses, xi)
+        refs = []
+        for path in args.reference:
+            poses = trajectories.load_reference(path)
+            xi, _ = trajectories.solve_path_ik(poses[:, :3])
+            refs.append(trajectories.Reference(str(path), float("nan"), poses, xi))
+    if args.out and len(refs) != 1:
+        raise ValueError(f"--out: saves one tip path; got {len(refs)} references")
     if args.controller == "jacobian":
         from .jacobian import JacobianConfig, JacobianController
 
@@ -147,10 +151,12 @@ def _track(args) -> int:
         from .train_policy import load_controller
 
         controller = load_controller(args.policy, surrogate.load(args.surrogate)[0])
-    result = track(controller, ref)
-    print(f"{ref.name}: {result.steps} steps, position error {result.position_mm:.2f} mm, orientation error "
-          f"{result.orientation_deg:.2f} deg, smoothness {result.smoothness_mm_s:.2f} mm/s per step")
+    results = track_many(controller, refs)
+    for result in results:
+        print(f"{result.name}: {result.steps} steps, position error {result.position_mm:.2f} mm, orientation error "
+              f"{result.orientation_deg:.2f} deg, smoothness {result.smoothness_mm_s:.2f} mm/s per step")
     if args.out:
+        result = results[0]
         from .atomic import atomic_write
 
         with atomic_write(args.out, "wb") as f:
@@ -250,10 +256,11 @@ def main(argv=None) -> int:
 
     p = sub.add_parser("track", help="track a letter or a user reference on the robot")
     which = p.add_mutually_exclusive_group(required=True)
-    which.add_argument("--letter", choices=("R", "O", "B", "T", "line", "figure8"),
-                       help="a test letter, or the tuning figure eight")
-    which.add_argument("--reference", help="a user reference: .npy or .csv, T x 6 (x, y, z mm, rx, ry, rz rad)")
-    p.add_argument("--speed", type=float, default=23.0, help="tip speed for a letter, mm/s")
+    which.add_argument("--letter", nargs="+", choices=("R", "O", "B", "T", "line", "figure8"),
+                       help="one or more test letters, or the tuning figure eight (all tracked in one batch)")
+    which.add_argument("--reference", nargs="+",
+                       help="one or more user references: .npy or .csv, T x 6 (x, y, z mm, rx, ry, rz rad)")
+    p.add_argument("--speed", type=float, default=23.0, help="tip speed for the letters, mm/s")
     p.add_argument("--controller", choices=("jacobian", "policy"), default="jacobian")
     p.add_argument("--mode", choices=("feedforward", "feedback", "hybrid"), default="hybrid", help="Jacobian variant")
     p.add_argument("--gain", type=float, default=None, help="Jacobian gain K, 1/s (default: the sweep's best)")
@@ -262,7 +269,7 @@ def main(argv=None) -> int:
     p.add_argument("--policy", default="data_sample/policy_augmented.pt",
                    help="policy checkpoint (.pt) for --controller policy (default: the shipped augmented one)")
     p.add_argument("--surrogate", default="data_sample/surrogate_tiny.pt", help="surrogate used as state estimator")
-    p.add_argument("--out", help="save the noise-free tip path (T x 3, mm) to this .npy")
+    p.add_argument("--out", help="save the noise-free tip path (T x 3, mm) to this .npy (one reference only)")
     p.set_defaults(run=_track)
 
     p = sub.add_parser("info", help="describe a dataset file")

@@ -43,25 +43,51 @@ class TrackingResult:
     actions: np.ndarray  # (T, 9)
 
 
-def _settled(controller, reference: Reference, params: RobotParams, session_id: int, seed: int, settle_s: float,
-             on_step=None):
-    """Pre-position a fresh robot session and settle the controller on the first reference point.
+def _per_run(value, n: int, name: str) -> list:
+    """One int for every run, or one per run."""
+    values = [int(value)] * n if np.ndim(value) == 0 else [int(v) for v in np.asarray(value).reshape(-1)]
+    if len(values) != n:
+        raise ValueError(f"{name}: expected one int or one per reference ({n}), got {len(values)}")
+    return values
 
-    on_step(obs, action), if given, sees every settle step's (o_t, a_t) pair. Returns (robot, o_t, reference)."""
-    robot = SyntheticTDCR(params, [session_id], seed)
-    ref = torch.as_tensor(reference.poses, dtype=torch.float64)
-    l_start = robot.nominal.motors(torch.as_tensor(reference.config[0])).numpy()
+
+def _padded(references: list) -> tuple[torch.Tensor, list]:
+    """References (B, T_max, 6), each padded with its own last pose (what a look-ahead past the end sees anyway),
+    and their lengths T_b."""
+    if not references:
+        raise ValueError("references: need at least one reference")
+    lengths = [len(r.poses) for r in references]
+    if min(lengths) < 2:
+        raise ValueError(f"references: each needs at least 2 poses, got lengths {lengths}")
+    t_max = max(lengths)
+    ref = torch.stack([torch.as_tensor(np.concatenate([r.poses, np.repeat(r.poses[-1:], t_max - len(r.poses), 0)]),
+                                       dtype=torch.float64) for r in references])
+    return ref, lengths
+
+
+def _settled(controller, references: list, params: RobotParams, session_ids: list, seeds: list, settle_s: float,
+             on_step=None):
+    """Pre-position one fresh robot session per reference and settle the controller on each first point.
+
+    Robot b is session session_ids[b] with seed seeds[b] and its own noise stream: exactly the robot it would be
+    alone. on_step(obs, action), if given, sees every settle step's (o_t, a_t) pairs (B, 24), (B, 9).
+    Returns (robot, o_t (B, 24), padded references (B, T_max, 6), lengths)."""
+    ref, lengths = _padded(references)
+    robot = SyntheticTDCR(params, session_ids, seeds)
+    config0 = torch.as_tensor(np.stack([r.config[0] for r in references]), dtype=torch.float64)
+    l_start = robot.nominal.motors(config0).numpy()  # (B, 9)
     n_move = int(round(3.0 / params.dt_s))
-    follow_motor_path(robot, np.concatenate([np.zeros((1, 9)), minimum_jerk(np.zeros(9), l_start, n_move)]))
+    path = np.stack([np.concatenate([np.zeros((1, 9)), minimum_jerk(np.zeros(9), l, n_move)]) for l in l_start])
+    follow_motor_path(robot, path)
     obs = robot.last_observation
     controller.reset()
-    hold = ref[:1].expand(len(ref), 6)  # settle on the first point
+    hold = ref[:, :1].expand(ref.shape)  # settle on the first point
     for _ in range(int(round(settle_s / params.dt_s))):
         a = controller.act(obs, hold, 0)
         if on_step is not None:
             on_step(obs, a)
         obs = robot.step(a)
-    return robot, obs, ref
+    return robot, obs, ref, lengths
 
 
 def _result(reference: Reference, ref: torch.Tensor, poses: torch.Tensor, actions: torch.Tensor) -> TrackingResult:
@@ -71,46 +97,74 @@ def _result(reference: Reference, ref: torch.Tensor, poses: torch.Tensor, action
                           smooth, poses[:, :3].numpy(), actions.numpy())
 
 
-def track(controller, reference: Reference, params: RobotParams = RobotParams(), session_id: int = 0,
-          seed: int = EVAL_SEED, settle_s: float = 2.0) -> TrackingResult:
-    """Run a controller along one reference on a fresh robot session.
+def _results(references: list, ref: torch.Tensor, lengths: list, poses: list, actions: list) -> list:
+    """Per-run results from the batch's per-step poses and actions (lists of (B, 6), (B, 9)), each run cut to its
+    own T_b - 1 tracking steps."""
+    poses, actions = torch.stack(poses, 1), torch.stack(actions, 1)  # (B, T_max - 1, .)
+    return [_result(r, ref[b, :n], poses[b, :n - 1], actions[b, :n - 1])
+            for b, (r, n) in enumerate(zip(references, lengths))]
 
-    The controller has reset() and act(obs (1, 24), reference (T, 6), t) -> action (1, 9) mm/s, where t is the
-    index of the reference point the next observation should reach; it may look ahead in `reference`."""
-    robot, obs, ref = _settled(controller, reference, params, session_id, seed, settle_s)
+
+def track_many(controller, references: list, params: RobotParams = RobotParams(), session_id=0, seed=EVAL_SEED,
+               settle_s: float = 2.0) -> list:
+    """Run a controller along several references at once, one fresh robot session each: [TrackingResult].
+
+    The runs are one batch (B = len(references)) stepped together; run b sees exactly the physics, noise and
+    latency it sees alone (`track`), on session session_id (int, or one per reference) with seed seed (int, or
+    one per reference). References of different lengths are padded with their last pose; each run is measured
+    over its own steps. The controller has reset() and act(obs (B, 24), reference (B, T, 6), t) -> action (B, 9)
+    mm/s, where t is the index of the reference point the next observation should reach; it may look ahead in
+    `reference`. A controller that holds one configuration per run (a JacobianController over a sweep) must have
+    them in the order of `references`."""
+    n = len(references)
+    robot, obs, ref, lengths = _settled(controller, references, params, _per_run(session_id, n, "session_id"),
+                                        _per_run(seed, n, "seed"), settle_s)
     tips, actions = [], []
-    for t in range(len(ref) - 1):
+    for t in range(ref.shape[1] - 1):
         a = controller.act(obs, ref, t)
         obs = robot.step(a)
-        tips.append(robot.true_pose()[0])
-        actions.append(a[0])
-    return _result(reference, ref, torch.stack(tips), torch.stack(actions))
+        tips.append(robot.true_pose())
+        actions.append(a)  # in the controller's own dtype, as sent
+    return _results(references, ref, lengths, tips, actions)
+
+
+def track(controller, reference: Reference, params: RobotParams = RobotParams(), session_id: int = 0,
+          seed: int = EVAL_SEED, settle_s: float = 2.0) -> TrackingResult:
+    """Run a controller along one reference on a fresh robot session: `track_many` with a batch of one."""
+    return track_many(controller, [reference], params, session_id, seed, settle_s)[0]
 
 
 @torch.no_grad()
-def track_on_surrogate(controller, reference: Reference, surrogate, params: RobotParams = RobotParams(),
-                       session_id: int = 0, seed: int = EVAL_SEED, settle_s: float = 2.0) -> TrackingResult:
-    """The same run with the learned surrogate as the plant: what the model *predicts* the error would be.
+def track_many_on_surrogate(controller, references: list, surrogate, params: RobotParams = RobotParams(),
+                            session_id=0, seed: int = EVAL_SEED, settle_s: float = 2.0) -> list:
+    """The same runs with the learned surrogate as the plant: what the model *predicts* the errors would be.
 
-    The robot is pre-positioned and settled exactly as in `track` while the surrogate filters the real (o, a)
-    pairs; from the first tracking step on, the surrogate's own predictions are the observations (eq. 1) and the
-    error is measured on its predicted pose. Only for comparing model-measured with robot-measured errors
-    (Fig. 3): a controller is judged on the robot, with `track`."""
-    dtype = surrogate.obs_mean.dtype
-    h = [surrogate.initial_state(1)]
+    The robots are pre-positioned and settled exactly as in `track_many` while the surrogate filters the real
+    (o, a) pairs; from the first tracking step on, the surrogate's own predictions are the observations (eq. 1)
+    and the error is measured on its predicted pose. Only for comparing model-measured with robot-measured errors
+    (Fig. 3): a controller is judged on the robot, with `track_many`."""
+    n, dtype = len(references), surrogate.obs_mean.dtype
+    h = [surrogate.initial_state(n)]
 
     def feed(o, a):
         h[0] = surrogate.core(h[0], o.to(dtype), a.to(dtype))
 
-    _, obs, ref = _settled(controller, reference, params, session_id, seed, settle_s, on_step=feed)
+    _, obs, ref, lengths = _settled(controller, references, params, _per_run(session_id, n, "session_id"),
+                                    _per_run(seed, n, "seed"), settle_s, on_step=feed)
     obs, h = obs.to(dtype), h[0]
     poses, actions = [], []
-    for t in range(len(ref) - 1):
+    for t in range(ref.shape[1] - 1):
         a = controller.act(obs, ref, t).to(dtype)
         h, obs = surrogate.step(h, obs, a)
-        poses.append(obs[0, POSE_SLICE].double())
-        actions.append(a[0].double())
-    return _result(reference, ref, torch.stack(poses), torch.stack(actions))
+        poses.append(obs[:, POSE_SLICE].double())
+        actions.append(a.double())
+    return _results(references, ref, lengths, poses, actions)
+
+
+def track_on_surrogate(controller, reference: Reference, surrogate, params: RobotParams = RobotParams(),
+                       session_id: int = 0, seed: int = EVAL_SEED, settle_s: float = 2.0) -> TrackingResult:
+    """`track_many_on_surrogate` with a batch of one."""
+    return track_many_on_surrogate(controller, [reference], surrogate, params, session_id, seed, settle_s)[0]
 
 
 def summarise(results: list) -> dict:
@@ -142,25 +196,44 @@ def sweep_jacobian(gains=(1.0, 2.0, 3.0, 5.0, 10.0, 20.0), dampings=(0.1, 0.3), 
     from .trajectories import letter
 
     ref = letter(*TUNING, params, ik_model)
-    rows = []
-    for mode in ("feedforward",) + tuple(modes):
-        for gain in ((0.0,) if mode == "feedforward" else gains):
-            for damping in dampings:
-                cfg = JacobianConfig(mode=mode, gain_per_s=gain, damping=damping)
-                r = track(JacobianController(cfg, params), ref, params)
-                rows.append({"mode": mode, "gain_per_s": gain, "damping": damping, "position_mm": r.position_mm,
-                             "orientation_deg": r.orientation_deg, "smoothness_mm_s": r.smoothness_mm_s})
+    configs = [JacobianConfig(mode=mode, gain_per_s=gain, damping=damping) for mode in ("feedforward",) + tuple(modes)
+               for gain in ((0.0,) if mode == "feedforward" else gains) for damping in dampings]
+    runs = track_many(JacobianController(configs, params), [ref] * len(configs), params)  # the sweep in one batch
+    rows = [{"mode": c.mode, "gain_per_s": c.gain_per_s, "damping": c.damping, "position_mm": r.position_mm,
+             "orientation_deg": r.orientation_deg, "smoothness_mm_s": r.smoothness_mm_s} for c, r in zip(configs, runs)]
     best = {m: min((r for r in rows if r["mode"] == m), key=lambda r: r["position_mm"]) for m in ("feedforward",) + tuple(modes)}
     return {"rows": rows, "best": best, "tuning": {"trajectory": TUNING[0], "speed_mm_s": TUNING[1]}}
 
 
 def evaluate_all(controller, references: list, params: RobotParams = RobotParams()) -> tuple[list, dict]:
     """Track every reference (e.g. the 15 trajectory-speed pairs of Table I); results and their summary."""
-    results = [track(controller, ref, params) for ref in references]
+    results = track_many(controller, references, params)
     return results, summarise(results)
 
 
 HOLD_TRACES = ("time_s", "tip_mm")  # the per-step arrays of a setpoint_hold result; the rest are its numbers
+
+
+def setpoint_holds(controller, reference: Reference, runs: int = 1, params: RobotParams = RobotParams(),
+                   tail_s: float = HOLD_TAIL_S, settle_s: float = HOLD_SETTLE_S, session_id=0,
+                   seed=EVAL_SEED) -> list:
+    """`setpoint_hold` for `runs` copies of the reference in one batch (`track_many`): one result per run, e.g.
+    for a JacobianController holding one configuration per run, or one session id per run."""
+    n_tail = int(round(tail_s / params.dt_s))
+    target = np.asarray(reference.poses[1:, :3])
+    if n_tail < 2 or n_tail >= len(target) or np.ptp(target[-n_tail:], axis=0).max() > 0:
+        raise ValueError(f"setpoint_hold: the reference {reference.name!r} must stand still over the last "
+                         f"tail_s = {tail_s} s of its {len(target) * params.dt_s:.1f} s")
+    out = []
+    for r in track_many(controller, [reference] * runs, params, session_id, seed, settle_s):
+        tail = r.tip_mm[-n_tail:]
+        speed = np.linalg.norm(np.diff(tail, axis=0), axis=1) / params.dt_s
+        out.append({"tail_peak_to_peak_mm": float(np.ptp(tail, axis=0).max()),
+                    "tail_speed_rms_mm_s": float(np.sqrt(np.mean(speed ** 2))),
+                    "tail_error_mm": float(np.linalg.norm(tail - target[-n_tail:], axis=1).mean()),
+                    "orientation_deg": r.orientation_deg,
+                    "time_s": np.arange(1, len(r.tip_mm) + 1) * params.dt_s, "tip_mm": r.tip_mm})
+    return out
 
 
 def setpoint_hold(controller, reference: Reference, params: RobotParams = RobotParams(), tail_s: float = HOLD_TAIL_S,
@@ -169,19 +242,7 @@ def setpoint_hold(controller, reference: Reference, params: RobotParams = RobotP
     measure the last tail_s seconds, where the reference stands still. Returns {'tail_peak_to_peak_mm',
     'tail_speed_rms_mm_s', 'tail_error_mm' (mean distance to the setpoint, mm), 'orientation_deg' (whole run),
     'time_s' (T,), 'tip_mm' (T, 3)}."""
-    n_tail = int(round(tail_s / params.dt_s))
-    target = np.asarray(reference.poses[1:, :3])
-    if n_tail < 2 or n_tail >= len(target) or np.ptp(target[-n_tail:], axis=0).max() > 0:
-        raise ValueError(f"setpoint_hold: the reference {reference.name!r} must stand still over the last "
-                         f"tail_s = {tail_s} s of its {len(target) * params.dt_s:.1f} s")
-    r = track(controller, reference, params, session_id, seed, settle_s)
-    tail = r.tip_mm[-n_tail:]
-    speed = np.linalg.norm(np.diff(tail, axis=0), axis=1) / params.dt_s
-    return {"tail_peak_to_peak_mm": float(np.ptp(tail, axis=0).max()),
-            "tail_speed_rms_mm_s": float(np.sqrt(np.mean(speed ** 2))),
-            "tail_error_mm": float(np.linalg.norm(tail - target[-n_tail:], axis=1).mean()),
-            "orientation_deg": r.orientation_deg,
-            "time_s": np.arange(1, len(r.tip_mm) + 1) * params.dt_s, "tip_mm": r.tip_mm}
+    return setpoint_holds(controller, reference, 1, params, tail_s, settle_s, session_id, seed)[0]
 
 
 def oscillation_sweep(gains=(2.0, 5.0, 10.0, 20.0), modes=(("feedback", 0.3), ("hybrid", 0.1)),
@@ -189,18 +250,15 @@ def oscillation_sweep(gains=(2.0, 5.0, 10.0, 20.0), modes=(("feedback", 0.3), ("
                       session_id: int = 0) -> list:
     """The Jacobian baseline holding a setpoint step at rising gains: one `setpoint_hold` result per (mode,
     damping) in modes and gain (1/s) in gains, on evaluation session session_id, with 'mode', 'damping' and
-    'gain_per_s' added (`hold_numbers` drops its traces)."""
+    'gain_per_s' added (`hold_numbers` drops its traces). All runs in one batch."""
     from .jacobian import JacobianConfig, JacobianController
     from .trajectories import setpoint_step
 
     reference = setpoint_step(params=params) if reference is None else reference
-    rows = []
-    for mode, damping in modes:
-        for gain in gains:
-            ctrl = JacobianController(JacobianConfig(mode=mode, gain_per_s=gain, damping=damping), params)
-            rows.append({"mode": mode, "damping": damping, "gain_per_s": gain,
-                         **setpoint_hold(ctrl, reference, params, session_id=session_id)})
-    return rows
+    configs = [JacobianConfig(mode=mode, gain_per_s=gain, damping=damping) for mode, damping in modes for gain in gains]
+    holds = setpoint_holds(JacobianController(configs, params), reference, len(configs), params,
+                           session_id=session_id)
+    return [{"mode": c.mode, "damping": c.damping, "gain_per_s": c.gain_per_s, **h} for c, h in zip(configs, holds)]
 
 
 def hold_numbers(hold: dict) -> dict:

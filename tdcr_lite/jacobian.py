@@ -9,13 +9,16 @@ W = diag(1, 1, 1, w_R^2, w_R^2, w_R^2) (rotation errors scaled by w_R, mm/rad, b
 the Jacobian's scale, so one value works across the workspace). Variants as in the authors' table:
 'feedforward' (v_ff only), 'feedback' (K e only), 'hybrid' (both; the paper's "Jacobian-based" row). The output
 goes through the same action constraint as every controller.
+
+One controller steps a batch of robots (`evaluation.track_many`): each row follows its own reference, and with a
+sequence of configurations row b uses configs[b] (a gain and damping sweep in one batch).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import torch
-from torch.func import jacrev
+from torch.func import jacrev, vmap
 
 from . import so3
 from .actions import constrain_action
@@ -40,11 +43,24 @@ class JacobianConfig:
 
 
 class JacobianController:
-    """act(obs (1, 24), reference (T, 6), t) -> motor velocities (1, 9) mm/s, tracking reference[t] next.
-    `command(obs, ref_now, ref_next)` is the batched law itself."""
+    """act(obs (B, 24), reference (B, T, 6) or (T, 6), t) -> motor velocities (B, 9) mm/s, tracking reference[:, t]
+    next. `command(obs, ref_now, ref_next)` is the batched law itself.
 
-    def __init__(self, config: JacobianConfig = JacobianConfig(), params: RobotParams = RobotParams()):
-        self.config, self.params = config, params
+    config: one JacobianConfig for every row, or a sequence of them, one per row of the batch it will step."""
+
+    def __init__(self, config=JacobianConfig(), params: RobotParams = RobotParams()):
+        configs = (config,) if isinstance(config, JacobianConfig) else tuple(config)
+        if not configs or not all(isinstance(c, JacobianConfig) for c in configs):
+            raise ValueError(f"JacobianController: config must be a JacobianConfig or a non-empty sequence of them, "
+                             f"got {config!r}")
+        self.configs, self.params = configs, params
+        self.config = configs[0] if len(configs) == 1 else None
+        f64 = dict(dtype=torch.float64)
+        # per row: v = c_ff v_ff + K_eff e with (c_ff, K_eff) = (1, 0) feedforward, (0, K) feedback, (1, K) hybrid
+        self._ff = torch.tensor([0.0 if c.mode == "feedback" else 1.0 for c in configs], **f64)[:, None]
+        self._gain = torch.tensor([0.0 if c.mode == "feedforward" else c.gain_per_s for c in configs], **f64)[:, None]
+        self._damping2 = torch.tensor([c.damping**2 for c in configs], **f64)
+        self._w = torch.tensor([[1.0, 1.0, 1.0] + [c.rotation_weight_mm_per_rad**2] * 3 for c in configs], **f64)
         self.nominal = params.nominal_model()
         pinv, lengths = self.nominal.tendon_pinv, self.nominal.lengths_mm
 
@@ -52,38 +68,38 @@ class JacobianController:
             p, r = forward_kinematics(l @ pinv.T, lengths)
             return (p, r), r  # differentiate p and R; also return R itself
 
-        self._jac = jacrev(pose_parts, has_aux=True)
+        self._jac = vmap(jacrev(pose_parts, has_aux=True))  # one batched Jacobian per control step
 
     def jacobian(self, motor_mm: torch.Tensor) -> torch.Tensor:
         """J (B, 6, 9): [dp/dl; omega/dl] at the measured motor lengths (B, 9) mm."""
-        rows = []
-        for l in motor_mm.double():
-            (jp, jr), r = self._jac(l)  # (3, 9), (3, 3, 9), R (3, 3)
-            omega = torch.einsum("ijk,lj->ilk", jr, r)  # dR R^T, skew in (i, l)
-            jw = torch.stack([omega[2, 1], omega[0, 2], omega[1, 0]])
-            rows.append(torch.cat([jp, jw]))
-        return torch.stack(rows)
+        (jp, jr), r = self._jac(motor_mm.double())  # (B, 3, 9), (B, 3, 3, 9), R (B, 3, 3)
+        omega = torch.einsum("bijk,blj->bilk", jr, r)  # dR R^T, skew in (i, l)
+        jw = torch.stack([omega[:, 2, 1], omega[:, 0, 2], omega[:, 1, 0]], 1)
+        return torch.cat([jp, jw], 1)
 
     def reset(self) -> None:
         """No internal state: eq. (4) is memoryless."""
 
     def act(self, obs: torch.Tensor, reference: torch.Tensor, t: int) -> torch.Tensor:
-        nxt = min(t + 1, len(reference) - 1)
-        return self.command(obs, reference[t:t + 1], reference[nxt:nxt + 1])
+        ref = reference if reference.ndim == 3 else reference[None]
+        nxt = min(t + 1, ref.shape[1] - 1)
+        batch = obs.shape[0]
+        return self.command(obs, ref[:, t].expand(batch, 6), ref[:, nxt].expand(batch, 6))
 
     def command(self, obs: torch.Tensor, ref_now: torch.Tensor, ref_next: torch.Tensor) -> torch.Tensor:
         """Eq. (4) for a batch: obs (B, 24), ref_now (B, 6), ref_next (B, 6) -> (B, 9) mm/s."""
-        cfg, dt = self.config, self.params.dt_s
+        dt = self.params.dt_s
         obs, ref_now, ref_next = obs.double(), ref_now.double(), ref_next.double()
+        if len(self.configs) not in (1, obs.shape[0]):
+            raise ValueError(f"JacobianController: {len(self.configs)} configurations for a batch of {obs.shape[0]}")
         pose = obs[:, POSE_SLICE]
         r_meas, r_now, r_next = so3.exp(pose[:, 3:]), so3.exp(ref_now[:, 3:]), so3.exp(ref_next[:, 3:])
         error = torch.cat([ref_now[:, :3] - pose[:, :3], so3.log(r_now @ r_meas.transpose(-1, -2))], -1)
         v_ff = torch.cat([(ref_next[:, :3] - ref_now[:, :3]) / dt, so3.log(r_next @ r_now.transpose(-1, -2)) / dt], -1)
-        v = {"feedforward": v_ff, "feedback": cfg.gain_per_s * error, "hybrid": v_ff + cfg.gain_per_s * error}[cfg.mode]
+        v = self._ff * v_ff + self._gain * error  # eq. (4): v_ff + K e, or one of them
         j = self.jacobian(obs[:, :9])
-        w = torch.tensor([1.0, 1.0, 1.0] + [cfg.rotation_weight_mm_per_rad**2] * 3, dtype=torch.float64)
-        jtw = j.transpose(-1, -2) * w  # (B, 9, 6)
+        jtw = j.transpose(-1, -2) * self._w[:, None, :]  # (B, 9, 6)
         jtwj = jtw @ j
-        mu2 = cfg.damping**2 * jtwj.diagonal(dim1=-2, dim2=-1).sum(-1) / 9
+        mu2 = self._damping2 * jtwj.diagonal(dim1=-2, dim2=-1).sum(-1) / 9
         a = torch.linalg.solve(jtwj + mu2[:, None, None] * torch.eye(9, dtype=torch.float64), (jtw @ v[..., None]))
         return constrain_action(a.squeeze(-1), self.params.max_motor_speed_mm_s)

@@ -15,7 +15,7 @@ import numpy as np
 from . import data, surrogate_report, trajectories
 from .atomic import atomic_write, save_figure, write_json
 from .evaluation import (HOLD_TAIL_S, TUNING, evaluate_all, hold_numbers, oscillation_sweep, setpoint_hold, summarise,
-                         sweep_jacobian, track)
+                         sweep_jacobian, track_many)
 from .jacobian import JacobianConfig, JacobianController
 from .policy import PolicyConfig
 from .robot import RobotParams
@@ -334,7 +334,7 @@ def oscillation_stage(best: dict, out_dir="figures", params: RobotParams = Robot
 def tuning_error(path, model=None, params: RobotParams = RobotParams()) -> dict:
     """One policy checkpoint on the tuning figure eight at the three speeds, on the robot: summarise(...)."""
     ctrl = load_controller(path, model or shipped_surrogate())
-    return summarise([track(ctrl, trajectories.letter(TUNING[0], v, params), params) for v in trajectories.SPEEDS_MM_S])
+    return summarise(track_many(ctrl, [trajectories.letter(TUNING[0], v, params) for v in trajectories.SPEEDS_MM_S], params))
 
 
 def _tune(field: str, candidates: dict, shipped_value, report_name: str, data_path, out_dir, progress, log) -> dict:

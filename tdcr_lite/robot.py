@@ -21,8 +21,10 @@ non-Markovian in o_t; it is exposed for teaching and must never be fed to a cont
 
 Every parameter lives in `RobotParams` (units and meaning on each field). Per-session variations (drift) are
 drawn by `draw_sessions` from (seed, session id), so a session's parameters do not depend on the batch it runs
-in; the per-step noise (offset random walk, mocap noise) comes from one torch generator for the whole batch,
-seeded with `seed` and reset by `reset()`.
+in. The per-step noise (offset random walk, mocap noise) comes from torch generators reset by `reset()`: with one
+integer `seed`, one generator for the whole batch (data collection); with one seed per robot, each robot draws
+exactly the stream a robot alone with that seed draws, so a batch of independent runs (`evaluation.track_many`)
+reproduces each run made alone.
 """
 from __future__ import annotations
 
@@ -248,12 +250,27 @@ class SyntheticTDCR:
     robot.true_pose()              # (B, 6) noise-free, latency-free tip pose (evaluation ground truth)
     """
 
-    def __init__(self, params: RobotParams = RobotParams(), session_ids=(0,), seed: int = 0, *,
+    def __init__(self, params: RobotParams = RobotParams(), session_ids=(0,), seed=0, *,
                  dtype: torch.dtype = torch.float64, device="cpu"):
+        """seed: an int (one noise generator for the batch, sessions drawn from (seed, id)), or one int per robot
+        (robot b: its session drawn from (seed[b], id[b]) and its own noise stream, as if it ran alone)."""
         self.params = params
-        self.seed = int(seed)
         self.dtype, self.device = dtype, torch.device(device)
-        self.sessions = draw_sessions(params, session_ids, seed)
+        ids = np.asarray(session_ids, dtype=np.int64).reshape(-1)
+        if np.ndim(seed) == 0:
+            self.seed, self._robot_seeds = int(seed), None
+            self.sessions = draw_sessions(params, ids, self.seed)
+        else:
+            seeds = [int(s) for s in np.asarray(seed).reshape(-1)]
+            if len(seeds) != ids.size:
+                raise ValueError(f"seed: expected one int or one per robot ({ids.size}), got {len(seeds)} seeds")
+            self.seed, self._robot_seeds = seeds, seeds
+            rows = [draw_sessions(params, [sid], s) for sid, s in zip(ids, seeds)]
+            self.sessions = SessionParams(**{f.name: np.concatenate([getattr(r, f.name) for r in rows])
+                                             for f in dataclasses.fields(SessionParams)})
+            # one generator per distinct seed; robots with the same seed share its draws (each draws them alone)
+            self._stream_seeds = sorted(set(seeds))
+            self._stream_of_robot = torch.as_tensor([self._stream_seeds.index(s) for s in seeds], device=self.device)
         self.batch_size = int(self.sessions.session_ids.size)
         self.nominal = params.nominal_model(dtype, self.device)
         self.true_geometry = params.true_geometry()
@@ -317,7 +334,10 @@ class SyntheticTDCR:
         generator to the seed, so a reset robot replays exactly.
         """
         B = self.batch_size
-        self.generator = torch.Generator(device=self.device).manual_seed(self.seed)
+        if self._robot_seeds is None:
+            self.generator = torch.Generator(device=self.device).manual_seed(self.seed)
+        else:
+            self.generators = [torch.Generator(device=self.device).manual_seed(s) for s in self._stream_seeds]
         if motor_mm is None:
             motor = torch.zeros(B, N_TENDONS, dtype=self.dtype, device=self.device)
         else:
@@ -358,8 +378,7 @@ class SyntheticTDCR:
         """
         a = constrain_action(check_action(action, self.batch_size, self.dtype, self.device), self.params.max_motor_speed_mm_s)
         dt = self.params.dt_s
-        noise = torch.randn(self.batch_size, 15, generator=self.generator, device=self.device,
-                            dtype=torch.float32).to(self.dtype) * self.noise_scale
+        noise = self._noise() * self.noise_scale
         # Motors: ideal velocity sources with a speed limit and position limits.
         velocity = a.clamp(-self.params.max_motor_speed_mm_s, self.params.max_motor_speed_mm_s)
         self.motor = torch.minimum(torch.maximum(self.motor + velocity * dt, -self.limits), self.limits)
@@ -409,6 +428,14 @@ class SyntheticTDCR:
         )
 
     # ------------------------------------------------------------------ stages
+    def _noise(self) -> torch.Tensor:
+        """This step's standard normal draws (B, 15): 9 offset-walk, 3 position and 3 orientation noises."""
+        draw = lambda n, g: torch.randn(n, 15, generator=g, device=self.device, dtype=torch.float32)  # noqa: E731
+        if self._robot_seeds is None:
+            return draw(self.batch_size, self.generator).to(self.dtype)
+        streams = torch.cat([draw(1, g) for g in self.generators])  # what a lone robot of each seed draws
+        return streams[self._stream_of_robot].to(self.dtype)
+
     def _pull(self) -> torch.Tensor:
         """Prandtl-Ishlinskii hysteresis with bend-dependent play width, then capstan loss. -> q (B, 9) mm."""
         x = (self.motor + self.offsets + self.walk)[..., None]  # (B, 9, 1)

@@ -3,7 +3,7 @@
 Fig. 4 and Fig. 5 train one policy per N_r or N_p value (the shipped augmented configuration otherwise, with a
 shorter training budget and, for Fig. 4, N_p = BASE_N_P to fit the CPU budget) and measure each on the robot.
 Fig. 3 takes every policy at hand (the sweeps and the shipped ones) and compares its error measured with the
-surrogate as the plant (`evaluation.track_on_surrogate`) against its error on the robot (`evaluation.track`): if
+surrogate as the plant (`evaluation.track_many_on_surrogate`) against its error on the robot (`evaluation.track_many`): if
 the model ranks policies the way the robot does, it can be used to select them offline.
 """
 from __future__ import annotations
@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from . import data, trajectories
-from .evaluation import track, track_on_surrogate
+from .evaluation import track_many, track_many_on_surrogate
 from .policy import PolicyConfig
 from .policy_report import SHIPPED, shipped_surrogate, train_configs
 from .train_policy import PolicyTrainConfig, load_controller
@@ -70,8 +70,8 @@ def evaluate_policies(paths: dict, references: list | None = None, log=print) ->
     for name, path in paths.items():
         t0 = time.perf_counter()
         ctrl = load_controller(path, model)
-        robot = [track(ctrl, ref).position_mm for ref in references]
-        model_err = [track_on_surrogate(ctrl, ref, model).position_mm for ref in references]
+        robot = [r.position_mm for r in track_many(ctrl, references)]
+        model_err = [r.position_mm for r in track_many_on_surrogate(ctrl, references, model)]
         out[name] = {"trajectories": [f"{r.name}@{r.speed_mm_s:g}" for r in references], "robot_mm": robot,
                      "surrogate_mm": model_err, "robot_mean_mm": float(np.mean(robot)),
                      "surrogate_mean_mm": float(np.mean(model_err)), "seconds": time.perf_counter() - t0}

@@ -181,8 +181,9 @@ def load_controller(policy_path, surrogate: Surrogate, device="cpu") -> "PolicyC
 class PolicyController:
     """The trained policy on the robot, with the surrogate as its state estimator (no gradient, eval mode).
 
-    act(obs (1, 24), reference (T, 6), t): estimates h_t from the robot's real (o, a) pairs, then acts on
-    (o_t, h_t, a_{t-1}, r_t) with r_t = reference[t .. t + N_r - 1] (the end of the reference repeated).
+    act(obs (B, 24), reference (B, T, 6), t): estimates h_t from the robot's real (o, a) pairs, then acts on
+    (o_t, h_t, a_{t-1}, r_t) with r_t = reference[:, t .. t + N_r - 1] (the end of the reference repeated). Each
+    row of the batch is its own robot (`evaluation.track_many`).
 
     h_t is re-warmed at every step from h = 0 over the last N_i - 1 real pairs, exactly the warm-up the policy saw
     in training (`bptt.warm_start`). One filter running from the start of the run instead is cheaper, but over a
@@ -215,13 +216,15 @@ class PolicyController:
 
     @torch.no_grad()
     def act(self, obs: torch.Tensor, reference: torch.Tensor, t: int) -> torch.Tensor:
+        """obs (B, 24), reference (B, T, 6) (one per robot) or (T, 6) (the same for all), t -> action (B, 9) mm/s."""
         dtype = self.surrogate.obs_mean.dtype
         obs = obs.to(dtype)
-        h = self._state(obs.shape[0])
-        a_prev = torch.zeros(obs.shape[0], 9, dtype=dtype) if self.prev is None else self.prev[1]
-        n_r = self.policy.config.lookahead
-        idx = torch.clamp(torch.arange(t, t + n_r), max=len(reference) - 1)
-        ref = reference[idx].to(dtype)[None]
+        batch = obs.shape[0]
+        h = self._state(batch)
+        a_prev = obs.new_zeros(batch, 9) if self.prev is None else self.prev[1]
+        ref = reference if reference.ndim == 3 else reference[None]
+        idx = torch.clamp(torch.arange(t, t + self.policy.config.lookahead), max=ref.shape[1] - 1)
+        ref = ref[:, idx].to(dtype=dtype, device=obs.device).expand(batch, len(idx), ref.shape[-1])
         if self.policy.config.position_only:
             ref = ref[..., :3]
         a = self.policy.act(obs, h[:, -1], a_prev, ref)

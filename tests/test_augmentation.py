@@ -96,7 +96,7 @@ def test_switched_off_components_are_exactly_absent(straight_base):
         AugmentationConfig().without("noise")
 
 
-def test_sliding_consistency_is_exact(straight_base):
+def test_frames_never_change_and_chunking_does_not_matter(straight_base):
     base = straight_base[:50]
     cfg = AugmentationConfig(step_probability=0.05)  # many walk steps, to exercise them
     once = ReferenceAugmenter(base[:, 0], cfg, torch.Generator().manual_seed(7))
@@ -112,7 +112,10 @@ def test_sliding_consistency_is_exact(straight_base):
             seen[t - 1 + k] = window[:, k]
         if t + 50 <= T:
             sliding.extend(base[:, t + 50: t + 51])  # append one frame, the oldest drops out of the window
-    assert torch.equal(sliding.frames, once.frames)
+    # one call or one frame at a time: the same draws, the positions exactly, the rotations to float64 rounding
+    assert torch.equal(sliding.frames[..., :3], once.frames[..., :3])
+    assert (sliding.frames - once.frames).abs().max() <= 1e-14
+    assert all(torch.equal(sliding.components[k], once.components[k]) for k in ("bias", "sine", "walk"))
 
 
 def test_seeded_runs_repeat_exactly_and_seeds_differ(straight_base):

@@ -85,6 +85,17 @@ def test_same_seed_same_data_different_seed_different_data():
     assert not torch.allclose(a, c)
 
 
+def test_one_seed_per_robot_replays_each_robot_alone():
+    acts = _random_actions(60, 3)
+    batch = _run(SyntheticTDCR(RobotParams(), [0, 4, 0], seed=[5, 5, 7]), acts)
+    for b, (sid, seed) in enumerate([(0, 5), (4, 5), (0, 7)]):
+        alone = _run(SyntheticTDCR(RobotParams(), [sid], seed=seed), acts[:, b:b + 1])
+        assert torch.equal(batch[:, b:b + 1], alone)  # same physics, same noise stream, bit for bit
+    assert not torch.equal(batch[:, 0], batch[:, 2])  # another seed, another noise stream
+    with pytest.raises(ValueError, match="one per robot"):
+        SyntheticTDCR(RobotParams(), [0, 1], seed=[1, 2, 3])
+
+
 def test_reset_replays_exactly():
     robot = SyntheticTDCR(RobotParams(), [0, 1], seed=1)
     acts = _random_actions(50, 2)
