@@ -10,6 +10,11 @@ robot's noise-free, latency-free pose:
 - smoothness: mean |a_t - a_{t-1}| (mm/s per step), which makes oscillation visible.
 Averages over trajectories are weighted by step count.
 
+Batched: `track_many` runs one controller on several references as one batch of robot sessions (one Python loop
+for all of them); each run gets exactly the physics, noise and latency it gets alone (`track`, the batch of one).
+In float64 the two agree to rounding (1e-13 mm); a float32 policy's matrix products round differently in a batch
+than in a batch of one, which moves its errors by up to about 1e-3 mm.
+
 Self-excited oscillation (`setpoint_hold`): after a step of the setpoint (`trajectories.setpoint_step`) the
 reference stands still; over the last tail_s seconds, the tip's peak-to-peak excursion (largest over x, y, z, mm)
 and its rms speed (mm/s) measure how much the controller keeps it moving by itself.
