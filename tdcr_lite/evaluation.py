@@ -102,12 +102,37 @@ def _result(reference: Reference, ref: torch.Tensor, poses: torch.Tensor, action
                           smooth, poses[:, :3].numpy(), actions.numpy())
 
 
-def _results(references: list, ref: torch.Tensor, lengths: list, poses: list, actions: list) -> list:
-    """Per-run results from the batch's per-step poses and actions (lists of (B, 6), (B, 9)), each run cut to its
+def _results(references: list, ref: torch.Tensor, lengths: list, poses: torch.Tensor, actions: torch.Tensor) -> list:
+    """Per-run results from the batch's poses (B, T_max - 1, 6) and actions (B, T_max - 1, 9), each run cut to its
     own T_b - 1 tracking steps."""
-    poses, actions = torch.stack(poses, 1), torch.stack(actions, 1)  # (B, T_max - 1, .)
     return [_result(r, ref[b, :n], poses[b, :n - 1], actions[b, :n - 1])
             for b, (r, n) in enumerate(zip(references, lengths))]
+
+
+def _active(lengths: list, t: int) -> int:
+    """How many leading runs of the batch are still tracking at step t: the last one whose reference goes on."""
+    return 1 + max(b for b, n in enumerate(lengths) if n - 1 > t)
+
+
+def _closed_loop(controller, plant_step, obs, ref: torch.Tensor, lengths: list, drop) -> tuple:
+    """The tracking loop shared by the robot and the surrogate as plant: act, step, record; when the last runs of
+    the batch have ended they are dropped (drop(n) keeps the first n), if the controller can follow
+    (`keep_first`). plant_step(a) -> (next obs, pose (n, 6)). Returns poses (B, T_max - 1, 6), actions."""
+    batch, n_steps = ref.shape[0], ref.shape[1] - 1
+    poses, actions = torch.zeros(batch, n_steps, 6, dtype=torch.float64), None
+    shrink = hasattr(controller, "keep_first")
+    n = batch
+    for t in range(n_steps):
+        if shrink and _active(lengths, t) < n:
+            n = _active(lengths, t)
+            controller.keep_first(n)
+            obs = drop(n, obs)
+        a = controller.act(obs, ref[:n], t)
+        obs, pose = plant_step(a)
+        if actions is None:
+            actions = torch.zeros(batch, n_steps, a.shape[-1], dtype=a.dtype)  # the controller's own dtype
+        poses[:n, t], actions[:n, t] = pose.double(), a
+    return poses, actions
 
 
 def track_many(controller, references: list, params: RobotParams = RobotParams(), session_id=0, seed=EVAL_SEED,
@@ -119,18 +144,21 @@ def track_many(controller, references: list, params: RobotParams = RobotParams()
     one per reference). References of different lengths are padded with their last pose; each run is measured
     over its own steps. The controller has reset() and act(obs (B, 24), reference (B, T, 6), t) -> action (B, 9)
     mm/s, where t is the index of the reference point the next observation should reach; it may look ahead in
-    `reference`. A controller that holds one configuration per run (a JacobianController over a sweep) must have
-    them in the order of `references`."""
+    `reference`. With keep_first(n) (keep the first n rows of its batch) it also lets the runs at the end of the
+    batch that have ended drop out. A controller that holds one configuration per run (a JacobianController over
+    a sweep) must have them in the order of `references`."""
     n = len(references)
     robot, obs, ref, lengths = _settled(controller, references, params, _per_run(session_id, n, "session_id"),
                                         _per_run(seed, n, "seed"), settle_s)
-    tips, actions = [], []
-    for t in range(ref.shape[1] - 1):
-        a = controller.act(obs, ref, t)
-        obs = robot.step(a)
-        tips.append(robot.true_pose())
-        actions.append(a)  # in the controller's own dtype, as sent
-    return _results(references, ref, lengths, tips, actions)
+
+    def plant_step(a):
+        return robot.step(a), robot.true_pose()
+
+    def drop(k, o):
+        robot.keep_first(k)
+        return o[:k]
+
+    return _results(references, ref, lengths, *_closed_loop(controller, plant_step, obs, ref, lengths, drop))
 
 
 def track(controller, reference: Reference, params: RobotParams = RobotParams(), session_id: int = 0,
@@ -156,14 +184,18 @@ def track_many_on_surrogate(controller, references: list, surrogate, params: Rob
 
     _, obs, ref, lengths = _settled(controller, references, params, _per_run(session_id, n, "session_id"),
                                     _per_run(seed, n, "seed"), settle_s, on_step=feed)
-    obs, h = obs.to(dtype), h[0]
-    poses, actions = [], []
-    for t in range(ref.shape[1] - 1):
-        a = controller.act(obs, ref, t).to(dtype)
-        h, obs = surrogate.step(h, obs, a)
-        poses.append(obs[:, POSE_SLICE].double())
-        actions.append(a.double())
-    return _results(references, ref, lengths, poses, actions)
+    state = {"h": h[0], "obs": obs.to(dtype)}
+
+    def plant_step(a):
+        state["h"], state["obs"] = surrogate.step(state["h"], state["obs"], a.to(dtype))
+        return state["obs"], state["obs"][:, POSE_SLICE]
+
+    def drop(k, o):
+        state["h"], state["obs"] = state["h"][:k], state["obs"][:k]
+        return o[:k]
+
+    poses, actions = _closed_loop(controller, plant_step, state["obs"], ref, lengths, drop)
+    return _results(references, ref, lengths, poses, actions.double())
 
 
 def track_on_surrogate(controller, reference: Reference, surrogate, params: RobotParams = RobotParams(),

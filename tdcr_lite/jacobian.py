@@ -80,6 +80,12 @@ class JacobianController:
     def reset(self) -> None:
         """No internal state: eq. (4) is memoryless."""
 
+    def keep_first(self, n: int) -> None:
+        """The batch keeps its first n rows (`evaluation.track_many` drops ended runs): so do the configurations."""
+        if len(self.configs) > 1:
+            self.configs = self.configs[:n]
+            self._ff, self._gain, self._damping2, self._w = (x[:n] for x in (self._ff, self._gain, self._damping2, self._w))
+
     def act(self, obs: torch.Tensor, reference: torch.Tensor, t: int) -> torch.Tensor:
         ref = reference if reference.ndim == 3 else reference[None]
         nxt = min(t + 1, ref.shape[1] - 1)

@@ -405,6 +405,26 @@ class SyntheticTDCR:
         self.last_observation = self._observation(velocity_meas, delayed)
         return self.last_observation
 
+    _PER_ROBOT = ("widths", "beta", "mu", "pretension", "offsets", "creep_decay", "mode_phi", "mode_gamma", "reg_rot",
+                  "reg_off", "latency", "_stream_of_robot", "motor", "walk", "play", "taut", "bend_route", "q",
+                  "xi_static", "mode", "creep", "xi", "sliding", "motor_meas", "pose_buffer", "last_observation")
+
+    def keep_first(self, n: int) -> None:
+        """Drop every robot but the first n (runs that have ended): the kept robots go on exactly as before, with
+        their state, physics and noise streams. Needs one seed per robot (a shared generator's draws depend on B)."""
+        if self._robot_seeds is None:
+            raise ValueError("keep_first: needs one seed per robot; a shared noise generator's draws depend on B")
+        if not 1 <= n <= self.batch_size:
+            raise ValueError(f"keep_first: n must be in 1..{self.batch_size}, got {n}")
+        if n == self.batch_size:
+            return
+        for name in self._PER_ROBOT:
+            setattr(self, name, getattr(self, name)[:n])
+        self.sessions = SessionParams(**{f.name: getattr(self.sessions, f.name)[:n]
+                                         for f in dataclasses.fields(SessionParams)})
+        self.seed = self._robot_seeds = self._robot_seeds[:n]
+        self.batch_size, self._rows, self._inverse_cache = n, torch.arange(n, device=self.device), None
+
     def true_tip(self) -> tuple[torch.Tensor, torch.Tensor]:
         """Noise-free, latency-free tip position (B, 3) mm and rotation (B, 3, 3) in the robot base frame."""
         return self._true_tip()

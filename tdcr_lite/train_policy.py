@@ -202,6 +202,13 @@ class PolicyController:
         self.chains = None  # (n, B, L, H): chain k has filtered the last k + 1 real pairs from h = 0
         self.prev = None  # (o_{t-1}, a_{t-1})
 
+    def keep_first(self, n: int) -> None:
+        """The batch keeps its first n robots (`evaluation.track_many` drops ended runs): so does the estimator."""
+        if self.chains is not None:
+            self.chains = self.chains[:, :n]
+        if self.prev is not None:
+            self.prev = tuple(x[:n] for x in self.prev)
+
     def _state(self, batch: int) -> torch.Tensor:
         if self.prev is None:
             return self.surrogate.initial_state(batch)

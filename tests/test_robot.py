@@ -96,6 +96,22 @@ def test_one_seed_per_robot_replays_each_robot_alone():
         SyntheticTDCR(RobotParams(), [0, 1], seed=[1, 2, 3])
 
 
+def test_dropping_the_last_robots_leaves_the_others_unchanged():
+    acts = _random_actions(40, 3)
+    robot = SyntheticTDCR(RobotParams(), [0, 1, 2], seed=[5, 6, 5])
+    first = _run(robot, acts[:20])
+    robot.keep_first(2)
+    assert robot.batch_size == 2 and robot.state.motor_mm.shape == (2, 9)
+    rest = _run(robot, acts[20:, :2])
+    for b, (sid, seed) in enumerate([(0, 5), (1, 6)]):
+        alone = _run(SyntheticTDCR(RobotParams(), [sid], seed=seed), acts[:, b:b + 1])
+        assert torch.equal(torch.cat([first[:, b:b + 1], rest[:, b:b + 1]]), alone)
+    with pytest.raises(ValueError, match="one seed per robot"):
+        SyntheticTDCR(RobotParams(), [0, 1], seed=5).keep_first(1)
+    with pytest.raises(ValueError, match="n must be in 1..2"):
+        robot.keep_first(3)
+
+
 def test_reset_replays_exactly():
     robot = SyntheticTDCR(RobotParams(), [0, 1], seed=1)
     acts = _random_actions(50, 2)
