@@ -81,3 +81,26 @@ def test_setpoint_hold_needs_a_sweep(tmp_path, capsys):
     assert main(["setpoint-hold", "--sweep", str(tmp_path / "bad.json"), "--out", str(tmp_path)]) == 2
     assert "bad.json" in capsys.readouterr().err
     assert not (tmp_path / "setpoint_hold.json").exists()
+
+
+def test_track_several_references_in_one_batch(tmp_path, capsys):
+    import numpy as np
+
+    from tdcr_lite import trajectories
+    from tdcr_lite.evaluation import track
+    from tdcr_lite.jacobian import JacobianConfig, JacobianController
+
+    refs = [trajectories.letter("line", 58.0).poses[::4], trajectories.letter("T", 58.0).poses[::5]]
+    for k, ref in enumerate(refs):
+        np.save(tmp_path / f"ref{k}.npy", ref)
+    paths = [str(tmp_path / f"ref{k}.npy") for k in range(2)]
+    assert main(["track", "--reference", *paths, "--mode", "feedback", "--gain", "5", "--damping", "0.3"]) == 0
+    lines = [line for line in capsys.readouterr().out.splitlines() if "position error" in line]
+    assert [line.split(":")[0] for line in lines] == paths
+    ctrl = JacobianController(JacobianConfig(mode="feedback", gain_per_s=5.0, damping=0.3))
+    for line, ref, path in zip(lines, refs, paths):  # the same run as alone
+        xi, _ = trajectories.solve_path_ik(ref[:, :3])
+        alone = track(ctrl, trajectories.Reference(path, float("nan"), ref, xi))
+        assert f"position error {alone.position_mm:.2f} mm" in line
+    assert main(["track", "--reference", *paths, "--out", str(tmp_path / "tip.npy")]) == 2
+    assert "--out: saves one tip path; got 2 references" in capsys.readouterr().err
