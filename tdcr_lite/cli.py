@@ -132,8 +132,8 @@ def _track(args) -> int:
         refs = []
         for path in args.reference:
             poses = trajectories.load_reference(path)
-            xi, _ = trajectories.solve_path_ik(poses[:, :3])
-            refs.append(trajectories.Reference(str(path), float("nan"), poses, xi))
+            xi0, _ = trajectories.solve_path_ik(poses[:1, :3])  # where the robot is pre-positioned (as a letter's)
+            refs.append(trajectories.Reference(str(path), float("nan"), poses, xi0))
     if args.out and len(refs) != 1:
         raise ValueError(f"--out: saves one tip path; got {len(refs)} references")
     if args.controller == "jacobian":

@@ -109,13 +109,17 @@ class Reference:
     name: str
     speed_mm_s: float
     poses: np.ndarray  # (T, 6): position mm, rotation vector rad
-    config: np.ndarray  # (T, 6) the configuration xi (rad) of the IK model behind it
+    config: np.ndarray  # (T, 6) the configuration xi (rad) of the IK model behind it; at least its first row, from
+    #   which evaluation pre-positions the robot (a user reference: (1, 6), the IK of its first point)
 
 
 def solve_path_ik(points_mm: np.ndarray, params: RobotParams = RobotParams(), w_smooth: float = 10.0,
-                  w_home: float = 0.01, iterations: int = 4, ik_model: str = "nominal") -> tuple[np.ndarray, np.ndarray]:
+                  w_home: float = 0.01, iterations: int = 4, ik_model: str = "nominal",
+                  xi_start=None, step_tol_rad: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Regularised, warm-started Gauss-Newton IK along points (T, 3) mm, on the nominal model (or the true robot's
-    kinematics, ik_model="true").
+    kinematics, ik_model="true"), starting from xi_start (6,) rad (default: the home configuration): the
+    smoothing term ties each point's solution to the previous one, and the first point's to xi_start. With
+    step_tol_rad, a point's iterations stop early once a Gauss-Newton step is smaller than that (rad).
 
     Returns the configurations (T, 6) rad and the position residuals (T,) mm.
     """
@@ -123,7 +127,7 @@ def solve_path_ik(points_mm: np.ndarray, params: RobotParams = RobotParams(), w_
     fk = lambda x: kin(x)[0]  # noqa: E731
     jac = jacrev(fk)
     xi_home = torch.as_tensor(home_config())
-    xi = xi_home.clone()
+    xi = xi_home.clone() if xi_start is None else torch.as_tensor(xi_start, dtype=torch.float64).clone()
     eye = torch.eye(6, dtype=torch.float64)
     out, resid = [], []
     for p_star in torch.as_tensor(points_mm, dtype=torch.float64):
@@ -133,7 +137,10 @@ def solve_path_ik(points_mm: np.ndarray, params: RobotParams = RobotParams(), w_
             r = fk(xi) - p_star
             lhs = j.T @ j + (w_smooth + w_home) * eye
             rhs = j.T @ r + w_smooth * (xi - prev) + w_home * (xi - xi_home)
-            xi = xi - torch.linalg.solve(lhs, rhs)
+            step = torch.linalg.solve(lhs, rhs)
+            xi = xi - step
+            if step_tol_rad is not None and float(step.abs().max()) < step_tol_rad:
+                break
         out.append(xi.clone())
         resid.append(float((fk(xi) - p_star).norm()))
     return torch.stack(out).numpy(), np.asarray(resid)
@@ -205,6 +212,10 @@ def test_references(params: RobotParams = RobotParams(), ik_model: str = "nomina
     return [letter(n, v, params, ik_model) for v in SPEEDS_MM_S for n in LETTERS]
 
 
+FIRST_POINT_SOLVES = 10  # damped solves of a reference's first point before the path (each ends where the next starts)
+CHECK_STEP_TOL_RAD = 1e-7  # the check's IK stops iterating a point once its step is below this (far below 0.01 mm)
+
+
 def check_reference(poses, params: RobotParams = RobotParams(), tolerance_mm: float = 2.0,
                     theta_limit_rad: float = 1.0, name: str = "reference") -> np.ndarray:
     """Validate a user reference (T, 6) mm and rad; reject it, with the first offending step, if it leaves the
@@ -216,7 +227,12 @@ def check_reference(poses, params: RobotParams = RobotParams(), tolerance_mm: fl
     bad = ~np.isfinite(poses).all(1)
     if bad.any():
         raise ValueError(f"{name}: NaN or inf at step {int(np.argmax(bad))}")
-    xi, resid = solve_path_ik(poses[:, :3], params, w_smooth=1.0, w_home=0.0, iterations=8)
+    # Reach the first point before following the path: repeated, the smoothing term only damps each step (a
+    # reference may start far from home, where one warm-started solve from home stops short of it).
+    first, _ = solve_path_ik(np.repeat(poses[:1, :3], FIRST_POINT_SOLVES, 0), params, w_smooth=1.0, w_home=0.0,
+                             iterations=8, step_tol_rad=CHECK_STEP_TOL_RAD)
+    xi, resid = solve_path_ik(poses[:, :3], params, w_smooth=1.0, w_home=0.0, iterations=8, xi_start=first[-1],
+                              step_tol_rad=CHECK_STEP_TOL_RAD)
     theta = np.linalg.norm(xi.reshape(-1, 3, 2), axis=-1).max(1)
     outside = (resid > tolerance_mm) | (theta > theta_limit_rad)
     if outside.any():

@@ -104,3 +104,30 @@ def test_track_several_references_in_one_batch(tmp_path, capsys):
         assert f"position error {alone.position_mm:.2f} mm" in line
     assert main(["track", "--reference", *paths, "--out", str(tmp_path / "tip.npy")]) == 2
     assert "--out: saves one tip path; got 2 references" in capsys.readouterr().err
+
+
+def test_the_built_in_letters_round_trip_through_a_reference_file(tmp_path, capsys):
+    """A reference the package made itself is accepted: every letter, saved as .npy (and one also as .csv, which
+    loads to the same array), tracks through --reference with the errors of --letter (58 mm/s: the first point,
+    where the check used to fail for R and B, is the same at every speed)."""
+    import numpy as np
+
+    from tdcr_lite import trajectories
+
+    letters = list(trajectories.LETTERS)
+    paths = []
+    for name in letters:
+        poses = trajectories.letter(name, 58.0).poses
+        np.save(tmp_path / f"{name}.npy", poses)
+        paths.append(str(tmp_path / f"{name}.npy"))
+    np.savetxt(tmp_path / "R.csv", trajectories.letter("R", 58.0).poses, delimiter=",", header="x,y,z,rx,ry,rz")
+    assert np.array_equal(trajectories.load_reference(tmp_path / "R.csv"), np.load(tmp_path / "R.npy"))
+    jac = ["--mode", "feedback", "--gain", "5", "--damping", "0.3"]
+
+    def errors():
+        return [line.split(": ", 1)[1] for line in capsys.readouterr().out.splitlines() if "position error" in line]
+
+    assert main(["track", "--letter", *letters, "--speed", "58", *jac]) == 0
+    by_letter = errors()
+    assert main(["track", "--reference", *paths, *jac]) == 0
+    assert errors() == by_letter and len(by_letter) == len(letters)
