@@ -11,6 +11,7 @@ were modified or damaged; a truncated file fails to unpack; either way the error
 from __future__ import annotations
 
 import hashlib
+import warnings
 from pathlib import Path
 
 import torch
@@ -48,9 +49,12 @@ def load(path, expected_format: str, expected_version: int) -> dict:
     if not path.is_file():
         raise CheckpointError(f"{path}: checkpoint file not found")
     try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
+        with warnings.catch_warnings():  # torch's own advice (load with weights_only=False) is not for this file
+            warnings.simplefilter("ignore")
+            payload = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # torch raises RuntimeError, EOFError, UnpicklingError, ... for damaged files
-        raise CheckpointError(f"{path}: unreadable checkpoint (truncated or corrupt): {exc}") from exc
+        raise CheckpointError(f"{path}: unreadable checkpoint: truncated, corrupt or not a tdcr_lite checkpoint "
+                              f"({type(exc).__name__})") from None
     if not isinstance(payload, dict) or "format" not in payload:
         raise CheckpointError(f"{path}: not a tdcr_lite checkpoint")
     if payload["format"] != expected_format:

@@ -173,7 +173,11 @@ def _swept_jacobian(mode: str, path) -> dict:
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no Jacobian sweep found; run `tdcr-lite jacobian-sweep` or pass --gain and "
                                 f"--damping")
-    best = json.loads(path.read_text()).get("best", {})
+    try:
+        best = json.loads(path.read_text()).get("best", {})
+    except (OSError, ValueError, AttributeError) as exc:
+        raise ValueError(f"{path}: cannot read the Jacobian sweep ({type(exc).__name__}: {exc}); run "
+                         "`tdcr-lite jacobian-sweep` or pass --gain and --damping") from None
     if mode not in best:
         raise ValueError(f"{path}: no swept best for mode {mode!r} (has {sorted(best)})")
     return best[mode]

@@ -276,19 +276,47 @@ def true_reach_error(poses, params: RobotParams = RobotParams(), orientation_wei
 
 
 def load_reference(path) -> np.ndarray:
-    """Read a user reference from .npy or .csv (T rows of x, y, z mm, rx, ry, rz rad; a header line allowed)."""
+    """Read a user reference from .npy or .csv (T rows of x, y, z mm, rx, ry, rz rad, one row per 20 ms step; a
+    header line allowed) and check it (`check_reference`). Errors name the file and, for a CSV, the line."""
     from pathlib import Path
 
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: reference file not found")
     if path.suffix == ".npy":
-        arr = np.load(path, allow_pickle=False)
-    elif path.suffix == ".csv":
         try:
-            arr = np.loadtxt(path, delimiter=",", ndmin=2)
-        except ValueError:
-            arr = np.loadtxt(path, delimiter=",", ndmin=2, skiprows=1)
+            arr = np.load(path, allow_pickle=False)
+        except (OSError, ValueError) as exc:
+            raise ValueError(f"{path}: not a readable .npy array ({type(exc).__name__})") from exc
+    elif path.suffix == ".csv":
+        arr = _read_csv(path)
     else:
         raise ValueError(f"{path}: expected a .npy or .csv reference file")
+    if np.size(arr) == 0:
+        raise ValueError(f"{path}: the reference file is empty (no rows)")
     return check_reference(arr, name=str(path))
+
+
+def _read_csv(path) -> np.ndarray:
+    """Rows of 6 comma-separated numbers; a first line that is not numbers is a header."""
+    rows = []
+    try:
+        lines = path.read_text().splitlines()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{path}: unreadable text file ({type(exc).__name__})") from exc
+    for number, line in enumerate(lines, start=1):
+        if not line.strip() or line.lstrip().startswith("#"):
+            continue
+        cells = [c.strip() for c in line.split(",")]
+        try:
+            values = [float(c) for c in cells]
+        except ValueError:
+            if not rows and number == 1:
+                continue  # a header
+            raise ValueError(f"{path}: line {number}: expected 6 numbers (x, y, z mm, rx, ry, rz rad), got "
+                             f"{line.strip()[:60]!r}") from None
+        if len(values) != 6:
+            raise ValueError(f"{path}: line {number}: expected 6 numbers (x, y, z mm, rx, ry, rz rad), got "
+                             f"{len(values)}")
+        rows.append(values)
+    return np.asarray(rows, dtype=np.float64).reshape(-1, 6)

@@ -1,6 +1,8 @@
 import json
 from pathlib import Path
 
+import pytest
+
 from tdcr_lite.cli import main
 
 
@@ -131,3 +133,44 @@ def test_the_built_in_letters_round_trip_through_a_reference_file(tmp_path, caps
     by_letter = errors()
     assert main(["track", "--reference", *paths, *jac]) == 0
     assert errors() == by_letter and len(by_letter) == len(letters)
+
+
+BAD_REFERENCES = {  # file name -> (content, what the one-line error must say)
+    "letters.csv": ("x,y,z,rx,ry,rz\n1,2,3,a,b,c\n", "letters.csv: line 2: expected 6 numbers"),
+    "short.csv": ("1,2,3,4,5,6\n1,2,3\n", "short.csv: line 2: expected 6 numbers (x, y, z mm, rx, ry, rz rad), got 3"),
+    "empty.csv": ("", "empty.csv: the reference file is empty"),
+    "header.csv": ("x,y,z,rx,ry,rz\n", "header.csv: the reference file is empty"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(BAD_REFERENCES))
+def test_a_bad_reference_file_gets_one_line_naming_the_file_and_the_line(name, tmp_path, capsys):
+    import warnings
+
+    content, message = BAD_REFERENCES[name]
+    (tmp_path / name).write_text(content)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        assert main(["track", "--reference", str(tmp_path / name)]) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1
+    assert not caught  # no numpy warning on the way
+
+
+def test_an_unreadable_sweep_or_checkpoint_gets_one_line_naming_the_file(tmp_path, capsys):
+    import pickle
+    import warnings
+
+    (tmp_path / "sweep.json").write_text("{not json")
+    assert main(["track", "--letter", "line", "--sweep", str(tmp_path / "sweep.json")]) == 2
+    err = capsys.readouterr().err
+    assert "sweep.json: cannot read the Jacobian sweep" in err and len(err.strip().splitlines()) == 1
+    (tmp_path / "bad.pt").write_bytes(pickle.dumps({"a": object}))  # a pickle with code in it, not weights
+    (tmp_path / "cut.pt").write_bytes(Path("data_sample/policy_augmented.pt").read_bytes()[:300])
+    for name in ("bad.pt", "cut.pt"):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            assert main(["track", "--letter", "line", "--controller", "policy", "--policy", str(tmp_path / name)]) == 2
+        err = capsys.readouterr().err
+        assert f"{name}: unreadable checkpoint" in err and len(err.strip().splitlines()) == 1
+        assert "weights_only" not in err and not caught
