@@ -22,7 +22,8 @@ from pathlib import Path
 from tdcr_lite import trajectories
 from tdcr_lite.evaluation import track, track_many
 from tdcr_lite.jacobian import JacobianConfig, JacobianController
-from tdcr_lite.policy_report import SHIPPED, shipped_surrogate
+from tdcr_lite.paper.config import SHIPPED
+from tdcr_lite.paper.training import shipped_surrogate
 from tdcr_lite.runtime import configure_threads
 from tdcr_lite.train_policy import load_controller
 

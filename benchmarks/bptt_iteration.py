@@ -19,13 +19,15 @@ import torch
 
 from tdcr_lite import bptt, data
 from tdcr_lite.policy import Policy
-from tdcr_lite.policy_report import SHIPPED, shipped_surrogate
+from tdcr_lite.paper import config
+from tdcr_lite.paper.config import SHIPPED
+from tdcr_lite.paper.training import shipped_surrogate
 from tdcr_lite.runtime import configure_threads
 from tdcr_lite.train_policy import make_window
 
 
 def setup(n_p: int):
-    dataset, model = data.load(data.DEFAULT_PATH), bptt.frozen(shipped_surrogate())
+    dataset, model = data.load(config.path(config.DATASET)), bptt.frozen(shipped_surrogate())
     _, pcfg, tcfg = SHIPPED["augmented"]
     pcfg, tcfg = replace(pcfg, state_dim=model.config.hidden), replace(tcfg, horizon_steps=n_p)
     split = data.split_sessions(dataset.session_ids, seed=tcfg.split_seed)

@@ -25,7 +25,8 @@ import numpy as np
 import torch
 
 from tdcr_lite import calibration
-from tdcr_lite.evaluation import TUNING, track
+from tdcr_lite.evaluation import track
+from tdcr_lite.paper.tuning import TUNING
 from tdcr_lite.jacobian import JacobianConfig, JacobianController
 from tdcr_lite.robot import RobotParams
 from tdcr_lite.trajectories import IK_MODELS, letter
@@ -78,7 +79,7 @@ def setpoint_holds(name: str, overrides: dict, gains=(2.0, 10.0, 20.0), sessions
     """The setpoint hold of the main job (`evaluation.oscillation_sweep`) on a variant: how much the Jacobian
     baseline keeps the tip moving by itself over the last seconds, at rising gains, on each evaluation session
     (the main job uses session 0; others draw other physics and sensor latency)."""
-    from tdcr_lite.evaluation import HOLD_TAIL_S, oscillation_sweep
+    from tdcr_lite.paper.setpoint import HOLD_TAIL_S, oscillation_sweep
 
     t0 = time.perf_counter()
     params = replace(RobotParams(), **overrides)

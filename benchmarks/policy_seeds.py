@@ -1,6 +1,6 @@
 """How much of Table I is the training seed? (issue 6: the augmented / non-augmented ratios)
 
-Table I compares one trained policy per row. This script retrains the shipped configurations (`policy_report.SHIPPED`,
+Table I compares one trained policy per row. This script retrains the shipped configurations (`config.SHIPPED`,
 through the shipped surrogate, on the shipped data) with other training seeds (`PolicyTrainConfig.seed`: the
 initial weights, the window sampling and the augmentation draws; the session split stays), evaluates every
 policy on the 15 trajectory-speed pairs on the robot, and prints each policy's errors, the spread per row, and the
@@ -20,13 +20,14 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from tdcr_lite import policy_report, trajectories
+from tdcr_lite import trajectories
+from tdcr_lite.paper import config, training
 from tdcr_lite.evaluation import evaluate_all
 from tdcr_lite.train_policy import load_controller
 
 
 def checkpoint_for(name: str, seed: int, workdir: Path) -> tuple[Path, object, object]:
-    path, pcfg, tcfg = policy_report.SHIPPED[name]
+    path, pcfg, tcfg = config.SHIPPED[name]
     if seed == tcfg.seed:
         return Path(path), pcfg, tcfg
     return workdir / f"policy_{name}_seed{seed}.pt", pcfg, dataclasses.replace(tcfg, seed=seed)
@@ -34,7 +35,7 @@ def checkpoint_for(name: str, seed: int, workdir: Path) -> tuple[Path, object, o
 
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--names", nargs="+", choices=sorted(policy_report.SHIPPED), default=["augmented", "non_augmented"])
+    ap.add_argument("--names", nargs="+", choices=sorted(config.SHIPPED), default=["augmented", "non_augmented"])
     ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     ap.add_argument("--workdir", type=Path, default=Path("build") / "policy_seeds")
     ap.add_argument("--threads", type=int, default=1, help="torch threads (1 is fastest on a busy 2-core machine)")
@@ -42,10 +43,10 @@ def main(argv=None) -> None:
     torch.set_num_threads(args.threads)
     args.workdir.mkdir(parents=True, exist_ok=True)
     runs = {(n, s): checkpoint_for(n, s, args.workdir) for n in args.names for s in args.seeds}
-    shipped = {Path(policy_report.SHIPPED[n][0]) for n in args.names}
-    policy_report.train_configs({f"{n} seed {s}": run for (n, s), run in runs.items() if run[0] not in shipped},
+    shipped = {Path(config.SHIPPED[n][0]) for n in args.names}
+    training.train_configs({f"{n} seed {s}": run for (n, s), run in runs.items() if run[0] not in shipped},
                                 progress=False, log=lambda *a: None)  # never retrain a shipped checkpoint
-    model = policy_report.shipped_surrogate()
+    model = training.shipped_surrogate()
     references = trajectories.test_references()
     errors = {}  # (name, seed) -> [pos mm at 23, 38, 58, average]
     for (name, seed), (path, _, _) in runs.items():

@@ -21,7 +21,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from tdcr_lite import policy_report, trajectories
+from tdcr_lite import trajectories
+from tdcr_lite.paper import table1
 from tdcr_lite.evaluation import track
 from tdcr_lite.robot import RobotParams
 
@@ -44,7 +45,7 @@ def main(argv=None) -> None:
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
     sweep = json.loads(Path(args.sweep).read_text())
-    controllers = policy_report.controllers(sweep, names=["augmented", "non_augmented"],
+    controllers = table1.controllers(sweep, names=["augmented", "non_augmented"],
                                             jacobian_modes=("feedback", "hybrid"))
     first = int(round(FIRST_S / RobotParams().dt_s))
     for offset in (0.0, args.offset_mm):

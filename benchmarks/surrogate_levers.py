@@ -26,6 +26,7 @@ import numpy as np
 import torch
 
 from tdcr_lite import data, prediction, surrogate
+from tdcr_lite.paper import config
 from tdcr_lite.collect import CollectionConfig, collect
 from tdcr_lite.robot import RobotParams
 from tdcr_lite.surrogate import SurrogateConfig
@@ -68,7 +69,7 @@ def run_variant(name: str, kinds, workdir: Path, iterations: int | None = None, 
     if iterations is not None:  # a quick smoke run; the figures in the README use the shipped 2,500
         training = {**training, "iterations": iterations, "val_every": iterations, "checkpoint_every": iterations}
     workdir.mkdir(parents=True, exist_ok=True)
-    data_path = data.DEFAULT_PATH if not coll and not robot else workdir / f"{name}.npz"  # the shipped file as is
+    data_path = config.path(config.DATASET) if not coll and not robot else workdir / f"{name}.npz"  # the shipped file as is
     if not data_path.exists():
         data.save(data.from_collection(collect(CollectionConfig(**coll), dataclasses.replace(RobotParams(), **robot))),
                   data_path)
@@ -96,7 +97,7 @@ def run_variant(name: str, kinds, workdir: Path, iterations: int | None = None, 
     if {"gru", "mlp"} <= set(errors):
         print(f"   GRU / MLP at 50 steps on the test sessions: {errors['gru'] / errors['mlp']:.2f}")
     if policies:
-        policy_data = data.DEFAULT_PATH if name in POLICIES_ON_SHIPPED_DATA else data_path
+        policy_data = config.path(config.DATASET) if name in POLICIES_ON_SHIPPED_DATA else data_path
         policies_through(workdir / f"{name}_gru.pt", workdir / name, policy_data,
                          dataclasses.replace(RobotParams(), **robot), iterations, ik_model, policy_seed, policy_names)
 
@@ -108,15 +109,17 @@ def policies_through(surrogate_path: Path, prefix: Path, data_path, params: Robo
     data_path, ~15 min each) and print their errors on the robot `params`, beside the feedback-only and hybrid
     Jacobian baselines at their swept best on that robot: does a surrogate that predicts better make a better
     policy, and does a robot the Jacobian fails on leave room for one?"""
-    from tdcr_lite import policy_report, trajectories
-    from tdcr_lite.evaluation import evaluate_all, sweep_jacobian
+    from tdcr_lite import trajectories
+    from tdcr_lite.paper import table1
+    from tdcr_lite.evaluation import evaluate_all
+    from tdcr_lite.paper.tuning import sweep_jacobian
     from tdcr_lite.train_policy import load_controller
     from tdcr_lite.train_policy import train as train_policy
 
     model, _ = surrogate.load(surrogate_path)
     references = trajectories.test_references(params, ik_model)
     for name in names or ("augmented", "non_augmented"):
-        _, pcfg, tcfg = policy_report.SHIPPED[name]
+        _, pcfg, tcfg = config.SHIPPED[name]
         if iterations is not None:  # smoke run
             tcfg = dataclasses.replace(tcfg, iterations=iterations, val_every=iterations, checkpoint_every=iterations)
         out = Path(f"{prefix}_policy_{name}.pt")
@@ -127,7 +130,7 @@ def policies_through(surrogate_path: Path, prefix: Path, data_path, params: Robo
         _, summary = evaluate_all(load_controller(out, model), references, params)
         print(f"   {name} policy through it, on the robot: {_cells(summary)}", flush=True)
     sweep = sweep_jacobian(params=params, ik_model=ik_model)
-    jacobians = policy_report.controllers(sweep, params, names=[], jacobian_modes=("feedback", "hybrid"))
+    jacobians = table1.controllers(sweep, params, names=[], jacobian_modes=("feedback", "hybrid"))
     for mode in ("feedback", "hybrid"):
         best = sweep["best"][mode]
         _, summary = evaluate_all(jacobians[f"jacobian_{mode}"], references, params)

@@ -1,14 +1,19 @@
-"""Command line: `tdcr-lite <command>` (or `python -m tdcr_lite <command>`).
+"""tdcr-lite: the synthetic tendon-driven continuum robot, its dynamics surrogate, reference-augmented tracking
+policies and the Jacobian baseline; the paper's reproduction. Also `python -m tdcr_lite <command>`.
 
-  reproduce         the main job: dataset check, calibration, surrogate evaluation (--retrain: retrain first)
-  make-data         collect a dataset on the synthetic robot and save it
-  calibrate         measure the robot's calibration figures into figures/
-  train-surrogate   train (or resume training) the dynamics surrogate of eq. (1), or the memoryless MLP
-  train-policy      train (or resume training) the shipped tracking policies through the surrogate (eq. 7-11)
-  tune-policy       the documented choices of alpha, N_p, beta and the augmentation on the tuning figure eight
-  jacobian-sweep    the gain / damping sweep of the Jacobian baseline on its tuning trajectory
-  track             run a controller on the robot along letters or user references (.npy / .csv), in one batch
-  info              describe a dataset file
+commands (typical time on a 2-core laptop CPU, 1 thread):
+  reproduce         the main job: every figure and number into figures/ (about 2 min; --retrain: about 1.5 h)
+  make-data         collect a dataset on the synthetic robot and save it (2 s for the shipped 40 x 30 s)
+  calibrate         measure the robot's calibration figures into figures/ (7 s)
+  train-surrogate   train (or resume) the dynamics surrogate of eq. (1), or the memoryless MLP (8 min / 2.5 min)
+  train-policy      train (or resume) the shipped tracking policies through the surrogate (10-13 min each)
+  tune-policy       the documented choices of alpha, N_p, beta and the augmentation (hours: about 20 policies)
+  jacobian-sweep    the gain / damping sweep of the Jacobian baseline on its tuning trajectory (5 s)
+  setpoint-hold     the Jacobian baseline at rising gains and the policies holding a setpoint step (7 s)
+  track             run a controller on the robot along letters or user references, in one batch (2-5 s)
+  info              describe a dataset file (1 s)
+
+Default paths are the repository's (data_sample/, figures/), wherever the command runs from.
 """
 from __future__ import annotations
 
@@ -16,15 +21,11 @@ import argparse
 import shlex
 import sys
 
-from .data import DEFAULT_PATH
 from .runtime import configure_threads
-
-DATA = str(DEFAULT_PATH)  # the shipped dataset
-
 
 def _make_data(args) -> int:
     from .collect import CollectionConfig
-    from .reproduce import make_dataset
+    from .paper.reproduce import make_dataset
 
     cfg = CollectionConfig(n_sessions=args.sessions, duration_s=args.duration, seed=args.seed)
     ds = make_dataset(cfg, args.out, command="tdcr-lite " + " ".join(shlex.quote(a) for a in args.argv))
@@ -33,7 +34,7 @@ def _make_data(args) -> int:
 
 
 def _calibrate(args) -> int:
-    from .reproduce import calibration_figures
+    from .paper.reproduce import calibration_figures
 
     report = calibration_figures(args.out)
     for k, v in report["numbers"].items():
@@ -42,7 +43,7 @@ def _calibrate(args) -> int:
 
 
 def _reproduce(args) -> int:
-    from .reproduce import reproduce
+    from .paper.reproduce import reproduce
 
     result = reproduce(args.data, args.out, retrain=args.retrain)
     ok = result["dataset"]["matches"] and all(result["calibration"]["within_targets"].values())
@@ -50,12 +51,16 @@ def _reproduce(args) -> int:
 
 
 def _train_surrogate(args) -> int:
-    from . import data
-    from .surrogate import SurrogateConfig
-    from .train_surrogate import SurrogateTrainConfig, train
+    from dataclasses import replace
 
-    cfg = SurrogateTrainConfig() if args.iterations is None else SurrogateTrainConfig(iterations=args.iterations)
-    model_cfg = SurrogateConfig.paper() if args.paper else SurrogateConfig(kind=args.kind)
+    from . import data
+    from .paper import config
+    from .surrogate import SurrogateConfig
+    from .train_surrogate import train
+
+    cfg = config.SURROGATE_TRAIN if args.iterations is None else replace(config.SURROGATE_TRAIN,
+                                                                         iterations=args.iterations)
+    model_cfg = SurrogateConfig.paper() if args.paper else {"gru": config.GRU, "mlp": config.MLP_BASELINE}[args.kind]
     _, history = train(data.load(args.data), model_cfg, cfg, args.out, resume=not args.no_resume, device=args.device)
     best = history.get("best_iteration")
     print(f"wrote {args.out}: {len(history['train_loss'])} iterations in {history['seconds']:.0f} s "
@@ -64,7 +69,8 @@ def _train_surrogate(args) -> int:
 
 
 def _train_policy(args) -> int:
-    from .policy_report import SHIPPED, train_shipped
+    from .paper.config import SHIPPED
+    from .paper.training import train_shipped
 
     names = list(SHIPPED) if args.name == "all" else [args.name]
     if args.out and len(names) != 1:
@@ -78,7 +84,7 @@ def _train_policy(args) -> int:
 
 
 def _tune_policy(args) -> int:
-    from .policy_report import TUNINGS
+    from .paper.tuning import TUNINGS
 
     for what in (list(TUNINGS) if args.what == "all" else [args.what]):
         report = TUNINGS[what](data_path=args.data, out_dir=args.out)
@@ -91,7 +97,7 @@ def _jacobian_sweep(args) -> int:
     from pathlib import Path
 
     from .atomic import write_json
-    from .evaluation import sweep_jacobian
+    from .paper.tuning import sweep_jacobian
 
     result = sweep_jacobian()
     print(f"tuning trajectory {result['tuning']['trajectory']} at {result['tuning']['speed_mm_s']} mm/s")
@@ -107,7 +113,7 @@ def _setpoint_hold(args) -> int:
     import json
     from pathlib import Path
 
-    from .policy_report import oscillation_stage
+    from .paper.setpoint import oscillation_stage
 
     sweep_path = Path(args.sweep)
     try:
@@ -195,89 +201,122 @@ def _info(args) -> int:
     return 0
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="tdcr-lite", description=__doc__.split("\n")[0])
-    parser.add_argument("--threads", type=int, default=None, help="torch threads (default 1, or $TDCR_THREADS)")
-    sub = parser.add_subparsers(dest="command", required=True)
+def _repo(relative: str) -> str:
+    """A default path: the repository's own file (shown in --help)."""
+    from .paper.config import REPO
 
-    p = sub.add_parser("reproduce", help="the main job (dataset check, calibration figures)")
-    p.add_argument("--data", default=DATA, help="dataset file (.npz)")
-    p.add_argument("--out", default="figures", help="output folder")
+    return str(REPO / relative)
+
+
+TRACK_EPILOG = """reference file (--reference): T rows, one per 20 ms control step, of x, y, z (mm) and the rotation vector
+rx, ry, rz (rad) of the tip in the robot's base frame; .npy (T x 6) or .csv (comma-separated, a header line
+allowed). Each reference is checked: it must stay in the reachable workspace (the first offending step is named).
+The robot is pre-positioned at the reference's first point, settles on it for 2 s, then tracks. The home pose
+(bend angles 0.45 / 0.30 / 0.35 rad in planes 0 / -60 / 60 deg) puts the tip near (269, -47, 517) mm; the letters
+are drawn in the plane tangent to the workspace there, and `trajectories.letter(name, speed).poses` saved with
+numpy is a valid reference file."""
+
+
+def main(argv=None) -> int:
+    from .paper import config
+
+    fmt = argparse.ArgumentDefaultsHelpFormatter
+    parser = argparse.ArgumentParser(prog="tdcr-lite", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--threads", type=int, default=None, help="torch threads (default 1, or $TDCR_THREADS)")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="command")
+    data_file = _repo(config.DATASET)
+    figures = _repo(config.FIGURES)
+
+    p = sub.add_parser("reproduce", formatter_class=argparse.RawDescriptionHelpFormatter,
+                       help="the main job: every figure and number into figures/ (about 2 min)",
+                       description="The main job (about 2 min). Writes into --out, replacing what is there: "
+                       "calibration.{json,md} and the robot's PNGs; surrogate_horizon.{json,md,png}, "
+                       "surrogate_long_run.png; jacobian_sweep.json; table1.{json,md}, fig2_tracking.png; "
+                       "setpoint_hold.{json,png}; sweeps.json, fig3_surrogate_vs_robot.png, fig4_lookahead.png, "
+                       "fig5_horizon.png; fig1_robot.png, fig1_pipeline.png; results.json. With --retrain it first "
+                       "retrains the surrogates and every shipped policy (resumable), overwriting data_sample/.")
+    p.add_argument("--data", default=data_file, help=f"dataset file (.npz) (default: {data_file})")
+    p.add_argument("--out", default=figures, help=f"output folder (default: {figures})")
     p.add_argument("--retrain", action="store_true", help="retrain the shipped models from the data first")
     p.set_defaults(run=_reproduce)
 
-    p = sub.add_parser("train-surrogate", help="train the dynamics surrogate (resumes an interrupted run)")
+    p = sub.add_parser("train-surrogate", formatter_class=fmt,
+                       help="train the dynamics surrogate (resumes an interrupted run)")
     p.add_argument("--kind", choices=("gru", "mlp"), default="gru", help="recurrent surrogate or memoryless MLP")
     p.add_argument("--paper", action="store_true", help="the paper's size (3 x 1024 GRU): GPU work")
-    p.add_argument("--data", default=DATA, help="dataset file (.npz)")
-    p.add_argument("--out", default="data_sample/surrogate_tiny.pt", help="best checkpoint (.pt)")
-    p.add_argument("--iterations", type=int, default=None, help="override the number of iterations")
+    p.add_argument("--data", default=data_file, help="dataset file (.npz)")
+    p.add_argument("--out", default=_repo(config.SURROGATE), help="best checkpoint (.pt)")
+    p.add_argument("--iterations", type=int, default=None, help="override the number of iterations (shipped: 2500)")
     p.add_argument("--no-resume", action="store_true", help="start afresh even if a run state exists")
     p.add_argument("--device", default="cpu", help="cpu or cuda")
     p.set_defaults(run=_train_surrogate)
 
-    p = sub.add_parser("train-policy", help="train the shipped policies through the surrogate (resumes)")
+    p = sub.add_parser("train-policy", formatter_class=fmt,
+                       help="train the shipped policies through the surrogate (resumes)")
     p.add_argument("--name", choices=("all", "augmented", "non_augmented", "position_only"), default="all",
-                   help="which shipped policy (default: all three)")
-    p.add_argument("--data", default=DATA, help="dataset file (.npz)")
-    p.add_argument("--iterations", type=int, default=None, help="override the number of iterations")
-    p.add_argument("--action-weight", type=float, default=None, help="override alpha of eq. (9), 1/(mm/s)^2")
-    p.add_argument("--horizon", type=int, default=None, help="override N_p, steps")
+                   help="which shipped policy")
+    p.add_argument("--data", default=data_file, help="dataset file (.npz)")
+    p.add_argument("--iterations", type=int, default=None, help="override the number of iterations (shipped: 600)")
+    p.add_argument("--action-weight", type=float, default=None,
+                   help="override alpha of eq. (9), 1/(mm/s)^2 (shipped: 0.1111)")
+    p.add_argument("--horizon", type=int, default=None, help="override N_p, steps (shipped: 250)")
     p.add_argument("--motion-weight", type=float, default=None,
                    help="override beta (penalty on |a|^2, not in the paper), 1/(mm/s)^2")
     p.add_argument("--out", default=None, help="write here instead of the shipped checkpoint (one --name)")
     p.set_defaults(run=_train_policy)
 
-    p = sub.add_parser("tune-policy", help="choose alpha, N_p, the position-only beta and the augmentation's "
-                                           "amplitudes and mask on the tuning trajectory (resumes)")
+    p = sub.add_parser("tune-policy", formatter_class=fmt,
+                       help="choose alpha, N_p, the position-only beta and the augmentation's amplitudes and mask "
+                            "on the tuning trajectory (resumes)")
     p.add_argument("--what", choices=("all", "alpha", "horizon", "motion", "orientation", "position", "mask"),
-                   default="all",
-                   help="which choice (default: all, in that order); each writes its figures/*_tuning.json")
-    p.add_argument("--data", default=DATA, help="dataset file (.npz)")
-    p.add_argument("--out", default="figures", help="output folder")
+                   default="all", help="which choice (all: in that order); each writes its figures/*_tuning.json")
+    p.add_argument("--data", default=data_file, help="dataset file (.npz)")
+    p.add_argument("--out", default=figures, help="output folder")
     p.set_defaults(run=_tune_policy)
 
-    p = sub.add_parser("make-data", help="collect a dataset on the synthetic robot")
-    p.add_argument("--out", default=DATA, help="output file (.npz)")
-    p.add_argument("--sessions", type=int, default=40, help="number of sessions")
-    p.add_argument("--duration", type=float, default=30.0, help="seconds per session")
-    p.add_argument("--seed", type=int, default=0, help="seed of commands, session physics and noise")
+    p = sub.add_parser("make-data", formatter_class=fmt, help="collect a dataset on the synthetic robot")
+    p.add_argument("--out", default=data_file, help="output file (.npz)")
+    p.add_argument("--sessions", type=int, default=config.COLLECTION.n_sessions, help="number of sessions")
+    p.add_argument("--duration", type=float, default=config.COLLECTION.duration_s, help="seconds per session")
+    p.add_argument("--seed", type=int, default=config.COLLECTION.seed, help="seed of commands, session physics and noise")
     p.set_defaults(run=_make_data)
 
-    p = sub.add_parser("calibrate", help="measure the robot's calibration figures")
-    p.add_argument("--out", default="figures", help="output folder")
+    p = sub.add_parser("calibrate", formatter_class=fmt, help="measure the robot's calibration figures")
+    p.add_argument("--out", default=figures, help="output folder")
     p.set_defaults(run=_calibrate)
 
-    p = sub.add_parser("jacobian-sweep", help="sweep the Jacobian baseline's gain and damping")
-    p.add_argument("--out", default="figures", help="output folder for jacobian_sweep.json")
+    p = sub.add_parser("jacobian-sweep", formatter_class=fmt, help="sweep the Jacobian baseline's gain and damping")
+    p.add_argument("--out", default=figures, help="output folder for jacobian_sweep.json")
     p.set_defaults(run=_jacobian_sweep)
 
-    p = sub.add_parser("setpoint-hold", help="the Jacobian baseline at rising gains and the policies holding a "
-                       "setpoint step: self-excited oscillation")
-    p.add_argument("--out", default="figures", help="output folder for setpoint_hold.json and .png")
-    p.add_argument("--sweep", default="figures/jacobian_sweep.json", help="the sweep the dampings come from")
+    sweep_file = _repo(config.JACOBIAN_SWEEP)
+    p = sub.add_parser("setpoint-hold", formatter_class=fmt,
+                       help="the Jacobian baseline at rising gains and the policies holding a setpoint step: "
+                            "self-excited oscillation")
+    p.add_argument("--out", default=figures, help="output folder for setpoint_hold.json and .png")
+    p.add_argument("--sweep", default=sweep_file, help="the sweep the dampings come from")
     p.set_defaults(run=_setpoint_hold)
 
-    p = sub.add_parser("track", help="track a letter or a user reference on the robot")
+    p = sub.add_parser("track", formatter_class=fmt, epilog=TRACK_EPILOG,
+                       help="track letters or user references on the robot, in one batch")
     which = p.add_mutually_exclusive_group(required=True)
     which.add_argument("--letter", nargs="+", choices=("R", "O", "B", "T", "line", "figure8"),
-                       help="one or more test letters, or the tuning figure eight (all tracked in one batch)")
-    which.add_argument("--reference", nargs="+",
-                       help="one or more user references: .npy or .csv, T x 6 (x, y, z mm, rx, ry, rz rad)")
+                       help="one or more test letters, or the tuning figure eight")
+    which.add_argument("--reference", nargs="+", help="one or more reference files (.npy or .csv; format below)")
     p.add_argument("--speed", type=float, default=23.0, help="tip speed for the letters, mm/s")
-    p.add_argument("--controller", choices=("jacobian", "policy"), default="jacobian")
+    p.add_argument("--controller", choices=("jacobian", "policy"), default="jacobian", help="which controller")
     p.add_argument("--mode", choices=("feedforward", "feedback", "hybrid"), default="hybrid", help="Jacobian variant")
-    p.add_argument("--gain", type=float, default=None, help="Jacobian gain K, 1/s (default: the sweep's best)")
-    p.add_argument("--damping", type=float, default=None, help="Jacobian relative damping (default: the sweep's best)")
-    p.add_argument("--sweep", default="figures/jacobian_sweep.json", help="the sweep the defaults come from")
-    p.add_argument("--policy", default="data_sample/policy_augmented.pt",
-                   help="policy checkpoint (.pt) for --controller policy (default: the shipped augmented one)")
-    p.add_argument("--surrogate", default="data_sample/surrogate_tiny.pt", help="surrogate used as state estimator")
+    p.add_argument("--gain", type=float, default=None, help="Jacobian gain K, 1/s (None: the sweep's best)")
+    p.add_argument("--damping", type=float, default=None, help="Jacobian relative damping (None: the sweep's best)")
+    p.add_argument("--sweep", default=sweep_file, help="the sweep the Jacobian's defaults come from")
+    p.add_argument("--policy", default=_repo(config.SHIPPED["augmented"][0]),
+                   help="policy checkpoint (.pt) for --controller policy")
+    p.add_argument("--surrogate", default=_repo(config.SURROGATE), help="surrogate used as state estimator")
     p.add_argument("--out", help="save the noise-free tip path (T x 3, mm) to this .npy (one reference only)")
     p.set_defaults(run=_track)
 
-    p = sub.add_parser("info", help="describe a dataset file")
-    p.add_argument("path")
+    p = sub.add_parser("info", formatter_class=fmt, help="describe a dataset file")
+    p.add_argument("path", help="dataset file (.npz)")
     p.set_defaults(run=_info)
 
     argv = sys.argv[1:] if argv is None else list(argv)

@@ -39,7 +39,6 @@ ARRAY_SPECS = {  # name: (trailing shape, dtype)
     "session": ((), np.int32),
     "step": ((), np.int32),
 }
-DEFAULT_PATH = Path("data_sample") / "tdcr_sample.npz"  # the shipped tiny dataset (`tdcr-lite make-data`)
 UNITS = {
     "obs": "l: mm, v: mm/s, position: mm, rotation vector: rad",
     "action": "mm/s (commanded motor velocities)",

@@ -14,10 +14,6 @@ Batched: `track_many` runs one controller on several references as one batch of 
 for all of them); each run gets exactly the physics, noise and latency it gets alone (`track`, the batch of one).
 In float64 the two agree to rounding (1e-13 mm); a float32 policy's matrix products round differently in a batch
 than in a batch of one, which moves its errors by up to about 1e-3 mm.
-
-Self-excited oscillation (`setpoint_hold`): after a step of the setpoint (`trajectories.setpoint_step`) the
-reference stands still; over the last tail_s seconds, the tip's peak-to-peak excursion (largest over x, y, z, mm)
-and its rms speed (mm/s) measure how much the controller keeps it moving by itself.
 """
 from __future__ import annotations
 
@@ -32,8 +28,6 @@ from .robot import POSE_SLICE, RobotParams, SyntheticTDCR
 from .trajectories import Reference
 
 EVAL_SEED = 2000  # the evaluation sessions' seed: physics never seen in the dataset (seed 0)
-HOLD_TAIL_S = 4.0  # s: the end of a setpoint hold that is measured, well after the step has settled
-HOLD_SETTLE_S = 5.0  # s: settle on the first setpoint before the run, longer than for a letter so the step starts at rest
 
 
 @dataclass
@@ -219,85 +213,7 @@ def summarise(results: list) -> dict:
     return out
 
 
-TUNING = ("figure8", 38.0)  # the tuning trajectory of the baseline: not one of the test letters
-
-
-def sweep_jacobian(gains=(1.0, 2.0, 3.0, 5.0, 10.0, 20.0), dampings=(0.1, 0.3), modes=("feedback", "hybrid"),
-                   params: RobotParams = RobotParams(), ik_model: str = "nominal") -> dict:
-    """The documented gain and damping sweep of the Jacobian baseline on the tuning trajectory (its orientation
-    from the IK of ik_model, see trajectories).
-
-    Returns {'rows': [{mode, gain_per_s, damping, position_mm, orientation_deg, smoothness_mm_s}],
-    'best': {mode: the row with the lowest position error}} (feedforward-only has no gain: one row)."""
-    from .jacobian import JacobianConfig, JacobianController
-    from .trajectories import letter
-
-    ref = letter(*TUNING, params, ik_model)
-    configs = [JacobianConfig(mode=mode, gain_per_s=gain, damping=damping) for mode in ("feedforward",) + tuple(modes)
-               for gain in ((0.0,) if mode == "feedforward" else gains) for damping in dampings]
-    runs = track_many(JacobianController(configs, params), [ref] * len(configs), params)  # the sweep in one batch
-    rows = [{"mode": c.mode, "gain_per_s": c.gain_per_s, "damping": c.damping, "position_mm": r.position_mm,
-             "orientation_deg": r.orientation_deg, "smoothness_mm_s": r.smoothness_mm_s} for c, r in zip(configs, runs)]
-    best = {m: min((r for r in rows if r["mode"] == m), key=lambda r: r["position_mm"]) for m in ("feedforward",) + tuple(modes)}
-    return {"rows": rows, "best": best, "tuning": {"trajectory": TUNING[0], "speed_mm_s": TUNING[1]}}
-
-
 def evaluate_all(controller, references: list, params: RobotParams = RobotParams()) -> tuple[list, dict]:
     """Track every reference (e.g. the 15 trajectory-speed pairs of Table I); results and their summary."""
     results = track_many(controller, references, params)
     return results, summarise(results)
-
-
-HOLD_TRACES = ("time_s", "tip_mm")  # the per-step arrays of a setpoint_hold result; the rest are its numbers
-
-
-def setpoint_holds(controller, reference: Reference, runs: int = 1, params: RobotParams = RobotParams(),
-                   tail_s: float = HOLD_TAIL_S, settle_s: float = HOLD_SETTLE_S, session_id=0,
-                   seed=EVAL_SEED) -> list:
-    """`setpoint_hold` for `runs` copies of the reference in one batch (`track_many`): one result per run, e.g.
-    for a JacobianController holding one configuration per run, or one session id per run."""
-    n_tail = int(round(tail_s / params.dt_s))
-    target = np.asarray(reference.poses[1:, :3])
-    if n_tail < 2 or n_tail >= len(target) or np.ptp(target[-n_tail:], axis=0).max() > 0:
-        raise ValueError(f"setpoint_hold: the reference {reference.name!r} must stand still over the last "
-                         f"tail_s = {tail_s} s of its {len(target) * params.dt_s:.1f} s")
-    out = []
-    for r in track_many(controller, [reference] * runs, params, session_id, seed, settle_s):
-        tail = r.tip_mm[-n_tail:]
-        speed = np.linalg.norm(np.diff(tail, axis=0), axis=1) / params.dt_s
-        out.append({"tail_peak_to_peak_mm": float(np.ptp(tail, axis=0).max()),
-                    "tail_speed_rms_mm_s": float(np.sqrt(np.mean(speed ** 2))),
-                    "tail_error_mm": float(np.linalg.norm(tail - target[-n_tail:], axis=1).mean()),
-                    "orientation_deg": r.orientation_deg,
-                    "time_s": np.arange(1, len(r.tip_mm) + 1) * params.dt_s, "tip_mm": r.tip_mm})
-    return out
-
-
-def setpoint_hold(controller, reference: Reference, params: RobotParams = RobotParams(), tail_s: float = HOLD_TAIL_S,
-                  settle_s: float = HOLD_SETTLE_S, session_id: int = 0, seed: int = EVAL_SEED) -> dict:
-    """Track a setpoint step (`trajectories.setpoint_step`) on the robot after settle_s (s) on its first point;
-    measure the last tail_s seconds, where the reference stands still. Returns {'tail_peak_to_peak_mm',
-    'tail_speed_rms_mm_s', 'tail_error_mm' (mean distance to the setpoint, mm), 'orientation_deg' (whole run),
-    'time_s' (T,), 'tip_mm' (T, 3)}."""
-    return setpoint_holds(controller, reference, 1, params, tail_s, settle_s, session_id, seed)[0]
-
-
-def oscillation_sweep(gains=(2.0, 5.0, 10.0, 20.0), modes=(("feedback", 0.3), ("hybrid", 0.1)),
-                      params: RobotParams = RobotParams(), reference: Reference | None = None,
-                      session_id: int = 0) -> list:
-    """The Jacobian baseline holding a setpoint step at rising gains: one `setpoint_hold` result per (mode,
-    damping) in modes and gain (1/s) in gains, on evaluation session session_id, with 'mode', 'damping' and
-    'gain_per_s' added (`hold_numbers` drops its traces). All runs in one batch."""
-    from .jacobian import JacobianConfig, JacobianController
-    from .trajectories import setpoint_step
-
-    reference = setpoint_step(params=params) if reference is None else reference
-    configs = [JacobianConfig(mode=mode, gain_per_s=gain, damping=damping) for mode, damping in modes for gain in gains]
-    holds = setpoint_holds(JacobianController(configs, params), reference, len(configs), params,
-                           session_id=session_id)
-    return [{"mode": c.mode, "damping": c.damping, "gain_per_s": c.gain_per_s, **h} for c, h in zip(configs, holds)]
-
-
-def hold_numbers(hold: dict) -> dict:
-    """A setpoint_hold result (or oscillation_sweep row) without its per-step traces: what is stored in JSON."""
-    return {k: v for k, v in hold.items() if k not in HOLD_TRACES}

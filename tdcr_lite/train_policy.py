@@ -31,25 +31,28 @@ FORMAT_VERSION = 1
 
 @dataclass(frozen=True)
 class PolicyTrainConfig:
-    iterations: int = 600
-    batch_size: int = 32
-    warmup_steps: int = 50  # N_i
-    horizon_steps: int = 100  # N_p (the paper: 250)
+    """How a policy is trained. Defaults are the paper's values where it gives them (N_p, the augmentation) and the
+    authors' code's otherwise (the eq. (9) weights); the shipped configuration is `tdcr_lite.paper.config`."""
+
+    iterations: int = 600  # Adam steps (a CPU budget; the paper trains far longer)
+    batch_size: int = 32  # windows per step (a CPU budget; the authors: 256)
+    warmup_steps: int = 50  # N_i, real steps that warm up the surrogate state
+    horizon_steps: int = 250  # N_p, the paper's rollout horizon, steps
     augment: bool = True  # section III on, or the dataset's own path as reference
-    augmentation: AugmentationConfig = field(default_factory=AugmentationConfig)
-    lr: float = 1e-3
-    lr_final: float = 1e-4
-    weight_decay: float = 0.0
-    grad_clip: float = 1.0
-    val_every: int = 100
-    val_windows: int = 64
-    checkpoint_every: int = 100
-    seed: int = 0
-    split_seed: int = 0
-    position_weight: float = 0.001 / 3  # eq. (9), 1/mm^2
-    rotation_weight: float = 40.0 / 3  # eq. (9), 1/rad^2
-    action_weight: float = 10.0 / 9  # alpha, 1/(mm/s)^2: the authors' (shipped: policy_report.SHIPPED_ACTION_WEIGHT)
-    discount: float = 1.0  # lambda
+    augmentation: AugmentationConfig = field(default_factory=AugmentationConfig)  # section III, the paper's values
+    lr: float = 1e-3  # Adam's learning rate at the start
+    lr_final: float = 1e-4  # cosine decay to this learning rate
+    weight_decay: float = 0.0  # Adam's weight decay
+    grad_clip: float = 1.0  # gradient norm clip
+    val_every: int = 100  # iterations between validations (the best one is kept)
+    val_windows: int = 64  # held-out windows per validation
+    checkpoint_every: int = 100  # iterations between resumable training states
+    seed: int = 0  # seeds the initial weights, the windows and the augmentation
+    split_seed: int = 0  # seed of data.split_sessions
+    position_weight: float = 0.001 / 3  # eq. (9), 1/mm^2: the authors' 0.001 x MSE over 3 numbers
+    rotation_weight: float = 40.0 / 3  # eq. (9), 1/rad^2: the authors' 40 x MSE over 3 numbers
+    action_weight: float = 10.0 / 9  # alpha of eq. (9), 1/(mm/s)^2: the authors' 10 x MSE over 9 numbers
+    discount: float = 1.0  # lambda of eq. (7)
     motion_weight: float = 0.0  # beta, 1/(mm/s)^2: beta |a|^2, not in the paper (bptt.CostWeights.motion)
 
     def weights(self) -> bptt.CostWeights:

@@ -193,7 +193,7 @@ def setpoint_step(step_mm=(15.0, 0.0, 0.0), step_at_s: float = 1.0, duration_s: 
     """A setpoint-regulation reference (T, 6): hold the first pose of letter `start`, then at step_at_s (s) move
     the target position by step_mm (3,) mm (world frame) and hold it until duration_s (s). Both orientations come
     from the same regularised IK as the letters, so the step is reachable. The reference stands still after the
-    step: a controller that keeps the tip moving there oscillates by itself (`evaluation.setpoint_hold`).
+    step: a controller that keeps the tip moving there oscillates by itself (`paper.setpoint.setpoint_hold`).
     speed_mm_s is reported as 0."""
     step_mm = np.asarray(step_mm, dtype=np.float64)
     if step_mm.shape != (3,) or not np.isfinite(step_mm).all():

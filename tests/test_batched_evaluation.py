@@ -5,7 +5,8 @@ import torch
 from tdcr_lite import trajectories
 from tdcr_lite.evaluation import track, track_many, track_many_on_surrogate, track_on_surrogate
 from tdcr_lite.jacobian import JacobianConfig, JacobianController
-from tdcr_lite.policy_report import SHIPPED, shipped_surrogate
+from tdcr_lite.paper.config import SHIPPED
+from tdcr_lite.paper.training import shipped_surrogate
 from tdcr_lite.train_policy import PolicyController, load_policy
 
 SETTLE_S = 0.4  # s: short runs; the protocol is the same as Table I's

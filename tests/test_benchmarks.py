@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 import torch
 
-from tdcr_lite import policy_report, trajectories
+from tdcr_lite import trajectories
+from tdcr_lite.paper import config
 from tdcr_lite.kinematics import forward_kinematics
 from tdcr_lite.robot import RobotParams
 
@@ -32,7 +33,7 @@ def test_every_benchmark_loads_and_parses_its_command_line(script, capsys):
 
 def test_policy_seeds_reuses_the_shipped_checkpoint_and_only_changes_the_seed(tmp_path):
     seeds = _load("policy_seeds")
-    shipped_path, _, shipped_cfg = policy_report.SHIPPED["augmented"]
+    shipped_path, _, shipped_cfg = config.SHIPPED["augmented"]
     path, _, cfg = seeds.checkpoint_for("augmented", shipped_cfg.seed, tmp_path)
     assert str(path) == shipped_path and cfg == shipped_cfg
     path, _, cfg = seeds.checkpoint_for("augmented", shipped_cfg.seed + 1, tmp_path)

@@ -5,6 +5,7 @@ import pytest
 import torch
 
 from tdcr_lite import bptt, data, surrogate
+from tdcr_lite.course import gradients
 from tdcr_lite.actions import constrain_action
 from tdcr_lite.collect import CollectionConfig, collect
 from tdcr_lite.policy import Policy, PolicyConfig
@@ -29,14 +30,14 @@ def setup64(tiny):
 
 def test_autograd_matches_central_finite_differences(setup64):
     sur, pol, win = setup64
-    errors = bptt.finite_difference_errors(pol, sur, win, 6, directions=4)
+    errors = gradients.finite_difference_errors(pol, sur, win, 6, directions=4)
     assert len(errors) == 4 and max(errors) <= 1e-5
 
 
 def test_explicit_sum_over_paths_matches_autograd(setup64):
     sur, pol, win = setup64
-    g = bptt.policy_gradient(pol, sur, win, 6)
-    ex = bptt.explicit_gradient(pol, sur, win, 6)
+    g = gradients.policy_gradient(pol, sur, win, 6)
+    ex = gradients.explicit_gradient(pol, sur, win, 6)
     assert (ex["gradient"] - g).norm() <= 1e-8 * g.norm()
     assert torch.allclose(ex["by_lag"].sum(0), ex["gradient"], atol=1e-12)
     assert torch.all(ex["terms"].triu(1) == 0)  # no path from an action to an earlier error
@@ -45,9 +46,9 @@ def test_explicit_sum_over_paths_matches_autograd(setup64):
 def test_explicit_gradient_with_discount(setup64):
     sur, pol, win = setup64
     w = bptt.CostWeights(discount=0.8)
-    g = bptt.policy_gradient(pol, sur, win, 6, w)
-    assert (bptt.explicit_gradient(pol, sur, win, 6, w)["gradient"] - g).norm() <= 1e-8 * g.norm()
-    assert not torch.allclose(g, bptt.policy_gradient(pol, sur, win, 6))
+    g = gradients.policy_gradient(pol, sur, win, 6, w)
+    assert (gradients.explicit_gradient(pol, sur, win, 6, w)["gradient"] - g).norm() <= 1e-8 * g.norm()
+    assert not torch.allclose(g, gradients.policy_gradient(pol, sur, win, 6))
 
 
 def test_motion_penalty_adds_beta_a_squared_and_explicit_gradient_agrees(setup64):
@@ -56,9 +57,9 @@ def test_motion_penalty_adds_beta_a_squared_and_explicit_gradient_agrees(setup64
     r0, r1 = bptt.rollout(pol, sur, win, 6), bptt.rollout(pol, sur, win, 6, w)
     a = torch.stack(r1.actions, 1)  # (B, N_p, 9): the same actions (the cost does not change the policy)
     assert torch.allclose(r1.costs - r0.costs, 1e-3 * (a ** 2).sum(-1), atol=1e-10)
-    g = bptt.policy_gradient(pol, sur, win, 6, w)
-    assert (bptt.explicit_gradient(pol, sur, win, 6, w)["gradient"] - g).norm() <= 1e-8 * g.norm()
-    assert not torch.allclose(g, bptt.policy_gradient(pol, sur, win, 6))
+    g = gradients.policy_gradient(pol, sur, win, 6, w)
+    assert (gradients.explicit_gradient(pol, sur, win, 6, w)["gradient"] - g).norm() <= 1e-8 * g.norm()
+    assert not torch.allclose(g, gradients.policy_gradient(pol, sur, win, 6))
     with pytest.raises(ValueError, match="needs the action"):
         bptt.step_cost(r1.predictions[:, 0], win.references[:, 0], a[:, 0], w)
 
@@ -86,13 +87,13 @@ def test_score_function_variance_at_least_10x_the_analytic_one():
     pol = Policy(PolicyConfig(hidden=32, layers=2, lookahead=10, state_dim=128), data.normalization(ds, split["train"]))
     windows = [bptt.sample_windows(ds, split["train"], 8, 20, 30, 10, seed=k, reference_offset_mm=[5, 0, 0])
                for k in range(12)]
-    res = bptt.compare_estimators(pol, sur, windows, 30, noise_std=0.5)
+    res = gradients.compare_estimators(pol, sur, windows, 30, noise_std=0.5)
     assert res["ratio"] >= 10.0, res["ratio"]
 
 
 def test_lag_profile_and_bad_input(setup64):
     sur, pol, win = setup64
-    profile = bptt.action_lag_profile(pol, sur, win, 6)
+    profile = gradients.action_lag_profile(pol, sur, win, 6)
     assert profile.shape == (6,) and torch.isfinite(profile).all() and profile[0] > 0
     short = dataclasses.replace(win, references=win.references[:, :4])
     with pytest.raises(ValueError, match="need 8 steps"):

@@ -7,7 +7,10 @@ import pytest
 
 from tdcr_lite import data
 from tdcr_lite.collect import CollectionConfig, collect
-from tdcr_lite.reproduce import DATA_TOLERANCE, DEFAULT_DATA, check_shipped_dataset
+from tdcr_lite.paper import config
+from tdcr_lite.paper.reproduce import DATA_TOLERANCE, check_shipped_dataset
+
+DEFAULT_DATA = config.path(config.DATASET)
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLE = ROOT / DEFAULT_DATA

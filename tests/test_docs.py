@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from tdcr_lite import policy_report
+from tdcr_lite.paper import table1
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
@@ -64,7 +64,7 @@ def test_readme_table1_is_the_stored_table():
     stored = json.loads((ROOT / "figures" / "table1.json").read_text())["rows"]
     readme = _readme_table1()
     checked = 0
-    for name, label in policy_report.ROW_LABELS.items():
+    for name, label in table1.ROW_LABELS.items():
         row = next((v for k, v in readme.items() if k.startswith(label.rstrip(")"))), None)
         assert row is not None, f"README.md: no Table I row for {label!r}"
         for (pos, ori), column in zip(row, ("23.0", "38.0", "58.0", "average")):
@@ -72,4 +72,4 @@ def test_readme_table1_is_the_stored_table():
             assert pos == round(want["position_mm"], 2), (label, column, pos, want["position_mm"])
             assert ori == round(want["orientation_deg"], 1), (label, column, ori, want["orientation_deg"])
             checked += 1
-    assert checked == 4 * len(policy_report.ROW_LABELS)
+    assert checked == 4 * len(table1.ROW_LABELS)

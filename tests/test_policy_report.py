@@ -7,7 +7,8 @@ matplotlib.use("Agg")
 import numpy as np
 import pytest
 
-from tdcr_lite import policy_report, trajectories
+from tdcr_lite import trajectories
+from tdcr_lite.paper import config, table1, tuning
 from tdcr_lite.augmentation import AugmentationConfig
 from tdcr_lite.evaluation import TrackingResult, summarise
 
@@ -18,7 +19,7 @@ def _run(name, speed, pos, rot, steps=10):
 
 
 def _evaluated(errors):
-    """errors: {controller: (pos at each speed, rot)} -> the shape `policy_report.evaluate` returns."""
+    """errors: {controller: (pos at each speed, rot)} -> the shape `table1.evaluate` returns."""
     out = {}
     for name, (pos, rot) in errors.items():
         results = [_run(letter, v, p, rot) for v, p in zip(trajectories.SPEEDS_MM_S, pos) for letter in ("O", "line")]
@@ -34,7 +35,7 @@ def evaluated():
 
 
 def test_table_ratios_and_checks(evaluated):
-    tab = policy_report.table(evaluated)
+    tab = table1.table(evaluated)
     c23, c38, c58 = (tab["checks"][str(v)] for v in trajectories.SPEEDS_MM_S)
     assert c23["best_jacobian"] == "jacobian_hybrid" and c23["position_ratio_to_best_jacobian"] == pytest.approx(0.25)
     assert c38["best_jacobian"] == "jacobian_feedback" and c38["position_ratio_to_best_jacobian"] == pytest.approx(0.5)
@@ -47,9 +48,9 @@ def test_table_ratios_and_checks(evaluated):
 
 
 def test_markdown_has_every_row_and_the_paper(evaluated):
-    md = policy_report.markdown(policy_report.table(evaluated))
+    md = table1.markdown(table1.table(evaluated))
     for name in evaluated:
-        assert policy_report.ROW_LABELS[name] in md
+        assert table1.ROW_LABELS[name] in md
     assert "24.46" in md and "14.25" in md  # the paper's hybrid Jacobian and augmented rows
     assert "| 0.25 (jacobian_hybrid) |" in md
 
@@ -57,14 +58,14 @@ def test_markdown_has_every_row_and_the_paper(evaluated):
 def test_fig2_draws_each_test_trajectory_at_one_speed(evaluated):
     refs = [trajectories.Reference(n, 38.0, np.zeros((5, 6)) + [*trajectories.drawing_plane()[0], 0, 0, 0],
                                    np.zeros((5, 6))) for n in ("O", "line")]
-    fig = policy_report.fig2(evaluated, refs)
+    fig = table1.fig2(evaluated, refs)
     assert len(fig.axes) == 2 and [a.get_title() for a in fig.axes] == ["O at 38 mm/s", "line at 38 mm/s"]
     assert len(fig.axes[0].lines) == 3  # reference, augmented policy, hybrid Jacobian
 
 
 def test_plane_coordinates_of_the_drawing_axes():
     origin, u, w = trajectories.drawing_plane()
-    xy = policy_report.plane_coordinates(np.stack([origin, origin + 3 * u, origin - 2 * w]))
+    xy = table1.plane_coordinates(np.stack([origin, origin + 3 * u, origin - 2 * w]))
     assert np.allclose(xy, [[0, 0], [3, 0], [0, -2]])
 
 
@@ -80,7 +81,7 @@ def test_tune_trains_each_candidate_measures_it_and_keeps_the_lowest(tmp_path):
                              val_windows=4, checkpoint_every=1)
     candidates = {w: (tmp_path / f"p{w}.pt", PolicyConfig(lookahead=5), dataclasses.replace(base, action_weight=w))
                   for w in (1.0, 0.1)}
-    report = policy_report._tune("action_weight", candidates, 0.1, "t.json", policy_report.data.DEFAULT_PATH,
+    report = tuning._tune("action_weight", candidates, 0.1, "t.json", config.path(config.DATASET),
                                  tmp_path, progress=False, log=lambda *a: None)
     rows = report["rows"]
     assert [r["action_weight"] for r in rows] == [1.0, 0.1]
@@ -89,7 +90,7 @@ def test_tune_trains_each_candidate_measures_it_and_keeps_the_lowest(tmp_path):
     best = min(rows, key=lambda r: r["average"]["position_mm"])
     assert report["best_action_weight"] == best["action_weight"]
     assert json.loads((tmp_path / "t.json").read_text())["rows"] == json.loads(json.dumps(rows))
-    again = policy_report._tune("action_weight", candidates, 0.1, "t.json", policy_report.data.DEFAULT_PATH,
+    again = tuning._tune("action_weight", candidates, 0.1, "t.json", config.path(config.DATASET),
                                 tmp_path, progress=False, log=lambda *a: None)
     assert again["rows"] == rows
 
@@ -97,7 +98,7 @@ def test_tune_trains_each_candidate_measures_it_and_keeps_the_lowest(tmp_path):
 def _tuning_candidates(monkeypatch, tune) -> dict:
     """{value: (checkpoint, policy config, training config)} that a tuning function would train."""
     seen = {}
-    monkeypatch.setattr(policy_report, "_tune", lambda field, configs, *a, **k: seen.update(configs))
+    monkeypatch.setattr(tuning, "_tune", lambda field, configs, *a, **k: seen.update(configs))
     tune()
     return seen
 
@@ -113,58 +114,58 @@ def _chained_tuning(monkeypatch, earlier, later, chosen, reused, values) -> tupl
 
 
 def test_horizon_tuning_reuses_the_alpha_run_of_the_same_configuration(monkeypatch):
-    alphas = _tuning_candidates(monkeypatch, policy_report.tune_action_weight)
-    horizons = _tuning_candidates(monkeypatch, policy_report.tune_horizon)
-    alpha = policy_report.SHIPPED_ACTION_WEIGHT
-    path, _, cfg = horizons[policy_report.ALPHA_TUNING_HORIZON]
+    alphas = _tuning_candidates(monkeypatch, tuning.tune_action_weight)
+    horizons = _tuning_candidates(monkeypatch, tuning.tune_horizon)
+    alpha = tuning.SHIPPED_AUGMENTED.action_weight
+    path, _, cfg = horizons[tuning.ALPHA_TUNING_HORIZON]
     assert path.name == f"policy_alpha_{alpha:.5f}.pt" and (path, cfg) == (alphas[alpha][0], alphas[alpha][2])
-    assert set(horizons) == set(policy_report.HORIZONS)
+    assert set(horizons) == set(tuning.HORIZONS)
     for n, (_, _, c) in horizons.items():  # chosen before the orientation amplitude: the paper's augmentation
         assert c.horizon_steps == n and c.augmentation == AugmentationConfig()
 
 
 def test_orientation_tuning_reuses_the_horizon_run_and_varies_only_the_orientation_amplitudes(monkeypatch):
     paper = AugmentationConfig().bias_rad
-    shipped_n = policy_report.SHIPPED_HORIZON
-    _, amplitudes = _chained_tuning(monkeypatch, policy_report.tune_horizon, policy_report.tune_orientation_amplitude,
-                                    shipped_n, paper, policy_report.ORIENTATION_AMPLITUDES_RAD)
+    shipped_n = tuning.SHIPPED_AUGMENTED.horizon_steps
+    _, amplitudes = _chained_tuning(monkeypatch, tuning.tune_horizon, tuning.tune_orientation_amplitude,
+                                    shipped_n, paper, tuning.ORIENTATION_AMPLITUDES_RAD)
     for a, (path, _, cfg) in amplitudes.items():
         aug = cfg.augmentation
         assert (aug.bias_rad, aug.sine_amplitude_rad, aug.step_rad) == (a, a, a)
         as_paper = dataclasses.replace(aug, bias_rad=paper, sine_amplitude_rad=paper, step_rad=paper)
         assert as_paper == AugmentationConfig()
-        assert cfg.horizon_steps == shipped_n and cfg.action_weight == policy_report.SHIPPED_ACTION_WEIGHT
-    shipped = policy_report.SHIPPED["augmented"][2]  # the mask was chosen after the amplitudes
-    shipped_before_mask = policy_report.with_mask_probability(shipped, AugmentationConfig().mask_probability)
-    assert shipped_before_mask == amplitudes[policy_report.SHIPPED_ORIENTATION_AMPLITUDE_RAD][2]
+        assert cfg.horizon_steps == shipped_n and cfg.action_weight == tuning.SHIPPED_AUGMENTED.action_weight
+    shipped = config.SHIPPED["augmented"][2]  # the mask was chosen after the amplitudes
+    shipped_before_mask = tuning.with_mask_probability(shipped, AugmentationConfig().mask_probability)
+    assert shipped_before_mask == amplitudes[tuning.SHIPPED_AUGMENTED.augmentation.bias_rad][2]
 
 
 def test_position_scale_tuning_reuses_the_chosen_orientation_run_and_scales_only_position(monkeypatch):
-    chosen, scales = _chained_tuning(monkeypatch, policy_report.tune_orientation_amplitude,
-                                     policy_report.tune_position_scale, policy_report.SHIPPED_ORIENTATION_AMPLITUDE_RAD,
-                                     1.0, policy_report.POSITION_SCALES)
+    chosen, scales = _chained_tuning(monkeypatch, tuning.tune_orientation_amplitude,
+                                     tuning.tune_position_scale, tuning.SHIPPED_AUGMENTED.augmentation.bias_rad,
+                                     1.0, tuning.POSITION_SCALES)
     paper = AugmentationConfig()
     for s, (_, _, cfg) in scales.items():
         aug = cfg.augmentation
         assert (aug.bias_mm, aug.sine_amplitude_mm, aug.step_mm) == pytest.approx(
             (s * paper.bias_mm, s * paper.sine_amplitude_mm, s * paper.step_mm))
-        assert aug.bias_rad == policy_report.SHIPPED_ORIENTATION_AMPLITUDE_RAD
+        assert aug.bias_rad == tuning.SHIPPED_AUGMENTED.augmentation.bias_rad
         assert dataclasses.replace(cfg, augmentation=chosen[2].augmentation) == chosen[2]
-    shipped = policy_report.SHIPPED["augmented"][2]
-    before_mask = policy_report.with_mask_probability(shipped, paper.mask_probability)
-    assert before_mask == scales[policy_report.SHIPPED_POSITION_SCALE][2]
+    shipped = config.SHIPPED["augmented"][2]
+    before_mask = tuning.with_mask_probability(shipped, paper.mask_probability)
+    assert before_mask == scales[tuning.SHIPPED_POSITION_SCALE][2]
 
 
 def test_mask_tuning_reuses_the_chosen_amplitude_run_and_varies_only_the_mask(monkeypatch):
     paper = AugmentationConfig().mask_probability
-    chosen, masks = _chained_tuning(monkeypatch, policy_report.tune_position_scale,
-                                    policy_report.tune_mask_probability, policy_report.SHIPPED_POSITION_SCALE,
-                                    paper, policy_report.MASK_PROBABILITIES)
+    chosen, masks = _chained_tuning(monkeypatch, tuning.tune_position_scale,
+                                    tuning.tune_mask_probability, tuning.SHIPPED_POSITION_SCALE,
+                                    paper, tuning.MASK_PROBABILITIES)
     for p, (_, _, cfg) in masks.items():
         assert cfg.augmentation.mask_probability == p
         assert dataclasses.replace(cfg.augmentation, mask_probability=paper) == chosen[2].augmentation
         assert dataclasses.replace(cfg, augmentation=chosen[2].augmentation) == chosen[2]
-    assert policy_report.SHIPPED["augmented"][2] == masks[policy_report.SHIPPED_MASK_PROBABILITY][2]
+    assert config.SHIPPED["augmented"][2] == masks[tuning.SHIPPED_AUGMENTED.augmentation.mask_probability][2]
 
 
 def test_tuning_lines_give_each_candidate_its_value_and_errors():
@@ -172,6 +173,6 @@ def test_tuning_lines_give_each_candidate_its_value_and_errors():
                          "average": {"position_mm": mm + 1, "orientation_deg": 1.5}}
     report = {"rows": [row(0.0, 30.0), row(1e-3, 10.0)], "best_motion_weight": 1e-3, "shipped_motion_weight": 1e-3,
               "speeds_mm_s": [23.0, 58.0]}
-    lines = policy_report.tuning_lines(report)
+    lines = tuning.tuning_lines(report)
     assert len(lines) == 2 and lines[1].startswith("motion_weight   0.001: figure eight  11.00 mm,  1.50 deg")
     assert lines[0].endswith("(23 / 58 mm/s: 30.0 / 32.0)")

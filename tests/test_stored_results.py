@@ -4,7 +4,8 @@ from pathlib import Path
 
 import pytest
 
-from tdcr_lite import policy_report, surrogate, sweeps, trajectories
+from tdcr_lite import surrogate, trajectories
+from tdcr_lite.paper import config, sweeps
 from tdcr_lite.augmentation import AugmentationConfig
 from tdcr_lite.evaluation import track, track_on_surrogate
 from tdcr_lite.jacobian import JacobianConfig, JacobianController
@@ -27,7 +28,7 @@ def test_table1_runs_regenerate(model):
     table = json.loads((FIG / "table1.json").read_text())
     ref = trajectories.letter("line", 58.0)
     best = table["jacobian_sweep_best"]["hybrid"]
-    runs = {"augmented": load_controller(ROOT / policy_report.SHIPPED["augmented"][0], model),
+    runs = {"augmented": load_controller(ROOT / config.SHIPPED["augmented"][0], model),
             "jacobian_hybrid": JacobianController(JacobianConfig("hybrid", best["gain_per_s"], best["damping"]))}
     for name, ctrl in runs.items():
         again = track(ctrl, ref)
@@ -39,7 +40,7 @@ def test_table1_runs_regenerate(model):
 def test_sweep_point_and_fit_regenerate(model):
     sweep = json.loads((FIG / "sweeps.json").read_text())
     name = "augmented"
-    ctrl = load_controller(ROOT / policy_report.SHIPPED[name][0], model)
+    ctrl = load_controller(ROOT / config.SHIPPED[name][0], model)
     k = sweep["evaluated"][name]["trajectories"].index("line@38")
     ref = trajectories.letter("line", 38.0)
     assert track(ctrl, ref).position_mm == pytest.approx(sweep["evaluated"][name]["robot_mm"][k], abs=0.01)
@@ -60,15 +61,15 @@ def test_results_json_agrees_with_the_tables():
 
 
 @pytest.mark.parametrize("report, field, shipped", [
-    ("action_weight_tuning.json", "action_weight", lambda: policy_report.SHIPPED["augmented"][2].action_weight),
-    ("horizon_tuning.json", "horizon_steps", lambda: policy_report.SHIPPED["augmented"][2].horizon_steps),
-    ("motion_weight_tuning.json", "motion_weight", lambda: policy_report.SHIPPED["position_only"][2].motion_weight),
+    ("action_weight_tuning.json", "action_weight", lambda: config.SHIPPED["augmented"][2].action_weight),
+    ("horizon_tuning.json", "horizon_steps", lambda: config.SHIPPED["augmented"][2].horizon_steps),
+    ("motion_weight_tuning.json", "motion_weight", lambda: config.SHIPPED["position_only"][2].motion_weight),
     ("orientation_amplitude_tuning.json", "orientation_amplitude_rad",
-     lambda: policy_report.SHIPPED["augmented"][2].augmentation.bias_rad),
+     lambda: config.SHIPPED["augmented"][2].augmentation.bias_rad),
     ("position_scale_tuning.json", "position_scale",
-     lambda: policy_report.SHIPPED["augmented"][2].augmentation.bias_mm / AugmentationConfig().bias_mm),
+     lambda: config.SHIPPED["augmented"][2].augmentation.bias_mm / AugmentationConfig().bias_mm),
     ("mask_probability_tuning.json", "mask_probability",
-     lambda: policy_report.SHIPPED["augmented"][2].augmentation.mask_probability),
+     lambda: config.SHIPPED["augmented"][2].augmentation.mask_probability),
 ])
 def test_shipped_configuration_is_what_the_documented_tuning_chose(report, field, shipped):
     stored = json.loads((FIG / report).read_text())
@@ -83,7 +84,8 @@ def test_code_version_names_the_commit_and_flags_changed_package_files(monkeypat
     import subprocess
     from types import SimpleNamespace
 
-    from tdcr_lite import __version__, reproduce
+    from tdcr_lite import __version__
+    from tdcr_lite.paper import reproduce
 
     def fake_run(cmd, **kwargs):
         return SimpleNamespace(stdout="abc1234\n" if "rev-parse" in cmd else status)
@@ -96,13 +98,13 @@ def test_code_version_names_the_commit_and_flags_changed_package_files(monkeypat
 
 def test_setpoint_hold_rows_regenerate(model):
     """figures/setpoint_hold.json: the oscillating Jacobian row and the augmented policy's row, repeated live."""
-    from tdcr_lite.evaluation import setpoint_hold
+    from tdcr_lite.paper.setpoint import setpoint_hold
 
     stored = json.loads((FIG / "setpoint_hold.json").read_text())
     reference = trajectories.setpoint_step()
     assert stored["reference"] == reference.name
     jac = next(r for r in stored["rows"] if r["mode"] == "feedback" and r["gain_per_s"] == 20.0)
-    runs = {"augmented": (load_controller(ROOT / policy_report.SHIPPED["augmented"][0], model),
+    runs = {"augmented": (load_controller(ROOT / config.SHIPPED["augmented"][0], model),
                           next(r for r in stored["rows"] if r["mode"] == "augmented")),
             "feedback K=20": (JacobianController(JacobianConfig("feedback", 20.0, jac["damping"])), jac)}
     for name, (ctrl, row) in runs.items():

@@ -150,7 +150,7 @@ def test_zero_order_hold_and_horizon_errors(tiny):
 
 
 def test_report_figures_and_tables_from_small_models(tiny, norm, tmp_path):
-    from tdcr_lite import surrogate_report
+    from tdcr_lite.paper import surrogate_report
 
     models = {"GRU surrogate (eq. 1)": Surrogate(SMALL, norm).eval(),
               "memoryless MLP": Surrogate(dataclasses.replace(SMALL, kind="mlp"), norm).eval(),

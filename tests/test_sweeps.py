@@ -5,7 +5,7 @@ matplotlib.use("Agg")
 import numpy as np
 import pytest
 
-from tdcr_lite import sweeps
+from tdcr_lite.paper import sweeps
 
 
 def _ev(pairs):

@@ -91,7 +91,7 @@ def test_feedback_reduces_the_error_on_the_robot(line38):
 
 
 def test_jacobian_sweep_picks_the_lowest_error_per_mode():
-    from tdcr_lite.evaluation import sweep_jacobian
+    from tdcr_lite.paper.tuning import sweep_jacobian
 
     result = sweep_jacobian(gains=(1.0, 5.0), dampings=(0.3,), modes=("hybrid",))
     hybrid = [r for r in result["rows"] if r["mode"] == "hybrid"]
@@ -138,7 +138,7 @@ def test_setpoint_step_holds_steps_and_stands_still():
 
 
 def test_setpoint_hold_refuses_a_moving_reference(line38):
-    from tdcr_lite.evaluation import setpoint_hold
+    from tdcr_lite.paper.setpoint import setpoint_hold
 
     with pytest.raises(ValueError, match="stand still"):
         setpoint_hold(JacobianController(), line38)
@@ -147,7 +147,7 @@ def test_setpoint_hold_refuses_a_moving_reference(line38):
 def test_jacobian_oscillates_by_itself_once_the_gain_is_raised():
     """robot-design.md, section 3: the baseline holds a setpoint at a low gain and keeps the tip moving at a high
     one, with the reference standing still (measured: K = 2 /s 3.6 mm / 1.4 mm/s, K = 20 /s 17.7 mm / 26.6 mm/s)."""
-    from tdcr_lite.evaluation import oscillation_sweep
+    from tdcr_lite.paper.setpoint import oscillation_sweep
 
     low, high = oscillation_sweep(gains=(2.0, 20.0), modes=(("feedback", 0.3),))
     assert low["tail_peak_to_peak_mm"] < 6.0 and low["tail_speed_rms_mm_s"] < 3.0

@@ -8,7 +8,7 @@ import torch  # noqa: E402
 
 from tdcr_lite import data  # noqa: E402
 from tdcr_lite.collect import CollectionConfig, collect  # noqa: E402
-from tdcr_lite.widgets import AugmentationExplorer, augmentation_distribution, augmentation_view, segment  # noqa: E402
+from tdcr_lite.course.widgets import AugmentationExplorer, augmentation_distribution, augmentation_view, segment  # noqa: E402
 
 
 @pytest.fixture(scope="module")

@@ -14,32 +14,30 @@ from pathlib import Path
 
 import numpy as np
 
-from . import data, trajectories
-from .evaluation import track_many, track_many_on_surrogate
-from .policy import PolicyConfig
-from .policy_report import SHIPPED, shipped_surrogate, train_configs
-from .train_policy import PolicyTrainConfig, load_controller
+from .. import trajectories
+from ..evaluation import track_many, track_many_on_surrogate
+from ..train_policy import load_controller
+from . import config
+from .config import N_P_VALUES, N_R_VALUES, SWEEP_ITERATIONS
+from .training import shipped_surrogate, train_configs
 
-SWEEP_DIR = Path("data_sample") / "sweeps"
-N_P_VALUES = (50, 100, 150, 200, 250)  # Fig. 5
-N_R_VALUES = (1, 10, 25, 50, 75)  # Fig. 4
-SWEEP_ITERATIONS = 300  # per sweep policy (the shipped policies: PolicyTrainConfig().iterations)
+SWEEP_DIR = Path(config.SWEEP_DIR)
 SWEEP_LETTERS = trajectories.LETTERS  # evaluated at one speed
 SWEEP_SPEED_MM_S = 38.0
-BASE_N_P = PolicyTrainConfig().horizon_steps  # N_p of the N_r sweep (100; the shipped policies may use more)
-BASE_N_R = PolicyConfig().lookahead
+BASE_N_P = config.SWEEP_BASE_HORIZON  # N_p of the N_r sweep (the shipped policies use more)
+BASE_N_R = config.POLICY.lookahead
 
 
 def sweep_configs() -> dict:
     """{name: (checkpoint path, PolicyConfig, PolicyTrainConfig)} for every sweep policy."""
     out = {}
-    base_t = replace(SHIPPED["augmented"][2], iterations=SWEEP_ITERATIONS, horizon_steps=BASE_N_P)
+    base_t = replace(config.SHIPPED["augmented"][2], iterations=SWEEP_ITERATIONS, horizon_steps=BASE_N_P)
     for n_p in N_P_VALUES:
-        out[f"np{n_p}"] = (SWEEP_DIR / f"policy_np{n_p}.pt", PolicyConfig(), replace(base_t, horizon_steps=n_p))
+        out[f"np{n_p}"] = (SWEEP_DIR / f"policy_np{n_p}.pt", config.POLICY, replace(base_t, horizon_steps=n_p))
     for n_r in N_R_VALUES:
         if n_r == BASE_N_R and f"np{BASE_N_P}" in out:
             continue  # the same configuration as the N_p sweep's base point
-        out[f"nr{n_r}"] = (SWEEP_DIR / f"policy_nr{n_r}.pt", PolicyConfig(lookahead=n_r), base_t)
+        out[f"nr{n_r}"] = (SWEEP_DIR / f"policy_nr{n_r}.pt", replace(config.POLICY, lookahead=n_r), base_t)
     return out
 
 
@@ -50,7 +48,7 @@ def point_name(axis: str, value: int) -> str:
     return f"{axis}{value}"
 
 
-def train_sweeps(data_path=data.DEFAULT_PATH, names=None, progress: bool = True, log=print) -> dict:
+def train_sweeps(data_path=None, names=None, progress: bool = True, log=print) -> dict:
     """Train (or resume) the sweep policies through the shipped surrogate; {name: seconds}."""
     configs = {n: c for n, c in sweep_configs().items() if names is None or n in names}
     histories = train_configs(configs, data_path, progress, log)
@@ -69,7 +67,7 @@ def evaluate_policies(paths: dict, references: list | None = None, log=print) ->
     out = {}
     for name, path in paths.items():
         t0 = time.perf_counter()
-        ctrl = load_controller(path, model)
+        ctrl = load_controller(config.path(path), model)
         robot = [r.position_mm for r in track_many(ctrl, references)]
         model_err = [r.position_mm for r in track_many_on_surrogate(ctrl, references, model)]
         out[name] = {"trajectories": [f"{r.name}@{r.speed_mm_s:g}" for r in references], "robot_mm": robot,
@@ -133,15 +131,15 @@ def fig_curve(points: dict, xlabel: str, title: str):
     return fig
 
 
-def stage(out_dir="figures", shipped: dict | None = None, log=print) -> dict:
+def stage(out_dir=None, shipped: dict | None = None, log=print) -> dict:
     """Evaluate the sweep policies (and the shipped ones, for Fig. 3); write figures/fig3-5 and sweeps.json."""
     import matplotlib.pyplot as plt
 
-    from .atomic import save_figure, write_json
+    from ..atomic import save_figure, write_json
 
-    out = Path(out_dir)
+    out = Path(out_dir or config.path(config.FIGURES))
     configs = sweep_configs()
-    paths = {name: path for name, (path, _, _) in configs.items() if Path(path).exists()}
+    paths = {name: path for name, (path, _, _) in configs.items() if config.path(path).exists()}
     missing = sorted(set(configs) - set(paths))
     if missing:
         log(f"  sweep policies missing ({', '.join(missing)}): train them with `tdcr-lite reproduce --retrain`")

@@ -12,8 +12,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 import torch
 
-from .augmentation import AugmentationConfig, augment
-from .data import Dataset
+from ..augmentation import AugmentationConfig, augment
+from ..data import Dataset
 
 POSE_LABELS = ("x (mm)", "y (mm)", "z (mm)", "rx (rad)", "ry (rad)", "rz (rad)")
 COMPONENTS = ("bias", "sine", "walk")

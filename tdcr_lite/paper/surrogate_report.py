@@ -1,5 +1,5 @@
-"""Issue 3's evaluation: the shipped surrogate against its baselines, on held-out test sessions and on a long
-free run of the robot. Writes figures/surrogate_horizon.{json,md,png} and figures/surrogate_long_run.png."""
+"""The shipped surrogate against its baselines, on held-out test sessions and on a long free run of the robot.
+Writes figures/surrogate_horizon.{json,md,png} and figures/surrogate_long_run.png."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -7,21 +7,20 @@ from pathlib import Path
 import matplotlib
 import numpy as np
 
-from . import __version__, data, prediction, surrogate
-from .atomic import atomic_write, save_figure, write_json
-from .collect import CollectionConfig, collect
+from .. import __version__, data, prediction, surrogate
+from ..atomic import atomic_write, save_figure, write_json
+from ..collect import CollectionConfig, collect
+from . import config
 
-SURROGATE_PATH = Path("data_sample") / "surrogate_tiny.pt"
-MLP_PATH = Path("data_sample") / "mlp_tiny.pt"
 LONG_RUN = CollectionConfig(n_sessions=1, duration_s=75.0, seed=1000)  # a fresh session, never in the dataset
 REPORT_HORIZONS = (1, 50, 250)
 GAP_HORIZON = 50  # steps: the horizon at which training-session and test-session errors are compared
 
 
-def load_models(surrogate_path=SURROGATE_PATH, mlp_path=MLP_PATH, device="cpu") -> dict:
-    """The four predictors compared in notebook 01, by display name."""
-    gru, _ = surrogate.load(surrogate_path, device)
-    mlp, _ = surrogate.load(mlp_path, device)
+def load_models(surrogate_path=None, mlp_path=None, device="cpu") -> dict:
+    """The four predictors compared in notebook 01, by display name (default: the shipped surrogates)."""
+    gru, _ = surrogate.load(surrogate_path or config.path(config.SURROGATE), device)
+    mlp, _ = surrogate.load(mlp_path or config.path(config.MLP), device)
     return {"GRU surrogate (eq. 1)": gru, "memoryless MLP": mlp,
             "nominal kinematics": prediction.NominalKinematics(), "zero-order hold": prediction.ZeroOrderHold()}
 
@@ -71,13 +70,13 @@ def summary(result: dict) -> dict:
     return out
 
 
-def write(result: dict, out_dir="figures", history: dict | None = None) -> dict:
+def write(result: dict, out_dir=None, history: dict | None = None) -> dict:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from . import plots
+    from .. import plots
 
-    out = Path(out_dir)
+    out = Path(out_dir or config.path(config.FIGURES))
     s = summary(result)
     report = {"summary": s, "curves": result["curves"], "train_curves": result.get("train_curves", {}),
               "test_sessions": result["test_sessions"],

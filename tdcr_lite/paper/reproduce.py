@@ -3,8 +3,9 @@
 Stages: (1) the dataset regenerates from its stored config; (2) the robot's calibration figures; (3) the shipped
 surrogate against its baselines (error versus horizon, a long free run). `retrain=True` retrains the shipped
 models from the data first (resumable). (4) Table I and Fig. 2: the shipped policies and the swept
-Jacobian baseline on the robot (`policy_report`); with `retrain=True` the policies are retrained first. (5) The
-baseline's self-excited oscillation at rising gains, against the policies, holding a setpoint step. (6) Fig. 3-5.
+Jacobian baseline on the robot (`table1`); with `retrain=True` the policies are retrained first. (5) The
+baseline's self-excited oscillation at rising gains, against the policies, holding a setpoint step (`setpoint`).
+(6) Fig. 3-5 (`sweeps`). Paths default to the repository's (`config`).
 """
 from __future__ import annotations
 
@@ -15,14 +16,13 @@ from pathlib import Path
 import matplotlib
 import numpy as np
 
-from . import __version__, calibration, data, plots
-from .atomic import atomic_write, save_figure, write_json
-from .collect import CollectionConfig, collect
-from .kinematics import home_config
-from .robot import RobotParams
+from .. import __version__, calibration, data, plots
+from ..atomic import atomic_write, save_figure, write_json
+from ..collect import CollectionConfig, collect
+from ..kinematics import home_config
+from ..robot import RobotParams
+from . import config
 
-DEFAULT_DATA = data.DEFAULT_PATH
-SAMPLE_CONFIG = CollectionConfig()  # the shipped dataset: 40 sessions x 30 s, seed 0
 DATA_TOLERANCE = 1e-4  # max |difference| accepted between a regenerated and the shipped dataset (float32 rounding)
 
 
@@ -31,6 +31,14 @@ def make_dataset(cfg: CollectionConfig, out, command: str = "") -> data.Dataset:
     dataset = data.from_collection(collect(cfg), command=command)
     data.save(dataset, out)
     return dataset
+
+
+def _shown(path) -> str:
+    """A path as recorded in the figures' JSON: relative to the repository when inside it."""
+    try:
+        return str(Path(path).resolve().relative_to(config.REPO))
+    except ValueError:
+        return str(path)
 
 
 def compare_datasets(a: data.Dataset, b: data.Dataset) -> float:
@@ -44,24 +52,26 @@ def compare_datasets(a: data.Dataset, b: data.Dataset) -> float:
     return worst
 
 
-def check_shipped_dataset(path=DEFAULT_DATA) -> dict:
-    """Regenerate the sample dataset from its own stored config and compare it with the file."""
+def check_shipped_dataset(path=None) -> dict:
+    """Regenerate the sample dataset (default: the shipped one) from its own stored config and compare it with
+    the file."""
+    path = path or config.path(config.DATASET)
     shipped = data.load(path)
     cfg = CollectionConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in shipped.meta["collection"].items()})
     t0 = time.perf_counter()
     regenerated = data.from_collection(collect(cfg))
     seconds = time.perf_counter() - t0
     diff = compare_datasets(shipped, regenerated)
-    return {"path": str(path), "steps": int(shipped.obs.shape[0]), "sessions": len(shipped.session_ids),
+    return {"path": _shown(path), "steps": int(shipped.obs.shape[0]), "sessions": len(shipped.session_ids),
             "max_abs_difference": diff, "matches": diff <= DATA_TOLERANCE, "regenerate_s": seconds}
 
 
-def calibration_figures(out_dir="figures", params: RobotParams = RobotParams()) -> dict:
+def calibration_figures(out_dir=None, params: RobotParams = RobotParams()) -> dict:
     """Measure the calibration figures, draw them, and write figures/calibration.{json,md} and PNGs."""
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    out = Path(out_dir)
+    out = Path(out_dir or config.path(config.FIGURES))
     loop = calibration.hysteresis_loop(params)
     step = calibration.step_response(params)
     path = calibration.path_dependence(params)
@@ -116,27 +126,26 @@ def calibration_figures(out_dir="figures", params: RobotParams = RobotParams()) 
     return report
 
 
-def train_shipped_surrogates(data_path=DEFAULT_DATA, progress: bool = True, log=print) -> dict:
+def train_shipped_surrogates(data_path=None, progress: bool = True, log=print) -> dict:
     """Retrain the shipped GRU surrogate and memoryless MLP from the data (resumes an interrupted run)."""
-    from . import surrogate_report
-    from .surrogate import SurrogateConfig
-    from .train_surrogate import SurrogateTrainConfig, train
+    from ..train_surrogate import train
 
-    dataset = data.load(data_path)
+    dataset = data.load(data_path or config.path(config.DATASET))
     histories = {}
-    for kind, path in (("gru", surrogate_report.SURROGATE_PATH), ("mlp", surrogate_report.MLP_PATH)):
-        _, history = train(dataset, SurrogateConfig(kind=kind), SurrogateTrainConfig(), path, progress=progress, log=log)
+    for kind, model_config, path in (("gru", config.GRU, config.SURROGATE), ("mlp", config.MLP_BASELINE, config.MLP)):
+        _, history = train(dataset, model_config, config.SURROGATE_TRAIN, config.path(path), progress=progress,
+                           log=log)
         histories[kind] = {"seconds": history["seconds"], "iterations": len(history["train_loss"]),
                            "best_iteration": history.get("best_iteration")}
         log(f"trained {path} in {history['seconds']:.0f} s")
     return histories
 
 
-def surrogate_stage(data_path=DEFAULT_DATA, out_dir="figures", log=print) -> dict:
+def surrogate_stage(data_path=None, out_dir=None, log=print) -> dict:
     """Evaluate the shipped surrogate and its baselines; write figures/surrogate_*."""
     from . import surrogate_report
 
-    dataset = data.load(data_path)
+    dataset = data.load(data_path or config.path(config.DATASET))
     models = surrogate_report.load_models()
     result = surrogate_report.evaluate(dataset, models)
     report = surrogate_report.write(result, out_dir)
@@ -148,13 +157,14 @@ def surrogate_stage(data_path=DEFAULT_DATA, out_dir="figures", log=print) -> dic
     return report
 
 
-def reproduce(data_path=DEFAULT_DATA, out_dir="figures", retrain: bool = False, log=print) -> dict:
+def reproduce(data_path=None, out_dir=None, retrain: bool = False, log=print) -> dict:
     """The main job. Returns everything it measured (also written to figures/)."""
-    data_path = Path(data_path)
+    data_path = Path(data_path or config.path(config.DATASET))
+    out_dir = Path(out_dir or config.path(config.FIGURES))
     t0 = time.perf_counter()
     if not data_path.exists():
         log(f"{data_path} not found: generating it")
-        make_dataset(SAMPLE_CONFIG, data_path, command="tdcr-lite make-data")
+        make_dataset(config.COLLECTION, data_path, command="tdcr-lite make-data")
     check = check_shipped_dataset(data_path)
     log(f"dataset {check['path']}: {check['sessions']} sessions, {check['steps']} steps; regenerated in "
         f"{check['regenerate_s']:.1f} s, max |difference| {check['max_abs_difference']:.2e} "
@@ -168,19 +178,19 @@ def reproduce(data_path=DEFAULT_DATA, out_dir="figures", retrain: bool = False, 
     training = train_shipped_surrogates(data_path, log=log) if retrain else None
     surrogate = surrogate_stage(data_path, out_dir, log=log)
     log(f"wrote {out_dir}/surrogate_horizon.json, .md and figures in {time.perf_counter() - t0:.0f} s")
-    from . import policy_report, sweeps
+    from . import setpoint, sweeps, table1 as table1_stage, training as policy_training
 
     if retrain:
-        training = {"surrogates": training, "policies": policy_report.train_shipped(data_path, log=log),
+        training = {"surrogates": training, "policies": policy_training.train_shipped(data_path, log=log),
                     "sweeps": sweeps.train_sweeps(data_path, log=log)}
     log("Table I: the shipped policies and the swept Jacobian baseline on the 15 trajectory-speed pairs")
-    table1 = policy_report.stage(out_dir, log=log)
+    table1 = table1_stage.stage(out_dir, log=log)
     log(f"wrote {out_dir}/table1.json, table1.md, fig2_tracking.png in {time.perf_counter() - t0:.0f} s")
     log("Self-excited oscillation: the Jacobian baseline at rising gains and the policies holding a setpoint step")
-    hold = policy_report.oscillation_stage(table1["jacobian_sweep_best"], out_dir, log=log)
+    hold = setpoint.oscillation_stage(table1["jacobian_sweep_best"], out_dir, log=log)
     log(f"wrote {out_dir}/setpoint_hold.json, setpoint_hold.png in {time.perf_counter() - t0:.0f} s")
     log("Fig. 3-5: the N_p and N_r sweep policies and the shipped ones, on the robot and on the surrogate")
-    shipped = {name: path for name, (path, _, _) in policy_report.SHIPPED.items()}
+    shipped = {name: path for name, (path, _, _) in config.SHIPPED.items()}
     sweep = sweeps.stage(out_dir, shipped=shipped, log=log)
     fig1_figures(out_dir)
     results = {"dataset": check, "calibration": report, "surrogate": surrogate, "training": training,
@@ -190,7 +200,7 @@ def reproduce(data_path=DEFAULT_DATA, out_dir="figures", retrain: bool = False, 
     return results
 
 
-def fig1_figures(out_dir="figures", params: RobotParams = RobotParams()) -> None:
+def fig1_figures(out_dir=None, params: RobotParams = RobotParams()) -> None:
     """Fig. 1 counterparts: the synthetic robot drawn at home and the training pipeline as a diagram."""
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -198,10 +208,11 @@ def fig1_figures(out_dir="figures", params: RobotParams = RobotParams()) -> None
     nominal = params.nominal_model()
     fig = plots.robot_3d(np.stack([home_config()]), nominal.lengths_mm.numpy(), labels=["home"],
                          workspace_mm=calibration.workspace_points(params, n=2000))
-    save_figure(fig, Path(out_dir) / "fig1_robot.png")
+    out_dir = Path(out_dir or config.path(config.FIGURES))
+    save_figure(fig, out_dir / "fig1_robot.png")
     plt.close(fig)
     fig = plots.pipeline_diagram()
-    save_figure(fig, Path(out_dir) / "fig1_pipeline.png")
+    save_figure(fig, out_dir / "fig1_pipeline.png")
     plt.close(fig)
 
 
@@ -210,7 +221,7 @@ def code_version() -> str:
     files differ from that commit (no network: local git calls)."""
     import subprocess
 
-    here = Path(__file__).resolve().parent
+    here = Path(__file__).resolve().parents[1]  # the package
     try:
         commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
                                 cwd=here, timeout=10).stdout.strip()
@@ -225,8 +236,8 @@ def code_version() -> str:
 
 def write_results(results: dict, out_dir, seconds: float, retrain: bool) -> dict:
     """figures/results.json: every number of the run, with the seeds, configurations and code version."""
-    from . import policy_report, sweeps
-    from .evaluation import EVAL_SEED, TUNING
+    from ..evaluation import EVAL_SEED
+    from .tuning import TUNING
 
     def numbers(x):  # drop the per-run arrays; keep what JSON can hold
         if isinstance(x, dict):
@@ -244,12 +255,12 @@ def write_results(results: dict, out_dir, seconds: float, retrain: bool) -> dict
         "command": "tdcr-lite reproduce" + (" --retrain" if retrain else ""),
         "code_version": code_version(),
         "seconds": seconds,
-        "seeds": {"dataset": SAMPLE_CONFIG.seed, "evaluation_robot": EVAL_SEED,
-                  "policy_training": {n: t.seed for n, (_, _, t) in policy_report.SHIPPED.items()}},
-        "configs": {"dataset": asdict(SAMPLE_CONFIG), "robot": RobotParams().to_dict(),
+        "seeds": {"dataset": config.COLLECTION.seed, "evaluation_robot": EVAL_SEED,
+                  "policy_training": {n: t.seed for n, (_, _, t) in config.SHIPPED.items()}},
+        "configs": {"dataset": asdict(config.COLLECTION), "robot": RobotParams().to_dict(),
                     "policies": table1["policy_configs"], "jacobian_tuning": list(TUNING),
-                    "sweeps": {"n_p": list(sweeps.N_P_VALUES), "n_r": list(sweeps.N_R_VALUES),
-                               "iterations": sweeps.SWEEP_ITERATIONS}},
+                    "sweeps": {"n_p": list(config.N_P_VALUES), "n_r": list(config.N_R_VALUES),
+                               "iterations": config.SWEEP_ITERATIONS}},
         "dataset": results["dataset"],
         "calibration": results["calibration"]["numbers"],
         "surrogate": results["surrogate"]["summary"],

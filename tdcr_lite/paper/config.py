@@ -1,0 +1,97 @@
+"""The shipped configuration, written out: what every shipped model is trained with, and where every artefact lives.
+
+Every value is literal. Where a value is not the paper's (or the dataclass default, which is the paper's where the
+paper gives one), the comment names the tuning record it was chosen by: `figures/<name>_tuning.json`, written by
+`tdcr-lite tune-policy`, with every candidate in docs/tuning.md. Paths are relative to the repository and resolved
+by `path` against it, so the commands work from any folder of a checkout.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..augmentation import AugmentationConfig
+from ..collect import CollectionConfig
+from ..policy import PolicyConfig
+from ..surrogate import SurrogateConfig
+from ..train_policy import PolicyTrainConfig
+from ..train_surrogate import SurrogateTrainConfig
+
+REPO = Path(__file__).resolve().parents[2]  # the checkout this package lives in
+
+
+def path(relative) -> Path:
+    """An artefact path of the repository, absolute. Refuses, with a clear message, when the package does not sit in
+    a checkout (the shipped data and checkpoints are not part of an installed wheel). An absolute path is
+    returned as it is."""
+    if Path(relative).is_absolute():
+        return Path(relative)
+    if not (REPO / "data_sample").is_dir():
+        raise FileNotFoundError(f"{REPO / 'data_sample'}: the shipped data are not next to the package; install "
+                                "tdcr_lite from a clone of the repository (pip install -e .)")
+    return REPO / relative
+
+
+# ------------------------------------------------------------------ artefacts (relative to the repository)
+DATASET = "data_sample/tdcr_sample.npz"  # the tiny dataset (`tdcr-lite make-data`)
+SURROGATE = "data_sample/surrogate_tiny.pt"  # the GRU surrogate of eq. (1) every policy trains through
+MLP = "data_sample/mlp_tiny.pt"  # the memoryless baseline surrogate
+FIGURES = "figures"  # reproduced figures and the numbers behind them
+SWEEP_DIR = "data_sample/sweeps"  # the N_p and N_r sweep policies (Fig. 4, 5)
+TUNING_DIR = "data_sample/tuning"  # the tuning candidates' checkpoints (not shipped; `tdcr-lite tune-policy`)
+JACOBIAN_SWEEP = "figures/jacobian_sweep.json"  # the Jacobian baseline's swept gain and damping
+
+# ------------------------------------------------------------------ the dataset
+COLLECTION = CollectionConfig(
+    n_sessions=40, duration_s=30.0, seed=0, theta_limit_rad=1.0, theta_fraction=0.8, task_fraction=0.75,
+    task_spread_rad=0.25, segment_s=(0.5, 4.0), hold_probability=0.25, hold_s=(0.5, 2.0), servo_gain_per_s=2.0,
+    speed_margin=0.8, bias_std_mm_s=0.5, sine_amplitude_mm_s=1.0, sine_hz=(0.1, 3.0), walk_std_mm_s=0.05,
+    walk_decay=0.995)
+
+# ------------------------------------------------------------------ the surrogates (eq. 1)
+GRU = SurrogateConfig(kind="gru", hidden=128, layers=2, head_hidden=128, dropout=0.3)
+MLP_BASELINE = SurrogateConfig(kind="mlp", hidden=128, layers=2, head_hidden=128, dropout=0.3)
+SURROGATE_TRAIN = SurrogateTrainConfig(
+    iterations=2500, batch_size=64, warmup_steps=50, rollout_steps=50, lr=2e-3, lr_final=1e-4, weight_decay=3e-4,
+    grad_clip=2.0, val_every=250, val_windows=192, checkpoint_every=250, seed=0, split_seed=0, weight_motor=0.5,
+    weight_velocity=0.01, weight_position=0.05, weight_rotation=160.0, input_noise=0.0)
+
+# ------------------------------------------------------------------ the policies (eq. 5-10, section III)
+POLICY = PolicyConfig(hidden=128, layers=2, dropout=0.0, lookahead=50, use_state=True, position_only=False,
+                      state_dim=128)  # state_dim: the surrogate's hidden width
+PAPER_AUGMENTATION = AugmentationConfig()  # section III's values (bias 20 mm / 0.1 rad, mask 0.5, ...)
+AUGMENTATION = AugmentationConfig(
+    bias_mm=20.0, bias_rad=0.0,  # orientation amplitudes 0: orientation_amplitude_tuning.json (paper 0.1 rad)
+    sine_amplitude_mm=25.0, sine_amplitude_rad=0.0, sine_max_hz=0.25, rate_hz=50.0,
+    step_probability=0.001, step_mm=20.0, step_rad=0.0,  # position amplitudes x 1: position_scale_tuning.json
+    mask_probability=0.75,  # P(M_d = 1): mask_probability_tuning.json (paper 0.5)
+    use_bias=True, use_sine=True, use_walk=True, use_mask=True, shared_mask=False)
+
+
+def _train(augment: bool, augmentation: AugmentationConfig, motion_weight: float) -> PolicyTrainConfig:
+    """The training configuration the three shipped policies share, literal, with what sets them apart."""
+    return PolicyTrainConfig(
+        iterations=600, batch_size=32, warmup_steps=50,
+        horizon_steps=250,  # N_p, the paper's: horizon_tuning.json
+        augment=augment, augmentation=augmentation, lr=1e-3, lr_final=1e-4, weight_decay=0.0, grad_clip=1.0,
+        val_every=100, val_windows=64, checkpoint_every=100, seed=0, split_seed=0,
+        position_weight=0.001 / 3, rotation_weight=40.0 / 3,  # eq. (9): the authors' pose weights
+        action_weight=0.1111,  # alpha, the authors' 10/9 divided by 10: action_weight_tuning.json
+        discount=1.0,  # lambda of eq. (7)
+        motion_weight=motion_weight)  # beta |a|^2, not in the paper
+
+
+SHIPPED = {  # name -> (checkpoint, policy config, training config)
+    "augmented": ("data_sample/policy_augmented.pt", POLICY, _train(True, AUGMENTATION, 0.0)),
+    # the dataset's own path as reference: no augmentation (its configuration is unused)
+    "non_augmented": ("data_sample/policy_non_augmented.pt", POLICY, _train(False, PAPER_AUGMENTATION, 0.0)),
+    # the paper's augmentation, with which its beta was chosen: motion_weight_tuning.json
+    "position_only": ("data_sample/policy_position_only.pt", PolicyConfig(
+        hidden=128, layers=2, dropout=0.0, lookahead=50, use_state=True, position_only=True, state_dim=128),
+        _train(True, PAPER_AUGMENTATION, 1e-3)),
+}
+
+# ------------------------------------------------------------------ Fig. 4 and 5: the sweep policies
+SWEEP_ITERATIONS = 300  # per sweep policy (the shipped ones train 600)
+SWEEP_BASE_HORIZON = 100  # N_p of the N_r sweep (Fig. 4), to fit the CPU budget
+N_P_VALUES = (50, 100, 150, 200, 250)  # Fig. 5
+N_R_VALUES = (1, 10, 25, 50, 75)  # Fig. 4

@@ -1,0 +1,188 @@
+"""Table I and Fig. 2: the shipped policies and the swept Jacobian baseline tracking the test letters on the robot.
+
+Every number here comes from closed-loop runs on the synthetic robot (`evaluation.track_many`), never the
+surrogate. The shipped policies are `config.SHIPPED`; the Jacobian variants take the best gain and damping of
+each mode from the documented sweep (`tuning.sweep_jacobian`).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+
+from .. import trajectories
+from ..atomic import atomic_write, save_figure, write_json
+from ..evaluation import evaluate_all
+from ..jacobian import JacobianConfig, JacobianController
+from ..robot import RobotParams
+from . import config
+from .training import shipped_controller, shipped_surrogate, training_record
+
+ROW_LABELS = {
+    "augmented": "Ours (w/ augmentation)",
+    "non_augmented": "Dataset ref (w/o aug.)",
+    "jacobian_hybrid": "Jacobian-based (hybrid)",
+    "jacobian_feedback": "Jacobian feedback-only",
+    "jacobian_feedforward": "Jacobian feedforward-only",
+    "position_only": "Ours (pos-only)",
+}
+# The paper's Table I (position mm, orientation deg) at 23 / 38 / 58 mm/s and the step average.
+PAPER_TABLE1 = {
+    "augmented": [(12.49, 4.9), (14.04, 6.4), (18.96, 6.9), (14.25, 5.8)],
+    "non_augmented": [(25.32, 7.2), (30.39, 8.2), (36.10, 10.0), (29.00, 8.1)],
+    "jacobian_hybrid": [(24.46, 23.1), (32.97, 21.9), (43.61, 20.9), (30.84, 22.3)],
+    "position_only": [(9.79, None), (13.41, None), (17.27, None), (12.37, None)],
+}
+FIG2_SPEED_MM_S = 38.0
+
+
+def controllers(sweep: dict, params: RobotParams = RobotParams(), names=None, jacobian_modes=None) -> dict:
+    """The Table I controllers: the shipped policies `names` (default all; with the shipped surrogate as state
+    estimator) and the Jacobian variants `jacobian_modes` (default all three) at their best swept gain and damping."""
+    names = list(config.SHIPPED) if names is None else list(names)
+    model = shipped_surrogate() if names else None
+    out = {name: shipped_controller(name, model) for name in names}
+    for mode in sweep["best"] if jacobian_modes is None else jacobian_modes:
+        best = sweep["best"][mode]
+        cfg = JacobianConfig(mode=mode, gain_per_s=best["gain_per_s"], damping=best["damping"])
+        out[f"jacobian_{mode}"] = JacobianController(cfg, params)
+    return out
+
+
+def evaluate(controllers_: dict, references: list, params: RobotParams = RobotParams(), log=print) -> dict:
+    """Track every reference with every controller: {name: {'results': [TrackingResult], 'summary', 'seconds'}}."""
+    out = {}
+    for name, ctrl in controllers_.items():
+        t0 = time.perf_counter()
+        results, summary = evaluate_all(ctrl, references, params)
+        out[name] = {"results": results, "summary": summary, "seconds": time.perf_counter() - t0}
+        avg = summary["average"]
+        log(f"  {name:22s} {avg['position_mm']:6.2f} mm {avg['orientation_deg']:5.2f} deg "
+            f"({out[name]['seconds']:.0f} s for {len(references)} runs)")
+    return out
+
+
+def table(evaluated: dict) -> dict:
+    """Table I as numbers: {name: {speed or 'average': {position_mm, orientation_deg, smoothness_mm_s}}} plus the
+    per-run rows and the ratios Table I is read by (augmented against the best Jacobian and the non-augmented)."""
+    speeds = list(trajectories.SPEEDS_MM_S)
+    rows = {name: {str(k): v for k, v in e["summary"].items()} for name, e in evaluated.items()}
+    runs = {name: [{"trajectory": r.name, "speed_mm_s": r.speed_mm_s, "steps": r.steps, "position_mm": r.position_mm,
+                    "orientation_deg": r.orientation_deg, "smoothness_mm_s": r.smoothness_mm_s}
+                   for r in e["results"]] for name, e in evaluated.items()}
+    checks = {}
+    jac = [n for n in rows if n.startswith("jacobian_")]
+    if "augmented" in rows and jac:
+        for s in speeds + ["average"]:
+            key = str(s)
+            aug = rows["augmented"][key]
+            best_jac = min(jac, key=lambda n: rows[n][key]["position_mm"])
+            c = {"best_jacobian": best_jac,
+                 "position_ratio_to_best_jacobian": aug["position_mm"] / rows[best_jac][key]["position_mm"],
+                 "orientation_below_jacobian": aug["orientation_deg"] < rows["jacobian_hybrid"][key]["orientation_deg"]
+                 if "jacobian_hybrid" in rows else None}
+            if "non_augmented" in rows:
+                c["position_ratio_to_non_augmented"] = aug["position_mm"] / rows["non_augmented"][key]["position_mm"]
+            if "position_only" in rows:
+                c["position_only_not_worse"] = rows["position_only"][key]["position_mm"] <= aug["position_mm"]
+            checks[key] = c
+    return {"rows": rows, "runs": runs, "checks": checks, "speeds_mm_s": speeds,
+            "seconds": {name: e["seconds"] for name, e in evaluated.items()}}
+
+
+def markdown(tab: dict) -> str:
+    """Table I in the paper's layout, this reproduction beside the paper's numbers."""
+    keys = [str(s) for s in tab["speeds_mm_s"]] + ["average"]
+    head = " | ".join(f"{k} mm/s pos. (mm) | ori. (deg)" if k != "average" else "step average pos. (mm) | ori. (deg)"
+                      for k in keys)
+    lines = [f"| method | {head} |", "| --- |" + " --- |" * (2 * len(keys))]
+    for name in ROW_LABELS:
+        if name not in tab["rows"]:
+            continue
+        r = tab["rows"][name]
+        cells = " | ".join(f"{r[k]['position_mm']:.2f} | {r[k]['orientation_deg']:.1f}" for k in keys)
+        lines.append(f"| {ROW_LABELS[name]} | {cells} |")
+    lines += ["", "The paper's Table I (real robot):", "", f"| method | {head} |", "| --- |" + " --- |" * (2 * len(keys))]
+    for name, vals in PAPER_TABLE1.items():
+        cells = " | ".join(f"{p:.2f} | {'-' if o is None else f'{o:.1f}'}" for p, o in vals)
+        lines.append(f"| {ROW_LABELS[name]} | {cells} |")
+    if tab["checks"]:
+        lines += ["", "| speed | augmented / best Jacobian (pos.) | augmented / non-augmented (pos.) | "
+                  "augmented ori. below Jacobian | pos-only <= augmented |", "| --- | --- | --- | --- | --- |"]
+        for k, c in tab["checks"].items():
+            lines.append(f"| {k} | {c['position_ratio_to_best_jacobian']:.2f} ({c['best_jacobian']}) | "
+                         f"{c.get('position_ratio_to_non_augmented', float('nan')):.2f} | "
+                         f"{c['orientation_below_jacobian']} | {c.get('position_only_not_worse')} |")
+    return "\n".join(lines) + "\n"
+
+
+def plane_coordinates(points_mm: np.ndarray, params: RobotParams = RobotParams()) -> np.ndarray:
+    """(T, 3) mm -> (T, 2) mm in the drawing plane (u horizontal, w up), origin at the home tip."""
+    origin, u, w = trajectories.drawing_plane(params)
+    d = np.asarray(points_mm) - origin
+    return np.stack([d @ u, d @ w], -1)
+
+
+def fig2(evaluated: dict, references: list, speed_mm_s: float = FIG2_SPEED_MM_S,
+         names=("augmented", "jacobian_hybrid")):
+    """Fig. 2: xy tracking of R, O, B, T and the line at one speed: reference and each named controller."""
+    import matplotlib.pyplot as plt
+
+    refs = [r for r in references if r.speed_mm_s == speed_mm_s]
+    fig, axes = plt.subplots(1, len(refs), figsize=(3.0 * len(refs), 4.0))
+    axes = np.atleast_1d(axes)
+    for ax, ref in zip(axes, refs):
+        xy = plane_coordinates(ref.poses[:, :3])
+        ax.plot(xy[:, 0], xy[:, 1], "k--", lw=1.2, label="reference")
+        for name in names:
+            if name not in evaluated:
+                continue
+            run = next(r for r in evaluated[name]["results"] if r.name == ref.name and r.speed_mm_s == speed_mm_s)
+            txy = plane_coordinates(run.tip_mm)
+            ax.plot(txy[:, 0], txy[:, 1], lw=1.0, label=f"{ROW_LABELS.get(name, name)}: {run.position_mm:.1f} mm")
+        ax.set_title(f"{ref.name} at {speed_mm_s:g} mm/s")
+        ax.set_aspect("equal", adjustable="datalim")  # same box for every letter, the line included
+        ax.set_xlabel("u (mm)")
+        ax.legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.18))
+    axes[0].set_ylabel("w (mm)")
+    fig.tight_layout()
+    return fig
+
+
+def write(tab: dict, evaluated: dict, references: list, sweep: dict, training: dict, out_dir=None) -> dict:
+    """Write figures/table1.{json,md}, figures/fig2_tracking.png and figures/jacobian_sweep.json."""
+    import matplotlib.pyplot as plt
+
+    out = Path(out_dir or config.path(config.FIGURES))
+    report = {**tab, "training": training, "jacobian_sweep_best": sweep["best"],
+              "command": "tdcr-lite reproduce", "policy_configs": {n: {"policy": asdict(p), "train": asdict(t)}
+                                                                  for n, (_, p, t) in config.SHIPPED.items()}}
+    write_json(out / "table1.json", report)
+    write_json(out / "jacobian_sweep.json", sweep)
+    with atomic_write(out / "table1.md", "w") as f:
+        f.write("# Table I on the synthetic TDCR (`tdcr-lite reproduce`)\n\n" + markdown(tab))
+    fig = fig2(evaluated, references)
+    save_figure(fig, out / "fig2_tracking.png")
+    plt.close(fig)
+    return report
+
+
+def stage(out_dir=None, params: RobotParams = RobotParams(), log=print) -> dict:
+    """Sweep the baseline, evaluate all controllers on the 15 trajectory-speed pairs, write Table I and Fig. 2."""
+    from .tuning import sweep_jacobian
+
+    t0 = time.perf_counter()
+    sweep = sweep_jacobian(params=params)
+    log(f"  Jacobian sweep on {sweep['tuning']['trajectory']}: {time.perf_counter() - t0:.0f} s; best "
+        + ", ".join(f"{m} K={b['gain_per_s']:g} damping {b['damping']:g}" for m, b in sweep["best"].items()))
+    references = trajectories.test_references(params)
+    evaluated = evaluate(controllers(sweep, params), references, params, log=log)
+    training = {name: training_record(path) for name, (path, _, _) in config.SHIPPED.items()}
+    tab = table(evaluated)
+    report = write(tab, evaluated, references, sweep, training, out_dir)
+    for k, c in tab["checks"].items():
+        log(f"  {k:>7s}: augmented / best Jacobian {c['position_ratio_to_best_jacobian']:.2f}, / non-augmented "
+            f"{c.get('position_ratio_to_non_augmented', float('nan')):.2f}")
+    return report

@@ -1,0 +1,220 @@
+"""How the shipped choices were made: the Jacobian baseline's gain and damping sweep, and the policy tuning steps.
+
+Everything is tuned on the tuning trajectory, a figure eight that is not a test letter (`TUNING`), on the robot:
+the Jacobian's gain and damping (`sweep_jacobian`), then six choices of the shipped training configuration, one
+after the other (`TUNINGS`, `tdcr-lite tune-policy`): alpha at N_p = 100, N_p at that alpha, the position-only
+policy's motion weight beta (not in the paper) at that N_p, then the augmentation's orientation amplitude, the
+scale of its position amplitudes, and its mixing mask. Each step's base is the shipped configuration
+(`config.SHIPPED`) with the choices made after it undone; each writes figures/<choice>_tuning.json, and a
+candidate that is an earlier step's run of the same configuration reuses that run.
+"""
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+from .. import trajectories
+from ..atomic import write_json
+from ..evaluation import summarise, track_many
+from ..jacobian import JacobianConfig, JacobianController
+from ..robot import RobotParams
+from ..train_policy import PolicyTrainConfig, load_controller
+from . import config
+from .training import shipped_surrogate, train_configs
+
+TUNING = ("figure8", 38.0)  # the tuning trajectory (name, speed mm/s): not one of the test letters
+
+# ------------------------------------------------------------------ the Jacobian baseline
+JACOBIAN_GAINS = (1.0, 2.0, 3.0, 5.0, 10.0, 20.0)  # K, 1/s
+JACOBIAN_DAMPINGS = (0.1, 0.3)  # relative damping of the least squares
+
+
+def sweep_jacobian(gains=JACOBIAN_GAINS, dampings=JACOBIAN_DAMPINGS, modes=("feedback", "hybrid"),
+                   params: RobotParams = RobotParams(), ik_model: str = "nominal") -> dict:
+    """The documented gain and damping sweep of the Jacobian baseline on the tuning trajectory (its orientation
+    from the IK of ik_model, see trajectories), every setting in one batch.
+
+    Returns {'rows': [{mode, gain_per_s, damping, position_mm, orientation_deg, smoothness_mm_s}],
+    'best': {mode: the row with the lowest position error}} (feedforward-only has no gain: one row)."""
+    ref = trajectories.letter(*TUNING, params, ik_model)
+    configs = [JacobianConfig(mode=mode, gain_per_s=gain, damping=damping) for mode in ("feedforward",) + tuple(modes)
+               for gain in ((0.0,) if mode == "feedforward" else gains) for damping in dampings]
+    runs = track_many(JacobianController(configs, params), [ref] * len(configs), params)
+    rows = [{"mode": c.mode, "gain_per_s": c.gain_per_s, "damping": c.damping, "position_mm": r.position_mm,
+             "orientation_deg": r.orientation_deg, "smoothness_mm_s": r.smoothness_mm_s} for c, r in zip(configs, runs)]
+    best = {m: min((r for r in rows if r["mode"] == m), key=lambda r: r["position_mm"])
+            for m in ("feedforward",) + tuple(modes)}
+    return {"rows": rows, "best": best, "tuning": {"trajectory": TUNING[0], "speed_mm_s": TUNING[1]}}
+
+
+# ------------------------------------------------------------------ the policy tuning steps, in order
+ACTION_WEIGHTS = (10.0 / 9, 0.4, 0.1111, 0.04, 0.01111)  # candidates for alpha, 1/(mm/s)^2; the first is the authors'
+ALPHA_TUNING_HORIZON = 100  # N_p while alpha was chosen, steps
+HORIZONS = (100, 250)  # candidates for N_p, steps; 250 is the paper's
+MOTION_WEIGHTS = (0.0, 1e-5, 1e-4, 1e-3, 1e-2)  # candidates for beta of the position-only policy, 1/(mm/s)^2; 0 is eq. (9)
+ORIENTATION_AMPLITUDES_RAD = (0.1, 0.05, 0.0)  # candidates for the orientation amplitudes, rad; 0.1 is the paper's
+POSITION_SCALES = (1.0, 0.5, 0.25)  # candidates for the scale of the position amplitudes; 1 is the paper's
+MASK_PROBABILITIES = (0.5, 0.75, 1.0)  # candidates for P(M_d = 1); 0.5 is the paper's, 1 always follows the path
+
+SHIPPED_AUGMENTED = config.SHIPPED["augmented"][2]
+PAPER = config.PAPER_AUGMENTATION
+
+
+def with_amplitudes(cfg: PolicyTrainConfig, orientation_rad: float | None = None,
+                    position_scale: float | None = None) -> PolicyTrainConfig:
+    """cfg with section III's three orientation amplitudes (bias, sine, step) set to orientation_rad (rad) and/or
+    its three position amplitudes multiplied by position_scale."""
+    aug = cfg.augmentation
+    if orientation_rad is not None:
+        aug = replace(aug, bias_rad=orientation_rad, sine_amplitude_rad=orientation_rad, step_rad=orientation_rad)
+    if position_scale is not None:
+        aug = replace(aug, bias_mm=aug.bias_mm * position_scale, step_mm=aug.step_mm * position_scale,
+                      sine_amplitude_mm=aug.sine_amplitude_mm * position_scale)
+    return replace(cfg, augmentation=aug)
+
+
+def with_mask_probability(cfg: PolicyTrainConfig, p: float) -> PolicyTrainConfig:
+    """cfg with section III's mixing-mask probability P(M_d = 1) set to p."""
+    return replace(cfg, augmentation=replace(cfg.augmentation, mask_probability=p))
+
+
+# Each step's base: the shipped augmented configuration with the later choices undone.
+PAPER_AUGMENTATION_BASE = replace(SHIPPED_AUGMENTED, augmentation=PAPER)  # alpha, N_p, orientation steps
+ORIENTATION_CHOSEN = with_amplitudes(PAPER_AUGMENTATION_BASE, orientation_rad=SHIPPED_AUGMENTED.augmentation.bias_rad)
+AMPLITUDES_CHOSEN = with_mask_probability(SHIPPED_AUGMENTED, PAPER.mask_probability)  # the mask step's base
+SHIPPED_POSITION_SCALE = SHIPPED_AUGMENTED.augmentation.bias_mm / PAPER.bias_mm
+
+
+def tuning_error(path, model=None, params: RobotParams = RobotParams()) -> dict:
+    """One policy checkpoint on the tuning figure eight at the three speeds, on the robot: summarise(...)."""
+    ctrl = load_controller(config.path(path), model or shipped_surrogate())
+    refs = [trajectories.letter(TUNING[0], v, params) for v in trajectories.SPEEDS_MM_S]
+    return summarise(track_many(ctrl, refs, params))
+
+
+def _tune(field: str, candidates: dict, shipped_value, report_name: str, data_path, out_dir, progress, log) -> dict:
+    """Train (or resume) {value: (checkpoint, PolicyConfig, PolicyTrainConfig)}, measure each with
+    `tuning_error`, keep the lowest step-weighted position error; write figures/<report_name>."""
+    train_configs(candidates, data_path, progress, log)
+    model = shipped_surrogate()
+    rows = []
+    for value, (path, _, _) in candidates.items():
+        summary = tuning_error(path, model)
+        rows.append({field: value, "checkpoint": str(path), **{str(k): v for k, v in summary.items()}})
+        log(f"  {field} {value:g}: {summary['average']['position_mm']:.2f} mm, "
+            f"{summary['average']['orientation_deg']:.2f} deg")
+    best = min(rows, key=lambda r: r["average"]["position_mm"])
+    report = {"rows": rows, f"best_{field}": best[field], f"shipped_{field}": shipped_value,
+              "tuning_trajectory": TUNING[0], "speeds_mm_s": list(trajectories.SPEEDS_MM_S),
+              "command": "tdcr-lite tune-policy"}
+    write_json(Path(out_dir or config.path(config.FIGURES)) / report_name, report)
+    return report
+
+
+def tuning_lines(report: dict) -> list[str]:
+    """One line per candidate of a stored tuning report (figures/*_tuning.json): its value, the step-weighted
+    errors on the tuning figure eight (mm, deg) and the position error at each speed (mm)."""
+    field = next(k[len("best_"):] for k in report if k.startswith("best_"))
+    speeds = [str(v) for v in report["speeds_mm_s"]]
+    return [f"{field} {row[field]:7g}: figure eight {row['average']['position_mm']:6.2f} mm, "
+            f"{row['average']['orientation_deg']:5.2f} deg ({' / '.join(f'{float(v):g}' for v in speeds)} mm/s: "
+            + " / ".join(f"{row[k]['position_mm']:.1f}" for k in speeds) + ")" for row in report["rows"]]
+
+
+def _alpha_checkpoint(tuning_dir, alpha: float) -> Path:
+    return Path(tuning_dir) / f"policy_alpha_{alpha:.5f}.pt"
+
+
+def tune_action_weight(weights=ACTION_WEIGHTS, data_path=None, out_dir=None, tuning_dir=config.TUNING_DIR,
+                       progress: bool = True, log=print) -> dict:
+    """The documented choice of alpha: one augmented policy per value (the paper's augmentation, at
+    N_p = ALPHA_TUNING_HORIZON), each tracking the tuning figure eight at the three speeds on the robot; the
+    lowest step-weighted position error wins. Resumable; writes figures/action_weight_tuning.json."""
+    pcfg, tcfg = config.POLICY, replace(PAPER_AUGMENTATION_BASE, horizon_steps=ALPHA_TUNING_HORIZON)
+    configs = {w: (_alpha_checkpoint(tuning_dir, w), pcfg, replace(tcfg, action_weight=w)) for w in weights}
+    return _tune("action_weight", configs, SHIPPED_AUGMENTED.action_weight, "action_weight_tuning.json", data_path,
+                 out_dir, progress, log)
+
+
+def tune_horizon(horizons=HORIZONS, data_path=None, out_dir=None, tuning_dir=config.TUNING_DIR,
+                 progress: bool = True, log=print) -> dict:
+    """The documented choice of N_p for the shipped policies: the augmented policy at the shipped alpha (the
+    paper's augmentation), one per horizon, on the tuning figure eight. Writes figures/horizon_tuning.json."""
+    pcfg, tcfg = config.POLICY, PAPER_AUGMENTATION_BASE
+    configs = {n: (Path(tuning_dir) / f"policy_np{n}.pt", pcfg, replace(tcfg, horizon_steps=n)) for n in horizons}
+    if ALPHA_TUNING_HORIZON in configs and tcfg.action_weight in ACTION_WEIGHTS:  # the same run as alpha's: reuse it
+        configs[ALPHA_TUNING_HORIZON] = (_alpha_checkpoint(tuning_dir, tcfg.action_weight), pcfg,
+                                         replace(tcfg, horizon_steps=ALPHA_TUNING_HORIZON))
+    return _tune("horizon_steps", configs, SHIPPED_AUGMENTED.horizon_steps, "horizon_tuning.json", data_path,
+                 out_dir, progress, log)
+
+
+def tune_motion_weight(weights=MOTION_WEIGHTS, data_path=None, out_dir=None, tuning_dir=config.TUNING_DIR,
+                       progress: bool = True, log=print) -> dict:
+    """The documented choice of beta (bptt.CostWeights.motion) for the position-only policy, on the tuning figure
+    eight (position error only counts: the policy is not given an orientation). Writes
+    figures/motion_weight_tuning.json."""
+    _, pcfg, tcfg = config.SHIPPED["position_only"]
+    configs = {b: (Path(tuning_dir) / f"policy_position_only_beta_{b:g}.pt", pcfg, replace(tcfg, motion_weight=b))
+               for b in weights}
+    return _tune("motion_weight", configs, tcfg.motion_weight, "motion_weight_tuning.json", data_path, out_dir,
+                 progress, log)
+
+
+def _orientation_checkpoint(tuning_dir, amplitude_rad: float) -> Path:
+    return Path(tuning_dir) / f"policy_ori_{amplitude_rad:g}.pt"
+
+
+def tune_orientation_amplitude(amplitudes=ORIENTATION_AMPLITUDES_RAD, data_path=None, out_dir=None,
+                               tuning_dir=config.TUNING_DIR, progress: bool = True, log=print) -> dict:
+    """The documented choice of the orientation amplitudes of section III (bias, sine and step set alike) for the
+    augmented policy at the tuned alpha and N_p, on the tuning figure eight. The paper's +-0.1 rad asks, at a given
+    position, for orientations the 6-DOF robot may only reach elsewhere; this measures what that costs here.
+    Writes figures/orientation_amplitude_tuning.json."""
+    pcfg = config.POLICY
+    configs = {a: (_orientation_checkpoint(tuning_dir, a), pcfg,
+                   with_amplitudes(PAPER_AUGMENTATION_BASE, orientation_rad=a)) for a in amplitudes}
+    n_p = SHIPPED_AUGMENTED.horizon_steps
+    if PAPER.bias_rad in configs and n_p in HORIZONS:  # the paper's amplitude is horizon tuning's run: reuse it
+        configs[PAPER.bias_rad] = (Path(tuning_dir) / f"policy_np{n_p}.pt", pcfg, PAPER_AUGMENTATION_BASE)
+    return _tune("orientation_amplitude_rad", configs, SHIPPED_AUGMENTED.augmentation.bias_rad,
+                 "orientation_amplitude_tuning.json", data_path, out_dir, progress, log)
+
+
+def _position_checkpoint(tuning_dir, scale: float) -> Path:
+    """The position-scale run; scale 1 is the orientation tuning's run of the same configuration."""
+    chosen = SHIPPED_AUGMENTED.augmentation.bias_rad
+    if scale == 1.0 and chosen in ORIENTATION_AMPLITUDES_RAD:
+        return _orientation_checkpoint(tuning_dir, chosen)
+    return Path(tuning_dir) / f"policy_ori_{chosen:g}_pos_{scale:g}.pt"
+
+
+def tune_position_scale(scales=POSITION_SCALES, data_path=None, out_dir=None, tuning_dir=config.TUNING_DIR,
+                        progress: bool = True, log=print) -> dict:
+    """The documented choice of the position amplitudes of section III (bias, sine and step, scaled together) at
+    the chosen orientation amplitude, on the tuning figure eight. Writes figures/position_scale_tuning.json."""
+    pcfg = config.POLICY
+    configs = {s: (_position_checkpoint(tuning_dir, s), pcfg, with_amplitudes(ORIENTATION_CHOSEN, position_scale=s))
+               for s in scales}
+    return _tune("position_scale", configs, SHIPPED_POSITION_SCALE, "position_scale_tuning.json", data_path,
+                 out_dir, progress, log)
+
+
+def tune_mask_probability(probabilities=MASK_PROBABILITIES, data_path=None, out_dir=None,
+                          tuning_dir=config.TUNING_DIR, progress: bool = True, log=print) -> dict:
+    """The documented choice of the mixing mask's P(M_d = 1) at the chosen amplitudes, on the tuning figure eight.
+    With M_d = 0 a dimension's reference is the first pose plus the perturbations: a target to converge to rather
+    than a path to anticipate. Writes figures/mask_probability_tuning.json."""
+    pcfg = config.POLICY
+    stem = f"policy_ori_{SHIPPED_AUGMENTED.augmentation.bias_rad:g}_pos_{SHIPPED_POSITION_SCALE:g}"
+    configs = {p: (Path(tuning_dir) / f"{stem}_mask_{p:g}.pt", pcfg, with_mask_probability(AMPLITUDES_CHOSEN, p))
+               for p in probabilities}
+    if PAPER.mask_probability in configs:  # the position-scale tuning's run of the same configuration: reuse it
+        configs[PAPER.mask_probability] = (_position_checkpoint(tuning_dir, SHIPPED_POSITION_SCALE), pcfg,
+                                           AMPLITUDES_CHOSEN)
+    return _tune("mask_probability", configs, SHIPPED_AUGMENTED.augmentation.mask_probability,
+                 "mask_probability_tuning.json", data_path, out_dir, progress, log)
+
+
+TUNINGS = {"alpha": tune_action_weight, "horizon": tune_horizon, "motion": tune_motion_weight,
+           "orientation": tune_orientation_amplitude, "position": tune_position_scale, "mask": tune_mask_probability}
