@@ -5,10 +5,10 @@ from pathlib import Path
 import pytest
 
 from tdcr_lite import surrogate, trajectories
-from tdcr_lite.paper import config, sweeps
 from tdcr_lite.augmentation import AugmentationConfig
 from tdcr_lite.evaluation import track, track_on_surrogate
 from tdcr_lite.jacobian import JacobianConfig, JacobianController
+from tdcr_lite.paper import config, sweeps
 from tdcr_lite.train_policy import load_controller
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -111,3 +111,55 @@ def test_setpoint_hold_rows_regenerate(model):
         again = setpoint_hold(ctrl, reference)
         for key in ("tail_peak_to_peak_mm", "tail_speed_rms_mm_s", "tail_error_mm"):
             assert again[key] == pytest.approx(row[key], abs=0.01), (name, key)
+
+
+TIMING_KEYS = ("seconds", "regenerate_s", "code_version", "evaluation_seconds", "finished")
+
+
+def _keys(x, path=""):
+    if isinstance(x, dict):
+        for k, v in x.items():
+            yield f"{path}/{k}", k
+            yield from _keys(v, f"{path}/{k}")
+    elif isinstance(x, list):
+        for i, v in enumerate(x):
+            yield from _keys(v, f"{path}[{i}]")
+
+
+def test_the_figures_hold_no_timing_or_code_version():
+    """What reproduce writes into figures/ does not depend on when or how fast it ran (that goes to the untracked
+    run record), so rerunning it on an unchanged checkout leaves git status clean. Training records keep the
+    time a checkpoint took to train: a property of the checkpoint, read from it."""
+    for path in sorted(Path("figures").glob("*.json")):
+        for where, key in _keys(json.loads(path.read_text())):
+            if key in TIMING_KEYS and "/training/" not in where:
+                raise AssertionError(f"{path}: {where} is a timing or code version")
+
+
+def test_two_runs_of_the_cheap_stages_write_byte_identical_files(tmp_path):
+    from tdcr_lite.paper.reproduce import calibration_figures, fig1_figures
+
+    for run in ("a", "b"):
+        calibration_figures(tmp_path / run)
+        fig1_figures(tmp_path / run)
+    files = sorted(p.name for p in (tmp_path / "a").iterdir())
+    assert len(files) >= 8 and files == sorted(p.name for p in (tmp_path / "b").iterdir())
+    for name in files:
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
+
+
+def test_the_written_out_configuration_is_the_one_table_i_was_made_with():
+    from dataclasses import asdict
+
+    stored = json.loads(Path("figures/table1.json").read_text())["policy_configs"]
+    assert stored == {n: {"policy": asdict(p), "train": asdict(t)} for n, (_, p, t) in config.SHIPPED.items()}
+    for name, (path, pcfg, tcfg) in config.SHIPPED.items():  # and the checkpoints were trained with it
+        from tdcr_lite.train_policy import load_policy
+
+        from tdcr_lite.train_policy import PolicyTrainConfig
+
+        trained = load_policy(config.path(path))[1]["meta"]["configs"]["train"]
+        written = json.loads(json.dumps(asdict(tcfg)))
+        # a field added after a checkpoint was trained is absent from its record and must be at its default
+        assert {k: written[k] for k in trained} == trained, name
+        assert all(written[k] == getattr(PolicyTrainConfig(), k) for k in set(written) - set(trained)), name

@@ -39,6 +39,7 @@ FIGURES = "figures"  # reproduced figures and the numbers behind them
 SWEEP_DIR = "data_sample/sweeps"  # the N_p and N_r sweep policies (Fig. 4, 5)
 TUNING_DIR = "data_sample/tuning"  # the tuning candidates' checkpoints (not shipped; `tdcr-lite tune-policy`)
 JACOBIAN_SWEEP = "figures/jacobian_sweep.json"  # the Jacobian baseline's swept gain and damping
+RUN_RECORD = "build/run_record.json"  # the main job's timings and code version (untracked: figures/ stays clean)
 
 # ------------------------------------------------------------------ the dataset
 COLLECTION = CollectionConfig(

@@ -157,11 +157,20 @@ def surrogate_stage(data_path=None, out_dir=None, log=print) -> dict:
     return report
 
 
-def reproduce(data_path=None, out_dir=None, retrain: bool = False, log=print) -> dict:
-    """The main job. Returns everything it measured (also written to figures/)."""
+def reproduce(data_path=None, out_dir=None, retrain: bool = False, log=print, run_record=None) -> dict:
+    """The main job. Returns everything it measured (also written to figures/). The timings and the code version
+    go to the run record (default: build/run_record.json for the repository's figures/, else
+    <out_dir>/run_record.json), never into the figures."""
     data_path = Path(data_path or config.path(config.DATASET))
     out_dir = Path(out_dir or config.path(config.FIGURES))
     t0 = time.perf_counter()
+    stages, mark = {}, [t0]
+
+    def lap(name: str, wrote: str) -> None:
+        now = time.perf_counter()
+        stages[name], mark[0] = now - mark[0], now
+        log(f"wrote {out_dir}/{wrote} ({now - t0:.0f} s so far)")
+
     if not data_path.exists():
         log(f"{data_path} not found: generating it")
         make_dataset(config.COLLECTION, data_path, command="tdcr-lite make-data")
@@ -174,29 +183,35 @@ def reproduce(data_path=None, out_dir=None, retrain: bool = False, log=print) ->
         log(f"  {k:28s} {v:10.3f}")
     for k, ok in report["within_targets"].items():
         log(f"  target {k:21s} {'ok' if ok else 'MISSED'}")
-    log(f"wrote {out_dir}/calibration.json, calibration.md and figures ({time.perf_counter() - t0:.0f} s so far)")
+    lap("dataset and calibration", "calibration.json, calibration.md and figures")
     training = train_shipped_surrogates(data_path, log=log) if retrain else None
     surrogate = surrogate_stage(data_path, out_dir, log=log)
-    log(f"wrote {out_dir}/surrogate_horizon.json, .md and figures in {time.perf_counter() - t0:.0f} s")
+    lap("surrogate", "surrogate_horizon.json, .md and figures")
     from . import setpoint, sweeps, table1 as table1_stage, training as policy_training
 
     if retrain:
         training = {"surrogates": training, "policies": policy_training.train_shipped(data_path, log=log),
                     "sweeps": sweeps.train_sweeps(data_path, log=log)}
+        lap("retraining", "data_sample/: the retrained policies")
     log("Table I: the shipped policies and the swept Jacobian baseline on the 15 trajectory-speed pairs")
     table1 = table1_stage.stage(out_dir, log=log)
-    log(f"wrote {out_dir}/table1.json, table1.md, fig2_tracking.png in {time.perf_counter() - t0:.0f} s")
+    lap("table1", "table1.json, table1.md, fig2_tracking.png")
     log("Self-excited oscillation: the Jacobian baseline at rising gains and the policies holding a setpoint step")
     hold = setpoint.oscillation_stage(table1["jacobian_sweep_best"], out_dir, log=log)
-    log(f"wrote {out_dir}/setpoint_hold.json, setpoint_hold.png in {time.perf_counter() - t0:.0f} s")
+    lap("setpoint hold", "setpoint_hold.json, setpoint_hold.png")
     log("Fig. 3-5: the N_p and N_r sweep policies and the shipped ones, on the robot and on the surrogate")
     shipped = {name: path for name, (path, _, _) in config.SHIPPED.items()}
     sweep = sweeps.stage(out_dir, shipped=shipped, log=log)
     fig1_figures(out_dir)
     results = {"dataset": check, "calibration": report, "surrogate": surrogate, "training": training,
                "table1": table1, "setpoint_hold": hold, "sweeps": sweep}
-    write_results(results, out_dir, time.perf_counter() - t0, retrain)
-    log(f"wrote {out_dir}/fig3-5, fig1_*.png and results.json in {time.perf_counter() - t0:.0f} s")
+    write_results(results, out_dir, retrain)
+    lap("sweeps and fig1", "fig3-5, fig1_*.png and results.json")
+    in_repo = out_dir.resolve() == (config.REPO / config.FIGURES).resolve()
+    record = Path(run_record) if run_record else (config.path(config.RUN_RECORD) if in_repo
+                                                  else out_dir / "run_record.json")
+    write_run_record(results, record, time.perf_counter() - t0, stages, retrain)
+    log(f"wrote {record}: the run's timings and code version")
     return results
 
 
@@ -234,8 +249,9 @@ def code_version() -> str:
     return f"{__version__}+{commit}" + (".dirty" if changed else "")
 
 
-def write_results(results: dict, out_dir, seconds: float, retrain: bool) -> dict:
-    """figures/results.json: every number of the run, with the seeds, configurations and code version."""
+def write_results(results: dict, out_dir, retrain: bool) -> dict:
+    """figures/results.json: every number of the run, with the seeds and configurations. Nothing in it depends on
+    when or how fast it ran (those go to the run record), so an unchanged checkout reproduces it byte for byte."""
     from ..evaluation import EVAL_SEED
     from .tuning import TUNING
 
@@ -253,19 +269,16 @@ def write_results(results: dict, out_dir, seconds: float, retrain: bool) -> dict
     table1, sweep = results["table1"], results["sweeps"]
     out = {
         "command": "tdcr-lite reproduce" + (" --retrain" if retrain else ""),
-        "code_version": code_version(),
-        "seconds": seconds,
         "seeds": {"dataset": config.COLLECTION.seed, "evaluation_robot": EVAL_SEED,
                   "policy_training": {n: t.seed for n, (_, _, t) in config.SHIPPED.items()}},
         "configs": {"dataset": asdict(config.COLLECTION), "robot": RobotParams().to_dict(),
                     "policies": table1["policy_configs"], "jacobian_tuning": list(TUNING),
                     "sweeps": {"n_p": list(config.N_P_VALUES), "n_r": list(config.N_R_VALUES),
                                "iterations": config.SWEEP_ITERATIONS}},
-        "dataset": results["dataset"],
+        "dataset": {k: v for k, v in results["dataset"].items() if k != "regenerate_s"},
         "calibration": results["calibration"]["numbers"],
         "surrogate": results["surrogate"]["summary"],
-        "table1": {"rows": table1["rows"], "checks": table1["checks"], "training": table1["training"],
-                   "evaluation_seconds": table1["seconds"]},
+        "table1": {"rows": table1["rows"], "checks": table1["checks"], "training": table1["training"]},
         "setpoint_hold": results["setpoint_hold"]["rows"],
         "fig3": sweep.get("fig3"), "fig4_n_r_mm": sweep["n_r_curve_mm"], "fig5_n_p_mm": sweep["n_p_curve_mm"],
         "np50_over_worst_np_ge150": sweep.get("np50_over_worst_np_ge150"),
@@ -274,3 +287,13 @@ def write_results(results: dict, out_dir, seconds: float, retrain: bool) -> dict
     out = numbers(out)
     write_json(Path(out_dir) / "results.json", out)
     return out
+
+
+def write_run_record(results: dict, path, seconds: float, stages: dict, retrain: bool) -> dict:
+    """The run record (untracked): the code version, when, and how long each stage took (s)."""
+    record = {"command": "tdcr-lite reproduce" + (" --retrain" if retrain else ""), "code_version": code_version(),
+              "finished": time.strftime("%Y-%m-%d %H:%M:%S %Z"), "seconds": seconds, "stages_s": stages,
+              "dataset_regenerate_s": results["dataset"]["regenerate_s"],
+              **{f"{name}_timings": results[name].get("timings") for name in ("table1", "setpoint_hold", "sweeps")}}
+    write_json(path, record)
+    return record

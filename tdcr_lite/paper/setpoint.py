@@ -109,10 +109,10 @@ def oscillation_stage(best: dict, out_dir=None, params: RobotParams = RobotParam
     step_at_s = float(np.argmax(np.linalg.norm(reference.poses[:, :3] - reference.poses[0, :3], axis=1) > 0)
                       * params.dt_s)
     report = {"rows": rows, "step_mm": step.tolist(), "step_at_s": step_at_s, "reference": reference.name,
-              "tail_s": HOLD_TAIL_S, "seconds": time.perf_counter() - t0,
-              "command": "tdcr-lite setpoint-hold (a stage of tdcr-lite reproduce)"}
+              "tail_s": HOLD_TAIL_S, "command": "tdcr-lite setpoint-hold (a stage of tdcr-lite reproduce)"}
     write_json(Path(out_dir) / "setpoint_hold.json", report)
     fig = plots.setpoint_hold(holds, reference.poses[0, :3], step, step_at_s, HOLD_TAIL_S)
     save_figure(fig, Path(out_dir) / "setpoint_hold.png")
     plt.close(fig)
+    report["timings"] = {"seconds": time.perf_counter() - t0}  # in the run record, not the figures
     return report

@@ -164,7 +164,9 @@ def stage(out_dir=None, shipped: dict | None = None, log=print) -> dict:
     np_curve = report["n_p_curve_mm"]
     if 50 in np_curve and any(k >= 150 for k in np_curve):
         report["np50_over_worst_np_ge150"] = np_curve[50] / max(v for k, v in np_curve.items() if k >= 150)
+    timings = {name: e.pop("seconds") for name, e in evaluated.items()}  # in the run record, not the figures
     write_json(out / "sweeps.json", report)
+    report["timings"] = {"evaluation_s": timings}
     if "fig3" in report:
         log(f"  Fig. 3: slope {report['fig3']['slope']:.2f}, Pearson r {report['fig3']['pearson_r']:.2f} over "
             f"{report['fig3']['n_policies']} policies")

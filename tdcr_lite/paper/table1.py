@@ -88,8 +88,7 @@ def table(evaluated: dict) -> dict:
             if "position_only" in rows:
                 c["position_only_not_worse"] = rows["position_only"][key]["position_mm"] <= aug["position_mm"]
             checks[key] = c
-    return {"rows": rows, "runs": runs, "checks": checks, "speeds_mm_s": speeds,
-            "seconds": {name: e["seconds"] for name, e in evaluated.items()}}
+    return {"rows": rows, "runs": runs, "checks": checks, "speeds_mm_s": speeds}
 
 
 def markdown(tab: dict) -> str:
@@ -175,6 +174,7 @@ def stage(out_dir=None, params: RobotParams = RobotParams(), log=print) -> dict:
 
     t0 = time.perf_counter()
     sweep = sweep_jacobian(params=params)
+    sweep_s = time.perf_counter() - t0
     log(f"  Jacobian sweep on {sweep['tuning']['trajectory']}: {time.perf_counter() - t0:.0f} s; best "
         + ", ".join(f"{m} K={b['gain_per_s']:g} damping {b['damping']:g}" for m, b in sweep["best"].items()))
     references = trajectories.test_references(params)
@@ -182,6 +182,7 @@ def stage(out_dir=None, params: RobotParams = RobotParams(), log=print) -> dict:
     training = {name: training_record(path) for name, (path, _, _) in config.SHIPPED.items()}
     tab = table(evaluated)
     report = write(tab, evaluated, references, sweep, training, out_dir)
+    report["timings"] = {"jacobian_sweep_s": sweep_s, "evaluation_s": {n: e["seconds"] for n, e in evaluated.items()}}
     for k, c in tab["checks"].items():
         log(f"  {k:>7s}: augmented / best Jacobian {c['position_ratio_to_best_jacobian']:.2f}, / non-augmented "
             f"{c.get('position_ratio_to_non_augmented', float('nan')):.2f}")
