@@ -208,40 +208,55 @@ def _repo(relative: str) -> str:
     return str(REPO / relative)
 
 
+REPRODUCE_DESCRIPTION = """The main job (about 2 min). Writes into --out, replacing what is there:
+  calibration.{json,md} and the robot's PNGs (robot_3d, hysteresis_loop, step_response, path_dependence,
+    session_drift); surrogate_horizon.{json,md,png}, surrogate_long_run.png: the surrogate against its baselines;
+  jacobian_sweep.json, table1.{json,md}, fig2_tracking.png: Table I and Fig. 2;
+  setpoint_hold.{json,png}: the baseline's self-excited oscillation;
+  sweeps.json, fig3_surrogate_vs_robot.png, fig4_lookahead.png, fig5_horizon.png; fig1_robot.png,
+    fig1_pipeline.png; results.json: every number with the seeds and configurations.
+Timings and the code version go to build/run_record.json (untracked), so on an unchanged checkout the rerun
+leaves git status clean. --retrain first retrains the surrogates and every shipped policy from the data
+(resumable), overwriting data_sample/."""
+
 TRACK_EPILOG = """reference file (--reference): T rows, one per 20 ms control step, of x, y, z (mm) and the rotation vector
 rx, ry, rz (rad) of the tip in the robot's base frame; .npy (T x 6) or .csv (comma-separated, a header line
 allowed). Each reference is checked: it must stay in the reachable workspace (the first offending step is named).
 The robot is pre-positioned at the reference's first point, settles on it for 2 s, then tracks. The home pose
-(bend angles 0.45 / 0.30 / 0.35 rad in planes 0 / -60 / 60 deg) puts the tip near (269, -47, 517) mm; the letters
-are drawn in the plane tangent to the workspace there, and `trajectories.letter(name, speed).poses` saved with
-numpy is a valid reference file."""
+(bend angles 0.45 / 0.30 / 0.35 rad in planes 0 / -60 / 60 deg) puts the tip at (269.0, -46.6, 517.1) mm with
+rotation vector (-0.033, 0.771, 0.055) rad; the letters are drawn in the plane tangent to the workspace there.
+Example: data_sample/reference_O_38mm_s.csv (the letter O at 38 mm/s), or any
+`trajectories.letter(name, speed).poses` saved with numpy."""
 
 
-def main(argv=None) -> int:
+class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
+    """Every option's default shown; descriptions and epilogs kept as written."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command line: every command, every option with its help and default."""
     from .paper import config
 
-    fmt = argparse.ArgumentDefaultsHelpFormatter
-    parser = argparse.ArgumentParser(prog="tdcr-lite", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    fmt = _HelpFormatter
+    intro = __doc__.split("\n\n")[0] + "\n\n" + __doc__.strip().split("\n\n")[-1]  # the list comes from the parsers
+    parser = argparse.ArgumentParser(prog="tdcr-lite", description=intro,
+                                     epilog="times: a 2-core laptop CPU, 1 thread. `tdcr-lite <command> --help` for more.",
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--threads", type=int, default=None, help="torch threads (default 1, or $TDCR_THREADS)")
     sub = parser.add_subparsers(dest="command", required=True, metavar="command")
     data_file = _repo(config.DATASET)
     figures = _repo(config.FIGURES)
 
-    p = sub.add_parser("reproduce", formatter_class=argparse.RawDescriptionHelpFormatter,
-                       help="the main job: every figure and number into figures/ (about 2 min)",
-                       description="The main job (about 2 min). Writes into --out, replacing what is there: "
-                       "calibration.{json,md} and the robot's PNGs; surrogate_horizon.{json,md,png}, "
-                       "surrogate_long_run.png; jacobian_sweep.json; table1.{json,md}, fig2_tracking.png; "
-                       "setpoint_hold.{json,png}; sweeps.json, fig3_surrogate_vs_robot.png, fig4_lookahead.png, "
-                       "fig5_horizon.png; fig1_robot.png, fig1_pipeline.png; results.json. With --retrain it first "
-                       "retrains the surrogates and every shipped policy (resumable), overwriting data_sample/.")
-    p.add_argument("--data", default=data_file, help=f"dataset file (.npz) (default: {data_file})")
-    p.add_argument("--out", default=figures, help=f"output folder (default: {figures})")
+    p = sub.add_parser("reproduce", formatter_class=fmt,
+                       help="the main job: every figure and number into figures/ (about 2 min; --retrain 1.5 h)",
+                       description=REPRODUCE_DESCRIPTION)
+    p.add_argument("--data", default=data_file, help="dataset file (.npz)")
+    p.add_argument("--out", default=figures, help="output folder")
     p.add_argument("--retrain", action="store_true", help="retrain the shipped models from the data first")
     p.set_defaults(run=_reproduce)
 
     p = sub.add_parser("train-surrogate", formatter_class=fmt,
-                       help="train the dynamics surrogate (resumes an interrupted run)")
+                       help="train (or resume) the surrogate of eq. (1) or the memoryless MLP (8 / 2.5 min)")
     p.add_argument("--kind", choices=("gru", "mlp"), default="gru", help="recurrent surrogate or memoryless MLP")
     p.add_argument("--paper", action="store_true", help="the paper's size (3 x 1024 GRU): GPU work")
     p.add_argument("--data", default=data_file, help="dataset file (.npz)")
@@ -252,7 +267,7 @@ def main(argv=None) -> int:
     p.set_defaults(run=_train_surrogate)
 
     p = sub.add_parser("train-policy", formatter_class=fmt,
-                       help="train the shipped policies through the surrogate (resumes)")
+                       help="train (or resume) the shipped policies through the surrogate (10-13 min each)")
     p.add_argument("--name", choices=("all", "augmented", "non_augmented", "position_only"), default="all",
                    help="which shipped policy")
     p.add_argument("--data", default=data_file, help="dataset file (.npz)")
@@ -267,38 +282,38 @@ def main(argv=None) -> int:
 
     p = sub.add_parser("tune-policy", formatter_class=fmt,
                        help="choose alpha, N_p, the position-only beta and the augmentation's amplitudes and mask "
-                            "on the tuning trajectory (resumes)")
+                            "on the tuning trajectory (resumes; hours: about 20 policies)")
     p.add_argument("--what", choices=("all", "alpha", "horizon", "motion", "orientation", "position", "mask"),
                    default="all", help="which choice (all: in that order); each writes its figures/*_tuning.json")
     p.add_argument("--data", default=data_file, help="dataset file (.npz)")
     p.add_argument("--out", default=figures, help="output folder")
     p.set_defaults(run=_tune_policy)
 
-    p = sub.add_parser("make-data", formatter_class=fmt, help="collect a dataset on the synthetic robot")
+    p = sub.add_parser("make-data", formatter_class=fmt, help="collect a dataset on the synthetic robot (2 s for the shipped one)")
     p.add_argument("--out", default=data_file, help="output file (.npz)")
     p.add_argument("--sessions", type=int, default=config.COLLECTION.n_sessions, help="number of sessions")
     p.add_argument("--duration", type=float, default=config.COLLECTION.duration_s, help="seconds per session")
     p.add_argument("--seed", type=int, default=config.COLLECTION.seed, help="seed of commands, session physics and noise")
     p.set_defaults(run=_make_data)
 
-    p = sub.add_parser("calibrate", formatter_class=fmt, help="measure the robot's calibration figures")
+    p = sub.add_parser("calibrate", formatter_class=fmt, help="measure the robot's calibration figures (7 s)")
     p.add_argument("--out", default=figures, help="output folder")
     p.set_defaults(run=_calibrate)
 
-    p = sub.add_parser("jacobian-sweep", formatter_class=fmt, help="sweep the Jacobian baseline's gain and damping")
+    p = sub.add_parser("jacobian-sweep", formatter_class=fmt, help="sweep the Jacobian baseline's gain and damping on the tuning trajectory (5 s)")
     p.add_argument("--out", default=figures, help="output folder for jacobian_sweep.json")
     p.set_defaults(run=_jacobian_sweep)
 
     sweep_file = _repo(config.JACOBIAN_SWEEP)
     p = sub.add_parser("setpoint-hold", formatter_class=fmt,
                        help="the Jacobian baseline at rising gains and the policies holding a setpoint step: "
-                            "self-excited oscillation")
+                            "self-excited oscillation (7 s)")
     p.add_argument("--out", default=figures, help="output folder for setpoint_hold.json and .png")
     p.add_argument("--sweep", default=sweep_file, help="the sweep the dampings come from")
     p.set_defaults(run=_setpoint_hold)
 
     p = sub.add_parser("track", formatter_class=fmt, epilog=TRACK_EPILOG,
-                       help="track letters or user references on the robot, in one batch")
+                       help="track letters or user references on the robot, in one batch (2-5 s)")
     which = p.add_mutually_exclusive_group(required=True)
     which.add_argument("--letter", nargs="+", choices=("R", "O", "B", "T", "line", "figure8"),
                        help="one or more test letters, or the tuning figure eight")
@@ -315,12 +330,15 @@ def main(argv=None) -> int:
     p.add_argument("--out", help="save the noise-free tip path (T x 3, mm) to this .npy (one reference only)")
     p.set_defaults(run=_track)
 
-    p = sub.add_parser("info", formatter_class=fmt, help="describe a dataset file")
+    p = sub.add_parser("info", formatter_class=fmt, help="describe a dataset file (1 s)")
     p.add_argument("path", help="dataset file (.npz)")
     p.set_defaults(run=_info)
+    return parser
 
+
+def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
-    args = parser.parse_args(argv)
+    args = build_parser().parse_args(argv)
     args.argv = argv  # recorded in the files a command writes
     configure_threads(args.threads)
     try:

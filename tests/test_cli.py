@@ -174,3 +174,37 @@ def test_an_unreadable_sweep_or_checkpoint_gets_one_line_naming_the_file(tmp_pat
         err = capsys.readouterr().err
         assert f"{name}: unreadable checkpoint" in err and len(err.strip().splitlines()) == 1
         assert "weights_only" not in err and not caught
+
+
+def test_the_cli_explains_itself(capsys):
+    """The top-level help lists every command with a line and its typical time; every option of every command has
+    help text, and its default is shown (or stated in the help)."""
+    import argparse
+
+    from tdcr_lite.cli import build_parser
+
+    parser = build_parser()
+    commands = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    top = capsys.readouterr().out
+    for name, sub in commands.choices.items():
+        line = next(c for c in commands._choices_actions if c.dest == name).help
+        assert name in top and line and (" s" in line or " min" in line or " h" in line), name
+        for action in sub._actions:
+            if isinstance(action, argparse._HelpAction):
+                continue
+            assert action.help, f"{name} {action.option_strings or action.dest}: no help text"
+            shows_default = (issubclass(sub.formatter_class, argparse.ArgumentDefaultsHelpFormatter)
+                             or "default" in action.help or action.default in (None, False))
+            assert shows_default, f"{name} {action.option_strings}: default not shown"
+    with pytest.raises(SystemExit):
+        main(["track", "--help"])
+    track_help = capsys.readouterr().out
+    assert "one per 20 ms" in track_help and "rotation vector" in track_help and "(269.0, -46.6, 517.1) mm" in track_help
+
+
+def test_the_shipped_sample_reference_tracks(capsys):
+    assert main(["track", "--reference", "data_sample/reference_O_38mm_s.csv", "--mode", "feedback", "--gain", "5",
+                 "--damping", "0.3"]) == 0
+    assert "reference_O_38mm_s.csv: 414 steps, position error" in capsys.readouterr().out
