@@ -2,7 +2,7 @@
 
 Each experiment drives the robot through `collect.follow_motor_path` (a motor-space servo, what an
 experimenter would do), measures the noise-free tip position (mm), and returns plain numbers plus the traces
-behind them for plotting. Targets (robot-design.md, section 3; asserted in tests/test_calibration.py):
+behind them for plotting. Targets (docs/robot.md; asserted in tests/test_calibration.py):
 
 - hysteresis loop width between 5 % and 25 % of the tip travel under a slow triangular sweep;
 - dominant lag time constant between 0.1 s and 1 s in a step response;

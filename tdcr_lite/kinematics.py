@@ -184,7 +184,7 @@ def xi_from_angles(theta_rad, phi_rad) -> torch.Tensor:
     return torch.stack((-theta * torch.sin(phi), theta * torch.cos(phi)), -1).flatten(-2)
 
 
-# The paper-like home configuration (robot-design.md): away from straight, planar and equal-angle singular sets.
+# The home configuration, paper-like: away from the straight, planar and equal-angle singular sets.
 HOME_THETA_RAD = (0.45, 0.30, 0.35)
 HOME_PHI_RAD = (0.0, -math.pi / 3, math.pi / 3)
 

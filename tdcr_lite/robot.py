@@ -66,12 +66,13 @@ OBS_NAMES = (
 
 @dataclass(frozen=True)
 class RobotParams:
-    """Every constant of the synthetic robot. Defaults follow `robot-design.md` and are calibrated in tests.
+    """Every constant of the synthetic robot; what each models and the calibration targets: docs/robot.md
+    (asserted in tests/test_calibration.py).
 
-    Recalibrated (robot-design.md, section 3) so that the swept Jacobian baseline fails the way the paper's does:
-    with the design's starting values a tuned hybrid controller tracked within ~7 mm. A lag-dominated backbone
-    (85 % of the motion follows a 0.6 s creep), 1.5x wider play and 2-4 steps of mocap latency bring its best
-    gain to ~24 mm on the tuning figure eight, with the error growing as the gain is raised.
+    Calibrated so that the swept Jacobian baseline fails the way the paper's does: a lag-dominated backbone (85 %
+    of the motion follows a 0.6 s creep), wide play and 2-4 steps of mocap latency bring its best gain to ~24 mm
+    on the tuning figure eight (with narrower play, less lag and less latency a tuned hybrid controller tracked
+    within ~7 mm), with the error growing as the gain is raised.
     """
 
     # --- timing and nominal geometry
@@ -86,7 +87,7 @@ class RobotParams:
     length_error_frac: float = 0.02  # section length error, uniform +- fraction
     torsion_per_rad: float = 0.0  # section k twists about its axis by this x the bend of the sections beyond it
     #   (the load of the distal tendons routed through it), rad/rad; PCC and the nominal model have none. 0 here:
-    #   a lever measured in benchmarks/jacobian_robot_levers.py, not (yet) part of the shipped robot
+    #   a lever measured in research/jacobian_robot_levers.py, not (yet) part of the shipped robot
     # --- motors
     max_motor_speed_mm_s: float = MAX_MOTOR_SPEED_MM_S  # velocity limit of the motors and of the constraint, mm/s
     motor_limits_mm: tuple[float, float, float] = (45.0, 90.0, 135.0)  # |l| limit per group (section), mm

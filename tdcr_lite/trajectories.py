@@ -9,8 +9,8 @@ inverse kinematics of the nominal model along the path,
 
 and R*_k = R(xi_k). A reference is an array (T, 6): position (mm) and rotation vector (rad).
 
-`ik_model="nominal"` (the default, as robot-design.md and, presumably, the paper) solves that IK on the nominal
-model; on a robot whose true kinematics differ in kind (torsion) such a reference cannot be reached in position and
+`ik_model="nominal"` (the default; presumably the paper's: references planned on the robot's model) solves it on
+the nominal model; on a robot whose true kinematics differ in kind (torsion) such a reference cannot be reached in position and
 orientation together (`true_reach_error`). `ik_model="true"` solves it on the true robot's own kinematics instead
 (its geometry and torsion): reachable by construction, for asking what a controller does when the target itself
 is not the obstacle. Controllers never see the model behind a reference, only its poses.

@@ -1,5 +1,6 @@
-"""The benchmark scripts print figures and assert nothing; these tests keep them runnable: every one loads and parses
-its command line, and the helpers the issue-6 benchmarks rely on do what their figures assume."""
+"""The speed benchmarks (benchmarks/) and the investigations (research/) print figures and assert nothing; these
+tests keep them runnable: every one loads and parses its command line, and the helpers the investigations rely on
+do what their figures assume."""
 import dataclasses
 import importlib.util
 from pathlib import Path
@@ -13,17 +14,18 @@ from tdcr_lite.paper import config
 from tdcr_lite.kinematics import forward_kinematics
 from tdcr_lite.robot import RobotParams
 
-BENCHMARKS = Path(__file__).resolve().parent.parent / "benchmarks"
+ROOT = Path(__file__).resolve().parent.parent
+SCRIPTS = {p.stem: p for folder in ("benchmarks", "research") for p in (ROOT / folder).glob("*.py")}
 
 
 def _load(name: str):
-    spec = importlib.util.spec_from_file_location(f"benchmark_{name}", BENCHMARKS / f"{name}.py")
+    spec = importlib.util.spec_from_file_location(f"script_{name}", SCRIPTS[name])
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
 
 
-@pytest.mark.parametrize("script", sorted(p.stem for p in BENCHMARKS.glob("*.py")))
+@pytest.mark.parametrize("script", sorted(SCRIPTS))
 def test_every_benchmark_loads_and_parses_its_command_line(script, capsys):
     with pytest.raises(SystemExit) as exit_:
         _load(script).main(["--help"])

@@ -1,4 +1,4 @@
-"""The calibration targets of issue 2 / robot-design.md section 3, measured on the default robot."""
+"""The calibration targets of docs/robot.md, measured on the default robot."""
 import dataclasses
 
 import numpy as np

@@ -145,7 +145,7 @@ def test_setpoint_hold_refuses_a_moving_reference(line38):
 
 
 def test_jacobian_oscillates_by_itself_once_the_gain_is_raised():
-    """robot-design.md, section 3: the baseline holds a setpoint at a low gain and keeps the tip moving at a high
+    """docs/robot.md, calibration targets: the baseline holds a setpoint at a low gain and keeps the tip moving at a high
     one, with the reference standing still (measured: K = 2 /s 3.6 mm / 1.4 mm/s, K = 20 /s 17.7 mm / 26.6 mm/s)."""
     from tdcr_lite.paper.setpoint import oscillation_sweep
 

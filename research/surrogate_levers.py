@@ -1,6 +1,6 @@
-"""Why is the GRU surrogate only a little better than the memoryless MLP? (issue 3's open gap)
+"""Why is the GRU surrogate only a little better than the memoryless MLP?
 
-Issue 3 asks for the surrogate's 50-step position error to be at most half the best baseline's; the shipped tiny
+The target set here is a 50-step position error at most half the best baseline's; the shipped tiny
 models reach 0.88. This script trains the GRU surrogate and the memoryless MLP the same way (the shipped
 `SurrogateTrainConfig`, so the same 2,500 iterations, ~8 and ~2 minutes on one core) on variants of the data, the
 robot or the training, and prints for each the 1 / 50 / 250-step position errors on the variant's own test
@@ -9,7 +9,7 @@ generalisation gap). The `time_split` variant trains on the first 24 s of each t
 the last 6 s of those sessions (seen sessions, new trajectories) beside unseen sessions. It prints figures; it
 asserts nothing. Models and datasets go to --workdir (reused on a rerun: training resumes or is skipped).
 
-    python benchmarks/surrogate_levers.py [--variants NAME ...] [--kinds gru mlp] [--workdir DIR] [--policies]
+    python research/surrogate_levers.py [--variants NAME ...] [--kinds gru mlp] [--workdir DIR] [--policies]
                                           [--ik-model nominal|true] [--policy-seed N] [--policy-names NAME ...]
 
 --ik-model true evaluates the policies and the Jacobian on references whose IK is solved on the variant robot's
@@ -46,7 +46,7 @@ VARIANTS = {  # name -> (CollectionConfig overrides, RobotParams overrides, Surr
     "torsion_0p1": ({}, {"torsion_per_rad": 0.1}, {}),  # milder: reachability floor 1.45 mm / 3.62 deg
     # the paper's "policies fail out of distribution": waypoints with fewer (or none) near the letters' region
     "task_fraction_0p4": ({"task_fraction": 0.4}, {}, {}),
-    "task_fraction_0": ({"task_fraction": 0.0}, {}, {}),  # uniform waypoints (robot-design.md, section 4)
+    "task_fraction_0": ({"task_fraction": 0.0}, {}, {}),  # uniform waypoints over the workspace
 }
 # --policies trains on the variant's own dataset, except these, whose recorded figures used the shipped one
 POLICIES_ON_SHIPPED_DATA = {"sessions_x5", "sessions_x5_long", "sessions_80x15s"}

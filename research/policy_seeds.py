@@ -1,4 +1,4 @@
-"""How much of Table I is the training seed? (issue 6: the augmented / non-augmented ratios)
+"""How much of Table I is the training seed? (the augmented / non-augmented ratios)
 
 Table I compares one trained policy per row. This script retrains the shipped configurations (`config.SHIPPED`,
 through the shipped surrogate, on the shipped data) with other training seeds (`PolicyTrainConfig.seed`: the
@@ -8,7 +8,7 @@ augmented / non-augmented ratio per speed for every seed pairing. The shipped se
 evaluated as is. It prints figures; it asserts nothing. About 12-15 min of training per extra policy on one core;
 checkpoints go to --workdir (a rerun resumes or only evaluates).
 
-    python benchmarks/policy_seeds.py [--names augmented non_augmented] [--seeds 0 1 2] [--workdir DIR]
+    python research/policy_seeds.py [--names augmented non_augmented] [--seeds 0 1 2] [--workdir DIR]
 """
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Which robot parameters make the Jacobian baseline fail the way the paper's does? (issue 2's open gap)
+"""Which robot parameters make the Jacobian baseline fail the way the paper's does?
 
 The paper's damped-least-squares Jacobian tracks at 24 / 33 / 44 mm and ~21 deg; on the shipped robot the best
 swept variant reaches ~6 mm and ~1 deg at 23 mm/s. This script changes one group of robot parameters at a time
@@ -6,7 +6,7 @@ and prints, for each variant, the robot's calibration figures (which must stay i
 Jacobian's position / orientation error on the tuning figure eight (never a test letter) at 23 and 58 mm/s, for
 a few gains of the feedback-only and hybrid variants. It prints figures; it asserts nothing.
 
-    python benchmarks/jacobian_robot_levers.py [--variants NAME ...] [--reachability]
+    python research/jacobian_robot_levers.py [--variants NAME ...] [--reachability]
                                                [--setpoint-hold [--sessions N]] [--ik-model nominal|true]
 
 --ik-model true solves the references' IK on each variant's true kinematics (reachable by construction) instead

@@ -1,4 +1,4 @@
-"""Does augmentation teach recovery? (issue 6: the paper's explanation of why augmentation helps)
+"""Does augmentation teach recovery? (the paper's explanation of why it helps)
 
 The paper credits augmentation with "an implicit recovery mechanism against trajectory deviations". This script
 starts each controller away from the reference, without the usual settle: the robot is pre-positioned (nominal IK)
@@ -9,7 +9,7 @@ figures/jacobian_sweep.json, the main job's sweep),
 on O and the line at 23 and 58 mm/s, beside the same runs started on the reference (offset 0, the usual 2 s settle).
 It prints figures; it asserts nothing. About 2 min.
 
-    python benchmarks/recovery_from_offset.py [--offset-mm 20]
+    python research/recovery_from_offset.py [--offset-mm 20]
 """
 from __future__ import annotations
 
