@@ -55,3 +55,16 @@ def test_distribution_stays_within_the_bounds_of_its_components(tiny):
     assert np.percentile(np.abs(dev[..., :3]), 99) <= 20 + 25 + 20
     assert np.abs(dev[..., :3]).mean() > 5.0  # it does perturb
     assert abs(dev[..., :3].mean()) < 5.0  # symmetric about the path
+
+
+def test_the_explorer_leaves_no_figure_open(tiny):
+    """An open figure is shown again by the inline backend below the cell and after every callback (a stale copy
+    under the widget); the explorer closes each figure once it is in the widget's output."""
+    import matplotlib.pyplot as plt
+
+    plt.close("all")
+    explorer = AugmentationExplorer(tiny, horizon=100)
+    explorer.update()
+    explorer.controls["bias_mm"].value = 30.0
+    assert plt.get_fignums() == []
+    assert len(explorer.last["figure"].axes) == 7  # closed, still a complete figure

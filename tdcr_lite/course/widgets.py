@@ -70,7 +70,9 @@ def augmentation_view(dataset: Dataset, session: int = 1, start_step: int = 0, h
         if d % 3 == 2:
             a.set_xlabel("time (s)")
     fig.axes[1].legend(fontsize=7)
-    fig.suptitle(f"session {session}, from step {start_step}, seed {seed}")
+    fig.suptitle(f"session {session}, from step {start_step}, seed {seed}; bias +-{cfg.bias_mm:g} mm, "
+                 f"+-{cfg.bias_rad:g} rad; sine <= {cfg.sine_amplitude_mm:g} mm; P(follow the path) "
+                 f"{cfg.mask_probability:g}")
     fig.tight_layout()
     return {"figure": fig, "base": base, "reference": frames, "parts": parts, "config": cfg}
 
@@ -144,12 +146,13 @@ class AugmentationExplorer:
         """Recompute the view from the controls (what a change of any control does)."""
         from IPython.display import display
 
-        if self.last is not None:
-            plt.close(self.last["figure"])
         self.last = augmentation_view(self.dataset, horizon=self.horizon, **self.values())
         with self.output:
             self.output.clear_output(wait=True)
             display(self.last["figure"])
+        # closed once shown: an open figure is shown again by the inline backend below the cell and after every
+        # callback (a stale copy under the widget, stray images in the log); the object itself stays usable
+        plt.close(self.last["figure"])
         return self.last
 
     def _changed(self, change) -> None:
