@@ -1,4 +1,4 @@
-"""Backpropagation through time through the frozen surrogate: eq. (7), (9) and (11), made concrete.
+"""Backpropagation through time through the frozen surrogate: eq. (7), (9) and (10), made concrete.
 
 Rollout (fig. 1b). From a data window: warm up the surrogate state on N_i real steps (no gradient), then for
 i = 1..N_p let the policy act and the surrogate predict:
@@ -12,7 +12,7 @@ i = 1..N_p let the policy act and the surrogate predict:
 with d(R_hat, R*)^2 = |R_hat - R*|_F^2 / 2 (chordal: = theta^2 for small angles, smooth everywhere). The
 surrogate's parameters are frozen (eval mode, requires_grad False) but gradients flow through it.
 
-The analysis tools of notebook 02 (finite differences, the explicit sum over paths of eq. (11), the
+The analysis tools of notebook 02 (finite differences, the explicit sum over paths of eq. (10), the
 score-function estimator) are in `tdcr_lite.course.gradients`.
 """
 from __future__ import annotations

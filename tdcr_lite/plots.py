@@ -166,7 +166,7 @@ PIPELINE_BOXES = {  # key -> (label naming the module behind it, centre in axes 
     "data": ("logged sessions\n(collect.py, data.py)", (0.5, 0.75)),
     "surrogate": ("surrogate, eq. (1)\n(train_surrogate.py)", (0.85, 0.75)),
     "augmentation": ("reference augmentation\nsection III (augmentation.py)", (0.5, 0.25)),
-    "training": ("BPTT policy training\neq. (7)-(11) (train_policy.py)", (0.85, 0.25)),
+    "training": ("BPTT policy training\neq. (7)-(10) (train_policy.py)", (0.85, 0.25)),
     "deployment": ("deployment on the\nsynthetic TDCR (evaluation.py)", (1.2, 0.25)),
 }
 PIPELINE_STAGES = (("robot", "data"), ("data", "surrogate"), ("surrogate", "training"), ("augmentation", "training"),

@@ -1,8 +1,8 @@
-"""Training the tracking policy through the frozen surrogate (eq. 7-11), and deploying it on the robot.
+"""Training the tracking policy through the frozen surrogate (eq. 7-10), and deploying it on the robot.
 
 Each iteration: sample windows from the training sessions; warm up the surrogate state on N_i real steps; build
 the references from the measured future poses, augmented (section III) or not (the dataset's own path); roll the
-policy and the surrogate out for N_p steps (`bptt.rollout`) and step Adam on the gradient of eq. (11). The best
+policy and the surrogate out for N_p steps (`bptt.rollout`) and step Adam on the gradient of eq. (10). The best
 policy on held-out validation windows is kept; the full training state is saved every `checkpoint_every`
 iterations to `<out>.last.pt`, from which a new call with the same configuration resumes.
 

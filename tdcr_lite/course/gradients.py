@@ -1,7 +1,7 @@
-"""The gradient of eq. (11) examined three ways, for notebook 02: autograd against finite differences, the explicit
+"""The gradient of eq. (10) examined three ways, for notebook 02: autograd against finite differences, the explicit
 sum over paths from per-step Jacobians, and a score-function (REINFORCE) estimate against the pathwise one.
 
-Eq. (11) as a sum over paths. With the full recurrent state x_i = (h_{t+i}, o_hat_{t+i}, a_{t+i-1}, Delta a_{t+i-1})
+Eq. (10) as a sum over paths. With the full recurrent state x_i = (h_{t+i}, o_hat_{t+i}, a_{t+i-1}, Delta a_{t+i-1})
 and one step x_i = F(x_{i-1}, mu), l_i = l(x_i):
 
     grad_mu J = 1/N_p sum_i lambda^{i-1} sum_{j<=i} dl_i/dx_i [prod_{k=j+1..i} dF_k/dx_{k-1}] dF_j/dmu
@@ -78,7 +78,7 @@ def flat_parameters(policy: Policy) -> torch.Tensor:
 
 def explicit_gradient(policy: Policy, surrogate: Surrogate, window: Window, n_steps: int,
                       weights: CostWeights = CostWeights()) -> dict:
-    """Eq. (11) as an explicit sum over paths, from per-step Jacobians (torch.func). Small sizes only.
+    """Eq. (10) as an explicit sum over paths, from per-step Jacobians (torch.func). Small sizes only.
 
     Returns {'gradient' (P,), 'by_lag' (N_p, P): the part of the gradient from errors `lag` steps after the
     action, 'terms' (N_p, N_p) norms of each (i, j) path term}. Sum of by_lag = gradient.
