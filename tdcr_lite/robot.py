@@ -426,6 +426,47 @@ class SyntheticTDCR:
         self.seed = self._robot_seeds = self._robot_seeds[:n]
         self.batch_size, self._rows, self._inverse_cache = n, torch.arange(n, device=self.device), None
 
+    _STATE = ("motor", "walk", "play", "taut", "bend_route", "q", "xi_static", "mode", "creep", "xi", "sliding",
+              "motor_meas", "pose_buffer", "last_observation")  # everything a step reads and writes, per robot
+
+    def get_state(self) -> dict:
+        """The full state (copies): every per-robot tensor a step reads or writes (hysteresis, slack set, backbone
+        modes, stick state, drift walk, the sensor's latency buffer, ...), the step count and the noise generators.
+        `set_state` puts it back: the robot then replays exactly what followed. For teaching, tests and the oracle
+        planner; never for a deployable controller."""
+        gens = [self.generator] if self._robot_seeds is None else self.generators
+        return {"step": self._step, "tensors": {n: getattr(self, n).clone() for n in self._STATE},
+                "generators": [g.get_state() for g in gens]}
+
+    def set_state(self, state: dict) -> None:
+        """Restore a `get_state` of this robot (same batch and seeds)."""
+        gens = [self.generator] if self._robot_seeds is None else self.generators
+        tensors = state["tensors"]
+        if tensors["motor"].shape[0] != self.batch_size or len(state["generators"]) != len(gens):
+            raise ValueError(f"set_state: a state of {tensors['motor'].shape[0]} robots and "
+                             f"{len(state['generators'])} noise streams, this batch has {self.batch_size} and {len(gens)}")
+        for name in self._STATE:
+            setattr(self, name, tensors[name].clone())
+        for g, g_state in zip(gens, state["generators"]):
+            g.set_state(g_state)
+        self._step, self._inverse_cache = state["step"], None
+
+    def replicate(self, b: int, copies: int) -> "SyntheticTDCR":
+        """A new batch of `copies` exact copies of robot b: its session's physics, its current state and, for a
+        robot with one seed per robot, its noise stream from here on (so each copy, given the same actions, sees
+        exactly what robot b will). What an oracle plans through; the original is not touched."""
+        if self._robot_seeds is None:
+            raise ValueError("replicate: needs one seed per robot (a shared generator's draws depend on the batch)")
+        if not 0 <= b < self.batch_size or copies < 1:
+            raise ValueError(f"replicate: robot index in 0..{self.batch_size - 1} and copies >= 1 required")
+        sid, seed = int(self.sessions.session_ids[b]), self._robot_seeds[b]
+        twin = SyntheticTDCR(self.params, [sid] * copies, [seed] * copies, dtype=self.dtype, device=self.device)
+        stream = self.generators[int(self._stream_of_robot[b])].get_state()
+        twin.set_state({"step": self._step, "generators": [stream],
+                        "tensors": {n: getattr(self, n)[b:b + 1].expand(copies, *getattr(self, n).shape[1:])
+                                    for n in self._STATE}})
+        return twin
+
     def true_tip(self) -> tuple[torch.Tensor, torch.Tensor]:
         """Noise-free, latency-free tip position (B, 3) mm and rotation (B, 3, 3) in the robot base frame."""
         return self._true_tip()

@@ -265,3 +265,34 @@ def test_runs_unchanged_on_cuda():
     gpu = _run(SyntheticTDCR(RobotParams(), [0, 1], seed=0, device="cuda"), acts.cuda())
     assert gpu.device.type == "cuda" and torch.isfinite(gpu).all()
     assert (cpu[:, :, :18] - gpu.cpu()[:, :, :18]).abs().max() < 1e-6  # motors do not depend on the noise stream
+
+
+def test_a_restored_state_replays_bit_for_bit():
+    acts = _random_actions(60, 2, seed=3)
+    for seed in (7, [7, 9]):  # one generator for the batch, or one stream per robot
+        robot = SyntheticTDCR(RobotParams(), [0, 1], seed=seed)
+        _run(robot, acts[:25])
+        saved = robot.state, robot.get_state()
+        first = _run(robot, acts[25:])
+        robot.set_state(saved[1])
+        assert torch.equal(robot.state.play_mm, saved[0].play_mm) and torch.equal(robot.state.creep, saved[0].creep)
+        assert torch.equal(_run(robot, acts[25:]), first)
+    with pytest.raises(ValueError, match="a state of 2 robots"):
+        SyntheticTDCR(RobotParams(), [0, 1, 2], seed=[1, 2, 3]).set_state(robot.get_state())
+
+
+def test_copies_of_one_robot_see_exactly_what_it_sees():
+    acts = _random_actions(50, 2, seed=4)
+    robot = SyntheticTDCR(RobotParams(), [0, 3], seed=[2000, 11])
+    _run(robot, acts[:20])
+    twins = robot.replicate(1, 4)  # four copies of robot 1, mid-run
+    ahead = _run(robot, acts[20:])
+    copies = _run(twins, acts[20:, 1:2].expand(-1, 4, -1))
+    for k in range(4):
+        assert torch.equal(copies[:, k], ahead[:, 1])
+    different = acts[20:, 1:2].expand(-1, 4, -1).clone()
+    different[:, 2] *= -1  # one copy driven otherwise diverges; the others do not feel it
+    other = _run(robot.replicate(0, 4), different)
+    assert not torch.equal(other[:, 2], other[:, 0]) and torch.equal(other[:, 0], other[:, 1])
+    with pytest.raises(ValueError, match="one seed per robot"):
+        SyntheticTDCR(RobotParams(), [0], seed=1).replicate(0, 2)
