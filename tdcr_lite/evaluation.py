@@ -73,6 +73,8 @@ def _settled(controller, references: list, params: RobotParams, session_ids: lis
     Returns (robot, o_t (B, 24), padded references (B, T_max, 6), lengths)."""
     ref, lengths = _padded(references)
     robot = SyntheticTDCR(params, session_ids, seeds)
+    if getattr(controller, "privileged", False):
+        controller.attach(robot)  # the oracle (`oracle.OracleController`) plans through copies of this very robot
     config0 = torch.as_tensor(np.stack([r.config[0] for r in references]), dtype=torch.float64)
     l_start = robot.nominal.motors(config0).numpy()  # (B, 9)
     n_move = int(round(3.0 / params.dt_s))

@@ -1,0 +1,44 @@
+"""The oracle plans through exact copies of the true robot: a floor that every controller is measured against."""
+import pytest
+import torch
+
+from tdcr_lite import trajectories
+from tdcr_lite.evaluation import track, track_many
+from tdcr_lite.jacobian import JacobianConfig, JacobianController
+from tdcr_lite.oracle import OracleConfig, OracleController
+from tdcr_lite.paper.training import shipped_controller, shipped_surrogate
+
+SMALL = OracleConfig(samples=16)  # fewer samples than the floor's, still ahead of every controller
+
+
+@pytest.fixture(scope="module")
+def short():
+    ref = trajectories.letter("O", 38.0)
+    return trajectories.Reference("O[:80]", 38.0, ref.poses[:80], ref.config[:80])
+
+
+def test_the_oracle_beats_every_table_i_controller_on_a_short_reference(short):
+    oracle = track(OracleController(SMALL), short, settle_s=1.0)
+    model = shipped_surrogate()
+    others = {name: track(shipped_controller(name, model), short, settle_s=1.0) for name in ("augmented", "non_augmented")}
+    for mode, gain, damping in (("hybrid", 2.0, 0.1), ("feedback", 10.0, 0.3), ("feedforward", 0.0, 0.1)):
+        others[mode] = track(JacobianController(JacobianConfig(mode, gain, damping)), short, settle_s=1.0)
+    for name, r in others.items():
+        assert oracle.position_mm < r.position_mm, (name, oracle.position_mm, r.position_mm)
+
+
+def test_the_oracle_refuses_to_act_without_the_true_robot(short):
+    obs = torch.zeros(1, 24, dtype=torch.float64)
+    with pytest.raises(RuntimeError, match="acts on the true robot's state"):
+        OracleController(SMALL).act(obs, torch.as_tensor(short.poses), 0)
+    assert OracleController.privileged
+
+
+def test_a_batch_of_oracle_runs_plans_each_run_through_its_own_copies(short):
+    """Runs of different lengths in one batch (the ended one dropped): each beats the Jacobian by far."""
+    refs = [short, trajectories.Reference("line[:60]", 58.0, trajectories.letter("line", 58.0).poses[:60],
+                                          trajectories.letter("line", 58.0).config[:60])]
+    batched = track_many(OracleController(SMALL), refs, settle_s=1.0)
+    assert [r.steps for r in batched] == [79, 59]
+    jac = track_many(JacobianController(JacobianConfig("feedback", 10.0, 0.3)), refs, settle_s=1.0)
+    assert all(o.position_mm < 0.8 * j.position_mm for o, j in zip(batched, jac))
