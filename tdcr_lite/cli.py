@@ -11,6 +11,7 @@ commands (typical time on a 2-core laptop CPU, 1 thread):
   jacobian-sweep    the gain / damping sweep of the Jacobian baseline on its tuning trajectory (5 s)
   setpoint-hold     the Jacobian baseline at rising gains and the policies holding a setpoint step (7 s)
   track             run a controller on the robot along letters or user references, in one batch (2-5 s)
+  oracle            the floor: MPPI through exact copies of the true robot, privileged (about 15 min)
   info              describe a dataset file (1 s)
 
 Default paths are the repository's (data_sample/, figures/), wherever the command runs from.
@@ -123,6 +124,19 @@ def _setpoint_hold(args) -> int:
                          "run `tdcr-lite jacobian-sweep` first") from e
     oscillation_stage(best, args.out)
     print(f"wrote {Path(args.out) / 'setpoint_hold.json'} and setpoint_hold.png")
+    return 0
+
+
+def _oracle(args) -> int:
+    import json
+    from pathlib import Path
+
+    from .paper import oracle_floor
+
+    tuning = Path(args.out) / "oracle_tuning.json"
+    tuned = oracle_floor.tune(args.out) if args.tune or not tuning.is_file() else json.loads(tuning.read_text())
+    report = oracle_floor.stage(args.out, tuned=tuned)
+    print(f"wrote {Path(args.out) / 'oracle.json'}: floor {report['runs']['chosen']['summary']['average']['position_mm']:.2f} mm")
     return 0
 
 
@@ -329,6 +343,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--surrogate", default=_repo(config.SURROGATE), help="surrogate used as state estimator")
     p.add_argument("--out", help="save the noise-free tip path (T x 3, mm) to this .npy (one reference only)")
     p.set_defaults(run=_track)
+
+    p = sub.add_parser("oracle", formatter_class=fmt,
+                       help="the floor: MPPI through exact copies of the true robot on the 15 pairs (privileged; "
+                            "about 15 min, 20 with --tune)")
+    p.add_argument("--out", default=figures, help="folder of oracle.json, oracle_tuning.json and table1.json")
+    p.add_argument("--tune", action="store_true", help="choose the planner's settings on the figure eight first")
+    p.set_defaults(run=_oracle)
 
     p = sub.add_parser("info", formatter_class=fmt, help="describe a dataset file (1 s)")
     p.add_argument("path", help="dataset file (.npz)")

@@ -131,6 +131,8 @@ def test_the_figures_hold_no_timing_or_code_version():
     run record), so rerunning it on an unchanged checkout leaves git status clean. Training records keep the
     time a checkpoint took to train: a property of the checkpoint, read from it."""
     for path in sorted(Path("figures").glob("*.json")):
+        if path.name.startswith("oracle"):
+            continue  # written by `tdcr-lite oracle`, not by reproduce: the floor reports its own cost
         for where, key in _keys(json.loads(path.read_text())):
             if key in TIMING_KEYS and "/training/" not in where:
                 raise AssertionError(f"{path}: {where} is a timing or code version")
@@ -163,3 +165,17 @@ def test_the_written_out_configuration_is_the_one_table_i_was_made_with():
         # a field added after a checkpoint was trained is absent from its record and must be at its default
         assert {k: written[k] for k in trained} == trained, name
         assert all(written[k] == getattr(PolicyTrainConfig(), k) for k in set(written) - set(trained)), name
+
+
+def test_the_stored_floor_is_consistent_with_table_i():
+    """figures/oracle.json (`tdcr-lite oracle`): each controller's multiple of the floor is its Table I error over
+    the oracle's, speed by speed, and the floor is below every controller."""
+    oracle = json.loads(Path("figures/oracle.json").read_text())
+    rows = json.loads(Path("figures/table1.json").read_text())["rows"]
+    floor = oracle["runs"]["chosen"]["summary"]
+    assert set(oracle["multiples_of_the_floor"]) == set(rows)
+    for name, multiples in oracle["multiples_of_the_floor"].items():
+        for key, m in multiples.items():
+            assert m == pytest.approx(rows[name][key]["position_mm"] / floor[key]["position_mm"], rel=1e-12)
+            assert m > 1.0, (name, key)
+    assert oracle["runs"]["chosen"]["planning_robot_steps_per_control_step"] == 32 * 50
