@@ -176,3 +176,12 @@ def test_tuning_lines_give_each_candidate_its_value_and_errors():
     lines = tuning.tuning_lines(report)
     assert len(lines) == 2 and lines[1].startswith("motion_weight   0.001: figure eight  11.00 mm,  1.50 deg")
     assert lines[0].endswith("(23 / 58 mm/s: 30.0 / 32.0)")
+
+
+def test_markdown_shows_the_stored_floor_under_the_controllers(evaluated):
+    floor = {k: {"position_mm": 1.5, "orientation_deg": 0.5} for k in ("23.0", "38.0", "58.0", "average")}
+    md = table1.markdown(table1.table(evaluated), floor)
+    lines = md.splitlines()
+    row = next(i for i, line in enumerate(lines) if line.startswith(f"| {table1.FLOOR_LABEL}"))
+    assert "| 1.50 | 0.5 |" in lines[row] and row < lines.index("The paper's Table I (real robot):")
+    assert table1.FLOOR_LABEL not in table1.markdown(table1.table(evaluated))

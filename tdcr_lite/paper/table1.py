@@ -91,8 +91,12 @@ def table(evaluated: dict) -> dict:
     return {"rows": rows, "runs": runs, "checks": checks, "speeds_mm_s": speeds}
 
 
-def markdown(tab: dict) -> str:
-    """Table I in the paper's layout, this reproduction beside the paper's numbers."""
+FLOOR_LABEL = "The floor: oracle through copies of the true robot (privileged)"
+
+
+def markdown(tab: dict, floor: dict | None = None) -> str:
+    """Table I in the paper's layout, this reproduction beside the paper's numbers; with floor (the stored oracle's
+    summary, `oracle_floor`), its row under the controllers'."""
     keys = [str(s) for s in tab["speeds_mm_s"]] + ["average"]
     head = " | ".join(f"{k} mm/s pos. (mm) | ori. (deg)" if k != "average" else "step average pos. (mm) | ori. (deg)"
                       for k in keys)
@@ -103,6 +107,9 @@ def markdown(tab: dict) -> str:
         r = tab["rows"][name]
         cells = " | ".join(f"{r[k]['position_mm']:.2f} | {r[k]['orientation_deg']:.1f}" for k in keys)
         lines.append(f"| {ROW_LABELS[name]} | {cells} |")
+    if floor:
+        cells = " | ".join(f"{floor[k]['position_mm']:.2f} | {floor[k]['orientation_deg']:.1f}" for k in keys)
+        lines.append(f"| {FLOOR_LABEL} (`tdcr-lite oracle`) | {cells} |")
     lines += ["", "The paper's Table I (real robot):", "", f"| method | {head} |", "| --- |" + " --- |" * (2 * len(keys))]
     for name, vals in PAPER_TABLE1.items():
         cells = " | ".join(f"{p:.2f} | {'-' if o is None else f'{o:.1f}'}" for p, o in vals)
@@ -150,6 +157,14 @@ def fig2(evaluated: dict, references: list, speed_mm_s: float = FIG2_SPEED_MM_S,
     return fig
 
 
+def stored_floor(out_dir) -> dict | None:
+    """The oracle's summary from out_dir/oracle.json (`tdcr-lite oracle`, too costly for the main job), if there."""
+    import json
+
+    path = Path(out_dir) / "oracle.json"
+    return json.loads(path.read_text())["runs"]["chosen"]["summary"] if path.is_file() else None
+
+
 def write(tab: dict, evaluated: dict, references: list, sweep: dict, training: dict, out_dir=None) -> dict:
     """Write figures/table1.{json,md}, figures/fig2_tracking.png and figures/jacobian_sweep.json."""
     import matplotlib.pyplot as plt
@@ -161,7 +176,7 @@ def write(tab: dict, evaluated: dict, references: list, sweep: dict, training: d
     write_json(out / "table1.json", report)
     write_json(out / "jacobian_sweep.json", sweep)
     with atomic_write(out / "table1.md", "w") as f:
-        f.write("# Table I on the synthetic TDCR (`tdcr-lite reproduce`)\n\n" + markdown(tab))
+        f.write("# Table I on the synthetic TDCR (`tdcr-lite reproduce`)\n\n" + markdown(tab, stored_floor(out)))
     fig = fig2(evaluated, references)
     save_figure(fig, out / "fig2_tracking.png")
     plt.close(fig)
