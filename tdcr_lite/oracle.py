@@ -76,16 +76,6 @@ class OracleController:
         self.prev = None if self.prev is None else self.prev[:n]
         self.planner.keep_first(n * self.config.samples)
 
-    def _load_copies(self) -> None:
-        """Every planning robot takes the current state of the robot it copies, noise streams included."""
-        k, src = self.config.samples, self.robot
-        for name in SyntheticTDCR._STATE:
-            setattr(self.planner, name, getattr(src, name).repeat_interleave(k, 0).clone())
-        streams = dict(zip(src._stream_seeds, src.generators))
-        for seed, g in zip(self.planner._stream_seeds, self.planner.generators):
-            g.set_state(streams[seed].get_state())
-        self.planner._step, self.planner._inverse_cache = src._step, None
-
     @torch.no_grad()
     def act(self, obs: torch.Tensor, reference: torch.Tensor, t: int) -> torch.Tensor:
         if self.robot is None:
@@ -106,8 +96,8 @@ class OracleController:
             eps[:, 0] = 0  # the current plan is always one of the candidates
             seqs = constrain_action(self.plan[:, None] + cfg.noise_mm_s * eps, self.robot.params.max_motor_speed_mm_s)
             seqs = seqs.reshape(batch * k, h, 9)
-            self._load_copies()
-            poses, last = [], prev.repeat_interleave(k, 0)
+            self.planner.load_copies(self.robot, k)  # every copy takes the true state (and noise) of now
+            last = prev.repeat_interleave(k, 0)
             cost = torch.zeros(batch * k, dtype=self.robot.dtype)
             for i in range(h):
                 self.planner.step(seqs[:, i])

@@ -451,6 +451,16 @@ class SyntheticTDCR:
             g.set_state(g_state)
         self._step, self._inverse_cache = state["step"], None
 
+    def load_copies(self, source: "SyntheticTDCR", copies: int) -> None:
+        """Make robots b * copies .. (b + 1) * copies - 1 of this batch exact copies of source's robot b, state
+        and noise streams (by seed) included: what a planner refreshes its copies with at every step."""
+        if self.batch_size != source.batch_size * copies or self._robot_seeds is None or source._robot_seeds is None:
+            raise ValueError(f"load_copies: a batch of {source.batch_size} x {copies} robots with one seed each "
+                             f"needed, this one has {self.batch_size}")
+        streams = dict(zip(source._stream_seeds, source.generators))
+        self.set_state({"step": source._step, "generators": [streams[s].get_state() for s in self._stream_seeds],
+                        "tensors": {n: getattr(source, n).repeat_interleave(copies, 0) for n in self._STATE}})
+
     def replicate(self, b: int, copies: int) -> "SyntheticTDCR":
         """A new batch of `copies` exact copies of robot b: its session's physics, its current state and, for a
         robot with one seed per robot, its noise stream from here on (so each copy, given the same actions, sees
