@@ -119,8 +119,9 @@ def _closed_loop(controller, plant_step, obs, ref: torch.Tensor, lengths: list, 
     shrink = hasattr(controller, "keep_first")
     n = batch
     for t in range(n_steps):
-        if shrink and _active(lengths, t) < n:
-            n = _active(lengths, t)
+        active = _active(lengths, t) if shrink else n
+        if active < n:
+            n = active
             controller.keep_first(n)
             obs = drop(n, obs)
         a = controller.act(obs, ref[:n], t)

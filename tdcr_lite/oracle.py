@@ -64,7 +64,6 @@ class OracleController:
         rows = [b for b in range(batch) for _ in range(cfg.samples)]
         self.planner = SyntheticTDCR(robot.params, robot.sessions.session_ids[rows], [robot._robot_seeds[b] for b in rows],
                                      dtype=robot.dtype, device=robot.device)
-        self.plan = torch.zeros(batch, cfg.horizon_steps, 9, dtype=robot.dtype, device=robot.device)
         self.generator = torch.Generator(device=robot.device).manual_seed(cfg.seed)
 
     def reset(self) -> None:
@@ -72,7 +71,7 @@ class OracleController:
 
     def keep_first(self, n: int) -> None:
         """The batch keeps its first n robots: so do the plans and the planning copies."""
-        self.plan = self.plan[:n]
+        self.plan = None if self.plan is None else self.plan[:n]
         self.prev = None if self.prev is None else self.prev[:n]
         self.planner.keep_first(n * self.config.samples)
 
@@ -83,25 +82,26 @@ class OracleController:
                                " which attaches the robot (it is a floor, not a deployable controller)")
         cfg = self.config
         batch, k, h = obs.shape[0], cfg.samples, cfg.horizon_steps
-        if self.plan is None or self.plan.shape[0] != batch:
-            self.plan = torch.zeros(batch, h, 9, dtype=self.robot.dtype, device=self.robot.device)
-        prev = torch.zeros(batch, 9, dtype=self.robot.dtype) if self.prev is None else self.prev
+        like = dict(dtype=self.robot.dtype, device=self.robot.device)
+        if self.plan is None:
+            self.plan = torch.zeros(batch, h, 9, **like)
+        prev = torch.zeros(batch, 9, **like) if self.prev is None else self.prev
         ref = reference if reference.ndim == 3 else reference[None].expand(batch, -1, -1)
         idx = torch.clamp(torch.arange(t, t + h), max=ref.shape[1] - 1)
-        target = ref[:, idx].to(self.robot.dtype).repeat_interleave(k, 0)  # (B K, H, 6)
+        target = ref[:, idx].to(**like).repeat_interleave(k, 0)  # (B K, H, 6)
+        ramp = torch.linspace(0, 1, h, **like)[:, None]
+        pose = torch.zeros(batch * k, 24, **like)  # step_cost reads the pose slice of an observation
         for _ in range(cfg.iterations):
-            knots = torch.randn(batch, k, 2, 9, generator=self.generator, dtype=self.robot.dtype)
-            ramp = torch.linspace(0, 1, h, dtype=self.robot.dtype)[:, None]
+            knots = torch.randn(batch, k, 2, 9, generator=self.generator, **like)
             eps = knots[:, :, :1] + (knots[:, :, 1:] - knots[:, :, :1]) * ramp  # (B, K, H, 9), smooth in time
             eps[:, 0] = 0  # the current plan is always one of the candidates
             seqs = constrain_action(self.plan[:, None] + cfg.noise_mm_s * eps, self.robot.params.max_motor_speed_mm_s)
             seqs = seqs.reshape(batch * k, h, 9)
             self.planner.load_copies(self.robot, k)  # every copy takes the true state (and noise) of now
             last = prev.repeat_interleave(k, 0)
-            cost = torch.zeros(batch * k, dtype=self.robot.dtype)
+            cost = torch.zeros(batch * k, **like)
             for i in range(h):
                 self.planner.step(seqs[:, i])
-                pose = torch.zeros(batch * k, 24, dtype=self.robot.dtype)
                 pose[:, 18:24] = self.planner.true_pose()
                 cost = cost + step_cost(pose, target[:, i], seqs[:, i] - last, cfg.weights)
                 last = seqs[:, i]

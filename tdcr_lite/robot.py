@@ -406,9 +406,10 @@ class SyntheticTDCR:
         self.last_observation = self._observation(velocity_meas, delayed)
         return self.last_observation
 
+    _STATE = ("motor", "walk", "play", "taut", "bend_route", "q", "xi_static", "mode", "creep", "xi", "sliding",
+              "motor_meas", "pose_buffer", "last_observation")  # everything a step reads and writes, per robot
     _PER_ROBOT = ("widths", "beta", "mu", "pretension", "offsets", "creep_decay", "mode_phi", "mode_gamma", "reg_rot",
-                  "reg_off", "latency", "_stream_of_robot", "motor", "walk", "play", "taut", "bend_route", "q",
-                  "xi_static", "mode", "creep", "xi", "sliding", "motor_meas", "pose_buffer", "last_observation")
+                  "reg_off", "latency", "_stream_of_robot") + _STATE  # the session's physics, then its state
 
     def keep_first(self, n: int) -> None:
         """Drop every robot but the first n (runs that have ended): the kept robots go on exactly as before, with
@@ -425,9 +426,6 @@ class SyntheticTDCR:
                                          for f in dataclasses.fields(SessionParams)})
         self.seed = self._robot_seeds = self._robot_seeds[:n]
         self.batch_size, self._rows, self._inverse_cache = n, torch.arange(n, device=self.device), None
-
-    _STATE = ("motor", "walk", "play", "taut", "bend_route", "q", "xi_static", "mode", "creep", "xi", "sliding",
-              "motor_meas", "pose_buffer", "last_observation")  # everything a step reads and writes, per robot
 
     def get_state(self) -> dict:
         """The full state (copies): every per-robot tensor a step reads or writes (hysteresis, slack set, backbone

@@ -15,6 +15,7 @@ from pathlib import Path
 
 from .. import trajectories
 from ..atomic import write_json
+from ..bptt import CostWeights
 from ..evaluation import summarise, track_many
 from ..oracle import OracleConfig, OracleController
 from . import config
@@ -63,7 +64,8 @@ def stage(out_dir=None, log=print, tuned: dict | None = None) -> dict:
     multiple of the floor per speed (from figures/table1.json). Writes figures/oracle.json."""
     out = Path(out_dir or config.path(config.FIGURES))
     tuned = tuned or json.loads((out / "oracle_tuning.json").read_text())
-    chosen = OracleConfig(**{k: v for k, v in tuned["rows"][tuned["best"]]["config"].items() if k != "weights"})
+    stored = tuned["rows"][tuned["best"]]["config"]
+    chosen = OracleConfig(**{**stored, "weights": CostWeights(**stored["weights"])})
     refs = trajectories.test_references()
     runs = {}
     for name, cfg in (("chosen", chosen), ("horizon_x2", replace(chosen, horizon_steps=2 * chosen.horizon_steps)),

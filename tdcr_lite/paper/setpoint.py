@@ -23,6 +23,7 @@ from .table1 import ROW_LABELS, controllers
 
 HOLD_TAIL_S = 4.0  # s: the end of a setpoint hold that is measured, well after the step has settled
 HOLD_SETTLE_S = 5.0  # s: settle on the first setpoint before the run, longer than for a letter so the step starts at rest
+OSCILLATION_GAINS = (2.0, 5.0, 10.0, 20.0)  # K, 1/s: from below to the top of the swept range
 
 
 HOLD_TRACES = ("time_s", "tip_mm")  # the per-step arrays of a setpoint_hold result; the rest are its numbers
@@ -59,7 +60,7 @@ def setpoint_hold(controller, reference: Reference, params: RobotParams = RobotP
     return setpoint_holds(controller, reference, 1, params, tail_s, settle_s, session_id, seed)[0]
 
 
-def oscillation_sweep(gains=(2.0, 5.0, 10.0, 20.0), modes=(("feedback", 0.3), ("hybrid", 0.1)),
+def oscillation_sweep(gains=OSCILLATION_GAINS, modes=(("feedback", 0.3), ("hybrid", 0.1)),
                       params: RobotParams = RobotParams(), reference: Reference | None = None,
                       session_id: int = 0) -> list:
     """The Jacobian baseline holding a setpoint step at rising gains: one `setpoint_hold` result per (mode,
@@ -76,8 +77,6 @@ def hold_numbers(hold: dict) -> dict:
     """A setpoint_hold result (or oscillation_sweep row) without its per-step traces: what is stored in JSON."""
     return {k: v for k, v in hold.items() if k not in HOLD_TRACES}
 
-
-OSCILLATION_GAINS = (2.0, 5.0, 10.0, 20.0)  # K, 1/s: from below to the top of the swept range
 
 
 def oscillation_stage(best: dict, out_dir=None, params: RobotParams = RobotParams(), log=print) -> dict:
