@@ -2,16 +2,16 @@
 policies and the Jacobian baseline; the paper's reproduction. Also `python -m tdcr_lite <command>`.
 
 commands (typical time on a 2-core laptop CPU, 1 thread):
-  reproduce         the main job: every figure and number into figures/ (about 2 min; --retrain: about 1.5 h)
+  reproduce         the main job: every figure and number into figures/ (about 2 min; --retrain: about 40 min more, estimated)
   make-data         collect a dataset on the synthetic robot and save it (2 s for the shipped 40 x 30 s)
   calibrate         measure the robot's calibration figures into figures/ (7 s)
   train-surrogate   train (or resume) the dynamics surrogate of eq. (1), or the memoryless MLP (8 min / 2.5 min)
-  train-policy      train (or resume) the shipped tracking policies through the surrogate (10-13 min each)
+  train-policy      train (or resume) the shipped tracking policies through the surrogate (600 iterations, 0.52-0.57 s each)
   tune-policy       the documented choices of alpha, N_p, beta and the augmentation (hours: about 20 policies)
   jacobian-sweep    the gain / damping sweep of the Jacobian baseline on its tuning trajectory (5 s)
   setpoint-hold     the Jacobian baseline at rising gains and the policies holding a setpoint step (7 s)
   track             run a controller on the robot along letters or user references, in one batch (2-5 s)
-  oracle            the floor: MPPI through exact copies of the true robot, privileged (about 15 min)
+  oracle            the floor: MPPI through exact copies of the true robot, privileged (8 min; 12 with --tune)
   info              describe a dataset file (1 s)
 
 Default paths are the repository's (data_sample/, figures/), wherever the command runs from.
@@ -262,7 +262,7 @@ def build_parser() -> argparse.ArgumentParser:
     figures = _repo(config.FIGURES)
 
     p = sub.add_parser("reproduce", formatter_class=fmt,
-                       help="the main job: every figure and number into figures/ (about 2 min; --retrain 1.5 h)",
+                       help="the main job: every figure and number into figures/ (about 2 min; --retrain about 40 min more, estimated)",
                        description=REPRODUCE_DESCRIPTION)
     p.add_argument("--data", default=data_file, help="dataset file (.npz)")
     p.add_argument("--out", default=figures, help="output folder")
@@ -281,7 +281,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(run=_train_surrogate)
 
     p = sub.add_parser("train-policy", formatter_class=fmt,
-                       help="train (or resume) the shipped policies through the surrogate (10-13 min each)")
+                       help="train (or resume) the shipped policies through the surrogate (600 iterations, 0.52-0.57 s each)")
     p.add_argument("--name", choices=("all", "augmented", "non_augmented", "position_only"), default="all",
                    help="which shipped policy")
     p.add_argument("--data", default=data_file, help="dataset file (.npz)")
@@ -346,7 +346,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("oracle", formatter_class=fmt,
                        help="the floor: MPPI through exact copies of the true robot on the 15 pairs (privileged; "
-                            "about 15 min, 20 with --tune)")
+                            "8 min; 12 with --tune)")
     p.add_argument("--out", default=figures, help="folder of oracle.json, oracle_tuning.json and table1.json")
     p.add_argument("--tune", action="store_true", help="choose the planner's settings on the figure eight first")
     p.set_defaults(run=_oracle)
