@@ -25,10 +25,12 @@ import sys
 from .runtime import configure_threads
 
 def _make_data(args) -> int:
-    from .collect import CollectionConfig
+    from dataclasses import replace
+
+    from .paper.config import COLLECTION
     from .paper.reproduce import make_dataset
 
-    cfg = CollectionConfig(n_sessions=args.sessions, duration_s=args.duration, seed=args.seed)
+    cfg = replace(COLLECTION, n_sessions=args.sessions, duration_s=args.duration, seed=args.seed)
     ds = make_dataset(cfg, args.out, command="tdcr-lite " + " ".join(shlex.quote(a) for a in args.argv))
     print(f"wrote {args.out}: {len(ds.session_ids)} sessions, {ds.obs.shape[0]} steps at {1 / ds.dt_s:.0f} Hz")
     return 0
@@ -70,10 +72,10 @@ def _train_surrogate(args) -> int:
 
 
 def _train_policy(args) -> int:
-    from .paper.config import SHIPPED
+    from .paper.config import ABLATION, SHIPPED
     from .paper.training import train_shipped
 
-    names = list(SHIPPED) if args.name == "all" else [args.name]
+    names = {"all": list(SHIPPED), "ablation": list(ABLATION)}.get(args.name, [args.name])
     if args.out and len(names) != 1:
         raise SystemExit("train-policy: --out needs one --name")
     records = train_shipped(args.data, names, iterations=args.iterations, action_weight=args.action_weight,
@@ -282,8 +284,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("train-policy", formatter_class=fmt,
                        help="train (or resume) the shipped policies through the surrogate (600 iterations, 0.52-0.57 s each)")
-    p.add_argument("--name", choices=("all", "augmented", "non_augmented", "position_only"), default="all",
-                   help="which shipped policy")
+    p.add_argument("--name", choices=("all", "ablation", *config.SHIPPED, *config.ABLATION), default="all",
+                   help="which policy: all shipped ones, all ablation ones, or one")
     p.add_argument("--data", default=data_file, help="dataset file (.npz)")
     p.add_argument("--iterations", type=int, default=None, help="override the number of iterations (shipped: 600)")
     p.add_argument("--action-weight", type=float, default=None,

@@ -1,11 +1,12 @@
 """The dataset: file format, validated loading, splits by whole session, normalisation from the training split.
 
-File format (version 1): one NumPy `.npz` archive, loadable without pickle, holding
+File format (version 2): one NumPy `.npz` archive, loadable without pickle, holding
 
 | array       | shape    | dtype   | content                                                                 |
 | ----------- | -------- | ------- | ----------------------------------------------------------------------- |
 | `obs`       | (N, 24)  | float32 | o_t = motor lengths l (9, mm), motor velocities v (9, mm/s), tip position (3, mm), tip rotation vector (3, rad), as measured |
 | `action`    | (N, 9)   | float32 | commanded motor velocities a_t (mm/s) applied after observing o_t      |
+| `reference` | (N, 6)   | float32 | the commanded reference pose T*_t the collecting controller steered o_{t+1} towards (mm, rad) |
 | `true_pose` | (N, 6)   | float32 | noise-free, latency-free tip pose at the time of o_t (mm, rad); teaching and evaluation only |
 | `session`   | (N,)     | int32   | session id; each session's rows are contiguous and in time order        |
 | `step`      | (N,)     | int32   | step index within the session (0, 1, 2, ...), 50 Hz                     |
@@ -13,7 +14,8 @@ File format (version 1): one NumPy `.npz` archive, loadable without pickle, hold
 |             |          |         | collection config, the robot parameters, each session's drawn physics, |
 |             |          |         | and a SHA-256 checksum of every array                                   |
 
-Within a session, o_{t+1} is the result of applying a_t to the robot in the state observed as o_t.
+Within a session, o_{t+1} is the result of applying a_t to the robot in the state observed as o_t. Version 1 (no
+`reference`: data not collected by tracking) is refused with a message saying how to regenerate the file.
 """
 from __future__ import annotations
 
@@ -31,10 +33,11 @@ from .kinematics import N_TENDONS
 from .robot import OBS_DIM, OBS_NAMES
 
 FORMAT_NAME = "tdcr_lite.dataset"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 ARRAY_SPECS = {  # name: (trailing shape, dtype)
     "obs": ((OBS_DIM,), np.float32),
     "action": ((N_TENDONS,), np.float32),
+    "reference": ((6,), np.float32),
     "true_pose": ((6,), np.float32),
     "session": ((), np.int32),
     "step": ((), np.int32),
@@ -42,6 +45,7 @@ ARRAY_SPECS = {  # name: (trailing shape, dtype)
 UNITS = {
     "obs": "l: mm, v: mm/s, position: mm, rotation vector: rad",
     "action": "mm/s (commanded motor velocities)",
+    "reference": "position mm, rotation vector rad (commanded reference pose)",
     "true_pose": "position mm, rotation vector rad",
     "time": "step index at 50 Hz (dt = 0.02 s)",
 }
@@ -55,6 +59,7 @@ class DatasetError(ValueError):
 class Dataset:
     obs: np.ndarray  # (N, 24) float32
     action: np.ndarray  # (N, 9) float32, mm/s
+    reference: np.ndarray  # (N, 6) float32, mm and rad: the commanded reference pose T*_t (target of o_{t+1})
     true_pose: np.ndarray  # (N, 6) float32, mm and rad
     session: np.ndarray  # (N,) int32
     step: np.ndarray  # (N,) int32
@@ -77,8 +82,7 @@ class Dataset:
         """A dataset with only the given sessions (in the given order)."""
         parts = [self.rows(int(s)) for s in session_ids]
         take = lambda a: np.concatenate([a[p] for p in parts])  # noqa: E731
-        return Dataset(take(self.obs), take(self.action), take(self.true_pose), take(self.session), take(self.step),
-                       dict(self.meta))
+        return Dataset(**{name: take(getattr(self, name)) for name in ARRAY_SPECS}, meta=dict(self.meta))
 
     @property
     def dt_s(self) -> float:
@@ -144,6 +148,7 @@ def load(path) -> Dataset:
             if "meta" not in names:
                 raise DatasetError(f"{path}: no 'meta' entry; not a tdcr_lite dataset")
             meta = json.loads(str(z["meta"][()]))
+            _check_format(meta, path)
             missing = [k for k in ARRAY_SPECS if k not in names]
             if missing:
                 raise DatasetError(f"{path}: missing array(s) {missing}")
@@ -152,18 +157,24 @@ def load(path) -> Dataset:
         raise
     except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError) as exc:
         raise DatasetError(f"{path}: unreadable dataset archive (truncated or corrupt): {exc}") from exc
-    if meta.get("format") != FORMAT_NAME:
-        raise DatasetError(f"{path}: meta.format is {meta.get('format')!r}, expected {FORMAT_NAME!r}")
-    if meta.get("format_version") != FORMAT_VERSION:
-        raise DatasetError(
-            f"{path}: meta.format_version is {meta.get('format_version')!r}; this tdcr_lite reads version {FORMAT_VERSION}"
-        )
     sums = meta.get("sha256", {})
     for k, a in arrays.items():
         if sums.get(k) != _checksum(a):
             raise DatasetError(f"{path}: array '{k}' does not match its SHA-256 checksum (file modified or corrupt)")
     _validate_arrays(arrays, path)
     return Dataset(**arrays, meta=meta)
+
+
+def _check_format(meta: dict, path) -> None:
+    """The file's format name and version, checked before its arrays are."""
+    if meta.get("format") != FORMAT_NAME:
+        raise DatasetError(f"{path}: meta.format is {meta.get('format')!r}, expected {FORMAT_NAME!r}")
+    if meta.get("format_version") == 1:
+        raise DatasetError(f"{path}: format version 1 has no commanded references (data not collected by tracking); "
+                           "regenerate it with `tdcr-lite make-data`")
+    if meta.get("format_version") != FORMAT_VERSION:
+        raise DatasetError(f"{path}: meta.format_version is {meta.get('format_version')!r}; this tdcr_lite reads "
+                           f"version {FORMAT_VERSION}")
 
 
 def _validate_arrays(arrays: dict, path) -> None:

@@ -93,19 +93,25 @@ class JacobianController:
         return self.command(obs, ref[:, t].expand(batch, 6), ref[:, nxt].expand(batch, 6))
 
     def command(self, obs: torch.Tensor, ref_now: torch.Tensor, ref_next: torch.Tensor) -> torch.Tensor:
-        """Eq. (4) for a batch: obs (B, 24), ref_now (B, 6), ref_next (B, 6) -> (B, 9) mm/s."""
-        dt = self.params.dt_s
-        obs, ref_now, ref_next = obs.double(), ref_now.double(), ref_next.double()
+        """Eq. (4) for a batch with the configured settings: obs (B, 24), ref_now (B, 6), ref_next (B, 6) -> (B, 9)
+        mm/s."""
         if len(self.configs) not in (1, obs.shape[0]):
             raise ValueError(f"JacobianController: {len(self.configs)} configurations for a batch of {obs.shape[0]}")
+        return self.law(obs, ref_now, ref_next, self._ff, self._gain, self._damping2)
+
+    def law(self, obs, ref_now, ref_next, feedforward, gain_per_s, damping2) -> torch.Tensor:
+        """Eq. (4) with explicit per-row settings: feedforward coefficient (B, 1), gain (B, 1) 1/s, squared relative
+        damping (B,) (data collection draws them per piece). -> (B, 9) mm/s, constrained."""
+        dt = self.params.dt_s
+        obs, ref_now, ref_next = obs.double(), ref_now.double(), ref_next.double()
         pose = obs[:, POSE_SLICE]
         r_meas, r_now, r_next = so3.exp(pose[:, 3:]), so3.exp(ref_now[:, 3:]), so3.exp(ref_next[:, 3:])
         error = torch.cat([ref_now[:, :3] - pose[:, :3], so3.log(r_now @ r_meas.transpose(-1, -2))], -1)
         v_ff = torch.cat([(ref_next[:, :3] - ref_now[:, :3]) / dt, so3.log(r_next @ r_now.transpose(-1, -2)) / dt], -1)
-        v = self._ff * v_ff + self._gain * error  # eq. (4): v_ff + K e, or one of them
+        v = feedforward * v_ff + gain_per_s * error  # eq. (4): v_ff + K e, or one of them
         j = self.jacobian(obs[:, :9])
         jtw = j.transpose(-1, -2) * self._w[:, None, :]  # (B, 9, 6)
         jtwj = jtw @ j
-        mu2 = self._damping2 * jtwj.diagonal(dim1=-2, dim2=-1).sum(-1) / 9
+        mu2 = damping2 * jtwj.diagonal(dim1=-2, dim2=-1).sum(-1) / 9
         a = torch.linalg.solve(jtwj + mu2[:, None, None] * torch.eye(9, dtype=torch.float64), (jtw @ v[..., None]))
         return constrain_action(a.squeeze(-1), self.params.max_motor_speed_mm_s)

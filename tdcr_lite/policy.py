@@ -6,7 +6,13 @@ mm, rotation vector rad), or 3 numbers for the position-only variant. h_t is the
 
 The network is an MLP (LayerNorm, ELU, dropout), the authors' code default; `PolicyConfig.paper()` is their size
 (4 x 1024, dropout 0.3). Inputs are normalised with the dataset statistics stored in the model: observations and
-actions as in the surrogate; the reference window relative to the current measured pose, scaled like the pose.
+actions as in the surrogate; the reference window by `reference_encoding`:
+
+- "absolute" (the paper: "all inputs are standardized ... based on the dataset statistics"): (T* - mean) / std
+  with the pose's statistics;
+- "relative": (T* - T_t) / std, the window seen from the current measured pose. It hands the policy its tracking
+  error directly, which is what reference augmentation sets out to teach; a checkpoint without the field was
+  trained with it.
 """
 from __future__ import annotations
 
@@ -19,6 +25,8 @@ from .actions import MAX_MOTOR_SPEED_MM_S, constrain_action
 from .data import Normalization
 from .robot import ACTION_DIM, OBS_DIM, POSE_SLICE
 
+ENCODINGS = ("absolute", "relative")
+
 
 @dataclass(frozen=True)
 class PolicyConfig:
@@ -29,10 +37,14 @@ class PolicyConfig:
     use_state: bool = True  # condition on the surrogate state h_t (the paper's policy)
     position_only: bool = False  # 3-D references (position only)
     state_dim: int = 128  # size of h_t (the surrogate's hidden width)
+    reference_encoding: str = "absolute"  # the paper's standardised references, or "relative" to the current pose
 
     def __post_init__(self):
         if min(self.hidden, self.layers, self.lookahead, self.state_dim) < 1 or not 0 <= self.dropout < 1:
             raise ValueError("PolicyConfig: hidden, layers, lookahead, state_dim >= 1 and 0 <= dropout < 1 required")
+        if self.reference_encoding not in ENCODINGS:
+            raise ValueError(f"PolicyConfig.reference_encoding: expected one of {ENCODINGS}, got "
+                             f"{self.reference_encoding!r}")
 
     @property
     def reference_dim(self) -> int:
@@ -61,10 +73,13 @@ class Policy(nn.Module):
 
     def forward(self, obs, h, a_prev, ref):
         k = self.config.reference_dim
-        pose = obs[:, POSE_SLICE][:, :k]
         scale = self.obs_std[POSE_SLICE][:k]
-        rel = ((ref - pose[:, None, :]) / scale).flatten(1)  # where the reference goes, seen from here
-        parts = [(obs - self.obs_mean) / self.obs_std, a_prev / self.action_std, rel]
+        if self.config.reference_encoding == "absolute":
+            centre = self.obs_mean[POSE_SLICE][:k].expand(obs.shape[0], k)
+        else:
+            centre = obs[:, POSE_SLICE][:, :k]  # where the reference goes, seen from here
+        encoded = ((ref - centre[:, None, :]) / scale).flatten(1)
+        parts = [(obs - self.obs_mean) / self.obs_std, a_prev / self.action_std, encoded]
         if self.config.use_state:
             parts.append(h)
         return self.action_std * self.net(torch.cat(parts, -1))

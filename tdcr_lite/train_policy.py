@@ -1,7 +1,8 @@
 """Training the tracking policy through the frozen surrogate (eq. 7-10), and deploying it on the robot.
 
 Each iteration: sample windows from the training sessions; warm up the surrogate state on N_i real steps; build
-the references from the measured future poses, augmented (section III) or not (the dataset's own path); roll the
+the references from the base path (the measured future poses, or the commanded references the data were collected
+with), augmented (section III) or not; roll the
 policy and the surrogate out for N_p steps (`bptt.rollout`) and step Adam on the gradient of eq. (10). The best
 policy on held-out validation windows is kept; the full training state is saved every `checkpoint_every`
 iterations to `<out>.last.pt`, from which a new call with the same configuration resumes.
@@ -27,6 +28,7 @@ from .surrogate import Surrogate
 
 FORMAT = "tdcr_lite.policy"
 FORMAT_VERSION = 1
+REFERENCE_BASES = ("measured", "commanded")
 
 
 @dataclass(frozen=True)
@@ -38,7 +40,9 @@ class PolicyTrainConfig:
     batch_size: int = 32  # windows per step (a CPU budget; the authors: 256)
     warmup_steps: int = 50  # N_i, real steps that warm up the surrogate state
     horizon_steps: int = 250  # N_p, the paper's rollout horizon, steps
-    augment: bool = True  # section III on, or the dataset's own path as reference
+    augment: bool = True  # section III on, or the base path itself as reference
+    reference: str = "measured"  # the base path: the measured future poses (the paper's augmented policy) or the
+    #   commanded references the data were collected with ("commanded": the paper's "Dataset Ref" baseline)
     augmentation: AugmentationConfig = field(default_factory=AugmentationConfig)  # section III, the paper's values
     lr: float = 1e-3  # Adam's learning rate at the start
     lr_final: float = 1e-4  # cosine decay to this learning rate
@@ -55,6 +59,10 @@ class PolicyTrainConfig:
     discount: float = 1.0  # lambda of eq. (7)
     motion_weight: float = 0.0  # beta, 1/(mm/s)^2: beta |a|^2, not in the paper (bptt.CostWeights.motion)
 
+    def __post_init__(self):
+        if self.reference not in REFERENCE_BASES:
+            raise ValueError(f"PolicyTrainConfig.reference: expected one of {REFERENCE_BASES}, got {self.reference!r}")
+
     def weights(self) -> bptt.CostWeights:
         return bptt.CostWeights(self.position_weight, self.rotation_weight, self.action_weight, self.discount,
                                 self.motion_weight)
@@ -65,13 +73,31 @@ def last_path(out) -> Path:
     return out.with_name(out.stem + ".last.pt")
 
 
+def reference_frames(dataset: data.Dataset, starts: np.ndarray, n_warmup: int, n_frames: int, base: str,
+                     device="cpu") -> torch.Tensor:
+    """The base path of windows at rows `starts` (B, 1 + n_frames, 6) float64: frame 0 is T_t, the target of o_t
+    (the last warm-up observation), frame k its k-th successor. base "measured": the measured poses of
+    o_t, o_{t+1}, ...; "commanded": the commanded references logged with them (reference row r is the target of
+    obs row r + 1)."""
+    rows = np.asarray(starts)[:, None] + n_warmup - 1 + np.arange(1 + n_frames)  # rows of o_t, o_{t+1}, ...
+    if base == "measured":
+        frames = dataset.obs[rows][..., POSE_SLICE]
+    elif base == "commanded":
+        frames = dataset.reference[rows - 1]
+    else:
+        raise ValueError(f"reference base: expected one of {REFERENCE_BASES}, got {base!r}")
+    return torch.as_tensor(frames, dtype=torch.float64, device=device)
+
+
 def make_window(dataset: data.Dataset, starts: np.ndarray, cfg: PolicyTrainConfig, lookahead: int,
                 position_only: bool, seed: int, device="cpu") -> bptt.Window:
-    """Windows at rows `starts`: N_i real steps, then N_p + N_r - 1 reference frames (augmented or not)."""
-    window = bptt.window_at(dataset, starts, cfg.warmup_steps, cfg.horizon_steps + lookahead - 1, device=device)
-    if cfg.augment:
-        base = torch.cat([window.obs[:, -1:, POSE_SLICE], window.references], 1).double()  # T_t, then the future
-        window.references = augment(base, cfg.augmentation, seed=seed)[0].to(window.obs.dtype)
+    """Windows at rows `starts`: N_i real steps, then N_p + N_r - 1 reference frames from cfg.reference's base
+    path, augmented (section III) or not."""
+    n_frames = cfg.horizon_steps + lookahead - 1
+    window = bptt.window_at(dataset, starts, cfg.warmup_steps, n_frames, device=device)
+    base = reference_frames(dataset, starts, cfg.warmup_steps, n_frames, cfg.reference, device)
+    references = augment(base, cfg.augmentation, seed=seed)[0] if cfg.augment else base[:, 1:]
+    window.references = references.to(window.obs.dtype)
     if position_only:
         window.references = window.references[..., :3]
     return window
@@ -92,7 +118,8 @@ def load_policy(path, device="cpu") -> tuple[Policy, dict]:
     zeros24, zeros9 = [0.0] * 24, [0.0] * 9
     norm = data.Normalization(sd["obs_mean"].numpy(), sd["obs_std"].numpy(), zeros9, sd["action_std"].numpy(),
                               zeros24, zeros24, [])
-    policy = Policy(PolicyConfig(**payload["config"]), norm)
+    # a checkpoint from before the encoding was a setting was trained with references relative to the pose
+    policy = Policy(PolicyConfig(**{"reference_encoding": "relative", **payload["config"]}), norm)
     try:
         policy.load_state_dict(payload["state_dict"])
     except RuntimeError as exc:

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
-from torch.func import jacrev
+from torch.func import jacrev, vmap
 
 from .kinematics import forward_kinematics, home_config, pose_vector
 from .robot import RobotParams, true_kinematics
@@ -116,34 +116,41 @@ class Reference:
 def solve_path_ik(points_mm: np.ndarray, params: RobotParams = RobotParams(), w_smooth: float = 10.0,
                   w_home: float = 0.01, iterations: int = 4, ik_model: str = "nominal",
                   xi_start=None, step_tol_rad: float | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Regularised, warm-started Gauss-Newton IK along points (T, 3) mm, on the nominal model (or the true robot's
-    kinematics, ik_model="true"), starting from xi_start (6,) rad (default: the home configuration): the
-    smoothing term ties each point's solution to the previous one, and the first point's to xi_start. With
-    step_tol_rad, a point's iterations stop early once a Gauss-Newton step is smaller than that (rad).
+    """Regularised, warm-started Gauss-Newton IK along points (T, 3) mm, or a batch of paths (B, T, 3) solved
+    together, on the nominal model (or the true robot's kinematics, ik_model="true"), starting from xi_start (6,)
+    or (B, 6) rad (default: the home configuration): the smoothing term ties each point's solution to the
+    previous one, and the first point's to xi_start. With step_tol_rad, a point's iterations stop early once
+    every path's Gauss-Newton step is smaller than that (rad).
 
-    Returns the configurations (T, 6) rad and the position residuals (T,) mm.
+    Returns the configurations (T, 6) rad and the position residuals (T,) mm ((B, T, 6) and (B, T) for a batch).
     """
     kin = path_kinematics(params, ik_model)
     fk = lambda x: kin(x)[0]  # noqa: E731
-    jac = jacrev(fk)
+    jac = vmap(jacrev(fk))
+    points = torch.as_tensor(np.asarray(points_mm), dtype=torch.float64)
+    single = points.ndim == 2
+    points = points[None] if single else points
+    batch = points.shape[0]
     xi_home = torch.as_tensor(home_config())
-    xi = xi_home.clone() if xi_start is None else torch.as_tensor(xi_start, dtype=torch.float64).clone()
+    start = xi_home if xi_start is None else torch.as_tensor(np.asarray(xi_start), dtype=torch.float64)
+    xi = start.expand(batch, 6).clone()
     eye = torch.eye(6, dtype=torch.float64)
     out, resid = [], []
-    for p_star in torch.as_tensor(points_mm, dtype=torch.float64):
-        prev = xi.clone()
+    for k in range(points.shape[1]):
+        p_star, prev = points[:, k], xi.clone()
         for _ in range(iterations):
-            j = jac(xi)
+            j = jac(xi)  # (B, 3, 6)
             r = fk(xi) - p_star
-            lhs = j.T @ j + (w_smooth + w_home) * eye
-            rhs = j.T @ r + w_smooth * (xi - prev) + w_home * (xi - xi_home)
+            lhs = j.transpose(1, 2) @ j + (w_smooth + w_home) * eye
+            rhs = (j.transpose(1, 2) @ r[..., None])[..., 0] + w_smooth * (xi - prev) + w_home * (xi - xi_home)
             step = torch.linalg.solve(lhs, rhs)
             xi = xi - step
             if step_tol_rad is not None and float(step.abs().max()) < step_tol_rad:
                 break
         out.append(xi.clone())
-        resid.append(float((fk(xi) - p_star).norm()))
-    return torch.stack(out).numpy(), np.asarray(resid)
+        resid.append((fk(xi) - p_star).norm(dim=-1))
+    xi_all, resid_all = torch.stack(out, 1).numpy(), torch.stack(resid, 1).numpy()
+    return (xi_all[0], resid_all[0]) if single else (xi_all, resid_all)
 
 
 def reference_from_positions(points_mm: np.ndarray, name: str, speed_mm_s: float,

@@ -97,13 +97,13 @@ def test_missing_array_and_foreign_archive_are_rejected(tiny, tmp_path):
 
 
 def test_invalid_arrays_are_refused_at_save(tiny, tmp_path):
-    bad = data.Dataset(tiny.obs[:, :20], tiny.action, tiny.true_pose, tiny.session, tiny.step, tiny.meta)
+    bad = data.Dataset(**{**tiny.arrays(), 'obs': tiny.obs[:, :20]}, meta=tiny.meta)
     with pytest.raises(data.DatasetError, match=r"array 'obs' has shape"):
         data.save(bad, tmp_path / "bad.npz")
     nan = tiny.obs.copy()
     nan[0, 0] = np.nan
     with pytest.raises(data.DatasetError, match="NaN or inf"):
-        data.save(data.Dataset(nan, tiny.action, tiny.true_pose, tiny.session, tiny.step, tiny.meta), tmp_path / "b.npz")
+        data.save(data.Dataset(**{**tiny.arrays(), 'obs': nan}, meta=tiny.meta), tmp_path / "b.npz")
     assert not (tmp_path / "bad.npz").exists()
 
 
@@ -151,7 +151,7 @@ def test_select_keeps_whole_sessions(tiny):
 
 def test_normalisation_uses_the_training_split_only(tiny):
     norm = data.normalization(tiny, [0, 1])
-    changed = data.Dataset(tiny.obs.copy(), tiny.action.copy(), tiny.true_pose, tiny.session, tiny.step, tiny.meta)
+    changed = data.Dataset(**{**tiny.arrays(), 'obs': tiny.obs.copy(), 'action': tiny.action.copy()}, meta=tiny.meta)
     held_out = np.isin(changed.session, [2, 3])
     changed.obs[held_out] += 1000.0
     changed.action[held_out] *= -5.0
@@ -163,24 +163,3 @@ def test_normalisation_uses_the_training_split_only(tiny):
     back = data.Normalization.from_dict(json.loads(json.dumps(norm.to_dict())))
     np.testing.assert_array_equal(back.delta_std, norm.delta_std)
     assert (norm.obs_std > 0).all() and back.sessions == [0, 1]
-
-
-def test_task_waypoints_concentrate_data_near_the_working_configuration():
-    import torch
-
-    from tdcr_lite.collect import plan_motor_path
-    from tdcr_lite.kinematics import home_config
-    from tdcr_lite.robot import RobotParams
-
-    params = RobotParams()
-    nominal = params.nominal_model()
-    home_l = nominal.motors(torch.as_tensor(home_config())).numpy()
-    plan = lambda cfg: plan_motor_path(cfg, nominal, params.max_motor_speed_mm_s, params.dt_s,  # noqa: E731
-                                       np.random.default_rng(0))[0]
-    only_home = plan(CollectionConfig(duration_s=20.0, task_fraction=1.0, task_spread_rad=0.0))
-    first_arrival = np.argmax(np.abs(only_home - home_l).max(1) < 1e-9)
-    assert first_arrival > 0 and np.abs(only_home[first_arrival:] - home_l).max() < 1e-9
-    near = lambda path: (np.linalg.norm(path - home_l, axis=1) < 20.0).mean()  # noqa: E731  share within 20 mm
-    assert near(plan(CollectionConfig(duration_s=60.0))) > 2 * near(plan(CollectionConfig(duration_s=60.0, task_fraction=0.0)))
-    with pytest.raises(ValueError, match="task_fraction"):
-        CollectionConfig(task_fraction=1.5)

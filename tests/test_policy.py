@@ -27,7 +27,8 @@ def sur(tiny):
     return Surrogate(SurrogateConfig(hidden=8, head_hidden=8), data.normalization(tiny, [0, 1, 2])).eval()
 
 
-@pytest.mark.parametrize("variant", [{}, {"use_state": False}, {"position_only": True}])
+@pytest.mark.parametrize("variant", [{}, {"use_state": False}, {"position_only": True},
+                                     {"reference_encoding": "relative"}])
 def test_training_runs_for_each_variant_and_round_trips(tiny, sur, tmp_path, variant):
     cfg = dataclasses.replace(PCFG, **variant)
     policy, history = train(tiny, sur, cfg, TCFG, tmp_path / "p.pt", progress=False, log=lambda *a: None)
@@ -102,3 +103,49 @@ def test_deployed_state_is_the_training_warm_up_over_the_last_real_steps(tiny, s
     assert not torch.allclose(h, sur.filter(obs[:7][None], torch.cat(actions)[None]), atol=1e-4)
     with pytest.raises(ValueError, match="warmup_steps"):
         PolicyController(policy, sur, warmup_steps=1)
+
+
+def test_training_windows_read_their_own_base_path(tiny):
+    """"Dataset Ref" windows read the commanded references, the augmented ones the measured poses: with the
+    commanded references moved 1000 mm away, only the windows that read them move."""
+    from tdcr_lite.robot import POSE_SLICE
+    from tdcr_lite.train_policy import make_window
+
+    moved = data.Dataset(**{**tiny.arrays(), "reference": tiny.reference + np.float32(1000.0)}, meta=tiny.meta)
+    starts = np.array([0, 17, 40])
+    rows = starts[:, None] + TCFG.warmup_steps - 1 + np.arange(1 + TCFG.horizon_steps + 3)
+
+    def window(ds, **kw):
+        cfg = dataclasses.replace(TCFG, **kw)
+        return make_window(ds, starts, cfg, 4, False, seed=3).references.double()
+
+    commanded = window(moved, augment=False, reference="commanded")
+    np.testing.assert_allclose(commanded.numpy(), moved.reference[rows[:, :-1]], atol=1e-3)  # T*_t+1 ... unshifted
+    measured = window(moved, augment=False, reference="measured")
+    np.testing.assert_allclose(measured.numpy(), tiny.obs[rows[:, 1:]][..., POSE_SLICE], atol=1e-4)
+    augmented = window(moved, augment=True, reference="measured")
+    assert (augmented - window(tiny, augment=True, reference="measured")).abs().max() == 0
+    assert (window(moved, augment=True, reference="commanded") - augmented).abs()[..., :3].min() > 900
+    with pytest.raises(ValueError, match="PolicyTrainConfig.reference"):
+        PolicyTrainConfig(reference="planned")
+
+
+def test_the_reference_encoding_round_trips_and_old_checkpoints_load_as_relative(tiny, tmp_path):
+    norm = data.normalization(tiny, [0, 1])
+    torch.manual_seed(0)
+    absolute = Policy(PCFG, norm)
+    assert PCFG.reference_encoding == "absolute"  # the paper's standardised inputs are the default
+    relative = Policy(dataclasses.replace(PCFG, reference_encoding="relative"), norm)
+    relative.load_state_dict(absolute.state_dict())
+    obs, h, a = torch.as_tensor(tiny.obs[:2]), torch.randn(2, 8), torch.randn(2, 9)
+    ref = torch.as_tensor(tiny.obs[5:9, 18:24])[None].expand(2, 4, 6)
+    assert not torch.allclose(absolute(obs, h, a, ref), relative(obs, h, a, ref))
+    back, _ = load_policy(save_policy(tmp_path / "a.pt", absolute))
+    assert back.config.reference_encoding == "absolute" and torch.equal(back(obs, h, a, ref), absolute(obs, h, a, ref))
+    payload = checkpoint.load(tmp_path / "a.pt", "tdcr_lite.policy", 1)
+    del payload["config"]["reference_encoding"]  # as written before the encoding was a setting
+    checkpoint.save(tmp_path / "old.pt", payload)
+    old, _ = load_policy(tmp_path / "old.pt")
+    assert old.config.reference_encoding == "relative" and torch.equal(old(obs, h, a, ref), relative(obs, h, a, ref))
+    with pytest.raises(ValueError, match="reference_encoding"):
+        PolicyConfig(reference_encoding="egocentric")

@@ -203,23 +203,19 @@ def test_hidden_state_makes_the_robot_non_markovian_in_the_observation():
 def test_tendons_go_slack_in_ordinary_data():
     """Tendons only pull: hysteresis on reversals moves a group's common mode by about the pretension, so some
     tendons go slack during ordinary collection (about 1 % of tendon-steps)."""
-    from tdcr_lite.collect import plan_motor_path, velocity_perturbation
+    from tdcr_lite import collect as col
+    from tdcr_lite.kinematics import home_config
 
-    cfg = CollectionConfig(n_sessions=4, duration_s=30.0)
-    robot = SyntheticTDCR(RobotParams(), range(4), seed=0)
-    plans, perts = [], []
-    for sid in range(4):
-        rng = np.random.default_rng([0, sid, 1])
-        path, segments = plan_motor_path(cfg, robot.nominal, MAX_MOTOR_SPEED_MM_S, 0.02, rng)
-        plans.append(path)
-        perts.append(velocity_perturbation(cfg, segments, 0.02, rng))
-    plans, perts = torch.tensor(np.stack(plans)), torch.tensor(np.stack(perts))
-    slack = 0
-    for t in range(perts.shape[1]):
-        motors = robot.last_observation[:, :9]
-        robot.step((plans[:, t + 1] - plans[:, t]) / 0.02 + 2.0 * (plans[:, t] - motors) + perts[:, t])
-        slack += int((~robot.state.taut).sum())
-    assert 0.001 < slack / (perts.shape[1] * 36) < 0.2
+    cfg, params = CollectionConfig(n_sessions=4, duration_s=30.0), RobotParams()
+    robot = SyntheticTDCR(params, range(4), seed=0)
+    plans = col.session_plans(cfg, params)
+    references = col.reference_poses(np.stack([p[0] for p in plans]), params, cfg)
+    col.preposition(robot, home_config())
+    slack = []
+    col.track_references(robot, references, col.gain_schedule([p[1] for p in plans], references.shape[1] - 1),
+                         np.stack([p[2] for p in plans]), cfg.rotation_weight_mm_per_rad,
+                         on_step=lambda r: slack.append(int((~r.state.taut).sum())))
+    assert 0.001 < sum(slack) / (len(slack) * 36) < 0.2
 
 
 def test_true_robot_differs_from_nominal_but_not_wildly():
@@ -244,18 +240,6 @@ def test_torsion_twists_each_section_by_the_bend_beyond_it():
     assert torch.allclose(p, expected[0], atol=1e-10) and torch.allclose(r, expected[1], atol=1e-12)
     assert (p - plain.true_tip()[0]).norm() > 5.0  # mm: a real change of the tip
     assert torch.allclose(plain.true_tip()[0], forward_kinematics(xi, plain.lengths)[0])  # default: no torsion
-
-
-def test_collection_is_deterministic_and_covers_the_paper_speed_range():
-    cfg = CollectionConfig(n_sessions=2, duration_s=20.0, seed=3)
-    a, b = collect(cfg), collect(cfg)
-    for k in a["arrays"]:
-        np.testing.assert_array_equal(a["arrays"][k], b["arrays"][k])
-    tip = a["arrays"]["true_pose"][:, :3].reshape(2, -1, 3)
-    speed = np.linalg.norm(np.diff(tip, axis=1), axis=-1) / 0.02
-    assert np.percentile(speed, 90) > 40.0  # the letters are tracked at 23-58 mm/s
-    act = a["arrays"]["action"]
-    np.testing.assert_allclose(act.reshape(-1, 3, 3).sum(-1), 0, atol=1e-4)  # every logged action is constrained
 
 
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA device")

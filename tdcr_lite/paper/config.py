@@ -43,10 +43,12 @@ RUN_RECORD = "build/run_record.json"  # the main job's timings and code version 
 
 # ------------------------------------------------------------------ the dataset
 COLLECTION = CollectionConfig(
-    n_sessions=40, duration_s=30.0, seed=0, theta_limit_rad=1.0, theta_fraction=0.8, task_fraction=0.75,
-    task_spread_rad=0.25, segment_s=(0.5, 4.0), hold_probability=0.25, hold_s=(0.5, 2.0), servo_gain_per_s=2.0,
-    speed_margin=0.8, bias_std_mm_s=0.5, sine_amplitude_mm_s=1.0, sine_hz=(0.1, 3.0), walk_std_mm_s=0.05,
-    walk_decay=0.995)
+    n_sessions=40, duration_s=30.0, seed=0,
+    path_types=("circle", "square", "triangle", "segment", "arc", "stroke", "hold"),
+    speed_mm_s=(12.0, 90.0), size_mm=(30.0, 120.0), offset_mm=(50.0, 50.0, 25.0), tilt_rad=0.3, hold_s=(0.5, 2.0),
+    mode_probability=(0.2, 0.3, 0.5), gain_per_s=(1.0, 6.0), damping=(0.1, 0.5), rotation_weight_mm_per_rad=100.0,
+    bias_std_mm_s=0.5, sine_amplitude_mm_s=1.0, sine_hz=(0.1, 3.0), walk_std_mm_s=0.05, walk_decay=0.995,
+    exclusion_mm=5.0, exclusion_run_mm=30.0, reach_tolerance_mm=2.0, theta_limit_rad=1.0)
 
 # ------------------------------------------------------------------ the surrogates (eq. 1)
 GRU = SurrogateConfig(kind="gru", hidden=128, layers=2, head_hidden=128, dropout=0.3)
@@ -58,7 +60,10 @@ SURROGATE_TRAIN = SurrogateTrainConfig(
 
 # ------------------------------------------------------------------ the policies (eq. 5-10, section III)
 POLICY = PolicyConfig(hidden=128, layers=2, dropout=0.0, lookahead=50, use_state=True, position_only=False,
-                      state_dim=128)  # state_dim: the surrogate's hidden width
+                      state_dim=128,  # state_dim: the surrogate's hidden width
+                      reference_encoding="absolute")  # the paper's standardised inputs
+RELATIVE_POLICY = PolicyConfig(hidden=128, layers=2, dropout=0.0, lookahead=50, use_state=True, position_only=False,
+                               state_dim=128, reference_encoding="relative")  # references seen from the pose
 PAPER_AUGMENTATION = AugmentationConfig()  # section III's values (bias 20 mm / 0.1 rad, mask 0.5, ...)
 AUGMENTATION = AugmentationConfig(
     bias_mm=20.0, bias_rad=0.0,  # orientation amplitudes 0: orientation_amplitude_tuning.json (paper 0.1 rad)
@@ -68,27 +73,57 @@ AUGMENTATION = AugmentationConfig(
     use_bias=True, use_sine=True, use_walk=True, use_mask=True, shared_mask=False)
 
 
-def _train(augment: bool, augmentation: AugmentationConfig, motion_weight: float) -> PolicyTrainConfig:
-    """The training configuration the three shipped policies share, literal, with what sets them apart."""
+def _train(augment: bool, augmentation: AugmentationConfig, motion_weight: float, reference: str = "measured",
+           seed: int = 0) -> PolicyTrainConfig:
+    """The training configuration every shipped policy shares, literal, with what sets them apart."""
     return PolicyTrainConfig(
         iterations=600, batch_size=32, warmup_steps=50,
         horizon_steps=250,  # N_p, the paper's: horizon_tuning.json
-        augment=augment, augmentation=augmentation, lr=1e-3, lr_final=1e-4, weight_decay=0.0, grad_clip=1.0,
-        val_every=100, val_windows=64, checkpoint_every=100, seed=0, split_seed=0,
+        augment=augment, reference=reference, augmentation=augmentation, lr=1e-3, lr_final=1e-4, weight_decay=0.0,
+        grad_clip=1.0, val_every=100, val_windows=64, checkpoint_every=100, seed=seed, split_seed=0,
         position_weight=0.001 / 3, rotation_weight=40.0 / 3,  # eq. (9): the authors' pose weights
         action_weight=0.1111,  # alpha, the authors' 10/9 divided by 10: action_weight_tuning.json
         discount=1.0,  # lambda of eq. (7)
         motion_weight=motion_weight)  # beta |a|^2, not in the paper
 
 
-SHIPPED = {  # name -> (checkpoint, policy config, training config)
+SHIPPED = {  # name -> (checkpoint, policy config, training config): the rows of Table I
+    # the paper's method: the measured future poses, augmented (section III), the paper's inputs
     "augmented": ("data_sample/policy_augmented.pt", POLICY, _train(True, AUGMENTATION, 0.0)),
-    # the dataset's own path as reference: no augmentation (its configuration is unused)
-    "non_augmented": ("data_sample/policy_non_augmented.pt", POLICY, _train(False, PAPER_AUGMENTATION, 0.0)),
+    # the paper's "Dataset Ref (w/o aug.)": the commanded references of the data, unshifted, the paper's inputs
+    "non_augmented": ("data_sample/policy_non_augmented.pt", POLICY, _train(False, PAPER_AUGMENTATION, 0.0,
+                                                                            reference="commanded")),
+    # the measured future poses without augmentation (they always agree with the state): a stronger ablation
+    "measured_ref": ("data_sample/policy_measured_ref.pt", POLICY, _train(False, PAPER_AUGMENTATION, 0.0)),
+    # beyond the paper: the augmented policy with references relative to the current pose
+    "augmented_relative": ("data_sample/policy_augmented_relative.pt", RELATIVE_POLICY,
+                           _train(True, AUGMENTATION, 0.0)),
     # the paper's augmentation, with which its beta was chosen: motion_weight_tuning.json
     "position_only": ("data_sample/policy_position_only.pt", PolicyConfig(
-        hidden=128, layers=2, dropout=0.0, lookahead=50, use_state=True, position_only=True, state_dim=128),
-        _train(True, PAPER_AUGMENTATION, 1e-3)),
+        hidden=128, layers=2, dropout=0.0, lookahead=50, use_state=True, position_only=True, state_dim=128,
+        reference_encoding="relative"), _train(True, PAPER_AUGMENTATION, 1e-3)),
+}
+
+# ------------------------------------------------------------------ the ablation (beyond the paper)
+ABLATION_DIR = "data_sample/ablation"
+ABLATION = {  # name -> (checkpoint, policy config, training config, surrogate it trains through, what it removes)
+    "commanded_augmented": (f"{ABLATION_DIR}/commanded_augmented.pt", POLICY,
+                            _train(True, AUGMENTATION, 0.0, reference="commanded"), "gru",
+                            "perturbations on the commanded references instead of the measured poses"),
+    "non_augmented_relative": (f"{ABLATION_DIR}/non_augmented_relative.pt", RELATIVE_POLICY,
+                               _train(False, PAPER_AUGMENTATION, 0.0, reference="commanded"), "gru",
+                               "Dataset Ref with references relative to the pose"),
+    "augmented_no_state": (f"{ABLATION_DIR}/augmented_no_state.pt",
+                           PolicyConfig(hidden=128, layers=2, dropout=0.0, lookahead=50, use_state=False,
+                                        position_only=False, state_dim=128, reference_encoding="absolute"),
+                           _train(True, AUGMENTATION, 0.0), "gru", "the surrogate state h_t as policy input"),
+    "augmented_memoryless": (f"{ABLATION_DIR}/augmented_memoryless.pt", POLICY, _train(True, AUGMENTATION, 0.0),
+                             "mlp", "the recurrent surrogate (trained through the memoryless MLP)"),
+    "augmented_seed1": (f"{ABLATION_DIR}/augmented_seed1.pt", POLICY, _train(True, AUGMENTATION, 0.0, seed=1),
+                        "gru", "nothing: the augmented policy's second training seed"),
+    "non_augmented_seed1": (f"{ABLATION_DIR}/non_augmented_seed1.pt", POLICY,
+                            _train(False, PAPER_AUGMENTATION, 0.0, reference="commanded", seed=1), "gru",
+                            "nothing: Dataset Ref's second training seed"),
 }
 
 # ------------------------------------------------------------------ Fig. 4 and 5: the sweep policies

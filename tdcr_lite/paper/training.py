@@ -12,22 +12,40 @@ from ..train_policy import load_controller, load_policy, train
 from . import config
 
 
-def shipped_surrogate():
-    """The shipped GRU surrogate (eval mode): the model every policy here trains through and deploys with."""
-    return surrogate.load(config.path(config.SURROGATE))[0]
+SURROGATES = {"gru": config.SURROGATE, "mlp": config.MLP}  # the surrogate a policy trains through, by kind
+
+
+def shipped_surrogate(kind: str = "gru"):
+    """The shipped surrogate (eval mode): the GRU every Table I policy trains through and deploys with, or the
+    memoryless MLP (kind="mlp") of one ablation row."""
+    return surrogate.load(config.path(SURROGATES[kind]))[0]
+
+
+def entry(name: str) -> tuple:
+    """(checkpoint, PolicyConfig, PolicyTrainConfig, surrogate kind) of a shipped or an ablation policy."""
+    if name in config.SHIPPED:
+        return (*config.SHIPPED[name], "gru")
+    if name in config.ABLATION:
+        return config.ABLATION[name][:4]
+    raise KeyError(f"unknown policy {name!r}; expected one of {sorted(config.SHIPPED) + sorted(config.ABLATION)}")
 
 
 def shipped_controller(name: str, model=None):
-    """A shipped policy deployed on the robot with the shipped surrogate as its state estimator."""
-    return load_controller(config.path(config.SHIPPED[name][0]), model or shipped_surrogate())
+    """A shipped (or ablation) policy deployed on the robot with the surrogate it was trained through as its state
+    estimator (model: that surrogate, if already loaded)."""
+    path, _, _, kind = entry(name)
+    return load_controller(config.path(path), model if model is not None and kind == "gru" else shipped_surrogate(kind))
 
 
 def train_configs(configs: dict, data_path=None, progress: bool = True, log=print) -> dict:
-    """Train (or resume) each {name: (checkpoint, PolicyConfig, PolicyTrainConfig)} through the shipped surrogate,
-    its state size taken from the surrogate; {name: training history}. data_path: default the shipped dataset."""
-    dataset, model = data.load(data_path or config.path(config.DATASET)), shipped_surrogate()
-    histories = {}
-    for name, (path, pcfg, tcfg) in configs.items():
+    """Train (or resume) each {name: (checkpoint, PolicyConfig, PolicyTrainConfig[, surrogate kind])} through the
+    shipped surrogate of that kind (default the GRU), its state size taken from the surrogate; {name: training
+    history}. data_path: default the shipped dataset."""
+    dataset = data.load(data_path or config.path(config.DATASET))
+    models, histories = {}, {}
+    for name, (path, pcfg, tcfg, *kind) in configs.items():
+        kind = kind[0] if kind else "gru"
+        model = models.setdefault(kind, shipped_surrogate(kind))
         _, histories[name] = train(dataset, model, replace(pcfg, state_dim=model.config.hidden), tcfg,
                                    config.path(path), progress=progress, log=log)
     return histories
@@ -36,17 +54,19 @@ def train_configs(configs: dict, data_path=None, progress: bool = True, log=prin
 def train_shipped(data_path=None, names=None, iterations: int | None = None, progress: bool = True,
                   log=print, action_weight: float | None = None, out=None, horizon_steps: int | None = None,
                   motion_weight: float | None = None) -> dict:
-    """Train (or resume) the shipped policies through the shipped surrogate; {name: training record}.
+    """Train (or resume) the shipped policies (or the named shipped and ablation ones) through their surrogate;
+    {name: training record}.
     iterations / action_weight / horizon_steps / motion_weight override the shipped configuration, out the
     checkpoint path (one name)."""
     overrides = {k: v for k, v in (("iterations", iterations), ("action_weight", action_weight),
                                    ("horizon_steps", horizon_steps), ("motion_weight", motion_weight)) if v is not None}
-    shipped = config.SHIPPED
-    configs = {name: (out or shipped[name][0], shipped[name][1], replace(shipped[name][2], **overrides))
-               for name in names or shipped}
+    configs = {}
+    for name in names or config.SHIPPED:
+        path, pcfg, tcfg, kind = entry(name)
+        configs[name] = (out or path, pcfg, replace(tcfg, **overrides), kind)
     train_configs(configs, data_path, progress, log)
     records = {}
-    for name, (path, _, _) in configs.items():
+    for name, (path, *_) in configs.items():
         records[name] = training_record(path)
         log(f"trained {path}: {records[name]['iterations']} iterations in {records[name]['seconds']:.0f} s")
     return records
