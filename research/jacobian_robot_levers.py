@@ -83,11 +83,11 @@ def setpoint_holds(name: str, overrides: dict, gains=(2.0, 10.0, 20.0), sessions
 
     t0 = time.perf_counter()
     params = replace(RobotParams(), **overrides)
-    modes = tuple((mode, damping) for mode, _, damping in CONTROLLERS)
+    modes = tuple((mode, damping, 100.0) for mode, _, damping in CONTROLLERS)
     print(f"\n== {name} {overrides}: setpoint hold, last {HOLD_TAIL_S:g} s, peak to peak / rms speed")
     for session in sessions:
         rows = oscillation_sweep(gains, modes, params, session_id=session)
-        for mode, damping in modes:
+        for mode, damping, _ in modes:
             cells = [f"K={r['gain_per_s']:g}: {r['tail_peak_to_peak_mm']:5.1f} mm {r['tail_speed_rms_mm_s']:5.1f} mm/s"
                      for r in rows if r["mode"] == mode]
             print(f"   session {session} {mode:8s} d={damping:g}  " + " | ".join(cells))

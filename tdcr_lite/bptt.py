@@ -48,12 +48,17 @@ class CostWeights:
 def step_cost(obs_pred, target, delta_a, w: CostWeights, position_only: bool = False, action=None):
     """l of eq. (9) per sample (and step). obs_pred (..., 24), target (..., 6 or 3), delta_a (..., 9), action a
     (..., 9) mm/s (needed only when w.motion > 0) -> (...)."""
-    pose = obs_pred[..., POSE_SLICE]
-    cost = w.position * ((pose[..., :3] - target[..., :3]) ** 2).sum(-1) + w.action * (delta_a ** 2).sum(-1)
+    cost = pose_cost(obs_pred[..., POSE_SLICE], target, w, position_only) + w.action * (delta_a ** 2).sum(-1)
     if w.motion:
         if action is None:
             raise ValueError("step_cost: CostWeights.motion > 0 needs the action a (..., 9)")
         cost = cost + w.motion * (action ** 2).sum(-1)
+    return cost
+
+
+def pose_cost(pose, target, w: CostWeights = CostWeights(), position_only: bool = False):
+    """The pose terms of eq. (9): w_p |p - p*|^2 + w_R d(R, R*)^2. pose (..., 6), target (..., 6 or 3) -> (...)."""
+    cost = w.position * ((pose[..., :3] - target[..., :3]) ** 2).sum(-1)
     if not position_only:
         chordal = ((so3.exp(pose[..., 3:]) - so3.exp(target[..., 3:])) ** 2).sum((-1, -2))
         cost = cost + w.rotation * 0.5 * chordal

@@ -159,15 +159,17 @@ def _track(args) -> int:
     if args.out and len(refs) != 1:
         raise ValueError(f"--out: saves one tip path; got {len(refs)} references")
     if args.controller == "jacobian":
-        from .jacobian import JacobianConfig, JacobianController
+        from .jacobian import JacobianController
+
+        from .paper.tuning import jacobian_config
 
         gain, damping = args.gain, args.damping
-        if gain is None or damping is None:
-            best = _swept_jacobian(args.mode, args.sweep)
-            gain = best["gain_per_s"] if gain is None else gain
-            damping = best["damping"] if damping is None else damping
-        controller = JacobianController(JacobianConfig(mode=args.mode, gain_per_s=gain, damping=damping))
-        print(f"Jacobian {args.mode}: K = {gain:g} /s, damping {damping:g}")
+        swept = _swept_jacobian(args.mode, args.sweep) if gain is None or damping is None else {}
+        cfg = jacobian_config({"mode": args.mode, "gain_per_s": gain, "damping": damping, **swept,
+                               **{k: v for k, v in (("gain_per_s", gain), ("damping", damping)) if v is not None}})
+        controller = JacobianController(cfg)
+        print(f"Jacobian {args.mode}: K = {cfg.gain_per_s:g} /s, damping {cfg.damping:g}, "
+              f"w_R {cfg.rotation_weight_mm_per_rad:g} mm/rad")
     else:
         from . import surrogate
         from .train_policy import load_controller

@@ -1,13 +1,17 @@
 """Closed-loop evaluation on the synthetic robot (never on the surrogate) and the authors' metrics.
 
-Protocol per trajectory: pre-position (a 3 s minimum-jerk motor move to the nominal IK of the first reference
-point), settle with the controller holding the first reference point, then track. Errors are measured on the
-robot's noise-free, latency-free pose:
+Protocol per trajectory, the same for every controller: pre-position (a 3 s minimum-jerk motor move to the nominal
+IK of the first reference point: on the true robot the tip lands tens of mm away), then the controller reaches and
+holds the first reference pose on its own for HOLD_S (long enough that every Table I controller has settled:
+`paper.start` measures it), then tracks. The reaching error is the pose error at the end of the hold; the tracking
+errors count from the first moving step. Errors are measured on the robot's noise-free, latency-free pose:
 
 - position error: mean over steps of |p_{t+1} - p*_t| (mm): the reference logged at step t is the target of the
   observation at t + 1;
 - orientation error: mean geodesic angle arccos((tr(R^T R*) - 1)/2) (deg);
-- smoothness: mean |a_t - a_{t-1}| (mm/s per step), which makes oscillation visible.
+- smoothness: mean |a_t - a_{t-1}| (mm/s per step), which makes oscillation visible;
+- pose cost: the mean of eq. (9)'s pose terms with the authors' weights (`bptt.pose_cost`): the policies' own
+  objective, which weighs 1 deg of orientation like 3.5 mm of position.
 Averages over trajectories are weighted by step count.
 
 Batched: `track_many` runs one controller on several references as one batch of robot sessions (one Python loop
@@ -22,12 +26,14 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from .bptt import pose_cost
 from .collect import follow_motor_path, minimum_jerk
 from .prediction import pose_errors
 from .robot import POSE_SLICE, RobotParams, SyntheticTDCR
 from .trajectories import Reference
 
 EVAL_SEED = 2000  # the evaluation sessions' seed: physics never seen in the dataset (seed 0)
+HOLD_S = 8.0  # s, reaching and holding the first reference pose before tracking (`paper.start`)
 
 
 @dataclass
@@ -40,6 +46,9 @@ class TrackingResult:
     smoothness_mm_s: float
     tip_mm: np.ndarray  # (T, 3) noise-free tip during tracking
     actions: np.ndarray  # (T, 9)
+    reach_position_mm: float = float("nan")  # pose error at the end of the hold, before tracking
+    reach_orientation_deg: float = float("nan")
+    pose_cost: float = float("nan")  # mean eq. (9) pose terms, authors' weights (dimensionless)
 
 
 def _per_run(value, n: int, name: str) -> list:
@@ -70,7 +79,8 @@ def _settled(controller, references: list, params: RobotParams, session_ids: lis
 
     Robot b is session session_ids[b] with seed seeds[b] and its own noise stream: exactly the robot it would be
     alone. on_step(obs, action), if given, sees every settle step's (o_t, a_t) pairs (B, 24), (B, 9).
-    Returns (robot, o_t (B, 24), padded references (B, T_max, 6), lengths)."""
+    Returns (robot, o_t (B, 24), padded references (B, T_max, 6), lengths, reaching errors: position (B,) mm and
+    orientation (B,) deg of the true pose against the first reference pose at the end of the hold)."""
     ref, lengths = _padded(references)
     robot = SyntheticTDCR(params, session_ids, seeds)
     if getattr(controller, "privileged", False):
@@ -88,20 +98,24 @@ def _settled(controller, references: list, params: RobotParams, session_ids: lis
         if on_step is not None:
             on_step(obs, a)
         obs = robot.step(a)
-    return robot, obs, ref, lengths
+    reach = pose_errors(robot.true_pose()[:, None], ref[:, :1])
+    return robot, obs, ref, lengths, tuple(e[:, 0] for e in reach)
 
 
-def _result(reference: Reference, ref: torch.Tensor, poses: torch.Tensor, actions: torch.Tensor) -> TrackingResult:
+def _result(reference: Reference, ref: torch.Tensor, poses: torch.Tensor, actions: torch.Tensor,
+            reach: tuple) -> TrackingResult:
     pos, rot = pose_errors(poses, ref[:-1])
     smooth = (actions[1:] - actions[:-1]).norm(dim=-1).mean().item()
+    cost = pose_cost(poses, ref[:-1]).mean().item()
     return TrackingResult(reference.name, reference.speed_mm_s, len(poses), pos.mean().item(), rot.mean().item(),
-                          smooth, poses[:, :3].numpy(), actions.numpy())
+                          smooth, poses[:, :3].numpy(), actions.numpy(), *(float(e) for e in reach), cost)
 
 
-def _results(references: list, ref: torch.Tensor, lengths: list, poses: torch.Tensor, actions: torch.Tensor) -> list:
+def _results(references: list, ref: torch.Tensor, lengths: list, reach: tuple, poses: torch.Tensor,
+             actions: torch.Tensor) -> list:
     """Per-run results from the batch's poses (B, T_max - 1, 6) and actions (B, T_max - 1, 9), each run cut to its
-    own T_b - 1 tracking steps."""
-    return [_result(r, ref[b, :n], poses[b, :n - 1], actions[b, :n - 1])
+    own T_b - 1 tracking steps, with its reaching errors reach = (position (B,), orientation (B,))."""
+    return [_result(r, ref[b, :n], poses[b, :n - 1], actions[b, :n - 1], (reach[0][b], reach[1][b]))
             for b, (r, n) in enumerate(zip(references, lengths))]
 
 
@@ -133,7 +147,7 @@ def _closed_loop(controller, plant_step, obs, ref: torch.Tensor, lengths: list, 
 
 
 def track_many(controller, references: list, params: RobotParams = RobotParams(), session_id=0, seed=EVAL_SEED,
-               settle_s: float = 2.0) -> list:
+               settle_s: float = HOLD_S) -> list:
     """Run a controller along several references at once, one fresh robot session each: [TrackingResult].
 
     The runs are one batch (B = len(references)) stepped together; run b sees exactly the physics, noise and
@@ -145,8 +159,8 @@ def track_many(controller, references: list, params: RobotParams = RobotParams()
     batch that have ended drop out. A controller that holds one configuration per run (a JacobianController over
     a sweep) must have them in the order of `references`."""
     n = len(references)
-    robot, obs, ref, lengths = _settled(controller, references, params, _per_run(session_id, n, "session_id"),
-                                        _per_run(seed, n, "seed"), settle_s)
+    robot, obs, ref, lengths, reach = _settled(controller, references, params, _per_run(session_id, n, "session_id"),
+                                               _per_run(seed, n, "seed"), settle_s)
 
     def plant_step(a):
         return robot.step(a), robot.true_pose()
@@ -155,18 +169,18 @@ def track_many(controller, references: list, params: RobotParams = RobotParams()
         robot.keep_first(k)
         return o[:k]
 
-    return _results(references, ref, lengths, *_closed_loop(controller, plant_step, obs, ref, lengths, drop))
+    return _results(references, ref, lengths, reach, *_closed_loop(controller, plant_step, obs, ref, lengths, drop))
 
 
 def track(controller, reference: Reference, params: RobotParams = RobotParams(), session_id: int = 0,
-          seed: int = EVAL_SEED, settle_s: float = 2.0) -> TrackingResult:
+          seed: int = EVAL_SEED, settle_s: float = HOLD_S) -> TrackingResult:
     """Run a controller along one reference on a fresh robot session: `track_many` with a batch of one."""
     return track_many(controller, [reference], params, session_id, seed, settle_s)[0]
 
 
 @torch.no_grad()
 def track_many_on_surrogate(controller, references: list, surrogate, params: RobotParams = RobotParams(),
-                            session_id=0, seed: int = EVAL_SEED, settle_s: float = 2.0) -> list:
+                            session_id=0, seed: int = EVAL_SEED, settle_s: float = HOLD_S) -> list:
     """The same runs with the learned surrogate as the plant: what the model *predicts* the errors would be.
 
     The robots are pre-positioned and settled exactly as in `track_many` while the surrogate filters the real
@@ -179,8 +193,8 @@ def track_many_on_surrogate(controller, references: list, surrogate, params: Rob
     def feed(o, a):
         h[0] = surrogate.core(h[0], o.to(dtype), a.to(dtype))
 
-    _, obs, ref, lengths = _settled(controller, references, params, _per_run(session_id, n, "session_id"),
-                                    _per_run(seed, n, "seed"), settle_s, on_step=feed)
+    _, obs, ref, lengths, reach = _settled(controller, references, params, _per_run(session_id, n, "session_id"),
+                                           _per_run(seed, n, "seed"), settle_s, on_step=feed)
     state = {"h": h[0], "obs": obs.to(dtype)}
 
     def plant_step(a):
@@ -192,17 +206,22 @@ def track_many_on_surrogate(controller, references: list, surrogate, params: Rob
         return o[:k]
 
     poses, actions = _closed_loop(controller, plant_step, state["obs"], ref, lengths, drop)
-    return _results(references, ref, lengths, poses, actions.double())
+    return _results(references, ref, lengths, reach, poses, actions.double())
 
 
 def track_on_surrogate(controller, reference: Reference, surrogate, params: RobotParams = RobotParams(),
-                       session_id: int = 0, seed: int = EVAL_SEED, settle_s: float = 2.0) -> TrackingResult:
+                       session_id: int = 0, seed: int = EVAL_SEED, settle_s: float = HOLD_S) -> TrackingResult:
     """`track_many_on_surrogate` with a batch of one."""
     return track_many_on_surrogate(controller, [reference], surrogate, params, session_id, seed, settle_s)[0]
 
 
+SUMMARY_FIELDS = ("position_mm", "orientation_deg", "smoothness_mm_s", "pose_cost", "reach_position_mm",
+                  "reach_orientation_deg")
+
+
 def summarise(results: list) -> dict:
-    """Step-weighted averages per speed and overall: {speed or 'average': {'position_mm', 'orientation_deg'}}."""
+    """Step-weighted averages per speed and overall: {speed or 'average': {field: value}} for SUMMARY_FIELDS (the
+    reaching errors weighted like the rest, by the run's tracking steps)."""
     out = {}
     groups = {}
     for r in results:
@@ -210,9 +229,7 @@ def summarise(results: list) -> dict:
     groups["average"] = results
     for key, rs in groups.items():
         w = np.array([r.steps for r in rs], dtype=float)
-        out[key] = {"position_mm": float(np.average([r.position_mm for r in rs], weights=w)),
-                    "orientation_deg": float(np.average([r.orientation_deg for r in rs], weights=w)),
-                    "smoothness_mm_s": float(np.average([r.smoothness_mm_s for r in rs], weights=w))}
+        out[key] = {k: float(np.average([getattr(r, k) for r in rs], weights=w)) for k in SUMMARY_FIELDS}
     return out
 
 

@@ -90,13 +90,20 @@ def test_feedback_reduces_the_error_on_the_robot(line38):
     assert s["average"]["position_mm"] == pytest.approx(np.average([ff.position_mm, hybrid.position_mm], weights=w))
 
 
-def test_jacobian_sweep_picks_the_lowest_error_per_mode():
-    from tdcr_lite.paper.tuning import sweep_jacobian
+def test_jacobian_sweep_picks_the_lowest_pose_cost_and_the_lowest_position_error_per_mode():
+    from tdcr_lite.paper.tuning import jacobian_config, sweep_jacobian
 
-    result = sweep_jacobian(gains=(1.0, 5.0), dampings=(0.3,), modes=("hybrid",))
+    result = sweep_jacobian(gains=(1.0, 5.0), dampings=(0.3,), modes=("hybrid",), rotation_weights=(10.0, 300.0))
     hybrid = [r for r in result["rows"] if r["mode"] == "hybrid"]
-    assert len(hybrid) == 2 and len(result["rows"]) == 3
-    assert result["best"]["hybrid"]["position_mm"] == min(r["position_mm"] for r in hybrid)
+    assert len(hybrid) == 4 and len(result["rows"]) == 6
+    assert result["criterion"] == "pose_cost"
+    assert result["best"]["hybrid"]["pose_cost"] == min(r["pose_cost"] for r in hybrid)
+    assert result["best_position"]["hybrid"]["position_mm"] == min(r["position_mm"] for r in hybrid)
+    assert len({r["pose_cost"] for r in hybrid}) == 4  # the rotation weight changes the runs
+    best = result["best"]["hybrid"]
+    assert [r["rotation_weight_mm_per_rad"] for r in result["rotation_weight_sensitivity"]["hybrid"]] == [10.0, 300.0]
+    assert jacobian_config(best).rotation_weight_mm_per_rad == best["rotation_weight_mm_per_rad"]
+    assert jacobian_config({"mode": "hybrid", "gain_per_s": 1.0, "damping": 0.3}).rotation_weight_mm_per_rad == 100.0
     assert result["tuning"]["trajectory"] not in ("R", "O", "B", "T", "line")
 
 
@@ -149,6 +156,6 @@ def test_jacobian_oscillates_by_itself_once_the_gain_is_raised():
     one, with the reference standing still (measured: K = 2 /s 3.6 mm / 1.4 mm/s, K = 20 /s 17.7 mm / 26.6 mm/s)."""
     from tdcr_lite.paper.setpoint import oscillation_sweep
 
-    low, high = oscillation_sweep(gains=(2.0, 20.0), modes=(("feedback", 0.3),))
+    low, high = oscillation_sweep(gains=(2.0, 20.0), modes=(("feedback", 0.3, 100.0),))
     assert low["tail_peak_to_peak_mm"] < 6.0 and low["tail_speed_rms_mm_s"] < 3.0
     assert high["tail_peak_to_peak_mm"] > 10.0 and high["tail_speed_rms_mm_s"] > 5 * low["tail_speed_rms_mm_s"]

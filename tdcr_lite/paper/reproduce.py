@@ -187,15 +187,22 @@ def reproduce(data_path=None, out_dir=None, retrain: bool = False, log=print, ru
     training = train_shipped_surrogates(data_path, log=log) if retrain else None
     surrogate = surrogate_stage(data_path, out_dir, log=log)
     lap("surrogate", "surrogate_horizon.json, .md and figures")
-    from . import setpoint, sweeps, table1 as table1_stage, training as policy_training
+    from . import ablation, setpoint, start, sweeps, table1 as table1_stage, training as policy_training
 
     if retrain:
         training = {"surrogates": training, "policies": policy_training.train_shipped(data_path, log=log),
+                    "ablation": policy_training.train_shipped(data_path, list(config.ABLATION), log=log),
                     "sweeps": sweeps.train_sweeps(data_path, log=log)}
         lap("retraining", "data_sample/: the retrained policies")
     log("Table I: the shipped policies and the swept Jacobian baseline on the 15 trajectory-speed pairs")
     table1 = table1_stage.stage(out_dir, log=log)
     lap("table1", "table1.json, table1.md, fig2_tracking.png")
+    log("The start: reaching and holding the first reference pose, and tracking after a hold 20 mm off")
+    start_report = start.stage(table1_stage.controllers({"best": table1["jacobian_sweep_best"]}), out_dir, log=log)
+    lap("start", "start.json, start.png")
+    log("The ablation: one ingredient removed per policy, on the 15 pairs")
+    ablation_report = ablation.stage(out_dir, known=table1["evaluated"], log=log)
+    lap("ablation", "ablation.json, ablation.md, ablation.png")
     log("Self-excited oscillation: the Jacobian baseline at rising gains and the policies holding a setpoint step")
     hold = setpoint.oscillation_stage(table1["jacobian_sweep_best"], out_dir, log=log)
     lap("setpoint hold", "setpoint_hold.json, setpoint_hold.png")
@@ -204,7 +211,8 @@ def reproduce(data_path=None, out_dir=None, retrain: bool = False, log=print, ru
     sweep = sweeps.stage(out_dir, shipped=shipped, log=log)
     fig1_figures(out_dir)
     results = {"dataset": check, "calibration": report, "surrogate": surrogate, "training": training,
-               "table1": table1, "setpoint_hold": hold, "sweeps": sweep}
+               "table1": table1, "start": start_report, "ablation": ablation_report, "setpoint_hold": hold,
+               "sweeps": sweep}
     write_results(results, out_dir, retrain)
     lap("sweeps and fig1", "fig3-5, fig1_*.png and results.json")
     in_repo = out_dir.resolve() == (config.REPO / config.FIGURES).resolve()
@@ -279,6 +287,10 @@ def write_results(results: dict, out_dir, retrain: bool) -> dict:
         "calibration": results["calibration"]["numbers"],
         "surrogate": results["surrogate"]["summary"],
         "table1": {"rows": table1["rows"], "checks": table1["checks"], "training": table1["training"]},
+        "start": results["start"]["controllers"],
+        "ablation": {"rows": results["ablation"]["rows"],
+                     "augmented_over_dataset_ref_all_seed_pairs":
+                         results["ablation"]["augmented_over_dataset_ref_all_seed_pairs"]},
         "setpoint_hold": results["setpoint_hold"]["rows"],
         "fig3": sweep.get("fig3"), "fig4_n_r_mm": sweep["n_r_curve_mm"], "fig5_n_p_mm": sweep["n_p_curve_mm"],
         "np50_over_worst_np_ge150": sweep.get("np50_over_worst_np_ge150"),

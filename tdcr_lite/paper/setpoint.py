@@ -20,6 +20,7 @@ from ..robot import RobotParams
 from ..trajectories import Reference
 from . import config
 from .table1 import ROW_LABELS, controllers
+from .tuning import jacobian_config
 
 HOLD_TAIL_S = 4.0  # s: the end of a setpoint hold that is measured, well after the step has settled
 HOLD_SETTLE_S = 5.0  # s: settle on the first setpoint before the run, longer than for a letter so the step starts at rest
@@ -60,14 +61,15 @@ def setpoint_hold(controller, reference: Reference, params: RobotParams = RobotP
     return setpoint_holds(controller, reference, 1, params, tail_s, settle_s, session_id, seed)[0]
 
 
-def oscillation_sweep(gains=OSCILLATION_GAINS, modes=(("feedback", 0.3), ("hybrid", 0.1)),
+def oscillation_sweep(gains=OSCILLATION_GAINS, modes=(("feedback", 0.3, 100.0), ("hybrid", 0.1, 100.0)),
                       params: RobotParams = RobotParams(), reference: Reference | None = None,
                       session_id: int = 0) -> list:
     """The Jacobian baseline holding a setpoint step at rising gains: one `setpoint_hold` result per (mode,
-    damping) in modes and gain (1/s) in gains, on evaluation session session_id, with 'mode', 'damping' and
+    damping, rotation weight mm/rad) in modes and gain (1/s) in gains, on evaluation session session_id, with 'mode', 'damping' and
     'gain_per_s' added (`hold_numbers` drops its traces). All runs in one batch."""
     reference = trajectories.setpoint_step(params=params) if reference is None else reference
-    configs = [JacobianConfig(mode=mode, gain_per_s=gain, damping=damping) for mode, damping in modes for gain in gains]
+    configs = [JacobianConfig(mode=mode, gain_per_s=gain, damping=damping, rotation_weight_mm_per_rad=w)
+               for mode, damping, w in modes for gain in gains]
     holds = setpoint_holds(JacobianController(configs, params), reference, len(configs), params,
                            session_id=session_id)
     return [{"mode": c.mode, "damping": c.damping, "gain_per_s": c.gain_per_s, **h} for c, h in zip(configs, holds)]
@@ -90,7 +92,8 @@ def oscillation_stage(best: dict, out_dir=None, params: RobotParams = RobotParam
     out_dir = Path(out_dir or config.path(config.FIGURES))
     t0 = time.perf_counter()
     reference = trajectories.setpoint_step(params=params)
-    modes = tuple((m, best[m]["damping"]) for m in ("feedback", "hybrid"))
+    modes = tuple((m, best[m]["damping"], jacobian_config(best[m]).rotation_weight_mm_per_rad)
+                  for m in ("feedback", "hybrid"))
     runs = oscillation_sweep(OSCILLATION_GAINS, modes, params, reference)
     # the figure: feedback-only at the lowest and the highest gain of the sweep, then the policies
     holds = {f"Jacobian feedback-only, K = {r['gain_per_s']:g} /s": r for r in runs

@@ -14,11 +14,12 @@ import numpy as np
 
 from .. import trajectories
 from ..atomic import atomic_write, save_figure, write_json
-from ..evaluation import evaluate_all
-from ..jacobian import JacobianConfig, JacobianController
+from ..evaluation import HOLD_S, SUMMARY_FIELDS, evaluate_all
+from ..jacobian import JacobianController
 from ..robot import RobotParams
 from . import config
 from .training import shipped_controller, shipped_surrogate, training_record
+from .tuning import jacobian_config
 
 ROW_LABELS = {
     "augmented": "Ours (w/ augmentation)",
@@ -26,7 +27,11 @@ ROW_LABELS = {
     "jacobian_hybrid": "Jacobian-based (hybrid)",
     "jacobian_feedback": "Jacobian feedback-only",
     "jacobian_feedforward": "Jacobian feedforward-only",
+    "jacobian_hybrid_position": "Jacobian-based (hybrid), tuned for position",
+    "jacobian_feedback_position": "Jacobian feedback-only, tuned for position",
     "position_only": "Ours (pos-only)",
+    "measured_ref": "Measured future poses (w/o aug.; not in the paper)",
+    "augmented_relative": "Ours, references relative to the pose (beyond the paper)",
 }
 # The paper's Table I (position mm, orientation deg) at 23 / 38 / 58 mm/s and the step average.
 PAPER_TABLE1 = {
@@ -45,9 +50,10 @@ def controllers(sweep: dict, params: RobotParams = RobotParams(), names=None, ja
     model = shipped_surrogate() if names else None
     out = {name: shipped_controller(name, model) for name in names}
     for mode in sweep["best"] if jacobian_modes is None else jacobian_modes:
-        best = sweep["best"][mode]
-        cfg = JacobianConfig(mode=mode, gain_per_s=best["gain_per_s"], damping=best["damping"])
-        out[f"jacobian_{mode}"] = JacobianController(cfg, params)
+        out[f"jacobian_{mode}"] = JacobianController(jacobian_config(sweep["best"][mode]), params)
+    for mode, row in sweep.get("best_position", {}).items():  # never a weaker baseline on position than this
+        if mode != "feedforward" and (jacobian_modes is None or mode in jacobian_modes):
+            out[f"jacobian_{mode}_position"] = JacobianController(jacobian_config(row), params)
     return out
 
 
@@ -69,9 +75,9 @@ def table(evaluated: dict) -> dict:
     per-run rows and the ratios Table I is read by (augmented against the best Jacobian and the non-augmented)."""
     speeds = list(trajectories.SPEEDS_MM_S)
     rows = {name: {str(k): v for k, v in e["summary"].items()} for name, e in evaluated.items()}
-    runs = {name: [{"trajectory": r.name, "speed_mm_s": r.speed_mm_s, "steps": r.steps, "position_mm": r.position_mm,
-                    "orientation_deg": r.orientation_deg, "smoothness_mm_s": r.smoothness_mm_s}
-                   for r in e["results"]] for name, e in evaluated.items()}
+    runs = {name: [{"trajectory": r.name, "speed_mm_s": r.speed_mm_s, "steps": r.steps,
+                    **{k: getattr(r, k) for k in SUMMARY_FIELDS}} for r in e["results"]]
+            for name, e in evaluated.items()}
     checks = {}
     jac = [n for n in rows if n.startswith("jacobian_")]
     if "augmented" in rows and jac:
@@ -85,6 +91,8 @@ def table(evaluated: dict) -> dict:
                  if "jacobian_hybrid" in rows else None}
             if "non_augmented" in rows:
                 c["position_ratio_to_non_augmented"] = aug["position_mm"] / rows["non_augmented"][key]["position_mm"]
+                c["orientation_ratio_to_non_augmented"] = (aug["orientation_deg"]
+                                                           / rows["non_augmented"][key]["orientation_deg"])
             if "position_only" in rows:
                 c["position_only_not_worse"] = rows["position_only"][key]["position_mm"] <= aug["position_mm"]
             checks[key] = c
@@ -114,12 +122,20 @@ def markdown(tab: dict, floor: dict | None = None) -> str:
     for name, vals in PAPER_TABLE1.items():
         cells = " | ".join(f"{p:.2f} | {'-' if o is None else f'{o:.1f}'}" for p, o in vals)
         lines.append(f"| {ROW_LABELS[name]} | {cells} |")
+    lines += ["", f"Reaching error at the end of the {HOLD_S:g} s hold on the first reference pose, before tracking "
+              "(average over the runs):", "", "| method | position (mm) | orientation (deg) |", "| --- | --- | --- |"]
+    for name in ROW_LABELS:
+        if name in tab["rows"] and "reach_position_mm" in tab["rows"][name]["average"]:
+            r = tab["rows"][name]["average"]
+            lines.append(f"| {ROW_LABELS[name]} | {r['reach_position_mm']:.2f} | {r['reach_orientation_deg']:.1f} |")
     if tab["checks"]:
-        lines += ["", "| speed | augmented / best Jacobian (pos.) | augmented / non-augmented (pos.) | "
-                  "augmented ori. below Jacobian | pos-only <= augmented |", "| --- | --- | --- | --- | --- |"]
+        lines += ["", "| speed | augmented / best Jacobian (pos.) | augmented / Dataset ref (pos.) | "
+                  "augmented / Dataset ref (ori.) | augmented ori. below Jacobian | pos-only <= augmented |",
+                  "| --- | --- | --- | --- | --- | --- |"]
         for k, c in tab["checks"].items():
             lines.append(f"| {k} | {c['position_ratio_to_best_jacobian']:.2f} ({c['best_jacobian']}) | "
                          f"{c.get('position_ratio_to_non_augmented', float('nan')):.2f} | "
+                         f"{c.get('orientation_ratio_to_non_augmented', float('nan')):.2f} | "
                          f"{c['orientation_below_jacobian']} | {c.get('position_only_not_worse')} |")
     return "\n".join(lines) + "\n"
 
@@ -171,6 +187,7 @@ def write(tab: dict, evaluated: dict, references: list, sweep: dict, training: d
 
     out = Path(out_dir or config.path(config.FIGURES))
     report = {**tab, "training": training, "jacobian_sweep_best": sweep["best"],
+              "jacobian_sweep_best_position": sweep.get("best_position"),
               "command": "tdcr-lite reproduce", "policy_configs": {n: {"policy": asdict(p), "train": asdict(t)}
                                                                   for n, (_, p, t) in config.SHIPPED.items()}}
     write_json(out / "table1.json", report)
@@ -191,13 +208,15 @@ def stage(out_dir=None, params: RobotParams = RobotParams(), log=print) -> dict:
     sweep = sweep_jacobian(params=params)
     sweep_s = time.perf_counter() - t0
     log(f"  Jacobian sweep on {sweep['tuning']['trajectory']}: {time.perf_counter() - t0:.0f} s; best "
-        + ", ".join(f"{m} K={b['gain_per_s']:g} damping {b['damping']:g}" for m, b in sweep["best"].items()))
+        + ", ".join(f"{m} K={b['gain_per_s']:g} damping {b['damping']:g} w_R {b['rotation_weight_mm_per_rad']:g}"
+                    for m, b in sweep["best"].items()))
     references = trajectories.test_references(params)
     evaluated = evaluate(controllers(sweep, params), references, params, log=log)
     training = {name: training_record(path) for name, (path, _, _) in config.SHIPPED.items()}
     tab = table(evaluated)
     report = write(tab, evaluated, references, sweep, training, out_dir)
     report["timings"] = {"jacobian_sweep_s": sweep_s, "evaluation_s": {n: e["seconds"] for n, e in evaluated.items()}}
+    report["evaluated"] = evaluated  # for the stages that reuse these runs (not written)
     for k, c in tab["checks"].items():
         log(f"  {k:>7s}: augmented / best Jacobian {c['position_ratio_to_best_jacobian']:.2f}, / non-augmented "
             f"{c.get('position_ratio_to_non_augmented', float('nan')):.2f}")

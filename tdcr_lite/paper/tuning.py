@@ -25,26 +25,46 @@ from .training import shipped_surrogate, train_configs
 TUNING = ("figure8", 38.0)  # the tuning trajectory (name, speed mm/s): not one of the test letters
 
 # ------------------------------------------------------------------ the Jacobian baseline
-JACOBIAN_GAINS = (1.0, 2.0, 3.0, 5.0, 10.0, 20.0)  # K, 1/s
+JACOBIAN_GAINS = (1.0, 2.0, 3.0, 5.0, 10.0, 20.0, 40.0)  # K, 1/s
 JACOBIAN_DAMPINGS = (0.1, 0.3)  # relative damping of the least squares
+JACOBIAN_ROTATION_WEIGHTS = (10.0, 30.0, 100.0, 300.0, 1000.0)  # w_R of eq. (4)'s W, mm/rad (the paper gives none)
+JACOBIAN_CRITERION = "pose_cost"  # fixed before the sweep: the policies' own eq. (9) pose cost on the tuning path
+
+
+def jacobian_config(row: dict) -> JacobianConfig:
+    """The Jacobian configuration of a sweep row (a stored row without a rotation weight had the default)."""
+    return JacobianConfig(mode=row["mode"], gain_per_s=row["gain_per_s"], damping=row["damping"],
+                          rotation_weight_mm_per_rad=row.get("rotation_weight_mm_per_rad",
+                                                             JacobianConfig.rotation_weight_mm_per_rad))
 
 
 def sweep_jacobian(gains=JACOBIAN_GAINS, dampings=JACOBIAN_DAMPINGS, modes=("feedback", "hybrid"),
-                   params: RobotParams = RobotParams(), ik_model: str = "nominal") -> dict:
-    """The documented gain and damping sweep of the Jacobian baseline on the tuning trajectory (its orientation
-    from the IK of ik_model, see trajectories), every setting in one batch.
+                   rotation_weights=JACOBIAN_ROTATION_WEIGHTS, params: RobotParams = RobotParams(),
+                   ik_model: str = "nominal") -> dict:
+    """The documented sweep of the Jacobian baseline's gain, damping and rotation weight on the tuning trajectory
+    (its orientation from the IK of ik_model, see trajectories), every setting in one batch.
 
-    Returns {'rows': [{mode, gain_per_s, damping, position_mm, orientation_deg, smoothness_mm_s}],
-    'best': {mode: the row with the lowest position error}} (feedforward-only has no gain: one row)."""
+    Returns {'rows': [{mode, gain_per_s, damping, rotation_weight_mm_per_rad, position_mm, orientation_deg,
+    smoothness_mm_s, pose_cost}], 'best': {mode: the row with the lowest JACOBIAN_CRITERION}, 'best_position':
+    {mode: the row with the lowest position error}, 'rotation_weight_sensitivity': {mode: the rows at the best
+    row's gain and damping, one per rotation weight}} (feedforward-only has no gain)."""
     ref = trajectories.letter(*TUNING, params, ik_model)
-    configs = [JacobianConfig(mode=mode, gain_per_s=gain, damping=damping) for mode in ("feedforward",) + tuple(modes)
-               for gain in ((0.0,) if mode == "feedforward" else gains) for damping in dampings]
+    configs = [JacobianConfig(mode=mode, gain_per_s=gain, damping=damping, rotation_weight_mm_per_rad=w)
+               for mode in ("feedforward",) + tuple(modes)
+               for gain in ((0.0,) if mode == "feedforward" else gains) for damping in dampings for w in rotation_weights]
     runs = track_many(JacobianController(configs, params), [ref] * len(configs), params)
-    rows = [{"mode": c.mode, "gain_per_s": c.gain_per_s, "damping": c.damping, "position_mm": r.position_mm,
-             "orientation_deg": r.orientation_deg, "smoothness_mm_s": r.smoothness_mm_s} for c, r in zip(configs, runs)]
-    best = {m: min((r for r in rows if r["mode"] == m), key=lambda r: r["position_mm"])
-            for m in ("feedforward",) + tuple(modes)}
-    return {"rows": rows, "best": best, "tuning": {"trajectory": TUNING[0], "speed_mm_s": TUNING[1]}}
+    rows = [{"mode": c.mode, "gain_per_s": c.gain_per_s, "damping": c.damping,
+             "rotation_weight_mm_per_rad": c.rotation_weight_mm_per_rad, "position_mm": r.position_mm,
+             "orientation_deg": r.orientation_deg, "smoothness_mm_s": r.smoothness_mm_s, "pose_cost": r.pose_cost}
+            for c, r in zip(configs, runs)]
+    all_modes = ("feedforward",) + tuple(modes)
+    best = {m: min((r for r in rows if r["mode"] == m), key=lambda r: r[JACOBIAN_CRITERION]) for m in all_modes}
+    best_position = {m: min((r for r in rows if r["mode"] == m), key=lambda r: r["position_mm"]) for m in all_modes}
+    sensitivity = {m: [r for r in rows if r["mode"] == m and r["gain_per_s"] == b["gain_per_s"]
+                       and r["damping"] == b["damping"]] for m, b in best.items()}
+    return {"rows": rows, "best": best, "best_position": best_position, "criterion": JACOBIAN_CRITERION,
+            "rotation_weight_sensitivity": sensitivity,
+            "tuning": {"trajectory": TUNING[0], "speed_mm_s": TUNING[1]}}
 
 
 # ------------------------------------------------------------------ the policy tuning steps, in order

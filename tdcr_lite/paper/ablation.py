@@ -1,0 +1,121 @@
+"""The ablation (beyond the paper): which ingredient of the method carries how much, on the 15 test pairs.
+
+Each row is one policy, trained with the shipped budget and differing from the augmented policy in one thing: the
+reference base (measured future poses or the commanded references of the data) x perturbations (on / off) with
+the paper's inputs; Table I's two policies again with references relative to the pose; the augmented policy
+without h_t; the augmented policy trained through the memoryless surrogate; and a second training seed of Table
+I's two policies. Rows come from `config.SHIPPED` and `config.ABLATION`; every number is a closed-loop run on the
+robot (`evaluation.track_many`).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .. import trajectories
+from ..atomic import atomic_write, save_figure, write_json
+from ..robot import RobotParams
+from . import config
+from .table1 import evaluate
+from .training import entry, shipped_controller, shipped_surrogate
+
+# The rows, in reading order: name -> what it removes or changes against the augmented policy
+ROWS = {
+    "augmented": "nothing (the paper's method: measured poses, perturbed, the paper's inputs)",
+    "measured_ref": "the perturbations",
+    "non_augmented": "the perturbations, and the base becomes the commanded references (the paper's Dataset Ref)",
+    **{name: spec[4] for name, spec in config.ABLATION.items() if name not in ("augmented_seed1", "non_augmented_seed1")},
+    "augmented_relative": "the paper's inputs: references relative to the pose",
+    "augmented_seed1": config.ABLATION["augmented_seed1"][4],
+    "non_augmented_seed1": config.ABLATION["non_augmented_seed1"][4],
+}
+SEED_PAIRS = {"augmented": ("augmented", "augmented_seed1"), "non_augmented": ("non_augmented", "non_augmented_seed1")}
+
+
+def describe(name: str) -> dict:
+    """What a row's policy is trained with: base, perturbations, encoding, h_t, surrogate, seed."""
+    _, pcfg, tcfg, kind = entry(name)
+    return {"reference_base": tcfg.reference, "perturbations": tcfg.augment, "encoding": pcfg.reference_encoding,
+            "uses_state": pcfg.use_state, "surrogate": kind, "seed": tcfg.seed, "removes": ROWS[name]}
+
+
+def controllers(names=None) -> dict:
+    names = list(ROWS) if names is None else list(names)
+    model = shipped_surrogate()
+    return {name: shipped_controller(name, model) for name in names}
+
+
+def table(evaluated: dict) -> dict:
+    """Rows with their description and summary; the seed spread of Table I's two policies and their ratio per
+    seed pairing."""
+    speeds = [str(s) for s in trajectories.SPEEDS_MM_S] + ["average"]
+    rows = {name: {**describe(name), "summary": {str(k): v for k, v in e["summary"].items()}}
+            for name, e in evaluated.items()}
+    seeds = {}
+    for label, pair in SEED_PAIRS.items():
+        if all(p in rows for p in pair):
+            seeds[label] = {k: [rows[p]["summary"][k]["position_mm"] for p in pair] for k in speeds}
+    ratios = {}
+    if len(seeds) == 2:
+        for k in speeds:
+            ratios[k] = [a / b for a in seeds["augmented"][k] for b in seeds["non_augmented"][k]]
+    return {"rows": rows, "speeds": speeds, "seeds_position_mm": seeds,
+            "augmented_over_dataset_ref_all_seed_pairs": ratios}
+
+
+def markdown(tab: dict) -> str:
+    keys = tab["speeds"]
+    head = " | ".join(f"{k} mm/s" if k != "average" else "average" for k in keys)
+    lines = ["Position error (mm) on the robot, orientation (deg) on average; every policy 600 iterations, N_p = 250.",
+             "", f"| policy | base | perturbed | inputs | h_t | surrogate | seed | {head} | ori. (deg) | removes |",
+             "| --- |" * 1 + " --- |" * (7 + len(keys) + 1)]
+    for name, r in tab["rows"].items():
+        cells = " | ".join(f"{r['summary'][k]['position_mm']:.2f}" for k in keys)
+        lines.append(f"| {name} | {r['reference_base']} | {'yes' if r['perturbations'] else 'no'} | {r['encoding']} | "
+                     f"{'yes' if r['uses_state'] else 'no'} | {r['surrogate']} | {r['seed']} | {cells} | "
+                     f"{r['summary']['average']['orientation_deg']:.1f} | {r['removes']} |")
+    if tab["augmented_over_dataset_ref_all_seed_pairs"]:
+        lines += ["", "Augmented / Dataset ref position ratio over the four pairings of their two seeds:", "",
+                  "| speed | min | max |", "| --- | --- | --- |"]
+        for k, v in tab["augmented_over_dataset_ref_all_seed_pairs"].items():
+            lines.append(f"| {k} | {min(v):.2f} | {max(v):.2f} |")
+    return "\n".join(lines) + "\n"
+
+
+def figure(tab: dict):
+    import matplotlib.pyplot as plt
+
+    names = list(tab["rows"])
+    keys = tab["speeds"][:-1]
+    fig, ax = plt.subplots(figsize=(10, 4.5))
+    x = np.arange(len(names))
+    for i, k in enumerate(keys):
+        ax.bar(x + (i - 1) * 0.27, [tab["rows"][n]["summary"][k]["position_mm"] for n in names], 0.27,
+               label=f"{k} mm/s")
+    ax.set_xticks(x, names, rotation=30, ha="right", fontsize=9)
+    ax.set_ylabel("position error on the robot (mm)")
+    ax.set_title("Ablation: what each ingredient carries (15 test pairs)")
+    ax.legend(fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def stage(out_dir=None, params: RobotParams = RobotParams(), known: dict | None = None, log=print) -> dict:
+    """Evaluate every ablation row on the 15 pairs (rows in `known`, Table I's evaluations, are reused); write
+    figures/ablation.{json,md,png}."""
+    import matplotlib.pyplot as plt
+
+    out = Path(out_dir or config.path(config.FIGURES))
+    known = {k: v for k, v in (known or {}).items() if k in ROWS}
+    fresh = evaluate(controllers([n for n in ROWS if n not in known]), trajectories.test_references(params), params,
+                     log=log)
+    evaluated = {name: known.get(name) or fresh[name] for name in ROWS}
+    tab = table(evaluated)
+    write_json(out / "ablation.json", {**tab, "command": "tdcr-lite reproduce"})
+    with atomic_write(out / "ablation.md", "w") as f:
+        f.write("# Ablation on the synthetic TDCR (`tdcr-lite reproduce`)\n\n" + markdown(tab))
+    fig = figure(tab)
+    save_figure(fig, out / "ablation.png")
+    plt.close(fig)
+    return tab
