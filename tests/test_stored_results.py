@@ -7,8 +7,9 @@ import pytest
 from tdcr_lite import surrogate, trajectories
 from tdcr_lite.augmentation import AugmentationConfig
 from tdcr_lite.evaluation import track, track_on_surrogate
-from tdcr_lite.jacobian import JacobianConfig, JacobianController
+from tdcr_lite.jacobian import JacobianController
 from tdcr_lite.paper import config, sweeps
+from tdcr_lite.paper.tuning import jacobian_config
 from tdcr_lite.train_policy import load_controller
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -29,7 +30,7 @@ def test_table1_runs_regenerate(model):
     ref = trajectories.letter("line", 58.0)
     best = table["jacobian_sweep_best"]["hybrid"]
     runs = {"augmented": load_controller(ROOT / config.SHIPPED["augmented"][0], model),
-            "jacobian_hybrid": JacobianController(JacobianConfig("hybrid", best["gain_per_s"], best["damping"]))}
+            "jacobian_hybrid": JacobianController(jacobian_config(best))}
     for name, ctrl in runs.items():
         again = track(ctrl, ref)
         stored = _stored_run(table, name, "line", 58.0)
@@ -55,8 +56,13 @@ def test_results_json_agrees_with_the_tables():
     assert results["table1"]["rows"] == table["rows"]
     assert results["seeds"]["dataset"] == 0 and results["command"].startswith("tdcr-lite reproduce")
     assert results["setpoint_hold"] == json.loads((FIG / "setpoint_hold.json").read_text())["rows"]
+    assert results["start"] == json.loads((FIG / "start.json").read_text())["controllers"]
+    ablation = json.loads((FIG / "ablation.json").read_text())
+    assert results["ablation"]["rows"] == ablation["rows"]
+    for name in ("augmented", "non_augmented"):  # the ablation's Table I rows are Table I's runs
+        assert ablation["rows"][name]["summary"] == table["rows"][name]
     for png in ("fig1_robot.png", "fig1_pipeline.png", "fig2_tracking.png", "fig3_surrogate_vs_robot.png",
-                "fig4_lookahead.png", "fig5_horizon.png", "setpoint_hold.png"):
+                "fig4_lookahead.png", "fig5_horizon.png", "setpoint_hold.png", "start.png", "ablation.png"):
         assert (FIG / png).stat().st_size > 5_000, png
 
 

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import matplotlib
 import numpy as np
+import torch
 
 from .. import __version__, calibration, data, plots
 from ..atomic import atomic_write, save_figure, write_json
@@ -50,6 +51,33 @@ def compare_datasets(a: data.Dataset, b: data.Dataset) -> float:
             return float("inf")
         worst = max(worst, float(np.abs(x.astype(np.float64) - y.astype(np.float64)).max()))
     return worst
+
+
+def letter_coverage(dataset: data.Dataset, params: RobotParams = RobotParams()) -> dict:
+    """How near the data come to the test letters: for every point of R, O, B, T and the line (every 1 mm of
+    arc), the distance to the nearest logged sample in motor lengths (mm, the nominal IK's motors against the
+    measured ones) and in tip position (mm, the letter against the noise-free tip); median and max over the
+    points, beside the same measure between neighbouring samples of the data (their own spacing)."""
+    from .. import trajectories
+
+    motors, tips = dataset.obs[:, :9].astype(np.float64), dataset.true_pose[:, :3].astype(np.float64)
+    nominal = params.nominal_model()
+
+    def nearest(points, cloud):
+        return torch.cdist(torch.as_tensor(points), torch.as_tensor(cloud)).min(1).values.numpy()
+
+    out = {}
+    for name in trajectories.LETTERS:
+        xi, plane2d = trajectories._letter_ik(name, params)
+        letter_motors = nominal.motors(torch.as_tensor(xi)).numpy()
+        d_motor = nearest(letter_motors[::5], motors)
+        d_tip = nearest(trajectories._to_3d(plane2d, params)[::5], tips)
+        out[name] = {"motor_median_mm": float(np.median(d_motor)), "motor_max_mm": float(d_motor.max()),
+                     "tip_median_mm": float(np.median(d_tip)), "tip_max_mm": float(d_tip.max())}
+    same = dataset.session[1:] == dataset.session[:-1]
+    step = np.linalg.norm(np.diff(motors, axis=0), axis=1)[same]
+    out["data_neighbour_spacing_motor_median_mm"] = float(np.median(step))
+    return out
 
 
 def check_shipped_dataset(path=None) -> dict:
@@ -196,6 +224,10 @@ def reproduce(data_path=None, out_dir=None, retrain: bool = False, log=print, ru
         lap("retraining", "data_sample/: the retrained policies")
     log("Table I: the shipped policies and the swept Jacobian baseline on the 15 trajectory-speed pairs")
     table1 = table1_stage.stage(out_dir, log=log)
+    coverage = letter_coverage(data.load(data_path))
+    log("  the data's nearest sample to the letters (median over their points): "
+        + ", ".join(f"{k} {v['tip_median_mm']:.1f} mm tip / {v['motor_median_mm']:.1f} mm motors"
+                    for k, v in coverage.items() if isinstance(v, dict)))
     lap("table1", "table1.json, table1.md, fig2_tracking.png")
     log("The start: reaching and holding the first reference pose, and tracking after a hold 20 mm off")
     start_report = start.stage(table1_stage.controllers({"best": table1["jacobian_sweep_best"]}), out_dir, log=log)
@@ -210,7 +242,7 @@ def reproduce(data_path=None, out_dir=None, retrain: bool = False, log=print, ru
     shipped = {name: path for name, (path, _, _) in config.SHIPPED.items()}
     sweep = sweeps.stage(out_dir, shipped=shipped, log=log)
     fig1_figures(out_dir)
-    results = {"dataset": check, "calibration": report, "surrogate": surrogate, "training": training,
+    results = {"dataset": check, "dataset_coverage": coverage, "calibration": report, "surrogate": surrogate, "training": training,
                "table1": table1, "start": start_report, "ablation": ablation_report, "setpoint_hold": hold,
                "sweeps": sweep}
     write_results(results, out_dir, retrain)
@@ -284,6 +316,7 @@ def write_results(results: dict, out_dir, retrain: bool) -> dict:
                     "sweeps": {"n_p": list(config.N_P_VALUES), "n_r": list(config.N_R_VALUES),
                                "iterations": config.SWEEP_ITERATIONS}},
         "dataset": {k: v for k, v in results["dataset"].items() if k != "regenerate_s"},
+        "dataset_coverage": results["dataset_coverage"],
         "calibration": results["calibration"]["numbers"],
         "surrogate": results["surrogate"]["summary"],
         "table1": {"rows": table1["rows"], "checks": table1["checks"], "training": table1["training"]},
