@@ -44,9 +44,9 @@ VARIANTS = {  # name -> (CollectionConfig overrides, RobotParams overrides, Surr
     "time_split": ({}, {}, {}),
     "torsion_0p2": ({}, {"torsion_per_rad": 0.2}, {}),  # a robot the nominal Jacobian fails on (jacobian_robot_levers)
     "torsion_0p1": ({}, {"torsion_per_rad": 0.1}, {}),  # milder: reachability floor 1.45 mm / 3.62 deg
-    # the paper's "policies fail out of distribution": waypoints with fewer (or none) near the letters' region
-    "task_fraction_0p4": ({"task_fraction": 0.4}, {}, {}),
-    "task_fraction_0": ({"task_fraction": 0.0}, {}, {}),  # uniform waypoints over the workspace
+    # the paper's "policies fail out of distribution": pieces spread over a larger area, or fewer path types
+    "offset_x2": ({"offset_mm": (100.0, 100.0, 50.0)}, {}, {}),
+    "segments_only": ({"path_types": ("segment", "hold")}, {}, {}),
 }
 # --policies trains on the variant's own dataset, except these, whose recorded figures used the shipped one
 POLICIES_ON_SHIPPED_DATA = {"sessions_x5", "sessions_x5_long", "sessions_80x15s"}

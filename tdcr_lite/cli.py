@@ -3,7 +3,7 @@ policies and the Jacobian baseline; the paper's reproduction. Also `python -m td
 
 commands (typical time on a 2-core laptop CPU, 1 thread):
   reproduce         the main job: every figure and number into figures/ (about 2 min; --retrain: about 40 min more, estimated)
-  make-data         collect a dataset on the synthetic robot and save it (2 s for the shipped 40 x 30 s)
+  make-data         collect a dataset on the synthetic robot and save it (26 s for the shipped 40 x 30 s)
   calibrate         measure the robot's calibration figures into figures/ (7 s)
   train-surrogate   train (or resume) the dynamics surrogate of eq. (1), or the memoryless MLP (8 min / 2.5 min)
   train-policy      train (or resume) the shipped tracking policies through the surrogate (600 iterations, 0.52-0.57 s each)
@@ -151,11 +151,11 @@ def _track(args) -> int:
     if args.letter:
         refs = [trajectories.letter(name, args.speed) for name in args.letter]
     else:
-        refs = []
-        for path in args.reference:
-            poses = trajectories.load_reference(path)
-            xi0, _ = trajectories.solve_path_ik(poses[:1, :3])  # where the robot is pre-positioned (as a letter's)
-            refs.append(trajectories.Reference(str(path), float("nan"), poses, xi0))
+        names = [str(p) for p in args.reference]
+        poses = trajectories.check_references([trajectories.read_reference(p) for p in args.reference], names=names)
+        # where the robot is pre-positioned: the IK of the first point from home, as a letter's
+        xi0, _ = trajectories.solve_path_ik(np.stack([p[:1, :3] for p in poses]))
+        refs = [trajectories.Reference(n, float("nan"), p, x) for n, p, x in zip(names, poses, xi0)]
     if args.out and len(refs) != 1:
         raise ValueError(f"--out: saves one tip path; got {len(refs)} references")
     if args.controller == "jacobian":
@@ -230,17 +230,20 @@ REPRODUCE_DESCRIPTION = """The main job (about 2 min). Writes into --out, replac
   calibration.{json,md} and the robot's PNGs (robot_3d, hysteresis_loop, step_response, path_dependence,
     session_drift); surrogate_horizon.{json,md,png}, surrogate_long_run.png: the surrogate against its baselines;
   jacobian_sweep.json, table1.{json,md}, fig2_tracking.png: Table I and Fig. 2;
+  start.{json,png}: how long each controller takes to reach and hold the first pose, and an offset start;
+  ablation.{json,md,png}: one ingredient of the method removed per policy;
   setpoint_hold.{json,png}: the baseline's self-excited oscillation;
   sweeps.json, fig3_surrogate_vs_robot.png, fig4_lookahead.png, fig5_horizon.png; fig1_robot.png,
     fig1_pipeline.png; results.json: every number with the seeds and configurations.
 Timings and the code version go to build/run_record.json (untracked), so on an unchanged checkout the rerun
-leaves git status clean. --retrain first retrains the surrogates and every shipped policy from the data
-(resumable), overwriting data_sample/."""
+leaves git status clean. --retrain first retrains the surrogates, every shipped policy, the ablation and the
+sweep policies from the data (resumable), overwriting data_sample/."""
 
 TRACK_EPILOG = """reference file (--reference): T rows, one per 20 ms control step, of x, y, z (mm) and the rotation vector
 rx, ry, rz (rad) of the tip in the robot's base frame; .npy (T x 6) or .csv (comma-separated, a header line
 allowed). Each reference is checked: it must stay in the reachable workspace (the first offending step is named).
-The robot is pre-positioned at the reference's first point, settles on it for 2 s, then tracks. The home pose
+The robot is pre-positioned at the reference's first point, the controller reaches and holds it for 8 s, then
+tracks. The home pose
 (bend angles 0.45 / 0.30 / 0.35 rad in planes 0 / -60 / 60 deg) puts the tip at (269.0, -46.6, 517.1) mm with
 rotation vector (-0.033, 0.771, 0.055) rad; the letters are drawn in the plane tangent to the workspace there.
 Example: data_sample/reference_O_38mm_s.csv (the letter O at 38 mm/s), or any
@@ -307,7 +310,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=figures, help="output folder")
     p.set_defaults(run=_tune_policy)
 
-    p = sub.add_parser("make-data", formatter_class=fmt, help="collect a dataset on the synthetic robot (2 s for the shipped one)")
+    p = sub.add_parser("make-data", formatter_class=fmt, help="collect a dataset on the synthetic robot (26 s for the shipped one)")
     p.add_argument("--out", default=data_file, help="output file (.npz)")
     p.add_argument("--sessions", type=int, default=config.COLLECTION.n_sessions, help="number of sessions")
     p.add_argument("--duration", type=float, default=config.COLLECTION.duration_s, help="seconds per session")

@@ -227,27 +227,44 @@ def check_reference(poses, params: RobotParams = RobotParams(), tolerance_mm: fl
                     theta_limit_rad: float = 1.0, name: str = "reference") -> np.ndarray:
     """Validate a user reference (T, 6) mm and rad; reject it, with the first offending step, if it leaves the
     reachable workspace (the nominal IK misses a point by more than tolerance_mm, or needs a bend above
-    theta_limit_rad) or is not finite. Returns it as float64."""
+    theta_limit_rad) or is not finite. Returns it as float64. `check_references` checks several at once."""
+    return check_references([poses], params, tolerance_mm, theta_limit_rad, [name])[0]
+
+
+def _valid_shape(poses, name: str) -> np.ndarray:
     poses = np.asarray(poses, dtype=np.float64)
     if poses.ndim != 2 or poses.shape[1] != 6 or len(poses) < 2:
         raise ValueError(f"{name}: expected an array (T, 6) with T >= 2 (position mm, rotation vector rad), got {poses.shape}")
     bad = ~np.isfinite(poses).all(1)
     if bad.any():
         raise ValueError(f"{name}: NaN or inf at step {int(np.argmax(bad))}")
+    return poses
+
+
+def check_references(references: list, params: RobotParams = RobotParams(), tolerance_mm: float = 2.0,
+                     theta_limit_rad: float = 1.0, names=None) -> list:
+    """`check_reference` for several references (T_b, 6) at once: one batched IK over all of them (each padded
+    with its last point). names: one per reference, for the messages. Returns them as float64 arrays."""
+    names = list(names) if names is not None else [f"reference {k}" for k in range(len(references))]
+    checked = [_valid_shape(p, n) for p, n in zip(references, names)]
+    t_max = max(len(p) for p in checked)
+    points = np.stack([np.concatenate([p[:, :3], np.repeat(p[-1:, :3], t_max - len(p), 0)]) for p in checked])
     # Reach the first point before following the path: repeated, the smoothing term only damps each step (a
     # reference may start far from home, where one warm-started solve from home stops short of it).
-    first, _ = solve_path_ik(np.repeat(poses[:1, :3], FIRST_POINT_SOLVES, 0), params, w_smooth=1.0, w_home=0.0,
+    first, _ = solve_path_ik(np.repeat(points[:, :1], FIRST_POINT_SOLVES, 1), params, w_smooth=1.0, w_home=0.0,
                              iterations=8, step_tol_rad=CHECK_STEP_TOL_RAD)
-    xi, resid = solve_path_ik(poses[:, :3], params, w_smooth=1.0, w_home=0.0, iterations=8, xi_start=first[-1],
+    xi, resid = solve_path_ik(points, params, w_smooth=1.0, w_home=0.0, iterations=8, xi_start=first[:, -1],
                               step_tol_rad=CHECK_STEP_TOL_RAD)
-    theta = np.linalg.norm(xi.reshape(-1, 3, 2), axis=-1).max(1)
-    outside = (resid > tolerance_mm) | (theta > theta_limit_rad)
-    if outside.any():
-        k = int(np.argmax(outside))
-        raise ValueError(f"{name}: step {k} at {poses[k, :3].round(1).tolist()} mm is outside the reachable workspace "
-                         f"(IK misses it by {resid[k]:.1f} mm, bend {theta[k]:.2f} rad; limits {tolerance_mm} mm, "
-                         f"{theta_limit_rad} rad)")
-    return poses
+    theta = np.linalg.norm(xi.reshape(*xi.shape[:2], 3, 2), axis=-1).max(-1)
+    for b, (poses, name) in enumerate(zip(checked, names)):
+        n = len(poses)
+        outside = (resid[b, :n] > tolerance_mm) | (theta[b, :n] > theta_limit_rad)
+        if outside.any():
+            k = int(np.argmax(outside))
+            raise ValueError(f"{name}: step {k} at {poses[k, :3].round(1).tolist()} mm is outside the reachable "
+                             f"workspace (IK misses it by {resid[b, k]:.1f} mm, bend {theta[b, k]:.2f} rad; limits "
+                             f"{tolerance_mm} mm, {theta_limit_rad} rad)")
+    return checked
 
 
 def true_reach_error(poses, params: RobotParams = RobotParams(), orientation_weight_mm_per_rad: float = 100.0,
@@ -285,6 +302,11 @@ def true_reach_error(poses, params: RobotParams = RobotParams(), orientation_wei
 def load_reference(path) -> np.ndarray:
     """Read a user reference from .npy or .csv (T rows of x, y, z mm, rx, ry, rz rad, one row per 20 ms step; a
     header line allowed) and check it (`check_reference`). Errors name the file and, for a CSV, the line."""
+    return check_reference(read_reference(path), name=str(path))
+
+
+def read_reference(path) -> np.ndarray:
+    """`load_reference` without the workspace check (`check_references` checks several files at once)."""
     from pathlib import Path
 
     path = Path(path)
@@ -301,7 +323,7 @@ def load_reference(path) -> np.ndarray:
         raise ValueError(f"{path}: expected a .npy or .csv reference file")
     if np.size(arr) == 0:
         raise ValueError(f"{path}: the reference file is empty (no rows)")
-    return check_reference(arr, name=str(path))
+    return _valid_shape(arr, str(path))
 
 
 def _read_csv(path) -> np.ndarray:

@@ -5,14 +5,9 @@ import dataclasses
 import importlib.util
 from pathlib import Path
 
-import numpy as np
 import pytest
-import torch
 
-from tdcr_lite import trajectories
 from tdcr_lite.paper import config
-from tdcr_lite.kinematics import forward_kinematics
-from tdcr_lite.robot import RobotParams
 
 ROOT = Path(__file__).resolve().parent.parent
 SCRIPTS = {p.stem: p for folder in ("benchmarks", "research") for p in (ROOT / folder).glob("*.py")}
@@ -41,13 +36,3 @@ def test_policy_seeds_reuses_the_shipped_checkpoint_and_only_changes_the_seed(tm
     path, _, cfg = seeds.checkpoint_for("augmented", shipped_cfg.seed + 1, tmp_path)
     assert path.parent == tmp_path and cfg.seed == shipped_cfg.seed + 1
     assert dataclasses.replace(cfg, seed=shipped_cfg.seed) == shipped_cfg
-
-
-def test_recovery_benchmark_starts_the_robot_the_asked_distance_off():
-    recovery = _load("recovery_from_offset")
-    ref = trajectories.letter("line", 58.0)
-    start = recovery.started_off(ref, 20.0)
-    lengths = RobotParams().nominal_model().lengths_mm
-    p0 = forward_kinematics(torch.as_tensor(start.config[0]), lengths)[0].numpy()
-    assert abs(np.linalg.norm(p0 - ref.poses[0, :3]) - 20.0) < 1.0  # nominal IK: the pre-positioning model
-    assert np.array_equal(start.poses, ref.poses) and np.array_equal(start.config[1:], ref.config[1:])

@@ -109,41 +109,36 @@ def test_track_several_references_in_one_batch(tmp_path, capsys):
 
 
 def test_the_built_in_letters_round_trip_through_a_reference_file(tmp_path, capsys):
-    """A reference the package made itself is accepted: every letter, saved as .npy (and one also as .csv, which
-    loads to the same array), tracks through --reference with the errors of --letter (58 mm/s: the first point,
-    where the check used to fail for R and B, is the same at every speed)."""
+    """A reference the package made itself is accepted: every letter at every speed, saved as .npy and as .csv,
+    passes the check and loads to the same array, and tracks through --reference with the errors of --letter (the
+    first point, where the check used to fail for R and B, is reached before the path is checked)."""
     import numpy as np
 
     from tdcr_lite import trajectories
 
     letters = list(trajectories.LETTERS)
-    paths = []
-    for name in letters:
-        poses = trajectories.letter(name, 58.0).poses
-        np.save(tmp_path / f"{name}.npy", poses)
-        paths.append(str(tmp_path / f"{name}.npy"))
-    np.savetxt(tmp_path / "R.csv", trajectories.letter("R", 58.0).poses, delimiter=",", header="x,y,z,rx,ry,rz")
-    assert np.array_equal(trajectories.load_reference(tmp_path / "R.csv"), np.load(tmp_path / "R.npy"))
+    paths = {"npy": [], "csv": []}
+    for speed in trajectories.SPEEDS_MM_S:
+        for name in letters:
+            poses = trajectories.letter(name, speed).poses
+            stem = tmp_path / f"{name}_{speed:g}"
+            np.save(f"{stem}.npy", poses)
+            np.savetxt(f"{stem}.csv", poses, delimiter=",", header="x,y,z,rx,ry,rz")
+            assert np.array_equal(trajectories.load_reference(f"{stem}.csv"), poses)
+            paths["npy"].append(f"{stem}.npy")
+            paths["csv"].append(f"{stem}.csv")
     jac = ["--mode", "feedback", "--gain", "5", "--damping", "0.3"]
 
     def errors():
         return [line.split(": ", 1)[1] for line in capsys.readouterr().out.splitlines() if "position error" in line]
 
-    assert main(["track", "--letter", *letters, "--speed", "58", *jac]) == 0
-    by_letter = errors()
-    assert main(["track", "--reference", *paths, *jac]) == 0
-    assert errors() == by_letter and len(by_letter) == len(letters)
+    by_letter = []
+    for speed in trajectories.SPEEDS_MM_S:
+        assert main(["track", "--letter", *letters, "--speed", f"{speed:g}", *jac]) == 0
+        by_letter += errors()
+    assert main(["track", "--reference", *paths["npy"], *jac]) == 0
+    assert errors() == by_letter and len(by_letter) == 15
 
-
-BAD_REFERENCES = {  # file name -> (content, what the one-line error must say)
-    "letters.csv": ("x,y,z,rx,ry,rz\n1,2,3,a,b,c\n", "letters.csv: line 2: expected 6 numbers"),
-    "short.csv": ("1,2,3,4,5,6\n1,2,3\n", "short.csv: line 2: expected 6 numbers (x, y, z mm, rx, ry, rz rad), got 3"),
-    "empty.csv": ("", "empty.csv: the reference file is empty"),
-    "header.csv": ("x,y,z,rx,ry,rz\n", "header.csv: the reference file is empty"),
-}
-
-
-@pytest.mark.parametrize("name", sorted(BAD_REFERENCES))
 def test_a_bad_reference_file_gets_one_line_naming_the_file_and_the_line(name, tmp_path, capsys):
     import warnings
 
