@@ -109,9 +109,15 @@ class JacobianController:
         error = torch.cat([ref_now[:, :3] - pose[:, :3], so3.log(r_now @ r_meas.transpose(-1, -2))], -1)
         v_ff = torch.cat([(ref_next[:, :3] - ref_now[:, :3]) / dt, so3.log(r_next @ r_now.transpose(-1, -2)) / dt], -1)
         v = feedforward * v_ff + gain_per_s * error  # eq. (4): v_ff + K e, or one of them
-        j = self.jacobian(obs[:, :9])
-        jtw = j.transpose(-1, -2) * self._w[:, None, :]  # (B, 9, 6)
-        jtwj = jtw @ j
-        mu2 = damping2 * jtwj.diagonal(dim1=-2, dim2=-1).sum(-1) / 9
-        a = torch.linalg.solve(jtwj + mu2[:, None, None] * torch.eye(9, dtype=torch.float64), (jtw @ v[..., None]))
-        return constrain_action(a.squeeze(-1), self.params.max_motor_speed_mm_s)
+        a = damped_least_squares(self.jacobian(obs[:, :9]), v, self._w, damping2)
+        return constrain_action(a, self.params.max_motor_speed_mm_s)
+
+
+def damped_least_squares(j: torch.Tensor, v: torch.Tensor, w: torch.Tensor, damping2: torch.Tensor) -> torch.Tensor:
+    """The solve of eq. (4): (J^T W J + mu^2 I)^-1 J^T W v with mu^2 = damping^2 trace(J^T W J) / 9.
+    j (B, 6, 9), v (B, 6), w (B, 6) or (6,) the diagonal of W, damping2 (B,) or a float -> (B, 9) mm/s."""
+    jtw = j.transpose(-1, -2) * (w if w.ndim == 2 else w[None])[:, None, :]  # (B, 9, 6)
+    jtwj = jtw @ j
+    mu2 = torch.as_tensor(damping2, dtype=j.dtype) * jtwj.diagonal(dim1=-2, dim2=-1).sum(-1) / 9
+    eye = torch.eye(j.shape[-1], dtype=j.dtype, device=j.device)
+    return torch.linalg.solve(jtwj + mu2[:, None, None] * eye, jtw @ v[..., None])[..., 0]

@@ -1,0 +1,132 @@
+"""Exercises of the course with automatic feedback: each checker runs the student's function on random and edge
+inputs against the package's implementation, names the typical mistake when it recognises one, and says
+"correct" otherwise.
+
+A notebook cell defines the function (its body raising NotImplementedError until written), then calls
+`solution_or(fn)` (with TDCR_SOLUTIONS=1, as in CI, the reference solution from notebooks/solutions/ replaces it)
+and the checker. A checker returns True when the answer is right and prints one line either way.
+"""
+from __future__ import annotations
+
+import importlib.util
+import os
+from pathlib import Path
+
+import torch
+
+from .. import bptt
+from ..actions import constrain_action
+from ..data import Normalization
+from ..jacobian import JacobianConfig, JacobianController, damped_least_squares
+from ..policy import Policy, PolicyConfig
+from ..surrogate import Surrogate, SurrogateConfig
+
+SOLUTIONS_ENV = "TDCR_SOLUTIONS"  # set to 1 to run every exercise with its reference solution
+
+
+def solutions_on() -> bool:
+    return os.environ.get(SOLUTIONS_ENV, "0").strip().lower() not in ("", "0", "false", "no")
+
+
+def solution_or(fn, folder="solutions"):
+    """fn, or with TDCR_SOLUTIONS=1 the function of the same name from folder/<name>.py (relative to the
+    notebook's folder)."""
+    if not solutions_on():
+        return fn
+    path = Path(folder) / f"{fn.__name__}.py"
+    spec = importlib.util.spec_from_file_location(f"solution_{fn.__name__}", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return getattr(module, fn.__name__)
+
+
+def _verdict(name: str, fn, run, reference, wrong: dict, rtol: float = 1e-9) -> bool:
+    """Compare run(fn) with reference (a float); name the closest typical mistake in wrong {hint: value}."""
+    try:
+        got = float(run(fn))
+    except NotImplementedError:
+        print(f"{name}: not implemented yet (write the body of {name} in the cell above)")
+        return False
+    if abs(got - reference) <= rtol * max(1.0, abs(reference)):
+        print(f"{name}: correct")
+        return True
+    for hint, value in wrong.items():
+        if abs(got - value) <= 1e-6 * max(1.0, abs(value)):
+            print(f"{name}: not yet. {hint}")
+            return False
+    print(f"{name}: not yet: got {got:.6g}, expected {reference:.6g}")
+    return False
+
+
+# ------------------------------------------------------------------ notebook 02: the rollout (eq. 5, 1, 9, 7)
+def _rollout_setup(seed: int = 0):
+    """A small float64 surrogate, policy and window with a reference that differs from the measured path."""
+    g = torch.Generator().manual_seed(seed)
+    norm = Normalization(torch.randn(24, generator=g).double().numpy() * 10, torch.rand(24, generator=g).double().numpy() + 0.5,
+                         torch.zeros(9).double().numpy(), torch.rand(9, generator=g).double().numpy() + 0.5,
+                         torch.zeros(24).double().numpy(), torch.rand(24, generator=g).double().numpy() * 0.1 + 0.01, [0])
+    torch.manual_seed(seed)
+    sur = bptt.frozen(Surrogate(SurrogateConfig(hidden=8, head_hidden=8, dropout=0.0), norm).double())
+    pol = Policy(PolicyConfig(hidden=8, layers=1, lookahead=3, state_dim=8), norm).double()
+    n_steps = 6
+    window = bptt.Window(torch.randn(2, 5, 24, generator=g, dtype=torch.float64) * 5,
+                         torch.randn(2, 4, 9, generator=g, dtype=torch.float64),
+                         torch.randn(2, n_steps + 3, 6, generator=g, dtype=torch.float64) * 5)
+    return pol, sur, window, n_steps
+
+
+def _objective(pol, sur, win, n_steps, w, scale=None, first_exponent=0, target_shift=0):
+    """J of eq. (7) step by step, with the knobs of the typical mistakes (the normalisation, the discount's first
+    exponent, the target's index)."""
+    h, obs, a_prev = bptt.warm_start(sur, win)
+    total = 0.0
+    for i in range(n_steps):
+        a = constrain_action(a_prev + pol(obs, h[:, -1], a_prev, win.references[:, i:i + pol.config.lookahead]))
+        h, obs = sur.step(h, obs, a)
+        target = win.references[:, min(i + target_shift, win.references.shape[1] - 1)]
+        total = total + w.discount ** (i + first_exponent) * bptt.step_cost(obs, target, a - a_prev, w)
+        a_prev = a
+    return total.mean() * (1.0 / n_steps if scale is None else scale)
+
+
+def check_rollout_objective(fn) -> bool:
+    """fn(policy, surrogate, window, n_steps, weights) -> J of eq. (7) (a scalar tensor), against `bptt.rollout`
+    in float64 with lambda = 0.9."""
+    pol, sur, win, n = _rollout_setup()
+    w = bptt.CostWeights(discount=0.9)
+    with torch.no_grad():
+        reference = float(bptt.rollout(pol, sur, win, n, w).objective)
+        wrong = {"Forgot the 1/N_p of eq. (7).": float(_objective(pol, sur, win, n, w, scale=1.0)),
+                 "The discount's exponent starts at 0 (lambda^(i-1) for i = 1..N_p), not at 1.":
+                     float(_objective(pol, sur, win, n, w, first_exponent=1)),
+                 "The target is one step off: the prediction after action i is compared with references[:, i].":
+                     float(_objective(pol, sur, win, n, w, target_shift=1))}
+        return _verdict("rollout_objective", fn, lambda f: f(pol, sur, win, n, w), reference, wrong)
+
+
+# ------------------------------------------------------------------ notebook 04: the Jacobian step (eq. 4)
+def check_dls_step(fn) -> bool:
+    """fn(J (B, 6, 9), v (B, 6), w_rotation_mm_per_rad, damping) -> motor velocities (B, 9) mm/s: the weighted
+    damped least squares of eq. (4), then the action constraint, against `jacobian.damped_least_squares` (what
+    `JacobianController` runs), on the Jacobians of random motor lengths."""
+    g = torch.Generator().manual_seed(4)
+    j = JacobianController(JacobianConfig()).jacobian(torch.randn(3, 9, generator=g, dtype=torch.float64) * 3)
+    v = torch.randn(3, 6, generator=g, dtype=torch.float64) * torch.tensor([20.0] * 3 + [0.3] * 3, dtype=torch.float64)
+    w_r, damping = 50.0, 0.3
+
+    def diag(w):
+        return torch.tensor([1.0] * 3 + [w] * 3, dtype=torch.float64)
+
+    def score(a):  # one number that any wrong component changes
+        return float((a * torch.arange(1, 10, dtype=torch.float64)).sum())
+
+    reference = score(constrain_action(damped_least_squares(j, v, diag(w_r**2), damping**2)))
+    jtw = j.transpose(-1, -2) * diag(w_r**2)
+    absolute = torch.linalg.solve(jtw @ j + damping**2 * torch.eye(9, dtype=torch.float64), jtw @ v[..., None])[..., 0]
+    wrong = {"The action constraint is missing (zero mean per group of three, then |a| <= 4 pi mm/s).":
+                 score(damped_least_squares(j, v, diag(w_r**2), damping**2)),
+             "W's rotation rows are w_R squared: the rotation error is scaled by w_R before squaring.":
+                 score(constrain_action(damped_least_squares(j, v, diag(w_r), damping**2))),
+             "The damping is relative: mu^2 = damping^2 trace(J^T W J) / 9, not damping^2.":
+                 score(constrain_action(absolute))}
+    return _verdict("dls_step", fn, lambda f: score(f(j, v, w_r, damping)), reference, wrong)

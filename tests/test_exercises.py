@@ -1,0 +1,80 @@
+"""The course's exercise checkers: each accepts the reference solution kept beside the notebooks, rejects the
+typical wrong answers with the hint for that mistake, and says an unfilled stub is not implemented yet."""
+import importlib.util
+from pathlib import Path
+
+import pytest
+import torch
+
+from tdcr_lite import bptt
+from tdcr_lite.actions import constrain_action
+from tdcr_lite.course import exercises as ex
+
+SOLUTIONS = Path(__file__).resolve().parents[1] / "notebooks" / "solutions"
+
+
+def solution(name):
+    spec = importlib.util.spec_from_file_location(name, SOLUTIONS / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return getattr(module, name)
+
+
+def test_the_solutions_switch_loads_the_reference_solution(monkeypatch):
+    def rollout_objective(*args):
+        raise NotImplementedError
+
+    monkeypatch.delenv(ex.SOLUTIONS_ENV, raising=False)
+    assert ex.solution_or(rollout_objective) is rollout_objective
+    monkeypatch.setenv(ex.SOLUTIONS_ENV, "1")
+    monkeypatch.chdir(SOLUTIONS.parent)
+    assert ex.solution_or(rollout_objective).__module__ != rollout_objective.__module__
+
+
+def _rollout(scale=None, first_exponent=0, shift=0):
+    def rollout_objective(policy, surrogate, window, n_steps, weights):
+        return ex._objective(policy, surrogate, window, n_steps, weights, scale, first_exponent, shift)
+    return rollout_objective
+
+
+def _dls(square=True, constrain=True, relative=True):
+    def dls_step(jac, v, w_r, damping):
+        w = torch.tensor([1.0] * 3 + [w_r**2 if square else w_r] * 3, dtype=jac.dtype)
+        jtw = jac.transpose(-1, -2) * w
+        jtwj = jtw @ jac
+        mu2 = damping**2 * (jtwj.diagonal(dim1=-2, dim2=-1).sum(-1) / 9 if relative else torch.ones(len(jac)))
+        a = torch.linalg.solve(jtwj + mu2[:, None, None] * torch.eye(9, dtype=jac.dtype), jtw @ v[..., None])[..., 0]
+        return constrain_action(a) if constrain else a
+    return dls_step
+
+
+@pytest.mark.parametrize("check, name, wrong", [
+    (ex.check_rollout_objective, "rollout_objective",
+     [(_rollout(scale=1.0), "1/N_p"), (_rollout(first_exponent=1), "exponent starts at 0"), (_rollout(shift=1), "one step off")]),
+    (ex.check_dls_step, "dls_step",
+     [(_dls(constrain=False), "constraint is missing"), (_dls(square=False), "w_R squared"), (_dls(relative=False), "relative")]),
+])
+def test_each_checker_accepts_the_solution_and_names_each_typical_mistake(check, name, wrong, capsys):
+    assert check(solution(name)) is True
+    assert capsys.readouterr().out.strip() == f"{name}: correct"
+    for answer, hint in wrong:
+        assert check(answer) is False
+        out = capsys.readouterr().out.strip()
+        assert out.startswith(f"{name}: not yet") and hint in out, out
+
+    def stub(*args):
+        raise NotImplementedError
+
+    assert check(stub) is False
+    out = capsys.readouterr().out
+    assert out.count("\n") == 1 and "not implemented yet" in out
+    assert check(lambda *args: solution(name)(*args) * 1.5) is False  # an unrecognised mistake: the values
+    assert "expected" in capsys.readouterr().out
+
+
+def test_the_rollout_solution_is_the_package_objective_to_rounding():
+    pol, sur, win, n = ex._rollout_setup(seed=3)
+    w = bptt.CostWeights(discount=0.95)
+    with torch.no_grad():
+        assert float(solution("rollout_objective")(pol, sur, win, n, w)) == pytest.approx(
+            float(bptt.rollout(pol, sur, win, n, w).objective), rel=1e-12)
