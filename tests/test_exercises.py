@@ -48,7 +48,17 @@ def _dls(square=True, constrain=True, relative=True):
     return dls_step
 
 
+def _step(residual=True, scaled=True, new_state=True):
+    def surrogate_step(surrogate, h, obs, action):
+        h_next = surrogate.core(h, obs, action)
+        change = surrogate.head((h_next if new_state else h)[:, -1]) * (surrogate.delta_std if scaled else 1.0)
+        return h_next, (obs if residual else 0.0) + change
+    return surrogate_step
+
+
 @pytest.mark.parametrize("check, name, wrong", [
+    (ex.check_surrogate_step, "surrogate_step",
+     [(_step(residual=False), "residual"), (_step(scaled=False), "delta_std"), (_step(new_state=False), "h_{t+1}")]),
     (ex.check_rollout_objective, "rollout_objective",
      [(_rollout(scale=1.0), "1/N_p"), (_rollout(first_exponent=1), "exponent starts at 0"), (_rollout(shift=1), "one step off")]),
     (ex.check_dls_step, "dls_step",
@@ -68,8 +78,12 @@ def test_each_checker_accepts_the_solution_and_names_each_typical_mistake(check,
     assert check(stub) is False
     out = capsys.readouterr().out
     assert out.count("\n") == 1 and "not implemented yet" in out
-    assert check(lambda *args: solution(name)(*args) * 1.5) is False  # an unrecognised mistake: the values
+    assert check(lambda *args: _scaled(solution(name)(*args))) is False  # an unrecognised mistake: the values
     assert "expected" in capsys.readouterr().out
+
+
+def _scaled(out):
+    return tuple(1.5 * x for x in out) if isinstance(out, tuple) else 1.5 * out
 
 
 def test_the_rollout_solution_is_the_package_objective_to_rounding():

@@ -58,6 +58,30 @@ def _verdict(name: str, fn, run, reference, wrong: dict, rtol: float = 1e-9) -> 
     return False
 
 
+# ------------------------------------------------------------------ notebook 01: the residual step (eq. 1)
+def check_surrogate_step(fn) -> bool:
+    """fn(surrogate, h (B, L, H), obs (B, 24), action (B, 9)) -> (h_{t+1}, o_{t+1}) of eq. (1), against
+    `Surrogate.step` on a small random float64 model."""
+    pol, sur, win, _ = _rollout_setup(seed=1)
+    h = torch.randn(2, sur.state_layers, sur.config.hidden, dtype=torch.float64, generator=torch.Generator().manual_seed(2))
+    obs, action = win.obs[:, -1], win.actions[:, -1]
+
+    def score(out):
+        h_next, o_next = out
+        return float(o_next.sum() + 1000.0 * h_next.sum())
+
+    with torch.no_grad():
+        h_next = sur.core(h, obs, action)
+        reference = score(sur.step(h, obs, action))
+        wrong = {"Eq. (1) is residual: o_{t+1} = o_t + ..., the head predicts the change.":
+                     score((h_next, sur.delta_std * sur.head(h_next[:, -1]))),
+                 "The head's output is normalised: multiply it by surrogate.delta_std.":
+                     score((h_next, obs + sur.head(h_next[:, -1]))),
+                 "The head reads the new state h_{t+1}, not h_t.":
+                     score((h_next, obs + sur.delta_std * sur.head(h[:, -1])))}
+        return _verdict("surrogate_step", fn, lambda f: score(f(sur, h, obs, action)), reference, wrong)
+
+
 # ------------------------------------------------------------------ notebook 02: the rollout (eq. 5, 1, 9, 7)
 def _rollout_setup(seed: int = 0):
     """A small float64 surrogate, policy and window with a reference that differs from the measured path."""
