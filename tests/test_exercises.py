@@ -56,7 +56,20 @@ def _step(residual=True, scaled=True, new_state=True):
     return surrogate_step
 
 
+def _constraint(per_group=True, rescale=True, centre=True):
+    def action_constraint(a, limit):
+        x = a
+        if centre:
+            x = ((x.unflatten(-1, (3, 3)) - x.unflatten(-1, (3, 3)).mean(-1, keepdim=True)).flatten(-2) if per_group
+                 else x - x.mean(-1, keepdim=True))
+        return x / torch.clamp(x.abs().amax(-1, keepdim=True) / limit, min=1.0) if rescale else x.clamp(-limit, limit)
+    return action_constraint
+
+
 @pytest.mark.parametrize("check, name, wrong", [
+    (ex.check_action_constraint, "action_constraint",
+     [(_constraint(per_group=False), "own mean"), (_constraint(rescale=False), "uniformly"),
+      (_constraint(centre=False), "Centre each group")]),
     (ex.check_surrogate_step, "surrogate_step",
      [(_step(residual=False), "residual"), (_step(scaled=False), "delta_std"), (_step(new_state=False), "h_{t+1}")]),
     (ex.check_rollout_objective, "rollout_objective",

@@ -58,6 +58,28 @@ def _verdict(name: str, fn, run, reference, wrong: dict, rtol: float = 1e-9) -> 
     return False
 
 
+# ------------------------------------------------------------------ notebook 00: the action constraint
+def check_action_constraint(fn) -> bool:
+    """fn(a (B, 9) mm/s, max_speed_mm_s) -> the constrained action (B, 9), against `actions.constrain_action`, on
+    random commands, some within the limit and some far beyond it."""
+    a = torch.randn(6, 9, dtype=torch.float64, generator=torch.Generator().manual_seed(5)) * torch.tensor(
+        [[1.0], [3.0], [10.0], [30.0], [0.5], [60.0]], dtype=torch.float64)
+    limit = 4.0 * 3.141592653589793
+
+    def score(out):
+        return float((out * torch.arange(1, 10, dtype=torch.float64)).sum() + 10.0 * out.abs().sum())
+
+    centred_all = a - a.mean(-1, keepdim=True)
+    grouped = (a.unflatten(-1, (3, 3)) - a.unflatten(-1, (3, 3)).mean(-1, keepdim=True)).flatten(-2)
+    wrong = {"Each group of three tendons is centred on its own mean, not the 9-vector on one mean.":
+                 score(centred_all / torch.clamp(centred_all.abs().amax(-1, keepdim=True) / limit, min=1.0)),
+             "Rescale the whole vector uniformly (it keeps its direction); clipping each motor changes it.":
+                 score(grouped.clamp(-limit, limit)),
+             "Centre each group first: antagonistic tendons sum to zero.":
+                 score(a / torch.clamp(a.abs().amax(-1, keepdim=True) / limit, min=1.0))}
+    return _verdict("action_constraint", fn, lambda f: score(f(a, limit)), score(constrain_action(a, limit)), wrong)
+
+
 # ------------------------------------------------------------------ notebook 01: the residual step (eq. 1)
 def check_surrogate_step(fn) -> bool:
     """fn(surrogate, h (B, L, H), obs (B, 24), action (B, 9)) -> (h_{t+1}, o_{t+1}) of eq. (1), against
