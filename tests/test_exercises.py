@@ -66,7 +66,20 @@ def _constraint(per_group=True, rescale=True, centre=True):
     return action_constraint
 
 
+def _frame(invert=False, no_mask=False, index_shift=0):
+    def augmented_position(aug, base_i, i, walk_i):
+        mask = torch.ones_like(aug.mask) if no_mask else (~aug.mask if invert else aug.mask)
+        mixed = torch.where(mask[:, :3], base_i[:, :3], aug.start[:, :3])
+        k = i + index_shift
+        return mixed + aug.bias[:, :3] + aug.amplitude[:, :3] * torch.sin(
+            2 * torch.pi * aug.cycles_per_step[:, :3] * k + aug.phase[:, :3]) + walk_i[:, :3]
+    return augmented_position
+
+
 @pytest.mark.parametrize("check, name, wrong", [
+    (ex.check_augmented_position, "augmented_position",
+     [(_frame(invert=True), "other way round"), (_frame(no_mask=True), "mask is missing"),
+      (_frame(index_shift=-1), "counts from 1")]),
     (ex.check_action_constraint, "action_constraint",
      [(_constraint(per_group=False), "own mean"), (_constraint(rescale=False), "uniformly"),
       (_constraint(centre=False), "Centre each group")]),

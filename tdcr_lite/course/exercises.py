@@ -9,6 +9,7 @@ and the checker. A checker returns True when the answer is right and prints one 
 from __future__ import annotations
 
 import importlib.util
+import math
 import os
 from pathlib import Path
 
@@ -148,6 +149,37 @@ def check_rollout_objective(fn) -> bool:
                  "The target is one step off: the prediction after action i is compared with references[:, i].":
                      float(_objective(pol, sur, win, n, w, target_shift=1))}
         return _verdict("rollout_objective", fn, lambda f: f(pol, sur, win, n, w), reference, wrong)
+
+
+# ------------------------------------------------------------------ notebook 03: one augmented frame
+def check_augmented_position(fn) -> bool:
+    """fn(aug, base_i (B, 6), i, walk_i (B, 5)) -> the position (B, 3) mm of augmented frame i (counted from 1):
+    the mixing mask between the path and the first pose, plus bias, harmonic and random walk, against
+    `ReferenceAugmenter.extend` with the paper's amplitudes."""
+    from ..augmentation import AugmentationConfig, ReferenceAugmenter
+
+    g = torch.Generator().manual_seed(6)
+    start = torch.randn(8, 6, generator=g, dtype=torch.float64) * 50
+    base = start[:, None] + torch.cumsum(torch.randn(8, 40, 6, generator=g, dtype=torch.float64), 1)
+    aug = ReferenceAugmenter(start, AugmentationConfig(step_probability=0.2), torch.Generator().manual_seed(7))
+    frames, i = aug.extend(base), 37
+    walk_i = aug.components["walk"][:, i - 1]
+
+    def score(position):
+        return float((position * torch.arange(1, 4, dtype=torch.float64)).sum())
+
+    def frame(mask, index):
+        mixed = torch.where(mask[:, :3], base[:, i - 1, :3], start[:, :3])
+        sine = aug.amplitude[:, :3] * torch.sin(2 * math.pi * aug.cycles_per_step[:, :3] * index + aug.phase[:, :3])
+        return score(mixed + aug.bias[:, :3] + sine + walk_i[:, :3])
+
+    wrong = {"The mask is the other way round: M_d = 1 follows the path, M_d = 0 holds the first pose.":
+                 frame(~aug.mask, i),
+             "The mixing mask is missing: where M_d = 0 the base is the first pose T_t.":
+                 frame(torch.ones_like(aug.mask), i),
+             "The sine's step index counts from 1 for the first frame (i, not i - 1).": frame(aug.mask, i - 1)}
+    return _verdict("augmented_position", fn, lambda f: score(f(aug, base[:, i - 1], i, walk_i)),
+                    score(frames[:, i - 1, :3]), wrong)
 
 
 # ------------------------------------------------------------------ notebook 04: the Jacobian step (eq. 4)
