@@ -185,3 +185,22 @@ def test_the_stored_floor_is_consistent_with_table_i():
             assert m == pytest.approx(rows[name][key]["position_mm"] / floor[key]["position_mm"], rel=1e-12)
             assert m > 1.0, (name, key)
     assert oracle["runs"]["chosen"]["planning_robot_steps_per_control_step"] == 32 * 50
+
+
+def test_an_ablation_run_and_the_start_regenerate():
+    """A stored ablation run (the policy trained through the memoryless surrogate, deployed with it) repeats live,
+    and the stored start protocol is the evaluation's."""
+    from tdcr_lite.evaluation import HOLD_S
+    from tdcr_lite.paper.training import shipped_controller
+
+    ablation = json.loads((FIG / "ablation.json").read_text())
+    assert set(ablation["rows"]) == set(config.ABLATION) | {"augmented", "non_augmented", "measured_ref",
+                                                             "augmented_relative"}
+    row = ablation["rows"]["augmented_memoryless"]
+    assert row["surrogate"] == "mlp"
+    stored = next(r for r in row["runs"] if r["trajectory"] == "line" and r["speed_mm_s"] == 58.0)
+    again = track(shipped_controller("augmented_memoryless"), trajectories.letter("line", 58.0))
+    assert again.position_mm == pytest.approx(stored["position_mm"], abs=0.01)
+    start = json.loads((FIG / "start.json").read_text())
+    assert start["hold_s"] == HOLD_S
+    assert {"augmented", "non_augmented", "jacobian_hybrid"} <= set(start["controllers"])

@@ -50,7 +50,9 @@ def table(evaluated: dict) -> dict:
     """Rows with their description and summary; the seed spread of Table I's two policies and their ratio per
     seed pairing."""
     speeds = [str(s) for s in trajectories.SPEEDS_MM_S] + ["average"]
-    rows = {name: {**describe(name), "summary": {str(k): v for k, v in e["summary"].items()}}
+    rows = {name: {**describe(name), "summary": {str(k): v for k, v in e["summary"].items()},
+                   "runs": [{"trajectory": r.name, "speed_mm_s": r.speed_mm_s, "position_mm": r.position_mm,
+                             "orientation_deg": r.orientation_deg} for r in e["results"]]}
             for name, e in evaluated.items()}
     seeds = {}
     for label, pair in SEED_PAIRS.items():
