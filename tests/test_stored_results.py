@@ -204,3 +204,15 @@ def test_an_ablation_run_and_the_start_regenerate():
     start = json.loads((FIG / "start.json").read_text())
     assert start["hold_s"] == HOLD_S
     assert {"augmented", "non_augmented", "jacobian_hybrid"} <= set(start["controllers"])
+
+
+def test_the_claims_table_is_computed_from_the_stored_results():
+    from tdcr_lite.paper import claims
+
+    results = json.loads((FIG / "results.json").read_text())
+    rows = claims.claims(results, json.loads((FIG / "oracle.json").read_text()))
+    first = rows[0]
+    ratios = [results["table1"]["checks"][k]["position_ratio_to_non_augmented"] for k in claims.SPEEDS]
+    assert first["here"] == " / ".join(f"{r:.2f}" for r in ratios)
+    assert first["verdict"] == ("reproduced" if max(ratios) <= 0.7 else "not at every speed")
+    assert claims.markdown(rows).count("\n") == len(rows) + 2
