@@ -2,13 +2,13 @@
 policies and the Jacobian baseline; the paper's reproduction. Also `python -m tdcr_lite <command>`.
 
 commands (typical time on a 2-core laptop CPU, 1 thread):
-  reproduce         the main job: every figure and number into figures/ (about 2 min; --retrain: about 40 min more, estimated)
+  reproduce         the main job: every figure and number into figures/ (about 5 min; --retrain: about 1.5 h more, estimated)
   make-data         collect a dataset on the synthetic robot and save it (26 s for the shipped 40 x 30 s)
   calibrate         measure the robot's calibration figures into figures/ (7 s)
   train-surrogate   train (or resume) the dynamics surrogate of eq. (1), or the memoryless MLP (8 min / 2.5 min)
-  train-policy      train (or resume) the shipped tracking policies through the surrogate (600 iterations, 0.52-0.57 s each)
+  train-policy      train (or resume) the shipped or the ablation policies through the surrogate (600 iterations, 0.52-0.57 s each)
   tune-policy       the documented choices of alpha, N_p, beta and the augmentation (hours: about 20 policies)
-  jacobian-sweep    the gain / damping sweep of the Jacobian baseline on its tuning trajectory (5 s)
+  jacobian-sweep    the gain, damping and rotation-weight sweep of the Jacobian baseline on its tuning trajectory (15 s)
   setpoint-hold     the Jacobian baseline at rising gains and the policies holding a setpoint step (7 s)
   track             run a controller on the robot along letters or user references, in one batch (2-5 s)
   oracle            the floor: MPPI through exact copies of the true robot, privileged (8 min; 12 with --tune)
@@ -104,10 +104,13 @@ def _jacobian_sweep(args) -> int:
 
     result = sweep_jacobian()
     print(f"tuning trajectory {result['tuning']['trajectory']} at {result['tuning']['speed_mm_s']} mm/s")
-    print("mode         K (1/s)  damping  position (mm)  orientation (deg)  smoothness (mm/s per step)")
+    print("mode         K (1/s)  damping  w_R (mm/rad)  position (mm)  orientation (deg)  pose cost  smoothness (mm/s per step)")
     for r in result["rows"]:
-        print(f"{r['mode']:12s} {r['gain_per_s']:7.1f} {r['damping']:8.2f} {r['position_mm']:14.1f} "
-              f"{r['orientation_deg']:18.2f} {r['smoothness_mm_s']:12.2f}")
+        print(f"{r['mode']:12s} {r['gain_per_s']:7.1f} {r['damping']:8.2f} {r['rotation_weight_mm_per_rad']:13g} "
+              f"{r['position_mm']:14.1f} {r['orientation_deg']:18.2f} {r['pose_cost']:10.3f} {r['smoothness_mm_s']:12.2f}")
+    for mode, r in result["best"].items():
+        print(f"chosen by {result['criterion']}: {mode} K = {r['gain_per_s']:g} /s, damping {r['damping']:g}, "
+              f"w_R {r['rotation_weight_mm_per_rad']:g} mm/rad")
     write_json(Path(args.out) / "jacobian_sweep.json", result)
     return 0
 
@@ -226,7 +229,7 @@ def _repo(relative: str) -> str:
     return str(REPO / relative)
 
 
-REPRODUCE_DESCRIPTION = """The main job (about 2 min). Writes into --out, replacing what is there:
+REPRODUCE_DESCRIPTION = """The main job (about 5 min). Writes into --out, replacing what is there:
   calibration.{json,md} and the robot's PNGs (robot_3d, hysteresis_loop, step_response, path_dependence,
     session_drift); surrogate_horizon.{json,md,png}, surrogate_long_run.png: the surrogate against its baselines;
   jacobian_sweep.json, table1.{json,md}, fig2_tracking.png: Table I and Fig. 2;
@@ -269,7 +272,7 @@ def build_parser() -> argparse.ArgumentParser:
     figures = _repo(config.FIGURES)
 
     p = sub.add_parser("reproduce", formatter_class=fmt,
-                       help="the main job: every figure and number into figures/ (about 2 min; --retrain about 40 min more, estimated)",
+                       help="the main job: every figure and number into figures/ (about 5 min; --retrain about 1.5 h more, estimated)",
                        description=REPRODUCE_DESCRIPTION)
     p.add_argument("--data", default=data_file, help="dataset file (.npz)")
     p.add_argument("--out", default=figures, help="output folder")
@@ -321,7 +324,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=figures, help="output folder")
     p.set_defaults(run=_calibrate)
 
-    p = sub.add_parser("jacobian-sweep", formatter_class=fmt, help="sweep the Jacobian baseline's gain and damping on the tuning trajectory (5 s)")
+    p = sub.add_parser("jacobian-sweep", formatter_class=fmt, help="sweep the Jacobian baseline's gain, damping and rotation weight on the tuning trajectory (15 s)")
     p.add_argument("--out", default=figures, help="output folder for jacobian_sweep.json")
     p.set_defaults(run=_jacobian_sweep)
 

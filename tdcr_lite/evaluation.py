@@ -2,8 +2,9 @@
 
 Protocol per trajectory, the same for every controller: pre-position (a 3 s minimum-jerk motor move to the nominal
 IK of the first reference point: on the true robot the tip lands tens of mm away), then the controller reaches and
-holds the first reference pose on its own for HOLD_S (long enough that every Table I controller has settled:
-`paper.start` measures it), then tracks. The reaching error is the pose error at the end of the hold; the tracking
+holds the first reference pose on its own for HOLD_S, then tracks (`paper.start` measures each controller's hold:
+at the gains its sweep picks the Jacobian cycles instead of settling, and the learned policies come closest after
+1.5-4 s, then drift). The reaching error is the pose error at the end of the hold; the tracking
 errors count from the first moving step. Errors are measured on the robot's noise-free, latency-free pose:
 
 - position error: mean over steps of |p_{t+1} - p*_t| (mm): the reference logged at step t is the target of the
@@ -33,7 +34,7 @@ from .robot import POSE_SLICE, RobotParams, SyntheticTDCR
 from .trajectories import Reference
 
 EVAL_SEED = 2000  # the evaluation sessions' seed: physics never seen in the dataset (seed 0)
-HOLD_S = 8.0  # s, reaching and holding the first reference pose before tracking (`paper.start`)
+HOLD_S = 8.0  # s, reaching and holding the first reference pose before tracking, the same for every controller
 
 
 @dataclass

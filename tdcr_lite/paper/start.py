@@ -90,6 +90,7 @@ def stage(controllers_: dict, out_dir=None, params: RobotParams = RobotParams(),
         report["controllers"][name] = {
             "settling_s": settle, "final_error_mm": float(profile[-int(round(1.0 / params.dt_s)):].mean()),
             "error_at_hold_s_mm": float(profile[int(round(HOLD_S / params.dt_s)) - 1]),
+            "closest_mm": float(profile.min()), "closest_at_s": float(t[int(np.argmin(profile))]),
             "offset_recovery_mm": {f"{r.name}@{r.speed_mm_s:g}": e for r, e in zip(recover_refs, recovery)},
             "offset_recovery_mean_mm": float(np.mean(recovery))}
         ax_hold.plot(t, profile, lw=1.2, label=f"{name} (settled {settle:.1f} s)")
