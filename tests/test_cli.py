@@ -139,6 +139,16 @@ def test_the_built_in_letters_round_trip_through_a_reference_file(tmp_path, caps
     assert main(["track", "--reference", *paths["npy"], *jac]) == 0
     assert errors() == by_letter and len(by_letter) == 15
 
+
+BAD_REFERENCES = {  # file name -> (content, what the one-line error must say)
+    "letters.csv": ("x,y,z,rx,ry,rz\n1,2,3,a,b,c\n", "letters.csv: line 2: expected 6 numbers"),
+    "short.csv": ("1,2,3,4,5,6\n1,2,3\n", "short.csv: line 2: expected 6 numbers (x, y, z mm, rx, ry, rz rad), got 3"),
+    "empty.csv": ("", "empty.csv: the reference file is empty"),
+    "header.csv": ("x,y,z,rx,ry,rz\n", "header.csv: the reference file is empty"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(BAD_REFERENCES))
 def test_a_bad_reference_file_gets_one_line_naming_the_file_and_the_line(name, tmp_path, capsys):
     import warnings
 
