@@ -77,7 +77,7 @@ def test_wrong_version_is_rejected(tiny, tmp_path):
         meta = json.loads(str(z["meta"][()]))
     meta["format_version"] = 99
     _rewrite(path, meta=np.array(json.dumps(meta)))
-    with pytest.raises(data.DatasetError, match=r"d\.npz: meta.format_version is 99; this tdcr_lite reads version 1"):
+    with pytest.raises(data.DatasetError, match=r"d\.npz: meta.format_version is 99; this tdcr_lite reads version 2"):
         data.load(path)
 
 

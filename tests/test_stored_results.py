@@ -7,7 +7,7 @@ import pytest
 from tdcr_lite import surrogate, trajectories
 from tdcr_lite.augmentation import AugmentationConfig
 from tdcr_lite.evaluation import track, track_on_surrogate
-from tdcr_lite.jacobian import JacobianController
+from tdcr_lite.jacobian import JacobianConfig, JacobianController
 from tdcr_lite.paper import config, sweeps
 from tdcr_lite.paper.tuning import jacobian_config
 from tdcr_lite.train_policy import load_controller
@@ -102,6 +102,11 @@ def test_code_version_names_the_commit_and_flags_changed_package_files(monkeypat
     assert reproduce.code_version() == __version__
 
 
+def stored_best_feedback() -> dict:
+    """The swept feedback-only row the setpoint hold's gains run at (its damping and rotation weight)."""
+    return json.loads((FIG / "table1.json").read_text())["jacobian_sweep_best"]["feedback"]
+
+
 def test_setpoint_hold_rows_regenerate(model):
     """figures/setpoint_hold.json: the oscillating Jacobian row and the augmented policy's row, repeated live."""
     from tdcr_lite.paper.setpoint import setpoint_hold
@@ -112,7 +117,8 @@ def test_setpoint_hold_rows_regenerate(model):
     jac = next(r for r in stored["rows"] if r["mode"] == "feedback" and r["gain_per_s"] == 20.0)
     runs = {"augmented": (load_controller(ROOT / config.SHIPPED["augmented"][0], model),
                           next(r for r in stored["rows"] if r["mode"] == "augmented")),
-            "feedback K=20": (JacobianController(JacobianConfig("feedback", 20.0, jac["damping"])), jac)}
+            "feedback K=20": (JacobianController(JacobianConfig("feedback", 20.0, jac["damping"], rotation_weight_mm_per_rad=(
+                jacobian_config(stored_best_feedback()).rotation_weight_mm_per_rad))), jac)}
     for name, (ctrl, row) in runs.items():
         again = setpoint_hold(ctrl, reference)
         for key in ("tail_peak_to_peak_mm", "tail_speed_rms_mm_s", "tail_error_mm"):
