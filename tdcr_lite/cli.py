@@ -166,10 +166,9 @@ def _track(args) -> int:
 
         from .paper.tuning import jacobian_config
 
-        gain, damping = args.gain, args.damping
-        swept = _swept_jacobian(args.mode, args.sweep) if gain is None or damping is None else {}
-        cfg = jacobian_config({"mode": args.mode, "gain_per_s": gain, "damping": damping, **swept,
-                               **{k: v for k, v in (("gain_per_s", gain), ("damping", damping)) if v is not None}})
+        given = {k: v for k, v in (("gain_per_s", args.gain), ("damping", args.damping)) if v is not None}
+        swept = _swept_jacobian(args.mode, args.sweep) if len(given) < 2 else {}
+        cfg = jacobian_config({**swept, "mode": args.mode, **given})  # what is given overrides the sweep
         controller = JacobianController(cfg)
         print(f"Jacobian {args.mode}: K = {cfg.gain_per_s:g} /s, damping {cfg.damping:g}, "
               f"w_R {cfg.rotation_weight_mm_per_rad:g} mm/rad")

@@ -29,7 +29,7 @@ from .actions import constrain_action
 from .jacobian import MODES, JacobianConfig, JacobianController
 from .kinematics import N_TENDONS, forward_kinematics, home_config, pose_vector
 from .robot import RobotParams, SyntheticTDCR
-from .trajectories import LETTERS, drawing_plane, letter_strokes, resample, solve_path_ik
+from .trajectories import LETTERS, drawing_plane, letter_points, resample, solve_path_ik
 
 PATH_TYPES = ("circle", "square", "triangle", "segment", "arc", "stroke", "hold")
 EXCLUDED_PATHS = LETTERS + ("figure8",)  # the test paths and the tuning path: never in the data
@@ -152,9 +152,7 @@ def place(points_2d: np.ndarray, cfg: CollectionConfig, params: RobotParams, rng
 
 def excluded_paths(params: RobotParams = RobotParams(), spacing_mm: float = 1.0) -> np.ndarray:
     """The test letters, the line and the tuning figure eight as placed for evaluation, as points (M, 3) mm."""
-    origin, u, w = drawing_plane(params)
-    pts = [resample(letter_strokes(n), spacing_mm) - [0.0, 60.0] for n in EXCLUDED_PATHS]
-    return np.concatenate([origin + p[:, :1] * u + p[:, 1:] * w for p in pts])
+    return np.concatenate([letter_points(n, spacing_mm, params) for n in EXCLUDED_PATHS])
 
 
 def longest_run_near(path_mm: np.ndarray, others_mm: np.ndarray, within_mm: float) -> float:
@@ -234,12 +232,11 @@ def velocity_perturbation(cfg: CollectionConfig, segment_ids: np.ndarray, dt_s: 
     return bias + sines + walk
 
 
-def follow_motor_path(robot: SyntheticTDCR, path_mm, perturbation_mm_s=None, servo_gain_per_s=None):
-    """Drive every robot of the batch along planned motor lengths with a motor-space servo (pre-positioning).
+def follow_motor_path(robot: SyntheticTDCR, path_mm):
+    """Drive every robot of the batch along planned motor lengths with a deadbeat motor-space servo (each planned
+    point reached in one step when the speed allows): the pre-positioning move, and the calibration experiments.
 
     path_mm: (B, T + 1, 9) or (T + 1, 9) planned motor lengths, mm, path[:, 0] = the current lengths.
-    servo_gain_per_s: None for a deadbeat servo (reach each planned point in one step when the speed allows),
-    else the proportional gain k_p, 1/s, on top of the planned velocity.
     Returns dict of numpy arrays: obs (B, T + 1, 24) with obs[:, 0] the current observation, action (B, T, 9)
     as applied, true_pose (B, T + 1, 6) noise-free, hidden_xi (B, T + 1, 6) the robot's hidden configuration
     (teaching only; a controller never sees it).
@@ -249,20 +246,13 @@ def follow_motor_path(robot: SyntheticTDCR, path_mm, perturbation_mm_s=None, ser
     if path.ndim == 2:
         path = path.expand(robot.batch_size, *path.shape)
     n_steps = path.shape[1] - 1
-    pert = None if perturbation_mm_s is None else torch.as_tensor(np.asarray(perturbation_mm_s), dtype=robot.dtype, device=dev)
     motor_meas = robot.last_observation[:, :N_TENDONS]
     out = {k: [] for k in ("obs", "action", "true_pose", "hidden_xi")}
     out["obs"].append(robot.last_observation.clone())
     out["true_pose"].append(robot.true_pose())
     out["hidden_xi"].append(robot.state_xi())
     for t in range(n_steps):
-        if servo_gain_per_s is None:
-            a = (path[:, t + 1] - motor_meas) / dt
-        else:
-            a = (path[:, t + 1] - path[:, t]) / dt + servo_gain_per_s * (path[:, t] - motor_meas)
-        if pert is not None:
-            a = a + pert[:, t]
-        a = constrain_action(a, robot.params.max_motor_speed_mm_s)
+        a = constrain_action((path[:, t + 1] - motor_meas) / dt, robot.params.max_motor_speed_mm_s)
         o = robot.step(a)
         motor_meas = o[:, :N_TENDONS]
         out["obs"].append(o)

@@ -28,7 +28,7 @@ import numpy as np
 import torch
 
 from .bptt import pose_cost
-from .collect import follow_motor_path, minimum_jerk
+from .collect import preposition
 from .prediction import pose_errors
 from .robot import POSE_SLICE, RobotParams, SyntheticTDCR
 from .trajectories import Reference
@@ -86,11 +86,7 @@ def _settled(controller, references: list, params: RobotParams, session_ids: lis
     robot = SyntheticTDCR(params, session_ids, seeds)
     if getattr(controller, "privileged", False):
         controller.attach(robot)  # the oracle (`oracle.OracleController`) plans through copies of this very robot
-    config0 = torch.as_tensor(np.stack([r.config[0] for r in references]), dtype=torch.float64)
-    l_start = robot.nominal.motors(config0).numpy()  # (B, 9)
-    n_move = int(round(3.0 / params.dt_s))
-    path = np.stack([np.concatenate([np.zeros((1, 9)), minimum_jerk(np.zeros(9), l, n_move)]) for l in l_start])
-    follow_motor_path(robot, path)
+    preposition(robot, np.stack([r.config[0] for r in references]))
     obs = robot.last_observation
     controller.reset()
     hold = ref[:, :1].expand(ref.shape)  # settle on the first point

@@ -165,10 +165,20 @@ def reference_from_positions(points_mm: np.ndarray, name: str, speed_mm_s: float
 IK_SPACING_MM = 1.0  # the IK is solved once per letter on this arc-length grid, then interpolated per speed
 
 
+def _plane_path(name: str, step_mm: float) -> np.ndarray:
+    """The letter resampled every step_mm in its plane, centred on the home tip: (N, 2) mm."""
+    return resample(letter_strokes(name), step_mm) - [0.0, 60.0]
+
+
+def letter_points(name: str, step_mm: float, params: RobotParams = RobotParams()) -> np.ndarray:
+    """A letter (or 'line', 'figure8') placed in the drawing plane as for evaluation, every step_mm: (N, 3) mm."""
+    return _to_3d(_plane_path(name, step_mm), params)
+
+
 @functools.lru_cache(maxsize=32)
 def _letter_ik(name: str, params: RobotParams, ik_model: str = "nominal") -> tuple[np.ndarray, np.ndarray]:
     """Configurations (N, 6) rad along the letter every IK_SPACING_MM of arc length, and the 2-D path (N, 2)."""
-    plane2d = resample(letter_strokes(name), IK_SPACING_MM) - [0.0, 60.0]  # centred on the home tip
+    plane2d = _plane_path(name, IK_SPACING_MM)
     xi, _ = solve_path_ik(_to_3d(plane2d, params), params, ik_model=ik_model)
     return xi, plane2d
 
@@ -184,7 +194,7 @@ def letter(name: str, speed_mm_s: float, params: RobotParams = RobotParams(), ik
     if speed_mm_s <= 0:
         raise ValueError(f"speed_mm_s must be positive, got {speed_mm_s}")
     step = speed_mm_s * params.dt_s
-    plane2d = resample(letter_strokes(name), step) - [0.0, 60.0]
+    plane2d = _plane_path(name, step)
     xi_grid, _ = _letter_ik(name, params, ik_model)
     s = np.arange(len(plane2d)) * step / IK_SPACING_MM  # arc length in grid units
     grid = np.arange(len(xi_grid))

@@ -6,7 +6,7 @@ import torch
 
 from tdcr_lite import bptt, data, surrogate
 from tdcr_lite.course import gradients
-from tdcr_lite.actions import constrain_action
+from tdcr_lite.course.exercises import stepwise_objective
 from tdcr_lite.collect import CollectionConfig, collect
 from tdcr_lite.policy import Policy, PolicyConfig
 from tdcr_lite.surrogate import Surrogate, SurrogateConfig
@@ -113,26 +113,12 @@ def test_policy_actions_satisfy_the_constraint(setup64):
     assert torch.allclose(a.view(*a.shape[:-1], 3, 3).sum(-1), torch.zeros(1, dtype=a.dtype), atol=1e-9)
 
 
-def stepwise_rollout_objective(pol, sur, win, n_steps, w):
-    """J of eq. (7) written step by step, the cost of each step inside the loop: the plain reading of the
-    equations that `bptt.rollout` computes with the costs vectorised after the loop."""
-    h, obs, a_prev = bptt.warm_start(sur, win)
-    n_r, total = pol.config.lookahead, 0.0
-    for i in range(n_steps):
-        a = constrain_action(a_prev + pol(obs, h[:, -1], a_prev, win.references[:, i:i + n_r]))  # eq. (5)
-        h, obs = sur.step(h, obs, a)  # eq. (1)
-        total = total + w.discount ** i * bptt.step_cost(obs, win.references[:, i], a - a_prev, w,
-                                                         pol.config.position_only, a)  # eq. (9)
-        a_prev = a
-    return total.mean() / n_steps
-
-
 @pytest.mark.parametrize("weights", [bptt.CostWeights(), bptt.CostWeights(discount=0.8, motion=1e-3)])
 def test_rollout_gradient_equals_the_stepwise_loop(setup64, weights):
     sur, pol, win = setup64
     params = list(pol.parameters())
     lean = bptt.rollout(pol, sur, win, 6, weights).objective
-    plain = stepwise_rollout_objective(pol, sur, win, 6, weights)
+    plain = stepwise_objective(pol, sur, win, 6, weights)
     g_lean = torch.cat([g.flatten() for g in torch.autograd.grad(lean, params)])
     g_plain = torch.cat([g.flatten() for g in torch.autograd.grad(plain, params)])
     assert lean.item() == pytest.approx(plain.item(), rel=1e-12)

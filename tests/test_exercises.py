@@ -33,7 +33,7 @@ def test_the_solutions_switch_loads_the_reference_solution(monkeypatch):
 
 def _rollout(scale=None, first_exponent=0, shift=0):
     def rollout_objective(policy, surrogate, window, n_steps, weights):
-        return ex._objective(policy, surrogate, window, n_steps, weights, scale, first_exponent, shift)
+        return ex.stepwise_objective(policy, surrogate, window, n_steps, weights, scale, first_exponent, shift)
     return rollout_objective
 
 

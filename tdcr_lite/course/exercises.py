@@ -122,16 +122,18 @@ def _rollout_setup(seed: int = 0):
     return pol, sur, window, n_steps
 
 
-def _objective(pol, sur, win, n_steps, w, scale=None, first_exponent=0, target_shift=0):
-    """J of eq. (7) step by step, with the knobs of the typical mistakes (the normalisation, the discount's first
-    exponent, the target's index)."""
+def stepwise_objective(pol, sur, win, n_steps, w, scale=None, first_exponent=0, target_shift=0):
+    """J of eq. (7) written step by step, the cost of each step inside the loop: the plain reading of the equations
+    that `bptt.rollout` computes with the costs vectorised after the loop. The knobs give the typical mistakes
+    (the normalisation, the discount's first exponent, the target's index); the defaults are eq. (7)."""
     h, obs, a_prev = bptt.warm_start(sur, win)
     total = 0.0
     for i in range(n_steps):
         a = constrain_action(a_prev + pol(obs, h[:, -1], a_prev, win.references[:, i:i + pol.config.lookahead]))
         h, obs = sur.step(h, obs, a)
         target = win.references[:, min(i + target_shift, win.references.shape[1] - 1)]
-        total = total + w.discount ** (i + first_exponent) * bptt.step_cost(obs, target, a - a_prev, w)
+        total = total + w.discount ** (i + first_exponent) * bptt.step_cost(obs, target, a - a_prev, w,
+                                                                             pol.config.position_only, a)
         a_prev = a
     return total.mean() * (1.0 / n_steps if scale is None else scale)
 
@@ -143,11 +145,11 @@ def check_rollout_objective(fn) -> bool:
     w = bptt.CostWeights(discount=0.9)
     with torch.no_grad():
         reference = float(bptt.rollout(pol, sur, win, n, w).objective)
-        wrong = {"Forgot the 1/N_p of eq. (7).": float(_objective(pol, sur, win, n, w, scale=1.0)),
+        wrong = {"Forgot the 1/N_p of eq. (7).": float(stepwise_objective(pol, sur, win, n, w, scale=1.0)),
                  "The discount's exponent starts at 0 (lambda^(i-1) for i = 1..N_p), not at 1.":
-                     float(_objective(pol, sur, win, n, w, first_exponent=1)),
+                     float(stepwise_objective(pol, sur, win, n, w, first_exponent=1)),
                  "The target is one step off: the prediction after action i is compared with references[:, i].":
-                     float(_objective(pol, sur, win, n, w, target_shift=1))}
+                     float(stepwise_objective(pol, sur, win, n, w, target_shift=1))}
         return _verdict("rollout_objective", fn, lambda f: f(pol, sur, win, n, w), reference, wrong)
 
 
