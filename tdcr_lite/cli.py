@@ -138,10 +138,16 @@ def _oracle(args) -> int:
 
     from .paper import oracle_floor
 
-    tuning = Path(args.out) / "oracle_tuning.json"
-    tuned = oracle_floor.tune(args.out) if args.tune or not tuning.is_file() else json.loads(tuning.read_text())
-    report = oracle_floor.stage(args.out, tuned=tuned)
-    print(f"wrote {Path(args.out) / 'oracle.json'}: floor {report['runs']['chosen']['summary']['average']['position_mm']:.2f} mm")
+    if args.what in ("floor", "all"):
+        tuning = Path(args.out) / "oracle_tuning.json"
+        tuned = oracle_floor.tune(args.out) if args.tune or not tuning.is_file() else json.loads(tuning.read_text())
+        report = oracle_floor.stage(args.out, tuned=tuned, reuse=args.reuse)
+        print(f"wrote {Path(args.out) / 'oracle.json'}: floor "
+              f"{report['runs']['chosen']['summary']['average']['position_mm']:.2f} mm")
+    if args.what in ("surrogate", "all"):
+        report = oracle_floor.surrogate_stage(args.out)
+        print(f"wrote {Path(args.out) / 'surrogate_mpc.json'}: surrogate MPC "
+              f"{report['chosen']['summary']['average']['position_mm']:.2f} mm")
     return 0
 
 
@@ -354,10 +360,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(run=_track)
 
     p = sub.add_parser("oracle", formatter_class=fmt,
-                       help="the floor: MPPI through exact copies of the true robot on the 15 pairs (privileged; "
-                            "8 min; 12 with --tune)")
-    p.add_argument("--out", default=figures, help="folder of oracle.json, oracle_tuning.json and table1.json")
-    p.add_argument("--tune", action="store_true", help="choose the planner's settings on the figure eight first")
+                       help="the floor: MPPI through exact copies of the true robot on the 15 pairs (privileged), "
+                            "and the same planner through the surrogate (about 30 min; 40 with --tune)")
+    p.add_argument("--what", choices=("all", "floor", "surrogate"), default="all",
+                   help="the oracle's floor (oracle.json), the surrogate MPC (surrogate_mpc.json, its settings "
+                        "chosen on the figure eight), or both")
+    p.add_argument("--out", default=figures,
+                   help="folder of oracle.json, oracle_tuning.json, surrogate_mpc.json and table1.json")
+    p.add_argument("--tune", action="store_true", help="choose the oracle's settings on the figure eight first")
+    p.add_argument("--reuse", action="store_true",
+                   help="keep each stored oracle run whose settings are unchanged (the runs are deterministic)")
     p.set_defaults(run=_oracle)
 
     p = sub.add_parser("info", formatter_class=fmt, help="describe a dataset file (1 s)")

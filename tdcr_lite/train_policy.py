@@ -208,48 +208,65 @@ def load_controller(policy_path, surrogate: Surrogate, device="cpu") -> "PolicyC
     return PolicyController(policy, surrogate, warmup_steps=warmup)
 
 
-class PolicyController:
-    """The trained policy on the robot, with the surrogate as its state estimator (no gradient, eval mode).
+class StateEstimator:
+    """The surrogate as a state estimator on the robot: h_t from the real (o, a) pairs, re-warmed at every step from
+    h = 0 over the last N_i - 1 pairs, exactly the warm-up a policy sees in training (`bptt.warm_start`).
 
-    act(obs (B, 24), reference (B, T, 6), t): estimates h_t from the robot's real (o, a) pairs, then acts on
-    (o_t, h_t, a_{t-1}, r_t) with r_t = reference[:, t .. t + N_r - 1] (the end of the reference repeated). Each
-    row of the batch is its own robot (`evaluation.track_many`).
-
-    h_t is re-warmed at every step from h = 0 over the last N_i - 1 real pairs, exactly the warm-up the policy saw
-    in training (`bptt.warm_start`). One filter running from the start of the run instead is cheaper, but over a
-    long run its state drifts outside what training covered (on the robot the augmented policy's error on O at
-    23 mm/s rose from 15 to 54 mm).
+    One filter running from the start of the run instead is cheaper, but over a long run its state drifts outside
+    what training covered (on the robot the augmented policy's error on O at 23 mm/s rose from 15 to 54 mm).
     """
 
-    def __init__(self, policy: Policy, surrogate: Surrogate, warmup_steps: int = 50):
+    def __init__(self, surrogate: Surrogate, warmup_steps: int = 50):
         if warmup_steps < 2:
             raise ValueError(f"warmup_steps: expected >= 2 (N_i), got {warmup_steps}")
-        self.policy, self.surrogate = policy.eval(), bptt.frozen(surrogate)
-        self.warmup_steps = warmup_steps
+        self.surrogate, self.warmup_steps = surrogate, warmup_steps
         self.reset()
 
     def reset(self) -> None:
         self.chains = None  # (n, B, L, H): chain k has filtered the last k + 1 real pairs from h = 0
-        self.prev = None  # (o_{t-1}, a_{t-1})
 
     def keep_first(self, n: int) -> None:
-        """The batch keeps its first n robots (`evaluation.track_many` drops ended runs): so does the estimator."""
+        """The batch keeps its first n robots."""
         if self.chains is not None:
             self.chains = self.chains[:, :n]
-        if self.prev is not None:
-            self.prev = tuple(x[:n] for x in self.prev)
 
-    def _state(self, batch: int) -> torch.Tensor:
-        if self.prev is None:
+    def state(self, batch: int, prev: tuple | None) -> torch.Tensor:
+        """h_t (B, L, H) after the previous pair prev = (o_{t-1} (B, 24), a_{t-1} (B, 9)) (None at the start)."""
+        if prev is None:
             return self.surrogate.initial_state(batch)
         # One batched step advances every staggered chain: the same result as re-filtering the window from zero
         # at every step, at the cost of one surrogate call.
         zero = self.surrogate.initial_state(batch)[None]
         chains = zero if self.chains is None else torch.cat([zero, self.chains[: self.warmup_steps - 2]])
         n = chains.shape[0]
-        o, a = (x[None].expand(n, *x.shape).reshape(n * batch, -1) for x in self.prev)
+        o, a = (x[None].expand(n, *x.shape).reshape(n * batch, -1) for x in prev)
         self.chains = self.surrogate.core(chains.reshape(n * batch, *chains.shape[2:]), o, a).reshape(chains.shape)
         return self.chains[-1]
+
+
+class PolicyController:
+    """The trained policy on the robot, with the surrogate as its state estimator (no gradient, eval mode).
+
+    act(obs (B, 24), reference (B, T, 6), t): estimates h_t from the robot's real (o, a) pairs (`StateEstimator`),
+    then acts on (o_t, h_t, a_{t-1}, r_t) with r_t = reference[:, t .. t + N_r - 1] (the end of the reference
+    repeated). Each row of the batch is its own robot (`evaluation.track_many`).
+    """
+
+    def __init__(self, policy: Policy, surrogate: Surrogate, warmup_steps: int = 50):
+        self.policy, self.surrogate = policy.eval(), bptt.frozen(surrogate)
+        self.estimator = StateEstimator(self.surrogate, warmup_steps)
+        self.warmup_steps = warmup_steps
+        self.reset()
+
+    def reset(self) -> None:
+        self.estimator.reset()
+        self.prev = None  # (o_{t-1}, a_{t-1})
+
+    def keep_first(self, n: int) -> None:
+        """The batch keeps its first n robots (`evaluation.track_many` drops ended runs): so does the estimator."""
+        self.estimator.keep_first(n)
+        if self.prev is not None:
+            self.prev = tuple(x[:n] for x in self.prev)
 
     @torch.no_grad()
     def act(self, obs: torch.Tensor, reference: torch.Tensor, t: int) -> torch.Tensor:
@@ -257,7 +274,7 @@ class PolicyController:
         dtype = self.surrogate.obs_mean.dtype
         obs = obs.to(dtype)
         batch = obs.shape[0]
-        h = self._state(batch)
+        h = self.estimator.state(batch, self.prev)
         a_prev = obs.new_zeros(batch, 9) if self.prev is None else self.prev[1]
         ref = reference if reference.ndim == 3 else reference[None]
         idx = torch.clamp(torch.arange(t, t + self.policy.config.lookahead), max=ref.shape[1] - 1)

@@ -5,10 +5,11 @@ import torch
 from tdcr_lite import trajectories
 from tdcr_lite.evaluation import track, track_many
 from tdcr_lite.jacobian import JacobianConfig, JacobianController
-from tdcr_lite.oracle import OracleConfig, OracleController
+from tdcr_lite.mpc import MPPIConfig
+from tdcr_lite.oracle import OracleController
 from tdcr_lite.paper.training import shipped_controller, shipped_surrogate
 
-SMALL = OracleConfig(samples=16)  # fewer samples than the floor's, still ahead of every controller
+SMALL = MPPIConfig(samples=16)  # fewer samples than the floor's, still ahead of every controller
 
 
 @pytest.fixture(scope="module")

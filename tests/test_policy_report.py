@@ -185,3 +185,7 @@ def test_markdown_shows_the_stored_floor_under_the_controllers(evaluated):
     row = next(i for i, line in enumerate(lines) if line.startswith(f"| {table1.FLOOR_LABEL}"))
     assert "| 1.50 | 0.5 |" in lines[row] and row < lines.index("The paper's Table I (real robot):")
     assert table1.FLOOR_LABEL not in table1.markdown(table1.table(evaluated))
+    mpc = {k: {"position_mm": 7.25, "orientation_deg": 2.5} for k in floor}
+    lines = table1.markdown(table1.table(evaluated), floor, mpc).splitlines()
+    mpc_row = next(i for i, line in enumerate(lines) if line.startswith(f"| {table1.SURROGATE_MPC_LABEL}"))
+    assert "| 7.25 | 2.5 |" in lines[mpc_row] and mpc_row < lines.index("The paper's Table I (real robot):")

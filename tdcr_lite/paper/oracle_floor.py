@@ -1,10 +1,13 @@
 """The floor: the oracle (`tdcr_lite.oracle`, MPPI through exact copies of the true robot) on Table I's 15 pairs,
-and every Table I controller's error as a multiple of it.
+and every Table I controller's error as a multiple of it; beside it the same planner through the learned surrogate
+(`mpc.SurrogateMPCController`): what model-based control with the learned model alone achieves.
 
-Its settings are chosen on the tuning figure eight at the three speeds, never on a test letter (`tune`, writing
-figures/oracle_tuning.json); `stage` runs the chosen planner on the 15 pairs, with the horizon and the sample count
-each doubled to show whether the floor has converged, and writes figures/oracle.json. Expensive by design (K x H
-robot-steps per control step): `tdcr-lite oracle` reruns it; the main job only reads the stored file.
+The oracle's settings are chosen on the tuning figure eight at the three speeds, never on a test letter (`tune`,
+writing figures/oracle_tuning.json); `stage` runs the chosen planner on the 15 pairs, with the horizon halved and
+doubled and the sample count doubled to show whether the floor has converged, and writes figures/oracle.json.
+`surrogate_stage` chooses the surrogate planner's settings the same way and runs it on the 15 pairs
+(figures/surrogate_mpc.json). Expensive by design (K x H model steps per control step): `tdcr-lite oracle` reruns
+them; the main job only reads the stored files.
 """
 from __future__ import annotations
 
@@ -17,70 +20,116 @@ from .. import trajectories
 from ..atomic import write_json
 from ..bptt import CostWeights
 from ..evaluation import summarise, track_many
-from ..oracle import OracleConfig, OracleController
+from ..mpc import MPPIConfig, SurrogateMPCController
+from ..oracle import OracleController
 from . import config
+from .training import shipped_surrogate
 from .tuning import TUNING
 
 CANDIDATES = {  # name -> planner settings tried on the tuning figure eight
-    "sigma3_T0.1": OracleConfig(noise_mm_s=3.0, temperature=0.1),
-    "sigma6_T0.1": OracleConfig(noise_mm_s=6.0, temperature=0.1),
-    "sigma6_T0.3": OracleConfig(noise_mm_s=6.0, temperature=0.3),
-    "sigma12_T0.1": OracleConfig(noise_mm_s=12.0, temperature=0.1),
+    "sigma3_T0.1": MPPIConfig(noise_mm_s=3.0, temperature=0.1),
+    "sigma6_T0.1": MPPIConfig(noise_mm_s=6.0, temperature=0.1),
+    "sigma6_T0.3": MPPIConfig(noise_mm_s=6.0, temperature=0.3),
+    "sigma12_T0.1": MPPIConfig(noise_mm_s=12.0, temperature=0.1),
 }
 
 
-def run(cfg: OracleConfig, references: list) -> dict:
-    """The oracle on the references, one batch: summarise(...) plus its cost (robot-steps, seconds)."""
-    oracle = OracleController(cfg)
+# Through the surrogate, motion along the configuration's redundant directions (which the model predicts poorly
+# far from its data) must cost something, or the plan wanders off along them during the hold (tried on the
+# figure eight: with beta = 0 the tip ends the 8 s hold 58 mm from the first pose). beta is the position-only
+# policy's motion weight of eq. (9) (`CostWeights.motion`); the oracle, planning on exact copies, needs none.
+SURROGATE_CANDIDATES = {  # name -> planner settings tried on the tuning figure eight
+    f"sigma{sigma:g}_beta{beta:g}": MPPIConfig(noise_mm_s=sigma, weights=CostWeights(action=0.0, motion=beta))
+    for sigma in (3.0, 6.0) for beta in (1e-4, 1e-3)
+}
+
+
+def run(cfg: MPPIConfig, references: list, model=None) -> dict:
+    """The oracle (or, with the surrogate model, the surrogate MPC) on the references, one batch: summarise(...)
+    plus its cost (model steps per control step, seconds)."""
+    controller = OracleController(cfg) if model is None else SurrogateMPCController(model, cfg)
     t0 = time.perf_counter()
-    results = track_many(oracle, references)
+    results = track_many(controller, references)
     seconds = time.perf_counter() - t0
     steps = sum(r.steps for r in results)
     return {"summary": {str(k): v for k, v in summarise(results).items()},
             "runs": [{"trajectory": r.name, "speed_mm_s": r.speed_mm_s, "position_mm": r.position_mm,
                       "orientation_deg": r.orientation_deg} for r in results],
-            "planning_robot_steps_per_control_step": cfg.samples * cfg.horizon_steps * cfg.iterations,
+            f"planning_{'robot' if model is None else 'surrogate'}_steps_per_control_step":
+                cfg.samples * cfg.horizon_steps * cfg.iterations,
             "seconds": seconds, "seconds_per_trajectory": seconds / len(references), "tracking_steps": steps}
 
 
-def tune(out_dir=None, log=print) -> dict:
-    """Each candidate on the tuning figure eight at the three speeds; the lowest step-weighted position error
-    wins. Writes figures/oracle_tuning.json."""
+def _choose(candidates: dict, model=None, log=print, label="oracle") -> dict:
+    """Each candidate on the tuning figure eight at the three speeds; the lowest step-weighted position error wins."""
     refs = [trajectories.letter(TUNING[0], v) for v in trajectories.SPEEDS_MM_S]
     rows = {}
-    for name, cfg in CANDIDATES.items():
-        r = run(cfg, refs)
+    for name, cfg in candidates.items():
+        r = run(cfg, refs, model)
         rows[name] = {"config": asdict(cfg), "summary": r["summary"], "seconds": r["seconds"]}
-        log(f"  oracle {name}: figure eight {r['summary']['average']['position_mm']:.2f} mm, "
+        log(f"  {label} {name}: figure eight {r['summary']['average']['position_mm']:.2f} mm, "
             f"{r['summary']['average']['orientation_deg']:.2f} deg ({r['seconds']:.0f} s)")
     best = min(rows, key=lambda n: rows[n]["summary"]["average"]["position_mm"])
-    report = {"rows": rows, "best": best, "tuning_trajectory": TUNING[0], "command": "tdcr-lite oracle"}
+    return {"rows": rows, "best": best, "tuning_trajectory": TUNING[0], "command": "tdcr-lite oracle"}
+
+
+def stored_config(row: dict) -> MPPIConfig:
+    """The planner settings of a stored row (figures/oracle_tuning.json, surrogate_mpc.json)."""
+    stored = row["config"]
+    return MPPIConfig(**{**stored, "weights": CostWeights(**stored["weights"])})
+
+
+def tune(out_dir=None, log=print) -> dict:
+    """The oracle's candidates on the tuning figure eight. Writes figures/oracle_tuning.json."""
+    report = _choose(CANDIDATES, log=log)
     write_json(Path(out_dir or config.path(config.FIGURES)) / "oracle_tuning.json", report)
     return report
 
 
-def stage(out_dir=None, log=print, tuned: dict | None = None) -> dict:
-    """The chosen oracle on the 15 pairs, and with H and K each doubled; each Table I controller's error as a
-    multiple of the floor per speed (from figures/table1.json). Writes figures/oracle.json."""
+def surrogate_stage(out_dir=None, log=print) -> dict:
+    """The surrogate MPC: its settings chosen on the tuning figure eight, then the 15 pairs, each controller's error
+    as a multiple of its (from figures/table1.json). Writes figures/surrogate_mpc.json."""
+    out = Path(out_dir or config.path(config.FIGURES))
+    model = shipped_surrogate()
+    tuning = _choose(SURROGATE_CANDIDATES, model, log, "surrogate MPC")
+    chosen = stored_config(tuning["rows"][tuning["best"]])
+    result = run(chosen, trajectories.test_references(), model)
+    avg = result["summary"]["average"]
+    log(f"  surrogate MPC: {avg['position_mm']:.2f} mm, {avg['orientation_deg']:.2f} deg ({result['seconds']:.0f} s)")
+    report = {"tuning": tuning, "chosen": {"config": asdict(chosen), **result},
+              "deployable": "plans through the learned surrogate from its estimated state, reading only o_t and a_{t-1}",
+              "command": "tdcr-lite oracle"}
+    write_json(out / "surrogate_mpc.json", report)
+    return report
+
+
+def stage(out_dir=None, log=print, tuned: dict | None = None, reuse: bool = False) -> dict:
+    """The chosen oracle on the 15 pairs, with H halved and doubled and K doubled; each Table I controller's error
+    as a multiple of the floor per speed (from figures/table1.json). reuse: keep a stored run whose settings are
+    unchanged (the runs are deterministic). Writes figures/oracle.json."""
     out = Path(out_dir or config.path(config.FIGURES))
     tuned = tuned or json.loads((out / "oracle_tuning.json").read_text())
-    stored = tuned["rows"][tuned["best"]]["config"]
-    chosen = OracleConfig(**{**stored, "weights": CostWeights(**stored["weights"])})
+    chosen = stored_config(tuned["rows"][tuned["best"]])
     refs = trajectories.test_references()
+    stored = json.loads((out / "oracle.json").read_text())["runs"] if reuse and (out / "oracle.json").is_file() else {}
     runs = {}
-    for name, cfg in (("chosen", chosen), ("horizon_x2", replace(chosen, horizon_steps=2 * chosen.horizon_steps)),
+    for name, cfg in (("chosen", chosen), ("horizon_half", replace(chosen, horizon_steps=chosen.horizon_steps // 2)),
+                      ("horizon_x2", replace(chosen, horizon_steps=2 * chosen.horizon_steps)),
                       ("samples_x2", replace(chosen, samples=2 * chosen.samples))):
-        runs[name] = {"config": asdict(cfg), **run(cfg, refs)}
+        if name in stored and stored[name]["config"] == json.loads(json.dumps(asdict(cfg))):
+            runs[name] = stored[name]  # the same settings: a deterministic run, kept
+        else:
+            runs[name] = {"config": asdict(cfg), **run(cfg, refs)}
         avg = runs[name]["summary"]["average"]
         log(f"  oracle {name}: {avg['position_mm']:.2f} mm, {avg['orientation_deg']:.2f} deg "
             f"({runs[name]['seconds']:.0f} s, {runs[name]['planning_robot_steps_per_control_step']} robot-steps "
             "per control step)")
     floor = runs["chosen"]["summary"]
     change = {name: runs[name]["summary"]["average"]["position_mm"] / floor["average"]["position_mm"] - 1
-              for name in ("horizon_x2", "samples_x2")}
+              for name in ("horizon_half", "horizon_x2", "samples_x2")}
     table = json.loads((out / "table1.json").read_text())["rows"]
     multiples = {name: {k: row[k]["position_mm"] / floor[k]["position_mm"] for k in floor} for name, row in table.items()}
-    report = {"runs": runs, "relative_change_when_doubled": change, "multiples_of_the_floor": multiples,
+    report = {"runs": runs, "relative_change": change, "multiples_of_the_floor": multiples,
               "privileged": "plans through exact copies of the true robot's state: a floor, not a controller",
               "command": "tdcr-lite oracle"}
     write_json(out / "oracle.json", report)

@@ -100,11 +100,12 @@ def table(evaluated: dict) -> dict:
 
 
 FLOOR_LABEL = "The floor: oracle through copies of the true robot (privileged)"
+SURROGATE_MPC_LABEL = "The same planner through the learned surrogate (deployable)"
 
 
-def markdown(tab: dict, floor: dict | None = None) -> str:
+def markdown(tab: dict, floor: dict | None = None, surrogate_mpc: dict | None = None) -> str:
     """Table I in the paper's layout, this reproduction beside the paper's numbers; with floor (the stored oracle's
-    summary, `oracle_floor`), its row under the controllers'."""
+    summary, `oracle_floor`) and surrogate_mpc (the stored surrogate MPC's), their rows under the controllers'."""
     keys = [str(s) for s in tab["speeds_mm_s"]] + ["average"]
     head = " | ".join(f"{k} mm/s pos. (mm) | ori. (deg)" if k != "average" else "step average pos. (mm) | ori. (deg)"
                       for k in keys)
@@ -115,9 +116,10 @@ def markdown(tab: dict, floor: dict | None = None) -> str:
         r = tab["rows"][name]
         cells = " | ".join(f"{r[k]['position_mm']:.2f} | {r[k]['orientation_deg']:.1f}" for k in keys)
         lines.append(f"| {ROW_LABELS[name]} | {cells} |")
-    if floor:
-        cells = " | ".join(f"{floor[k]['position_mm']:.2f} | {floor[k]['orientation_deg']:.1f}" for k in keys)
-        lines.append(f"| {FLOOR_LABEL} (`tdcr-lite oracle`) | {cells} |")
+    for label, summary in ((SURROGATE_MPC_LABEL, surrogate_mpc), (FLOOR_LABEL, floor)):
+        if summary:
+            cells = " | ".join(f"{summary[k]['position_mm']:.2f} | {summary[k]['orientation_deg']:.1f}" for k in keys)
+            lines.append(f"| {label} (`tdcr-lite oracle`) | {cells} |")
     lines += ["", "The paper's Table I (real robot):", "", f"| method | {head} |", "| --- |" + " --- |" * (2 * len(keys))]
     for name, vals in PAPER_TABLE1.items():
         cells = " | ".join(f"{p:.2f} | {'-' if o is None else f'{o:.1f}'}" for p, o in vals)
@@ -181,6 +183,14 @@ def stored_floor(out_dir) -> dict | None:
     return json.loads(path.read_text())["runs"]["chosen"]["summary"] if path.is_file() else None
 
 
+def stored_surrogate_mpc(out_dir) -> dict | None:
+    """The surrogate MPC's summary from out_dir/surrogate_mpc.json (`tdcr-lite oracle`), if there."""
+    import json
+
+    path = Path(out_dir) / "surrogate_mpc.json"
+    return json.loads(path.read_text())["chosen"]["summary"] if path.is_file() else None
+
+
 def write(tab: dict, evaluated: dict, references: list, sweep: dict, training: dict, out_dir=None) -> dict:
     """Write figures/table1.{json,md}, figures/fig2_tracking.png and figures/jacobian_sweep.json."""
     import matplotlib.pyplot as plt
@@ -193,7 +203,7 @@ def write(tab: dict, evaluated: dict, references: list, sweep: dict, training: d
     write_json(out / "table1.json", report)
     write_json(out / "jacobian_sweep.json", sweep)
     with atomic_write(out / "table1.md", "w") as f:
-        f.write("# Table I on the synthetic TDCR (`tdcr-lite reproduce`)\n\n" + markdown(tab, stored_floor(out)))
+        f.write("# Table I on the synthetic TDCR (`tdcr-lite reproduce`)\n\n" + markdown(tab, stored_floor(out), stored_surrogate_mpc(out)))
     fig = fig2(evaluated, references)
     save_figure(fig, out / "fig2_tracking.png")
     plt.close(fig)
