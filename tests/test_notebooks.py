@@ -39,3 +39,13 @@ def test_nbval_fails_when_a_checked_output_changes(tmp_path):
     )
     assert result.returncode == 1, result.stdout[-2000:]
     assert "(9, 7)" in result.stdout and "(9, 6)" in result.stdout
+
+
+def test_every_notebook_states_objectives_prerequisites_time_and_a_summary():
+    for path in sorted((ROOT / "notebooks").glob("*.ipynb")):
+        cells = json.loads(path.read_text())["cells"]
+        frame = "".join(cells[1]["source"]) if cells[1]["cell_type"] == "markdown" else ""
+        for part in ("**Objectives.**", "**Prerequisites.**", "**Time.**"):
+            assert part in frame, f"{path.name}: the second cell lacks {part}"
+        assert any(c["cell_type"] == "markdown" and "".join(c["source"]).startswith("## Summary")
+                   for c in cells[-2:]), f"{path.name}: no '## Summary' cell at the end"
