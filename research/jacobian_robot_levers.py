@@ -7,18 +7,20 @@ Jacobian's position / orientation error on the tuning figure eight (never a test
 a few gains of the feedback-only and hybrid variants. It prints figures; it asserts nothing.
 
     python research/jacobian_robot_levers.py [--variants NAME ...] [--reachability]
-                                               [--setpoint-hold [--sessions N]] [--ik-model nominal|true]
+                                               [--setpoint-hold [--sessions N]] [--reachable]
 
---ik-model true solves the references' IK on each variant's true kinematics (reachable by construction) instead
-of the nominal model (the default, as the shipped references). --setpoint-hold prints, instead of the tracking
-errors, how much the baseline keeps the tip moving by itself while holding a setpoint (the main job's
+The torsion variants twist the true robot's sections (`research/_twisted_robot.py`); --reachable solves the
+references' IK on each variant's true kinematics (reachable by construction) instead of the nominal model's.
+--setpoint-hold prints, instead of the tracking errors, how much the baseline keeps the tip moving by itself while holding a setpoint (the main job's
 `figures/setpoint_hold.json`) at rising gains: with `--variants shipped no_mocap_noise no_mocap_latency
 no_mocap_noise_no_latency`, what drives that oscillation.
 """
 from __future__ import annotations
 
 import argparse
+import sys
 import time
+from pathlib import Path
 from dataclasses import replace
 
 import numpy as np
@@ -29,7 +31,10 @@ from tdcr_lite.evaluation import track
 from tdcr_lite.paper.tuning import TUNING
 from tdcr_lite.jacobian import JacobianConfig, JacobianController
 from tdcr_lite.robot import RobotParams
-from tdcr_lite.trajectories import IK_MODELS, letter
+from tdcr_lite.trajectories import letter
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # the research folder's own helpers
+from _twisted_robot import reachable_letter, split, torsion, true_kinematics
 
 VARIANTS = {  # name -> RobotParams overrides
     "shipped": {},
@@ -57,15 +62,24 @@ CONTROLLERS = (("feedback", (3.0, 10.0, 20.0), 0.3), ("hybrid", (2.0, 5.0, 10.0)
 SPEEDS_MM_S = (23.0, 58.0)
 
 
-def run_variant(name: str, overrides: dict, ik_model: str = "nominal") -> None:
-    params = replace(RobotParams(), **overrides)
+def _reference(name: str, speed_mm_s: float, params: RobotParams, twist: float, reachable: bool):
+    return reachable_letter(name, speed_mm_s, params, twist) if reachable else letter(name, speed_mm_s, params)
+
+
+def run_variant(name: str, overrides: dict, reachable: bool = False) -> None:
+    robot, twist = split(overrides)
+    with torsion(twist):
+        _run_variant(name, overrides, replace(RobotParams(), **robot), twist, reachable)
+
+
+def _run_variant(name: str, overrides: dict, params: RobotParams, twist: float, reachable: bool) -> None:
     t0 = time.perf_counter()
     loop, step, path = (calibration.hysteresis_loop(params), calibration.step_response(params),
                         calibration.path_dependence(params))
     print(f"\n== {name} {overrides}\n   hysteresis {100 * loop.ratio:.1f} % of travel (5-25), lag "
           f"{step.time_constant_s:.2f} s (0.1-1), path dependence {path.distance_mm:.1f} mm (>= 2)")
     for speed in SPEEDS_MM_S:
-        ref = letter(TUNING[0], speed, params, ik_model)
+        ref = _reference(TUNING[0], speed, params, twist, reachable)
         for mode, gains, damping in CONTROLLERS:
             cells = []
             for gain in gains:
@@ -82,11 +96,13 @@ def setpoint_holds(name: str, overrides: dict, gains=(2.0, 10.0, 20.0), sessions
     from tdcr_lite.paper.setpoint import HOLD_TAIL_S, oscillation_sweep
 
     t0 = time.perf_counter()
-    params = replace(RobotParams(), **overrides)
+    robot, twist = split(overrides)
+    params = replace(RobotParams(), **robot)
     modes = tuple((mode, damping, 100.0) for mode, _, damping in CONTROLLERS)
     print(f"\n== {name} {overrides}: setpoint hold, last {HOLD_TAIL_S:g} s, peak to peak / rms speed")
     for session in sessions:
-        rows = oscillation_sweep(gains, modes, params, session_id=session)
+        with torsion(twist):
+            rows = oscillation_sweep(gains, modes, params, session_id=session)
         for mode, damping, _ in modes:
             cells = [f"K={r['gain_per_s']:g}: {r['tail_peak_to_peak_mm']:5.1f} mm {r['tail_speed_rms_mm_s']:5.1f} mm/s"
                      for r in rows if r["mode"] == mode]
@@ -94,14 +110,16 @@ def setpoint_holds(name: str, overrides: dict, gains=(2.0, 10.0, 20.0), sessions
     print(f"   ({time.perf_counter() - t0:.0f} s)")
 
 
-def reachability(params: RobotParams, speed_mm_s: float = 38.0, every: int = 20,
-                 ik_model: str = "nominal") -> tuple[float, float]:
-    """How closely the true robot can reach every `every`-th pose of the test letters' references (their IK on
-    ik_model): mean residual position (mm) and orientation (deg), what no controller can beat there."""
+def reachability(overrides: dict, speed_mm_s: float = 38.0, every: int = 20,
+                 reachable: bool = False) -> tuple[float, float]:
+    """How closely the variant's true robot can reach every `every`-th pose of the test letters' references: mean
+    residual position (mm) and orientation (deg), what no controller can beat there."""
     from tdcr_lite.trajectories import LETTERS, true_reach_error
 
-    poses = np.concatenate([letter(n, speed_mm_s, params, ik_model).poses[::every] for n in LETTERS])
-    pos, ori = true_reach_error(poses, params)
+    robot, twist = split(overrides)
+    params = replace(RobotParams(), **robot)
+    poses = np.concatenate([_reference(n, speed_mm_s, params, twist, reachable).poses[::every] for n in LETTERS])
+    pos, ori = true_reach_error(poses, params, kinematics=true_kinematics(params, twist))
     return float(pos.mean()), float(ori.mean())
 
 
@@ -115,18 +133,18 @@ def main(argv=None) -> None:
                     help="only the setpoint hold at rising gains (self-excited oscillation), no tracking")
     ap.add_argument("--sessions", type=int, default=1,
                     help="with --setpoint-hold: evaluation sessions 0 .. N-1 (other physics and latency draws)")
-    ap.add_argument("--ik-model", choices=IK_MODELS, default="nominal",
-                    help="the kinematics the references' IK is solved on (default: nominal, as shipped)")
+    ap.add_argument("--reachable", action="store_true",
+                    help="solve the references' IK on each variant's true kinematics (default: the nominal model's)")
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
     for name in args.variants:
         if args.setpoint_hold:
             setpoint_holds(name, VARIANTS[name], sessions=range(args.sessions))
         elif args.reachability:
-            pos, ori = reachability(replace(RobotParams(), **VARIANTS[name]), ik_model=args.ik_model)
+            pos, ori = reachability(VARIANTS[name], reachable=args.reachable)
             print(f"{name:28s} best reachable: {pos:5.2f} mm {ori:5.2f} deg (mean over the letters at 38 mm/s)")
         else:
-            run_variant(name, VARIANTS[name], args.ik_model)
+            run_variant(name, VARIANTS[name], args.reachable)
 
 
 if __name__ == "__main__":

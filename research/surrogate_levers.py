@@ -10,14 +10,16 @@ the last 6 s of those sessions (seen sessions, new trajectories) beside unseen s
 asserts nothing. Models and datasets go to --workdir (reused on a rerun: training resumes or is skipped).
 
     python research/surrogate_levers.py [--variants NAME ...] [--kinds gru mlp] [--workdir DIR] [--policies]
-                                          [--ik-model nominal|true] [--policy-seed N] [--policy-names NAME ...]
+                                          [--policy-seed N] [--policy-names NAME ...] [--reachable]
 
---ik-model true evaluates the policies and the Jacobian on references whose IK is solved on the variant robot's
-own kinematics (reachable by construction) instead of the nominal model (the default, as shipped).
+The torsion variants twist the true robot's sections (`research/_twisted_robot.py`) for the data collection and
+the evaluation; --reachable evaluates the policies and the Jacobian on references whose IK is solved on the
+variant robot's own kinematics (reachable by construction) instead of the nominal model's.
 """
 from __future__ import annotations
 
 import argparse
+import sys
 import dataclasses
 import time
 from pathlib import Path
@@ -31,7 +33,9 @@ from tdcr_lite.collect import CollectionConfig, collect
 from tdcr_lite.robot import RobotParams
 from tdcr_lite.surrogate import SurrogateConfig
 from tdcr_lite.train_surrogate import SurrogateTrainConfig, train
-from tdcr_lite.trajectories import IK_MODELS
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # the research folder's own helpers
+from _twisted_robot import reachable_letter, split, torsion
 
 TIME_SPLIT_STEP = 1200  # time_split: rows from this step on (24 s at 50 Hz) are held out of training
 VARIANTS = {  # name -> (CollectionConfig overrides, RobotParams overrides, SurrogateTrainConfig overrides)
@@ -64,12 +68,20 @@ def _error_50(model, dataset, sessions) -> float:
 
 
 def run_variant(name: str, kinds, workdir: Path, iterations: int | None = None, policies: bool = False,
-                ik_model: str = "nominal", policy_seed: int | None = None, policy_names=None) -> None:
-    coll, robot, training = VARIANTS[name]
+                policy_seed: int | None = None, policy_names=None, reachable: bool = False) -> None:
+    coll, overrides, training = VARIANTS[name]
+    robot, twist = split(overrides)
+    with torsion(twist):
+        _run_variant(name, kinds, workdir, iterations, policies, policy_seed, policy_names, coll, robot, training,
+                     overrides, twist if reachable else None)
+
+
+def _run_variant(name, kinds, workdir, iterations, policies, policy_seed, policy_names, coll, robot, training,
+                 overrides, reachable_twist) -> None:
     if iterations is not None:  # a quick smoke run; the figures in the README use the shipped 2,500
         training = {**training, "iterations": iterations, "val_every": iterations, "checkpoint_every": iterations}
     workdir.mkdir(parents=True, exist_ok=True)
-    data_path = config.path(config.DATASET) if not coll and not robot else workdir / f"{name}.npz"  # the shipped file as is
+    data_path = config.path(config.DATASET) if not coll and not overrides else workdir / f"{name}.npz"  # the shipped file as is
     if not data_path.exists():
         data.save(data.from_collection(collect(CollectionConfig(**coll), dataclasses.replace(RobotParams(), **robot))),
                   data_path)
@@ -80,7 +92,7 @@ def run_variant(name: str, kinds, workdir: Path, iterations: int | None = None, 
     # train() splits the sessions itself; for time_split the late parts (ids + 1000) must stay out of every split
     late = [s + 1000 for s in split["train"]]
     train_data = dataset.select(split["train"] + split["val"] + split["test"]) if name == "time_split" else dataset
-    print(f"\n== {name} {coll} {robot} {training}")
+    print(f"\n== {name} {coll} {overrides} {training}")
     errors = {}
     for kind in kinds:
         out = workdir / f"{name}_{kind}.pt"
@@ -99,25 +111,32 @@ def run_variant(name: str, kinds, workdir: Path, iterations: int | None = None, 
     if policies:
         policy_data = config.path(config.DATASET) if name in POLICIES_ON_SHIPPED_DATA else data_path
         policies_through(workdir / f"{name}_gru.pt", workdir / name, policy_data,
-                         dataclasses.replace(RobotParams(), **robot), iterations, ik_model, policy_seed, policy_names)
+                         dataclasses.replace(RobotParams(), **robot), iterations, policy_seed, policy_names,
+                         reachable_twist)
 
 
 def policies_through(surrogate_path: Path, prefix: Path, data_path, params: RobotParams,
-                     iterations: int | None = None, ik_model: str = "nominal", seed: int | None = None,
-                     names=None) -> None:
+                     iterations: int | None = None, seed: int | None = None, names=None,
+                     reachable_twist: float | None = None) -> None:
     """Train the shipped augmented and non-augmented policy configurations through this GRU (on the windows of
     data_path, ~15 min each) and print their errors on the robot `params`, beside the feedback-only and hybrid
     Jacobian baselines at their swept best on that robot: does a surrogate that predicts better make a better
-    policy, and does a robot the Jacobian fails on leave room for one?"""
+    policy, and does a robot the Jacobian fails on leave room for one? reachable_twist: evaluate on references
+    solved on the robot twisted by that much (`_twisted_robot.reachable_letter`) instead of the nominal ones."""
     from tdcr_lite import trajectories
     from tdcr_lite.paper import table1
     from tdcr_lite.evaluation import evaluate_all
-    from tdcr_lite.paper.tuning import sweep_jacobian
+    from tdcr_lite.paper.tuning import TUNING, sweep_jacobian
     from tdcr_lite.train_policy import load_controller
     from tdcr_lite.train_policy import train as train_policy
 
     model, _ = surrogate.load(surrogate_path)
-    references = trajectories.test_references(params, ik_model)
+    if reachable_twist is None:
+        references, tuning_reference = trajectories.test_references(params), None
+    else:
+        references = [reachable_letter(n, v, params, reachable_twist) for v in trajectories.SPEEDS_MM_S
+                      for n in trajectories.LETTERS]
+        tuning_reference = reachable_letter(*TUNING, params, reachable_twist)
     for name in names or ("augmented", "non_augmented"):
         _, pcfg, tcfg = config.SHIPPED[name]
         if iterations is not None:  # smoke run
@@ -129,7 +148,7 @@ def policies_through(surrogate_path: Path, prefix: Path, data_path, params: Robo
                      tcfg, out, progress=False, log=lambda *a: None)
         _, summary = evaluate_all(load_controller(out, model), references, params)
         print(f"   {name} policy through it, on the robot: {_cells(summary)}", flush=True)
-    sweep = sweep_jacobian(params=params, ik_model=ik_model)
+    sweep = sweep_jacobian(params=params, reference=tuning_reference)
     jacobians = table1.controllers(sweep, params, names=[], jacobian_modes=("feedback", "hybrid"))
     for mode in ("feedback", "hybrid"):
         best = sweep["best"][mode]
@@ -153,16 +172,16 @@ def main(argv=None) -> None:
                     help="also train the shipped augmented and non-augmented policies through each variant's GRU")
     ap.add_argument("--iterations", type=int, help="override the training length (a quick smoke run)")
     ap.add_argument("--threads", type=int, default=1, help="torch threads (1 is fastest on a busy 2-core machine)")
-    ap.add_argument("--ik-model", choices=IK_MODELS, default="nominal",
-                    help="the kinematics the evaluation references' IK is solved on (default: nominal, as shipped)")
     ap.add_argument("--policy-seed", type=int, help="train the --policies with this training seed (default: shipped)")
     ap.add_argument("--policy-names", nargs="+", choices=("augmented", "non_augmented"),
                     help="which policies --policies trains (default: both)")
+    ap.add_argument("--reachable", action="store_true",
+                    help="evaluate on references solved on the variant robot's true kinematics (default: nominal)")
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
     for name in args.variants:
-        run_variant(name, args.kinds, args.workdir, args.iterations, args.policies, args.ik_model, args.policy_seed,
-                    args.policy_names)
+        run_variant(name, args.kinds, args.workdir, args.iterations, args.policies, args.policy_seed,
+                    args.policy_names, args.reachable)
 
 
 if __name__ == "__main__":

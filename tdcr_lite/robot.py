@@ -85,9 +85,6 @@ class RobotParams:
     radius_error_frac: float = 0.08  # tendon radius error, uniform +- fraction
     angle_error_deg: float = 3.0  # tendon angle error, uniform +- deg
     length_error_frac: float = 0.02  # section length error, uniform +- fraction
-    torsion_per_rad: float = 0.0  # section k twists about its axis by this x the bend of the sections beyond it
-    #   (the load of the distal tendons routed through it), rad/rad; PCC and the nominal model have none. 0 here:
-    #   a lever measured in research/jacobian_robot_levers.py, not (yet) part of the shipped robot
     # --- motors
     max_motor_speed_mm_s: float = MAX_MOTOR_SPEED_MM_S  # velocity limit of the motors and of the constraint, mm/s
     motor_limits_mm: tuple[float, float, float] = (45.0, 90.0, 135.0)  # |l| limit per group (section), mm
@@ -160,16 +157,6 @@ class RobotParams:
         if unknown:
             raise ValueError(f"RobotParams: unknown field(s) {sorted(unknown)}")
         return RobotParams(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
-
-
-def true_kinematics(xi: torch.Tensor, lengths_mm: torch.Tensor, torsion_per_rad: float = 0.0):
-    """The true robot's tip (position (..., 3) mm, rotation (..., 3, 3)) for configurations xi (..., 6) rad: PCC with
-    the true lengths, each section twisted by torsion_per_rad x the bend of the sections beyond it. Differentiable."""
-    if torsion_per_rad == 0:
-        return forward_kinematics(xi, lengths_mm)
-    theta = torch.linalg.vector_norm(xi.reshape(*xi.shape[:-1], N_SECTIONS, 2), dim=-1)  # (..., 3) bend angles, rad
-    distal = theta.flip(-1).cumsum(-1).flip(-1) - theta  # bend of the sections beyond each one, rad
-    return forward_kinematics(xi, lengths_mm, torsion_per_rad * distal)
 
 
 @dataclass
@@ -559,7 +546,8 @@ class SyntheticTDCR:
         return theta @ self.route.T
 
     def _true_tip(self):
-        return true_kinematics(self.xi, self.lengths, self.params.torsion_per_rad)
+        """The true tip (position (B, 3) mm, rotation (B, 3, 3)): PCC with the true section lengths."""
+        return forward_kinematics(self.xi, self.lengths)
 
     def _quantise(self, motor: torch.Tensor) -> torch.Tensor:
         res = self.params.encoder_resolution_mm

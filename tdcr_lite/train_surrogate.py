@@ -48,7 +48,6 @@ class SurrogateTrainConfig:
     weight_velocity: float = 0.01  # loss weight of motor velocities, 1/(mm/s)^2 (authors: 0.08)
     weight_position: float = 0.05  # loss weight of tip position, 1/mm^2 (authors: 0.0015)
     weight_rotation: float = 160.0  # loss weight of the rotation vector, 1/rad^2 (authors: 12)
-    input_noise: float = 0.0  # std of noise added to the fed-back predictions in training, x obs std (0: off)
 
     def loss_weights(self) -> torch.Tensor:
         w = torch.empty(24)
@@ -64,23 +63,12 @@ def last_path(out) -> Path:
     return out.with_name(out.stem + ".last.pt")
 
 
-def rollout_loss(model: Surrogate, obs: torch.Tensor, act: torch.Tensor, warmup: int, weights: torch.Tensor,
-                 input_noise: float = 0.0):
+def rollout_loss(model: Surrogate, obs: torch.Tensor, act: torch.Tensor, warmup: int, weights: torch.Tensor):
     """Weighted MSE of the auto-regressive prediction. obs (B, N_i + N_p, 24), act (B, N_i - 1 + N_p, 9).
-
-    input_noise > 0 perturbs each fed-back prediction by N(0, (input_noise * obs_std)^2), so that the model learns
-    to recover from its own errors. Returns (loss, predictions (B, N_p, 24))."""
+    Returns (loss, predictions (B, N_p, 24))."""
     with torch.no_grad():
         h = model.filter(obs[:, : warmup - 1], act[:, : warmup - 1])
-    if input_noise > 0:
-        preds, o = [], obs[:, warmup - 1]
-        for k in range(act.shape[1] - warmup + 1):
-            h, o = model.step(h, o, act[:, warmup - 1 + k])
-            preds.append(o)
-            o = o + input_noise * model.obs_std * torch.randn_like(o)
-        preds = torch.stack(preds, 1)
-    else:
-        preds, _ = model.rollout(h, obs[:, warmup - 1], act[:, warmup - 1:])
+    preds, _ = model.rollout(h, obs[:, warmup - 1], act[:, warmup - 1:])
     loss = ((preds - obs[:, warmup:]) ** 2 * weights).sum(-1).mean()
     return loss, preds
 
@@ -148,7 +136,7 @@ def train(dataset: data.Dataset, model_config: SurrogateConfig, cfg: SurrogateTr
     for it in bar:
         starts = rng.choice(train_starts, cfg.batch_size)
         loss, _ = rollout_loss(model, _gather(obs_all, starts, length), _gather(act_all, starts, length - 1),
-                               cfg.warmup_steps, weights, cfg.input_noise)
+                               cfg.warmup_steps, weights)
         optimiser.zero_grad(set_to_none=True)
         loss.backward()
         torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)

@@ -9,11 +9,9 @@ inverse kinematics of the nominal model along the path,
 
 and R*_k = R(xi_k). A reference is an array (T, 6): position (mm) and rotation vector (rad).
 
-`ik_model="nominal"` (the default; presumably the paper's: references planned on the robot's model) solves it on
-the nominal model; on a robot whose true kinematics differ in kind (torsion) such a reference cannot be reached in position and
-orientation together (`true_reach_error`). `ik_model="true"` solves it on the true robot's own kinematics instead
-(its geometry and torsion): reachable by construction, for asking what a controller does when the target itself
-is not the obstacle. Controllers never see the model behind a reference, only its poses.
+References are planned on the nominal model, as a real robot's would be; `true_reach_error` measures how closely
+the true robot, with its own geometry, can reach them. Controllers never see the model behind a reference, only
+its poses.
 """
 from __future__ import annotations
 
@@ -26,22 +24,23 @@ import torch
 from torch.func import jacrev, vmap
 
 from .kinematics import forward_kinematics, home_config, pose_vector
-from .robot import RobotParams, true_kinematics
+from .robot import RobotParams
 
 SPEEDS_MM_S = (23.0, 38.0, 58.0)
 LETTERS = ("R", "O", "B", "T", "line")
-IK_MODELS = ("nominal", "true")
 
 
-def path_kinematics(params: RobotParams, ik_model: str = "nominal"):
-    """The kinematics a reference is solved on: xi (..., 6) rad -> (position (..., 3) mm, rotation (..., 3, 3))."""
-    if ik_model == "nominal":
-        lengths = params.nominal_model().lengths_mm
-        return lambda xi: forward_kinematics(xi, lengths)
-    if ik_model == "true":
-        lengths = params.true_geometry().lengths()
-        return lambda xi: true_kinematics(xi, lengths, params.torsion_per_rad)
-    raise ValueError(f"ik_model must be one of {IK_MODELS}, got {ik_model!r}")
+def path_kinematics(params: RobotParams):
+    """The kinematics a reference is solved on, the nominal model's: xi (..., 6) rad -> (position (..., 3) mm,
+    rotation (..., 3, 3))."""
+    lengths = params.nominal_model().lengths_mm
+    return lambda xi: forward_kinematics(xi, lengths)
+
+
+def true_robot_kinematics(params: RobotParams):
+    """The true robot's kinematics (its own section lengths): xi (..., 6) rad -> (position mm, rotation)."""
+    lengths = params.true_geometry().lengths()
+    return lambda xi: forward_kinematics(xi, lengths)
 
 
 def _arc(cx, cy, rx, ry, a0, a1, n=40):
@@ -114,17 +113,16 @@ class Reference:
 
 
 def solve_path_ik(points_mm: np.ndarray, params: RobotParams = RobotParams(), w_smooth: float = 10.0,
-                  w_home: float = 0.01, iterations: int = 4, ik_model: str = "nominal",
-                  xi_start=None, step_tol_rad: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+                  w_home: float = 0.01, iterations: int = 4, xi_start=None, kinematics=None, step_tol_rad: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Regularised, warm-started Gauss-Newton IK along points (T, 3) mm, or a batch of paths (B, T, 3) solved
-    together, on the nominal model (or the true robot's kinematics, ik_model="true"), starting from xi_start (6,)
+    together, on the nominal model (or on kinematics: xi -> (position, rotation)), starting from xi_start (6,)
     or (B, 6) rad (default: the home configuration): the smoothing term ties each point's solution to the
     previous one, and the first point's to xi_start. With step_tol_rad, a point's iterations stop early once
     every path's Gauss-Newton step is smaller than that (rad).
 
     Returns the configurations (T, 6) rad and the position residuals (T,) mm ((B, T, 6) and (B, T) for a batch).
     """
-    kin = path_kinematics(params, ik_model)
+    kin = kinematics or path_kinematics(params)
     fk = lambda x: kin(x)[0]  # noqa: E731
     jac = vmap(jacrev(fk))
     points = torch.as_tensor(np.asarray(points_mm), dtype=torch.float64)
@@ -154,10 +152,10 @@ def solve_path_ik(points_mm: np.ndarray, params: RobotParams = RobotParams(), w_
 
 
 def reference_from_positions(points_mm: np.ndarray, name: str, speed_mm_s: float,
-                             params: RobotParams = RobotParams(), ik_model: str = "nominal") -> Reference:
+                             params: RobotParams = RobotParams()) -> Reference:
     """A 6-DOF reference from a position path: positions as given, orientations from the regularised IK."""
-    xi, _ = solve_path_ik(points_mm, params, ik_model=ik_model)
-    _, rot = path_kinematics(params, ik_model)(torch.as_tensor(xi))
+    xi, _ = solve_path_ik(points_mm, params)
+    _, rot = path_kinematics(params)(torch.as_tensor(xi))
     poses = pose_vector(torch.as_tensor(points_mm, dtype=torch.float64), rot).numpy()
     return Reference(name, speed_mm_s, poses, xi)
 
@@ -176,10 +174,10 @@ def letter_points(name: str, step_mm: float, params: RobotParams = RobotParams()
 
 
 @functools.lru_cache(maxsize=32)
-def _letter_ik(name: str, params: RobotParams, ik_model: str = "nominal") -> tuple[np.ndarray, np.ndarray]:
+def _letter_ik(name: str, params: RobotParams) -> tuple[np.ndarray, np.ndarray]:
     """Configurations (N, 6) rad along the letter every IK_SPACING_MM of arc length, and the 2-D path (N, 2)."""
     plane2d = _plane_path(name, IK_SPACING_MM)
-    xi, _ = solve_path_ik(_to_3d(plane2d, params), params, ik_model=ik_model)
+    xi, _ = solve_path_ik(_to_3d(plane2d, params), params)
     return xi, plane2d
 
 
@@ -188,25 +186,25 @@ def _to_3d(plane2d: np.ndarray, params: RobotParams) -> np.ndarray:
     return origin + plane2d[:, :1] * u + plane2d[:, 1:] * w
 
 
-def letter(name: str, speed_mm_s: float, params: RobotParams = RobotParams(), ik_model: str = "nominal") -> Reference:
+def letter(name: str, speed_mm_s: float, params: RobotParams = RobotParams()) -> Reference:
     """A test letter (or 'line', or the tuning 'figure8') at a tip speed, in the drawing plane; its orientation
-    from the IK of ik_model ('nominal' or 'true', see the module docstring)."""
+    from the nominal model's IK (see the module docstring)."""
     if speed_mm_s <= 0:
         raise ValueError(f"speed_mm_s must be positive, got {speed_mm_s}")
     step = speed_mm_s * params.dt_s
     plane2d = _plane_path(name, step)
-    xi_grid, _ = _letter_ik(name, params, ik_model)
+    xi_grid, _ = _letter_ik(name, params)
     s = np.arange(len(plane2d)) * step / IK_SPACING_MM  # arc length in grid units
     grid = np.arange(len(xi_grid))
     xi = np.stack([np.interp(s, grid, xi_grid[:, k]) for k in range(6)], -1)
     points = _to_3d(plane2d, params)
-    _, rot = path_kinematics(params, ik_model)(torch.as_tensor(xi))
+    _, rot = path_kinematics(params)(torch.as_tensor(xi))
     poses = pose_vector(torch.as_tensor(points), rot).numpy()
     return Reference(name, speed_mm_s, poses, xi)
 
 
 def setpoint_step(step_mm=(15.0, 0.0, 0.0), step_at_s: float = 1.0, duration_s: float = 10.0, start: str = "O",
-                  params: RobotParams = RobotParams(), ik_model: str = "nominal") -> Reference:
+                  params: RobotParams = RobotParams()) -> Reference:
     """A setpoint-regulation reference (T, 6): hold the first pose of letter `start`, then at step_at_s (s) move
     the target position by step_mm (3,) mm (world frame) and hold it until duration_s (s). Both orientations come
     from the same regularised IK as the letters, so the step is reachable. The reference stands still after the
@@ -218,15 +216,15 @@ def setpoint_step(step_mm=(15.0, 0.0, 0.0), step_at_s: float = 1.0, duration_s: 
     n, n_before = int(round(duration_s / params.dt_s)), int(round(step_at_s / params.dt_s))
     if not 0 < n_before < n:
         raise ValueError(f"setpoint_step: need 0 < step_at_s < duration_s, got {step_at_s} and {duration_s} s")
-    p0 = letter(start, SPEEDS_MM_S[0], params, ik_model).poses[0, :3]
-    two = reference_from_positions(np.stack([p0, p0 + step_mm]), f"step {start}", 1.0, params, ik_model)
+    p0 = letter(start, SPEEDS_MM_S[0], params).poses[0, :3]
+    two = reference_from_positions(np.stack([p0, p0 + step_mm]), f"step {start}", 1.0, params)
     after = (np.arange(n) >= n_before).astype(int)
     return Reference(f"step from {start}", 0.0, two.poses[after], two.config[after])
 
 
-def test_references(params: RobotParams = RobotParams(), ik_model: str = "nominal") -> list:
+def test_references(params: RobotParams = RobotParams()) -> list:
     """The 15 trajectory-speed pairs of Table I."""
-    return [letter(n, v, params, ik_model) for v in SPEEDS_MM_S for n in LETTERS]
+    return [letter(n, v, params) for v in SPEEDS_MM_S for n in LETTERS]
 
 
 FIRST_POINT_SOLVES = 10  # damped solves of a reference's first point before the path (each ends where the next starts)
@@ -278,16 +276,17 @@ def check_references(references: list, params: RobotParams = RobotParams(), tole
 
 
 def true_reach_error(poses, params: RobotParams = RobotParams(), orientation_weight_mm_per_rad: float = 100.0,
-                     rounds: int = 5) -> tuple[np.ndarray, np.ndarray]:
-    """How closely the *true* robot (its own geometry, and torsion if any) can reach each pose (T, 6) mm and rad:
-    min over xi of |p(xi) - p*|^2 + w^2 |Log(R*^T R(xi))|^2 per pose, by L-BFGS from straight. References are made
-    on the nominal model by default; this is the floor no controller can beat on the robot. Returns the residual position (T,)
-    mm and orientation (T,) deg errors."""
+                     rounds: int = 5, kinematics=None) -> tuple[np.ndarray, np.ndarray]:
+    """How closely the *true* robot (its own geometry) can reach each pose (T, 6) mm and rad: min over xi of
+    |p(xi) - p*|^2 + w^2 |Log(R*^T R(xi))|^2 per pose, by L-BFGS from straight. References are made on the nominal
+    model; this is the floor no controller can beat on the robot. kinematics: another robot's xi -> (position,
+    rotation) instead (default `true_robot_kinematics(params)`). Returns the residual position (T,) mm and
+    orientation (T,) deg errors."""
     from . import so3
 
     target = torch.as_tensor(np.asarray(poses, dtype=np.float64))
     target_r = so3.exp(target[:, 3:])
-    kin = path_kinematics(params, "true")
+    kin = kinematics or true_robot_kinematics(params)
     xi = torch.zeros(len(target), 6, dtype=torch.float64, requires_grad=True)
     opt = torch.optim.LBFGS([xi], max_iter=500, line_search_fn="strong_wolfe")
 

@@ -10,7 +10,8 @@ import pytest
 from tdcr_lite.paper import config
 
 ROOT = Path(__file__).resolve().parent.parent
-SCRIPTS = {p.stem: p for folder in ("benchmarks", "research") for p in (ROOT / folder).glob("*.py")}
+SCRIPTS = {p.stem: p for folder in ("benchmarks", "research") for p in (ROOT / folder).glob("*.py")
+           if not p.name.startswith("_")}  # a leading underscore: a helper module, not a script
 
 
 def _load(name: str):

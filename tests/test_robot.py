@@ -228,18 +228,18 @@ def test_true_robot_differs_from_nominal_but_not_wildly():
     assert 0.5 < d.item() < 30.0
 
 
-def test_torsion_twists_each_section_by_the_bend_beyond_it():
-    """torsion_per_rad = c: section 1 twists by c (theta_2 + theta_3), section 2 by c theta_3, section 3 not."""
-    c = 0.2
-    twisted = SyntheticTDCR(dataclasses.replace(RobotParams(), torsion_per_rad=c), session_ids=[0])
-    plain = SyntheticTDCR(RobotParams(), session_ids=[0])
-    xi = torch.tensor([[0.1, 0.0, 0.0, 0.3, -0.4, 0.0]], dtype=torch.float64)  # bends 0.1, 0.3, 0.4 rad
-    twisted.xi, plain.xi = xi.clone(), xi.clone()
-    expected = forward_kinematics(xi, twisted.lengths, torch.tensor([[c * 0.7, c * 0.4, 0.0]], dtype=torch.float64))
-    p, r = twisted.true_tip()
-    assert torch.allclose(p, expected[0], atol=1e-10) and torch.allclose(r, expected[1], atol=1e-12)
-    assert (p - plain.true_tip()[0]).norm() > 5.0  # mm: a real change of the tip
-    assert torch.allclose(plain.true_tip()[0], forward_kinematics(xi, plain.lengths)[0])  # default: no torsion
+def test_a_twist_turns_a_section_end_about_its_own_axis():
+    """forward_kinematics' optional twist: turning the last section's end about its axis keeps the tip in place
+    and turns its frame about its z axis; turning the first section's end moves the tip."""
+    lengths = torch.tensor([200.0, 200.0, 200.0], dtype=torch.float64)
+    xi = torch.tensor([0.1, 0.0, 0.0, 0.3, -0.4, 0.0], dtype=torch.float64)
+    p, r = forward_kinematics(xi, lengths)
+    p3, r3 = forward_kinematics(xi, lengths, torch.tensor([0.0, 0.0, 0.3], dtype=torch.float64))
+    c, s_ = np.cos(0.3), np.sin(0.3)
+    rz = torch.tensor([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]], dtype=torch.float64)
+    assert torch.allclose(p3, p, atol=1e-10) and torch.allclose(r3, r @ rz, atol=1e-12)
+    p1, _ = forward_kinematics(xi, lengths, torch.tensor([0.3, 0.0, 0.0], dtype=torch.float64))
+    assert (p1 - p).norm() > 5.0  # mm
 
 
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA device")

@@ -202,15 +202,3 @@ def test_paper_size_configuration_runs_the_same_code(norm):
     bptt.rollout(policy, big, window, n_steps=2).objective.backward()
     assert all(p.grad is not None for p in policy.parameters())
 
-
-def test_input_noise_perturbs_only_the_fed_back_predictions(norm):
-    from tdcr_lite.train_surrogate import SurrogateTrainConfig, rollout_loss
-
-    model = Surrogate(SMALL, norm).eval()
-    obs, act = torch.randn(3, 12, 24), torch.randn(3, 11, 9)
-    w = SurrogateTrainConfig().loss_weights()
-    clean, p0 = rollout_loss(model, obs, act, 5, w)
-    torch.manual_seed(0)
-    noisy, p1 = rollout_loss(model, obs, act, 5, w, input_noise=0.05)
-    assert torch.equal(p0[:, 0], p1[:, 0])  # the first prediction starts from the real observation
-    assert not torch.allclose(p0[:, 1:], p1[:, 1:]) and torch.isfinite(noisy)

@@ -109,27 +109,19 @@ def test_jacobian_sweep_picks_the_lowest_pose_cost_and_the_lowest_position_error
 
 def test_letters_are_reachable_by_the_true_robot_but_not_by_a_twisted_one():
     """The references are made on the nominal model; the shipped true robot can reach them (so a tracking error
-    is the controller's), a robot with section torsion cannot, in position and orientation together."""
+    is the controller's); a robot whose sections twist with the bend beyond them cannot, in position and
+    orientation together."""
     poses = T.letter("O", 38.0).poses[::60]
     pos, ori = T.true_reach_error(poses)
     assert pos.mean() < 2.0 and ori.mean() < 1.0
-    twisted = dataclasses.replace(RobotParams(), torsion_per_rad=0.2)
-    _, ori_twisted = T.true_reach_error(poses, twisted)
+    lengths = RobotParams().true_geometry().lengths()
+
+    def twisted(xi):
+        theta = xi.reshape(*xi.shape[:-1], 3, 2).norm(dim=-1)
+        return forward_kinematics(xi, lengths, 0.2 * (theta.flip(-1).cumsum(-1).flip(-1) - theta))
+
+    _, ori_twisted = T.true_reach_error(poses, kinematics=twisted)
     assert ori_twisted.mean() > 3.0
-
-
-def test_references_solved_on_the_true_robot_are_reachable_by_it():
-    """ik_model='true' solves the reference's IK on the twisted robot's own kinematics: the same letter positions
-    (the nominal references' ones), and an orientation that robot can reach, unlike the nominal reference's."""
-    twisted = dataclasses.replace(RobotParams(), torsion_per_rad=0.2)
-    nominal = T.letter("O", 38.0, twisted)
-    true = T.letter("O", 38.0, twisted, ik_model="true")
-    assert np.allclose(true.poses[:, :3], nominal.poses[:, :3])
-    pos, ori = T.true_reach_error(true.poses[::60], twisted)
-    _, ori_nominal = T.true_reach_error(nominal.poses[::60], twisted)
-    assert pos.mean() < 1.0 and ori.mean() < 0.5 and ori_nominal.mean() > 3.0
-    with pytest.raises(ValueError, match="ik_model"):
-        T.letter("O", 38.0, twisted, ik_model="real")
 
 
 def test_setpoint_step_holds_steps_and_stands_still():

@@ -56,7 +56,7 @@ MLP_BASELINE = SurrogateConfig(kind="mlp", hidden=128, layers=2, head_hidden=128
 SURROGATE_TRAIN = SurrogateTrainConfig(
     iterations=2500, batch_size=64, warmup_steps=50, rollout_steps=50, lr=2e-3, lr_final=1e-4, weight_decay=3e-4,
     grad_clip=2.0, val_every=250, val_windows=192, checkpoint_every=250, seed=0, split_seed=0, weight_motor=0.5,
-    weight_velocity=0.01, weight_position=0.05, weight_rotation=160.0, input_noise=0.0)
+    weight_velocity=0.01, weight_position=0.05, weight_rotation=160.0)
 
 # ------------------------------------------------------------------ the policies (eq. 5-10, section III)
 POLICY = PolicyConfig(hidden=128, layers=2, dropout=0.0, lookahead=50, use_state=True, position_only=False,

@@ -40,15 +40,16 @@ def jacobian_config(row: dict) -> JacobianConfig:
 
 def sweep_jacobian(gains=JACOBIAN_GAINS, dampings=JACOBIAN_DAMPINGS, modes=("feedback", "hybrid"),
                    rotation_weights=JACOBIAN_ROTATION_WEIGHTS, params: RobotParams = RobotParams(),
-                   ik_model: str = "nominal") -> dict:
+                   reference=None) -> dict:
     """The documented sweep of the Jacobian baseline's gain, damping and rotation weight on the tuning trajectory
-    (its orientation from the IK of ik_model, see trajectories), every setting in one batch.
+    (params: the robot it runs on; reference: another tuning reference than the figure eight's), every setting in
+    one batch.
 
     Returns {'rows': [{mode, gain_per_s, damping, rotation_weight_mm_per_rad, position_mm, orientation_deg,
     smoothness_mm_s, pose_cost}], 'best': {mode: the row with the lowest JACOBIAN_CRITERION}, 'best_position':
     {mode: the row with the lowest position error}, 'rotation_weight_sensitivity': {mode: the rows at the best
     row's gain and damping, one per rotation weight}} (feedforward-only has no gain)."""
-    ref = trajectories.letter(*TUNING, params, ik_model)
+    ref = reference or trajectories.letter(*TUNING, params)
     configs = [JacobianConfig(mode=mode, gain_per_s=gain, damping=damping, rotation_weight_mm_per_rad=w)
                for mode in ("feedforward",) + tuple(modes)
                for gain in ((0.0,) if mode == "feedforward" else gains) for damping in dampings for w in rotation_weights]
