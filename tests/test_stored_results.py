@@ -193,6 +193,20 @@ def test_the_stored_floor_is_consistent_with_table_i():
     assert oracle["runs"]["chosen"]["planning_robot_steps_per_control_step"] == 32 * 50
 
 
+def test_the_stored_surrogate_mpc_was_chosen_on_the_figure_eight_and_stays_above_the_floor():
+    """figures/surrogate_mpc.json (`tdcr-lite oracle`): the settings run on the 15 pairs are the tuning's lowest
+    on the figure eight, and planning through the learned model does not reach the oracle's floor."""
+    stored = json.loads((FIG / "surrogate_mpc.json").read_text())
+    tuning = stored["tuning"]
+    assert tuning["tuning_trajectory"] == "figure8"
+    best = min(tuning["rows"], key=lambda n: tuning["rows"][n]["summary"]["average"]["position_mm"])
+    assert tuning["best"] == best and stored["chosen"]["config"] == tuning["rows"][best]["config"]
+    floor = json.loads((FIG / "oracle.json").read_text())["runs"]["chosen"]["summary"]
+    mpc = stored["chosen"]["summary"]
+    assert all(mpc[k]["position_mm"] > floor[k]["position_mm"] for k in floor)
+    assert len(stored["chosen"]["runs"]) == 15
+
+
 def test_an_ablation_run_and_the_start_regenerate():
     """A stored ablation run (the policy trained through the memoryless surrogate, deployed with it) repeats live,
     and the stored start protocol is the evaluation's."""
