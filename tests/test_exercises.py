@@ -76,7 +76,34 @@ def _frame(invert=False, no_mask=False, index_shift=0):
     return augmented_position
 
 
+def _loss(teacher_forced=False, shift=0, weighted=True):
+    def surrogate_loss(surrogate, obs, act, warmup, weights):
+        with torch.no_grad():
+            h = surrogate.filter(obs[:, : warmup - 1], act[:, : warmup - 1])
+        o, preds = obs[:, warmup - 1], []
+        for k in range(act.shape[1] - warmup + 1):
+            h, o = surrogate.step(h, obs[:, warmup - 1 + k] if teacher_forced else o, act[:, warmup - 1 + k])
+            preds.append(o)
+        target = obs[:, warmup - shift: obs.shape[1] - shift]
+        return ((torch.stack(preds, 1) - target) ** 2 * (weights if weighted else 1.0)).sum(-1).mean()
+    return surrogate_loss
+
+
+def _difference(one_sided=False, halve=True, along=True):
+    def central_difference(objective, theta, direction, eps):
+        d = direction if along else torch.ones_like(theta)
+        low = objective(theta) if one_sided else objective(theta - eps * d)
+        return (objective(theta + eps * d) - low) / ((1 if one_sided or not halve else 2) * eps)
+    return central_difference
+
+
 @pytest.mark.parametrize("check, name, wrong", [
+    (ex.check_surrogate_loss, "surrogate_loss",
+     [(_loss(teacher_forced=True), "Feed the prediction back"), (_loss(shift=1), "one step off"),
+      (_loss(weighted=False), "Weigh each")]),
+    (ex.check_central_difference, "central_difference",
+     [(_difference(one_sided=True), "one-sided"), (_difference(halve=False), "2 eps"),
+      (_difference(along=False), "along the direction")]),
     (ex.check_augmented_position, "augmented_position",
      [(_frame(invert=True), "other way round"), (_frame(no_mask=True), "mask is missing"),
       (_frame(index_shift=-1), "counts from 1")]),

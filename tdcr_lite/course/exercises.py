@@ -105,6 +105,40 @@ def check_surrogate_step(fn) -> bool:
         return _verdict("surrogate_step", fn, lambda f: score(f(sur, h, obs, action)), reference, wrong)
 
 
+def check_surrogate_loss(fn) -> bool:
+    """fn(surrogate, obs (B, N_i + N_p, 24), act (B, N_i - 1 + N_p, 9), warmup N_i, weights (24,)) -> the
+    training loss of the surrogate: a warm-up on N_i - 1 real pairs, then N_p auto-regressive steps (each
+    prediction fed back, the logged actions applied), the weighted squared error of every predicted step; against
+    `train_surrogate.rollout_loss` on a small random float64 model."""
+    from ..train_surrogate import rollout_loss
+
+    _, sur, _, _ = _rollout_setup(seed=3)
+    g = torch.Generator().manual_seed(8)
+    warmup, n_p = 4, 5
+    obs = torch.randn(3, warmup + n_p, 24, generator=g, dtype=torch.float64) * 5
+    act = torch.randn(3, warmup - 1 + n_p, 9, generator=g, dtype=torch.float64)
+    weights = torch.rand(24, generator=g, dtype=torch.float64) + 0.5
+
+    def variant(teacher_forced=False, shift=0, weighted=True):
+        with torch.no_grad():
+            h = sur.filter(obs[:, : warmup - 1], act[:, : warmup - 1])
+            o, preds = obs[:, warmup - 1], []
+            for k in range(n_p):
+                h, o = sur.step(h, obs[:, warmup - 1 + k] if teacher_forced else o, act[:, warmup - 1 + k])
+                preds.append(o)
+            target = obs[:, warmup - shift: warmup - shift + n_p]
+            return float(((torch.stack(preds, 1) - target) ** 2 * (weights if weighted else 1.0)).sum(-1).mean())
+
+    with torch.no_grad():
+        reference = float(rollout_loss(sur, obs, act, warmup, weights)[0])
+    wrong = {"Feed the prediction back: after the warm-up the model never sees a real observation "
+             "(teacher forcing trains a one-step model).": variant(teacher_forced=True),
+             "The target is one step off: the prediction after action t is o_{t+1}, obs[:, warmup + k].":
+                 variant(shift=1),
+             "Weigh each observation's squared error by its weight before summing.": variant(weighted=False)}
+    return _verdict("surrogate_loss", fn, lambda f: f(sur, obs, act, warmup, weights), reference, wrong)
+
+
 # ------------------------------------------------------------------ notebook 02: the rollout (eq. 5, 1, 9, 7)
 def _rollout_setup(seed: int = 0):
     """A small float64 surrogate, policy and window with a reference that differs from the measured path."""
@@ -151,6 +185,32 @@ def check_rollout_objective(fn) -> bool:
                  "The target is one step off: the prediction after action i is compared with references[:, i].":
                      float(stepwise_objective(pol, sur, win, n, w, target_shift=1))}
         return _verdict("rollout_objective", fn, lambda f: f(pol, sur, win, n, w), reference, wrong)
+
+
+def check_central_difference(fn) -> bool:
+    """fn(objective, theta (P,), direction (P,), eps) -> the derivative of objective(theta) along direction by a
+    central difference, (J(theta + eps d) - J(theta - eps d)) / (2 eps), on the rollout objective of a small float64
+    policy (its parameters flattened), against that formula."""
+    from .gradients import flat_parameters, objective_at
+
+    pol, sur, win, n = _rollout_setup(seed=4)
+    w = bptt.CostWeights(discount=0.9)
+    theta = flat_parameters(pol).detach()
+    d = torch.randn(theta.shape, generator=torch.Generator().manual_seed(9), dtype=torch.float64)
+    d, eps = d / d.norm(), 1e-3
+
+    def objective(x):
+        return float(objective_at(pol, sur, win, n, x, w))
+
+    plus, minus, here = objective(theta + eps * d), objective(theta - eps * d), objective(theta)
+    ones = torch.ones_like(theta)
+    wrong = {"A one-sided difference (J(theta + eps d) - J(theta)) / eps is only first-order accurate: use both sides.":
+                 (plus - here) / eps,
+             "Divide by the distance between the two points, 2 eps.": (plus - minus) / eps,
+             "Step along the direction d, theta +- eps d, not every parameter by eps.":
+                 (objective(theta + eps * ones) - objective(theta - eps * ones)) / (2 * eps)}
+    return _verdict("central_difference", fn, lambda f: f(objective, theta, d, eps), (plus - minus) / (2 * eps), wrong,
+                    rtol=1e-7)
 
 
 # ------------------------------------------------------------------ notebook 03: one augmented frame
