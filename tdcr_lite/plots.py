@@ -112,14 +112,17 @@ def dataset_overview(dataset, session_id=None, seconds: float = 20.0):
     n = min(rows.stop - rows.start, int(seconds / dataset.dt_s))
     t = np.arange(n) * dataset.dt_s
     obs, act = dataset.obs[rows][:n], dataset.action[rows][:n]
-    fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
-    axes[0].plot(t, obs[:, :9])
+    fig, axes = plt.subplots(3, 1, figsize=(10, 7.5), sharex=True)
+    motors = [f"motor {j + 1}" for j in range(9)]  # tendons 1-3: section 1, 4-6: section 2, 7-9: section 3
+    axes[0].plot(t, obs[:, :9], label=motors)
     axes[0].set_ylabel("motor l (mm)")
-    axes[1].plot(t, act)
+    axes[1].plot(t, act)  # the same colour per motor as above
     axes[1].set_ylabel("command a (mm/s)")
-    axes[2].plot(t, obs[:, 18:21])
-    axes[2].set_ylabel("tip x, y, z (mm)")
+    axes[2].plot(t, obs[:, 18:21], label=["tip x", "tip y", "tip z"])
+    axes[2].set_ylabel("tip position (mm)")
     axes[2].set_xlabel("time (s)")
+    for ax in (axes[0], axes[2]):  # outside the axes, on the right: the same motor colours in the two top panels
+        ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     axes[0].set_title(f"session {sid}")
     fig.tight_layout()
     return fig

@@ -41,6 +41,12 @@ def test_sweep_configs_share_the_base_point_and_vary_one_thing():
 def test_figures_draw_headless():
     ev = _ev({"a": (5.0, 4.0), "b": (10.0, 8.0), "c": (20.0, 11.0)})
     fig = sweeps.fig3(ev, sweeps.correlation(ev))
-    assert len(fig.axes[0].collections) == 1 and "slope" in fig.axes[0].get_legend().get_texts()[0].get_text()
-    fig = sweeps.fig_curve({50: 30.0, 100: 12.0, 250: 10.0}, "N_p", "t")
-    assert np.allclose(fig.axes[0].lines[0].get_ydata(), [30.0, 12.0, 10.0])
+    points = fig.axes[0].collections  # the sweep policies and the others (here all three: no sweep names)
+    assert sum(len(c.get_offsets()) for c in points) == 3
+    assert any("slope" in t.get_text() for t in fig.axes[0].get_legend().get_texts())
+    labels = sorted(t.get_text() for t in fig.axes[0].texts)
+    assert labels == ["a", "b", "c"]
+    fig = sweeps.fig_curve({50: 30.0, 100: 12.0, 250: 10.0}, "N_p", "t", {50: 20.0, 100: 8.0, 250: 7.0}, {50: 124.94})
+    lines = fig.axes[0].lines
+    assert np.allclose(lines[0].get_ydata(), [30.0, 12.0, 10.0]) and np.allclose(lines[1].get_ydata(), [20.0, 8.0, 7.0])
+    assert lines[2].get_ydata()[0] == 124.94 and "the paper" in fig.axes[0].get_legend().get_texts()[2].get_text()

@@ -93,20 +93,34 @@ def correlation(evaluated: dict) -> dict:
             "n_policies": len(x)}
 
 
-def curve(evaluated: dict, axis: str, values) -> dict:
-    """Fig. 4 ('nr') or Fig. 5 ('np') numbers: {value: mean robot position error, mm} for the values at hand."""
-    return {int(v): evaluated[point_name(axis, v)]["robot_mean_mm"] for v in values
+# The paper measures Fig. 4 and 5 with its surrogate as the plant ("we utilized the trained dynamics model as a
+# surrogate for full-trajectory rollouts"), and its text gives one number: N_p = 50 fails at 124.94 mm.
+PAPER_FIG5_MM = {50: 124.94}
+
+
+def curve(evaluated: dict, axis: str, values, plant: str = "robot") -> dict:
+    """Fig. 4 ('nr') or Fig. 5 ('np') numbers: {value: mean position error, mm} on the robot (plant="robot") or
+    with the surrogate as the plant ("surrogate", the paper's protocol for these figures), for the values at hand."""
+    return {int(v): evaluated[point_name(axis, v)][f"{plant}_mean_mm"] for v in values
             if point_name(axis, v) in evaluated}
 
 
 def fig3(evaluated: dict, fit: dict):
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(4.5, 4.2))
+    fig, ax = plt.subplots(figsize=(5.5, 4.8))
     x, y = _points(evaluated)
-    ax.scatter(x, y, c="C0")
-    for name, xi, yi in zip(evaluated, x, y):
-        ax.annotate(name, (xi, yi), fontsize=6, xytext=(3, 3), textcoords="offset points")
+    sweep = np.array([n in sweep_configs() for n in evaluated])
+    ax.scatter(x[sweep], y[sweep], c="C0", label="sweep policies (Fig. 4, 5)")
+    ax.scatter(x[~sweep], y[~sweep], c="C1", marker="s", label="shipped policies")
+    # labels stacked upwards where points crowd, so that none overlaps the next
+    gap, last = 0.055 * (y.max() - y.min() + 1e-9), -np.inf
+    for k in np.argsort(y):
+        at = max(y[k], last + gap)
+        ax.annotate(list(evaluated)[k], (x[k], y[k]), xytext=(x[k] + 0.1 * (x.max() - x.min() + 1e-9), at),
+                    fontsize=8, va="center", arrowprops=dict(arrowstyle="-", lw=0.4, color="0.5"))
+        last = at
+    ax.set_xlim(0, 1.45 * x.max())
     grid = np.linspace(0, max(x.max(), 1.0) * 1.1, 10)
     ax.plot(grid, fit["slope"] * grid + fit["intercept_mm"], "k--",
             label=f"slope {fit['slope']:.2f}, r = {fit['pearson_r']:.2f}")
@@ -117,16 +131,24 @@ def fig3(evaluated: dict, fit: dict):
     return fig
 
 
-def fig_curve(points: dict, xlabel: str, title: str):
+def fig_curve(points: dict, xlabel: str, title: str, on_surrogate: dict | None = None, paper: dict | None = None):
+    """One sweep's curve on the robot, beside it the same policies with the surrogate as the plant (the paper's
+    protocol for Fig. 4 and 5) and the paper's stated values."""
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(4.5, 3.4))
+    fig, ax = plt.subplots(figsize=(5.5, 4.0))
     ks = sorted(points)
-    ax.plot(ks, [points[k] for k in ks], "o-")
+    ax.plot(ks, [points[k] for k in ks], "o-", label="on the robot")
+    if on_surrogate:
+        ks = sorted(on_surrogate)
+        ax.plot(ks, [on_surrogate[k] for k in ks], "s--", label="surrogate as the plant (the paper's protocol)")
+    for k, v in (paper or {}).items():
+        ax.plot([k], [v], "k*", markersize=11, label=f"the paper (its surrogate), N = {k}: {v:g} mm")
     ax.set_xlabel(xlabel)
-    ax.set_ylabel(f"robot position error at {SWEEP_SPEED_MM_S:g} mm/s (mm)")
-    ax.set_title(title, fontsize=9)
+    ax.set_ylabel(f"position error at {SWEEP_SPEED_MM_S:g} mm/s (mm)")
+    ax.set_title(title, fontsize=10)
     ax.set_ylim(bottom=0)
+    ax.legend(fontsize=8)
     fig.tight_layout()
     return fig
 
@@ -146,7 +168,10 @@ def stage(out_dir=None, shipped: dict | None = None, log=print) -> dict:
     paths.update(shipped or {})
     evaluated = evaluate_policies(paths, log=log)
     report = {"evaluated": evaluated, "n_p_curve_mm": curve(evaluated, "np", N_P_VALUES),
-              "n_r_curve_mm": curve(evaluated, "nr", N_R_VALUES), "speed_mm_s": SWEEP_SPEED_MM_S,
+              "n_r_curve_mm": curve(evaluated, "nr", N_R_VALUES),
+              "n_p_curve_on_surrogate_mm": curve(evaluated, "np", N_P_VALUES, "surrogate"),
+              "n_r_curve_on_surrogate_mm": curve(evaluated, "nr", N_R_VALUES, "surrogate"),
+              "paper_fig5_mm": {str(k): v for k, v in PAPER_FIG5_MM.items()}, "speed_mm_s": SWEEP_SPEED_MM_S,
               "letters": list(SWEEP_LETTERS), "iterations_per_sweep_policy": SWEEP_ITERATIONS}
     figures = {}
     if len(evaluated) >= 3:
@@ -154,10 +179,12 @@ def stage(out_dir=None, shipped: dict | None = None, log=print) -> dict:
         figures["fig3_surrogate_vs_robot.png"] = fig3(evaluated, report["fig3"])
     if report["n_r_curve_mm"]:
         figures["fig4_lookahead.png"] = fig_curve(report["n_r_curve_mm"], "look-ahead N_r (steps)",
-                                                  f"Fig. 4: error vs N_r (N_p = {BASE_N_P})")
+                                                  f"Fig. 4: error vs N_r (N_p = {BASE_N_P})",
+                                                  report["n_r_curve_on_surrogate_mm"])
     if report["n_p_curve_mm"]:
         figures["fig5_horizon.png"] = fig_curve(report["n_p_curve_mm"], "rollout horizon N_p (steps)",
-                                                f"Fig. 5: error vs N_p (N_r = {BASE_N_R})")
+                                                f"Fig. 5: error vs N_p (N_r = {BASE_N_R})",
+                                                report["n_p_curve_on_surrogate_mm"], PAPER_FIG5_MM)
     for name, fig in figures.items():
         save_figure(fig, out / name)
         plt.close(fig)

@@ -169,7 +169,7 @@ def fig2(evaluated: dict, references: list, speed_mm_s: float = FIG2_SPEED_MM_S,
         ax.set_title(f"{ref.name} at {speed_mm_s:g} mm/s")
         ax.set_aspect("equal", adjustable="datalim")  # same box for every letter, the line included
         ax.set_xlabel("u (mm)")
-        ax.legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.18))
+        ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.18))
     axes[0].set_ylabel("w (mm)")
     fig.tight_layout()
     return fig
