@@ -216,6 +216,6 @@ def setpoint_hold(holds: dict, start_mm, step_mm, step_at_s: float, tail_s: floa
     ax.set_xlabel("time (s)")
     ax.set_ylabel("tip along the step (mm)")
     ax.set_title("Holding a setpoint after a step, on the robot")
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=9)
     fig.tight_layout()
     return fig

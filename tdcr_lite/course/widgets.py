@@ -69,7 +69,7 @@ def augmentation_view(dataset: Dataset, session: int = 1, start_step: int = 0, h
         a.set_ylabel(POSE_LABELS[d])
         if d % 3 == 2:
             a.set_xlabel("time (s)")
-    fig.axes[1].legend(fontsize=7)
+    fig.axes[1].legend(fontsize=9)
     fig.suptitle(f"session {session}, from step {start_step}, seed {seed}; bias +-{cfg.bias_mm:g} mm, "
                  f"+-{cfg.bias_rad:g} rad; sine <= {cfg.sine_amplitude_mm:g} mm; P(follow the path) "
                  f"{cfg.mask_probability:g}")
