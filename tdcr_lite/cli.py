@@ -2,7 +2,7 @@
 policies and the Jacobian baseline; the paper's reproduction. Also `python -m tdcr_lite <command>`.
 
 commands (typical time on a 2-core laptop CPU, 1 thread):
-  reproduce         the main job: every figure and number into figures/ (about 5 min; --retrain: about 1.5 h more, estimated)
+  reproduce         the main job: every figure and number into figures/ (about 5 min; --retrain: about 1 h more, estimated)
   make-data         collect a dataset on the synthetic robot and save it (26 s for the shipped 40 x 30 s)
   calibrate         measure the robot's calibration figures into figures/ (7 s)
   train-surrogate   train (or resume) the dynamics surrogate of eq. (1), or the memoryless MLP (8 min / 2.5 min)
@@ -277,7 +277,7 @@ def build_parser() -> argparse.ArgumentParser:
     figures = _repo(config.FIGURES)
 
     p = sub.add_parser("reproduce", formatter_class=fmt,
-                       help="the main job: every figure and number into figures/ (about 5 min; --retrain about 1.5 h more, estimated)",
+                       help="the main job: every figure and number into figures/ (about 5 min; --retrain about 1 h more, estimated)",
                        description=REPRODUCE_DESCRIPTION)
     p.add_argument("--data", default=data_file, help="dataset file (.npz)")
     p.add_argument("--out", default=figures, help="output folder")
@@ -296,14 +296,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(run=_train_surrogate)
 
     p = sub.add_parser("train-policy", formatter_class=fmt,
-                       help="train (or resume) the shipped policies through the surrogate (600 iterations, 0.52-0.57 s each)")
+                       help="train (or resume) the shipped policies through the surrogate (600 iterations, 0.21-0.23 s each at N_p = 100)")
     p.add_argument("--name", choices=("all", "ablation", *config.SHIPPED, *config.ABLATION), default="all",
                    help="which policy: all shipped ones, all ablation ones, or one")
     p.add_argument("--data", default=data_file, help="dataset file (.npz)")
     p.add_argument("--iterations", type=int, default=None, help="override the number of iterations (shipped: 600)")
     p.add_argument("--action-weight", type=float, default=None,
-                   help="override alpha of eq. (9), 1/(mm/s)^2 (shipped: 0.1111)")
-    p.add_argument("--horizon", type=int, default=None, help="override N_p, steps (shipped: 250)")
+                   help=f"override alpha of eq. (9), 1/(mm/s)^2 (shipped: {config.SHIPPED['augmented'][2].action_weight:g})")
+    p.add_argument("--horizon", type=int, default=None,
+                   help=f"override N_p, steps (shipped: {config.SHIPPED['augmented'][2].horizon_steps})")
     p.add_argument("--motion-weight", type=float, default=None,
                    help="override beta (penalty on |a|^2, not in the paper), 1/(mm/s)^2")
     p.add_argument("--out", default=None, help="write here instead of the shipped checkpoint (one --name)")
@@ -312,7 +313,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("tune-policy", formatter_class=fmt,
                        help="choose alpha, N_p, the position-only beta and the augmentation's amplitudes and mask "
                             "on the tuning trajectory (resumes; hours: about 20 policies)")
-    p.add_argument("--what", choices=("all", "alpha", "horizon", "motion", "orientation", "position", "mask"),
+    p.add_argument("--what", choices=("all", "alpha", "alpha_dataset_ref", "horizon", "motion", "orientation", "position",
+                                      "mask"),
                    default="all", help="which choice (all: in that order); each writes its figures/*_tuning.json")
     p.add_argument("--data", default=data_file, help="dataset file (.npz)")
     p.add_argument("--out", default=figures, help="output folder")

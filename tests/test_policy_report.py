@@ -93,6 +93,17 @@ def test_tune_trains_each_candidate_measures_it_and_keeps_the_lowest(tmp_path):
     again = tuning._tune("action_weight", candidates, 0.1, "t.json", config.path(config.DATASET),
                                 tmp_path, progress=False, log=lambda *a: None)
     assert again["rows"] == rows
+    worst = max(rows, key=lambda r: r["average"]["position_mm"])["action_weight"]
+
+    def only_the_worst(w):
+        """a rule that leaves one value"""
+        return w == worst
+
+    ruled = tuning._tune("action_weight", candidates, 0.1, "t.json", config.path(config.DATASET), tmp_path,
+                         progress=False, log=lambda *a: None, eligible=only_the_worst)
+    assert ruled["best_action_weight"] == worst and ruled["eligible"] == [worst]
+    assert ruled["eligible_rule"] == "a rule that leaves one value"
+    assert not tuning.alpha_is_positive(0.0) and tuning.alpha_is_positive(1e-6)
 
 
 def _tuning_candidates(monkeypatch, tune) -> dict:

@@ -68,6 +68,7 @@ def test_results_json_agrees_with_the_tables():
 
 @pytest.mark.parametrize("report, field, shipped", [
     ("action_weight_tuning.json", "action_weight", lambda: config.SHIPPED["augmented"][2].action_weight),
+    ("dataset_ref_action_weight_tuning.json", "action_weight", lambda: config.SHIPPED["non_augmented"][2].action_weight),
     ("horizon_tuning.json", "horizon_steps", lambda: config.SHIPPED["augmented"][2].horizon_steps),
     ("motion_weight_tuning.json", "motion_weight", lambda: config.SHIPPED["position_only"][2].motion_weight),
     ("orientation_amplitude_tuning.json", "orientation_amplitude_rad",
@@ -79,7 +80,7 @@ def test_results_json_agrees_with_the_tables():
 ])
 def test_shipped_configuration_is_what_the_documented_tuning_chose(report, field, shipped):
     stored = json.loads((FIG / report).read_text())
-    rows = stored["rows"]
+    rows = [r for r in stored["rows"] if r[field] in stored.get("eligible", [r[field]])]  # the values it may choose
     best = min(rows, key=lambda r: r["average"]["position_mm"])
     assert stored[f"best_{field}"] == best[field] == shipped()
     assert stored["tuning_trajectory"] == "figure8"  # never a test letter
@@ -143,8 +144,8 @@ def test_the_figures_hold_no_timing_or_code_version():
     run record), so rerunning it on an unchanged checkout leaves git status clean. Training records keep the
     time a checkpoint took to train: a property of the checkpoint, read from it."""
     for path in sorted(Path("figures").glob("*.json")):
-        if path.name.startswith("oracle"):
-            continue  # written by `tdcr-lite oracle`, not by reproduce: the floor reports its own cost
+        if path.name.startswith("oracle") or path.name == "surrogate_mpc.json":
+            continue  # written by `tdcr-lite oracle`, not by reproduce: the planners report their own cost
         for where, key in _keys(json.loads(path.read_text())):
             if key in TIMING_KEYS and "/training/" not in where:
                 raise AssertionError(f"{path}: {where} is a timing or code version")

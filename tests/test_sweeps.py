@@ -5,7 +5,7 @@ matplotlib.use("Agg")
 import numpy as np
 import pytest
 
-from tdcr_lite.paper import sweeps
+from tdcr_lite.paper import config, sweeps
 
 
 def _ev(pairs):
@@ -31,11 +31,15 @@ def test_sweep_configs_share_the_base_point_and_vary_one_thing():
         _, p, t = cfgs[f"np{v}"]
         assert t.horizon_steps == v and p.lookahead == sweeps.BASE_N_R and t.augment
     for v in sweeps.N_R_VALUES:
-        _, p, t = cfgs[sweeps.point_name("nr", v)]
+        name = sweeps.point_name("nr", v)
+        path, p, t = cfgs[name] if name in cfgs else config.SHIPPED[name]
         assert p.lookahead == v and t.horizon_steps == sweeps.BASE_N_P
-    ev = {name: {"robot_mean_mm": float(k)} for k, name in enumerate(cfgs)}
+    base = sweeps.point_name("np", sweeps.BASE_N_P)
+    # the base point is the shipped augmented policy when the sweeps' budget and N_p are the shipped ones
+    assert (base == "augmented") == (cfgs[f"np{sweeps.BASE_N_P}"][2] == config.SHIPPED["augmented"][2])
+    ev = {name: {"robot_mean_mm": float(k)} for k, name in enumerate([*cfgs, "augmented"])}
     nr = sweeps.curve(ev, "nr", sweeps.N_R_VALUES)
-    assert sorted(nr) == sorted(sweeps.N_R_VALUES) and nr[sweeps.BASE_N_R] == ev[f"np{sweeps.BASE_N_P}"]["robot_mean_mm"]
+    assert sorted(nr) == sorted(sweeps.N_R_VALUES) and nr[sweeps.BASE_N_R] == ev[base]["robot_mean_mm"]
 
 
 def test_figures_draw_headless():

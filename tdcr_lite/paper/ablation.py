@@ -69,7 +69,11 @@ def table(evaluated: dict) -> dict:
 def markdown(tab: dict) -> str:
     keys = tab["speeds"]
     head = " | ".join(f"{k} mm/s" if k != "average" else "average" for k in keys)
-    lines = ["Position error (mm) on the robot, orientation (deg) on average; every policy 600 iterations, N_p = 250.",
+    trained = {(c[2].iterations, c[2].horizon_steps) for c in (*config.SHIPPED.values(), *config.ABLATION.values())}
+    budget = ", ".join(f"{i} iterations, N_p = {n}" for i, n in sorted(trained))
+    lines = [f"Position error (mm) on the robot, orientation (deg) on average; every policy {budget}; alpha "
+             f"{config.AUGMENTED_ACTION_WEIGHT:g} for the perturbed references, {config.DATASET_REF_ACTION_WEIGHT:g} "
+             "for the unperturbed ones (each tuned on the figure eight).",
              "", f"| policy | base | perturbed | inputs | h_t | surrogate | seed | {head} | ori. (deg) | removes |",
              "| --- |" * 1 + " --- |" * (7 + len(keys) + 1)]
     for name, r in tab["rows"].items():

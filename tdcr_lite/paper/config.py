@@ -66,23 +66,27 @@ RELATIVE_POLICY = PolicyConfig(hidden=128, layers=2, dropout=0.0, lookahead=50, 
                                state_dim=128, reference_encoding="relative")  # references seen from the pose
 PAPER_AUGMENTATION = AugmentationConfig()  # section III's values (bias 20 mm / 0.1 rad, mask 0.5, ...)
 AUGMENTATION = AugmentationConfig(
-    bias_mm=20.0, bias_rad=0.0,  # orientation amplitudes 0: orientation_amplitude_tuning.json (paper 0.1 rad)
-    sine_amplitude_mm=25.0, sine_amplitude_rad=0.0, sine_max_hz=0.25, rate_hz=50.0,
-    step_probability=0.001, step_mm=20.0, step_rad=0.0,  # position amplitudes x 1: position_scale_tuning.json
-    mask_probability=0.75,  # P(M_d = 1): mask_probability_tuning.json (paper 0.5)
+    bias_mm=20.0, bias_rad=0.1,  # orientation amplitudes 0.1 rad, the paper's: orientation_amplitude_tuning.json
+    sine_amplitude_mm=25.0, sine_amplitude_rad=0.1, sine_max_hz=0.25, rate_hz=50.0,
+    step_probability=0.001, step_mm=20.0, step_rad=0.1,  # position amplitudes x 1: position_scale_tuning.json
+    mask_probability=0.5,  # P(M_d = 1), the paper's: mask_probability_tuning.json
     use_bias=True, use_sine=True, use_walk=True, use_mask=True, shared_mask=False)
 
 
+AUGMENTED_ACTION_WEIGHT = 0.001111  # alpha of the augmented policies: action_weight_tuning.json (10/9 / 1000)
+DATASET_REF_ACTION_WEIGHT = 0.0003704  # alpha of the unperturbed ones: dataset_ref_action_weight_tuning.json
+
+
 def _train(augment: bool, augmentation: AugmentationConfig, motion_weight: float, reference: str = "measured",
-           seed: int = 0) -> PolicyTrainConfig:
+           seed: int = 0, action_weight: float = AUGMENTED_ACTION_WEIGHT) -> PolicyTrainConfig:
     """The training configuration every shipped policy shares, literal, with what sets them apart."""
     return PolicyTrainConfig(
         iterations=600, batch_size=32, warmup_steps=50,
-        horizon_steps=250,  # N_p, the paper's: horizon_tuning.json
+        horizon_steps=100,  # N_p: horizon_tuning.json (the paper's 250)
         augment=augment, reference=reference, augmentation=augmentation, lr=1e-3, lr_final=1e-4, weight_decay=0.0,
         grad_clip=1.0, val_every=100, val_windows=64, checkpoint_every=100, seed=seed, split_seed=0,
         position_weight=0.001 / 3, rotation_weight=40.0 / 3,  # eq. (9): the authors' pose weights
-        action_weight=0.1111,  # alpha, the authors' 10/9 divided by 10: action_weight_tuning.json
+        action_weight=action_weight,  # alpha of eq. (9), tuned for each reference base (above)
         discount=1.0,  # lambda of eq. (7)
         motion_weight=motion_weight)  # beta |a|^2, not in the paper
 
@@ -92,9 +96,11 @@ SHIPPED = {  # name -> (checkpoint, policy config, training config): the rows of
     "augmented": ("data_sample/policy_augmented.pt", POLICY, _train(True, AUGMENTATION, 0.0)),
     # the paper's "Dataset Ref (w/o aug.)": the commanded references of the data, unshifted, the paper's inputs
     "non_augmented": ("data_sample/policy_non_augmented.pt", POLICY, _train(False, PAPER_AUGMENTATION, 0.0,
-                                                                            reference="commanded")),
+                                                                            reference="commanded",
+                                                                            action_weight=DATASET_REF_ACTION_WEIGHT)),
     # the measured future poses without augmentation (they always agree with the state): a stronger ablation
-    "measured_ref": ("data_sample/policy_measured_ref.pt", POLICY, _train(False, PAPER_AUGMENTATION, 0.0)),
+    "measured_ref": ("data_sample/policy_measured_ref.pt", POLICY,
+                     _train(False, PAPER_AUGMENTATION, 0.0, action_weight=DATASET_REF_ACTION_WEIGHT)),
     # beyond the paper: the augmented policy with references relative to the current pose
     "augmented_relative": ("data_sample/policy_augmented_relative.pt", RELATIVE_POLICY,
                            _train(True, AUGMENTATION, 0.0)),
@@ -111,7 +117,8 @@ ABLATION = {  # name -> (checkpoint, policy config, training config, surrogate i
                             _train(True, AUGMENTATION, 0.0, reference="commanded"), "gru",
                             "perturbations on the commanded references instead of the measured poses"),
     "non_augmented_relative": (f"{ABLATION_DIR}/non_augmented_relative.pt", RELATIVE_POLICY,
-                               _train(False, PAPER_AUGMENTATION, 0.0, reference="commanded"), "gru",
+                               _train(False, PAPER_AUGMENTATION, 0.0, reference="commanded",
+                                      action_weight=DATASET_REF_ACTION_WEIGHT), "gru",
                                "Dataset Ref with references relative to the pose"),
     "augmented_no_state": (f"{ABLATION_DIR}/augmented_no_state.pt",
                            PolicyConfig(hidden=128, layers=2, dropout=0.0, lookahead=50, use_state=False,
@@ -122,12 +129,13 @@ ABLATION = {  # name -> (checkpoint, policy config, training config, surrogate i
     "augmented_seed1": (f"{ABLATION_DIR}/augmented_seed1.pt", POLICY, _train(True, AUGMENTATION, 0.0, seed=1),
                         "gru", "nothing: the augmented policy's second training seed"),
     "non_augmented_seed1": (f"{ABLATION_DIR}/non_augmented_seed1.pt", POLICY,
-                            _train(False, PAPER_AUGMENTATION, 0.0, reference="commanded", seed=1), "gru",
+                            _train(False, PAPER_AUGMENTATION, 0.0, reference="commanded", seed=1,
+                                   action_weight=DATASET_REF_ACTION_WEIGHT), "gru",
                             "nothing: Dataset Ref's second training seed"),
 }
 
 # ------------------------------------------------------------------ Fig. 4 and 5: the sweep policies
-SWEEP_ITERATIONS = 300  # per sweep policy (the shipped ones train 600)
-SWEEP_BASE_HORIZON = 100  # N_p of the N_r sweep (Fig. 4), to fit the CPU budget
+SWEEP_ITERATIONS = 600  # per sweep policy, the shipped policies' budget
+SWEEP_BASE_HORIZON = 100  # N_p of the N_r sweep (Fig. 4), the shipped policies' N_p
 N_P_VALUES = (50, 100, 150, 200, 250)  # Fig. 5
 N_R_VALUES = (1, 10, 25, 50, 75)  # Fig. 4

@@ -31,9 +31,12 @@ BASE_N_R = config.POLICY.lookahead
 def sweep_configs() -> dict:
     """{name: (checkpoint path, PolicyConfig, PolicyTrainConfig)} for every sweep policy."""
     out = {}
-    base_t = replace(config.SHIPPED["augmented"][2], iterations=SWEEP_ITERATIONS, horizon_steps=BASE_N_P)
+    shipped_path, shipped_p, shipped_t = config.SHIPPED["augmented"]
+    base_t = replace(shipped_t, iterations=SWEEP_ITERATIONS, horizon_steps=BASE_N_P)
     for n_p in N_P_VALUES:
-        out[f"np{n_p}"] = (SWEEP_DIR / f"policy_np{n_p}.pt", config.POLICY, replace(base_t, horizon_steps=n_p))
+        cfg = replace(base_t, horizon_steps=n_p)
+        same = cfg == shipped_t and config.POLICY == shipped_p  # the shipped policy itself: not trained twice
+        out[f"np{n_p}"] = (Path(shipped_path) if same else SWEEP_DIR / f"policy_np{n_p}.pt", config.POLICY, cfg)
     for n_r in N_R_VALUES:
         if n_r == BASE_N_R and f"np{BASE_N_P}" in out:
             continue  # the same configuration as the N_p sweep's base point
@@ -42,10 +45,11 @@ def sweep_configs() -> dict:
 
 
 def point_name(axis: str, value: int) -> str:
-    """The sweep policy behind one point of Fig. 4 ('nr') or Fig. 5 ('np')."""
-    if axis == "nr" and value == BASE_N_R:
-        return f"np{BASE_N_P}"
-    return f"{axis}{value}"
+    """The policy behind one point of Fig. 4 ('nr') or Fig. 5 ('np'): a sweep policy, or "augmented" where the
+    point's configuration is the shipped augmented policy's."""
+    name = f"np{BASE_N_P}" if axis == "nr" and value == BASE_N_R else f"{axis}{value}"
+    path = sweep_configs().get(name, (None,))[0]
+    return "augmented" if path is not None and str(path) == str(config.SHIPPED["augmented"][0]) else name
 
 
 def train_sweeps(data_path=None, names=None, progress: bool = True, log=print) -> dict:
@@ -161,8 +165,10 @@ def stage(out_dir=None, shipped: dict | None = None, log=print) -> dict:
 
     out = Path(out_dir or config.path(config.FIGURES))
     configs = sweep_configs()
-    paths = {name: path for name, (path, _, _) in configs.items() if config.path(path).exists()}
-    missing = sorted(set(configs) - set(paths))
+    shipped_paths = {str(p) for p, _, _ in config.SHIPPED.values()}
+    paths = {name: path for name, (path, _, _) in configs.items()
+             if config.path(path).exists() and str(path) not in shipped_paths}  # a shipped one: under its own name
+    missing = sorted(n for n, (path, _, _) in configs.items() if not config.path(path).exists())
     if missing:
         log(f"  sweep policies missing ({', '.join(missing)}): train them with `tdcr-lite reproduce --retrain`")
     paths.update(shipped or {})

@@ -69,13 +69,20 @@ def sweep_jacobian(gains=JACOBIAN_GAINS, dampings=JACOBIAN_DAMPINGS, modes=("fee
 
 
 # ------------------------------------------------------------------ the policy tuning steps, in order
-ACTION_WEIGHTS = (10.0 / 9, 0.4, 0.1111, 0.04, 0.01111)  # candidates for alpha, 1/(mm/s)^2; the first is the authors'
+ACTION_WEIGHTS = (10.0 / 9, 0.4, 0.1111, 0.04, 0.01111, 0.003704, 0.001111, 0.0003704, 0.0)  # candidates for alpha,
+#   1/(mm/s)^2; the first is the authors'; 0 is measured to show what the smoothing term does, never chosen
 ALPHA_TUNING_HORIZON = 100  # N_p while alpha was chosen, steps
 HORIZONS = (100, 250)  # candidates for N_p, steps; 250 is the paper's
 MOTION_WEIGHTS = (0.0, 1e-5, 1e-4, 1e-3, 1e-2)  # candidates for beta of the position-only policy, 1/(mm/s)^2; 0 is eq. (9)
 ORIENTATION_AMPLITUDES_RAD = (0.1, 0.05, 0.0)  # candidates for the orientation amplitudes, rad; 0.1 is the paper's
 POSITION_SCALES = (1.0, 0.5, 0.25)  # candidates for the scale of the position amplitudes; 1 is the paper's
 MASK_PROBABILITIES = (0.5, 0.75, 1.0)  # candidates for P(M_d = 1); 0.5 is the paper's, 1 always follows the path
+
+
+def alpha_is_positive(alpha: float) -> bool:
+    """alpha > 0: eq. (9)'s penalty on aggressive control effort is part of the method."""
+    return alpha > 0
+
 
 SHIPPED_AUGMENTED = config.SHIPPED["augmented"][2]
 PAPER = config.PAPER_AUGMENTATION
@@ -113,9 +120,12 @@ def tuning_error(path, model=None, params: RobotParams = RobotParams()) -> dict:
     return summarise(track_many(ctrl, refs, params))
 
 
-def _tune(field: str, candidates: dict, shipped_value, report_name: str, data_path, out_dir, progress, log) -> dict:
+def _tune(field: str, candidates: dict, shipped_value, report_name: str, data_path, out_dir, progress, log,
+          eligible=None) -> dict:
     """Train (or resume) {value: (checkpoint, PolicyConfig, PolicyTrainConfig)}, measure each with
-    `tuning_error`, keep the lowest step-weighted position error; write figures/<report_name>."""
+    `tuning_error`, keep the lowest step-weighted position error among the eligible values (eligible: a rule
+    (value -> bool, its docstring the reason) for a value measured but not a choice of the method; default all);
+    write figures/<report_name>."""
     train_configs(candidates, data_path, progress, log)
     model = shipped_surrogate()
     rows = []
@@ -124,8 +134,10 @@ def _tune(field: str, candidates: dict, shipped_value, report_name: str, data_pa
         rows.append({field: value, "checkpoint": str(path), **{str(k): v for k, v in summary.items()}})
         log(f"  {field} {value:g}: {summary['average']['position_mm']:.2f} mm, "
             f"{summary['average']['orientation_deg']:.2f} deg")
-    best = min(rows, key=lambda r: r["average"]["position_mm"])
+    best = min((r for r in rows if eligible is None or eligible(r[field])), key=lambda r: r["average"]["position_mm"])
     report = {"rows": rows, f"best_{field}": best[field], f"shipped_{field}": shipped_value,
+              "eligible": [r[field] for r in rows if eligible is None or eligible(r[field])],
+              **({"eligible_rule": eligible.__doc__} if eligible is not None else {}),
               "tuning_trajectory": TUNING[0], "speeds_mm_s": list(trajectories.SPEEDS_MM_S),
               "command": "tdcr-lite tune-policy"}
     write_json(Path(out_dir or config.path(config.FIGURES)) / report_name, report)
@@ -150,11 +162,33 @@ def tune_action_weight(weights=ACTION_WEIGHTS, data_path=None, out_dir=None, tun
                        progress: bool = True, log=print) -> dict:
     """The documented choice of alpha: one augmented policy per value (the paper's augmentation, at
     N_p = ALPHA_TUNING_HORIZON), each tracking the tuning figure eight at the three speeds on the robot; the
-    lowest step-weighted position error wins. Resumable; writes figures/action_weight_tuning.json."""
+    lowest step-weighted position error among alpha > 0 wins (`alpha_is_positive`). Resumable; writes
+    figures/action_weight_tuning.json."""
     pcfg, tcfg = config.POLICY, replace(PAPER_AUGMENTATION_BASE, horizon_steps=ALPHA_TUNING_HORIZON)
     configs = {w: (_alpha_checkpoint(tuning_dir, w), pcfg, replace(tcfg, action_weight=w)) for w in weights}
     return _tune("action_weight", configs, SHIPPED_AUGMENTED.action_weight, "action_weight_tuning.json", data_path,
-                 out_dir, progress, log)
+                 out_dir, progress, log, eligible=alpha_is_positive)
+
+
+def tune_dataset_ref_action_weight(weights=ACTION_WEIGHTS, data_path=None, out_dir=None,
+                                   tuning_dir=config.TUNING_DIR, progress: bool = True, log=print) -> dict:
+    """alpha chosen again for the baseline, "Dataset Ref" (the commanded references, unperturbed), the same way
+    (at N_p = ALPHA_TUNING_HORIZON, the figure eight, alpha > 0): an alpha that suits the augmented policy must not
+    weaken the policy it is compared with. The non-augmented rows train with it. Writes
+    figures/dataset_ref_action_weight_tuning.json."""
+    _, pcfg, shipped = config.SHIPPED["non_augmented"]
+    tcfg = replace(shipped, horizon_steps=ALPHA_TUNING_HORIZON)
+    configs = {w: (Path(tuning_dir) / f"policy_dataset_ref_alpha_{w:.5f}.pt", pcfg, replace(tcfg, action_weight=w))
+               for w in weights}
+    return _tune("action_weight", configs, shipped.action_weight, "dataset_ref_action_weight_tuning.json", data_path,
+                 out_dir, progress, log, eligible=alpha_is_positive)
+
+
+def _horizon_checkpoint(tuning_dir, n: int) -> Path:
+    """The N_p tuning's run at n steps; at the alpha tuning's horizon that is alpha's run of the shipped alpha."""
+    if n == ALPHA_TUNING_HORIZON and SHIPPED_AUGMENTED.action_weight in ACTION_WEIGHTS:
+        return _alpha_checkpoint(tuning_dir, SHIPPED_AUGMENTED.action_weight)
+    return Path(tuning_dir) / f"policy_np{n}.pt"
 
 
 def tune_horizon(horizons=HORIZONS, data_path=None, out_dir=None, tuning_dir=config.TUNING_DIR,
@@ -162,10 +196,7 @@ def tune_horizon(horizons=HORIZONS, data_path=None, out_dir=None, tuning_dir=con
     """The documented choice of N_p for the shipped policies: the augmented policy at the shipped alpha (the
     paper's augmentation), one per horizon, on the tuning figure eight. Writes figures/horizon_tuning.json."""
     pcfg, tcfg = config.POLICY, PAPER_AUGMENTATION_BASE
-    configs = {n: (Path(tuning_dir) / f"policy_np{n}.pt", pcfg, replace(tcfg, horizon_steps=n)) for n in horizons}
-    if ALPHA_TUNING_HORIZON in configs and tcfg.action_weight in ACTION_WEIGHTS:  # the same run as alpha's: reuse it
-        configs[ALPHA_TUNING_HORIZON] = (_alpha_checkpoint(tuning_dir, tcfg.action_weight), pcfg,
-                                         replace(tcfg, horizon_steps=ALPHA_TUNING_HORIZON))
+    configs = {n: (_horizon_checkpoint(tuning_dir, n), pcfg, replace(tcfg, horizon_steps=n)) for n in horizons}
     return _tune("horizon_steps", configs, SHIPPED_AUGMENTED.horizon_steps, "horizon_tuning.json", data_path,
                  out_dir, progress, log)
 
@@ -197,16 +228,24 @@ def tune_orientation_amplitude(amplitudes=ORIENTATION_AMPLITUDES_RAD, data_path=
                    with_amplitudes(PAPER_AUGMENTATION_BASE, orientation_rad=a)) for a in amplitudes}
     n_p = SHIPPED_AUGMENTED.horizon_steps
     if PAPER.bias_rad in configs and n_p in HORIZONS:  # the paper's amplitude is horizon tuning's run: reuse it
-        configs[PAPER.bias_rad] = (Path(tuning_dir) / f"policy_np{n_p}.pt", pcfg, PAPER_AUGMENTATION_BASE)
+        configs[PAPER.bias_rad] = (_orientation_run(tuning_dir, PAPER.bias_rad), pcfg, PAPER_AUGMENTATION_BASE)
     return _tune("orientation_amplitude_rad", configs, SHIPPED_AUGMENTED.augmentation.bias_rad,
                  "orientation_amplitude_tuning.json", data_path, out_dir, progress, log)
+
+
+def _orientation_run(tuning_dir, amplitude_rad: float) -> Path:
+    """The orientation tuning's run at this amplitude; at the paper's it is the N_p tuning's run at the shipped N_p."""
+    n_p = SHIPPED_AUGMENTED.horizon_steps
+    if amplitude_rad == PAPER.bias_rad and n_p in HORIZONS:
+        return _horizon_checkpoint(tuning_dir, n_p)
+    return _orientation_checkpoint(tuning_dir, amplitude_rad)
 
 
 def _position_checkpoint(tuning_dir, scale: float) -> Path:
     """The position-scale run; scale 1 is the orientation tuning's run of the same configuration."""
     chosen = SHIPPED_AUGMENTED.augmentation.bias_rad
     if scale == 1.0 and chosen in ORIENTATION_AMPLITUDES_RAD:
-        return _orientation_checkpoint(tuning_dir, chosen)
+        return _orientation_run(tuning_dir, chosen)
     return Path(tuning_dir) / f"policy_ori_{chosen:g}_pos_{scale:g}.pt"
 
 
@@ -237,5 +276,6 @@ def tune_mask_probability(probabilities=MASK_PROBABILITIES, data_path=None, out_
                  "mask_probability_tuning.json", data_path, out_dir, progress, log)
 
 
-TUNINGS = {"alpha": tune_action_weight, "horizon": tune_horizon, "motion": tune_motion_weight,
+TUNINGS = {"alpha": tune_action_weight, "alpha_dataset_ref": tune_dataset_ref_action_weight,
+           "horizon": tune_horizon, "motion": tune_motion_weight,
            "orientation": tune_orientation_amplitude, "position": tune_position_scale, "mask": tune_mask_probability}
