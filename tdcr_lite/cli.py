@@ -6,12 +6,12 @@ commands (typical time on a 2-core laptop CPU, 1 thread):
   make-data         collect a dataset on the synthetic robot and save it (26 s for the shipped 40 x 30 s)
   calibrate         measure the robot's calibration figures into figures/ (7 s)
   train-surrogate   train (or resume) the dynamics surrogate of eq. (1), or the memoryless MLP (8 min / 2.5 min)
-  train-policy      train (or resume) the shipped or the ablation policies through the surrogate (600 iterations, 0.52-0.57 s each)
-  tune-policy       the documented choices of alpha, N_p, beta and the augmentation (hours: about 20 policies)
+  train-policy      train (or resume) the shipped or the ablation policies through the surrogate (600 iterations, 0.21-0.23 s each)
+  tune-policy       the documented choices of alpha, N_p, beta and the augmentation (about 30 policies, 1-2 h)
   jacobian-sweep    the gain, damping and rotation-weight sweep of the Jacobian baseline on its tuning trajectory (15 s)
   setpoint-hold     the Jacobian baseline at rising gains and the policies holding a setpoint step (7 s)
   track             run a controller on the robot along letters or user references, in one batch (2-5 s)
-  oracle            the floor: MPPI through exact copies of the true robot, privileged (8 min; 12 with --tune)
+  oracle            the floor (MPPI through exact copies of the true robot, privileged) and the same planner through the surrogate (about 30 min)
   info              describe a dataset file (1 s)
 
 Default paths are the repository's (data_sample/, figures/), wherever the command runs from.
@@ -312,7 +312,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("tune-policy", formatter_class=fmt,
                        help="choose alpha, N_p, the position-only beta and the augmentation's amplitudes and mask "
-                            "on the tuning trajectory (resumes; hours: about 20 policies)")
+                            "on the tuning trajectory (resumes; about 30 policies, 1-2 h)")
     p.add_argument("--what", choices=("all", "alpha", "alpha_dataset_ref", "horizon", "motion", "orientation", "position",
                                       "mask"),
                    default="all", help="which choice (all: in that order); each writes its figures/*_tuning.json")
