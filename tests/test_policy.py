@@ -97,7 +97,7 @@ def test_deployed_state_is_the_training_warm_up_over_the_last_real_steps(tiny, s
     obs = torch.as_tensor(tiny.obs[:8])
     ref = torch.zeros(10, 6)
     actions = [ctrl.act(obs[k:k + 1], ref, 0) for k in range(7)]
-    h = ctrl._state(1)  # the state for o_7, from pairs 4..6
+    h = ctrl.estimator.state(1, ctrl.prev)  # the state for o_7, from pairs 4..6
     pairs_o, pairs_a = obs[4:7][None], torch.cat(actions[4:7])[None]
     assert torch.allclose(h, sur.filter(pairs_o, pairs_a), atol=1e-6)
     assert not torch.allclose(h, sur.filter(obs[:7][None], torch.cat(actions)[None]), atol=1e-4)
