@@ -104,10 +104,10 @@ SHIPPED = {  # name -> (checkpoint, policy config, training config): the rows of
     # beyond the paper: the augmented policy with references relative to the current pose
     "augmented_relative": ("data_sample/policy_augmented_relative.pt", RELATIVE_POLICY,
                            _train(True, AUGMENTATION, 0.0)),
-    # the paper's augmentation, with which its beta was chosen: motion_weight_tuning.json
+    # the paper's augmentation, with which its beta (1e-4) was chosen: motion_weight_tuning.json
     "position_only": ("data_sample/policy_position_only.pt", PolicyConfig(
         hidden=128, layers=2, dropout=0.0, lookahead=50, use_state=True, position_only=True, state_dim=128,
-        reference_encoding="relative"), _train(True, PAPER_AUGMENTATION, 1e-3)),
+        reference_encoding="relative"), _train(True, PAPER_AUGMENTATION, 1e-4)),
 }
 
 # ------------------------------------------------------------------ the ablation (beyond the paper)
