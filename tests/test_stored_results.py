@@ -237,3 +237,12 @@ def test_the_claims_table_is_computed_from_the_stored_results():
     assert first["here"] == " / ".join(f"{r:.2f}" for r in ratios)
     assert first["verdict"] == ("reproduced" if max(ratios) <= 0.7 else "not at every speed")
     assert claims.markdown(rows).count("\n") == len(rows) + 2
+
+
+def test_every_stored_tuning_record_chose_the_shipped_value():
+    """tuning.shipped_choices (what notebook 05's appendix prints) names a record for every choice, and each
+    record's choice is the shipped value."""
+    from tdcr_lite.paper import tuning
+
+    for stem, (field, shipped) in tuning.shipped_choices().items():
+        assert json.loads((FIG / f"{stem}_tuning.json").read_text())[f"best_{field}"] == shipped, stem

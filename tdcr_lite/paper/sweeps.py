@@ -114,7 +114,8 @@ def fig3(evaluated: dict, fit: dict):
 
     fig, ax = plt.subplots(figsize=(5.5, 4.8))
     x, y = _points(evaluated)
-    sweep = np.array([n in sweep_configs() for n in evaluated])
+    sweep_names = sweep_configs()
+    sweep = np.array([n in sweep_names for n in evaluated])
     ax.scatter(x[sweep], y[sweep], c="C0", label="sweep policies (Fig. 4, 5)")
     ax.scatter(x[~sweep], y[~sweep], c="C1", marker="s", label="shipped policies")
     # labels stacked upwards where points crowd, so that none overlaps the next

@@ -134,9 +134,10 @@ def _tune(field: str, candidates: dict, shipped_value, report_name: str, data_pa
         rows.append({field: value, "checkpoint": str(path), **{str(k): v for k, v in summary.items()}})
         log(f"  {field} {value:g}: {summary['average']['position_mm']:.2f} mm, "
             f"{summary['average']['orientation_deg']:.2f} deg")
-    best = min((r for r in rows if eligible is None or eligible(r[field])), key=lambda r: r["average"]["position_mm"])
+    choosable = [r for r in rows if eligible is None or eligible(r[field])]
+    best = min(choosable, key=lambda r: r["average"]["position_mm"])
     report = {"rows": rows, f"best_{field}": best[field], f"shipped_{field}": shipped_value,
-              "eligible": [r[field] for r in rows if eligible is None or eligible(r[field])],
+              "eligible": [r[field] for r in choosable],
               **({"eligible_rule": eligible.__doc__} if eligible is not None else {}),
               "tuning_trajectory": TUNING[0], "speeds_mm_s": list(trajectories.SPEEDS_MM_S),
               "command": "tdcr-lite tune-policy"}
@@ -274,6 +275,18 @@ def tune_mask_probability(probabilities=MASK_PROBABILITIES, data_path=None, out_
                                            AMPLITUDES_CHOSEN)
     return _tune("mask_probability", configs, SHIPPED_AUGMENTED.augmentation.mask_probability,
                  "mask_probability_tuning.json", data_path, out_dir, progress, log)
+
+
+def shipped_choices() -> dict:
+    """{tuning record stem (figures/<stem>_tuning.json): (the field it chose, the shipped value of that field)}, in
+    the order the choices are made."""
+    aug, pos = SHIPPED_AUGMENTED, config.SHIPPED["position_only"][2]
+    return {"action_weight": ("action_weight", aug.action_weight),
+            "dataset_ref_action_weight": ("action_weight", config.SHIPPED["non_augmented"][2].action_weight),
+            "horizon": ("horizon_steps", aug.horizon_steps), "motion_weight": ("motion_weight", pos.motion_weight),
+            "orientation_amplitude": ("orientation_amplitude_rad", aug.augmentation.bias_rad),
+            "position_scale": ("position_scale", aug.augmentation.bias_mm / PAPER.bias_mm),
+            "mask_probability": ("mask_probability", aug.augmentation.mask_probability)}
 
 
 TUNINGS = {"alpha": tune_action_weight, "alpha_dataset_ref": tune_dataset_ref_action_weight,
