@@ -136,30 +136,46 @@ class PathDependence:
     traces: tuple  # ((T, 3), (T, 3)) tip paths, for plotting
 
 
+SETTLE_AVERAGE_S = 0.5  # the settled tip is the mean over the last 0.5 s of the hold (averages the slow modes' ripple)
+
+
+def detour_paths(params: RobotParams = RobotParams(), detour_rad: float = 0.25, settle_s: float = 5.0) -> list:
+    """The two planned motor paths of the path-dependence experiment, each (T + 1, 9) mm from zero: a 3 s
+    minimum-jerk move to a detour on one side of section 1's bend (+-detour_rad on its second bend coordinate),
+    3 s to the home motor lengths, then a hold of settle_s."""
+    nominal = params.nominal_model()
+    xi_home = home_config()
+    l_home = nominal.motors(torch.as_tensor(xi_home)).numpy()
+    n = int(round(3.0 / params.dt_s))
+    paths = []
+    for sign in (1.0, -1.0):
+        detour = xi_home.copy()
+        detour[1] += sign * detour_rad
+        l_detour = nominal.motors(torch.as_tensor(detour)).numpy()
+        paths.append(np.concatenate([np.zeros((1, 9)), minimum_jerk(np.zeros(9), l_detour, n),
+                                     minimum_jerk(l_detour, l_home, n), np.repeat(l_home[None], int(round(settle_s / params.dt_s)), 0)]))
+    return paths
+
+
+def settled_tip(tips_mm: np.ndarray, dt_s: float) -> np.ndarray:
+    """The settled tip (..., 3) mm of a tip path (..., T, 3): its mean over the last SETTLE_AVERAGE_S."""
+    return np.asarray(tips_mm)[..., -int(round(SETTLE_AVERAGE_S / dt_s)):, :].mean(-2)
+
+
 def path_dependence(params: RobotParams = RobotParams(), detour_rad: float = 0.25, settle_s: float = 5.0,
                     session_id: int = 0, seed: int = 0) -> PathDependence:
-    """Reach the home motor lengths twice, once from a detour on each side of section 1's bend, then settle.
+    """Reach the home motor lengths twice, once from a detour on each side of section 1's bend (`detour_paths`),
+    then settle.
 
     Both runs use the same session and noise sequence; only the history differs.
     """
-    dt = params.dt_s
     tips, traces = [], []
-    for sign in (1.0, -1.0):
-        robot = SyntheticTDCR(params, [session_id], seed)
-        xi_home = home_config()
-        detour = xi_home.copy()
-        detour[1] += sign * detour_rad
-        l_home = robot.nominal.motors(torch.as_tensor(xi_home)).numpy()
-        l_detour = robot.nominal.motors(torch.as_tensor(detour)).numpy()
-        n = int(round(3.0 / dt))
-        path = np.concatenate([
-            np.zeros((1, 9)), minimum_jerk(np.zeros(9), l_detour, n), minimum_jerk(l_detour, l_home, n),
-            np.repeat(l_home[None], int(round(settle_s / dt)), 0),
-        ])
-        tr = follow_motor_path(robot, path)
-        tips.append(tr["true_pose"][0, -int(round(0.5 / dt)):, :3].mean(0))
+    paths = detour_paths(params, detour_rad, settle_s)
+    for path in paths:
+        tr = follow_motor_path(SyntheticTDCR(params, [session_id], seed), path)
+        tips.append(settled_tip(tr["true_pose"][0, :, :3], params.dt_s))
         traces.append(tr["true_pose"][0, :, :3])
-    return PathDependence(l_home, tips[0], tips[1], float(np.linalg.norm(tips[0] - tips[1])), tuple(traces))
+    return PathDependence(paths[0][-1], tips[0], tips[1], float(np.linalg.norm(tips[0] - tips[1])), tuple(traces))
 
 
 def session_drift(params: RobotParams = RobotParams(), n_sessions: int = 8, seed: int = 0) -> dict:

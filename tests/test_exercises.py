@@ -97,7 +97,50 @@ def _difference(one_sided=False, halve=True, along=True):
     return central_difference
 
 
+def _servo(closed=True, per_second=True, next_point=True):
+    def follow_path(robot, path_mm):
+        path, dt = torch.as_tensor(path_mm, dtype=torch.float64), robot.params.dt_s
+        measured, tips = robot.last_observation[:, :9], []
+        for t in range(len(path) - 1):
+            goal = path[t + 1] if next_point else path[t]
+            move = goal - (measured if closed else path[t])
+            measured = robot.step((move / dt if per_second else move).expand(measured.shape))[:, :9]
+            tips.append(robot.true_pose()[:, :3])
+        return torch.stack(tips, 1)
+    return follow_path
+
+
+def _mask(invert=False, first_frame=False, rz=False):
+    def masked_base(aug, base):
+        mask = ~aug.mask if invert else aug.mask
+        first = base[:, 0] if first_frame else aug.start
+        dims = 6 if rz else 5
+        if rz:
+            mask = torch.cat([mask, torch.zeros_like(mask[:, :1])], -1)
+        out = base.clone()
+        out[..., :dims] = torch.where(mask[:, None], base[..., :dims], first[:, None, :dims])
+        return out
+    return masked_base
+
+
+def _policy_step(incremental=True, constrain=True, layer=-1, shift=0):
+    def policy_action(policy, obs, h, a_prev, references, i):
+        n_r = policy.config.lookahead
+        delta = policy(obs, h[:, layer], a_prev, references[:, i + shift:i + shift + n_r])
+        a = a_prev + delta if incremental else delta
+        return constrain_action(a) if constrain else a
+    return policy_action
+
+
 @pytest.mark.parametrize("check, name, wrong", [
+    (ex.check_follow_path, "follow_path",
+     [(_servo(closed=False), "measured motor lengths"), (_servo(per_second=False), "velocity"),
+      (_servo(next_point=False), "next planned point")]),
+    (ex.check_masked_base, "masked_base",
+     [(_mask(invert=True), "other way round"), (_mask(first_frame=True), "aug.start"), (_mask(rz=True), "rz always")]),
+    (ex.check_policy_action, "policy_action",
+     [(_policy_step(incremental=False), "outputs a change"), (_policy_step(constrain=False), "constraint is missing"),
+      (_policy_step(layer=0), "last layer"), (_policy_step(shift=1), "look-ahead window")]),
     (ex.check_surrogate_loss, "surrogate_loss",
      [(_loss(teacher_forced=True), "Feed the prediction back"), (_loss(shift=1), "one step off"),
       (_loss(weighted=False), "Weigh each")]),

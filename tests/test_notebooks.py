@@ -49,3 +49,20 @@ def test_every_notebook_states_objectives_prerequisites_time_and_a_summary():
             assert part in frame, f"{path.name}: the second cell lacks {part}"
         assert any(c["cell_type"] == "markdown" and "".join(c["source"]).startswith("## Summary")
                    for c in cells[-2:]), f"{path.name}: no '## Summary' cell at the end"
+
+
+def test_every_method_notebook_has_two_exercises_each_with_its_checker_and_solution():
+    import re
+
+    from tdcr_lite.course import exercises
+
+    for path in sorted((ROOT / "notebooks").glob("0[0-4]_*.ipynb")):
+        source = "\n".join("".join(c["source"]) for c in json.loads(path.read_text())["cells"] if c["cell_type"] == "code")
+        names = re.findall(r"^(\w+) = exercises\.solution_or\((\w+)\)", source, re.M)
+        assert len(names) >= 2, f"{path.name}: {len(names)} exercise(s), expected at least 2"
+        for assigned, name in names:
+            assert assigned == name
+            assert re.search(rf"^def {name}\(.*\n(.*\n)*?\s+raise NotImplementedError", source, re.M), f"{path.name}: {name} is no stub"
+            assert (ROOT / "notebooks" / "solutions" / f"{name}.py").is_file(), f"no reference solution for {name}"
+            assert f"exercises.check_{name}({name})" in source, f"{path.name}: {name} is never checked"
+            assert callable(getattr(exercises, f"check_{name}"))

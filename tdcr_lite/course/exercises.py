@@ -13,6 +13,7 @@ import math
 import os
 from pathlib import Path
 
+import numpy as np
 import torch
 
 from .. import bptt
@@ -59,7 +60,7 @@ def _verdict(name: str, fn, run, reference, wrong: dict, rtol: float = 1e-9) -> 
     return False
 
 
-# ------------------------------------------------------------------ notebook 00: the action constraint
+# ------------------------------------------------------------------ notebook 00: the action constraint, a motor path
 def check_action_constraint(fn) -> bool:
     """fn(a (B, 9) mm/s, max_speed_mm_s) -> the constrained action (B, 9), against `actions.constrain_action`, on
     random commands, some within the limit and some far beyond it."""
@@ -79,6 +80,49 @@ def check_action_constraint(fn) -> bool:
              "Centre each group first: antagonistic tendons sum to zero.":
                  score(a / torch.clamp(a.abs().amax(-1, keepdim=True) / limit, min=1.0))}
     return _verdict("action_constraint", fn, lambda f: score(f(a, limit)), score(constrain_action(a, limit)), wrong)
+
+
+def _servo_setup():
+    """Two robots of different sessions, and a planned motor path (T + 1, 9) mm from the current lengths to home
+    and a hold: its first part faster than the motors can go, so that the command's speed limit matters."""
+    from ..calibration import home_config
+    from ..collect import minimum_jerk
+    from ..robot import RobotParams, SyntheticTDCR
+
+    params = RobotParams()
+    robot = lambda: SyntheticTDCR(params, session_ids=[0, 3], seed=1)  # noqa: E731  (a fresh robot per answer)
+    home = robot().nominal.motors(torch.as_tensor(home_config())).numpy()
+    path = np.concatenate([np.zeros((1, 9)), minimum_jerk(np.zeros(9), home, 20), np.repeat(home[None], 30, 0)])
+    return robot, path, params.dt_s
+
+
+def check_follow_path(fn) -> bool:
+    """fn(robot, path_mm (T + 1, 9)) -> the robot's true tip positions (B, T, 3) mm after each of its T steps, driving
+    it with the deadbeat motor servo of `collect.follow_motor_path`: each step commands (next planned lengths -
+    measured lengths) / dt; against that function on two sessions of a fresh robot."""
+    from ..collect import follow_motor_path
+
+    robot, path, dt = _servo_setup()
+
+    def score(tips):
+        return float((torch.as_tensor(np.asarray(tips)) * torch.arange(1, 4, dtype=torch.float64)).sum())
+
+    def variant(command):
+        r, tips = robot(), []
+        meas = r.last_observation[:, :9]
+        for t in range(len(path) - 1):
+            meas = r.step(command(torch.as_tensor(path), t, meas))[:, :9]
+            tips.append(r.true_pose()[:, :3])
+        return score(torch.stack(tips, 1))
+
+    reference = score(follow_motor_path(robot(), path)["true_pose"][:, 1:, :3])
+    wrong = {"Close the loop on the measured motor lengths: (path[t + 1] - l_measured) / dt. The planned differences "
+             "alone never catch up once the speed limit has held a motor back.":
+                 variant(lambda p, t, m: (p[t + 1] - p[t]).expand(m.shape) / dt),
+             "An action is a velocity, mm/s: divide the length to go by dt.": variant(lambda p, t, m: p[t + 1] - m),
+             "Command the next planned point, path[t + 1]: path[t] is where the robot should already be.":
+                 variant(lambda p, t, m: (p[t] - m) / dt)}
+    return _verdict("follow_path", fn, lambda f: score(f(robot(), path)), reference, wrong)
 
 
 # ------------------------------------------------------------------ notebook 01: the residual step (eq. 1)
@@ -213,17 +257,49 @@ def check_central_difference(fn) -> bool:
                     rtol=1e-7)
 
 
-# ------------------------------------------------------------------ notebook 03: one augmented frame
+# ------------------------------------------------------------------ notebook 03: the mixing mask, then one augmented frame
+def _augmenter():
+    """An augmenter with the paper's settings on 8 random windows of 40 measured poses: (aug, base (B, 40, 6))."""
+    from ..augmentation import AugmentationConfig, ReferenceAugmenter
+
+    g = torch.Generator().manual_seed(6)
+    start = torch.randn(8, 6, generator=g, dtype=torch.float64) * torch.tensor([50.0] * 3 + [0.3] * 3, dtype=torch.float64)
+    steps = torch.randn(8, 40, 6, generator=g, dtype=torch.float64) * torch.tensor([1.0] * 3 + [0.01] * 3, dtype=torch.float64)
+    base = start[:, None] + torch.cumsum(steps, 1)
+    return ReferenceAugmenter(start, AugmentationConfig(step_probability=0.2), torch.Generator().manual_seed(7)), base
+
+
+def check_masked_base(fn) -> bool:
+    """fn(aug, base (B, k, 6)) -> the masked base (B, k, 6): per sample and perturbed dimension (x, y, z, rx, ry),
+    the measured path where aug.mask is True, else the first pose aug.start; rz always from the path. Against
+    `ReferenceAugmenter.components['base']`."""
+    aug, base = _augmenter()
+    aug.extend(base)
+    weights = torch.arange(1, 7, dtype=torch.float64) * torch.tensor([1.0] * 3 + [100.0] * 3, dtype=torch.float64)
+
+    def score(masked):
+        return float((masked * weights).sum())
+
+    def variant(mask, first, dims=5):
+        out = base.clone()
+        out[..., :dims] = torch.where(mask[:, None, :dims], base[..., :dims], first[:, None, :dims])
+        return score(out)
+
+    mask6 = torch.cat([aug.mask, torch.zeros_like(aug.mask[:, :1])], -1)  # rz masked too, with the draw "hold"
+    wrong = {"The mask is the other way round: M_d = 1 follows the path, M_d = 0 holds the first pose.":
+                 variant(~aug.mask, aug.start),
+             "The first pose is T_t, the pose the window starts from (aug.start), not the first reference frame "
+             "base[:, 0].": variant(aug.mask, base[:, 0]),
+             "Only x, y, z, rx and ry are masked (aug.mask has 5 columns): rz always follows the path.":
+                 variant(mask6, aug.start, dims=6)}
+    return _verdict("masked_base", fn, lambda f: score(f(aug, base)), score(aug.components["base"]), wrong)
+
 def check_augmented_position(fn) -> bool:
     """fn(aug, base_i (B, 6), i, walk_i (B, 5)) -> the position (B, 3) mm of augmented frame i (counted from 1):
     the mixing mask between the path and the first pose, plus bias, harmonic and random walk, against
     `ReferenceAugmenter.extend` with the paper's amplitudes."""
-    from ..augmentation import AugmentationConfig, ReferenceAugmenter
-
-    g = torch.Generator().manual_seed(6)
-    start = torch.randn(8, 6, generator=g, dtype=torch.float64) * 50
-    base = start[:, None] + torch.cumsum(torch.randn(8, 40, 6, generator=g, dtype=torch.float64), 1)
-    aug = ReferenceAugmenter(start, AugmentationConfig(step_probability=0.2), torch.Generator().manual_seed(7))
+    aug, base = _augmenter()
+    start = aug.start
     frames, i = aug.extend(base), 37
     walk_i = aug.components["walk"][:, i - 1]
 
@@ -244,7 +320,37 @@ def check_augmented_position(fn) -> bool:
                     score(frames[:, i - 1, :3]), wrong)
 
 
-# ------------------------------------------------------------------ notebook 04: the Jacobian step (eq. 4)
+# ------------------------------------------------------------------ notebook 04: a policy step (eq. 5), the Jacobian step (eq. 4)
+def check_policy_action(fn) -> bool:
+    """fn(policy, obs (B, 24), h (B, L, H), a_prev (B, 9), references (B, T, 6), i) -> the action a (B, 9) mm/s of
+    eq. (5) at rollout step i, with references[:, k] = T*_{t+1+k} as in `bptt.Window`: the policy reads the last
+    layer's state and the look-ahead window references[:, i : i + N_r]; against `Policy.act` (what `bptt.rollout`
+    and `PolicyController` run) on a small float64 policy."""
+    pol, sur, win, _ = _rollout_setup(seed=5)
+    g = torch.Generator().manual_seed(11)
+    h = torch.randn(2, sur.state_layers, sur.config.hidden, generator=g, dtype=torch.float64)
+    obs, a_prev, refs, i = win.obs[:, -1], win.actions[:, -1] * 3, win.references, 2
+    n_r = pol.config.lookahead
+
+    def score(a):
+        return float((a * torch.arange(1, 10, dtype=torch.float64)).sum())
+
+    def variant(state=-1, shift=0, incremental=True, constrain=True):
+        delta = pol(obs, h[:, state], a_prev, refs[:, i + shift: i + shift + n_r])
+        a = a_prev + delta if incremental else delta
+        return score(constrain_action(a) if constrain else a)
+
+    with torch.no_grad():
+        reference = score(pol.act(obs, h[:, -1], a_prev, refs[:, i:i + n_r]))
+        wrong = {"The policy outputs a change: a_t = a_{t-1} + Delta a, then the constraint.": variant(incremental=False),
+                 "The action constraint is missing: a_{t-1} + Delta a can leave it (zero mean per group, |a| <= 4 pi).":
+                     variant(constrain=False),
+                 "The policy reads the last layer's state, h[:, -1] (h is (B, layers, hidden)).": variant(state=0),
+                 "The look-ahead window at step i starts at references[:, i] (T*_{t+i+1}), not one frame later.":
+                     variant(shift=1)}
+        return _verdict("policy_action", fn, lambda f: score(f(pol, obs, h, a_prev, refs, i)), reference, wrong)
+
+
 def check_dls_step(fn) -> bool:
     """fn(J (B, 6, 9), v (B, 6), w_rotation_mm_per_rad, damping) -> motor velocities (B, 9) mm/s: the weighted
     damped least squares of eq. (4), then the action constraint, against `jacobian.damped_least_squares` (what
