@@ -231,12 +231,28 @@ def test_the_claims_table_is_computed_from_the_stored_results():
     from tdcr_lite.paper import claims
 
     results = json.loads((FIG / "results.json").read_text())
-    rows = claims.claims(results, json.loads((FIG / "oracle.json").read_text()))
+    rows = claims.claims(results, json.loads((FIG / "oracle.json").read_text()), json.loads((FIG / "sweeps.json").read_text()))
     first = rows[0]
     ratios = [results["table1"]["checks"][k]["position_ratio_to_non_augmented"] for k in claims.SPEEDS]
     assert first["here"] == " / ".join(f"{r:.2f}" for r in ratios)
     assert first["verdict"] == ("reproduced" if max(ratios) <= 0.7 else "not at every speed")
     assert claims.markdown(rows).count("\n") == len(rows) + 2
+    assert all(r["why"] for r in rows)
+    fig4 = next(r for r in rows if r["claim"].startswith("Fig. 4"))
+    n_r = [results["fig4_n_r_mm"][k] for k in sorted(results["fig4_n_r_mm"], key=float)]
+    assert fig4["verdict"] == ("reproduced" if all(b <= a + 1.0 for a, b in zip(n_r, n_r[1:])) else "not on the robot")
+
+
+def test_a_claim_s_verdict_and_why_follow_the_numbers():
+    from tdcr_lite.paper import claims
+
+    results = json.loads((FIG / "results.json").read_text())
+    results["fig4_n_r_mm"] = {"1": 30.0, "10": 20.0, "50": 10.0, "75": 10.5}
+    results["ablation"] = {"rows": {}, "augmented_over_dataset_ref_all_seed_pairs": {"average": [0.4, 0.6]}}
+    rows = {r["claim"][:6]: r for r in claims.claims(results)}
+    assert rows["Fig. 4"]["verdict"] == "reproduced" and "single-seed" in rows["Fig. 4"]["why"]
+    assert "0.40 to 0.60" in rows["augmen"]["why"]
+    assert "not run" in rows["the au"]["why"]  # the Jacobian row without the floor
 
 
 def test_every_stored_tuning_record_chose_the_shipped_value():
