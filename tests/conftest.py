@@ -1,12 +1,7 @@
-import os
-
 import pytest
 import torch
 
 torch.set_num_threads(1)
-# The notebooks run with their exercises' reference solutions filled in (notebooks/solutions/), so every check
-# passes; the kernels nbval starts inherit this.
-os.environ.setdefault("TDCR_SOLUTIONS", "1")
 
 
 @pytest.fixture
