@@ -30,6 +30,20 @@ OSCILLATION_GAINS = (2.0, 5.0, 10.0, 20.0)  # K, 1/s: from below to the top of t
 HOLD_TRACES = ("time_s", "tip_mm")  # the per-step arrays of a setpoint_hold result; the rest are its numbers
 
 
+def step_of(reference: Reference, dt_s: float) -> tuple[np.ndarray, float]:
+    """A setpoint step's displacement (3,) mm and the time (s) it starts at."""
+    moved = np.linalg.norm(reference.poses[:, :3] - reference.poses[0, :3], axis=1) > 0
+    return reference.poses[-1, :3] - reference.poses[0, :3], float(np.argmax(moved) * dt_s)
+
+
+def hold_figure(holds: dict, reference: Reference, dt_s: float, tail_s: float = HOLD_TAIL_S):
+    """The tip along the step's direction over time for each {label: setpoint_hold result}, the tail shaded."""
+    from .. import plots
+
+    step, step_at_s = step_of(reference, dt_s)
+    return plots.setpoint_hold(holds, reference.poses[0, :3], step, step_at_s, tail_s)
+
+
 def setpoint_holds(controller, reference: Reference, runs: int = 1, params: RobotParams = RobotParams(),
                    tail_s: float = HOLD_TAIL_S, settle_s: float = HOLD_SETTLE_S, session_id=0,
                    seed=EVAL_SEED) -> list:
@@ -107,13 +121,11 @@ def oscillation_stage(best: dict, out_dir=None, params: RobotParams = RobotParam
         log(f"  setpoint hold {r['mode']:>13s} {'K = %4g /s' % r['gain_per_s'] if 'gain_per_s' in r else '':>10s}: "
             f"last {HOLD_TAIL_S:g} s {r['tail_peak_to_peak_mm']:5.1f} mm peak to peak, {r['tail_speed_rms_mm_s']:5.1f} mm/s rms, "
             f"{r['tail_error_mm']:4.1f} mm from the setpoint")
-    step = reference.poses[-1, :3] - reference.poses[0, :3]
-    step_at_s = float(np.argmax(np.linalg.norm(reference.poses[:, :3] - reference.poses[0, :3], axis=1) > 0)
-                      * params.dt_s)
+    step, step_at_s = step_of(reference, params.dt_s)
     report = {"rows": rows, "step_mm": step.tolist(), "step_at_s": step_at_s, "reference": reference.name,
               "tail_s": HOLD_TAIL_S, "command": "tdcr-lite setpoint-hold (a stage of tdcr-lite reproduce)"}
     write_json(Path(out_dir) / "setpoint_hold.json", report)
-    fig = plots.setpoint_hold(holds, reference.poses[0, :3], step, step_at_s, HOLD_TAIL_S)
+    fig = hold_figure(holds, reference, params.dt_s)
     save_figure(fig, Path(out_dir) / "setpoint_hold.png")
     plt.close(fig)
     report["timings"] = {"seconds": time.perf_counter() - t0}  # in the run record, not the figures
