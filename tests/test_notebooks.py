@@ -1,9 +1,12 @@
-"""A test of the notebook tests: nbval must fail when a checked output no longer matches."""
+"""The notebooks as a course: nbval must fail when a checked output no longer matches; every notebook has its frame
+and its exercises; a first run with the exercises unfilled raises nowhere."""
 import json
 import os
 import subprocess
 import sys
 from pathlib import Path
+
+import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -66,3 +69,21 @@ def test_every_method_notebook_has_two_exercises_each_with_its_checker_and_solut
             assert (ROOT / "notebooks" / "solutions" / f"{name}.py").is_file(), f"no reference solution for {name}"
             assert f"exercises.check_{name}({name})" in source, f"{path.name}: {name} is never checked"
             assert callable(getattr(exercises, f"check_{name}"))
+
+
+@pytest.mark.parametrize("name", [p.name for p in sorted((ROOT / "notebooks").glob("0[0-4]_*.ipynb"))])
+def test_a_first_run_with_every_exercise_left_unfilled_raises_nowhere(name, monkeypatch):
+    """As a student meets a notebook (TDCR_SOLUTIONS unset; the tiny configuration to keep it short): every cell
+    runs, each exercise's check says it is not implemented yet, and what builds on an exercise waits for it."""
+    import nbformat
+    from nbclient import NotebookClient
+
+    monkeypatch.setenv("TDCR_SOLUTIONS", "0")
+    monkeypatch.setenv("TDCR_FAST", "1")
+    nb = nbformat.read(ROOT / "notebooks" / name, as_version=4)
+    NotebookClient(nb, timeout=600, kernel_name="python3",
+                   resources={"metadata": {"path": str(ROOT / "notebooks")}}).execute()  # raises on any failing cell
+    text = "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.outputs)
+    exercises = sum("exercises.solution_or(" in c.source for c in nb.cells if c.cell_type == "code")
+    assert text.count("not implemented yet") == exercises >= 2
+    assert ": correct" not in text
