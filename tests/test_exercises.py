@@ -188,3 +188,13 @@ def test_the_rollout_solution_is_the_package_objective_to_rounding():
     with torch.no_grad():
         assert float(solution("rollout_objective")(pol, sur, win, n, w)) == pytest.approx(
             float(bptt.rollout(pol, sur, win, n, w).objective), rel=1e-12)
+
+
+def test_an_answer_of_the_wrong_shape_is_named_as_such(capsys):
+    def follow_path(robot, path_mm):  # the tips with the starting pose included: T + 1 rows
+        tips = solution("follow_path")(robot, path_mm)
+        return torch.cat([tips[:, :1], tips], 1)
+
+    assert ex.check_follow_path(follow_path) is False
+    out = capsys.readouterr().out.strip()
+    assert out.startswith("follow_path: not yet: expected a result of shape (2, 50, 3)") and "(2, 51, 3)" in out

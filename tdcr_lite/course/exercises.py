@@ -42,12 +42,27 @@ def solution_or(fn, folder="solutions"):
     return getattr(module, fn.__name__)
 
 
+class WrongShape(ValueError):
+    """An answer of the wrong shape: the checker says which shape it expected."""
+
+
+def _shaped(out, shape: tuple):
+    """out as a tensor, or WrongShape when its shape is not `shape`."""
+    out = torch.as_tensor(out)
+    if tuple(out.shape) != tuple(shape):
+        raise WrongShape(f"expected a result of shape {tuple(shape)}, got {tuple(out.shape)}")
+    return out
+
+
 def _verdict(name: str, fn, run, reference, wrong: dict, rtol: float = 1e-9) -> bool:
     """Compare run(fn) with reference (a float); name the closest typical mistake in wrong {hint: value}."""
     try:
         got = float(run(fn))
     except NotImplementedError:
         print(f"{name}: not implemented yet (write the body of {name} in the cell above)")
+        return False
+    except WrongShape as err:
+        print(f"{name}: not yet: {err}")
         return False
     if abs(got - reference) <= rtol * max(1.0, abs(reference)):
         print(f"{name}: correct")
@@ -122,7 +137,8 @@ def check_follow_path(fn) -> bool:
              "An action is a velocity, mm/s: divide the length to go by dt.": variant(lambda p, t, m: p[t + 1] - m),
              "Command the next planned point, path[t + 1]: path[t] is where the robot should already be.":
                  variant(lambda p, t, m: (p[t] - m) / dt)}
-    return _verdict("follow_path", fn, lambda f: score(f(robot(), path)), reference, wrong)
+    shape = (2, len(path) - 1, 3)  # two sessions, T steps, x y z
+    return _verdict("follow_path", fn, lambda f: score(_shaped(f(robot(), path), shape)), reference, wrong)
 
 
 # ------------------------------------------------------------------ notebook 01: the residual step (eq. 1)
@@ -292,7 +308,8 @@ def check_masked_base(fn) -> bool:
              "base[:, 0].": variant(aug.mask, base[:, 0]),
              "Only x, y, z, rx and ry are masked (aug.mask has 5 columns): rz always follows the path.":
                  variant(mask6, aug.start, dims=6)}
-    return _verdict("masked_base", fn, lambda f: score(f(aug, base)), score(aug.components["base"]), wrong)
+    return _verdict("masked_base", fn, lambda f: score(_shaped(f(aug, base), base.shape)), score(aug.components["base"]),
+                    wrong)
 
 def check_augmented_position(fn) -> bool:
     """fn(aug, base_i (B, 6), i, walk_i (B, 5)) -> the position (B, 3) mm of augmented frame i (counted from 1):
@@ -348,7 +365,8 @@ def check_policy_action(fn) -> bool:
                  "The policy reads the last layer's state, h[:, -1] (h is (B, layers, hidden)).": variant(state=0),
                  "The look-ahead window at step i starts at references[:, i] (T*_{t+i+1}), not one frame later.":
                      variant(shift=1)}
-        return _verdict("policy_action", fn, lambda f: score(f(pol, obs, h, a_prev, refs, i)), reference, wrong)
+        return _verdict("policy_action", fn, lambda f: score(_shaped(f(pol, obs, h, a_prev, refs, i), a_prev.shape)),
+                        reference, wrong)
 
 
 def check_dls_step(fn) -> bool:
