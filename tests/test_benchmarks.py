@@ -37,3 +37,22 @@ def test_policy_seeds_reuses_the_shipped_checkpoint_and_only_changes_the_seed(tm
     path, _, cfg = seeds.checkpoint_for("augmented", shipped_cfg.seed + 1, tmp_path)
     assert path.parent == tmp_path and cfg.seed == shipped_cfg.seed + 1
     assert dataclasses.replace(cfg, seed=shipped_cfg.seed) == shipped_cfg
+
+
+def test_tuning_shapes_are_placed_like_the_letters_and_reachable():
+    import numpy as np
+
+    from tdcr_lite import trajectories
+
+    shapes = _load("tuning_shapes")
+    origin, u, w = trajectories.drawing_plane()
+    tuning = shapes.reference("figure8", 38.0)
+    assert np.array_equal(tuning.poses, trajectories.letter("figure8", 38.0).poses)
+    rect = shapes.reference("rectangle", 58.0)  # check_reference inside: raises if the robot cannot reach it
+    plane = (rect.poses[:, :3] - origin) @ np.stack([u, w], 1)
+    assert np.allclose(np.ptp(plane, 0), [80.0, 120.0], atol=3.0)  # the letters' box, corners rounded
+    assert np.allclose(plane.mean(0), 0.0, atol=10.0)  # centred on the home tip, as the letters are
+    steps = np.linalg.norm(np.diff(rect.poses[:, :3], axis=0), axis=1)
+    assert np.allclose(steps, 58.0 * 0.02, rtol=0.02)  # one step of the speed per control period
+    with pytest.raises(ValueError, match="unknown shape"):
+        shapes.strokes("square")
