@@ -14,24 +14,41 @@ It prints how near the data come to each shape, each controller's position error
 error develops along the path at the slowest speed, and the augmented / Jacobian ratios. It asserts
 nothing; it trains nothing (about 2 min on one core).
 
-    python research/tuning_shapes.py [--shapes figure8 figure8_tall rectangle]
+    python research/tuning_shapes.py [--shapes figure8 figure8_tall rectangle] [--variants iterations_x2 ...]
+
+--policies tracks other shipped or ablation policies too; --variants also trains levers on the shipped augmented configuration (VARIANTS; about 4 min per 600 iterations)
+into --workdir and tracks them beside the shipped controllers.
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import torch
 
 from tdcr_lite import data, trajectories
 from tdcr_lite.evaluation import summarise, track_many
-from tdcr_lite.paper import config
+from tdcr_lite.paper import config, training
 from tdcr_lite.paper.table1 import controllers
 from tdcr_lite.robot import RobotParams
+from tdcr_lite.train_policy import load_controller
 
 LETTER_HEIGHT_MM = 120.0  # the test letters' height in their plane (trajectories.letter_strokes)
+
+
+def _walk(p: float):
+    return lambda cfg: dataclasses.replace(cfg, augmentation=dataclasses.replace(cfg.augmentation, step_probability=p))
+
+
+# Levers on the shipped augmented configuration, each trained (or resumed) into --workdir with --variants.
+VARIANTS = {
+    "iterations_x2": lambda cfg: dataclasses.replace(cfg, iterations=2 * cfg.iterations),
+    "walk_p0.01": _walk(0.01),  # the random walk's p_step x 10: a jump every 100 steps per dimension
+}
 
 
 def strokes(name: str) -> np.ndarray:
@@ -76,11 +93,24 @@ def coverage(ref: trajectories.Reference, dataset: data.Dataset, params: RobotPa
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--shapes", nargs="+", default=["figure8", "figure8_tall", "rectangle"])
+    ap.add_argument("--policies", nargs="*", default=[], choices=sorted({*config.SHIPPED, *config.ABLATION}),
+                    help="shipped or ablation policies to track beside the augmented and Dataset Ref ones")
+    ap.add_argument("--variants", nargs="*", choices=sorted(VARIANTS), default=[])
+    ap.add_argument("--workdir", type=Path, default=Path("build") / "tuning_shapes")
     ap.add_argument("--threads", type=int, default=1, help="torch threads (1 is fastest on a busy 2-core machine)")
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
     sweep = json.loads((config.path(config.FIGURES) / "jacobian_sweep.json").read_text())
     ctrls = controllers(sweep, names=("augmented", "non_augmented"), jacobian_modes=("hybrid",))
+    path, pcfg, tcfg = config.SHIPPED["augmented"]
+    variants = {f"augmented_{v}": (args.workdir / f"policy_augmented_{v}.pt", pcfg, VARIANTS[v](tcfg))
+                for v in args.variants}
+    training.train_configs(variants, progress=False, log=lambda *a: None)
+    model = training.shipped_surrogate()
+    ctrls.update({name: load_controller(run[0], model) for name, run in variants.items()})
+    for name in args.policies:
+        path, _, _, kind = training.entry(name)
+        ctrls[name] = load_controller(config.path(path), training.shipped_surrogate(kind))
     refs = [reference(s, v) for s in args.shapes for v in trajectories.SPEEDS_MM_S]
     errors, profiles = {}, {}  # (controller, shape) -> [mm at 23, 38, 58, average]; -> mm per tenth of the path
     for name, ctrl in ctrls.items():
