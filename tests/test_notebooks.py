@@ -60,9 +60,12 @@ def test_every_method_notebook_has_two_exercises_each_with_its_checker_and_solut
     from tdcr_lite.course import exercises
 
     for path in sorted((ROOT / "notebooks").glob("0[0-4]_*.ipynb")):
-        source = "\n".join("".join(c["source"]) for c in json.loads(path.read_text())["cells"] if c["cell_type"] == "code")
+        cells = json.loads(path.read_text())["cells"]
+        source = "\n".join("".join(c["source"]) for c in cells if c["cell_type"] == "code")
         names = re.findall(r"^(\w+) = exercises\.solution_or\((\w+)\)", source, re.M)
         assert len(names) >= 2, f"{path.name}: {len(names)} exercise(s), expected at least 2"
+        objectives = "".join(cells[1]["source"]).split("**Prerequisites.**")[0]
+        assert objectives.count("exercise") >= len(names), f"{path.name}: an exercise missing from the objectives"
         for assigned, name in names:
             assert assigned == name
             assert re.search(rf"^def {name}\(.*\n(.*\n)*?\s+raise NotImplementedError", source, re.M), f"{path.name}: {name} is no stub"
