@@ -33,6 +33,7 @@ import torch
 from tdcr_lite import data, trajectories
 from tdcr_lite.evaluation import summarise, track_many
 from tdcr_lite.paper import config, training
+from tdcr_lite.paper.reproduce import coverage
 from tdcr_lite.paper.table1 import controllers
 from tdcr_lite.robot import RobotParams
 from tdcr_lite.train_policy import load_controller
@@ -76,20 +77,6 @@ def reference(name: str, speed_mm_s: float, params: RobotParams = RobotParams())
     return ref
 
 
-def coverage(ref: trajectories.Reference, dataset: data.Dataset, params: RobotParams = RobotParams()) -> dict:
-    """How near the data come to a reference, as `reproduce.letter_coverage` measures the letters: the distance
-    of every 5th reference point to the nearest logged sample, in tip position and in motor lengths (the nominal
-    IK's), median and max, mm."""
-    def nearest(points, cloud):
-        return torch.cdist(torch.as_tensor(points), torch.as_tensor(cloud)).min(1).values.numpy()
-
-    motors = params.nominal_model().motors(torch.as_tensor(ref.config[::5])).numpy()
-    d_tip = nearest(ref.poses[::5, :3], dataset.true_pose[:, :3].astype(np.float64))
-    d_motor = nearest(motors, dataset.obs[:, :9].astype(np.float64))
-    return {"tip_median_mm": float(np.median(d_tip)), "tip_max_mm": float(d_tip.max()),
-            "motor_median_mm": float(np.median(d_motor)), "motor_max_mm": float(d_motor.max())}
-
-
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--shapes", nargs="+", default=["figure8", "figure8_tall", "rectangle"])
@@ -124,7 +111,8 @@ def main(argv=None) -> None:
             errors[name, shape] = [v["position_mm"] for v in summary.values()]
     dataset = data.load(config.path(config.DATASET))
     for shape in args.shapes:
-        c = coverage(next(r for r in refs if r.name == shape), dataset)
+        ref = next(r for r in refs if r.name == shape)  # the slowest speed's: its points every 0.46 mm
+        c = coverage(ref.poses[::5, :3], ref.config[::5], dataset)
         print(f"{shape:13s} nearest data sample: tip median {c['tip_median_mm']:.1f}, max {c['tip_max_mm']:.1f} mm; "
               f"motors median {c['motor_median_mm']:.1f}, max {c['motor_max_mm']:.1f} mm")
     speeds = " / ".join(f"{v:g}" for v in trajectories.SPEEDS_MM_S)

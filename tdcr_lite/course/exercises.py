@@ -311,6 +311,7 @@ def check_masked_base(fn) -> bool:
     return _verdict("masked_base", fn, lambda f: score(_shaped(f(aug, base), base.shape)), score(aug.components["base"]),
                     wrong)
 
+
 def check_augmented_position(fn) -> bool:
     """fn(aug, base_i (B, 6), i, walk_i (B, 5)) -> the position (B, 3) mm of augmented frame i (counted from 1):
     the mixing mask between the path and the first pose, plus bias, harmonic and random walk, against

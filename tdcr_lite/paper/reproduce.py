@@ -53,6 +53,20 @@ def compare_datasets(a: data.Dataset, b: data.Dataset) -> float:
     return worst
 
 
+def coverage(tips_mm, configs_rad, dataset: data.Dataset, params: RobotParams = RobotParams()) -> dict:
+    """How near the data come to a path: for each of its tip positions (N, 3) mm and configurations (N, 6) rad,
+    the distance to the nearest logged sample in tip position (against the noise-free tip) and in motor lengths
+    (the nominal model's motors against the measured ones); median and max over the points, mm."""
+    def nearest(points, cloud):
+        return torch.cdist(torch.as_tensor(points), torch.as_tensor(cloud)).min(1).values.numpy()
+
+    d_motor = nearest(params.nominal_model().motors(torch.as_tensor(configs_rad)).numpy(),
+                      dataset.obs[:, :9].astype(np.float64))
+    d_tip = nearest(np.asarray(tips_mm, dtype=np.float64), dataset.true_pose[:, :3].astype(np.float64))
+    return {"motor_median_mm": float(np.median(d_motor)), "motor_max_mm": float(d_motor.max()),
+            "tip_median_mm": float(np.median(d_tip)), "tip_max_mm": float(d_tip.max())}
+
+
 def letter_coverage(dataset: data.Dataset, params: RobotParams = RobotParams()) -> dict:
     """How near the data come to the test letters: for every point of R, O, B, T and the line (every 1 mm of
     arc), the distance to the nearest logged sample in motor lengths (mm, the nominal IK's motors against the
@@ -60,20 +74,11 @@ def letter_coverage(dataset: data.Dataset, params: RobotParams = RobotParams()) 
     points, beside the same measure between neighbouring samples of the data (their own spacing)."""
     from .. import trajectories
 
-    motors, tips = dataset.obs[:, :9].astype(np.float64), dataset.true_pose[:, :3].astype(np.float64)
-    nominal = params.nominal_model()
-
-    def nearest(points, cloud):
-        return torch.cdist(torch.as_tensor(points), torch.as_tensor(cloud)).min(1).values.numpy()
-
     out = {}
     for name in trajectories.LETTERS:
         xi, plane2d = trajectories._letter_ik(name, params)
-        letter_motors = nominal.motors(torch.as_tensor(xi)).numpy()
-        d_motor = nearest(letter_motors[::5], motors)
-        d_tip = nearest(trajectories._to_3d(plane2d, params)[::5], tips)
-        out[name] = {"motor_median_mm": float(np.median(d_motor)), "motor_max_mm": float(d_motor.max()),
-                     "tip_median_mm": float(np.median(d_tip)), "tip_max_mm": float(d_tip.max())}
+        out[name] = coverage(trajectories._to_3d(plane2d, params)[::5], xi[::5], dataset, params)
+    motors = dataset.obs[:, :9].astype(np.float64)
     same = dataset.session[1:] == dataset.session[:-1]
     step = np.linalg.norm(np.diff(motors, axis=0), axis=1)[same]
     out["data_neighbour_spacing_motor_median_mm"] = float(np.median(step))

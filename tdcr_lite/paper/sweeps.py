@@ -119,10 +119,10 @@ def fig3(evaluated: dict, fit: dict):
     ax.scatter(x[sweep], y[sweep], c="C0", label="sweep policies (Fig. 4, 5)")
     ax.scatter(x[~sweep], y[~sweep], c="C1", marker="s", label="shipped policies")
     # labels stacked upwards where points crowd, so that none overlaps the next
-    gap, last = 0.055 * (y.max() - y.min() + 1e-9), -np.inf
+    gap, last, names = 0.055 * (y.max() - y.min() + 1e-9), -np.inf, list(evaluated)
     for k in np.argsort(y):
         at = max(y[k], last + gap)
-        ax.annotate(list(evaluated)[k], (x[k], y[k]), xytext=(x[k] + 0.1 * (x.max() - x.min() + 1e-9), at),
+        ax.annotate(names[k], (x[k], y[k]), xytext=(x[k] + 0.1 * (x.max() - x.min() + 1e-9), at),
                     fontsize=8, va="center", arrowprops=dict(arrowstyle="-", lw=0.4, color="0.5"))
         last = at
     ax.set_xlim(0, 1.45 * x.max())
