@@ -25,7 +25,7 @@ from tdcr_lite.jacobian import JacobianConfig, JacobianController
 from tdcr_lite.paper.config import SHIPPED
 from tdcr_lite.paper.training import shipped_surrogate
 from tdcr_lite.runtime import configure_threads
-from tdcr_lite.train_policy import load_controller
+from tdcr_lite.deployment import load_controller
 
 
 def controller(name: str, sweep_path: Path, float64: bool = False):

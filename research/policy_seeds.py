@@ -23,7 +23,7 @@ import torch
 from tdcr_lite import trajectories
 from tdcr_lite.paper import config, training
 from tdcr_lite.evaluation import evaluate_all
-from tdcr_lite.train_policy import load_controller
+from tdcr_lite.deployment import load_controller
 
 
 def checkpoint_for(name: str, seed: int, workdir: Path) -> tuple[Path, object, object]:

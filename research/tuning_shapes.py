@@ -36,7 +36,7 @@ from tdcr_lite.paper import config, training
 from tdcr_lite.paper.reproduce import coverage
 from tdcr_lite.paper.table1 import controllers
 from tdcr_lite.robot import RobotParams
-from tdcr_lite.train_policy import load_controller
+from tdcr_lite.deployment import load_controller
 
 LETTER_HEIGHT_MM = 120.0  # the test letters' height in their plane (trajectories.letter_strokes)
 

@@ -180,7 +180,7 @@ def _track(args) -> int:
               f"w_R {cfg.rotation_weight_mm_per_rad:g} mm/rad")
     else:
         from . import surrogate
-        from .train_policy import load_controller
+        from .deployment import load_controller
 
         controller = load_controller(args.policy, surrogate.load(args.surrogate)[0])
     results = track_many(controller, refs)

@@ -17,8 +17,8 @@ Averages over trajectories are weighted by step count.
 
 Batched: `track_many` runs one controller on several references as one batch of robot sessions (one Python loop
 for all of them); each run gets exactly the physics, noise and latency it gets alone (`track`, the batch of one).
-In float64 the two agree to rounding (1e-13 mm); a float32 policy's matrix products round differently in a batch
-than in a batch of one, which moves its errors by up to about 1e-3 mm.
+Every controller runs in float64 (the policies and the surrogate as float64 copies, `runtime.for_evaluation`), so
+a batch and a batch of one agree to rounding, and so do two CPUs (REPEAT_TOLERANCE_MM).
 """
 from __future__ import annotations
 
@@ -31,10 +31,17 @@ from .bptt import pose_cost
 from .collect import preposition
 from .prediction import pose_errors
 from .robot import POSE_SLICE, RobotParams, SyntheticTDCR
+from .runtime import EVAL_DTYPE, for_evaluation
 from .trajectories import Reference
 
 EVAL_SEED = 2000  # the evaluation sessions' seed: physics never seen in the dataset (seed 0)
 HOLD_S = 8.0  # s, reaching and holding the first reference pose before tracking, the same for every controller
+# How far an error repeats across CPUs: between torch's native and portable kernels, with and without MKL's
+# reproducible mode, the main job's numbers moved by at most CROSS_KERNEL_SPREAD_MM (`python
+# benchmarks/cross_kernel.py`). A live run repeats a stored one when they agree to REPEAT_TOLERANCE_MM (beside
+# the stored number's own rounding, `atomic.STORED_RELATIVE`): a hundred times that spread.
+CROSS_KERNEL_SPREAD_MM = 1e-8
+REPEAT_TOLERANCE_MM = 100 * CROSS_KERNEL_SPREAD_MM
 
 
 @dataclass
@@ -184,7 +191,7 @@ def track_many_on_surrogate(controller, references: list, surrogate, params: Rob
     (o, a) pairs; from the first tracking step on, the surrogate's own predictions are the observations (eq. 1)
     and the error is measured on its predicted pose. Only for comparing model-measured with robot-measured errors
     (Fig. 3): a controller is judged on the robot, with `track_many`."""
-    n, dtype = len(references), surrogate.obs_mean.dtype
+    n, dtype, surrogate = len(references), EVAL_DTYPE, for_evaluation(surrogate)
     h = [surrogate.initial_state(n)]
 
     def feed(o, a):

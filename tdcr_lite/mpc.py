@@ -18,10 +18,10 @@ from dataclasses import dataclass
 import torch
 
 from .actions import MAX_MOTOR_SPEED_MM_S, constrain_action
-from .bptt import CostWeights, frozen, step_cost
-
+from .bptt import CostWeights, step_cost
+from .deployment import StateEstimator
+from .runtime import EVAL_DTYPE, for_evaluation
 from .surrogate import Surrogate
-from .train_policy import StateEstimator
 
 
 @dataclass(frozen=True)
@@ -75,14 +75,14 @@ class SurrogateMPCController:
     """MPPI through the learned surrogate: act(obs (B, 24), reference (B, T, 6) or (T, 6), t) -> (B, 9) mm/s.
 
     Deployable: it sees what a policy sees, o_t and its own a_{t-1}. The state h_t is estimated from the real (o, a)
-    pairs as a policy's is (`train_policy.StateEstimator`); the K sequences are rolled out through the surrogate
+    pairs as a policy's is (`deployment.StateEstimator`); the K sequences are rolled out through the surrogate
     from (h_t, o_t) with eq. (1) and scored on its predicted poses. `model_steps` counts surrogate steps taken in
     planning (K x H x iterations per robot and control step)."""
 
     privileged = False
 
     def __init__(self, surrogate: Surrogate, config: MPPIConfig = MPPIConfig(), warmup_steps: int = 50):
-        self.surrogate, self.config = frozen(surrogate), config
+        self.surrogate, self.config = for_evaluation(surrogate), config  # float64, as a policy runs
         self.estimator = StateEstimator(self.surrogate, warmup_steps)
         self.reset()
 
@@ -99,7 +99,7 @@ class SurrogateMPCController:
 
     @torch.no_grad()
     def act(self, obs: torch.Tensor, reference: torch.Tensor, t: int) -> torch.Tensor:
-        cfg, dtype = self.config, self.surrogate.obs_mean.dtype
+        cfg, dtype = self.config, EVAL_DTYPE
         obs = obs.to(dtype)
         batch, k, like = obs.shape[0], cfg.samples, dict(dtype=dtype, device=obs.device)
         if self.generator is None:

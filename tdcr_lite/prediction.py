@@ -24,6 +24,7 @@ from .actions import constrain_action
 from .data import Dataset, window_starts
 from .kinematics import TENDONS_PER_SECTION
 from .robot import OBS_SLICES, RobotParams
+from .runtime import EVAL_DTYPE, for_evaluation
 
 POS, ROT, MOTOR = OBS_SLICES["position_mm"], OBS_SLICES["rotvec_rad"], OBS_SLICES["motor_mm"]
 
@@ -66,7 +67,12 @@ class NominalKinematics:
 
 def _gather(array: np.ndarray, starts: np.ndarray, length: int, device) -> torch.Tensor:
     idx = starts[:, None] + np.arange(length)
-    return torch.as_tensor(array[idx], device=device)
+    return torch.as_tensor(array[idx], dtype=EVAL_DTYPE, device=device)
+
+
+def _evaluated(predictor):
+    """A learned predictor as a float64 copy (`runtime.for_evaluation`); the others compute in float64 already."""
+    return for_evaluation(predictor) if isinstance(predictor, torch.nn.Module) else predictor
 
 
 def pose_errors(pred: torch.Tensor, target: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -89,6 +95,7 @@ def horizon_errors(predictor, dataset: Dataset, sessions, warmup: int = 50, hori
     length = warmup + horizon
     starts = window_starts(dataset, sessions, length)
     starts = starts[np.linspace(0, len(starts) - 1, min(n_windows, len(starts))).astype(int)]
+    predictor = _evaluated(predictor)
     pos_sum = torch.zeros(horizon, dtype=torch.float64)
     rot_sum = torch.zeros(horizon, dtype=torch.float64)
     for i in range(0, len(starts), batch):
@@ -112,9 +119,9 @@ def free_run(predictor, obs: np.ndarray, actions: np.ndarray, true_pose: np.ndar
     obs (T, 24), actions (T, 9), true_pose (T, 6) of one robot run. Returns the predicted poses (T - warmup, 6)
     and their errors against the robot's true (noise-free) poses.
     """
-    o = torch.as_tensor(obs[None, :warmup], device=device)
-    a = torch.as_tensor(actions[None, :-1], device=device)
-    pred = predictor.predict(o, a)[0, :, 18:24].cpu()
+    o = torch.as_tensor(obs[None, :warmup], dtype=EVAL_DTYPE, device=device)
+    a = torch.as_tensor(actions[None, :-1], dtype=EVAL_DTYPE, device=device)
+    pred = _evaluated(predictor).predict(o, a)[0, :, 18:24].cpu()
     truth = torch.as_tensor(true_pose[warmup:])
     pos, rot = pose_errors(pred, truth)
     return {"pred_pose": pred.numpy(), "true_pose": truth.numpy(), "position_mm": pos.numpy(), "orientation_deg": rot.numpy()}

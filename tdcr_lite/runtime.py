@@ -1,9 +1,12 @@
 """Run-time settings shared by the command line, the notebooks and the tests (no global state is kept here)."""
 from __future__ import annotations
 
+import copy
 import os
 
 import torch
+
+EVAL_DTYPE = torch.float64  # every evaluation: closed loops on the robot, the surrogate as estimator or plant, the MPC
 
 FAST_ENV = "TDCR_FAST"  # set to 1 to make every notebook and the main job run their tiny configuration
 
@@ -20,3 +23,16 @@ def configure_threads(n: int | None = None) -> int:
         raise ValueError(f"threads: expected a positive integer, got {n}")
     torch.set_num_threads(n)
     return n
+
+
+def for_evaluation(model: torch.nn.Module) -> torch.nn.Module:
+    """A float64 copy of a trained model in eval mode without parameter gradients (the model itself is untouched).
+
+    Models train in float32 and keep their weights as trained; every float32 number is a float64 number, so the
+    copy computes the same function, rounded in float64. Why: a closed loop (policy, estimator and robot over an
+    8 s hold and the run) amplifies rounding, and float32 matrix products round differently on different CPU
+    kernel paths (AVX2, AVX-512, the portable one), which moved Table I's runs by up to 0.4 mm between machines.
+    """
+    model = copy.deepcopy(model).to(EVAL_DTYPE).eval()
+    model.requires_grad_(False)
+    return model

@@ -5,10 +5,8 @@ the references from the base path (the measured future poses, or the commanded r
 with), augmented (section III) or not; roll the
 policy and the surrogate out for N_p steps (`bptt.rollout`) and step Adam on the gradient of eq. (10). The best
 policy on held-out validation windows is kept; the full training state is saved every `checkpoint_every`
-iterations to `<out>.last.pt`, from which a new call with the same configuration resumes.
-
-Deployment (`PolicyController`): the surrogate runs beside the robot as the state estimator, updated with the
-robot's real observations; the policy acts on (o_t, h_t, a_{t-1}, r_t); the action constraint applies.
+iterations to `<out>.last.pt`, from which a new call with the same configuration resumes. Training runs in
+float32; deployment on the robot (`deployment`) runs the same weights in float64.
 """
 from __future__ import annotations
 
@@ -199,88 +197,3 @@ def train(dataset: data.Dataset, surrogate: Surrogate, policy_config: PolicyConf
     save_policy(out, best_policy, meta={**payload["meta"], "iterations_total": cfg.iterations,
                                         "training_seconds": history["seconds"]})
     return best_policy, history
-
-
-def load_controller(policy_path, surrogate: Surrogate, device="cpu") -> "PolicyController":
-    """A policy checkpoint deployed with the state-estimator warm-up it was trained with (its N_i)."""
-    policy, payload = load_policy(policy_path, device)
-    warmup = payload["meta"].get("configs", {}).get("train", {}).get("warmup_steps", PolicyTrainConfig.warmup_steps)
-    return PolicyController(policy, surrogate, warmup_steps=warmup)
-
-
-class StateEstimator:
-    """The surrogate as a state estimator on the robot: h_t from the real (o, a) pairs, re-warmed at every step from
-    h = 0 over the last N_i - 1 pairs, exactly the warm-up a policy sees in training (`bptt.warm_start`).
-
-    One filter running from the start of the run instead is cheaper, but over a long run its state drifts outside
-    what training covered (on the robot the augmented policy's error on O at 23 mm/s rose from 15 to 54 mm).
-    """
-
-    def __init__(self, surrogate: Surrogate, warmup_steps: int = 50):
-        if warmup_steps < 2:
-            raise ValueError(f"warmup_steps: expected >= 2 (N_i), got {warmup_steps}")
-        self.surrogate, self.warmup_steps = surrogate, warmup_steps
-        self.reset()
-
-    def reset(self) -> None:
-        self.chains = None  # (n, B, L, H): chain k has filtered the last k + 1 real pairs from h = 0
-
-    def keep_first(self, n: int) -> None:
-        """The batch keeps its first n robots."""
-        if self.chains is not None:
-            self.chains = self.chains[:, :n]
-
-    def state(self, batch: int, prev: tuple | None) -> torch.Tensor:
-        """h_t (B, L, H) after the previous pair prev = (o_{t-1} (B, 24), a_{t-1} (B, 9)) (None at the start)."""
-        if prev is None:
-            return self.surrogate.initial_state(batch)
-        # One batched step advances every staggered chain: the same result as re-filtering the window from zero
-        # at every step, at the cost of one surrogate call.
-        zero = self.surrogate.initial_state(batch)[None]
-        chains = zero if self.chains is None else torch.cat([zero, self.chains[: self.warmup_steps - 2]])
-        n = chains.shape[0]
-        o, a = (x[None].expand(n, *x.shape).reshape(n * batch, -1) for x in prev)
-        self.chains = self.surrogate.core(chains.reshape(n * batch, *chains.shape[2:]), o, a).reshape(chains.shape)
-        return self.chains[-1]
-
-
-class PolicyController:
-    """The trained policy on the robot, with the surrogate as its state estimator (no gradient, eval mode).
-
-    act(obs (B, 24), reference (B, T, 6), t): estimates h_t from the robot's real (o, a) pairs (`StateEstimator`),
-    then acts on (o_t, h_t, a_{t-1}, r_t) with r_t = reference[:, t .. t + N_r - 1] (the end of the reference
-    repeated). Each row of the batch is its own robot (`evaluation.track_many`).
-    """
-
-    def __init__(self, policy: Policy, surrogate: Surrogate, warmup_steps: int = 50):
-        self.policy, self.surrogate = policy.eval(), bptt.frozen(surrogate)
-        self.estimator = StateEstimator(self.surrogate, warmup_steps)
-        self.warmup_steps = warmup_steps
-        self.reset()
-
-    def reset(self) -> None:
-        self.estimator.reset()
-        self.prev = None  # (o_{t-1}, a_{t-1})
-
-    def keep_first(self, n: int) -> None:
-        """The batch keeps its first n robots (`evaluation.track_many` drops ended runs): so does the estimator."""
-        self.estimator.keep_first(n)
-        if self.prev is not None:
-            self.prev = tuple(x[:n] for x in self.prev)
-
-    @torch.no_grad()
-    def act(self, obs: torch.Tensor, reference: torch.Tensor, t: int) -> torch.Tensor:
-        """obs (B, 24), reference (B, T, 6) (one per robot) or (T, 6) (the same for all), t -> action (B, 9) mm/s."""
-        dtype = self.surrogate.obs_mean.dtype
-        obs = obs.to(dtype)
-        batch = obs.shape[0]
-        h = self.estimator.state(batch, self.prev)
-        a_prev = obs.new_zeros(batch, 9) if self.prev is None else self.prev[1]
-        ref = reference if reference.ndim == 3 else reference[None]
-        idx = torch.clamp(torch.arange(t, t + self.policy.config.lookahead), max=ref.shape[1] - 1)
-        ref = ref[:, idx].to(dtype=dtype, device=obs.device).expand(batch, len(idx), ref.shape[-1])
-        if self.policy.config.position_only:
-            ref = ref[..., :3]
-        a = self.policy.act(obs, h[:, -1], a_prev, ref)
-        self.prev = (obs, a)
-        return a

@@ -7,7 +7,8 @@ from tdcr_lite.evaluation import track, track_many, track_many_on_surrogate, tra
 from tdcr_lite.jacobian import JacobianConfig, JacobianController
 from tdcr_lite.paper.config import SHIPPED
 from tdcr_lite.paper.training import shipped_surrogate
-from tdcr_lite.train_policy import PolicyController, load_policy
+from tdcr_lite.deployment import PolicyController
+from tdcr_lite.train_policy import load_policy
 
 SETTLE_S = 0.4  # s: short runs; the protocol is the same as Table I's
 

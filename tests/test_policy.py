@@ -10,7 +10,8 @@ from tdcr_lite.collect import CollectionConfig, collect
 from tdcr_lite.evaluation import track
 from tdcr_lite.policy import Policy, PolicyConfig
 from tdcr_lite.surrogate import Surrogate, SurrogateConfig
-from tdcr_lite.train_policy import PolicyController, PolicyTrainConfig, load_policy, save_policy, train
+from tdcr_lite.deployment import PolicyController
+from tdcr_lite.train_policy import PolicyTrainConfig, load_policy, save_policy, train
 
 PCFG = PolicyConfig(hidden=16, layers=1, lookahead=4, state_dim=8)
 TCFG = PolicyTrainConfig(iterations=4, batch_size=3, warmup_steps=5, horizon_steps=6, val_every=2, val_windows=4,
@@ -98,11 +99,22 @@ def test_deployed_state_is_the_training_warm_up_over_the_last_real_steps(tiny, s
     ref = torch.zeros(10, 6)
     actions = [ctrl.act(obs[k:k + 1], ref, 0) for k in range(7)]
     h = ctrl.estimator.state(1, ctrl.prev)  # the state for o_7, from pairs 4..6
-    pairs_o, pairs_a = obs[4:7][None], torch.cat(actions[4:7])[None]
-    assert torch.allclose(h, sur.filter(pairs_o, pairs_a), atol=1e-6)
-    assert not torch.allclose(h, sur.filter(obs[:7][None], torch.cat(actions)[None]), atol=1e-4)
+    deployed = ctrl.surrogate  # the float64 copy the controller runs
+    pairs_o, pairs_a = obs[4:7][None].double(), torch.cat(actions[4:7])[None]
+    assert torch.allclose(h, deployed.filter(pairs_o, pairs_a), rtol=0, atol=1e-12)
+    assert not torch.allclose(h, deployed.filter(obs[:7][None].double(), torch.cat(actions)[None]), atol=1e-4)
     with pytest.raises(ValueError, match="warmup_steps"):
         PolicyController(policy, sur, warmup_steps=1)
+
+
+def test_deployment_runs_float64_copies_and_leaves_the_trained_models_as_they_are(tiny, sur):
+    """The closed loop runs in float64 (a stored number repeats across CPUs); training keeps its float32 models."""
+    policy = Policy(PCFG, data.normalization(tiny, [0, 1]))
+    ctrl = PolicyController(policy, sur, warmup_steps=4)
+    assert all(p.dtype == torch.float64 for m in (ctrl.policy, ctrl.surrogate) for p in m.state_dict().values())
+    assert all(p.dtype == torch.float32 for m in (policy, sur) for p in m.state_dict().values())
+    assert all(torch.equal(a.double(), b) for a, b in zip(policy.state_dict().values(), ctrl.policy.state_dict().values()))
+    assert ctrl.act(torch.as_tensor(tiny.obs[:2]), torch.zeros(10, 6), 0).dtype == torch.float64
 
 
 def test_training_windows_read_their_own_base_path(tiny):

@@ -6,14 +6,20 @@ import pytest
 
 from tdcr_lite import surrogate, trajectories
 from tdcr_lite.augmentation import AugmentationConfig
-from tdcr_lite.evaluation import track, track_on_surrogate
+from tdcr_lite.atomic import STORED_RELATIVE
+from tdcr_lite.evaluation import REPEAT_TOLERANCE_MM, track, track_on_surrogate
 from tdcr_lite.jacobian import JacobianConfig, JacobianController
 from tdcr_lite.paper import config, sweeps
 from tdcr_lite.paper.tuning import jacobian_config
-from tdcr_lite.train_policy import load_controller
+from tdcr_lite.deployment import load_controller
 
 ROOT = Path(__file__).resolve().parents[1]
 FIG = ROOT / "figures"
+
+
+def repeats(stored):
+    """A live number equals a stored one: to the measured cross-CPU spread and the stored number's rounding."""
+    return pytest.approx(stored, rel=STORED_RELATIVE, abs=REPEAT_TOLERANCE_MM)
 
 
 @pytest.fixture(scope="module")
@@ -34,8 +40,8 @@ def test_table1_runs_regenerate(model):
     for name, ctrl in runs.items():
         again = track(ctrl, ref)
         stored = _stored_run(table, name, "line", 58.0)
-        assert again.position_mm == pytest.approx(stored["position_mm"], abs=0.01), name
-        assert again.orientation_deg == pytest.approx(stored["orientation_deg"], abs=0.01), name
+        assert again.position_mm == repeats(stored["position_mm"]), name
+        assert again.orientation_deg == repeats(stored["orientation_deg"]), name
 
 
 def test_sweep_point_and_fit_regenerate(model):
@@ -44,10 +50,10 @@ def test_sweep_point_and_fit_regenerate(model):
     ctrl = load_controller(ROOT / config.SHIPPED[name][0], model)
     k = sweep["evaluated"][name]["trajectories"].index("line@38")
     ref = trajectories.letter("line", 38.0)
-    assert track(ctrl, ref).position_mm == pytest.approx(sweep["evaluated"][name]["robot_mm"][k], abs=0.01)
-    assert track_on_surrogate(ctrl, ref, model).position_mm == pytest.approx(sweep["evaluated"][name]["surrogate_mm"][k], abs=0.01)
+    assert track(ctrl, ref).position_mm == repeats(sweep["evaluated"][name]["robot_mm"][k])
+    assert track_on_surrogate(ctrl, ref, model).position_mm == repeats(sweep["evaluated"][name]["surrogate_mm"][k])
     fit = sweeps.correlation(sweep["evaluated"])
-    assert fit["pearson_r"] == pytest.approx(sweep["fig3"]["pearson_r"], abs=1e-9)
+    assert fit["pearson_r"] == pytest.approx(sweep["fig3"]["pearson_r"], rel=10 * STORED_RELATIVE)  # from rounded points
 
 
 def test_results_json_agrees_with_the_tables():
@@ -123,7 +129,7 @@ def test_setpoint_hold_rows_regenerate(model):
     for name, (ctrl, row) in runs.items():
         again = setpoint_hold(ctrl, reference)
         for key in ("tail_peak_to_peak_mm", "tail_speed_rms_mm_s", "tail_error_mm"):
-            assert again[key] == pytest.approx(row[key], abs=0.01), (name, key)
+            assert again[key] == repeats(row[key]), (name, key)
 
 
 TIMING_KEYS = ("seconds", "regenerate_s", "code_version", "evaluation_seconds", "finished")
@@ -189,7 +195,7 @@ def test_the_stored_floor_is_consistent_with_table_i():
     assert set(oracle["multiples_of_the_floor"]) == set(rows)
     for name, multiples in oracle["multiples_of_the_floor"].items():
         for key, m in multiples.items():
-            assert m == pytest.approx(rows[name][key]["position_mm"] / floor[key]["position_mm"], rel=1e-12)
+            assert m == pytest.approx(rows[name][key]["position_mm"] / floor[key]["position_mm"], rel=3 * STORED_RELATIVE)
             assert m > 1.0, (name, key)
     assert oracle["runs"]["chosen"]["planning_robot_steps_per_control_step"] == 32 * 50
 
@@ -221,7 +227,7 @@ def test_an_ablation_run_and_the_start_regenerate():
     assert row["surrogate"] == "mlp"
     stored = next(r for r in row["runs"] if r["trajectory"] == "line" and r["speed_mm_s"] == 58.0)
     again = track(shipped_controller("augmented_memoryless"), trajectories.letter("line", 58.0))
-    assert again.position_mm == pytest.approx(stored["position_mm"], abs=0.01)
+    assert again.position_mm == repeats(stored["position_mm"])
     start = json.loads((FIG / "start.json").read_text())
     assert start["hold_s"] == HOLD_S
     assert {"augmented", "non_augmented", "jacobian_hybrid"} <= set(start["controllers"])

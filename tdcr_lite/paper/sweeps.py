@@ -16,7 +16,7 @@ import numpy as np
 
 from .. import trajectories
 from ..evaluation import track_many, track_many_on_surrogate
-from ..train_policy import load_controller
+from ..deployment import load_controller
 from . import config
 from .config import N_P_VALUES, N_R_VALUES, SWEEP_ITERATIONS
 from .training import shipped_surrogate, train_configs

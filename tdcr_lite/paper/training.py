@@ -8,7 +8,8 @@ from __future__ import annotations
 from dataclasses import replace
 
 from .. import data, surrogate
-from ..train_policy import load_controller, load_policy, train
+from ..deployment import load_controller
+from ..train_policy import load_policy, train
 from . import config
 
 

@@ -18,7 +18,8 @@ from ..atomic import write_json
 from ..evaluation import summarise, track_many
 from ..jacobian import JacobianConfig, JacobianController
 from ..robot import RobotParams
-from ..train_policy import PolicyTrainConfig, load_controller
+from ..deployment import load_controller
+from ..train_policy import PolicyTrainConfig
 from . import config
 from .training import shipped_surrogate, train_configs
 
