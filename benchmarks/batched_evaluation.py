@@ -1,14 +1,13 @@
 """Sequential against batched closed-loop evaluation of one controller on Table I's 15 pairs (prints figures).
 
-    python benchmarks/batched_evaluation.py [--controllers augmented jacobian_feedback] [--float64] [--threads 1]
+    python benchmarks/batched_evaluation.py [--controllers augmented jacobian_feedback] [--threads 1]
 
 For each controller: the batched run (`evaluation.track_many`, the 15 references as one batch of robot sessions)
 first, then the same 15 runs one after another (`evaluation.track`, a batch of one each); wall time of both,
 their ratio, the largest difference between the per-run position / orientation errors, and the process's peak
 resident memory after the batched runs (torch itself included). Jacobian variants take the swept gain and damping
-of figures/jacobian_sweep.json. --float64 runs the policies and their surrogate in float64 (the Jacobian always
-is): batched and sequential runs then agree to float64 rounding; in float32 a batch and a batch of one round
-the policy's matrix products differently (about 1e-6 relative), and the closed loop carries that along.
+of figures/jacobian_sweep.json. Every controller runs in float64 (`runtime.for_evaluation`), so batched and
+sequential runs agree to float64 rounding.
 """
 from __future__ import annotations
 
@@ -28,14 +27,10 @@ from tdcr_lite.runtime import configure_threads
 from tdcr_lite.deployment import load_controller
 
 
-def controller(name: str, sweep_path: Path, float64: bool = False):
-    """A shipped policy by name (float64: policy and surrogate cast to it), or 'jacobian_<mode>' at the stored
-    sweep's best gain and damping."""
+def controller(name: str, sweep_path: Path):
+    """A shipped policy by name, or 'jacobian_<mode>' at the stored sweep's best gain and damping."""
     if name in SHIPPED:
-        ctrl = load_controller(SHIPPED[name][0], shipped_surrogate())
-        if float64:
-            ctrl.policy.double(), ctrl.surrogate.double()
-        return ctrl
+        return load_controller(SHIPPED[name][0], shipped_surrogate())
     mode = name.removeprefix("jacobian_")
     best = json.loads(sweep_path.read_text())["best"][mode]
     return JacobianController(JacobianConfig(mode=mode, gain_per_s=best["gain_per_s"], damping=best["damping"]))
@@ -46,8 +41,8 @@ def peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
-def compare(name: str, references: list, sweep_path: Path, float64: bool = False) -> dict:
-    ctrl = controller(name, sweep_path, float64)
+def compare(name: str, references: list, sweep_path: Path) -> dict:
+    ctrl = controller(name, sweep_path)
     t0 = time.perf_counter()
     batched = track_many(ctrl, references)
     t_batched = time.perf_counter() - t0
@@ -67,14 +62,13 @@ def main(argv=None) -> None:
     p.add_argument("--controllers", nargs="+", default=["augmented", "jacobian_feedback"],
                    help="shipped policy names or jacobian_<mode> (default: augmented jacobian_feedback)")
     p.add_argument("--sweep", default="figures/jacobian_sweep.json", help="where the Jacobian's gain and damping are")
-    p.add_argument("--float64", action="store_true", help="run the policies and their surrogate in float64")
     p.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
     args = p.parse_args(argv)
     configure_threads(args.threads)
     references = trajectories.test_references()
     print(f"{len(references)} references, {sum(len(r.poses) for r in references)} reference steps in all")
     for name in args.controllers:
-        r = compare(name, references, Path(args.sweep), args.float64)
+        r = compare(name, references, Path(args.sweep))
         print(f"{name:20s} sequential {r['sequential_s']:6.1f} s, batched {r['batched_s']:5.1f} s, "
               f"ratio {r['speedup']:5.1f}x; largest difference {r['max_position_difference_mm']:.1e} mm, "
               f"{r['max_orientation_difference_deg']:.1e} deg; peak RSS {r['peak_rss_mb_after_batched']:.0f} MB")

@@ -48,7 +48,7 @@ def _calibrate(args) -> int:
 def _reproduce(args) -> int:
     from .paper.reproduce import reproduce
 
-    result = reproduce(args.data, args.out, retrain=args.retrain)
+    result = reproduce(args.data, args.out, retrain=args.retrain, processes=args.processes)
     ok = result["dataset"]["matches"] and all(result["calibration"]["within_targets"].values())
     return 0 if ok else 1
 
@@ -282,6 +282,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--data", default=data_file, help="dataset file (.npz)")
     p.add_argument("--out", default=figures, help="output folder")
     p.add_argument("--retrain", action="store_true", help="retrain the shipped models from the data first")
+    p.add_argument("--processes", type=int, choices=(1, 2), default=2,
+                   help="2: the stages that need nothing from Table I run in a second process (the same files)")
     p.set_defaults(run=_reproduce)
 
     p = sub.add_parser("train-surrogate", formatter_class=fmt,

@@ -110,8 +110,9 @@ def test_track_several_references_in_one_batch(tmp_path, capsys):
 
 def test_the_built_in_letters_round_trip_through_a_reference_file(tmp_path, capsys):
     """A reference the package made itself is accepted: every letter at every speed, saved as .npy and as .csv,
-    passes the check and loads to the same array, and tracks through --reference with the errors of --letter (the
-    first point, where the check used to fail for R and B, is reached before the path is checked)."""
+    reads back as the same array, passes the check (one batched check of all 15 in `track --reference`) and
+    tracks with the errors of --letter (the first point, where the check used to fail for R and B, is reached
+    before the path is checked)."""
     import numpy as np
 
     from tdcr_lite import trajectories
@@ -124,7 +125,8 @@ def test_the_built_in_letters_round_trip_through_a_reference_file(tmp_path, caps
             stem = tmp_path / f"{name}_{speed:g}"
             np.save(f"{stem}.npy", poses)
             np.savetxt(f"{stem}.csv", poses, delimiter=",", header="x,y,z,rx,ry,rz")
-            assert np.array_equal(trajectories.load_reference(f"{stem}.csv"), poses)
+            assert np.array_equal(trajectories.read_reference(f"{stem}.csv"), poses)
+            assert np.array_equal(trajectories.read_reference(f"{stem}.npy"), poses)
             paths["npy"].append(f"{stem}.npy")
             paths["csv"].append(f"{stem}.csv")
     jac = ["--mode", "feedback", "--gain", "5", "--damping", "0.3"]

@@ -21,6 +21,7 @@ def tiny():
     return data.from_collection(collect(CollectionConfig(n_sessions=4, duration_s=4.0, seed=1)), command="test")
 
 
+@pytest.mark.regenerates
 def test_shipped_sample_is_small_valid_and_regenerates_from_its_own_config():
     assert SAMPLE.stat().st_size < 10 * 2**20
     ds = data.load(SAMPLE)

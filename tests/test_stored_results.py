@@ -31,6 +31,7 @@ def _stored_run(table, name, trajectory, speed):
     return next(r for r in table["runs"][name] if r["trajectory"] == trajectory and r["speed_mm_s"] == speed)
 
 
+@pytest.mark.regenerates
 def test_table1_runs_regenerate(model):
     table = json.loads((FIG / "table1.json").read_text())
     ref = trajectories.letter("line", 58.0)
@@ -44,6 +45,7 @@ def test_table1_runs_regenerate(model):
         assert again.orientation_deg == repeats(stored["orientation_deg"]), name
 
 
+@pytest.mark.regenerates
 def test_sweep_point_and_fit_regenerate(model):
     sweep = json.loads((FIG / "sweeps.json").read_text())
     name = "augmented"
@@ -114,6 +116,7 @@ def stored_best_feedback() -> dict:
     return json.loads((FIG / "table1.json").read_text())["jacobian_sweep_best"]["feedback"]
 
 
+@pytest.mark.regenerates
 def test_setpoint_hold_rows_regenerate(model):
     """figures/setpoint_hold.json: the oscillating Jacobian row and the augmented policy's row, repeated live."""
     from tdcr_lite.paper.setpoint import setpoint_hold
@@ -157,6 +160,7 @@ def test_the_figures_hold_no_timing_or_code_version():
                 raise AssertionError(f"{path}: {where} is a timing or code version")
 
 
+@pytest.mark.regenerates
 def test_two_runs_of_the_cheap_stages_write_byte_identical_files(tmp_path):
     from tdcr_lite.paper.reproduce import calibration_figures, fig1_figures
 
@@ -214,6 +218,7 @@ def test_the_stored_surrogate_mpc_was_chosen_on_the_figure_eight_and_stays_above
     assert len(stored["chosen"]["runs"]) == 15
 
 
+@pytest.mark.regenerates
 def test_an_ablation_run_and_the_start_regenerate():
     """A stored ablation run (the policy trained through the memoryless surrogate, deployed with it) repeats live,
     and the stored start protocol is the evaluation's."""

@@ -190,10 +190,57 @@ def surrogate_stage(data_path=None, out_dir=None, log=print) -> dict:
     return report
 
 
-def reproduce(data_path=None, out_dir=None, retrain: bool = False, log=print, run_record=None) -> dict:
+def independent_stages(data_path, out_dir, threads: int = 1) -> dict:
+    """The stages that need nothing from Table I, in the order they run: the dataset check, the calibration, the
+    surrogate against its baselines, Fig. 3-5 (the sweep policies) and Fig. 1. `reproduce` runs them in a second
+    process beside Table I's stages. Returns their results, their times (s) and what they logged."""
+    from . import sweeps
+    from ..runtime import configure_threads
+
+    configure_threads(threads)
+    lines, times, t0 = [], {}, [time.perf_counter()]
+    log = lines.append
+
+    def lap(name: str) -> None:
+        now = time.perf_counter()
+        times[name], t0[0] = now - t0[0], now
+
+    check = check_shipped_dataset(data_path)
+    log(f"dataset {check['path']}: {check['sessions']} sessions, {check['steps']} steps; regenerated in "
+        f"{check['regenerate_s']:.1f} s, max |difference| {check['max_abs_difference']:.2e} "
+        f"({'matches' if check['matches'] else 'DOES NOT MATCH'})")
+    report = calibration_figures(out_dir)
+    for k, v in report["numbers"].items():
+        log(f"  {k:28s} {v:10.3f}")
+    for k, ok in report["within_targets"].items():
+        log(f"  target {k:21s} {'ok' if ok else 'MISSED'}")
+    lap("dataset and calibration")
+    log("The surrogate against its baselines")
+    surrogate = surrogate_stage(data_path, out_dir, log=log)
+    lap("surrogate")
+    log("Fig. 3-5: the N_p and N_r sweep policies and the shipped ones, on the robot and on the surrogate")
+    shipped = {name: path for name, (path, _, _) in config.SHIPPED.items()}
+    sweep = sweeps.stage(out_dir, shipped=shipped, log=log)
+    fig1_figures(out_dir)
+    lap("sweeps and fig1")
+    return {"dataset": check, "calibration": report, "surrogate": surrogate, "sweeps": sweep, "stages_s": times,
+            "log": lines}
+
+
+def reproduce(data_path=None, out_dir=None, retrain: bool = False, log=print, run_record=None,
+              processes: int = 2) -> dict:
     """The main job. Returns everything it measured (also written to figures/). The timings and the code version
     go to the run record (default: build/run_record.json for the repository's figures/, else
-    <out_dir>/run_record.json), never into the figures."""
+    <out_dir>/run_record.json), never into the figures.
+
+    With processes=2 the stages that need nothing from Table I (`independent_stages`) run in a second process
+    while this one runs Table I, the start, the ablation and the setpoint hold; every run is seeded, so the
+    files are the same either way (processes=1 runs them one after the other here)."""
+    import concurrent.futures
+    import multiprocessing
+
+    from . import ablation, setpoint, start, sweeps, table1 as table1_stage, training as policy_training
+
     data_path = Path(data_path or config.path(config.DATASET))
     out_dir = Path(out_dir or config.path(config.FIGURES))
     t0 = time.perf_counter()
@@ -207,26 +254,22 @@ def reproduce(data_path=None, out_dir=None, retrain: bool = False, log=print, ru
     if not data_path.exists():
         log(f"{data_path} not found: generating it")
         make_dataset(config.COLLECTION, data_path, command="tdcr-lite make-data")
-    check = check_shipped_dataset(data_path)
-    log(f"dataset {check['path']}: {check['sessions']} sessions, {check['steps']} steps; regenerated in "
-        f"{check['regenerate_s']:.1f} s, max |difference| {check['max_abs_difference']:.2e} "
-        f"({'matches' if check['matches'] else 'DOES NOT MATCH'})")
-    report = calibration_figures(out_dir)
-    for k, v in report["numbers"].items():
-        log(f"  {k:28s} {v:10.3f}")
-    for k, ok in report["within_targets"].items():
-        log(f"  target {k:21s} {'ok' if ok else 'MISSED'}")
-    lap("dataset and calibration", "calibration.json, calibration.md and figures")
-    training = train_shipped_surrogates(data_path, log=log) if retrain else None
-    surrogate = surrogate_stage(data_path, out_dir, log=log)
-    lap("surrogate", "surrogate_horizon.json, .md and figures")
-    from . import ablation, setpoint, start, sweeps, table1 as table1_stage, training as policy_training
-
+    training = None
     if retrain:
-        training = {"surrogates": training, "policies": policy_training.train_shipped(data_path, log=log),
+        training = {"surrogates": train_shipped_surrogates(data_path, log=log),
+                    "policies": policy_training.train_shipped(data_path, log=log),
                     "ablation": policy_training.train_shipped(data_path, list(config.ABLATION), log=log),
                     "sweeps": sweeps.train_sweeps(data_path, log=log)}
-        lap("retraining", "data_sample/: the retrained policies")
+        lap("retraining", "data_sample/: the retrained models")
+    side, pool = None, None
+    if processes > 1:  # spawn: a fresh interpreter, no forked torch state
+        pool = concurrent.futures.ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
+        side = pool.submit(independent_stages, data_path, out_dir, torch.get_num_threads())
+        log("the dataset check, the calibration, the surrogate and Fig. 3-5 run in a second process")
+    else:
+        side = concurrent.futures.Future()
+        side.set_result(independent_stages(data_path, out_dir, torch.get_num_threads()))
+        log("\n".join(side.result()["log"]))
     log("Table I: the shipped policies and the swept Jacobian baseline on the 15 trajectory-speed pairs")
     table1 = table1_stage.stage(out_dir, log=log)
     coverage = letter_coverage(data.load(data_path))
@@ -243,15 +286,18 @@ def reproduce(data_path=None, out_dir=None, retrain: bool = False, log=print, ru
     log("Self-excited oscillation: the Jacobian baseline at rising gains and the policies holding a setpoint step")
     hold = setpoint.oscillation_stage(table1["jacobian_sweep_best"], out_dir, log=log)
     lap("setpoint hold", "setpoint_hold.json, setpoint_hold.png")
-    log("Fig. 3-5: the N_p and N_r sweep policies and the shipped ones, on the robot and on the surrogate")
-    shipped = {name: path for name, (path, _, _) in config.SHIPPED.items()}
-    sweep = sweeps.stage(out_dir, shipped=shipped, log=log)
-    fig1_figures(out_dir)
-    results = {"dataset": check, "dataset_coverage": coverage, "calibration": report, "surrogate": surrogate, "training": training,
-               "table1": table1, "start": start_report, "ablation": ablation_report, "setpoint_hold": hold,
-               "sweeps": sweep}
+    independent = side.result()
+    if pool is not None:
+        pool.shutdown()
+        log("\n".join(independent["log"]))
+    lap("waiting for the second process", "calibration, surrogate_horizon, fig3-5, fig1 (second process)")
+    stages["independent stages (second process)" if pool else "independent stages"] = independent["stages_s"]
+    results = {"dataset": independent["dataset"], "dataset_coverage": coverage,
+               "calibration": independent["calibration"], "surrogate": independent["surrogate"],
+               "training": training, "table1": table1, "start": start_report, "ablation": ablation_report,
+               "setpoint_hold": hold, "sweeps": independent["sweeps"]}
     write_results(results, out_dir, retrain)
-    lap("sweeps and fig1", "fig3-5, fig1_*.png and results.json")
+    lap("results.json", "results.json")
     in_repo = out_dir.resolve() == (config.REPO / config.FIGURES).resolve()
     record = Path(run_record) if run_record else (config.path(config.RUN_RECORD) if in_repo
                                                   else out_dir / "run_record.json")
@@ -320,7 +366,9 @@ def write_results(results: dict, out_dir, retrain: bool) -> dict:
                     "policies": table1["policy_configs"], "jacobian_tuning": list(TUNING),
                     "sweeps": {"n_p": list(config.N_P_VALUES), "n_r": list(config.N_R_VALUES),
                                "iterations": config.SWEEP_ITERATIONS}},
-        "dataset": {k: v for k, v in results["dataset"].items() if k != "regenerate_s"},
+        # the measured difference moves with the CPU (float32 storage rounding): the run record keeps it
+        "dataset": {**{k: v for k, v in results["dataset"].items() if k not in ("regenerate_s", "max_abs_difference")},
+                    "tolerance": DATA_TOLERANCE},
         "dataset_coverage": results["dataset_coverage"],
         "calibration": results["calibration"]["numbers"],
         "surrogate": results["surrogate"]["summary"],
@@ -344,6 +392,7 @@ def write_run_record(results: dict, path, seconds: float, stages: dict, retrain:
     record = {"command": "tdcr-lite reproduce" + (" --retrain" if retrain else ""), "code_version": code_version(),
               "finished": time.strftime("%Y-%m-%d %H:%M:%S %Z"), "seconds": seconds, "stages_s": stages,
               "dataset_regenerate_s": results["dataset"]["regenerate_s"],
+              "dataset_max_abs_difference": results["dataset"]["max_abs_difference"],
               **{f"{name}_timings": results[name].get("timings") for name in ("table1", "setpoint_hold", "sweeps")}}
     write_json(path, record)
     return record

@@ -2,6 +2,7 @@
 Writes figures/surrogate_horizon.{json,md,png} and figures/surrogate_long_run.png."""
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import matplotlib
@@ -25,9 +26,10 @@ def load_models(surrogate_path=None, mlp_path=None, device="cpu") -> dict:
             "nominal kinematics": prediction.NominalKinematics(), "zero-order hold": prediction.ZeroOrderHold()}
 
 
-def long_run() -> dict:
-    """75 s of the collection protocol on a session the models have never seen (arrays as in a Dataset)."""
-    return collect(LONG_RUN)["arrays"]
+def long_run(duration_s: float = LONG_RUN.duration_s) -> dict:
+    """duration_s (default 75 s) of the collection protocol on a session the models have never seen (arrays as in
+    a Dataset)."""
+    return collect(replace(LONG_RUN, duration_s=duration_s))["arrays"]
 
 
 def evaluate(dataset: data.Dataset, models: dict, n_windows: int = 256, horizon: int = 250, warmup: int = 50) -> dict:
