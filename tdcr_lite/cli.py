@@ -19,10 +19,33 @@ Default paths are the repository's (data_sample/, figures/), wherever the comman
 from __future__ import annotations
 
 import argparse
+import math
 import shlex
 import sys
 
 from .runtime import configure_threads
+
+def _positive_int(text: str) -> int:
+    """argparse type: an integer >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
+    return value
+
+
+def _nonnegative_float(text: str) -> float:
+    """argparse type: a finite number >= 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, got {text!r}") from None
+    if not (math.isfinite(value) and value >= 0):
+        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, got {text!r}")
+    return value
+
 
 def _make_data(args) -> int:
     from dataclasses import replace
@@ -77,7 +100,12 @@ def _train_policy(args) -> int:
 
     names = {"all": list(SHIPPED), "ablation": list(ABLATION)}.get(args.name, [args.name])
     if args.out and len(names) != 1:
-        raise SystemExit("train-policy: --out needs one --name")
+        raise ValueError("--out needs one --name")
+    overrides = [f"--{k.replace('_', '-')}" for k in ("iterations", "action_weight", "horizon", "motion_weight")
+                 if getattr(args, k) is not None]
+    if overrides and not args.out:  # a shipped checkpoint holds the shipped configuration, never a variant of it
+        raise ValueError(f"{', '.join(overrides)} change the shipped configuration: name the checkpoint to write "
+                         "with --out (the shipped checkpoints are written only with the shipped configuration)")
     records = train_shipped(args.data, names, iterations=args.iterations, action_weight=args.action_weight,
                             out=args.out, horizon_steps=args.horizon, motion_weight=args.motion_weight)
     for name, r in records.items():
@@ -292,7 +320,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--paper", action="store_true", help="the paper's size (3 x 1024 GRU): GPU work")
     p.add_argument("--data", default=data_file, help="dataset file (.npz)")
     p.add_argument("--out", default=_repo(config.SURROGATE), help="best checkpoint (.pt)")
-    p.add_argument("--iterations", type=int, default=None, help="override the number of iterations (shipped: 2500)")
+    p.add_argument("--iterations", type=_positive_int, default=None, help="override the number of iterations (shipped: 2500)")
     p.add_argument("--no-resume", action="store_true", help="start afresh even if a run state exists")
     p.add_argument("--device", default="cpu", help="cpu or cuda")
     p.set_defaults(run=_train_surrogate)
@@ -302,13 +330,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--name", choices=("all", "ablation", *config.SHIPPED, *config.ABLATION), default="all",
                    help="which policy: all shipped ones, all ablation ones, or one")
     p.add_argument("--data", default=data_file, help="dataset file (.npz)")
-    p.add_argument("--iterations", type=int, default=None, help="override the number of iterations (shipped: 600)")
-    p.add_argument("--action-weight", type=float, default=None,
-                   help=f"override alpha of eq. (9), 1/(mm/s)^2 (shipped: {config.SHIPPED['augmented'][2].action_weight:g})")
-    p.add_argument("--horizon", type=int, default=None,
-                   help=f"override N_p, steps (shipped: {config.SHIPPED['augmented'][2].horizon_steps})")
-    p.add_argument("--motion-weight", type=float, default=None,
-                   help="override beta (penalty on |a|^2, not in the paper), 1/(mm/s)^2")
+    p.add_argument("--iterations", type=_positive_int, default=None,
+                   help="override the number of iterations (shipped: 600; needs --out)")
+    p.add_argument("--action-weight", type=_nonnegative_float, default=None,
+                   help=f"override alpha of eq. (9), 1/(mm/s)^2 (shipped: {config.SHIPPED['augmented'][2].action_weight:g}; needs --out)")
+    p.add_argument("--horizon", type=_positive_int, default=None,
+                   help=f"override N_p, steps (shipped: {config.SHIPPED['augmented'][2].horizon_steps}; needs --out)")
+    p.add_argument("--motion-weight", type=_nonnegative_float, default=None,
+                   help="override beta (penalty on |a|^2, not in the paper), 1/(mm/s)^2 (needs --out)")
     p.add_argument("--out", default=None, help="write here instead of the shipped checkpoint (one --name)")
     p.set_defaults(run=_train_policy)
 
@@ -387,8 +416,13 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     args.argv = argv  # recorded in the files a command writes
     configure_threads(args.threads)
+    from .train_policy import TrainingDiverged
+
     try:
         return args.run(args)
+    except TrainingDiverged as exc:  # the input was valid, the run failed: exit 1, the checkpoints as they were
+        print(f"tdcr-lite {args.command}: error: {exc}", file=sys.stderr)
+        return 1
     except (ValueError, FileNotFoundError) as exc:  # bad input: a clear message, not a traceback
         print(f"tdcr-lite {args.command}: error: {exc}", file=sys.stderr)
         return 2

@@ -8,7 +8,7 @@ import torch
 
 EVAL_DTYPE = torch.float64  # every evaluation: closed loops on the robot, the surrogate as estimator or plant, the MPC
 
-FAST_ENV = "TDCR_FAST"  # set to 1 to make every notebook and the main job run their tiny configuration
+FAST_ENV = "TDCR_FAST"  # set to 1 to make every notebook run its tiny configuration (the main job has none)
 
 
 def fast_mode() -> bool:

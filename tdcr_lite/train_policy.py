@@ -10,6 +10,7 @@ float32; deployment on the robot (`deployment`) runs the same weights in float64
 """
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -68,10 +69,27 @@ class PolicyTrainConfig:
     def __post_init__(self):
         if self.reference not in REFERENCE_BASES:
             raise ValueError(f"PolicyTrainConfig.reference: expected one of {REFERENCE_BASES}, got {self.reference!r}")
+        counts = {"iterations": 1, "batch_size": 1, "warmup_steps": 2, "horizon_steps": 1, "val_every": 1,
+                  "val_windows": 1, "checkpoint_every": 1}
+        for name, least in counts.items():
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < least:
+                raise ValueError(f"PolicyTrainConfig.{name}: expected an integer >= {least}, got {value!r}")
+        for name in ("lr", "lr_final", "weight_decay", "grad_clip", "position_weight", "rotation_weight",
+                     "action_weight", "discount", "motion_weight"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+                raise ValueError(f"PolicyTrainConfig.{name}: expected a finite number >= 0, got {value!r}")
+        if self.lr <= 0 or self.grad_clip <= 0:
+            raise ValueError(f"PolicyTrainConfig: lr and grad_clip must be > 0, got {self.lr!r} and {self.grad_clip!r}")
 
     def weights(self) -> bptt.CostWeights:
         return bptt.CostWeights(self.position_weight, self.rotation_weight, self.action_weight, self.discount,
                                 self.motion_weight)
+
+
+class TrainingDiverged(ValueError):
+    """A non-finite objective or gradient: the run stops, and the checkpoints it had written stay as they were."""
 
 
 def last_path(out) -> Path:
@@ -172,7 +190,10 @@ def train(dataset: data.Dataset, surrogate: Surrogate, policy_config: PolicyConf
         objective = bptt.rollout(policy, surrogate, window, cfg.horizon_steps, weights).objective
         opt.zero_grad(set_to_none=True)
         objective.backward()
-        torch.nn.utils.clip_grad_norm_(policy.parameters(), cfg.grad_clip)
+        grad_norm = torch.nn.utils.clip_grad_norm_(policy.parameters(), cfg.grad_clip)
+        if not (torch.isfinite(objective) and torch.isfinite(grad_norm)):  # stop before the weights take it in
+            raise TrainingDiverged(f"{out}: training diverged at iteration {it + 1} (objective {float(objective.detach()):g}, "
+                                   f"gradient norm {float(grad_norm):g}); no checkpoint written by this step")
         opt.step()
         sched.step()
         done = it + 1
@@ -183,6 +204,8 @@ def train(dataset: data.Dataset, surrogate: Surrogate, policy_config: PolicyConf
             with torch.no_grad():
                 val = float(bptt.rollout(policy, surrogate, val_window, cfg.horizon_steps, weights).objective)
             policy.train()
+            if not math.isfinite(val):
+                raise TrainingDiverged(f"{out}: validation objective {val:g} at iteration {done}: training diverged")
             history["val_iteration"].append(done)
             history["val_objective"].append(val)
             bar.set_postfix(val=f"{val:.3f}")

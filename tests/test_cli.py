@@ -1,9 +1,12 @@
+import dataclasses
 import json
 from pathlib import Path
 
 import pytest
 
 from tdcr_lite.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_make_data_then_info(tmp_path, capsys):
@@ -73,6 +76,53 @@ def test_train_policy_overrides_reach_the_checkpoint(tmp_path, capsys):
     train = payload["meta"]["configs"]["train"]
     assert (train["iterations"], train["horizon_steps"], train["motion_weight"], train["action_weight"]) == (2, 10, 0.002, 0.5)
     assert policy.config.position_only
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--iterations", "5"], "--iterations change the shipped configuration"),
+    (["--name", "augmented", "--action-weight", "0.5", "--horizon", "10"], "--action-weight, --horizon change"),
+    (["--iterations", "-1"], "argument --iterations: expected an integer >= 1, got '-1'"),
+    (["--iterations", "0", "--out", "x.pt"], "argument --iterations: expected an integer >= 1, got '0'"),
+    (["--action-weight", "nan", "--out", "x.pt"], "argument --action-weight: expected a finite number >= 0"),
+    (["--motion-weight", "-1", "--out", "x.pt"], "argument --motion-weight: expected a finite number >= 0"),
+    (["--horizon", "inf", "--out", "x.pt"], "argument --horizon: expected an integer >= 1"),
+])
+def test_train_policy_refuses_bad_numbers_and_never_rewrites_a_shipped_checkpoint_with_another_configuration(
+        args, message, capsys):
+    shipped = {p: p.read_bytes() for p in sorted((ROOT / "data_sample").glob("policy_*.pt"))}
+    try:
+        code = main(["train-policy", *args])
+    except SystemExit as exc:  # argparse's own refusal of a malformed number
+        code = exc.code
+    assert code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert message in err[-1] and "Traceback" not in "".join(err)
+    assert {p: p.read_bytes() for p in shipped} == shipped
+
+
+def test_a_diverging_training_fails_and_leaves_the_checkpoint_as_it_was(tmp_path, monkeypatch):
+    from tdcr_lite import bptt, data, surrogate
+    from tdcr_lite.paper import config
+    from tdcr_lite.train_policy import PolicyTrainConfig, TrainingDiverged, train
+
+    _, pcfg, _ = config.SHIPPED["augmented"]
+    small = PolicyTrainConfig(iterations=2, batch_size=2, horizon_steps=5, val_every=1, val_windows=2)
+    ds, model = data.load(config.path(config.DATASET)), surrogate.load(config.path(config.SURROGATE))[0]
+    out = tmp_path / "p.pt"
+    train(ds, model, pcfg, small, out, progress=False, log=lambda *a: None)
+    before = out.read_bytes(), (tmp_path / "p.last.pt").read_bytes()
+    rollout = bptt.rollout
+
+    def diverging(*a, **k):
+        r = rollout(*a, **k)
+        r.objective = r.objective * float("nan")
+        return r
+
+    monkeypatch.setattr(bptt, "rollout", diverging)
+    with pytest.raises(TrainingDiverged, match="diverged at iteration 1"):
+        train(ds, model, pcfg, dataclasses.replace(small, iterations=3, seed=1), out, resume=False, progress=False,
+              log=lambda *a: None)
+    assert (out.read_bytes(), (tmp_path / "p.last.pt").read_bytes()) == before
 
 
 def test_setpoint_hold_needs_a_sweep(tmp_path, capsys):

@@ -155,7 +155,7 @@ def test_report_figures_and_tables_from_small_models(tiny, norm, tmp_path):
     models = {"GRU surrogate (eq. 1)": Surrogate(SMALL, norm).eval(),
               "memoryless MLP": Surrogate(dataclasses.replace(SMALL, kind="mlp"), norm).eval(),
               "nominal kinematics": prediction.NominalKinematics(), "zero-order hold": prediction.ZeroOrderHold()}
-    result = surrogate_report.evaluate(tiny, models, n_windows=4, horizon=60, warmup=10)
+    result = surrogate_report.evaluate(tiny, models, n_windows=4, horizon=60, warmup=10, long_run_s=5.0)
     report = surrogate_report.write(result, tmp_path)
     rows = report["summary"]["models"]
     assert set(rows) == set(models) and all(np.isfinite(v) for r in rows.values() for v in r.values())
@@ -173,7 +173,7 @@ def test_report_figures_and_tables_from_small_models(tiny, norm, tmp_path):
         rows["GRU surrogate (eq. 1)"]["train_position_mm_50"] / rows["memoryless MLP"]["train_position_mm_50"])
     for name in ("surrogate_horizon.json", "surrogate_horizon.md", "surrogate_horizon.png", "surrogate_long_run.png"):
         assert (tmp_path / name).stat().st_size > 500
-    assert len(result["long_run"]["zero-order hold"]["position_mm"]) == 75 * 50 - 10
+    assert len(result["long_run"]["zero-order hold"]["position_mm"]) == 5 * 50 - 10
 
 
 def test_cli_trains_and_resumes(tmp_path, capsys):

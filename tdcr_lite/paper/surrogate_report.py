@@ -32,21 +32,22 @@ def long_run(duration_s: float = LONG_RUN.duration_s) -> dict:
     return collect(replace(LONG_RUN, duration_s=duration_s))["arrays"]
 
 
-def evaluate(dataset: data.Dataset, models: dict, n_windows: int = 256, horizon: int = 250, warmup: int = 50) -> dict:
-    """Error-versus-horizon curves on the test sessions, a long free run, and, for the learned models, the same
-    curves up to 50 steps on their own training sessions (the generalisation gap: how much of the test error is
-    having seen too few sessions rather than lacking memory)."""
+def evaluate(dataset: data.Dataset, models: dict, n_windows: int = 256, horizon: int = 250, warmup: int = 50,
+             long_run_s: float = LONG_RUN.duration_s) -> dict:
+    """Error-versus-horizon curves on the test sessions, a free run of long_run_s (s), and, for the learned models,
+    the same curves up to 50 steps on their own training sessions (the generalisation gap: how much of the test
+    error is having seen too few sessions rather than lacking memory)."""
     split = data.split_sessions(dataset.session_ids)
     curves = {name: prediction.horizon_errors(m, dataset, split["test"], warmup=warmup, horizon=horizon,
                                               n_windows=n_windows) for name, m in models.items()}
     train_curves = {name: prediction.horizon_errors(m, dataset, split["train"], warmup=warmup,
                                                     horizon=min(horizon, GAP_HORIZON), n_windows=n_windows)
                     for name, m in models.items() if isinstance(m, surrogate.Surrogate)}
-    run = long_run()
+    run = long_run(long_run_s)
     runs = {name: prediction.free_run(m, run["obs"], run["action"], run["true_pose"], warmup=warmup)
             for name, m in models.items()}
     return {"curves": curves, "train_curves": train_curves, "long_run": runs, "test_sessions": split["test"],
-            "long_run_config": LONG_RUN}
+            "long_run_config": replace(LONG_RUN, duration_s=long_run_s)}
 
 
 def summary(result: dict) -> dict:
