@@ -1,12 +1,14 @@
 """How far the main job's numbers and a training run move between CPU kernel paths (prints figures).
 
-    python benchmarks/cross_kernel.py [--paths native default default+cbwr] [--training-iterations 100]
-                                      [--skip-main-job] [--out build/cross_kernel]
+    python benchmarks/cross_kernel.py [--paths portable native] [--training-iterations 100] [--skip-main-job]
+                                      [--out build/cross_kernel]
 
 Another CPU rounds differently: torch picks its kernels by the processor's capability (AVX-512, AVX2, or the
-portable `default`), and MKL its matrix products. This emulates other CPUs on one machine: `native` as it
-comes, `default` with ATEN_CPU_CAPABILITY=default (torch's portable kernels), `default+cbwr` with MKL's
-conditional numerical reproducibility mode (MKL_CBWR=COMPATIBLE) as well.
+portable `default`), and MKL its matrix products by processor and vendor. tdcr_lite pins the portable ones
+(`runtime.PORTABLE_KERNELS`); this measures what that buys and checks that it holds. The paths:
+`portable` as tdcr_lite runs; `asked-other` with the environment asking for AVX2 kernels and MKL's AVX2 branch
+(the pin must win: identical files); `native` this CPU's own kernels (TDCR_NATIVE_KERNELS=1), as another CPU would
+round; `native-default` native MKL with torch's portable kernels.
 
 For each path, in its own process (two at a time), it runs the main job (`tdcr-lite reproduce`) into
 <out>/<path>/ with every JSON float stored at full precision (17 significant digits instead of STORED_DIGITS),
@@ -16,7 +18,7 @@ them, and whether every PNG and Markdown file is byte-identical. With --training
 shipped augmented configuration for N iterations under each path (float32, as training runs) and reports how far
 the objectives, the weights and the trained policy's closed-loop error on the line at 58 mm/s (float64) move.
 The tolerances of tests/ that compare live with stored numbers come from the figures this prints
-(`evaluation.REPEAT_TOLERANCE_MM`).
+(`evaluation.CROSS_KERNEL_SPREAD_MM`).
 """
 from __future__ import annotations
 
@@ -29,8 +31,9 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-PATHS = {"native": {}, "default": {"ATEN_CPU_CAPABILITY": "default"},
-         "default+cbwr": {"ATEN_CPU_CAPABILITY": "default", "MKL_CBWR": "COMPATIBLE"}}
+PATHS = {"portable": {}, "asked-other": {"ATEN_CPU_CAPABILITY": "avx2", "MKL_CBWR": "AVX2"},
+         "native": {"TDCR_NATIVE_KERNELS": "1"},
+         "native-default": {"TDCR_NATIVE_KERNELS": "1", "ATEN_CPU_CAPABILITY": "default"}}
 
 MAIN_JOB = """
 import sys
@@ -73,7 +76,8 @@ def run_all(script: str, names: list, out: Path, extra: list) -> None:
         procs = []
         for name in batch:
             (out / name).mkdir(parents=True, exist_ok=True)
-            env = {**os.environ, **PATHS[name], "TDCR_THREADS": "1"}
+            env = {k: v for k, v in os.environ.items() if k not in ("ATEN_CPU_CAPABILITY", "MKL_CBWR")}  # ours
+            env.update({**PATHS[name], "TDCR_THREADS": "1"})
             procs.append((name, subprocess.Popen([sys.executable, "-c", script, str(out / name), *extra], env=env,
                                                  cwd=ROOT)))
         for name, p in procs:
@@ -157,7 +161,8 @@ def training(names: list, out: Path, iterations: int) -> None:
 
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--paths", nargs="+", default=list(PATHS), choices=list(PATHS), help="kernel paths, the first the base")
+    p.add_argument("--paths", nargs="+", default=["portable", "native"], choices=list(PATHS),
+                   help="kernel paths, the first the base (default: portable native)")
     p.add_argument("--training-iterations", type=int, default=0, help="also train for this many iterations (0: no)")
     p.add_argument("--skip-main-job", action="store_true", help="only the training comparison")
     p.add_argument("--out", type=Path, default=ROOT / "build" / "cross_kernel", help="working folder")

@@ -7,6 +7,7 @@ stored with the same bytes on every machine.
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import json
 import math
 import os
@@ -34,7 +35,7 @@ def atomic_write(path, mode: str = "wb"):
         raise
 
 
-STORED_DIGITS = 9  # significant digits of every float in a stored JSON file
+STORED_DIGITS = 6  # significant digits of every float in a stored JSON file (why: `evaluation.CROSS_KERNEL_SPREAD_MM`)
 STORED_RELATIVE = 0.5 * 10.0 ** (1 - STORED_DIGITS)  # the largest relative change that rounding makes
 
 
@@ -59,8 +60,41 @@ def write_json(path, obj) -> Path:
     return Path(path)
 
 
-def save_figure(fig, path, dpi: int = 110) -> Path:
-    suffix = Path(path).suffix.lstrip(".") or "png"
+NUMBERS_KEY = "tdcr_lite numbers"  # the PNG text field naming the numbers file a figure was drawn from
+
+
+def numbers_stamp(numbers_file) -> str:
+    """'<file name> sha256 <digest>' of the numbers file a figure illustrates."""
+    path = Path(numbers_file)
+    return f"{path.name} sha256 {hashlib.sha256(path.read_bytes()).hexdigest()}"
+
+
+def stored_stamp(path) -> str | None:
+    """The numbers stamp a PNG was saved with (None: no PNG there, not readable, or saved without one)."""
+    try:
+        from PIL import Image  # matplotlib's own dependency
+
+        with Image.open(path) as image:
+            return image.text.get(NUMBERS_KEY)
+    except (OSError, ValueError, AttributeError):
+        return None
+
+
+def save_figure(fig, path, dpi: int = 110, numbers=None) -> bool:
+    """Save a figure atomically. With numbers (the JSON file, already written, that holds what the figure shows),
+    a PNG is written only when that file's bytes differ from the ones it was last drawn from (its SHA-256 is in
+    the PNG's text field NUMBERS_KEY), or when the PNG is missing. Why: rendering is not bit-stable (a path
+    snapped to the pixel grid moves by a pixel for a 1e-12 change, and the same data drawn after other figures
+    can land differently), while the numbers files are stored at STORED_DIGITS and repeat byte for byte; so the
+    PNGs repeat with them. Delete a PNG to redraw it after a change of style alone. Returns True if written."""
+    path = Path(path)
+    suffix = path.suffix.lstrip(".") or "png"
+    metadata = None
+    if numbers is not None:
+        stamp = numbers_stamp(numbers)
+        if path.is_file() and stored_stamp(path) == stamp:
+            return False
+        metadata = {NUMBERS_KEY: stamp}
     with atomic_write(path, "wb") as f:
-        fig.savefig(f, format=suffix, dpi=dpi)
-    return Path(path)
+        fig.savefig(f, format=suffix, dpi=dpi, metadata=metadata)
+    return True

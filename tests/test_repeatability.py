@@ -47,3 +47,48 @@ def test_stored_floats_are_rounded_to_the_stated_digits():
     assert r["a"][0] == float(f"{1 / 3:.{STORED_DIGITS}g}") and r["a"][1] == 2.0 and np.isnan(r["a"][2])
     assert r["b"] == {"c": float(f"{123456.789012345:.{STORED_DIGITS}g}"), "d": 7, "e": "text"}
     assert rounded(1 / 3 + 1e-14) == rounded(1 / 3)  # a float64 rounding difference disappears
+
+
+def test_a_figure_is_redrawn_only_when_the_numbers_it_shows_change(tmp_path):
+    """PNG rendering is not bit-stable, the stored numbers are: a figure is written when its numbers file's bytes
+    differ from those it was drawn from (their SHA-256 is in the PNG), or when it is missing."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from tdcr_lite.atomic import numbers_stamp, save_figure, stored_stamp, write_json
+
+    numbers, png = tmp_path / "n.json", tmp_path / "f.png"
+    write_json(numbers, {"error_mm": 1.0})
+    first, second = plt.figure(), plt.figure()
+    first.gca().plot([0, 1], [0, 1])
+    second.gca().plot([0, 1], [1, 0])
+    assert save_figure(first, png, numbers=numbers) and stored_stamp(png) == numbers_stamp(numbers)
+    drawn = png.read_bytes()
+    assert not save_figure(second, png, numbers=numbers) and png.read_bytes() == drawn  # the same numbers
+    write_json(numbers, {"error_mm": 1.0 + 1e-14})  # below the stored precision: the same file
+    assert not save_figure(second, png, numbers=numbers)
+    write_json(numbers, {"error_mm": 2.0})
+    assert save_figure(second, png, numbers=numbers) and png.read_bytes() != drawn
+    png.unlink()
+    assert save_figure(second, png, numbers=numbers) and png.is_file()
+    plt.close("all")
+
+
+@pytest.mark.parametrize("env, portable", [({}, True), ({"ATEN_CPU_CAPABILITY": "avx2", "MKL_CBWR": "AVX2"}, True),
+                                           ({"TDCR_NATIVE_KERNELS": "1"}, False)])
+def test_importing_tdcr_lite_pins_the_portable_kernels_unless_asked_not_to(env, portable):
+    """torch imported first, then tdcr_lite: the portable kernels, whatever the environment asked for, before any
+    computation; TDCR_NATIVE_KERNELS=1 keeps the native ones."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    base = {k: v for k, v in os.environ.items() if k not in ("ATEN_CPU_CAPABILITY", "MKL_CBWR", "TDCR_NATIVE_KERNELS")}
+    code = ("import json, torch, tdcr_lite; from tdcr_lite.runtime import kernels; torch.ones(3).tanh(); "
+            "print(json.dumps(kernels()))")
+    out = subprocess.run([sys.executable, "-c", code], env={**base, **env}, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout)["portable"] is portable

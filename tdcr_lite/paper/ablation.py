@@ -122,6 +122,6 @@ def stage(out_dir=None, params: RobotParams = RobotParams(), known: dict | None 
     with atomic_write(out / "ablation.md", "w") as f:
         f.write("# Ablation on the synthetic TDCR (`tdcr-lite reproduce`)\n\n" + markdown(tab))
     fig = figure(tab)
-    save_figure(fig, out / "ablation.png")
+    save_figure(fig, out / "ablation.png", numbers=out / "ablation.json")
     plt.close(fig)
     return tab

@@ -128,9 +128,6 @@ def calibration_figures(out_dir=None, params: RobotParams = RobotParams()) -> di
         "path_dependence.png": plots.path_dependence(path),
         "session_drift.png": plots.session_drift(drift["tips_mm"]),
     }
-    for name, fig in figures.items():
-        save_figure(fig, out / name)
-        plt.close(fig)
     targets = {
         "hysteresis_ratio": (0.05, 0.25),
         "lag_time_constant_s": (0.1, 1.0),
@@ -145,6 +142,9 @@ def calibration_figures(out_dir=None, params: RobotParams = RobotParams()) -> di
         "command": "tdcr-lite calibrate",
     }
     write_json(out / "calibration.json", report)
+    for name, fig in figures.items():
+        save_figure(fig, out / name, numbers=out / "calibration.json")
+        plt.close(fig)
     lines = ["| quantity | measured | target |", "| --- | --- | --- |"]
     fmt = {"hysteresis_ratio": lambda v: f"{100 * v:.1f} % of tip travel", "lag_time_constant_s": lambda v: f"{v:.2f} s",
            "path_dependence_mm": lambda v: f"{v:.1f} mm"}
@@ -251,6 +251,11 @@ def reproduce(data_path=None, out_dir=None, retrain: bool = False, log=print, ru
         stages[name], mark[0] = now - mark[0], now
         log(f"wrote {out_dir}/{wrote} ({now - t0:.0f} s so far)")
 
+    from ..runtime import kernels
+
+    if not kernels()["portable"]:
+        log(f"note: computing with {kernels()}, not the portable kernels the stored figures were made with: "
+            "most numbers repeat to 1e-8 relative, the chaotic sweep runs do not (runtime.PORTABLE_KERNELS)")
     if not data_path.exists():
         log(f"{data_path} not found: generating it")
         make_dataset(config.COLLECTION, data_path, command="tdcr-lite make-data")
@@ -315,10 +320,10 @@ def fig1_figures(out_dir=None, params: RobotParams = RobotParams()) -> None:
     fig = plots.robot_3d(np.stack([home_config()]), nominal.lengths_mm.numpy(), labels=["home"],
                          workspace_mm=calibration.workspace_points(params, n=2000))
     out_dir = Path(out_dir or config.path(config.FIGURES))
-    save_figure(fig, out_dir / "fig1_robot.png")
+    save_figure(fig, out_dir / "fig1_robot.png", numbers=out_dir / "calibration.json")  # the robot's parameters
     plt.close(fig)
     fig = plots.pipeline_diagram()
-    save_figure(fig, out_dir / "fig1_pipeline.png")
+    save_figure(fig, out_dir / "fig1_pipeline.png", numbers=out_dir / "calibration.json")  # none of its own
     plt.close(fig)
 
 
@@ -389,7 +394,10 @@ def write_results(results: dict, out_dir, retrain: bool) -> dict:
 
 def write_run_record(results: dict, path, seconds: float, stages: dict, retrain: bool) -> dict:
     """The run record (untracked): the code version, when, and how long each stage took (s)."""
+    from ..runtime import kernels
+
     record = {"command": "tdcr-lite reproduce" + (" --retrain" if retrain else ""), "code_version": code_version(),
+              "kernels": kernels(),
               "finished": time.strftime("%Y-%m-%d %H:%M:%S %Z"), "seconds": seconds, "stages_s": stages,
               "dataset_regenerate_s": results["dataset"]["regenerate_s"],
               "dataset_max_abs_difference": results["dataset"]["max_abs_difference"],

@@ -126,7 +126,7 @@ def oscillation_stage(best: dict, out_dir=None, params: RobotParams = RobotParam
               "tail_s": HOLD_TAIL_S, "command": "tdcr-lite setpoint-hold (a stage of tdcr-lite reproduce)"}
     write_json(Path(out_dir) / "setpoint_hold.json", report)
     fig = hold_figure(holds, reference, params.dt_s)
-    save_figure(fig, Path(out_dir) / "setpoint_hold.png")
+    save_figure(fig, Path(out_dir) / "setpoint_hold.png", numbers=Path(out_dir) / "setpoint_hold.json")
     plt.close(fig)
     report["timings"] = {"seconds": time.perf_counter() - t0}  # in the run record, not the figures
     return report

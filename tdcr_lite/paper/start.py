@@ -106,7 +106,7 @@ def stage(controllers_: dict, out_dir=None, params: RobotParams = RobotParams(),
                title=f"Tracking after a hold {OFFSET_MM:g} mm off the start")
     ax_rec.tick_params(axis="x", labelrotation=30, labelsize=8)
     fig.tight_layout()
-    save_figure(fig, out / "start.png")
-    plt.close(fig)
     write_json(out / "start.json", report)
+    save_figure(fig, out / "start.png", numbers=out / "start.json")
+    plt.close(fig)
     return report

@@ -106,6 +106,6 @@ def write(result: dict, out_dir=None, history: dict | None = None) -> dict:
         f.write("# Surrogate prediction error versus horizon (test sessions, `tdcr-lite reproduce`)\n\n" + "\n".join(lines) + "\n")
     for name, fig in (("surrogate_horizon.png", plots.horizon_curves(result["curves"])),
                       ("surrogate_long_run.png", plots.long_run(result["long_run"]))):
-        save_figure(fig, out / name)
+        save_figure(fig, out / name, numbers=out / "surrogate_horizon.json")
         plt.close(fig)
     return report

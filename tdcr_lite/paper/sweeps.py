@@ -192,14 +192,14 @@ def stage(out_dir=None, shipped: dict | None = None, log=print) -> dict:
         figures["fig5_horizon.png"] = fig_curve(report["n_p_curve_mm"], "rollout horizon N_p (steps)",
                                                 f"Fig. 5: error vs N_p (N_r = {BASE_N_R})",
                                                 report["n_p_curve_on_surrogate_mm"], PAPER_FIG5_MM)
-    for name, fig in figures.items():
-        save_figure(fig, out / name)
-        plt.close(fig)
     np_curve = report["n_p_curve_mm"]
     if 50 in np_curve and any(k >= 150 for k in np_curve):
         report["np50_over_worst_np_ge150"] = np_curve[50] / max(v for k, v in np_curve.items() if k >= 150)
     timings = {name: e.pop("seconds") for name, e in evaluated.items()}  # in the run record, not the figures
     write_json(out / "sweeps.json", report)
+    for name, fig in figures.items():
+        save_figure(fig, out / name, numbers=out / "sweeps.json")
+        plt.close(fig)
     report["timings"] = {"evaluation_s": timings}
     if "fig3" in report:
         log(f"  Fig. 3: slope {report['fig3']['slope']:.2f}, Pearson r {report['fig3']['pearson_r']:.2f} over "

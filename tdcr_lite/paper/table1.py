@@ -205,7 +205,7 @@ def write(tab: dict, evaluated: dict, references: list, sweep: dict, training: d
     with atomic_write(out / "table1.md", "w") as f:
         f.write("# Table I on the synthetic TDCR (`tdcr-lite reproduce`)\n\n" + markdown(tab, stored_floor(out), stored_surrogate_mpc(out)))
     fig = fig2(evaluated, references)
-    save_figure(fig, out / "fig2_tracking.png")
+    save_figure(fig, out / "fig2_tracking.png", numbers=out / "table1.json")
     plt.close(fig)
     return report
 
