@@ -1,23 +1,23 @@
 """How far the main job's numbers and a training run move between CPU kernel paths (prints figures).
 
-    python benchmarks/cross_kernel.py [--paths portable native] [--training-iterations 100] [--skip-main-job]
-                                      [--out build/cross_kernel]
+    python benchmarks/cross_kernel.py [--paths native default default+cbwr] [--training-iterations 100]
+                                      [--skip-main-job] [--out build/cross_kernel]
 
 Another CPU rounds differently: torch picks its kernels by the processor's capability (AVX-512, AVX2, or the
-portable `default`), and MKL its matrix products by processor and vendor. tdcr_lite pins the portable ones
-(`runtime.PORTABLE_KERNELS`); this measures what that buys and checks that it holds. The paths:
-`portable` as tdcr_lite runs; `asked-other` with the environment asking for AVX2 kernels and MKL's AVX2 branch
-(the pin must win: identical files); `native` this CPU's own kernels (TDCR_NATIVE_KERNELS=1), as another CPU would
-round; `native-default` native MKL with torch's portable kernels.
+portable `default`), and MKL its matrix products by processor and vendor. This emulates other CPUs on one
+machine: `native` as it comes, `default` with ATEN_CPU_CAPABILITY=default (torch's portable kernels),
+`default+cbwr` with MKL's conditional numerical reproducibility mode (MKL_CBWR=COMPATIBLE, the branch MKL makes
+reproducible across vendors) as well.
 
 For each path, in its own process (two at a time), it runs the main job (`tdcr-lite reproduce`) into
 <out>/<path>/ with every JSON float stored at full precision (17 significant digits instead of STORED_DIGITS),
 then compares every number of every JSON file with the first path's: the largest absolute and relative
-difference and where, whether the files are byte-identical once rounded to STORED_DIGITS as the main job stores
-them, and whether every PNG and Markdown file is byte-identical. With --training-iterations N it also trains the
-shipped augmented configuration for N iterations under each path (float32, as training runs) and reports how far
-the objectives, the weights and the trained policy's closed-loop error on the line at 58 mm/s (float64) move.
-The tolerances of tests/ that compare live with stored numbers come from the figures this prints
+difference and where, the numbers that differ by more than 1e-6 relative (the runs that do not repeat), whether
+the files are byte-identical once rounded to STORED_DIGITS as the main job stores them, and whether every PNG
+and Markdown file is byte-identical. With --training-iterations N it also trains the shipped augmented
+configuration for N iterations under each path (float32, as training runs) and reports how far the objectives,
+the weights and the trained policy's closed-loop error on the line at 58 mm/s (float64) move. The tolerances of
+tests/ that compare live with stored numbers come from the figures this prints
 (`evaluation.CROSS_KERNEL_SPREAD_MM`).
 """
 from __future__ import annotations
@@ -31,9 +31,9 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-PATHS = {"portable": {}, "asked-other": {"ATEN_CPU_CAPABILITY": "avx2", "MKL_CBWR": "AVX2"},
-         "native": {"TDCR_NATIVE_KERNELS": "1"},
-         "native-default": {"TDCR_NATIVE_KERNELS": "1", "ATEN_CPU_CAPABILITY": "default"}}
+APART_RELATIVE = 1e-6  # a number further apart than this between two paths does not repeat across CPUs
+PATHS = {"native": {}, "default": {"ATEN_CPU_CAPABILITY": "default"},
+         "default+cbwr": {"ATEN_CPU_CAPABILITY": "default", "MKL_CBWR": "COMPATIBLE"}}
 
 MAIN_JOB = """
 import sys
@@ -42,7 +42,8 @@ atomic.STORED_DIGITS = 17  # full float64 precision, to measure the spread
 from tdcr_lite.paper.reproduce import reproduce
 from tdcr_lite.runtime import configure_threads
 configure_threads(1)
-reproduce(out_dir=sys.argv[1], run_record=sys.argv[1] + "/run_record.json", log=lambda *a: None)
+# one process: a second one would import tdcr_lite afresh and store at STORED_DIGITS
+reproduce(out_dir=sys.argv[1], run_record=sys.argv[1] + "/run_record.json", log=lambda *a: None, processes=1)
 """
 
 TRAINING = """
@@ -76,7 +77,7 @@ def run_all(script: str, names: list, out: Path, extra: list) -> None:
         procs = []
         for name in batch:
             (out / name).mkdir(parents=True, exist_ok=True)
-            env = {k: v for k, v in os.environ.items() if k not in ("ATEN_CPU_CAPABILITY", "MKL_CBWR")}  # ours
+            env = {k: v for k, v in os.environ.items() if k not in ("ATEN_CPU_CAPABILITY", "MKL_CBWR")}
             env.update({**PATHS[name], "TDCR_THREADS": "1"})
             procs.append((name, subprocess.Popen([sys.executable, "-c", script, str(out / name), *extra], env=env,
                                                  cwd=ROOT)))
@@ -100,7 +101,7 @@ def leaves(x, where=""):
 def compare_numbers(a, b) -> dict:
     """The largest absolute and relative difference between two JSON documents of the same structure, where
     each occurs, and the leaves that differ in anything but a number."""
-    worst_abs, worst_rel, other = (0.0, ""), (0.0, ""), []
+    worst_abs, worst_rel, other, apart = (0.0, ""), (0.0, ""), [], []
     la, lb = dict(leaves(a)), dict(leaves(b))
     for where in sorted(set(la) | set(lb)):
         x, y = la.get(where), lb.get(where)
@@ -110,9 +111,11 @@ def compare_numbers(a, b) -> dict:
             rel = d / max(abs(x), abs(y)) if d else 0.0
             worst_abs = max(worst_abs, (d, where))
             worst_rel = max(worst_rel, (rel, where))
+            if rel > APART_RELATIVE:
+                apart.append(where)
         elif not (x == y or (numbers and math.isnan(x) and math.isnan(y))):
             other.append(where)
-    return {"abs": worst_abs, "rel": worst_rel, "other": other}
+    return {"abs": worst_abs, "rel": worst_rel, "other": other, "apart": apart}
 
 
 def main_job(names: list, out: Path) -> None:
@@ -122,7 +125,7 @@ def main_job(names: list, out: Path) -> None:
     base = out / names[0]
     print(f"main job, every file against {names[0]}:")
     for name in names[1:]:
-        worst_abs, worst_rel, rounding_flips, changed = (0.0, ""), (0.0, ""), [], []
+        worst_abs, worst_rel, rounding_flips, changed, apart = (0.0, ""), (0.0, ""), [], [], []
         for f in sorted(base.iterdir()):
             g = out / name / f.name
             if f.name == "run_record.json":
@@ -133,12 +136,15 @@ def main_job(names: list, out: Path) -> None:
                 worst_abs = max(worst_abs, (c["abs"][0], f"{f.name}{c['abs'][1]}"))
                 worst_rel = max(worst_rel, (c["rel"][0], f"{f.name}{c['rel'][1]}"))
                 changed += [f"{f.name}{w}" for w in c["other"]]
+                apart += [f"{f.name}{w}" for w in c["apart"]]
                 if json.dumps(rounded(a)) != json.dumps(rounded(b)):
                     rounding_flips.append(f.name)
             elif f.read_bytes() != g.read_bytes():
                 changed.append(f.name)
         print(f"  {name:13s} largest difference {worst_abs[0]:.3g} (at {worst_abs[1]}); largest relative "
               f"{worst_rel[0]:.3g} (at {worst_rel[1]})")
+        groups = sorted({"/".join(w.split("/")[:3]).split("[")[0] for w in apart})
+        print(f"  {'':13s} {len(apart)} numbers more than {APART_RELATIVE:g} relative apart, in: {', '.join(groups) or '-'}")
         print(f"  {'':13s} JSON at {STORED_DIGITS} significant digits: "
               f"{'byte-identical' if not rounding_flips else 'differs in ' + ', '.join(rounding_flips)}; "
               f"PNG, Markdown and non-numeric fields: {'identical' if not changed else 'differ: ' + ', '.join(changed)}")
@@ -161,8 +167,8 @@ def training(names: list, out: Path, iterations: int) -> None:
 
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--paths", nargs="+", default=["portable", "native"], choices=list(PATHS),
-                   help="kernel paths, the first the base (default: portable native)")
+    p.add_argument("--paths", nargs="+", default=list(PATHS), choices=list(PATHS),
+                   help="kernel paths, the first the base (default: all three)")
     p.add_argument("--training-iterations", type=int, default=0, help="also train for this many iterations (0: no)")
     p.add_argument("--skip-main-job", action="store_true", help="only the training comparison")
     p.add_argument("--out", type=Path, default=ROOT / "build" / "cross_kernel", help="working folder")

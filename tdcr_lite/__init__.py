@@ -9,8 +9,3 @@ reproduction (`tdcr_lite.paper`: the shipped configuration, Table I, Fig. 2-5, t
 course's tools (`tdcr_lite.course`) are built on it; the method never imports either.
 """
 __version__ = "0.1.0"
-
-from .runtime import pin_portable_kernels
-
-pin_portable_kernels()  # the same numbers on every x86-64 CPU (runtime.PORTABLE_KERNELS says why and what it costs)
-del pin_portable_kernels

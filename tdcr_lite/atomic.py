@@ -35,7 +35,8 @@ def atomic_write(path, mode: str = "wb"):
         raise
 
 
-STORED_DIGITS = 6  # significant digits of every float in a stored JSON file (why: `evaluation.CROSS_KERNEL_SPREAD_MM`)
+STORED_DIGITS = 6  # significant digits of every float in a stored JSON file: far coarser than what moves across
+#   CPUs (9e-9 relative, `evaluation.CROSS_KERNEL_SPREAD_MM`), so a rounding flip is rare (about 1 in 10^5 numbers)
 STORED_RELATIVE = 0.5 * 10.0 ** (1 - STORED_DIGITS)  # the largest relative change that rounding makes
 
 

@@ -36,11 +36,13 @@ from .trajectories import Reference
 
 EVAL_SEED = 2000  # the evaluation sessions' seed: physics never seen in the dataset (seed 0)
 HOLD_S = 8.0  # s, reaching and holding the first reference pose before tracking, the same for every controller
-# How far an error repeats across CPUs: between torch's native and portable kernels, with and without MKL's
-# reproducible mode, the main job's numbers moved by at most CROSS_KERNEL_SPREAD_MM (`python
-# benchmarks/cross_kernel.py`). A live run repeats a stored one when they agree to REPEAT_TOLERANCE_MM (beside
-# the stored number's own rounding, `atomic.STORED_RELATIVE`): a hundred times that spread.
-CROSS_KERNEL_SPREAD_MM = 1e-8
+# How far an error repeats across CPUs. Run on torch's native (AVX2) and portable kernels, the main job's numbers
+# differ by at most CROSS_KERNEL_SPREAD_MM (9e-9 relative; `python benchmarks/cross_kernel.py`), except the
+# closed loops of the sweep policies with a short look-ahead (N_r = 1, 10, 25), which are chaotic: 1e-16 grows to
+# 0.6 % on the robot and 2 % with the surrogate as the plant, and with them Fig. 3's fit and Fig. 4's first points.
+# A live run repeats a stored one when they agree to REPEAT_TOLERANCE_MM, a hundred times that spread (beside the
+# stored number's own rounding, `atomic.STORED_RELATIVE`).
+CROSS_KERNEL_SPREAD_MM = 1e-7
 REPEAT_TOLERANCE_MM = 100 * CROSS_KERNEL_SPREAD_MM
 
 

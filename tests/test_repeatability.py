@@ -75,20 +75,3 @@ def test_a_figure_is_redrawn_only_when_the_numbers_it_shows_change(tmp_path):
     assert save_figure(second, png, numbers=numbers) and png.is_file()
     plt.close("all")
 
-
-@pytest.mark.parametrize("env, portable", [({}, True), ({"ATEN_CPU_CAPABILITY": "avx2", "MKL_CBWR": "AVX2"}, True),
-                                           ({"TDCR_NATIVE_KERNELS": "1"}, False)])
-def test_importing_tdcr_lite_pins_the_portable_kernels_unless_asked_not_to(env, portable):
-    """torch imported first, then tdcr_lite: the portable kernels, whatever the environment asked for, before any
-    computation; TDCR_NATIVE_KERNELS=1 keeps the native ones."""
-    import json
-    import os
-    import subprocess
-    import sys
-
-    base = {k: v for k, v in os.environ.items() if k not in ("ATEN_CPU_CAPABILITY", "MKL_CBWR", "TDCR_NATIVE_KERNELS")}
-    code = ("import json, torch, tdcr_lite; from tdcr_lite.runtime import kernels; torch.ones(3).tanh(); "
-            "print(json.dumps(kernels()))")
-    out = subprocess.run([sys.executable, "-c", code], env={**base, **env}, capture_output=True, text=True, timeout=120)
-    assert out.returncode == 0, out.stderr
-    assert json.loads(out.stdout)["portable"] is portable

@@ -251,11 +251,6 @@ def reproduce(data_path=None, out_dir=None, retrain: bool = False, log=print, ru
         stages[name], mark[0] = now - mark[0], now
         log(f"wrote {out_dir}/{wrote} ({now - t0:.0f} s so far)")
 
-    from ..runtime import kernels
-
-    if not kernels()["portable"]:
-        log(f"note: computing with {kernels()}, not the portable kernels the stored figures were made with: "
-            "most numbers repeat to 1e-8 relative, the chaotic sweep runs do not (runtime.PORTABLE_KERNELS)")
     if not data_path.exists():
         log(f"{data_path} not found: generating it")
         make_dataset(config.COLLECTION, data_path, command="tdcr-lite make-data")
