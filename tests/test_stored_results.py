@@ -177,7 +177,9 @@ def test_the_written_out_configuration_is_the_one_table_i_was_made_with():
     from dataclasses import asdict
 
     stored = json.loads(Path("figures/table1.json").read_text())["policy_configs"]
-    assert stored == {n: {"policy": asdict(p), "train": asdict(t)} for n, (_, p, t) in config.SHIPPED.items()}
+    from tdcr_lite.atomic import rounded
+
+    assert stored == rounded({n: {"policy": asdict(p), "train": asdict(t)} for n, (_, p, t) in config.SHIPPED.items()})
     for name, (path, pcfg, tcfg) in config.SHIPPED.items():  # and the checkpoints were trained with it
         from tdcr_lite.train_policy import load_policy
 

@@ -17,7 +17,7 @@ from dataclasses import asdict, replace
 from pathlib import Path
 
 from .. import trajectories
-from ..atomic import write_json
+from ..atomic import rounded, write_json
 from ..bptt import CostWeights
 from ..evaluation import summarise, track_many
 from ..mpc import MPPIConfig, SurrogateMPCController
@@ -116,7 +116,7 @@ def stage(out_dir=None, log=print, tuned: dict | None = None, reuse: bool = Fals
     for name, cfg in (("chosen", chosen), ("horizon_half", replace(chosen, horizon_steps=chosen.horizon_steps // 2)),
                       ("horizon_x2", replace(chosen, horizon_steps=2 * chosen.horizon_steps)),
                       ("samples_x2", replace(chosen, samples=2 * chosen.samples))):
-        if name in stored and stored[name]["config"] == json.loads(json.dumps(asdict(cfg))):
+        if name in stored and rounded(stored[name]["config"]) == rounded(json.loads(json.dumps(asdict(cfg)))):
             runs[name] = stored[name]  # the same settings: a deterministic run, kept
         else:
             runs[name] = {"config": asdict(cfg), **run(cfg, refs)}
