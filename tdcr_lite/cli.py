@@ -2,7 +2,7 @@
 policies and the Jacobian baseline; the paper's reproduction. Also `python -m tdcr_lite <command>`.
 
 commands (typical time on a 2-core laptop CPU, 1 thread):
-  reproduce         the main job: every figure and number into figures/ (about 5 min; --retrain: about 1 h more, estimated)
+  reproduce         the main job: every figure and number into figures/ (about 6 min, two processes; --retrain: about 1 h more, estimated)
   make-data         collect a dataset on the synthetic robot and save it (26 s for the shipped 40 x 30 s)
   calibrate         measure the robot's calibration figures into figures/ (7 s)
   train-surrogate   train (or resume) the dynamics surrogate of eq. (1), or the memoryless MLP (8 min / 2.5 min)
@@ -262,7 +262,7 @@ def _repo(relative: str) -> str:
     return str(REPO / relative)
 
 
-REPRODUCE_DESCRIPTION = """The main job (about 5 min). Writes into --out, replacing what is there:
+REPRODUCE_DESCRIPTION = """The main job (about 6 min on 2 cores). Writes into --out, replacing what is there:
   calibration.{json,md} and the robot's PNGs (robot_3d, hysteresis_loop, step_response, path_dependence,
     session_drift); surrogate_horizon.{json,md,png}, surrogate_long_run.png: the surrogate against its baselines;
   jacobian_sweep.json, table1.{json,md}, fig2_tracking.png: Table I and Fig. 2;
@@ -272,7 +272,8 @@ REPRODUCE_DESCRIPTION = """The main job (about 5 min). Writes into --out, replac
   sweeps.json, fig3_surrogate_vs_robot.png, fig4_lookahead.png, fig5_horizon.png; fig1_robot.png,
     fig1_pipeline.png; results.json: every number with the seeds and configurations.
 Timings and the code version go to build/run_record.json (untracked), so on an unchanged checkout the rerun
-leaves git status clean. --retrain first retrains the surrogates, every shipped policy, the ablation and the
+leaves git status clean. JSON floats are stored at 6 significant digits; a PNG is redrawn only when the numbers
+file it shows changes (delete it to redraw it). --retrain first retrains the surrogates, every shipped policy, the ablation and the
 sweep policies from the data (resumable), overwriting data_sample/."""
 
 TRACK_EPILOG = """reference file (--reference): T rows, one per 20 ms control step, of x, y, z (mm) and the rotation vector
@@ -305,7 +306,7 @@ def build_parser() -> argparse.ArgumentParser:
     figures = _repo(config.FIGURES)
 
     p = sub.add_parser("reproduce", formatter_class=fmt,
-                       help="the main job: every figure and number into figures/ (about 5 min; --retrain about 1 h more, estimated)",
+                       help="the main job: every figure and number into figures/ (about 6 min; --retrain about 1 h more, estimated)",
                        description=REPRODUCE_DESCRIPTION)
     p.add_argument("--data", default=data_file, help="dataset file (.npz)")
     p.add_argument("--out", default=figures, help="output folder")

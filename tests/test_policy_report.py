@@ -89,7 +89,9 @@ def test_tune_trains_each_candidate_measures_it_and_keeps_the_lowest(tmp_path):
         assert set(r) >= {"23.0", "38.0", "58.0", "average"} and r["average"]["position_mm"] > 0
     best = min(rows, key=lambda r: r["average"]["position_mm"])
     assert report["best_action_weight"] == best["action_weight"]
-    assert json.loads((tmp_path / "t.json").read_text())["rows"] == json.loads(json.dumps(rows))
+    from tdcr_lite.atomic import rounded
+
+    assert json.loads((tmp_path / "t.json").read_text())["rows"] == rounded(json.loads(json.dumps(rows)))
     again = tuning._tune("action_weight", candidates, 0.1, "t.json", config.path(config.DATASET),
                                 tmp_path, progress=False, log=lambda *a: None)
     assert again["rows"] == rows
