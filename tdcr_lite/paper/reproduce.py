@@ -5,7 +5,8 @@ surrogate against its baselines (error versus horizon, a long free run). `retrai
 models from the data first (resumable). (4) Table I and Fig. 2: the shipped policies and the swept
 Jacobian baseline on the robot (`table1`); with `retrain=True` the policies are retrained first. (5) The
 baseline's self-excited oscillation at rising gains, against the policies, holding a setpoint step (`setpoint`).
-(6) Fig. 3-5 (`sweeps`). Paths default to the repository's (`config`).
+(6) Fig. 3-5 (`sweeps`). Paths default to the repository's (`config`). Stages 1-3 and 6 need nothing from Table I:
+they run in a second process (`independent_stages`) beside 4-5 and the start and ablation stages.
 """
 from __future__ import annotations
 
