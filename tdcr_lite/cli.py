@@ -47,6 +47,20 @@ def _nonnegative_float(text: str) -> float:
     return value
 
 
+def _device(text: str) -> str:
+    """argparse type: 'cpu', or 'cuda' / 'cuda:N' where torch sees that GPU."""
+    import torch
+
+    if text == "cpu":
+        return text
+    if text == "cuda" or (text.startswith("cuda:") and text[5:].isdigit()):
+        index = int(text[5:]) if ":" in text else 0
+        if not torch.cuda.is_available() or index >= torch.cuda.device_count():
+            raise argparse.ArgumentTypeError(f"{text!r}: torch sees {torch.cuda.device_count()} CUDA device(s) here")
+        return text
+    raise argparse.ArgumentTypeError(f"expected cpu, cuda or cuda:N, got {text!r}")
+
+
 def _make_data(args) -> int:
     from dataclasses import replace
 
@@ -300,7 +314,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="tdcr-lite", description=intro,
                                      epilog="times: a 2-core laptop CPU, 1 thread. `tdcr-lite <command> --help` for more.",
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--threads", type=int, default=None, help="torch threads (default 1, or $TDCR_THREADS)")
+    parser.add_argument("--threads", type=_positive_int, default=None, help="torch threads (default 1, or $TDCR_THREADS)")
     sub = parser.add_subparsers(dest="command", required=True, metavar="command")
     data_file = _repo(config.DATASET)
     figures = _repo(config.FIGURES)
@@ -323,7 +337,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=_repo(config.SURROGATE), help="best checkpoint (.pt)")
     p.add_argument("--iterations", type=_positive_int, default=None, help="override the number of iterations (shipped: 2500)")
     p.add_argument("--no-resume", action="store_true", help="start afresh even if a run state exists")
-    p.add_argument("--device", default="cpu", help="cpu or cuda")
+    p.add_argument("--device", type=_device, default="cpu", help="cpu or cuda (cuda:N)")
     p.set_defaults(run=_train_surrogate)
 
     p = sub.add_parser("train-policy", formatter_class=fmt,
@@ -416,10 +430,10 @@ def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     args = build_parser().parse_args(argv)
     args.argv = argv  # recorded in the files a command writes
-    configure_threads(args.threads)
     from .train_policy import TrainingDiverged
 
     try:
+        configure_threads(args.threads)
         return args.run(args)
     except TrainingDiverged as exc:  # the input was valid, the run failed: exit 1, the checkpoints as they were
         print(f"tdcr-lite {args.command}: error: {exc}", file=sys.stderr)

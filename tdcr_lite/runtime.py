@@ -19,7 +19,13 @@ def fast_mode() -> bool:
 
 def configure_threads(n: int | None = None) -> int:
     """Set torch's intra-op threads (default 1: on a busy 2-core machine 2 threads were 10-100x slower)."""
-    n = int(os.environ.get("TDCR_THREADS", 1)) if n is None else int(n)
+    if n is None:
+        text = os.environ.get("TDCR_THREADS", "1")
+        try:
+            n = int(text)
+        except ValueError:
+            raise ValueError(f"TDCR_THREADS: expected a positive integer, got {text!r}") from None
+    n = int(n)
     if n < 1:
         raise ValueError(f"threads: expected a positive integer, got {n}")
     torch.set_num_threads(n)

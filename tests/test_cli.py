@@ -100,6 +100,32 @@ def test_train_policy_refuses_bad_numbers_and_never_rewrites_a_shipped_checkpoin
     assert {p: p.read_bytes() for p in shipped} == shipped
 
 
+@pytest.mark.parametrize("args, env, message", [
+    (["--threads", "0"], {}, "argument --threads: expected an integer >= 1, got '0'"),
+    (["--threads", "-3"], {}, "argument --threads: expected an integer >= 1, got '-3'"),
+    ([], {"TDCR_THREADS": "abc"}, "TDCR_THREADS: expected a positive integer, got 'abc'"),
+    ([], {"TDCR_THREADS": "0"}, "threads: expected a positive integer, got 0"),
+])
+def test_bad_thread_counts_get_one_line_and_exit_2(args, env, message, monkeypatch, capsys):
+    """A thread count is checked where it enters, before any work (the environment's as well as the flag's)."""
+    for k, v in env.items():
+        monkeypatch.setenv(k, v)
+    try:
+        code = main([*args, "info", str(ROOT / "data_sample" / "tdcr_sample.npz")])
+    except SystemExit as exc:
+        code = exc.code
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and message in err[-1] and "Traceback" not in "".join(err)
+
+
+@pytest.mark.parametrize("device", ["tpu", "meta", "cuda:x", "cuda:99"])
+def test_a_device_that_is_not_there_is_refused_before_any_work(device, tmp_path, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["train-surrogate", "--device", device, "--iterations", "1", "--out", str(tmp_path / "s.pt")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert exc.value.code == 2 and "argument --device" in err[-1] and not (tmp_path / "s.pt").exists()
+
+
 def test_a_diverging_training_fails_and_leaves_the_checkpoint_as_it_was(tmp_path, monkeypatch):
     from tdcr_lite import bptt, data, surrogate
     from tdcr_lite.paper import config
