@@ -109,6 +109,8 @@ def _train_surrogate(args) -> int:
 
 
 def _train_policy(args) -> int:
+    from pathlib import Path
+
     from .paper.config import ABLATION, SHIPPED
     from .paper.training import train_shipped
 
@@ -120,8 +122,11 @@ def _train_policy(args) -> int:
     if overrides and not args.out:  # a shipped checkpoint holds the shipped configuration, never a variant of it
         raise ValueError(f"{', '.join(overrides)} change the shipped configuration: name the checkpoint to write "
                          "with --out (the shipped checkpoints are written only with the shipped configuration)")
+    out = Path(args.out).absolute() if args.out else None  # relative to the current folder, like any Unix tool
+    if out is not None and out.is_dir():
+        raise ValueError(f"--out {args.out}: is a folder; expected a checkpoint file (.pt)")
     records = train_shipped(args.data, names, iterations=args.iterations, action_weight=args.action_weight,
-                            out=args.out, horizon_steps=args.horizon, motion_weight=args.motion_weight)
+                            out=out, horizon_steps=args.horizon, motion_weight=args.motion_weight)
     for name, r in records.items():
         print(f"wrote {r['path']}: {r['iterations']} iterations in {r['seconds']:.0f} s, best validation at "
               f"iteration {r['best_iteration']}")

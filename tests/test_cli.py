@@ -126,6 +126,18 @@ def test_a_device_that_is_not_there_is_refused_before_any_work(device, tmp_path,
     assert exc.value.code == 2 and "argument --device" in err[-1] and not (tmp_path / "s.pt").exists()
 
 
+def test_a_relative_out_is_relative_to_the_current_folder_and_a_missing_data_file_is_never_made(
+        tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    assert main(["train-policy", "--name", "position_only", "--iterations", "1", "--horizon", "5", "--out", "p.pt"]) == 0
+    assert (tmp_path / "p.pt").is_file() and not (ROOT / "p.pt").exists()
+    (tmp_path / "folder.pt").mkdir()
+    assert main(["train-policy", "--name", "augmented", "--iterations", "1", "--out", "folder.pt"]) == 2
+    assert "--out folder.pt: is a folder" in capsys.readouterr().err
+    assert main(["reproduce", "--data", "typo.npz", "--out", str(tmp_path / "figs")]) == 2
+    assert "typo.npz: dataset file not found" in capsys.readouterr().err and not (tmp_path / "typo.npz").exists()
+
+
 def test_a_diverging_training_fails_and_leaves_the_checkpoint_as_it_was(tmp_path, monkeypatch):
     from tdcr_lite import bptt, data, surrogate
     from tdcr_lite.paper import config

@@ -253,6 +253,9 @@ def reproduce(data_path=None, out_dir=None, retrain: bool = False, log=print, ru
         log(f"wrote {out_dir}/{wrote} ({now - t0:.0f} s so far)")
 
     if not data_path.exists():
+        if data_path.resolve() != config.path(config.DATASET).resolve():  # a typo never makes a dataset there
+            raise FileNotFoundError(f"{data_path}: dataset file not found (leave --data out to use, or make, the "
+                                    "shipped one)")
         log(f"{data_path} not found: generating it")
         make_dataset(config.COLLECTION, data_path, command="tdcr-lite make-data")
     training = None
