@@ -32,7 +32,7 @@ REFERENCE_BASES = ("measured", "commanded")
 # this relative distance of the same step computed in float64: ten times the largest gap measured between the
 # shipped augmented configuration's first step in float32 and in float64 (objective 4.2e-8, gradient 1.2e-6
 # relative), on torch's native AVX2 and portable kernels, with and without MKL's reproducible mode
-# (`tests/test_repeatability.py`, the gaps printed by its assertions). A retrain on another CPU departs from the
+# (`tests/test_repeatability.py`, which prints the gap when it fails). A retrain on another CPU departs from the
 # shipped run by about that much per step, and the steps compound (`python benchmarks/cross_kernel.py
 # --training-iterations 100`).
 TRAINING_STEP_TOLERANCE = 1.2e-5

@@ -228,6 +228,30 @@ def independent_stages(data_path, out_dir, threads: int = 1) -> dict:
             "log": lines}
 
 
+def _table1_stages(data_path, out_dir, lap, log) -> tuple:
+    """Table I and the stages built on its runs: the start, the ablation, the setpoint hold; with the data's
+    coverage of the letters. lap(name, wrote) times and logs each."""
+    from . import ablation, setpoint, start, table1 as table1_stage
+
+    log("Table I: the shipped policies and the swept Jacobian baseline on the 15 trajectory-speed pairs")
+    table1 = table1_stage.stage(out_dir, log=log)
+    coverage = letter_coverage(data.load(data_path))
+    log("  the data's nearest sample to the letters (median over their points): "
+        + ", ".join(f"{k} {v['tip_median_mm']:.1f} mm tip / {v['motor_median_mm']:.1f} mm motors"
+                    for k, v in coverage.items() if isinstance(v, dict)))
+    lap("table1", "table1.json, table1.md, fig2_tracking.png")
+    log("The start: reaching and holding the first reference pose, and tracking after a hold 20 mm off")
+    start_report = start.stage(table1_stage.controllers({"best": table1["jacobian_sweep_best"]}), out_dir, log=log)
+    lap("start", "start.json, start.png")
+    log("The ablation: one ingredient removed per policy, on the 15 pairs")
+    ablation_report = ablation.stage(out_dir, known=table1["evaluated"], log=log)
+    lap("ablation", "ablation.json, ablation.md, ablation.png")
+    log("Self-excited oscillation: the Jacobian baseline at rising gains and the policies holding a setpoint step")
+    hold = setpoint.oscillation_stage(table1["jacobian_sweep_best"], out_dir, log=log)
+    lap("setpoint hold", "setpoint_hold.json, setpoint_hold.png")
+    return table1, coverage, start_report, ablation_report, hold
+
+
 def reproduce(data_path=None, out_dir=None, retrain: bool = False, log=print, run_record=None,
               processes: int = 2) -> dict:
     """The main job. Returns everything it measured (also written to figures/). The timings and the code version
@@ -240,7 +264,7 @@ def reproduce(data_path=None, out_dir=None, retrain: bool = False, log=print, ru
     import concurrent.futures
     import multiprocessing
 
-    from . import ablation, setpoint, start, sweeps, table1 as table1_stage, training as policy_training
+    from . import sweeps, training as policy_training
 
     data_path = Path(data_path or config.path(config.DATASET))
     out_dir = Path(out_dir or config.path(config.FIGURES))
@@ -265,35 +289,22 @@ def reproduce(data_path=None, out_dir=None, retrain: bool = False, log=print, ru
                     "ablation": policy_training.train_shipped(data_path, list(config.ABLATION), log=log),
                     "sweeps": sweeps.train_sweeps(data_path, log=log)}
         lap("retraining", "data_sample/: the retrained models")
-    side, pool = None, None
+    pool = side = independent = None
     if processes > 1:  # spawn: a fresh interpreter, no forked torch state
         pool = concurrent.futures.ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
         side = pool.submit(independent_stages, data_path, out_dir, torch.get_num_threads())
         log("the dataset check, the calibration, the surrogate and Fig. 3-5 run in a second process")
     else:
-        side = concurrent.futures.Future()
-        side.set_result(independent_stages(data_path, out_dir, torch.get_num_threads()))
-        log("\n".join(side.result()["log"]))
-    log("Table I: the shipped policies and the swept Jacobian baseline on the 15 trajectory-speed pairs")
-    table1 = table1_stage.stage(out_dir, log=log)
-    coverage = letter_coverage(data.load(data_path))
-    log("  the data's nearest sample to the letters (median over their points): "
-        + ", ".join(f"{k} {v['tip_median_mm']:.1f} mm tip / {v['motor_median_mm']:.1f} mm motors"
-                    for k, v in coverage.items() if isinstance(v, dict)))
-    lap("table1", "table1.json, table1.md, fig2_tracking.png")
-    log("The start: reaching and holding the first reference pose, and tracking after a hold 20 mm off")
-    start_report = start.stage(table1_stage.controllers({"best": table1["jacobian_sweep_best"]}), out_dir, log=log)
-    lap("start", "start.json, start.png")
-    log("The ablation: one ingredient removed per policy, on the 15 pairs")
-    ablation_report = ablation.stage(out_dir, known=table1["evaluated"], log=log)
-    lap("ablation", "ablation.json, ablation.md, ablation.png")
-    log("Self-excited oscillation: the Jacobian baseline at rising gains and the policies holding a setpoint step")
-    hold = setpoint.oscillation_stage(table1["jacobian_sweep_best"], out_dir, log=log)
-    lap("setpoint hold", "setpoint_hold.json, setpoint_hold.png")
-    independent = side.result()
-    if pool is not None:
-        pool.shutdown()
+        independent = independent_stages(data_path, out_dir, torch.get_num_threads())
         log("\n".join(independent["log"]))
+    try:
+        table1, coverage, start_report, ablation_report, hold = _table1_stages(data_path, out_dir, lap, log)
+        if pool is not None:
+            independent = side.result()
+            log("\n".join(independent["log"]))
+    finally:
+        if pool is not None:
+            pool.shutdown(cancel_futures=True)  # a failed stage here does not leave the second process running
     lap("waiting for the second process", "calibration, surrogate_horizon, fig3-5, fig1 (second process)")
     stages["independent stages (second process)" if pool else "independent stages"] = independent["stages_s"]
     results = {"dataset": independent["dataset"], "dataset_coverage": coverage,
