@@ -13,8 +13,9 @@ For each path, in its own process (two at a time), it runs the main job (`tdcr-l
 <out>/<path>/ with every JSON float stored at full precision (17 significant digits instead of STORED_DIGITS),
 then compares every number of every JSON file with the first path's: the largest absolute and relative
 difference and where, the numbers that differ by more than 1e-6 relative (the runs that do not repeat), whether
-the files are byte-identical once rounded to STORED_DIGITS as the main job stores them, and whether every PNG
-and Markdown file is byte-identical. With --training-iterations N it also trains the shipped augmented
+the files are byte-identical once rounded to STORED_DIGITS, whether the main job would keep each stored file
+(`atomic.write_json`'s repeat rule: `evaluation.stored_repeats`, `sweeps.stored_repeats` for the chaotic sweep
+runs), and whether every PNG and Markdown file is byte-identical. With --training-iterations N it also trains the shipped augmented
 configuration for N iterations under each path (float32, as training runs) and reports how far the objectives,
 the weights and the trained policy's closed-loop error on the line at 58 mm/s (float64) move. The tolerances of
 tests/ that compare live with stored numbers come from the figures this prints
@@ -119,13 +120,24 @@ def compare_numbers(a, b) -> dict:
 
 
 def main_job(names: list, out: Path) -> None:
-    from tdcr_lite.atomic import STORED_DIGITS, rounded
+    from tdcr_lite.atomic import STORED_DIGITS, _repeats, rounded
+    from tdcr_lite.evaluation import stored_repeats
+    from tdcr_lite.paper import sweeps
+
+    def kept(a, b, file_name) -> bool:  # what the main job's write does with b over a stored a (`write_json`)
+        rule = sweeps.stored_repeats if file_name in ("sweeps.json", "results.json") else stored_repeats
+        return _repeats(json.loads(json.dumps(rounded(a))), b, rule, ())
 
     run_all(MAIN_JOB, names, out, [])
     base = out / names[0]
+    for name in names:
+        record = json.loads((out / name / "run_record.json").read_text())
+        print(f"dataset check on {name}: max |difference| {record.get('dataset_max_abs_difference')}, "
+              f"{record.get('dataset_encoder_flip_rows')} rows with an encoder flip, in sessions "
+              f"{record.get('dataset_flip_sessions')}")
     print(f"main job, every file against {names[0]}:")
     for name in names[1:]:
-        worst_abs, worst_rel, rounding_flips, changed, apart = (0.0, ""), (0.0, ""), [], [], []
+        worst_abs, worst_rel, rounding_flips, changed, apart, rewritten = (0.0, ""), (0.0, ""), [], [], [], []
         for f in sorted(base.iterdir()):
             g = out / name / f.name
             if f.name == "run_record.json":
@@ -139,6 +151,8 @@ def main_job(names: list, out: Path) -> None:
                 apart += [f"{f.name}{w}" for w in c["apart"]]
                 if json.dumps(rounded(a)) != json.dumps(rounded(b)):
                     rounding_flips.append(f.name)
+                if not kept(a, b, f.name):
+                    rewritten.append(f.name)
             elif f.read_bytes() != g.read_bytes():
                 changed.append(f.name)
         print(f"  {name:13s} largest difference {worst_abs[0]:.3g} (at {worst_abs[1]}); largest relative "
@@ -148,6 +162,8 @@ def main_job(names: list, out: Path) -> None:
         print(f"  {'':13s} JSON at {STORED_DIGITS} significant digits: "
               f"{'byte-identical' if not rounding_flips else 'differs in ' + ', '.join(rounding_flips)}; "
               f"PNG, Markdown and non-numeric fields: {'identical' if not changed else 'differ: ' + ', '.join(changed)}")
+        print(f"  {'':13s} over files stored from {names[0]}, the main job would keep "
+              f"{'every JSON file' if not rewritten else 'all but ' + ', '.join(rewritten)} (their numbers repeat)")
 
 
 def training(names: list, out: Path, iterations: int) -> None:

@@ -1,8 +1,9 @@
 """Atomic file writes: write to a temporary file in the target folder, fsync, then rename over the target.
 
 An interrupted write leaves the previous file (or none), never a half-written one. JSON files hold their floats
-rounded to STORED_DIGITS significant digits, so that a number that repeats across CPUs to float64 rounding is
-stored with the same bytes on every machine.
+rounded to STORED_DIGITS significant digits, and a rerun whose numbers repeat the stored ones (`write_json`'s
+`repeats`) keeps the stored file, so that a number that repeats across CPUs is stored with the same bytes on every
+machine.
 """
 from __future__ import annotations
 
@@ -35,6 +36,44 @@ def atomic_write(path, mode: str = "wb"):
         raise
 
 
+class OutputBusy(ValueError):
+    """Another process is writing the same output file (`exclusive`)."""
+
+
+@contextlib.contextmanager
+def exclusive(path):
+    """Hold output file `path` for one writer (a training and its checkpoints): while held, another process asking
+    for it gets OutputBusy naming the path, and the temporary files an interrupted write to it left
+    (`.NAME.*.tmp`, from a killed process) are removed. The lock (an flock on `.NAME.lock`, gone afterwards) is
+    released when the holder exits, however it exits; where flock does not exist (Windows) there is none."""
+    try:
+        import fcntl
+    except ImportError:  # no advisory locks: one writer is the user's to ensure
+        yield
+        return
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    lock = path.with_name(f".{path.name}.lock")
+    fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            raise OutputBusy(f"{path}: another process is writing it (lock {lock.name}); wait for it, or write to "
+                             "another file") from None
+        if not lock.exists() or os.stat(lock).st_ino != os.fstat(fd).st_ino:  # its holder removed it meanwhile
+            raise OutputBusy(f"{path}: another process was writing it just now; run again")
+        for stale in path.parent.glob(f".{path.name}.*.tmp"):  # a killed writer's (none runs: the lock is held)
+            stale.unlink(missing_ok=True)
+        for stale in path.parent.glob(f".{path.with_suffix('').name}.last.pt.*.tmp"):
+            stale.unlink(missing_ok=True)
+        yield
+    finally:
+        if lock.exists() and os.stat(lock).st_ino == os.fstat(fd).st_ino:
+            lock.unlink(missing_ok=True)  # removed while held: a later writer makes its own
+        os.close(fd)
+
+
 STORED_DIGITS = 6  # significant digits of every float in a stored JSON file: far coarser than what moves across
 #   CPUs (9e-9 relative, `evaluation.CROSS_KERNEL_SPREAD_MM`), so a rounding flip is rare (about 1 in 10^5 numbers)
 STORED_RELATIVE = 0.5 * 10.0 ** (1 - STORED_DIGITS)  # the largest relative change that rounding makes
@@ -53,12 +92,46 @@ def rounded(obj, digits: int | None = None):
     return obj
 
 
-def write_json(path, obj) -> Path:
-    """obj as JSON (sorted keys, floats `rounded`), written atomically."""
+def _repeats(stored, live, repeats, key_path: tuple) -> bool:
+    """Whether JSON tree `live` repeats `stored`: the same keys, strings, integers and booleans, and every float
+    pair passing repeats(key_path, stored, live)."""
+    if isinstance(stored, dict) and isinstance(live, dict):
+        return stored.keys() == live.keys() and all(_repeats(stored[k], live[k], repeats, key_path + (k,))
+                                                    for k in stored)
+    if isinstance(stored, list) and isinstance(live, list):
+        return len(stored) == len(live) and all(_repeats(a, b, repeats, key_path + (i,))
+                                                for i, (a, b) in enumerate(zip(stored, live)))
+    if type(stored) is float and type(live) is float:
+        if not (math.isfinite(stored) and math.isfinite(live)):
+            return stored == live or (math.isnan(stored) and math.isnan(live))
+        return bool(repeats(key_path, stored, live))
+    return type(stored) is type(live) and stored == live
+
+
+def write_json(path, obj, repeats=None) -> bool:
+    """obj as JSON (sorted keys, floats `rounded`), written atomically. With repeats (a function (key path,
+    stored float, live float) -> bool), a file already there is kept when obj repeats it: the same keys,
+    strings, integers and booleans, every float passing repeats. Why: a rerun on another CPU moves numbers by
+    float64 rounding, and rounding to STORED_DIGITS alone would flip a last digit now and then; kept, the stored
+    bytes (and the figures stamped with them) stay. Returns True when the file was written."""
+    path = Path(path)
+    if repeats is not None and path.is_file():
+        try:
+            stored = json.loads(path.read_text())
+        except (OSError, ValueError):
+            stored = None  # unreadable: rewritten
+        live = json.loads(json.dumps(obj, sort_keys=True))  # as JSON holds it: tuples as lists, keys as strings
+        if stored is not None and _repeats(stored, live, repeats, ()):
+            return False
     with atomic_write(path, "w") as f:
         json.dump(rounded(obj), f, indent=2, sort_keys=True)
         f.write("\n")
-    return Path(path)
+    return True
+
+
+def read_json(path):
+    """A stored JSON file's tree: what a table drawn from a kept file must show (`write_json`)."""
+    return json.loads(Path(path).read_text())
 
 
 NUMBERS_KEY = "tdcr_lite numbers"  # the PNG text field naming the numbers file a figure was drawn from

@@ -63,6 +63,12 @@ def load(path, expected_format: str, expected_version: int) -> dict:
         raise CheckpointError(
             f"{path}: format_version {payload.get('format_version')!r}; this tdcr_lite reads version {expected_version}"
         )
+    for field, kind in (("config", dict), ("state_dict", dict), ("meta", dict)):  # the schema, before any use
+        if not isinstance(payload.get(field), kind):
+            raise CheckpointError(f"{path}: field {field!r} is {type(payload.get(field)).__name__}; expected a "
+                                  f"{kind.__name__}")
+    if not all(isinstance(v, torch.Tensor) for v in payload["state_dict"].values()):
+        raise CheckpointError(f"{path}: state_dict holds something other than tensors")
     if payload.get("sha256") != state_digest(payload.get("state_dict", {})):
         raise CheckpointError(f"{path}: weights do not match their SHA-256 digest (file modified or corrupt)")
     return payload
@@ -88,12 +94,12 @@ def restore_training(path, payload: dict, configs: dict, model, optimiser, sched
     ts = payload.get("train_state") or {}
     if ts.get("configs") != configs:
         raise CheckpointError(f"{path}: was made with another model or training configuration; "
-                              "delete it or pass resume=False")
+                              "delete it, or start afresh (--no-resume; resume=False in Python)")
     saved = ts.get("provenance") or {}
     for what, digest in (provenance or {}).items():
         if what in saved and saved[what] != digest:
             raise CheckpointError(f"{path}: was trained on another {what} (sha256 {saved[what][:12]}..., this one "
-                                  f"{digest[:12]}...); delete it or pass resume=False")
+                                  f"{digest[:12]}...); delete it, or start afresh (--no-resume; resume=False in Python)")
     model.load_state_dict(payload["state_dict"])
     optimiser.load_state_dict(ts["optimiser"])
     schedule.load_state_dict(ts["schedule"])

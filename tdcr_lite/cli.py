@@ -23,7 +23,16 @@ import math
 import shlex
 import sys
 
-from .runtime import configure_threads
+from .runtime import MAX_THREADS, configure_threads
+
+# Bounds of the arguments, checked before any work starts. Speeds: the letters run at 23-58 mm/s, the data at
+# 12-90; below 5 mm/s a letter's reference grows past 10 000 steps. Sessions x duration: up to 3 M steps (0.5 GB).
+SPEED_RANGE_MM_S = (5.0, 150.0)
+DURATION_RANGE_S = (1.0, 300.0)
+MAX_SESSIONS = 200
+MAX_GAIN_PER_S = 100.0  # eq. (4)'s K: the sweep's largest is 20 /s
+MAX_DAMPING = 10.0  # eq. (4)'s relative damping: the sweep's largest is 0.5
+
 
 def _positive_int(text: str) -> int:
     """argparse type: an integer >= 1."""
@@ -47,6 +56,57 @@ def _nonnegative_float(text: str) -> float:
     return value
 
 
+def _bounded(low: float, high: float, unit: str, low_open: bool = False):
+    """argparse type: a finite number in [low, high] (low excluded with low_open), in `unit`."""
+    def parse(text: str) -> float:
+        expected = f"a number {'>' if low_open else '>='} {low:g} and <= {high:g} {unit}".rstrip()
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}") from None
+        if not (math.isfinite(value) and (value > low if low_open else value >= low) and value <= high):
+            raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}")
+        return value
+    return parse
+
+
+def _int_range(low: int, high: int):
+    """argparse type: an integer in [low, high]."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer from {low} to {high}, got {text!r}") from None
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"expected an integer from {low} to {high}, got {text!r}")
+        return value
+    return parse
+
+
+def _output_file(text: str) -> str:
+    """argparse type: a file to write, relative to the current folder; not a folder, not under a file."""
+    from pathlib import Path
+
+    path = Path(text).absolute()
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text}: is a folder; expected a file to write")
+    parent = next((p for p in path.parents if p.exists()), None)
+    if parent is not None and not parent.is_dir():
+        raise argparse.ArgumentTypeError(f"{text}: {parent} is a file, not a folder")
+    return str(path)
+
+
+def _output_folder(text: str) -> str:
+    """argparse type: a folder to write into (made if missing), relative to the current folder; not a file."""
+    from pathlib import Path
+
+    path = Path(text).absolute()
+    existing = next((p for p in (path, *path.parents) if p.exists()), None)
+    if existing is not None and not existing.is_dir():
+        raise argparse.ArgumentTypeError(f"{text}: {existing} is a file; expected a folder")
+    return str(path)
+
+
 def _device(text: str) -> str:
     """argparse type: 'cpu', or 'cuda' / 'cuda:N' where torch sees that GPU."""
     import torch
@@ -65,7 +125,7 @@ def _make_data(args) -> int:
     from dataclasses import replace
 
     from .paper.config import COLLECTION
-    from .paper.reproduce import make_dataset
+    from .paper.dataset_check import make_dataset
 
     cfg = replace(COLLECTION, n_sessions=args.sessions, duration_s=args.duration, seed=args.seed)
     ds = make_dataset(cfg, args.out, command="tdcr-lite " + " ".join(shlex.quote(a) for a in args.argv))
@@ -101,7 +161,8 @@ def _train_surrogate(args) -> int:
     cfg = config.SURROGATE_TRAIN if args.iterations is None else replace(config.SURROGATE_TRAIN,
                                                                          iterations=args.iterations)
     model_cfg = SurrogateConfig.paper() if args.paper else {"gru": config.GRU, "mlp": config.MLP_BASELINE}[args.kind]
-    _, history = train(data.load(args.data), model_cfg, cfg, args.out, resume=not args.no_resume, device=args.device)
+    dataset = data.load(args.data, min_sessions=data.MIN_TRAINING_SESSIONS)
+    _, history = train(dataset, model_cfg, cfg, args.out, resume=not args.no_resume, device=args.device)
     best = history.get("best_iteration")
     print(f"wrote {args.out}: {len(history['train_loss'])} iterations in {history['seconds']:.0f} s "
           f"({history['seconds'] / max(1, len(history['train_loss'])):.3f} s/it), best validation at iteration {best}")
@@ -122,11 +183,10 @@ def _train_policy(args) -> int:
     if overrides and not args.out:  # a shipped checkpoint holds the shipped configuration, never a variant of it
         raise ValueError(f"{', '.join(overrides)} change the shipped configuration: name the checkpoint to write "
                          "with --out (the shipped checkpoints are written only with the shipped configuration)")
-    out = Path(args.out).absolute() if args.out else None  # relative to the current folder, like any Unix tool
-    if out is not None and out.is_dir():
-        raise ValueError(f"--out {args.out}: is a folder; expected a checkpoint file (.pt)")
+    out = Path(args.out) if args.out else None  # absolute (`_output_file`): relative to the current folder
     records = train_shipped(args.data, names, iterations=args.iterations, action_weight=args.action_weight,
-                            out=out, horizon_steps=args.horizon, motion_weight=args.motion_weight)
+                            out=out, horizon_steps=args.horizon, motion_weight=args.motion_weight,
+                            resume=not args.no_resume)
     for name, r in records.items():
         print(f"wrote {r['path']}: {r['iterations']} iterations in {r['seconds']:.0f} s, best validation at "
               f"iteration {r['best_iteration']}")
@@ -163,31 +223,24 @@ def _jacobian_sweep(args) -> int:
 
 
 def _setpoint_hold(args) -> int:
-    import json
     from pathlib import Path
 
     from .paper.setpoint import oscillation_stage
+    from .paper.tuning import read_sweep_best
 
-    sweep_path = Path(args.sweep)
-    try:
-        best = json.loads(sweep_path.read_text())["best"]
-    except (OSError, ValueError, KeyError) as e:
-        raise ValueError(f"{sweep_path}: cannot read the Jacobian sweep's 'best' rows ({type(e).__name__}: {e}); "
-                         "run `tdcr-lite jacobian-sweep` first") from e
-    oscillation_stage(best, args.out)
+    oscillation_stage(read_sweep_best(args.sweep), args.out)
     print(f"wrote {Path(args.out) / 'setpoint_hold.json'} and setpoint_hold.png")
     return 0
 
 
 def _oracle(args) -> int:
-    import json
     from pathlib import Path
 
     from .paper import oracle_floor
 
     if args.what in ("floor", "all"):
         tuning = Path(args.out) / "oracle_tuning.json"
-        tuned = oracle_floor.tune(args.out) if args.tune or not tuning.is_file() else json.loads(tuning.read_text())
+        tuned = oracle_floor.tune(args.out) if args.tune or not tuning.is_file() else oracle_floor.read_tuning(tuning)
         report = oracle_floor.stage(args.out, tuned=tuned, reuse=args.reuse)
         print(f"wrote {Path(args.out) / 'oracle.json'}: floor "
               f"{report['runs']['chosen']['summary']['average']['position_mm']:.2f} mm")
@@ -245,18 +298,9 @@ def _track(args) -> int:
 
 def _swept_jacobian(mode: str, path) -> dict:
     """The documented sweep's best gain and damping for a Jacobian variant (figures/jacobian_sweep.json)."""
-    import json
-    from pathlib import Path
+    from .paper.tuning import read_sweep_best
 
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: no Jacobian sweep found; run `tdcr-lite jacobian-sweep` or pass --gain and "
-                                f"--damping")
-    try:
-        best = json.loads(path.read_text()).get("best", {})
-    except (OSError, ValueError, AttributeError) as exc:
-        raise ValueError(f"{path}: cannot read the Jacobian sweep ({type(exc).__name__}: {exc}); run "
-                         "`tdcr-lite jacobian-sweep` or pass --gain and --damping") from None
+    best = read_sweep_best(path)
     if mode not in best:
         raise ValueError(f"{path}: no swept best for mode {mode!r} (has {sorted(best)})")
     return best[mode]
@@ -266,7 +310,8 @@ def _info(args) -> int:
     from . import data
 
     ds = data.load(args.path)
-    split = data.split_sessions(ds.session_ids)
+    split = (data.split_sessions(ds.session_ids) if len(ds.session_ids) >= data.MIN_TRAINING_SESSIONS
+             else f"none: {len(ds.session_ids)} session(s), a training needs {data.MIN_TRAINING_SESSIONS}")
     print(f"{args.path}: format {ds.meta['format']} v{ds.meta['format_version']}, {ds.obs.shape[0]} steps, "
           f"{len(ds.session_ids)} sessions at {ds.meta['rate_hz']:.0f} Hz, seed {ds.meta['seed']}")
     print(f"made by: {ds.meta.get('command') or '(unknown)'}")
@@ -297,13 +342,22 @@ sweep policies from the data (resumable), overwriting data_sample/."""
 
 TRACK_EPILOG = """reference file (--reference): T rows, one per 20 ms control step, of x, y, z (mm) and the rotation vector
 rx, ry, rz (rad) of the tip in the robot's base frame; .npy (T x 6) or .csv (comma-separated, a header line
-allowed). Each reference is checked: it must stay in the reachable workspace (the first offending step is named).
+allowed), real numbers only. Each reference is checked, the first offending step named: at most 5000 steps (100
+s; a file of at most 10 MB), a rotation vector of at most pi rad, a tip move of at most 5 mm per step (the motors
+at full speed move it by about 3 mm), and every point in the reachable workspace.
 The robot is pre-positioned at the reference's first point, the controller reaches and holds it for 8 s, then
 tracks. The home pose
 (bend angles 0.45 / 0.30 / 0.35 rad in planes 0 / -60 / 60 deg) puts the tip at (269.0, -46.6, 517.1) mm with
 rotation vector (-0.033, 0.771, 0.055) rad; the letters are drawn in the plane tangent to the workspace there.
 Example: data_sample/reference_O_38mm_s.csv (the letter O at 38 mm/s), or any
 `trajectories.letter(name, speed).poses` saved with numpy."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argument error in one line, naming the command and the argument (no usage block: --help has it)."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
 class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
@@ -316,10 +370,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     fmt = _HelpFormatter
     intro = __doc__.split("\n\n")[0] + "\n\n" + __doc__.strip().split("\n\n")[-1]  # the list comes from the parsers
-    parser = argparse.ArgumentParser(prog="tdcr-lite", description=intro,
+    parser = _Parser(prog="tdcr-lite", description=intro,
                                      epilog="times: a 2-core laptop CPU, 1 thread. `tdcr-lite <command> --help` for more.",
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--threads", type=_positive_int, default=None, help="torch threads (default 1, or $TDCR_THREADS)")
+    parser.add_argument("--threads", type=_int_range(1, MAX_THREADS), default=None,
+                        help="torch threads (default 1, or $TDCR_THREADS)")
     sub = parser.add_subparsers(dest="command", required=True, metavar="command")
     data_file = _repo(config.DATASET)
     figures = _repo(config.FIGURES)
@@ -328,7 +383,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="the main job: every figure and number into figures/ (about 6 min; --retrain about 1 h more, estimated)",
                        description=REPRODUCE_DESCRIPTION)
     p.add_argument("--data", default=data_file, help="dataset file (.npz)")
-    p.add_argument("--out", default=figures, help="output folder")
+    p.add_argument("--out", type=_output_folder, default=figures, help="output folder")
     p.add_argument("--retrain", action="store_true", help="retrain the shipped models from the data first")
     p.add_argument("--processes", type=int, choices=(1, 2), default=2,
                    help="2: the stages that need nothing from Table I run in a second process (the same files)")
@@ -339,7 +394,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--kind", choices=("gru", "mlp"), default="gru", help="recurrent surrogate or memoryless MLP")
     p.add_argument("--paper", action="store_true", help="the paper's size (3 x 1024 GRU): GPU work")
     p.add_argument("--data", default=data_file, help="dataset file (.npz)")
-    p.add_argument("--out", default=_repo(config.SURROGATE), help="best checkpoint (.pt)")
+    p.add_argument("--out", type=_output_file, default=_repo(config.SURROGATE), help="best checkpoint (.pt)")
     p.add_argument("--iterations", type=_positive_int, default=None, help="override the number of iterations (shipped: 2500)")
     p.add_argument("--no-resume", action="store_true", help="start afresh even if a run state exists")
     p.add_argument("--device", type=_device, default="cpu", help="cpu or cuda (cuda:N)")
@@ -358,7 +413,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"override N_p, steps (shipped: {config.SHIPPED['augmented'][2].horizon_steps}; needs --out)")
     p.add_argument("--motion-weight", type=_nonnegative_float, default=None,
                    help="override beta (penalty on |a|^2, not in the paper), 1/(mm/s)^2 (needs --out)")
-    p.add_argument("--out", default=None, help="write here instead of the shipped checkpoint (one --name)")
+    p.add_argument("--out", type=_output_file, default=None,
+                   help="write here instead of the shipped checkpoint (one --name)")
+    p.add_argument("--no-resume", action="store_true", help="start afresh even if a run state exists")
     p.set_defaults(run=_train_policy)
 
     p = sub.add_parser("tune-policy", formatter_class=fmt,
@@ -368,29 +425,32 @@ def build_parser() -> argparse.ArgumentParser:
                                       "mask"),
                    default="all", help="which choice (all: in that order); each writes its figures/*_tuning.json")
     p.add_argument("--data", default=data_file, help="dataset file (.npz)")
-    p.add_argument("--out", default=figures, help="output folder")
+    p.add_argument("--out", type=_output_folder, default=figures, help="output folder")
     p.set_defaults(run=_tune_policy)
 
     p = sub.add_parser("make-data", formatter_class=fmt, help="collect a dataset on the synthetic robot (26 s for the shipped one)")
-    p.add_argument("--out", default=data_file, help="output file (.npz)")
-    p.add_argument("--sessions", type=int, default=config.COLLECTION.n_sessions, help="number of sessions")
-    p.add_argument("--duration", type=float, default=config.COLLECTION.duration_s, help="seconds per session")
-    p.add_argument("--seed", type=int, default=config.COLLECTION.seed, help="seed of commands, session physics and noise")
+    p.add_argument("--out", type=_output_file, default=data_file, help="output file (.npz)")
+    p.add_argument("--sessions", type=_int_range(1, MAX_SESSIONS), default=config.COLLECTION.n_sessions,
+                   help=f"number of sessions (1-{MAX_SESSIONS})")
+    p.add_argument("--duration", type=_bounded(*DURATION_RANGE_S, "s"), default=config.COLLECTION.duration_s,
+                   help=f"seconds per session ({DURATION_RANGE_S[0]:g}-{DURATION_RANGE_S[1]:g})")
+    p.add_argument("--seed", type=_int_range(0, 2**32 - 1), default=config.COLLECTION.seed,
+                   help="seed of commands, session physics and noise")
     p.set_defaults(run=_make_data)
 
     p = sub.add_parser("calibrate", formatter_class=fmt, help="measure the robot's calibration figures (7 s)")
-    p.add_argument("--out", default=figures, help="output folder")
+    p.add_argument("--out", type=_output_folder, default=figures, help="output folder")
     p.set_defaults(run=_calibrate)
 
     p = sub.add_parser("jacobian-sweep", formatter_class=fmt, help="sweep the Jacobian baseline's gain, damping and rotation weight on the tuning trajectory (15 s)")
-    p.add_argument("--out", default=figures, help="output folder for jacobian_sweep.json")
+    p.add_argument("--out", type=_output_folder, default=figures, help="output folder for jacobian_sweep.json")
     p.set_defaults(run=_jacobian_sweep)
 
     sweep_file = _repo(config.JACOBIAN_SWEEP)
     p = sub.add_parser("setpoint-hold", formatter_class=fmt,
                        help="the Jacobian baseline at rising gains and the policies holding a setpoint step: "
                             "self-excited oscillation (7 s)")
-    p.add_argument("--out", default=figures, help="output folder for setpoint_hold.json and .png")
+    p.add_argument("--out", type=_output_folder, default=figures, help="output folder for setpoint_hold.json and .png")
     p.add_argument("--sweep", default=sweep_file, help="the sweep the dampings come from")
     p.set_defaults(run=_setpoint_hold)
 
@@ -400,16 +460,20 @@ def build_parser() -> argparse.ArgumentParser:
     which.add_argument("--letter", nargs="+", choices=("R", "O", "B", "T", "line", "figure8"),
                        help="one or more test letters, or the tuning figure eight")
     which.add_argument("--reference", nargs="+", help="one or more reference files (.npy or .csv; format below)")
-    p.add_argument("--speed", type=float, default=23.0, help="tip speed for the letters, mm/s")
+    p.add_argument("--speed", type=_bounded(*SPEED_RANGE_MM_S, "mm/s"), default=23.0,
+                   help=f"tip speed for the letters, mm/s ({SPEED_RANGE_MM_S[0]:g}-{SPEED_RANGE_MM_S[1]:g})")
     p.add_argument("--controller", choices=("jacobian", "policy"), default="jacobian", help="which controller")
     p.add_argument("--mode", choices=("feedforward", "feedback", "hybrid"), default="hybrid", help="Jacobian variant")
-    p.add_argument("--gain", type=float, default=None, help="Jacobian gain K, 1/s (None: the sweep's best)")
-    p.add_argument("--damping", type=float, default=None, help="Jacobian relative damping (None: the sweep's best)")
+    p.add_argument("--gain", type=_bounded(0.0, MAX_GAIN_PER_S, "1/s"), default=None,
+                   help=f"Jacobian gain K, 1/s, 0-{MAX_GAIN_PER_S:g} (None: the sweep's best)")
+    p.add_argument("--damping", type=_bounded(0.0, MAX_DAMPING, "", low_open=True), default=None,
+                   help=f"Jacobian relative damping, > 0 and <= {MAX_DAMPING:g} (None: the sweep's best)")
     p.add_argument("--sweep", default=sweep_file, help="the sweep the Jacobian's defaults come from")
     p.add_argument("--policy", default=_repo(config.SHIPPED["augmented"][0]),
                    help="policy checkpoint (.pt) for --controller policy")
     p.add_argument("--surrogate", default=_repo(config.SURROGATE), help="surrogate used as state estimator")
-    p.add_argument("--out", help="save the noise-free tip path (T x 3, mm) to this .npy (one reference only)")
+    p.add_argument("--out", type=_output_file,
+                   help="save the noise-free tip path (T x 3, mm) to this .npy (one reference only)")
     p.set_defaults(run=_track)
 
     p = sub.add_parser("oracle", formatter_class=fmt,
@@ -418,7 +482,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--what", choices=("all", "floor", "surrogate"), default="all",
                    help="the oracle's floor (oracle.json), the surrogate MPC (surrogate_mpc.json, its settings "
                         "chosen on the figure eight), or both")
-    p.add_argument("--out", default=figures,
+    p.add_argument("--out", type=_output_folder, default=figures,
                    help="folder of oracle.json, oracle_tuning.json, surrogate_mpc.json and table1.json")
     p.add_argument("--tune", action="store_true", help="choose the oracle's settings on the figure eight first")
     p.add_argument("--reuse", action="store_true",

@@ -137,17 +137,42 @@ def save(dataset: Dataset, path) -> Path:
     return path
 
 
-def load(path) -> Dataset:
-    """Load and validate a dataset file; raises DatasetError naming the file and what is wrong."""
+MAX_UNCOMPRESSED_BYTES = 2**30  # a dataset's arrays, uncompressed: the shipped one holds 11 MB, `make-data`'s
+#   largest (200 sessions x 300 s) 0.55 GB; checked from the archive's directory before anything is decompressed
+
+
+def _check_archive(path: Path) -> None:
+    """The file is a zip archive (what .npz is) whose members decompress to at most MAX_UNCOMPRESSED_BYTES."""
+    if not zipfile.is_zipfile(path):
+        raise DatasetError(f"{path}: not an .npz archive (no zip directory found: truncated, or another kind of file)")
+    try:
+        with zipfile.ZipFile(path) as z:
+            size = sum(info.file_size for info in z.infolist())
+    except (zipfile.BadZipFile, OSError, ValueError) as exc:
+        raise DatasetError(f"{path}: unreadable dataset archive (truncated or corrupt): {exc}") from exc
+    if size > MAX_UNCOMPRESSED_BYTES:
+        raise DatasetError(f"{path}: its arrays decompress to {size / 2**30:.1f} GB; at most "
+                           f"{MAX_UNCOMPRESSED_BYTES / 2**30:g} GB are read")
+
+
+MIN_TRAINING_SESSIONS = 3  # a training needs a session each for its training, validation and test splits
+
+
+def load(path, min_sessions: int = 1) -> Dataset:
+    """Load and validate a dataset file (with at least min_sessions sessions: MIN_TRAINING_SESSIONS to train on
+    it); raises DatasetError naming the file and what is wrong."""
     path = Path(path)
     if not path.is_file():
         raise DatasetError(f"{path}: dataset file not found")
+    _check_archive(path)
     try:
         with np.load(path, allow_pickle=False) as z:
             names = set(z.files)
             if "meta" not in names:
                 raise DatasetError(f"{path}: no 'meta' entry; not a tdcr_lite dataset")
             meta = json.loads(str(z["meta"][()]))
+            if not isinstance(meta, dict):
+                raise DatasetError(f"{path}: meta is a JSON {type(meta).__name__}; expected an object")
             _check_format(meta, path)
             missing = [k for k in ARRAY_SPECS if k not in names]
             if missing:
@@ -162,7 +187,11 @@ def load(path) -> Dataset:
         if sums.get(k) != _checksum(a):
             raise DatasetError(f"{path}: array '{k}' does not match its SHA-256 checksum (file modified or corrupt)")
     _validate_arrays(arrays, path)
-    return Dataset(**arrays, meta=meta)
+    dataset = Dataset(**arrays, meta=meta)
+    if len(dataset.session_ids) < min_sessions:
+        raise DatasetError(f"{path}: {len(dataset.session_ids)} session(s); training needs at least {min_sessions} "
+                           "(one each for the training, validation and test splits)")
+    return dataset
 
 
 def _check_format(meta: dict, path) -> None:

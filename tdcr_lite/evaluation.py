@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from .atomic import STORED_RELATIVE
 from .bptt import pose_cost
 from .collect import preposition
 from .prediction import pose_errors
@@ -39,11 +40,22 @@ HOLD_S = 8.0  # s, reaching and holding the first reference pose before tracking
 # How far an error repeats across CPUs. Run on torch's native (AVX2) and portable kernels, the main job's numbers
 # differ by at most CROSS_KERNEL_SPREAD_MM (9e-9 relative; `python benchmarks/cross_kernel.py`), except the
 # closed loops of the sweep policies with a short look-ahead (N_r = 1, 10, 25), which are chaotic: 1e-16 grows to
-# 0.6 % on the robot and 2 % with the surrogate as the plant, and with them Fig. 3's fit and Fig. 4's first points.
-# A live run repeats a stored one when they agree to REPEAT_TOLERANCE_MM, a hundred times that spread (beside the
+# 0.6 % on the robot and 2 % with the surrogate as the plant, and with them Fig. 3's fit and Fig. 4's first points
+# (`paper.sweeps.CHAOTIC_RELATIVE`). A live run repeats a stored one when they agree to REPEAT_TOLERANCE_MM, a hundred times that spread (beside the
 # stored number's own rounding, `atomic.STORED_RELATIVE`).
 CROSS_KERNEL_SPREAD_MM = 1e-7
 REPEAT_TOLERANCE_MM = 100 * CROSS_KERNEL_SPREAD_MM
+
+
+def repeats(stored: float, live: float, relative: float = 0.0) -> bool:
+    """Whether a live number repeats a stored one: within the stored number's rounding (`atomic.STORED_RELATIVE`)
+    or REPEAT_TOLERANCE_MM, or within `relative` of it (a chaotic closed loop's measured spread)."""
+    return abs(live - stored) <= max(STORED_RELATIVE * abs(stored), REPEAT_TOLERANCE_MM, relative * abs(stored))
+
+
+def stored_repeats(key_path: tuple, stored: float, live: float) -> bool:
+    """`repeats` as `atomic.write_json` calls it, for a file with no chaotic numbers."""
+    return repeats(stored, live)
 
 
 @dataclass

@@ -17,6 +17,9 @@ def fast_mode() -> bool:
     return os.environ.get(FAST_ENV, "0").strip().lower() not in ("", "0", "false", "no")
 
 
+MAX_THREADS = 256  # more torch threads than any machine this runs on has cores
+
+
 def configure_threads(n: int | None = None) -> int:
     """Set torch's intra-op threads (default 1: on a busy 2-core machine 2 threads were 10-100x slower)."""
     if n is None:
@@ -26,8 +29,8 @@ def configure_threads(n: int | None = None) -> int:
         except ValueError:
             raise ValueError(f"TDCR_THREADS: expected a positive integer, got {text!r}") from None
     n = int(n)
-    if n < 1:
-        raise ValueError(f"threads: expected a positive integer, got {n}")
+    if not 1 <= n <= MAX_THREADS:
+        raise ValueError(f"threads: expected an integer from 1 to {MAX_THREADS}, got {n}")
     torch.set_num_threads(n)
     return n
 

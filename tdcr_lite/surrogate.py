@@ -176,7 +176,10 @@ def load(path, device="cpu", expected_config: SurrogateConfig | None = None) -> 
         raise checkpoint.CheckpointError(f"{path}: invalid surrogate config {payload['config']}: {exc}") from exc
     if expected_config is not None and config != expected_config:
         raise checkpoint.CheckpointError(f"{path}: holds config {config}, expected {expected_config}")
-    n = payload["normalization"]
+    n = payload.get("normalization")
+    fields = ("obs_mean", "obs_std", "action_mean", "action_std", "delta_std", "sessions")
+    if not isinstance(n, dict) or any(k not in n for k in fields):
+        raise checkpoint.CheckpointError(f"{path}: 'normalization' must be a dict with {', '.join(fields)}")
     norm = Normalization(obs_mean=n["obs_mean"], obs_std=n["obs_std"], action_mean=n["action_mean"],
                          action_std=n["action_std"], delta_mean=[0.0] * OBS_DIM, delta_std=n["delta_std"],
                          sessions=n["sessions"])

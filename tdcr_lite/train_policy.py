@@ -10,6 +10,7 @@ float32; deployment on the robot (`deployment`) runs the same weights in float64
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import asdict, dataclass, field
@@ -20,6 +21,7 @@ import torch
 from tqdm.auto import tqdm
 
 from . import __version__, bptt, checkpoint, data
+from .atomic import exclusive
 from .augmentation import AugmentationConfig, augment
 from .policy import Policy, PolicyConfig
 from .robot import POSE_SLICE
@@ -143,7 +145,16 @@ def load_policy(path, device="cpu") -> tuple[Policy, dict]:
     norm = data.Normalization(sd["obs_mean"].numpy(), sd["obs_std"].numpy(), zeros9, sd["action_std"].numpy(),
                               zeros24, zeros24, [])
     # a checkpoint from before the encoding was a setting was trained with references relative to the pose
-    policy = Policy(PolicyConfig(**{"reference_encoding": "relative", **payload["config"]}), norm)
+    fields = {"reference_encoding": "relative", **payload["config"]}
+    unknown = sorted(set(fields) - {f.name for f in dataclasses.fields(PolicyConfig)})
+    if unknown:
+        raise checkpoint.CheckpointError(f"{path}: config has unknown field(s) {unknown}; not a policy of this "
+                                         "tdcr_lite")
+    try:
+        policy_config = PolicyConfig(**fields)
+    except (TypeError, ValueError) as exc:
+        raise checkpoint.CheckpointError(f"{path}: config {payload['config']} is not a valid PolicyConfig: {exc}") from None
+    policy = Policy(policy_config, norm)
     try:
         policy.load_state_dict(payload["state_dict"])
     except RuntimeError as exc:
@@ -153,7 +164,15 @@ def load_policy(path, device="cpu") -> tuple[Policy, dict]:
 
 def train(dataset: data.Dataset, surrogate: Surrogate, policy_config: PolicyConfig, cfg: PolicyTrainConfig, out, *,
           resume: bool = True, stop_after: int | None = None, progress: bool = True, log=print):
-    """Train (or resume) a policy through the frozen surrogate; keep the best validation policy at `out`."""
+    """Train (or resume) a policy through the frozen surrogate; keep the best validation policy at `out`. One
+    writer per `out` (`atomic.exclusive`): a second training to the same file is refused while this one runs."""
+    with exclusive(out):
+        return _train(dataset, surrogate, policy_config, cfg, out, resume=resume, stop_after=stop_after,
+                      progress=progress, log=log)
+
+
+def _train(dataset: data.Dataset, surrogate: Surrogate, policy_config: PolicyConfig, cfg: PolicyTrainConfig, out, *,
+           resume: bool = True, stop_after: int | None = None, progress: bool = True, log=print):
     out = Path(out)
     surrogate = bptt.frozen(surrogate)
     split = data.split_sessions(dataset.session_ids, seed=cfg.split_seed)

@@ -25,6 +25,7 @@ import torch
 from tqdm.auto import tqdm
 
 from . import __version__, checkpoint, data
+from .atomic import exclusive
 from .robot import OBS_SLICES
 from .surrogate import Surrogate, SurrogateConfig, load, save
 
@@ -81,11 +82,19 @@ def _gather(tensor: torch.Tensor, starts: np.ndarray, length: int) -> torch.Tens
 def train(dataset: data.Dataset, model_config: SurrogateConfig, cfg: SurrogateTrainConfig, out, *,
           resume: bool = True, stop_after: int | None = None, device="cpu", progress: bool = True,
           log=print) -> tuple[Surrogate, dict]:
-    """Train (or resume training) and keep the best validation checkpoint at `out`.
+    """Train (or resume training) and keep the best validation checkpoint at `out`. One writer per `out`
+    (`atomic.exclusive`): a second training to the same file is refused while this one runs.
 
     stop_after: leave after this many iterations of this call (the training state is saved, as if interrupted;
     the next call resumes). Returns (the best model so far, or the current one when stopped early; history).
     """
+    with exclusive(out):
+        return _train(dataset, model_config, cfg, out, resume=resume, stop_after=stop_after, device=device,
+                      progress=progress, log=log)
+
+
+def _train(dataset: data.Dataset, model_config: SurrogateConfig, cfg: SurrogateTrainConfig, out, *,
+           resume: bool, stop_after: int | None, device, progress: bool, log) -> tuple[Surrogate, dict]:
     out = Path(out)
     split = data.split_sessions(dataset.session_ids, seed=cfg.split_seed)
     norm = data.normalization(dataset, split["train"])

@@ -239,13 +239,37 @@ def check_reference(poses, params: RobotParams = RobotParams(), tolerance_mm: fl
     return check_references([poses], params, tolerance_mm, theta_limit_rad, [name])[0]
 
 
+# What a reference may hold, checked before anything is computed from it:
+MAX_REFERENCE_STEPS = 5000  # 100 s at 50 Hz: the longest letter (B) at the slowest speed the CLI takes (5 mm/s)
+MAX_REFERENCE_FILE_BYTES = 10 * 2**20  # a .csv of 5000 rows is about 0.4 MB
+MAX_STEP_MM = 5.0  # tip travel in one 20 ms step: the motors at full speed move the tip by up to 3.1 mm (sampled
+#   over the workspace with the nominal model), the letters by 1.16 mm at 58 mm/s
+MAX_ROTATION_RAD = math.pi  # a rotation vector's length: every orientation has one of at most pi
+
+
 def _valid_shape(poses, name: str) -> np.ndarray:
-    poses = np.asarray(poses, dtype=np.float64)
+    """poses as a float64 (T, 6) array, or ValueError naming the check that failed and the step."""
+    raw = np.asarray(poses)
+    if raw.dtype.kind not in "fiu":
+        raise ValueError(f"{name}: expected real numbers, got an array of dtype {raw.dtype}")
+    poses = raw.astype(np.float64)
     if poses.ndim != 2 or poses.shape[1] != 6 or len(poses) < 2:
         raise ValueError(f"{name}: expected an array (T, 6) with T >= 2 (position mm, rotation vector rad), got {poses.shape}")
+    if len(poses) > MAX_REFERENCE_STEPS:
+        raise ValueError(f"{name}: {len(poses)} steps; at most {MAX_REFERENCE_STEPS} (100 s at 50 Hz) are taken")
     bad = ~np.isfinite(poses).all(1)
     if bad.any():
         raise ValueError(f"{name}: NaN or inf at step {int(np.argmax(bad))}")
+    turn = np.linalg.norm(poses[:, 3:], axis=1) > MAX_ROTATION_RAD + 1e-9
+    if turn.any():
+        k = int(np.argmax(turn))
+        raise ValueError(f"{name}: step {k}: rotation vector of {np.linalg.norm(poses[k, 3:]):.3g} rad; expected at "
+                         f"most pi (rx, ry, rz in rad)")
+    jump = np.linalg.norm(np.diff(poses[:, :3], axis=0), axis=1)
+    if (jump > MAX_STEP_MM).any():
+        k = int(np.argmax(jump > MAX_STEP_MM)) + 1
+        raise ValueError(f"{name}: step {k} moves the tip {jump[k - 1]:.1f} mm in one 20 ms step; the robot moves "
+                         f"at most about 3 mm (limit {MAX_STEP_MM:g} mm)")
     return poses
 
 
@@ -321,11 +345,22 @@ def read_reference(path) -> np.ndarray:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: reference file not found")
+    if path.stat().st_size > MAX_REFERENCE_FILE_BYTES:
+        raise ValueError(f"{path}: {path.stat().st_size / 2**20:.1f} MB; a reference file of at most "
+                         f"{MAX_REFERENCE_STEPS} steps is far smaller (limit {MAX_REFERENCE_FILE_BYTES / 2**20:g} MB)")
     if path.suffix == ".npy":
         try:
-            arr = np.load(path, allow_pickle=False)
-        except (OSError, ValueError) as exc:
+            header = np.load(path, allow_pickle=False, mmap_mode="r")  # the header only, nothing allocated
+            if header.ndim >= 1 and header.shape[0] > MAX_REFERENCE_STEPS:
+                raise ValueError(f"{path}: {header.shape[0]} steps; at most {MAX_REFERENCE_STEPS} (100 s at 50 Hz) "
+                                 "are taken")
+            arr = np.array(header)
+        except (OSError, EOFError) as exc:
             raise ValueError(f"{path}: not a readable .npy array ({type(exc).__name__})") from exc
+        except ValueError as exc:
+            if str(exc).startswith(str(path)):
+                raise
+            raise ValueError(f"{path}: not a readable .npy array ({type(exc).__name__}: {exc})") from exc
     elif path.suffix == ".csv":
         arr = _read_csv(path)
     else:

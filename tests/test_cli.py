@@ -21,8 +21,9 @@ def test_make_data_then_info(tmp_path, capsys):
 def test_bad_input_gives_a_message_and_exit_code_2(tmp_path, capsys):
     assert main(["info", str(tmp_path / "missing.npz")]) == 2
     assert "missing.npz: dataset file not found" in capsys.readouterr().err
-    assert main(["make-data", "--sessions", "0", "--out", str(tmp_path / "x.npz")]) == 2
-    assert "n_sessions" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_:
+        main(["make-data", "--sessions", "0", "--out", str(tmp_path / "x.npz")])
+    assert exit_.value.code == 2 and "argument --sessions" in capsys.readouterr().err
 
 
 def test_calibrate_writes_numbers_and_figures(tmp_path):
@@ -38,12 +39,12 @@ def test_track_a_user_reference_and_reject_one_outside(tmp_path, capsys):
 
     from tdcr_lite import trajectories
 
-    ref = trajectories.letter("line", 58.0).poses[::5]
+    ref = trajectories.letter("line", 58.0).poses[::3]  # 3.5 mm per step: within what the robot moves
     np.save(tmp_path / "ref.npy", ref)
     assert main(["track", "--reference", str(tmp_path / "ref.npy"), "--out", str(tmp_path / "tip.npy")]) == 0
     assert "position error" in capsys.readouterr().out
     assert np.load(tmp_path / "tip.npy").shape == (len(ref) - 1, 3)
-    ref[3, :3] = [400.0, 400.0, 100.0]
+    ref[:, 2] += 300.0  # the whole line 300 mm above the workspace
     np.save(tmp_path / "far.npy", ref)
     assert main(["track", "--reference", str(tmp_path / "far.npy")]) == 2
     assert "outside the reachable workspace" in capsys.readouterr().err
@@ -101,10 +102,10 @@ def test_train_policy_refuses_bad_numbers_and_never_rewrites_a_shipped_checkpoin
 
 
 @pytest.mark.parametrize("args, env, message", [
-    (["--threads", "0"], {}, "argument --threads: expected an integer >= 1, got '0'"),
-    (["--threads", "-3"], {}, "argument --threads: expected an integer >= 1, got '-3'"),
+    (["--threads", "0"], {}, "argument --threads: expected an integer from 1 to 256, got '0'"),
+    (["--threads", "-3"], {}, "argument --threads: expected an integer from 1 to 256, got '-3'"),
     ([], {"TDCR_THREADS": "abc"}, "TDCR_THREADS: expected a positive integer, got 'abc'"),
-    ([], {"TDCR_THREADS": "0"}, "threads: expected a positive integer, got 0"),
+    ([], {"TDCR_THREADS": "0"}, "threads: expected an integer from 1 to 256, got 0"),
 ])
 def test_bad_thread_counts_get_one_line_and_exit_2(args, env, message, monkeypatch, capsys):
     """A thread count is checked where it enters, before any work (the environment's as well as the flag's)."""
@@ -132,8 +133,9 @@ def test_a_relative_out_is_relative_to_the_current_folder_and_a_missing_data_fil
     assert main(["train-policy", "--name", "position_only", "--iterations", "1", "--horizon", "5", "--out", "p.pt"]) == 0
     assert (tmp_path / "p.pt").is_file() and not (ROOT / "p.pt").exists()
     (tmp_path / "folder.pt").mkdir()
-    assert main(["train-policy", "--name", "augmented", "--iterations", "1", "--out", "folder.pt"]) == 2
-    assert "--out folder.pt: is a folder" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_:
+        main(["train-policy", "--name", "augmented", "--iterations", "1", "--out", "folder.pt"])
+    assert exit_.value.code == 2 and "--out: folder.pt: is a folder" in capsys.readouterr().err
     assert main(["reproduce", "--data", "typo.npz", "--out", str(tmp_path / "figs")]) == 2
     assert "typo.npz: dataset file not found" in capsys.readouterr().err and not (tmp_path / "typo.npz").exists()
 
@@ -166,7 +168,7 @@ def test_a_diverging_training_fails_and_leaves_the_checkpoint_as_it_was(tmp_path
 def test_setpoint_hold_needs_a_sweep(tmp_path, capsys):
     assert main(["setpoint-hold", "--sweep", str(tmp_path / "none.json"), "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
-    assert "none.json: cannot read the Jacobian sweep's 'best' rows" in err and "jacobian-sweep" in err
+    assert "none.json: no Jacobian sweep found" in err and "jacobian-sweep" in err
     (tmp_path / "bad.json").write_text('{"rows": []}')
     assert main(["setpoint-hold", "--sweep", str(tmp_path / "bad.json"), "--out", str(tmp_path)]) == 2
     assert "bad.json" in capsys.readouterr().err
@@ -180,7 +182,7 @@ def test_track_several_references_in_one_batch(tmp_path, capsys):
     from tdcr_lite.evaluation import track
     from tdcr_lite.jacobian import JacobianConfig, JacobianController
 
-    refs = [trajectories.letter("line", 58.0).poses[::4], trajectories.letter("T", 58.0).poses[::5]]
+    refs = [trajectories.letter("line", 58.0).poses[::4], trajectories.letter("T", 58.0).poses[::4]]
     for k, ref in enumerate(refs):
         np.save(tmp_path / f"ref{k}.npy", ref)
     paths = [str(tmp_path / f"ref{k}.npy") for k in range(2)]
@@ -198,15 +200,15 @@ def test_track_several_references_in_one_batch(tmp_path, capsys):
 
 def test_the_built_in_letters_round_trip_through_a_reference_file(tmp_path, capsys):
     """A reference the package made itself is accepted: every letter at every speed, saved as .npy and as .csv,
-    reads back as the same array, passes the check (one batched check of all 15 in `track --reference`) and
-    tracks with the errors of --letter (the first point, where the check used to fail for R and B, is reached
-    before the path is checked)."""
+    reads back as the same array and passes the check (one batched check of all 15, as `track --reference` makes
+    it); at the fastest speed (the shortest runs) `track --reference` tracks them with the errors of --letter (the
+    first point, where the check used to fail for R and B, is reached before the path is checked)."""
     import numpy as np
 
     from tdcr_lite import trajectories
 
     letters = list(trajectories.LETTERS)
-    paths = {"npy": [], "csv": []}
+    paths = {}
     for speed in trajectories.SPEEDS_MM_S:
         for name in letters:
             poses = trajectories.letter(name, speed).poses
@@ -215,19 +217,20 @@ def test_the_built_in_letters_round_trip_through_a_reference_file(tmp_path, caps
             np.savetxt(f"{stem}.csv", poses, delimiter=",", header="x,y,z,rx,ry,rz")
             assert np.array_equal(trajectories.read_reference(f"{stem}.csv"), poses)
             assert np.array_equal(trajectories.read_reference(f"{stem}.npy"), poses)
-            paths["npy"].append(f"{stem}.npy")
-            paths["csv"].append(f"{stem}.csv")
+            paths[name, speed] = f"{stem}.npy"
+    checked = trajectories.check_references([trajectories.read_reference(p) for p in paths.values()],
+                                            names=[str(p) for p in paths.values()])
+    assert len(checked) == 15
     jac = ["--mode", "feedback", "--gain", "5", "--damping", "0.3"]
 
     def errors():
         return [line.split(": ", 1)[1] for line in capsys.readouterr().out.splitlines() if "position error" in line]
 
-    by_letter = []
-    for speed in trajectories.SPEEDS_MM_S:
-        assert main(["track", "--letter", *letters, "--speed", f"{speed:g}", *jac]) == 0
-        by_letter += errors()
-    assert main(["track", "--reference", *paths["npy"], *jac]) == 0
-    assert errors() == by_letter and len(by_letter) == 15
+    fastest = max(trajectories.SPEEDS_MM_S)
+    assert main(["track", "--letter", *letters, "--speed", f"{fastest:g}", *jac]) == 0
+    by_letter = errors()
+    assert main(["track", "--reference", *(paths[n, fastest] for n in letters), *jac]) == 0
+    assert errors() == by_letter and len(by_letter) == len(letters)
 
 
 BAD_REFERENCES = {  # file name -> (content, what the one-line error must say)

@@ -8,7 +8,8 @@ import pytest
 from tdcr_lite import data
 from tdcr_lite.collect import CollectionConfig, collect
 from tdcr_lite.paper import config
-from tdcr_lite.paper.reproduce import DATA_TOLERANCE, check_shipped_dataset
+from tdcr_lite.paper.dataset_check import FLIP_TOLERANCE, MAX_FLIP_FRACTION, check_shipped_dataset, compare_datasets
+from tdcr_lite.robot import OBS_SLICES, RobotParams
 
 DEFAULT_DATA = config.path(config.DATASET)
 
@@ -21,14 +22,46 @@ def tiny():
     return data.from_collection(collect(CollectionConfig(n_sessions=4, duration_s=4.0, seed=1)), command="test")
 
 
-# Not among CI's checks on other kernels: on torch's portable kernels 84 of the 1.44 M observation numbers of the
-# regenerated collection differ from the shipped ones, by up to 0.25, in 5 of the 40 sessions.
+@pytest.mark.regenerates
 def test_shipped_sample_is_small_valid_and_regenerates_from_its_own_config():
     assert SAMPLE.stat().st_size < 10 * 2**20
     ds = data.load(SAMPLE)
     assert len(ds.session_ids) >= 8 and ds.meta["rate_hz"] == 50.0
     check = check_shipped_dataset(SAMPLE)
-    assert check["max_abs_difference"] <= DATA_TOLERANCE, check  # stated tolerance: float32 storage rounding
+    assert check["matches"], check
+
+
+def _copy(ds: data.Dataset, **arrays) -> data.Dataset:
+    return data.Dataset(**{**ds.arrays(), **arrays}, meta=ds.meta)
+
+
+def test_regeneration_allows_encoder_flips_and_nothing_else(tiny):
+    """An encoder flip (a motor reading one count off, its velocity with it, the actions following) is what other
+    CPU kernels change; any other difference is refused."""
+    count = RobotParams().encoder_resolution_mm
+    assert compare_datasets(tiny, tiny)["matches"]
+    obs, action = tiny.obs.copy(), tiny.action.copy()
+    row, motor = 10, OBS_SLICES["motor_mm"].start + 2
+    obs[row, motor] += count
+    obs[row, OBS_SLICES["motor_velocity_mm_s"].start + 2] += count / RobotParams().dt_s
+    action[row] += 0.5 * FLIP_TOLERANCE
+    flipped = compare_datasets(tiny, _copy(tiny, obs=obs, action=action))
+    assert flipped["matches"] and flipped["encoder_flip_rows"] == 1, flipped
+    assert flipped["flip_sessions"] == [int(tiny.session[row])]
+    obs2 = obs.copy()
+    obs2[row, motor] += 0.4 * count  # not a whole count
+    assert not compare_datasets(tiny, _copy(tiny, obs=obs2, action=action))["matches"]
+    action2 = action.copy()
+    action2[row] += 2 * FLIP_TOLERANCE  # more than a flip does
+    assert not compare_datasets(tiny, _copy(tiny, obs=obs, action=action2))["matches"]
+    pose = tiny.true_pose.copy()
+    pose[np.nonzero(tiny.session != tiny.session[row])[0][0], 0] += 1e-3  # in a session without a flip
+    assert not compare_datasets(tiny, _copy(tiny, obs=obs, action=action, true_pose=pose))["matches"]
+    many = tiny.obs.copy()
+    rows = np.arange(0, len(many), max(1, int(1 / MAX_FLIP_FRACTION) // 2))  # twice the allowed share
+    many[rows, motor] += count
+    assert not compare_datasets(tiny, _copy(tiny, obs=many))["matches"]
+    assert not compare_datasets(tiny, _copy(tiny, step=tiny.step + 1))["matches"]
 
 
 def test_save_load_round_trip(tiny, tmp_path):

@@ -75,3 +75,43 @@ def test_a_figure_is_redrawn_only_when_the_numbers_it_shows_change(tmp_path):
     assert save_figure(second, png, numbers=numbers) and png.is_file()
     plt.close("all")
 
+
+
+def test_a_rerun_that_repeats_the_stored_numbers_keeps_the_stored_file(tmp_path):
+    """A rerun on another CPU moves numbers by float64 rounding, which may flip a stored last digit: the stored
+    file stays when every number repeats (`evaluation.repeats`), and is rewritten on any other change."""
+    from tdcr_lite.atomic import read_json, write_json
+    from tdcr_lite.evaluation import REPEAT_TOLERANCE_MM, stored_repeats
+
+    path = tmp_path / "n.json"
+    stored = {"rows": {"a": [1.234565, 2.0], "n": 3, "ok": True, "name": "x"}}
+    assert write_json(path, stored, repeats=stored_repeats)
+    before = path.read_bytes()
+    flip = {"rows": {"a": [1.2345651, 2.0 + 1e-9], "n": 3, "ok": True, "name": "x"}}  # rounds to another digit
+    assert read_json(path)["rows"]["a"][0] != float(f"{1.2345651:.{STORED_DIGITS}g}")
+    assert not write_json(path, flip, repeats=stored_repeats) and path.read_bytes() == before
+    for changed in ({"rows": {"a": [1.2345, 2.0], "n": 3, "ok": True, "name": "x"}},  # a number moved
+                    {"rows": {"a": [1.234565, 2.0 + 10 * REPEAT_TOLERANCE_MM], "n": 3, "ok": True, "name": "x"}},
+                    {"rows": {"a": [1.234565, 2.0], "n": 4, "ok": True, "name": "x"}},  # an integer
+                    {"rows": {"a": [1.234565, 2.0], "n": 3, "ok": False, "name": "x"}},  # a verdict
+                    {"rows": {"a": [1.234565, 2.0], "n": 3, "ok": True, "name": "y"}},  # a string
+                    {"rows": {"a": [1.234565, 2.0, 3.0], "n": 3, "ok": True, "name": "x"}},  # the structure
+                    {"rows": {"a": [1.234565, 2.0], "n": 3, "ok": True}}):
+        write_json(path, stored, repeats=stored_repeats)
+        assert write_json(path, changed, repeats=stored_repeats), changed
+        assert read_json(path) == rounded(changed)
+    path.write_text("{ not json")  # unreadable: rewritten
+    assert write_json(path, stored, repeats=stored_repeats) and read_json(path) == rounded(stored)
+    assert write_json(path, stored)  # without repeats: always written
+
+
+def test_the_chaotic_sweep_numbers_repeat_at_their_measured_spread():
+    """Only the short-look-ahead sweep policies' numbers (and what is fitted to them) get the loose tolerance."""
+    from tdcr_lite.paper.sweeps import CHAOTIC_RELATIVE, chaotic, stored_repeats
+
+    assert chaotic(("evaluated", "nr1", "robot_mm", 1)) and chaotic(("fig4_n_r_mm", "10")) and chaotic(("fig3", "slope"))
+    assert not chaotic(("evaluated", "nr50", "robot_mean_mm")) and not chaotic(("n_r_curve_mm", "50"))
+    assert not chaotic(("n_p_curve_mm", "100")) and not chaotic(("table1", "rows"))
+    assert stored_repeats(("evaluated", "nr1", "robot_mean_mm"), 10.0, 10.0 * (1 + 0.9 * CHAOTIC_RELATIVE))
+    assert not stored_repeats(("evaluated", "nr1", "robot_mean_mm"), 10.0, 10.0 * (1 + 1.1 * CHAOTIC_RELATIVE))
+    assert not stored_repeats(("evaluated", "np100", "robot_mean_mm"), 10.0, 10.001)

@@ -14,7 +14,8 @@ from pathlib import Path
 import numpy as np
 
 from .. import trajectories
-from ..atomic import atomic_write, save_figure, write_json
+from ..atomic import atomic_write, read_json, save_figure, write_json
+from ..evaluation import stored_repeats
 from ..robot import RobotParams
 from . import config
 from .table1 import evaluate
@@ -76,7 +77,8 @@ def markdown(tab: dict) -> str:
              "for the unperturbed ones (each tuned on the figure eight).",
              "", f"| policy | base | perturbed | inputs | h_t | surrogate | seed | {head} | ori. (deg) | removes |",
              "| --- |" * 1 + " --- |" * (7 + len(keys) + 1)]
-    for name, r in tab["rows"].items():
+    for name in (n for n in ROWS if n in tab["rows"]):  # the rows' own order (a stored file sorts its keys)
+        r = tab["rows"][name]
         cells = " | ".join(f"{r['summary'][k]['position_mm']:.2f}" for k in keys)
         lines.append(f"| {name} | {r['reference_base']} | {'yes' if r['perturbations'] else 'no'} | {r['encoding']} | "
                      f"{'yes' if r['uses_state'] else 'no'} | {r['surrogate']} | {r['seed']} | {cells} | "
@@ -118,9 +120,9 @@ def stage(out_dir=None, params: RobotParams = RobotParams(), known: dict | None 
                      log=log)
     evaluated = {name: known.get(name) or fresh[name] for name in ROWS}
     tab = table(evaluated)
-    write_json(out / "ablation.json", {**tab, "command": "tdcr-lite reproduce"})
-    with atomic_write(out / "ablation.md", "w") as f:
-        f.write("# Ablation on the synthetic TDCR (`tdcr-lite reproduce`)\n\n" + markdown(tab))
+    write_json(out / "ablation.json", {**tab, "command": "tdcr-lite reproduce"}, repeats=stored_repeats)
+    with atomic_write(out / "ablation.md", "w") as f:  # from the stored numbers: kept when they repeat
+        f.write("# Ablation on the synthetic TDCR (`tdcr-lite reproduce`)\n\n" + markdown(read_json(out / "ablation.json")))
     fig = figure(tab)
     save_figure(fig, out / "ablation.png", numbers=out / "ablation.json")
     plt.close(fig)

@@ -19,7 +19,7 @@ from pathlib import Path
 from .. import trajectories
 from ..atomic import rounded, write_json
 from ..bptt import CostWeights
-from ..evaluation import summarise, track_many
+from ..evaluation import stored_repeats, summarise, track_many
 from ..mpc import MPPIConfig, SurrogateMPCController
 from ..oracle import OracleController
 from . import config
@@ -79,10 +79,25 @@ def stored_config(row: dict) -> MPPIConfig:
     return MPPIConfig(**{**stored, "weights": CostWeights(**stored["weights"])})
 
 
+def read_tuning(path) -> dict:
+    """A stored oracle tuning (figures/oracle_tuning.json), checked: 'rows' {name: {'config': planner settings}}
+    and 'best' one of them, whose settings make an MPPIConfig. ValueError naming the file and the field."""
+    path = Path(path)
+    try:
+        tuned = json.loads(path.read_text())
+        row = tuned["rows"][tuned["best"]]
+        stored_config(row)
+    except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError) as exc:
+        raise ValueError(f"{path}: not an oracle tuning (expected 'rows' {{name: {{'config': ...}}}} and 'best' "
+                         f"naming one, with valid planner settings; {type(exc).__name__}: {exc}); rerun "
+                         "`tdcr-lite oracle --tune`") from None
+    return tuned
+
+
 def tune(out_dir=None, log=print) -> dict:
     """The oracle's candidates on the tuning figure eight. Writes figures/oracle_tuning.json."""
     report = _choose(CANDIDATES, log=log)
-    write_json(Path(out_dir or config.path(config.FIGURES)) / "oracle_tuning.json", report)
+    write_json(Path(out_dir or config.path(config.FIGURES)) / "oracle_tuning.json", report, repeats=stored_repeats)
     return report
 
 
@@ -99,7 +114,7 @@ def surrogate_stage(out_dir=None, log=print) -> dict:
     report = {"tuning": tuning, "chosen": {"config": asdict(chosen), **result},
               "deployable": "plans through the learned surrogate from its estimated state, reading only o_t and a_{t-1}",
               "command": "tdcr-lite oracle"}
-    write_json(out / "surrogate_mpc.json", report)
+    write_json(out / "surrogate_mpc.json", report, repeats=stored_repeats)
     return report
 
 
@@ -108,7 +123,7 @@ def stage(out_dir=None, log=print, tuned: dict | None = None, reuse: bool = Fals
     as a multiple of the floor per speed (from figures/table1.json). reuse: keep a stored run whose settings are
     unchanged (the runs are deterministic). Writes figures/oracle.json."""
     out = Path(out_dir or config.path(config.FIGURES))
-    tuned = tuned or json.loads((out / "oracle_tuning.json").read_text())
+    tuned = tuned or read_tuning(out / "oracle_tuning.json")
     chosen = stored_config(tuned["rows"][tuned["best"]])
     refs = trajectories.test_references()
     stored = json.loads((out / "oracle.json").read_text())["runs"] if reuse and (out / "oracle.json").is_file() else {}
@@ -132,5 +147,5 @@ def stage(out_dir=None, log=print, tuned: dict | None = None, reuse: bool = Fals
     report = {"runs": runs, "relative_change": change, "multiples_of_the_floor": multiples,
               "privileged": "plans through exact copies of the true robot's state: a floor, not a controller",
               "command": "tdcr-lite oracle"}
-    write_json(out / "oracle.json", report)
+    write_json(out / "oracle.json", report, repeats=stored_repeats)
     return report

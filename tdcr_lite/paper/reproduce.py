@@ -19,40 +19,12 @@ import numpy as np
 import torch
 
 from .. import __version__, calibration, data, plots
-from ..atomic import atomic_write, save_figure, write_json
-from ..collect import CollectionConfig, collect
+from ..atomic import atomic_write, read_json, save_figure, write_json
+from ..evaluation import stored_repeats
 from ..kinematics import home_config
 from ..robot import RobotParams
 from . import config
-
-DATA_TOLERANCE = 1e-4  # max |difference| accepted between a regenerated and the shipped dataset (float32 rounding)
-
-
-def make_dataset(cfg: CollectionConfig, out, command: str = "") -> data.Dataset:
-    """Collect a dataset with cfg and save it atomically to out."""
-    dataset = data.from_collection(collect(cfg), command=command)
-    data.save(dataset, out)
-    return dataset
-
-
-def _shown(path) -> str:
-    """A path as recorded in the figures' JSON: relative to the repository when inside it."""
-    try:
-        return str(Path(path).resolve().relative_to(config.REPO))
-    except ValueError:
-        return str(path)
-
-
-def compare_datasets(a: data.Dataset, b: data.Dataset) -> float:
-    """Largest absolute difference over all arrays (inf when shapes differ)."""
-    worst = 0.0
-    for k, x in a.arrays().items():
-        y = b.arrays()[k]
-        if x.shape != y.shape:
-            return float("inf")
-        worst = max(worst, float(np.abs(x.astype(np.float64) - y.astype(np.float64)).max()))
-    return worst
-
+from .dataset_check import check_shipped_dataset, criterion as dataset_criterion, make_dataset
 
 def coverage(tips_mm, configs_rad, dataset: data.Dataset, params: RobotParams = RobotParams()) -> dict:
     """How near the data come to a path: for each of its tip positions (N, 3) mm and configurations (N, 6) rad,
@@ -84,20 +56,6 @@ def letter_coverage(dataset: data.Dataset, params: RobotParams = RobotParams()) 
     step = np.linalg.norm(np.diff(motors, axis=0), axis=1)[same]
     out["data_neighbour_spacing_motor_median_mm"] = float(np.median(step))
     return out
-
-
-def check_shipped_dataset(path=None) -> dict:
-    """Regenerate the sample dataset (default: the shipped one) from its own stored config and compare it with
-    the file."""
-    path = path or config.path(config.DATASET)
-    shipped = data.load(path)
-    cfg = CollectionConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in shipped.meta["collection"].items()})
-    t0 = time.perf_counter()
-    regenerated = data.from_collection(collect(cfg))
-    seconds = time.perf_counter() - t0
-    diff = compare_datasets(shipped, regenerated)
-    return {"path": _shown(path), "steps": int(shipped.obs.shape[0]), "sessions": len(shipped.session_ids),
-            "max_abs_difference": diff, "matches": diff <= DATA_TOLERANCE, "regenerate_s": seconds}
 
 
 def calibration_figures(out_dir=None, params: RobotParams = RobotParams()) -> dict:
@@ -142,7 +100,8 @@ def calibration_figures(out_dir=None, params: RobotParams = RobotParams()) -> di
         "tdcr_lite_version": __version__,
         "command": "tdcr-lite calibrate",
     }
-    write_json(out / "calibration.json", report)
+    write_json(out / "calibration.json", report, repeats=stored_repeats)
+    numbers = read_json(out / "calibration.json")["numbers"]  # the table from the stored numbers
     for name, fig in figures.items():
         save_figure(fig, out / name, numbers=out / "calibration.json")
         plt.close(fig)
@@ -208,8 +167,8 @@ def independent_stages(data_path, out_dir, threads: int = 1) -> dict:
 
     check = check_shipped_dataset(data_path)
     log(f"dataset {check['path']}: {check['sessions']} sessions, {check['steps']} steps; regenerated in "
-        f"{check['regenerate_s']:.1f} s, max |difference| {check['max_abs_difference']:.2e} "
-        f"({'matches' if check['matches'] else 'DOES NOT MATCH'})")
+        f"{check['regenerate_s']:.1f} s, max |difference| {check['max_abs_difference']:.2e}, "
+        f"{check['encoder_flip_rows']} rows with an encoder flip ({'matches' if check['matches'] else 'DOES NOT MATCH'})")
     report = calibration_figures(out_dir)
     for k, v in report["numbers"].items():
         log(f"  {k:28s} {v:10.3f}")
@@ -356,9 +315,11 @@ def code_version() -> str:
 
 
 def write_results(results: dict, out_dir, retrain: bool) -> dict:
-    """figures/results.json: every number of the run, with the seeds and configurations. Nothing in it depends on
-    when or how fast it ran (those go to the run record), so an unchanged checkout reproduces it byte for byte."""
+    """figures/results.json: every number of the run (each stage's as its file in out_dir stores it), with the
+    seeds and configurations. Nothing in it depends on when or how fast it ran (those go to the run record), so an
+    unchanged checkout reproduces it byte for byte."""
     from ..evaluation import EVAL_SEED
+    from . import sweeps
     from .tuning import TUNING
 
     def numbers(x):  # drop the per-run arrays; keep what JSON can hold
@@ -372,7 +333,10 @@ def write_results(results: dict, out_dir, retrain: bool) -> dict:
             return x.tolist() if x.size <= 64 else f"array {x.shape}"
         return x if isinstance(x, (int, float, str, bool, type(None))) else str(x)
 
-    table1, sweep = results["table1"], results["sweeps"]
+    # every stage's numbers as its own file stores them (kept when a rerun repeats them): results.json agrees with
+    # them to the digit
+    out_dir = Path(out_dir)
+    table1, sweep, ablation_report = (read_json(out_dir / n) for n in ("table1.json", "sweeps.json", "ablation.json"))
     out = {
         "command": "tdcr-lite reproduce" + (" --retrain" if retrain else ""),
         "seeds": {"dataset": config.COLLECTION.seed, "evaluation_robot": EVAL_SEED,
@@ -381,24 +345,24 @@ def write_results(results: dict, out_dir, retrain: bool) -> dict:
                     "policies": table1["policy_configs"], "jacobian_tuning": list(TUNING),
                     "sweeps": {"n_p": list(config.N_P_VALUES), "n_r": list(config.N_R_VALUES),
                                "iterations": config.SWEEP_ITERATIONS}},
-        # the measured difference moves with the CPU (float32 storage rounding): the run record keeps it
-        "dataset": {**{k: v for k, v in results["dataset"].items() if k not in ("regenerate_s", "max_abs_difference")},
-                    "tolerance": DATA_TOLERANCE},
+        # the measured differences move with the CPU (`dataset_check`): the run record keeps them
+        "dataset": {**{k: results["dataset"][k] for k in ("path", "steps", "sessions", "matches")},
+                    "criterion": dataset_criterion()},
         "dataset_coverage": results["dataset_coverage"],
-        "calibration": results["calibration"]["numbers"],
-        "surrogate": results["surrogate"]["summary"],
+        "calibration": read_json(out_dir / "calibration.json")["numbers"],
+        "surrogate": read_json(out_dir / "surrogate_horizon.json")["summary"],
         "table1": {"rows": table1["rows"], "checks": table1["checks"], "training": table1["training"]},
-        "start": results["start"]["controllers"],
-        "ablation": {"rows": results["ablation"]["rows"],
+        "start": read_json(out_dir / "start.json")["controllers"],
+        "ablation": {"rows": ablation_report["rows"],
                      "augmented_over_dataset_ref_all_seed_pairs":
-                         results["ablation"]["augmented_over_dataset_ref_all_seed_pairs"]},
-        "setpoint_hold": results["setpoint_hold"]["rows"],
+                         ablation_report["augmented_over_dataset_ref_all_seed_pairs"]},
+        "setpoint_hold": read_json(out_dir / "setpoint_hold.json")["rows"],
         "fig3": sweep.get("fig3"), "fig4_n_r_mm": sweep["n_r_curve_mm"], "fig5_n_p_mm": sweep["n_p_curve_mm"],
         "np50_over_worst_np_ge150": sweep.get("np50_over_worst_np_ge150"),
         "training": results["training"],
     }
     out = numbers(out)
-    write_json(Path(out_dir) / "results.json", out)
+    write_json(out_dir / "results.json", out, repeats=sweeps.stored_repeats)
     return out
 
 
@@ -410,7 +374,8 @@ def write_run_record(results: dict, path, seconds: float, stages: dict, retrain:
               "kernels": kernels(),
               "finished": time.strftime("%Y-%m-%d %H:%M:%S %Z"), "seconds": seconds, "stages_s": stages,
               "dataset_regenerate_s": results["dataset"]["regenerate_s"],
-              "dataset_max_abs_difference": results["dataset"]["max_abs_difference"],
+              **{f"dataset_{k}": results["dataset"][k] for k in ("max_abs_difference", "encoder_flip_rows",
+                                                                  "flip_sessions")},
               **{f"{name}_timings": results[name].get("timings") for name in ("table1", "setpoint_hold", "sweeps")}}
     write_json(path, record)
     return record

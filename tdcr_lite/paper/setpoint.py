@@ -14,7 +14,7 @@ import numpy as np
 
 from .. import trajectories
 from ..atomic import save_figure, write_json
-from ..evaluation import EVAL_SEED, track_many
+from ..evaluation import EVAL_SEED, stored_repeats, track_many
 from ..jacobian import JacobianConfig, JacobianController
 from ..robot import RobotParams
 from ..trajectories import Reference
@@ -124,7 +124,7 @@ def oscillation_stage(best: dict, out_dir=None, params: RobotParams = RobotParam
     step, step_at_s = step_of(reference, params.dt_s)
     report = {"rows": rows, "step_mm": step.tolist(), "step_at_s": step_at_s, "reference": reference.name,
               "tail_s": HOLD_TAIL_S, "command": "tdcr-lite setpoint-hold (a stage of tdcr-lite reproduce)"}
-    write_json(Path(out_dir) / "setpoint_hold.json", report)
+    write_json(Path(out_dir) / "setpoint_hold.json", report, repeats=stored_repeats)
     fig = hold_figure(holds, reference, params.dt_s)
     save_figure(fig, Path(out_dir) / "setpoint_hold.png", numbers=Path(out_dir) / "setpoint_hold.json")
     plt.close(fig)

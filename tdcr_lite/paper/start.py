@@ -18,7 +18,7 @@ import numpy as np
 
 from .. import trajectories
 from ..atomic import save_figure, write_json
-from ..evaluation import HOLD_S, track_many
+from ..evaluation import HOLD_S, stored_repeats, track_many
 from ..robot import RobotParams
 from . import config
 
@@ -106,7 +106,7 @@ def stage(controllers_: dict, out_dir=None, params: RobotParams = RobotParams(),
                title=f"Tracking after a hold {OFFSET_MM:g} mm off the start")
     ax_rec.tick_params(axis="x", labelrotation=30, labelsize=8)
     fig.tight_layout()
-    write_json(out / "start.json", report)
+    write_json(out / "start.json", report, repeats=stored_repeats)
     save_figure(fig, out / "start.png", numbers=out / "start.json")
     plt.close(fig)
     return report

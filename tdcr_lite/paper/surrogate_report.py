@@ -9,8 +9,9 @@ import matplotlib
 import numpy as np
 
 from .. import __version__, data, prediction, surrogate
-from ..atomic import atomic_write, save_figure, write_json
+from ..atomic import atomic_write, read_json, save_figure, write_json
 from ..collect import CollectionConfig, collect
+from ..evaluation import stored_repeats
 from . import config
 
 LONG_RUN = CollectionConfig(n_sessions=1, duration_s=75.0, seed=1000)  # a fresh session, never in the dataset
@@ -87,7 +88,9 @@ def write(result: dict, out_dir=None, history: dict | None = None) -> dict:
               "tdcr_lite_version": __version__, "command": "tdcr-lite reproduce"}
     if history is not None:
         report["training"] = history
-    write_json(out / "surrogate_horizon.json", report)
+    write_json(out / "surrogate_horizon.json", report, repeats=stored_repeats)
+    stored = read_json(out / "surrogate_horizon.json")["summary"]  # the table from the stored numbers: kept when they
+    s = {**stored, "models": {name: stored["models"][name] for name in s["models"]}}  # repeat; rows in their order
     gap = f"train_position_mm_{GAP_HORIZON}"
     lines = ["| model | pos. 1 step (mm) | pos. 50 steps (mm) | pos. 250 steps (mm) | orient. 50 steps (deg) | 74 s free run (mm) "
              "| pos. 50 steps, training sessions (mm) |",

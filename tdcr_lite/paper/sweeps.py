@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import trajectories
-from ..evaluation import track_many, track_many_on_surrogate
+from ..evaluation import repeats, track_many, track_many_on_surrogate
 from ..deployment import load_controller
 from . import config
 from .config import N_P_VALUES, N_R_VALUES, SWEEP_ITERATIONS
@@ -26,6 +26,29 @@ SWEEP_LETTERS = trajectories.LETTERS  # evaluated at one speed
 SWEEP_SPEED_MM_S = 38.0
 BASE_N_P = config.SWEEP_BASE_HORIZON  # N_p of the N_r sweep (the shipped policies use more)
 BASE_N_R = config.POLICY.lookahead
+# The sweep policies with a short look-ahead have chaotic closed loops: run on torch's native and portable kernels
+# (`python benchmarks/cross_kernel.py`), float64 rounding grows to CHAOTIC_SPREAD (relative, per run: nr1 on O with
+# the surrogate as the plant; 0.6 % on the robot), and with them Fig. 3's fit (its intercept 0.34 %) and Fig. 4's
+# first points. Every other number repeats to `evaluation.CROSS_KERNEL_SPREAD_MM`.
+CHAOTIC_N_R = (1, 10, 25)
+CHAOTIC_SPREAD = 0.02
+CHAOTIC_RELATIVE = 2.5 * CHAOTIC_SPREAD  # what a rerun of those numbers must repeat to
+
+
+def chaotic(key_path: tuple) -> bool:
+    """Whether a number of sweeps.json or results.json (by its key path) comes from a chaotic closed loop."""
+    head, rest = key_path[0], key_path[1:2]
+    if head == "evaluated":
+        return bool(rest) and rest[0] in {f"nr{n}" for n in CHAOTIC_N_R}
+    if head in ("n_r_curve_mm", "n_r_curve_on_surrogate_mm", "fig4_n_r_mm"):
+        return bool(rest) and rest[0] in {str(n) for n in CHAOTIC_N_R}
+    return head == "fig3"
+
+
+def stored_repeats(key_path: tuple, stored: float, live: float) -> bool:
+    """`evaluation.repeats` for sweeps.json and results.json, as `atomic.write_json` calls it: a chaotic number
+    (`chaotic`) repeats within CHAOTIC_RELATIVE."""
+    return repeats(stored, live, CHAOTIC_RELATIVE if chaotic(key_path) else 0.0)
 
 
 def sweep_configs() -> dict:
@@ -196,7 +219,7 @@ def stage(out_dir=None, shipped: dict | None = None, log=print) -> dict:
     if 50 in np_curve and any(k >= 150 for k in np_curve):
         report["np50_over_worst_np_ge150"] = np_curve[50] / max(v for k, v in np_curve.items() if k >= 150)
     timings = {name: e.pop("seconds") for name, e in evaluated.items()}  # in the run record, not the figures
-    write_json(out / "sweeps.json", report)
+    write_json(out / "sweeps.json", report, repeats=stored_repeats)
     for name, fig in figures.items():
         save_figure(fig, out / name, numbers=out / "sweeps.json")
         plt.close(fig)

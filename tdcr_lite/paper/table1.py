@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 
 from .. import trajectories
-from ..atomic import atomic_write, save_figure, write_json
-from ..evaluation import HOLD_S, SUMMARY_FIELDS, evaluate_all
+from ..atomic import atomic_write, read_json, save_figure, write_json
+from ..evaluation import HOLD_S, SUMMARY_FIELDS, evaluate_all, stored_repeats
 from ..jacobian import JacobianController
 from ..robot import RobotParams
 from . import config
@@ -200,10 +200,11 @@ def write(tab: dict, evaluated: dict, references: list, sweep: dict, training: d
               "jacobian_sweep_best_position": sweep.get("best_position"),
               "command": "tdcr-lite reproduce", "policy_configs": {n: {"policy": asdict(p), "train": asdict(t)}
                                                                   for n, (_, p, t) in config.SHIPPED.items()}}
-    write_json(out / "table1.json", report)
-    write_json(out / "jacobian_sweep.json", sweep)
-    with atomic_write(out / "table1.md", "w") as f:
-        f.write("# Table I on the synthetic TDCR (`tdcr-lite reproduce`)\n\n" + markdown(tab, stored_floor(out), stored_surrogate_mpc(out)))
+    write_json(out / "table1.json", report, repeats=stored_repeats)
+    write_json(out / "jacobian_sweep.json", sweep, repeats=stored_repeats)
+    with atomic_write(out / "table1.md", "w") as f:  # from the stored numbers: kept when they repeat
+        f.write("# Table I on the synthetic TDCR (`tdcr-lite reproduce`)\n\n"
+                + markdown(read_json(out / "table1.json"), stored_floor(out), stored_surrogate_mpc(out)))
     fig = fig2(evaluated, references)
     save_figure(fig, out / "fig2_tracking.png", numbers=out / "table1.json")
     plt.close(fig)

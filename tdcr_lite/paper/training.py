@@ -38,23 +38,23 @@ def shipped_controller(name: str, model=None):
     return load_controller(config.path(path), model if model is not None and kind == "gru" else shipped_surrogate(kind))
 
 
-def train_configs(configs: dict, data_path=None, progress: bool = True, log=print) -> dict:
+def train_configs(configs: dict, data_path=None, progress: bool = True, log=print, resume: bool = True) -> dict:
     """Train (or resume) each {name: (checkpoint, PolicyConfig, PolicyTrainConfig[, surrogate kind])} through the
     shipped surrogate of that kind (default the GRU), its state size taken from the surrogate; {name: training
-    history}. data_path: default the shipped dataset."""
-    dataset = data.load(data_path or config.path(config.DATASET))
+    history}. data_path: default the shipped dataset; resume=False starts each afresh."""
+    dataset = data.load(data_path or config.path(config.DATASET), min_sessions=data.MIN_TRAINING_SESSIONS)
     models, histories = {}, {}
     for name, (path, pcfg, tcfg, *kind) in configs.items():
         kind = kind[0] if kind else "gru"
         model = models.setdefault(kind, shipped_surrogate(kind))
         _, histories[name] = train(dataset, model, replace(pcfg, state_dim=model.config.hidden), tcfg,
-                                   config.path(path), progress=progress, log=log)
+                                   config.path(path), resume=resume, progress=progress, log=log)
     return histories
 
 
 def train_shipped(data_path=None, names=None, iterations: int | None = None, progress: bool = True,
                   log=print, action_weight: float | None = None, out=None, horizon_steps: int | None = None,
-                  motion_weight: float | None = None) -> dict:
+                  motion_weight: float | None = None, resume: bool = True) -> dict:
     """Train (or resume) the shipped policies (or the named shipped and ablation ones) through their surrogate;
     {name: training record}.
     iterations / action_weight / horizon_steps / motion_weight override the shipped configuration, out the
@@ -65,7 +65,7 @@ def train_shipped(data_path=None, names=None, iterations: int | None = None, pro
     for name in names or config.SHIPPED:
         path, pcfg, tcfg, kind = entry(name)
         configs[name] = (out or path, pcfg, replace(tcfg, **overrides), kind)
-    train_configs(configs, data_path, progress, log)
+    train_configs(configs, data_path, progress, log, resume=resume)
     records = {}
     for name, (path, *_) in configs.items():
         records[name] = training_record(path)

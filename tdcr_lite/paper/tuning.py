@@ -39,6 +39,35 @@ def jacobian_config(row: dict) -> JacobianConfig:
                                                              JacobianConfig.rotation_weight_mm_per_rad))
 
 
+JACOBIAN_ROW_FIELDS = ("gain_per_s", "damping", "rotation_weight_mm_per_rad")
+
+
+def read_sweep_best(path) -> dict:
+    """The 'best' rows {mode: row} of a stored Jacobian sweep (figures/jacobian_sweep.json), checked: every row
+    names its mode and holds finite numbers for JACOBIAN_ROW_FIELDS. ValueError naming the file and the field."""
+    import json
+    import math
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no Jacobian sweep found; run `tdcr-lite jacobian-sweep`")
+    try:
+        best = json.loads(path.read_text())["best"]
+    except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError) as exc:
+        raise ValueError(f"{path}: cannot read the Jacobian sweep's 'best' rows ({type(exc).__name__}); run "
+                         "`tdcr-lite jacobian-sweep`") from None
+    if not isinstance(best, dict) or not best:
+        raise ValueError(f"{path}: 'best' is a {type(best).__name__}; expected {{mode: row}}")
+    for mode, row in best.items():
+        if not isinstance(row, dict) or row.get("mode") != mode:
+            raise ValueError(f"{path}: best.{mode}: expected a row of mode {mode!r}")
+        for field in JACOBIAN_ROW_FIELDS:
+            value = row.get(field)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise ValueError(f"{path}: best.{mode}.{field} is {value!r}; expected a finite number")
+    return best
+
+
 def sweep_jacobian(gains=JACOBIAN_GAINS, dampings=JACOBIAN_DAMPINGS, modes=("feedback", "hybrid"),
                    rotation_weights=JACOBIAN_ROTATION_WEIGHTS, params: RobotParams = RobotParams(),
                    reference=None) -> dict:

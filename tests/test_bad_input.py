@@ -1,0 +1,221 @@
+"""Nothing a typo can break: every bad argument or input file of every `tdcr-lite` command ends with exit 2 and
+one line naming the argument or file and what was expected, before any work starts; no traceback, no file of the
+repository touched, no temporary file left."""
+import hashlib
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from tdcr_lite import data, trajectories
+from tdcr_lite.cli import main
+from tdcr_lite.collect import CollectionConfig, collect
+from tdcr_lite.paper import config
+
+ROOT = Path(__file__).resolve().parents[1]
+POLICY = ROOT / config.SHIPPED["augmented"][0]
+
+
+def _tracked() -> dict:
+    """{path: sha256} of the shipped data and the stored figures' numbers."""
+    files = sorted((ROOT / "data_sample").glob("*")) + sorted((ROOT / "figures").glob("*.json"))
+    return {str(p): hashlib.sha256(p.read_bytes()).hexdigest() for p in files if p.is_file()}
+
+
+def _npy(tmp, name, array):
+    np.save(tmp / name, array)
+    return str(tmp / name)
+
+
+def _file(tmp, name, content: bytes):
+    (tmp / name).write_bytes(content)
+    return str(tmp / name)
+
+
+def _checkpoint(tmp, name, edit):
+    payload = torch.load(POLICY, weights_only=True)
+    edit(payload)
+    torch.save(payload, tmp / name)
+    return str(tmp / name)
+
+
+def _dataset(tmp, name, sessions=4, meta=None):
+    ds = data.from_collection(collect(CollectionConfig(n_sessions=sessions, duration_s=2.0, seed=3)), command="t")
+    path = tmp / name
+    if meta is None:
+        data.save(ds, path)
+    else:
+        np.savez(path, meta=np.array(meta), **ds.arrays())
+    return str(path)
+
+
+def _huge_archive(tmp, name):
+    """An .npz whose one member claims 1.1 GB uncompressed (zeros: a few MB on disk)."""
+    path = tmp / name
+    chunk = bytes(2**20)
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED, compresslevel=1) as z:
+        with z.open("obs.npy", "w", force_zip64=True) as f:
+            for _ in range(1100):
+                f.write(chunk)
+    return str(path)
+
+
+def _sweep(tmp, name, best):
+    import json
+
+    (tmp / name).write_text(json.dumps({"best": best}))
+    return str(tmp / name)
+
+
+def _oracle_dir(tmp):
+    (tmp / "oracle_out").mkdir()
+    (tmp / "oracle_out" / "oracle_tuning.json").write_text('{"rows": {"a": {"config": {"bogus": 1}}}, "best": "a"}')
+    return str(tmp / "oracle_out")
+
+
+ROW = {"mode": "hybrid", "gain_per_s": 5.0, "damping": 0.3, "rotation_weight_mm_per_rad": 100.0}
+CASES = {  # name: (argv given tmp, what the one line must say)
+    "iterations negative": (lambda t: ["train-policy", "--iterations", "-1"], "--iterations: expected an integer >= 1"),
+    "iterations zero": (lambda t: ["train-policy", "--iterations", "0", "--out", str(t / "x.pt")], "--iterations"),
+    "alpha nan": (lambda t: ["train-policy", "--name", "augmented", "--action-weight", "nan", "--out", str(t / "x.pt")],
+                  "--action-weight: expected a finite number >= 0"),
+    "alpha negative": (lambda t: ["train-policy", "--name", "augmented", "--action-weight", "-1", "--out",
+                                  str(t / "x.pt")], "--action-weight"),
+    "beta inf": (lambda t: ["train-policy", "--name", "augmented", "--motion-weight", "inf", "--out", str(t / "x.pt")],
+                 "--motion-weight"),
+    "horizon zero": (lambda t: ["train-policy", "--name", "augmented", "--horizon", "0", "--out", str(t / "x.pt")],
+                     "--horizon"),
+    "horizon negative": (lambda t: ["train-policy", "--name", "augmented", "--horizon", "-3", "--out",
+                                    str(t / "x.pt")], "--horizon"),
+    "override of a shipped checkpoint": (lambda t: ["train-policy", "--name", "augmented", "--iterations", "5"],
+                                         "name the checkpoint to write with --out"),
+    "out is a folder (train-policy)": (lambda t: ["train-policy", "--name", "augmented", "--out", str(t)],
+                                       "is a folder"),
+    "out is a folder (train-surrogate)": (lambda t: ["train-surrogate", "--out", str(t)], "is a folder"),
+    "out is a folder (make-data)": (lambda t: ["make-data", "--out", str(t)], "is a folder"),
+    "out is a folder (track)": (lambda t: ["track", "--letter", "O", "--out", str(t)], "is a folder"),
+    "out under a file (make-data)": (lambda t: ["make-data", "--out", _file(t, "f", b"x") + "/d.npz"], "is a file"),
+    "out is a file (calibrate)": (lambda t: ["calibrate", "--out", _file(t, "f", b"x")], "is a file"),
+    "out is a file (jacobian-sweep)": (lambda t: ["jacobian-sweep", "--out", _file(t, "f", b"x")], "is a file"),
+    "out is a file (setpoint-hold)": (lambda t: ["setpoint-hold", "--out", _file(t, "f", b"x")], "is a file"),
+    "out is a file (reproduce)": (lambda t: ["reproduce", "--out", _file(t, "f", b"x")], "is a file"),
+    "threads zero": (lambda t: ["--threads", "0", "info", str(ROOT / config.DATASET)], "--threads"),
+    "threads huge": (lambda t: ["--threads", "100000", "info", str(ROOT / config.DATASET)], "--threads"),
+    "device tpu": (lambda t: ["train-surrogate", "--device", "tpu", "--out", str(t / "s.pt")], "--device"),
+    "device meta": (lambda t: ["train-surrogate", "--device", "meta", "--out", str(t / "s.pt")], "--device"),
+    "device cuda:5": (lambda t: ["train-surrogate", "--device", "cuda:5", "--out", str(t / "s.pt")], "--device"),
+    "speed nan": (lambda t: ["track", "--letter", "O", "--speed", "nan"], "--speed: expected a number >= 5"),
+    "speed inf": (lambda t: ["track", "--letter", "O", "--speed", "inf"], "--speed"),
+    "speed huge": (lambda t: ["track", "--letter", "O", "--speed", "1e6"], "--speed"),
+    "speed tiny": (lambda t: ["track", "--letter", "O", "--speed", "1e-6"], "--speed"),
+    "gain huge, damping zero": (lambda t: ["track", "--letter", "O", "--gain", "1e12", "--damping", "0"], "--gain"),
+    "damping zero": (lambda t: ["track", "--letter", "O", "--gain", "5", "--damping", "0"], "--damping"),
+    "duration inf": (lambda t: ["make-data", "--duration", "inf", "--out", str(t / "d.npz")], "--duration"),
+    "duration nan": (lambda t: ["make-data", "--duration", "nan", "--out", str(t / "d.npz")], "--duration"),
+    "duration tiny": (lambda t: ["make-data", "--duration", "0.001", "--out", str(t / "d.npz")], "--duration"),
+    "sessions zero": (lambda t: ["make-data", "--sessions", "0", "--out", str(t / "d.npz")], "--sessions"),
+    "sessions huge": (lambda t: ["make-data", "--sessions", "100000", "--out", str(t / "d.npz")], "--sessions"),
+    "dataset typo (reproduce)": (lambda t: ["reproduce", "--data", str(t / "tdcr_smaple.npz"), "--out", str(t)],
+                                 "tdcr_smaple.npz: dataset file not found"),
+    "empty .npy reference": (lambda t: ["track", "--reference", _file(t, "e.npy", b"")], "e.npy: not a readable"),
+    "string .npy reference": (lambda t: ["track", "--reference", _npy(t, "s.npy", np.array([["a"] * 6] * 3))],
+                              "s.npy: expected real numbers"),
+    "complex .npy reference": (lambda t: ["track", "--reference", _npy(t, "c.npy", np.zeros((5, 6), complex))],
+                               "c.npy: expected real numbers"),
+    "rotation of 50 rad": (lambda t: ["track", "--reference", _npy(t, "r.npy", _rotated(50.0))],
+                           "r.npy: step 10: rotation vector of 50 rad"),
+    "rotation of 1e12 rad": (lambda t: ["track", "--reference", _npy(t, "r.npy", _rotated(1e12))], "r.npy: step 10"),
+    "a 377 mm jump": (lambda t: ["track", "--reference", _npy(t, "j.npy", _jumped(377.0))],
+                      "j.npy: step 20 moves the tip 377"),
+    "200 000 rows": (lambda t: ["track", "--reference", _npy(t, "long.npy", np.zeros((200_000, 6)))],
+                     "long.npy: 200000 steps; at most 5000"),
+    "random bytes as a dataset": (lambda t: ["info", _file(t, "r.npz", bytes(range(256)) * 40)],
+                                  "r.npz: not an .npz archive"),
+    "a dataset that decompresses to 1.1 GB": (lambda t: ["info", _huge_archive(t, "big.npz")],
+                                             "big.npz: its arrays decompress to 1.1 GB"),
+    "dataset meta a JSON list": (lambda t: ["info", _dataset(t, "m.npz", meta="[1, 2]")],
+                                 "m.npz: meta is a JSON list"),
+    "a one-session dataset to train on": (lambda t: ["train-surrogate", "--data", _dataset(t, "one.npz", sessions=1),
+                                                     "--out", str(t / "s.pt")], "one.npz: 1 session(s)"),
+    "policy without meta": (lambda t: ["track", "--letter", "O", "--controller", "policy", "--policy",
+                                       _checkpoint(t, "p.pt", lambda p: p.pop("meta"))],
+                            "p.pt: field 'meta' is NoneType"),
+    "policy with an unknown config key": (lambda t: ["track", "--letter", "O", "--controller", "policy", "--policy",
+                                                     _checkpoint(t, "p.pt", lambda p: p["config"].update(bogus=1))],
+                                          "p.pt: config has unknown field(s) ['bogus']"),
+    "sweep whose best is a list (track)": (lambda t: ["track", "--letter", "O", "--sweep", _sweep(t, "s.json", [1])],
+                                           "s.json: 'best' is a list"),
+    "sweep row of the wrong mode (track)": (lambda t: ["track", "--letter", "O", "--sweep",
+                                                       _sweep(t, "s.json", {"hybrid": {**ROW, "mode": "feedback"}})],
+                                            "s.json: best.hybrid: expected a row of mode 'hybrid'"),
+    "sweep gain a string (setpoint-hold)": (lambda t: ["setpoint-hold", "--out", str(t), "--sweep",
+                                                       _sweep(t, "s.json", {"hybrid": {**ROW, "gain_per_s": "5"}})],
+                                            "s.json: best.hybrid.gain_per_s is '5'; expected a finite number"),
+    "sweep not JSON (setpoint-hold)": (lambda t: ["setpoint-hold", "--out", str(t), "--sweep",
+                                                  _file(t, "s.json", b"{ no")], "s.json: cannot read"),
+    "sweep without best (setpoint-hold)": (lambda t: ["setpoint-hold", "--out", str(t), "--sweep",
+                                                      _file(t, "s.json", b"[]")], "s.json: cannot read"),
+    "oracle tuning with bad settings": (lambda t: ["oracle", "--what", "floor", "--out", _oracle_dir(t)],
+                                        "oracle_tuning.json: not an oracle tuning"),
+}
+
+
+def _rotated(angle: float) -> np.ndarray:
+    poses = trajectories.letter("O", 58.0).poses.copy()
+    poses[10:, 3:] = [angle, 0.0, 0.0]
+    return poses
+
+
+def _jumped(mm: float) -> np.ndarray:
+    poses = trajectories.letter("O", 58.0).poses.copy()
+    poses[20:, 0] += mm
+    return poses
+
+
+def _exit_code(argv) -> int:
+    """`tdcr-lite argv`'s exit code: returned, or raised by argparse."""
+    try:
+        return main(argv)
+    except SystemExit as exc:
+        return exc.code
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_a_bad_input_gets_one_line_naming_it_and_changes_nothing(case, tmp_path, capsys):
+    argv, expected = CASES[case]
+    argv = argv(tmp_path)
+    before = _tracked()
+    assert _exit_code(argv) == 2, case
+    err = capsys.readouterr().err
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and "Traceback" not in err, (case, err)
+    assert expected in lines[0], (case, lines[0])
+    assert _tracked() == before, case
+    assert not list(tmp_path.rglob(".*.tmp")), case
+
+
+def test_tdcr_threads_from_the_environment_is_checked(monkeypatch, capsys):
+    for text in ("abc", "0"):
+        monkeypatch.setenv("TDCR_THREADS", text)
+        assert main(["info", str(ROOT / config.DATASET)]) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.count("\n") == 0 and ("TDCR_THREADS" in err or "threads" in err), err
+
+
+def test_a_second_writer_of_one_output_is_refused_and_stale_temporary_files_go(tmp_path):
+    from tdcr_lite.atomic import OutputBusy, exclusive
+
+    out = tmp_path / "policy.pt"
+    stale = [tmp_path / ".policy.pt.abc123.tmp", tmp_path / ".policy.last.pt.def456.tmp"]
+    for s in stale:
+        s.write_bytes(b"half a checkpoint")
+    with exclusive(out):
+        assert not any(s.exists() for s in stale)  # a killed writer's leftovers
+        with pytest.raises(OutputBusy, match="policy.pt: another process is writing it"):
+            with exclusive(out):
+                pass
+    with exclusive(out):  # released: the next writer gets it
+        pass
+    assert not list(tmp_path.glob(".*")), list(tmp_path.glob(".*"))  # no lock file left
