@@ -336,8 +336,9 @@ REPRODUCE_DESCRIPTION = """The main job (about 6 min on 2 cores). Writes into --
   sweeps.json, fig3_surrogate_vs_robot.png, fig4_lookahead.png, fig5_horizon.png; fig1_robot.png,
     fig1_pipeline.png; results.json: every number with the seeds and configurations.
 Timings and the code version go to build/run_record.json (untracked), so on an unchanged checkout the rerun
-leaves git status clean. JSON floats are stored at 6 significant digits; a PNG is redrawn only when the numbers
-file it shows changes (delete it to redraw it). --retrain first retrains the surrogates, every shipped policy, the ablation and the
+leaves git status clean, on another CPU too: JSON floats are stored at 6 significant digits, a file whose numbers
+the rerun repeats is kept, and tables and PNGs are drawn from the stored numbers (a PNG redrawn only when they
+change; delete it to redraw it). --retrain first retrains the surrogates, every shipped policy, the ablation and the
 sweep policies from the data (resumable), overwriting data_sample/."""
 
 TRACK_EPILOG = """reference file (--reference): T rows, one per 20 ms control step, of x, y, z (mm) and the rotation vector

@@ -144,7 +144,7 @@ MAX_UNCOMPRESSED_BYTES = 2**30  # a dataset's arrays, uncompressed: the shipped 
 def _check_archive(path: Path) -> None:
     """The file is a zip archive (what .npz is) whose members decompress to at most MAX_UNCOMPRESSED_BYTES."""
     if not zipfile.is_zipfile(path):
-        raise DatasetError(f"{path}: not an .npz archive (no zip directory found: truncated, or another kind of file)")
+        raise DatasetError(f"{path}: unreadable dataset archive (no zip directory: truncated, or not an .npz)")
     try:
         with zipfile.ZipFile(path) as z:
             size = sum(info.file_size for info in z.infolist())

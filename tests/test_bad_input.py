@@ -132,7 +132,7 @@ CASES = {  # name: (argv given tmp, what the one line must say)
     "200 000 rows": (lambda t: ["track", "--reference", _npy(t, "long.npy", np.zeros((200_000, 6)))],
                      "long.npy: 200000 steps; at most 5000"),
     "random bytes as a dataset": (lambda t: ["info", _file(t, "r.npz", bytes(range(256)) * 40)],
-                                  "r.npz: not an .npz archive"),
+                                  "r.npz: unreadable dataset archive (no zip directory"),
     "a dataset that decompresses to 1.1 GB": (lambda t: ["info", _huge_archive(t, "big.npz")],
                                              "big.npz: its arrays decompress to 1.1 GB"),
     "dataset meta a JSON list": (lambda t: ["info", _dataset(t, "m.npz", meta="[1, 2]")],

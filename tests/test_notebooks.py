@@ -74,18 +74,30 @@ def test_every_method_notebook_has_two_exercises_each_with_its_checker_and_solut
             assert callable(getattr(exercises, f"check_{name}"))
 
 
-@pytest.mark.parametrize("name", [p.name for p in sorted((ROOT / "notebooks").glob("0[0-4]_*.ipynb"))])
-def test_a_first_run_with_every_exercise_left_unfilled_raises_nowhere(name, monkeypatch):
-    """As a student meets a notebook (TDCR_SOLUTIONS unset; the tiny configuration to keep it short): every cell
-    runs, each exercise's check says it is not implemented yet, and what builds on an exercise waits for it."""
-    import nbformat
-    from nbclient import NotebookClient
+UNFILLED_RUN = """
+import sys
+import nbformat
+from nbclient import NotebookClient
+nb = nbformat.read(sys.argv[1], as_version=4)
+NotebookClient(nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": sys.argv[2]}}).execute()
+nbformat.write(nb, sys.argv[3])
+"""
 
-    monkeypatch.setenv("TDCR_SOLUTIONS", "0")
-    monkeypatch.setenv("TDCR_FAST", "1")
-    nb = nbformat.read(ROOT / "notebooks" / name, as_version=4)
-    NotebookClient(nb, timeout=600, kernel_name="python3",
-                   resources={"metadata": {"path": str(ROOT / "notebooks")}}).execute()  # raises on any failing cell
+
+@pytest.mark.parametrize("name", [p.name for p in sorted((ROOT / "notebooks").glob("0[0-4]_*.ipynb"))])
+def test_a_first_run_with_every_exercise_left_unfilled_raises_nowhere(name, tmp_path):
+    """As a student meets a notebook (TDCR_SOLUTIONS unset; the tiny configuration to keep it short): every cell
+    runs, each exercise's check says it is not implemented yet, and what builds on an exercise waits for it. Run in
+    a fresh interpreter: inside pytest, with the nbval plugin loaded, notebook 03's widget cell waits for a reply
+    that does not come until the 600 s timeout."""
+    import nbformat
+
+    env = dict(os.environ, TDCR_SOLUTIONS="0", TDCR_FAST="1")
+    out = tmp_path / name
+    run = subprocess.run([sys.executable, "-c", UNFILLED_RUN, str(ROOT / "notebooks" / name),
+                          str(ROOT / "notebooks"), str(out)], env=env, capture_output=True, text=True, timeout=900)
+    assert run.returncode == 0, run.stderr[-3000:]  # a failing cell raises there
+    nb = nbformat.read(out, as_version=4)
     text = "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.outputs)
     exercises = sum("exercises.solution_or(" in c.source for c in nb.cells if c.cell_type == "code")
     assert text.count("not implemented yet") == exercises >= 2

@@ -41,15 +41,20 @@ def test_orientation_reference_is_reachable_on_the_nominal_model(line38):
 
 def test_user_reference_accepted_and_outside_rejected(tmp_path, line38):
     path = tmp_path / "ref.csv"
-    np.savetxt(path, line38.poses[::10], delimiter=",", header="x,y,z,rx,ry,rz", comments="")
+    ref = line38.poses[::4]  # 3 mm per step: as fast as the robot moves
+    np.savetxt(path, ref, delimiter=",", header="x,y,z,rx,ry,rz", comments="")
     loaded = T.load_reference(path)
-    assert loaded.shape == (len(line38.poses[::10]), 6)
-    np.save(tmp_path / "ref.npy", line38.poses[::10])
+    assert loaded.shape == (len(ref), 6)
+    np.save(tmp_path / "ref.npy", ref)
     assert T.load_reference(tmp_path / "ref.npy").shape == loaded.shape
-    far = line38.poses[::10].copy()
-    far[5, :3] = [0.0, 0.0, 700.0]  # beyond the 600 mm robot
-    with pytest.raises(ValueError, match=r"step 5 .* outside the reachable workspace"):
+    far = ref.copy()
+    far[:, 2] += 300.0  # the whole line above the 600 mm robot
+    with pytest.raises(ValueError, match=r"step 0 .* outside the reachable workspace"):
         T.check_reference(far)
+    jump = ref.copy()
+    jump[5:, 0] += 50.0
+    with pytest.raises(ValueError, match=r"step 5 moves the tip 5\d\.\d mm in one 20 ms step"):
+        T.check_reference(jump)
     with pytest.raises(ValueError, match=r"expected an array \(T, 6\)"):
         T.check_reference(np.zeros((5, 3)))
     with pytest.raises(FileNotFoundError, match="reference file not found"):

@@ -24,7 +24,7 @@ from .training import shipped_surrogate, train_configs
 SWEEP_DIR = Path(config.SWEEP_DIR)
 SWEEP_LETTERS = trajectories.LETTERS  # evaluated at one speed
 SWEEP_SPEED_MM_S = 38.0
-BASE_N_P = config.SWEEP_BASE_HORIZON  # N_p of the N_r sweep (the shipped policies use more)
+BASE_N_P = config.SWEEP_BASE_HORIZON  # N_p of the N_r sweep (the shipped policies' N_p)
 BASE_N_R = config.POLICY.lookahead
 # The sweep policies with a short look-ahead have chaotic closed loops: run on torch's native and portable kernels
 # (`python benchmarks/cross_kernel.py`), float64 rounding grows to CHAOTIC_SPREAD (relative, per run: nr1 on O with
