@@ -219,3 +219,53 @@ def test_a_second_writer_of_one_output_is_refused_and_stale_temporary_files_go(t
     with exclusive(out):  # released: the next writer gets it
         pass
     assert not list(tmp_path.glob(".*")), list(tmp_path.glob(".*"))  # no lock file left
+
+
+def _variants(tmp: Path, good: Path) -> dict:
+    """Damaged versions of a valid input file: {variant: path}."""
+    import pickle
+
+    raw = good.read_bytes() if good.is_file() else b""
+    out = {"missing": tmp / f"missing{good.suffix}", "a folder": tmp / f"folder{good.suffix}"}
+    (tmp / f"folder{good.suffix}").mkdir()
+    for name, content in (("empty", b""), ("truncated", raw[: len(raw) // 2]), ("random bytes", bytes(range(256)) * 8),
+                          ("a pickle payload", pickle.dumps({"format": "x", "run": print})),
+                          ("JSON of another shape", b'[1, 2, "three"]')):
+        path = tmp / f"{name.replace(' ', '_')}{good.suffix}"
+        path.write_bytes(content)
+        out[name] = path
+    return out
+
+
+SLOTS = {  # the file arguments of every command: (argv with {} for the file, the valid file it stands for)
+    "info PATH": (["info", "{}"], config.DATASET),
+    "train-surrogate --data": (["train-surrogate", "--data", "{}", "--out", "{tmp}/s.pt"], config.DATASET),
+    "train-policy --data": (["train-policy", "--name", "augmented", "--data", "{}", "--out", "{tmp}/p.pt"],
+                            config.DATASET),
+    "reproduce --data": (["reproduce", "--data", "{}", "--out", "{tmp}/figs"], config.DATASET),
+    "track --reference": (["track", "--reference", "{}"], "data_sample/reference_O_38mm_s.csv"),
+    "track --policy": (["track", "--letter", "O", "--controller", "policy", "--policy", "{}"],
+                       config.SHIPPED["augmented"][0]),
+    "track --surrogate": (["track", "--letter", "O", "--controller", "policy", "--surrogate", "{}"], config.SURROGATE),
+    "track --sweep": (["track", "--letter", "O", "--sweep", "{}"], config.JACOBIAN_SWEEP),
+    "setpoint-hold --sweep": (["setpoint-hold", "--out", "{tmp}/o", "--sweep", "{}"], config.JACOBIAN_SWEEP),
+}
+VARIANTS = ("missing", "a folder", "empty", "truncated", "random bytes", "a pickle payload", "JSON of another shape")
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+@pytest.mark.parametrize("slot", sorted(SLOTS))
+def test_every_file_argument_refuses_a_damaged_file_in_one_line(slot, variant, tmp_path, capsys):
+    """Each file a command reads, missing, a folder, empty, truncated, random, a pickle or JSON of another shape:
+    exit 2, one line naming the file, nothing run, nothing written."""
+    argv, good = SLOTS[slot]
+    path = _variants(tmp_path, ROOT / good)[variant]
+    argv = [a.replace("{}", str(path)).replace("{tmp}", str(tmp_path)) for a in argv]
+    before = _tracked()
+    assert _exit_code(argv) == 2, (slot, variant)
+    err = capsys.readouterr().err
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and "Traceback" not in err, (slot, variant, err)
+    assert path.name in lines[0], (slot, variant, lines[0])
+    assert _tracked() == before
+    assert not (tmp_path / "figs").exists() and not (tmp_path / "s.pt").exists() and not (tmp_path / "p.pt").exists()

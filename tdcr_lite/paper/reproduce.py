@@ -241,6 +241,7 @@ def reproduce(data_path=None, out_dir=None, retrain: bool = False, log=print, ru
                                     "shipped one)")
         log(f"{data_path} not found: generating it")
         make_dataset(config.COLLECTION, data_path, command="tdcr-lite make-data")
+    data.load(data_path)  # a damaged or foreign file is refused here, before minutes of work
     training = None
     if retrain:
         training = {"surrogates": train_shipped_surrogates(data_path, log=log),
