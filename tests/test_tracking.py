@@ -156,3 +156,12 @@ def test_jacobian_oscillates_by_itself_once_the_gain_is_raised():
     low, high = oscillation_sweep(gains=(2.0, 20.0), modes=(("feedback", 0.3, 100.0),))
     assert low["tail_peak_to_peak_mm"] < 6.0 and low["tail_speed_rms_mm_s"] < 3.0
     assert high["tail_peak_to_peak_mm"] > 10.0 and high["tail_speed_rms_mm_s"] > 5 * low["tail_speed_rms_mm_s"]
+
+
+def test_a_back_and_forth_between_two_reachable_points_is_accepted():
+    """Reversals are no reason to refuse a path: the IK reaches every point of a segment drawn there and back."""
+    o = T.letter("O", 38.0).poses
+    a, b = o[0], o[len(o) // 2]  # 120 mm apart
+    seg = np.linspace(a, b, int(np.ceil(np.linalg.norm(b[:3] - a[:3]) / 2.0)))  # 2 mm per step
+    back_and_forth = np.concatenate([seg, seg[::-1], seg])
+    assert T.check_reference(back_and_forth).shape == back_and_forth.shape
