@@ -144,12 +144,12 @@ def load_policy(path, device="cpu") -> tuple[Policy, dict]:
     zeros24, zeros9 = [0.0] * 24, [0.0] * 9
     norm = data.Normalization(sd["obs_mean"].numpy(), sd["obs_std"].numpy(), zeros9, sd["action_std"].numpy(),
                               zeros24, zeros24, [])
-    # a checkpoint from before the encoding was a setting was trained with references relative to the pose
-    fields = {"reference_encoding": "relative", **payload["config"]}
-    unknown = sorted(set(fields) - {f.name for f in dataclasses.fields(PolicyConfig)})
-    if unknown:
-        raise checkpoint.CheckpointError(f"{path}: config has unknown field(s) {unknown}; not a policy of this "
-                                         "tdcr_lite")
+    fields = payload["config"]
+    known = {f.name for f in dataclasses.fields(PolicyConfig)}
+    unknown, missing = sorted(set(fields) - known), sorted(known - set(fields))
+    if unknown or missing:  # every setting stated: a default never stands in for what the policy was trained with
+        raise checkpoint.CheckpointError(f"{path}: config has unknown field(s) {unknown} and lacks {missing}; not a "
+                                         "policy of this tdcr_lite")
     try:
         policy_config = PolicyConfig(**fields)
     except (TypeError, ValueError) as exc:

@@ -142,7 +142,7 @@ def test_training_windows_read_their_own_base_path(tiny):
         PolicyTrainConfig(reference="planned")
 
 
-def test_the_reference_encoding_round_trips_and_old_checkpoints_load_as_relative(tiny, tmp_path):
+def test_the_reference_encoding_round_trips_and_a_checkpoint_without_it_is_refused(tiny, tmp_path):
     norm = data.normalization(tiny, [0, 1])
     torch.manual_seed(0)
     absolute = Policy(PCFG, norm)
@@ -155,9 +155,9 @@ def test_the_reference_encoding_round_trips_and_old_checkpoints_load_as_relative
     back, _ = load_policy(save_policy(tmp_path / "a.pt", absolute))
     assert back.config.reference_encoding == "absolute" and torch.equal(back(obs, h, a, ref), absolute(obs, h, a, ref))
     payload = checkpoint.load(tmp_path / "a.pt", "tdcr_lite.policy", 1)
-    del payload["config"]["reference_encoding"]  # as written before the encoding was a setting
+    del payload["config"]["reference_encoding"]  # a default never stands in for what a policy was trained with
     checkpoint.save(tmp_path / "old.pt", payload)
-    old, _ = load_policy(tmp_path / "old.pt")
-    assert old.config.reference_encoding == "relative" and torch.equal(old(obs, h, a, ref), relative(obs, h, a, ref))
+    with pytest.raises(checkpoint.CheckpointError, match=r"lacks \['reference_encoding'\]"):
+        load_policy(tmp_path / "old.pt")
     with pytest.raises(ValueError, match="reference_encoding"):
         PolicyConfig(reference_encoding="egocentric")

@@ -108,7 +108,8 @@ def test_jacobian_sweep_picks_the_lowest_pose_cost_and_the_lowest_position_error
     best = result["best"]["hybrid"]
     assert [r["rotation_weight_mm_per_rad"] for r in result["rotation_weight_sensitivity"]["hybrid"]] == [10.0, 300.0]
     assert jacobian_config(best).rotation_weight_mm_per_rad == best["rotation_weight_mm_per_rad"]
-    assert jacobian_config({"mode": "hybrid", "gain_per_s": 1.0, "damping": 0.3}).rotation_weight_mm_per_rad == 100.0
+    with pytest.raises(KeyError):  # a row names all its settings
+        jacobian_config({"mode": "hybrid", "gain_per_s": 1.0, "damping": 0.3})
     assert result["tuning"]["trajectory"] not in ("R", "O", "B", "T", "line")
 
 

@@ -33,10 +33,9 @@ JACOBIAN_CRITERION = "pose_cost"  # fixed before the sweep: the policies' own eq
 
 
 def jacobian_config(row: dict) -> JacobianConfig:
-    """The Jacobian configuration of a sweep row (a stored row without a rotation weight had the default)."""
+    """The Jacobian configuration of a sweep row {mode, gain_per_s, damping, rotation_weight_mm_per_rad}."""
     return JacobianConfig(mode=row["mode"], gain_per_s=row["gain_per_s"], damping=row["damping"],
-                          rotation_weight_mm_per_rad=row.get("rotation_weight_mm_per_rad",
-                                                             JacobianConfig.rotation_weight_mm_per_rad))
+                          rotation_weight_mm_per_rad=row["rotation_weight_mm_per_rad"])
 
 
 JACOBIAN_ROW_FIELDS = ("gain_per_s", "damping", "rotation_weight_mm_per_rad")
