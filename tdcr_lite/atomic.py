@@ -41,10 +41,11 @@ class OutputBusy(ValueError):
 
 
 @contextlib.contextmanager
-def exclusive(path):
-    """Hold output file `path` for one writer (a training and its checkpoints): while held, another process asking
-    for it gets OutputBusy naming the path, and the temporary files an interrupted write to it left
-    (`.NAME.*.tmp`, from a killed process) are removed. The lock (an flock on `.NAME.lock`, gone afterwards) is
+def exclusive(path, folder: bool = False):
+    """Hold output file `path` for one writer (a training and its checkpoints; with folder=True, the folder `path`
+    and every file in it, as the main job writes figures/): while held, another process asking for it gets
+    OutputBusy naming the path, and the temporary files an interrupted write left (`.NAME.*.tmp`, or every
+    `.*.tmp` in the folder, from a killed process) are removed. The lock (an flock on `.NAME.lock`, gone afterwards) is
     released when the holder exits, however it exits; where flock does not exist (Windows) there is none."""
     try:
         import fcntl
@@ -52,8 +53,12 @@ def exclusive(path):
         yield
         return
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    lock = path.with_name(f".{path.name}.lock")
+    if folder:
+        path.mkdir(parents=True, exist_ok=True)
+        lock = path / ".folder.lock"
+    else:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        lock = path.with_name(f".{path.name}.lock")
     fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
     try:
         try:
@@ -63,10 +68,10 @@ def exclusive(path):
                              "another file") from None
         if not lock.exists() or os.stat(lock).st_ino != os.fstat(fd).st_ino:  # its holder removed it meanwhile
             raise OutputBusy(f"{path}: another process was writing it just now; run again")
-        for stale in path.parent.glob(f".{path.name}.*.tmp"):  # a killed writer's (none runs: the lock is held)
-            stale.unlink(missing_ok=True)
-        for stale in path.parent.glob(f".{path.with_suffix('').name}.last.pt.*.tmp"):
-            stale.unlink(missing_ok=True)
+        patterns = ([".*.tmp"] if folder else [f".{path.name}.*.tmp", f".{path.with_suffix('').name}.last.pt.*.tmp"])
+        for pattern in patterns:  # a killed writer's (none runs: the lock is held)
+            for stale in (path if folder else path.parent).glob(pattern):
+                stale.unlink(missing_ok=True)
         yield
     finally:
         if lock.exists() and os.stat(lock).st_ino == os.fstat(fd).st_ino:

@@ -272,3 +272,18 @@ def test_every_file_argument_refuses_a_damaged_file_in_one_line(slot, variant, t
     assert path.name in lines[0], (slot, variant, lines[0])
     assert _tracked() == before
     assert not (tmp_path / "figs").exists() and not (tmp_path / "s.pt").exists() and not (tmp_path / "p.pt").exists()
+
+
+def test_a_folder_of_outputs_is_held_for_one_main_job(tmp_path):
+    from tdcr_lite.atomic import OutputBusy, exclusive
+
+    figures = tmp_path / "figures"
+    figures.mkdir()
+    (figures / ".table1.json.x1.tmp").write_text("{")  # a killed main job's half-written file
+    (figures / "table1.json").write_text("{}")
+    with exclusive(figures, folder=True):
+        assert not (figures / ".table1.json.x1.tmp").exists() and (figures / "table1.json").exists()
+        with pytest.raises(OutputBusy, match="another process is writing it"):
+            with exclusive(figures, folder=True):
+                pass
+    assert sorted(p.name for p in figures.iterdir()) == ["table1.json"]

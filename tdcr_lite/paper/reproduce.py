@@ -219,7 +219,27 @@ def reproduce(data_path=None, out_dir=None, retrain: bool = False, log=print, ru
 
     With processes=2 the stages that need nothing from Table I (`independent_stages`) run in a second process
     while this one runs Table I, the start, the ablation and the setpoint hold; every run is seeded, so the
-    files are the same either way (processes=1 runs them one after the other here)."""
+    files are the same either way (processes=1 runs them one after the other here).
+
+    out_dir is held for one writer (`atomic.exclusive`): a second main job into the same folder is refused while
+    one runs, and the temporary files a killed one left there are removed."""
+    from ..atomic import exclusive
+
+    data_path = Path(data_path or config.path(config.DATASET))
+    if not data_path.exists():
+        if data_path.resolve() != config.path(config.DATASET).resolve():  # a typo never makes a dataset there
+            raise FileNotFoundError(f"{data_path}: dataset file not found (leave --data out to use, or make, the "
+                                    "shipped one)")
+        log(f"{data_path} not found: generating it")
+        make_dataset(config.COLLECTION, data_path, command="tdcr-lite make-data")
+    data.load(data_path)  # a damaged or foreign file is refused here, before minutes of work
+    with exclusive(Path(out_dir or config.path(config.FIGURES)), folder=True):
+        return _reproduce(data_path, out_dir, retrain, log, run_record, processes)
+
+
+def _reproduce(data_path=None, out_dir=None, retrain: bool = False, log=print, run_record=None,
+               processes: int = 2) -> dict:
+    """`reproduce`, with out_dir held."""
     import concurrent.futures
     import multiprocessing
 
@@ -235,13 +255,6 @@ def reproduce(data_path=None, out_dir=None, retrain: bool = False, log=print, ru
         stages[name], mark[0] = now - mark[0], now
         log(f"wrote {out_dir}/{wrote} ({now - t0:.0f} s so far)")
 
-    if not data_path.exists():
-        if data_path.resolve() != config.path(config.DATASET).resolve():  # a typo never makes a dataset there
-            raise FileNotFoundError(f"{data_path}: dataset file not found (leave --data out to use, or make, the "
-                                    "shipped one)")
-        log(f"{data_path} not found: generating it")
-        make_dataset(config.COLLECTION, data_path, command="tdcr-lite make-data")
-    data.load(data_path)  # a damaged or foreign file is refused here, before minutes of work
     training = None
     if retrain:
         training = {"surrogates": train_shipped_surrogates(data_path, log=log),
