@@ -268,12 +268,13 @@ def _track(args) -> int:
     if args.out and len(refs) != 1:
         raise ValueError(f"--out: saves one tip path; got {len(refs)} references")
     if args.controller == "jacobian":
-        from .jacobian import JacobianController
+        from .jacobian import JacobianConfig, JacobianController
 
         from .paper.tuning import jacobian_config
 
         given = {k: v for k, v in (("gain_per_s", args.gain), ("damping", args.damping)) if v is not None}
-        swept = _swept_jacobian(args.mode, args.sweep) if len(given) < 2 else {}
+        swept = _swept_jacobian(args.mode, args.sweep) if len(given) < 2 else {
+            "rotation_weight_mm_per_rad": JacobianConfig.rotation_weight_mm_per_rad}  # both given: no sweep read
         cfg = jacobian_config({**swept, "mode": args.mode, **given})  # what is given overrides the sweep
         controller = JacobianController(cfg)
         print(f"Jacobian {args.mode}: K = {cfg.gain_per_s:g} /s, damping {cfg.damping:g}, "

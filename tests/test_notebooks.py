@@ -75,30 +75,35 @@ def test_every_method_notebook_has_two_exercises_each_with_its_checker_and_solut
 
 
 UNFILLED_RUN = """
-import sys
+import contextlib, io, json, sys
 import nbformat
-from nbclient import NotebookClient
+from IPython.core.interactiveshell import InteractiveShell
 nb = nbformat.read(sys.argv[1], as_version=4)
-NotebookClient(nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": sys.argv[2]}}).execute()
-nbformat.write(nb, sys.argv[3])
+shell, out = InteractiveShell.instance(), io.StringIO()
+for i, cell in enumerate(nb.cells):
+    if cell.cell_type == "code":
+        source = "\\n".join(l for l in cell.source.splitlines() if not l.startswith("%matplotlib"))
+        with contextlib.redirect_stdout(out):
+            result = shell.run_cell(source)
+        if not result.success:
+            sys.exit(f"cell {i}: {result.error_before_exec or result.error_in_exec!r}")
+print(json.dumps(out.getvalue()))
 """
 
 
 @pytest.mark.parametrize("name", [p.name for p in sorted((ROOT / "notebooks").glob("0[0-4]_*.ipynb"))])
-def test_a_first_run_with_every_exercise_left_unfilled_raises_nowhere(name, tmp_path):
+def test_a_first_run_with_every_exercise_left_unfilled_raises_nowhere(name):
     """As a student meets a notebook (TDCR_SOLUTIONS unset; the tiny configuration to keep it short): every cell
-    runs, each exercise's check says it is not implemented yet, and what builds on an exercise waits for it. Run in
-    a fresh interpreter: inside pytest, with the nbval plugin loaded, notebook 03's widget cell waits for a reply
-    that does not come until the 600 s timeout."""
-    import nbformat
-
-    env = dict(os.environ, TDCR_SOLUTIONS="0", TDCR_FAST="1")
-    out = tmp_path / name
-    run = subprocess.run([sys.executable, "-c", UNFILLED_RUN, str(ROOT / "notebooks" / name),
-                          str(ROOT / "notebooks"), str(out)], env=env, capture_output=True, text=True, timeout=900)
-    assert run.returncode == 0, run.stderr[-3000:]  # a failing cell raises there
-    nb = nbformat.read(out, as_version=4)
-    text = "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.outputs)
-    exercises = sum("exercises.solution_or(" in c.source for c in nb.cells if c.cell_type == "code")
+    runs, each exercise's check says it is not implemented yet, and what builds on an exercise waits for it. The
+    cells run in an IPython shell in a fresh interpreter, without a kernel: nbclient's wait for a cell that shows a
+    widget sometimes lasts its whole timeout (jupyter/nbclient#312), and nbval runs the notebooks through a kernel
+    anyway."""
+    env = dict(os.environ, TDCR_SOLUTIONS="0", TDCR_FAST="1", MPLBACKEND="Agg")
+    run = subprocess.run([sys.executable, "-c", UNFILLED_RUN, name], cwd=ROOT / "notebooks", env=env,
+                         capture_output=True, text=True, timeout=900)
+    assert run.returncode == 0, (run.stderr or run.stdout)[-3000:]  # a failing cell stops the run, named
+    text = json.loads(run.stdout.strip().splitlines()[-1])
+    source = json.loads((ROOT / "notebooks" / name).read_text())["cells"]
+    exercises = sum("exercises.solution_or(" in "".join(c["source"]) for c in source if c["cell_type"] == "code")
     assert text.count("not implemented yet") == exercises >= 2
     assert ": correct" not in text
