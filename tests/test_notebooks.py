@@ -95,9 +95,8 @@ print(json.dumps(out.getvalue()))
 def test_a_first_run_with_every_exercise_left_unfilled_raises_nowhere(name):
     """As a student meets a notebook (TDCR_SOLUTIONS unset; the tiny configuration to keep it short): every cell
     runs, each exercise's check says it is not implemented yet, and what builds on an exercise waits for it. The
-    cells run in an IPython shell in a fresh interpreter, without a kernel: nbclient's wait for a cell that shows a
-    widget sometimes lasts its whole timeout (jupyter/nbclient#312), and nbval runs the notebooks through a kernel
-    anyway."""
+    cells run in an IPython shell in a fresh interpreter, without a kernel: nbclient's wait for the reply to a cell
+    that shows a widget sometimes lasts its whole timeout, and nbval runs the notebooks through a kernel anyway."""
     env = dict(os.environ, TDCR_SOLUTIONS="0", TDCR_FAST="1", MPLBACKEND="Agg")
     run = subprocess.run([sys.executable, "-c", UNFILLED_RUN, name], cwd=ROOT / "notebooks", env=env,
                          capture_output=True, text=True, timeout=900)
