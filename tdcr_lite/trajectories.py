@@ -351,16 +351,12 @@ def read_reference(path) -> np.ndarray:
     if path.suffix == ".npy":
         try:
             header = np.load(path, allow_pickle=False, mmap_mode="r")  # the header only, nothing allocated
-            if header.ndim >= 1 and header.shape[0] > MAX_REFERENCE_STEPS:
-                raise ValueError(f"{path}: {header.shape[0]} steps; at most {MAX_REFERENCE_STEPS} (100 s at 50 Hz) "
-                                 "are taken")
-            arr = np.array(header)
-        except (OSError, EOFError) as exc:
-            raise ValueError(f"{path}: not a readable .npy array ({type(exc).__name__})") from exc
-        except ValueError as exc:
-            if str(exc).startswith(str(path)):
-                raise
+        except (OSError, EOFError, ValueError) as exc:
             raise ValueError(f"{path}: not a readable .npy array ({type(exc).__name__}: {exc})") from exc
+        if header.ndim >= 1 and header.shape[0] > MAX_REFERENCE_STEPS:
+            raise ValueError(f"{path}: {header.shape[0]} steps; at most {MAX_REFERENCE_STEPS} (100 s at 50 Hz) are "
+                             "taken")
+        arr = np.array(header)
     elif path.suffix == ".csv":
         arr = _read_csv(path)
     else:

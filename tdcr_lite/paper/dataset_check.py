@@ -58,18 +58,19 @@ def compare_datasets(shipped: data.Dataset, regenerated: data.Dataset,
         the shapes differ);
       encoder_flip_rows, flip_sessions: rows whose motor readings differ by whole counts, and their sessions;
       matches: the indices equal; every motor reading within DATA_TOLERANCE or whole counts off; every other
-        number of a session without a flip within DATA_TOLERANCE, of a session with one within FLIP_TOLERANCE; flips in at most MAX_FLIP_FRACTION of the rows."""
+        number of a session without a flip within DATA_TOLERANCE, of a session with one within FLIP_TOLERANCE;
+        flips in at most MAX_FLIP_FRACTION of the rows."""
     a, b = shipped.arrays(), regenerated.arrays()
     if any(a[k].shape != b[k].shape for k in a) or not all(np.array_equal(a[k], b[k]) for k in ("session", "step")):
         return {"max_abs_difference": float("inf"), "encoder_flip_rows": 0, "flip_sessions": [], "matches": False}
-    diff = {k: np.abs(b[k].astype(np.float64) - a[k].astype(np.float64)) for k in ("obs", "action", "reference",
-                                                                                  "true_pose")}
+    signed = {k: b[k].astype(np.float64) - a[k].astype(np.float64) for k in ("obs", "action", "reference", "true_pose")}
+    diff = {k: np.abs(d) for k, d in signed.items()}
     flip = np.zeros(len(a["obs"]), bool)
     readings_ok = True
     for name, count in (("motor_mm", params.encoder_resolution_mm),
                         ("motor_velocity_mm_s", params.encoder_resolution_mm / params.dt_s)):
         cols = OBS_SLICES[name]
-        counts = _whole_counts((b["obs"][:, cols].astype(np.float64) - a["obs"][:, cols]), count)
+        counts = _whole_counts(signed["obs"][:, cols], count)
         flip |= counts.any(1)
         readings_ok &= bool((counts | (diff["obs"][:, cols] <= DATA_TOLERANCE)).all())  # whole counts or rounding
         diff["obs"][:, cols] = np.where(counts, 0.0, diff["obs"][:, cols])

@@ -187,14 +187,14 @@ def independent_stages(data_path, out_dir, threads: int = 1) -> dict:
             "log": lines}
 
 
-def _table1_stages(data_path, out_dir, lap, log) -> tuple:
+def _table1_stages(dataset: data.Dataset, out_dir, lap, log) -> tuple:
     """Table I and the stages built on its runs: the start, the ablation, the setpoint hold; with the data's
     coverage of the letters. lap(name, wrote) times and logs each."""
     from . import ablation, setpoint, start, table1 as table1_stage
 
     log("Table I: the shipped policies and the swept Jacobian baseline on the 15 trajectory-speed pairs")
     table1 = table1_stage.stage(out_dir, log=log)
-    coverage = letter_coverage(data.load(data_path))
+    coverage = letter_coverage(dataset)
     log("  the data's nearest sample to the letters (median over their points): "
         + ", ".join(f"{k} {v['tip_median_mm']:.1f} mm tip / {v['motor_median_mm']:.1f} mm motors"
                     for k, v in coverage.items() if isinstance(v, dict)))
@@ -232,20 +232,19 @@ def reproduce(data_path=None, out_dir=None, retrain: bool = False, log=print, ru
                                     "shipped one)")
         log(f"{data_path} not found: generating it")
         make_dataset(config.COLLECTION, data_path, command="tdcr-lite make-data")
-    data.load(data_path)  # a damaged or foreign file is refused here, before minutes of work
+    dataset = data.load(data_path)  # a damaged or foreign file is refused here, before minutes of work
     with exclusive(Path(out_dir or config.path(config.FIGURES)), folder=True):
-        return _reproduce(data_path, out_dir, retrain, log, run_record, processes)
+        return _reproduce(data_path, dataset, out_dir, retrain, log, run_record, processes)
 
 
-def _reproduce(data_path=None, out_dir=None, retrain: bool = False, log=print, run_record=None,
-               processes: int = 2) -> dict:
-    """`reproduce`, with out_dir held."""
+def _reproduce(data_path: Path, dataset: data.Dataset, out_dir, retrain: bool, log, run_record,
+               processes: int) -> dict:
+    """`reproduce`, with out_dir held and the dataset at data_path loaded."""
     import concurrent.futures
     import multiprocessing
 
     from . import sweeps, training as policy_training
 
-    data_path = Path(data_path or config.path(config.DATASET))
     out_dir = Path(out_dir or config.path(config.FIGURES))
     t0 = time.perf_counter()
     stages, mark = {}, [t0]
@@ -271,7 +270,7 @@ def _reproduce(data_path=None, out_dir=None, retrain: bool = False, log=print, r
         independent = independent_stages(data_path, out_dir, torch.get_num_threads())
         log("\n".join(independent["log"]))
     try:
-        table1, coverage, start_report, ablation_report, hold = _table1_stages(data_path, out_dir, lap, log)
+        table1, coverage, start_report, ablation_report, hold = _table1_stages(dataset, out_dir, lap, log)
         if pool is not None:
             independent = side.result()
             log("\n".join(independent["log"]))
