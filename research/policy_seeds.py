@@ -5,8 +5,9 @@ through the shipped surrogate, on the shipped data) with other training seeds (`
 initial weights, the window sampling and the augmentation draws; the session split stays), evaluates every
 policy on the 15 trajectory-speed pairs on the robot, and prints each policy's errors, the spread per row, and the
 augmented / non-augmented ratio per speed for every seed pairing. The shipped seed (0) is the shipped checkpoint,
-evaluated as is. It prints figures; it asserts nothing. About 12-15 min of training per extra policy on one core;
-checkpoints go to --workdir (a rerun resumes or only evaluates).
+evaluated as is. It prints figures; it asserts nothing. The extra seeds of one configuration train together as one
+stack (`train_policy.train_seeds`; `python benchmarks/policy_stack.py` measures what that saves); checkpoints go to
+--workdir (a rerun resumes or only evaluates).
 
     python research/policy_seeds.py [--names augmented non_augmented] [--seeds 0 1 2] [--workdir DIR]
 """
@@ -45,7 +46,7 @@ def main(argv=None) -> None:
     runs = {(n, s): checkpoint_for(n, s, args.workdir) for n in args.names for s in args.seeds}
     shipped = {Path(config.SHIPPED[n][0]) for n in args.names}
     training.train_configs({f"{n} seed {s}": run for (n, s), run in runs.items() if run[0] not in shipped},
-                                progress=False, log=lambda *a: None)  # never retrain a shipped checkpoint
+                                progress=False, log=lambda *a: None, stack=True)  # never retrain a shipped checkpoint
     model = training.shipped_surrogate()
     references = trajectories.test_references()
     errors = {}  # (name, seed) -> [pos mm at 23, 38, 58, average]

@@ -178,6 +178,9 @@ def _train_policy(args) -> int:
     names = {"all": list(SHIPPED), "ablation": list(ABLATION)}.get(args.name, [args.name])
     if args.out and len(names) != 1:
         raise ValueError("--out needs one --name")
+    if args.seeds is not None and (len(names) != 1 or not args.out or "{seed}" not in Path(args.out).name):
+        raise ValueError("--seeds needs one --name and an --out file name with {seed} in it, for example "
+                         "--out build/seeds/augmented_seed{seed}.pt")
     overrides = [f"--{k.replace('_', '-')}" for k in ("iterations", "action_weight", "horizon", "motion_weight")
                  if getattr(args, k) is not None]
     if overrides and not args.out:  # a shipped checkpoint holds the shipped configuration, never a variant of it
@@ -186,7 +189,7 @@ def _train_policy(args) -> int:
     out = Path(args.out) if args.out else None  # absolute (`_output_file`): relative to the current folder
     records = train_shipped(args.data, names, iterations=args.iterations, action_weight=args.action_weight,
                             out=out, horizon_steps=args.horizon, motion_weight=args.motion_weight,
-                            resume=not args.no_resume)
+                            resume=not args.no_resume, seeds=args.seeds)
     for name, r in records.items():
         print(f"wrote {r['path']}: {r['iterations']} iterations in {r['seconds']:.0f} s, best validation at "
               f"iteration {r['best_iteration']}")
@@ -417,6 +420,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override beta (penalty on |a|^2, not in the paper), 1/(mm/s)^2 (needs --out)")
     p.add_argument("--out", type=_output_file, default=None,
                    help="write here instead of the shipped checkpoint (one --name)")
+    p.add_argument("--seeds", type=_int_range(0, 2**32 - 1), nargs="+", default=None,
+                   help="train one policy per training seed, together as one stack (one --name; --out names the "
+                        "files, with {seed} in the name)")
     p.add_argument("--no-resume", action="store_true", help="start afresh even if a run state exists")
     p.set_defaults(run=_train_policy)
 

@@ -1,4 +1,4 @@
-"""Training the tracking policy through the frozen surrogate (eq. 7-10), and deploying it on the robot.
+"""Training the tracking policy through the frozen surrogate (eq. 7-10): one policy, or one per seed as a stack.
 
 Each iteration: sample windows from the training sessions; warm up the surrogate state on N_i real steps; build
 the references from the base path (the measured future poses, or the commanded references the data were collected
@@ -7,9 +7,13 @@ policy and the surrogate out for N_p steps (`bptt.rollout`) and step Adam on the
 policy on held-out validation windows is kept; the full training state is saved every `checkpoint_every`
 iterations to `<out>.last.pt`, from which a new call with the same configuration resumes. Training runs in
 float32; deployment on the robot (`deployment`) runs the same weights in float64.
+
+`train_seeds` trains one policy per seed together: their windows are one batch through the surrogate and their
+policies one batched network (`policy_stack`), while each keeps its own draws, optimiser and checkpoint.
 """
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import time
@@ -24,6 +28,7 @@ from . import __version__, bptt, checkpoint, data
 from .atomic import exclusive
 from .augmentation import AugmentationConfig, augment
 from .policy import Policy, PolicyConfig
+from .policy_stack import PolicyStack
 from .robot import POSE_SLICE
 from .surrogate import Surrogate
 
@@ -165,18 +170,52 @@ def load_policy(path, device="cpu") -> tuple[Policy, dict]:
 def train(dataset: data.Dataset, surrogate: Surrogate, policy_config: PolicyConfig, cfg: PolicyTrainConfig, out, *,
           resume: bool = True, stop_after: int | None = None, progress: bool = True, log=print):
     """Train (or resume) a policy through the frozen surrogate; keep the best validation policy at `out`. One
-    writer per `out` (`atomic.exclusive`): a second training to the same file is refused while this one runs."""
-    with exclusive(out):
-        return _train(dataset, surrogate, policy_config, cfg, out, resume=resume, stop_after=stop_after,
-                      progress=progress, log=log)
+    writer per `out` (`atomic.exclusive`): a second training to the same file is refused while this one runs.
+    Returns (the best policy, its training history)."""
+    return train_seeds(dataset, surrogate, policy_config, cfg, [cfg.seed], [out], resume=resume,
+                       stop_after=stop_after, progress=progress, log=log)[0]
 
 
-def _train(dataset: data.Dataset, surrogate: Surrogate, policy_config: PolicyConfig, cfg: PolicyTrainConfig, out, *,
-           resume: bool = True, stop_after: int | None = None, progress: bool = True, log=print):
-    out = Path(out)
-    surrogate = bptt.frozen(surrogate)
-    split = data.split_sessions(dataset.session_ids, seed=cfg.split_seed)
-    norm = data.normalization(dataset, split["train"])
+def train_seeds(dataset: data.Dataset, surrogate: Surrogate, policy_config: PolicyConfig, cfg: PolicyTrainConfig,
+                seeds, outs, *, resume: bool = True, stop_after: int | None = None, progress: bool = True,
+                log=print) -> list:
+    """Train (or resume) one policy per seed together, as one stack (`policy_stack.PolicyStack`): member k is
+    `train` with cfg.seed = seeds[k] writing outs[k], in the same checkpoint format, with its own initial weights,
+    windows, augmentation draws, optimiser and clipping; only the forward and backward passes are shared. A single
+    seed runs the plain policy, exactly `train`. Every member must resume from the same iteration (or be
+    finished). Returns [(best policy, history)] in the order of seeds."""
+    seeds, outs = [int(s) for s in seeds], [Path(o) for o in outs]
+    if not seeds or len(seeds) != len(outs):
+        raise ValueError(f"seeds, outs: expected one output per seed, got {len(seeds)} seeds and {len(outs)} outputs")
+    if len(set(seeds)) != len(seeds) or len({o.resolve() for o in outs}) != len(outs):
+        raise ValueError(f"seeds {seeds}, outs: each seed and each output must appear once")
+    with contextlib.ExitStack() as held:
+        for out in outs:
+            held.enter_context(exclusive(out))
+        return _train([dataclasses.replace(cfg, seed=s) for s in seeds], dataset, surrogate, policy_config, outs,
+                      resume=resume, stop_after=stop_after, progress=progress, log=log)
+
+
+@dataclass
+class _Member:
+    """One policy in training: its configuration, output, weights, optimiser, schedule, RNG and record."""
+
+    cfg: PolicyTrainConfig
+    out: Path
+    policy: Policy
+    opt: torch.optim.Optimizer
+    sched: object
+    rng: np.random.Generator
+    history: dict
+    start: int
+    best: float
+    config_record: dict
+    t0: float = 0.0
+
+
+def _member(cfg: PolicyTrainConfig, out: Path, policy_config: PolicyConfig, norm: data.Normalization,
+            provenance: dict, resume: bool, log) -> _Member:
+    """A member's initial weights from its seed, or its saved training state at `out`'s last path."""
     torch.manual_seed(cfg.seed)
     policy = Policy(policy_config, norm)
     opt = torch.optim.Adam(policy.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
@@ -185,65 +224,131 @@ def _train(dataset: data.Dataset, surrogate: Surrogate, policy_config: PolicyCon
     history = {"iteration": [], "train_objective": [], "val_iteration": [], "val_objective": [], "seconds": 0.0}
     start, best = 0, float("inf")
     config_record = {"policy": asdict(policy_config), "train": asdict(cfg)}
-    provenance = {"dataset": dataset.fingerprint(), "surrogate": checkpoint.state_digest(surrogate.state_dict())}
     if resume and last_path(out).exists():
         state = checkpoint.load(last_path(out), FORMAT, FORMAT_VERSION)
         start, best, history = checkpoint.restore_training(last_path(out), state, config_record, policy, opt, sched,
                                                            rng, provenance)
         log(f"resuming {out} at iteration {start}")
+    return _Member(cfg, out, policy, opt, sched, rng, history, start, best, config_record)
+
+
+def _joined(windows: list) -> bptt.Window:
+    """The members' windows as one batch, member k's rows after member k - 1's."""
+    if len(windows) == 1:
+        return windows[0]
+    return bptt.Window(*(torch.cat(parts) for parts in zip(*((w.obs, w.actions, w.references) for w in windows))))
+
+
+def _objectives(roll: bptt.Rollout, k: int, discount: float) -> list:
+    """Eq. (7) per member from a stacked rollout's costs (k*B, N_p); one member: the rollout's own objective."""
+    if k == 1:
+        return [roll.objective]
+    costs = roll.costs.reshape(k, -1, roll.costs.shape[-1])
+    n_steps = costs.shape[-1]
+    weights = discount ** torch.arange(n_steps, dtype=costs.dtype, device=costs.device)
+    return list((costs * weights).sum(-1).mean(-1) / n_steps)  # eq. (7), as `bptt.rollout` computes it
+
+
+def _train(cfgs: list, dataset: data.Dataset, surrogate: Surrogate, policy_config: PolicyConfig, outs: list, *,
+           resume: bool, stop_after: int | None, progress: bool, log) -> list:
+    """`train_seeds` with the outputs held: cfgs differ only in their seed."""
+    cfg = cfgs[0]
+    surrogate = bptt.frozen(surrogate)
+    split = data.split_sessions(dataset.session_ids, seed=cfg.split_seed)
+    norm = data.normalization(dataset, split["train"])
+    provenance = {"dataset": dataset.fingerprint(), "surrogate": checkpoint.state_digest(surrogate.state_dict())}
+    members = [_member(c, out, policy_config, norm, provenance, resume, log) for c, out in zip(cfgs, outs)]
+    running = [m for m in members if m.start < cfg.iterations]
+    if len({m.start for m in running}) > 1:
+        raise ValueError("resume: the members' saved states are at iterations "
+                         + ", ".join(f"{last_path(m.out)} {m.start}" for m in running)
+                         + "; a stack resumes together: train them one at a time, or start afresh (resume=False)")
     length = cfg.warmup_steps + cfg.horizon_steps + policy_config.lookahead
     train_starts = data.window_starts(dataset, split["train"], length)
     val_starts = data.window_starts(dataset, split["val"], length)
     val_starts = val_starts[np.linspace(0, len(val_starts) - 1, cfg.val_windows).astype(int)]
     val_window = make_window(dataset, val_starts, cfg, policy_config.lookahead, policy_config.position_only, seed=12345)
     weights = cfg.weights()
-    meta = {"split": split, "configs": config_record, "tdcr_lite_version": __version__,
-            "dataset_obs_sha256": dataset.meta.get("sha256", {}).get("obs")}
-    t0 = time.perf_counter() - history["seconds"]
-    policy.train()
+    stack_meta = {"stack_seeds": [c.seed for c in cfgs]} if len(cfgs) > 1 else {}
+    metas = [{"split": split, "configs": m.config_record, "tdcr_lite_version": __version__,
+              "dataset_obs_sha256": dataset.meta.get("sha256", {}).get("obs"), **stack_meta} for m in members]
+    for m in members:
+        m.t0 = time.perf_counter() - m.history["seconds"]
+    if running:
+        net = running[0].policy if len(running) == 1 else PolicyStack([m.policy for m in running])
+        net_val = _joined([val_window] * len(running))
+        if _loop(running, [metas[members.index(m)] for m in running], net, dataset, surrogate, train_starts,
+                 net_val, weights, provenance, stop_after, progress):  # interrupted: resumable, not finished
+            return [(m.policy.eval(), m.history) for m in members]
+    out = []
+    for m in members:
+        m.history["seconds"] = time.perf_counter() - m.t0
+        best_policy, payload = load_policy(m.out)
+        # the best checkpoint was written mid-run: record the finished run's length and time in it
+        save_policy(m.out, best_policy, meta={**payload["meta"], "iterations_total": cfg.iterations,
+                                              "training_seconds": m.history["seconds"]})
+        out.append((best_policy, m.history))
+    return out
+
+
+def _loop(members: list, metas: list, net, dataset, surrogate, train_starts, val_window, weights, provenance: dict,
+          stop_after: int | None, progress: bool) -> bool:
+    """The iterations every member in `members` still has (they start at the same one): sample each member's
+    windows, roll the policies and the surrogate out as one batch, step each member's own optimiser; the best
+    validation policy and the training state saved per member. Returns whether stop_after interrupted it."""
+    cfg, k = members[0].cfg, len(members)
+    start, lookahead, position_only = members[0].start, net.config.lookahead, net.config.position_only
+    net.train()
     bar = tqdm(range(start, cfg.iterations), initial=start, total=cfg.iterations, disable=not progress, desc="policy")
     for it in bar:
-        starts = rng.choice(train_starts, cfg.batch_size)
-        window = make_window(dataset, starts, cfg, policy_config.lookahead, policy_config.position_only,
-                             seed=int(rng.integers(2**31)))
-        objective = bptt.rollout(policy, surrogate, window, cfg.horizon_steps, weights).objective
-        opt.zero_grad(set_to_none=True)
-        objective.backward()
-        grad_norm = torch.nn.utils.clip_grad_norm_(policy.parameters(), cfg.grad_clip)
-        if not (torch.isfinite(objective) and torch.isfinite(grad_norm)):  # stop before the weights take it in
-            raise TrainingDiverged(f"{out}: training diverged at iteration {it + 1} (objective {float(objective.detach()):g}, "
-                                   f"gradient norm {float(grad_norm):g}); no checkpoint written by this step")
-        opt.step()
-        sched.step()
+        windows = [make_window(dataset, m.rng.choice(train_starts, cfg.batch_size), m.cfg, lookahead, position_only,
+                               seed=int(m.rng.integers(2**31))) for m in members]
+        if k > 1:
+            net.bind()
+        objectives = _objectives(bptt.rollout(net, surrogate, _joined(windows), cfg.horizon_steps, weights), k,
+                                 weights.discount)
+        for m in members:
+            m.opt.zero_grad(set_to_none=True)
+        (objectives[0] if k == 1 else torch.stack(objectives).sum()).backward()  # members share no weight
+        for m, objective in zip(members, objectives):
+            grad_norm = torch.nn.utils.clip_grad_norm_(m.policy.parameters(), cfg.grad_clip)
+            if not (torch.isfinite(objective) and torch.isfinite(grad_norm)):  # stop before the weights take it in
+                raise TrainingDiverged(f"{m.out}: training diverged at iteration {it + 1} (objective "
+                                       f"{float(objective.detach()):g}, gradient norm {float(grad_norm):g}); no "
+                                       "checkpoint written by this step")
         done = it + 1
-        history["iteration"].append(done)
-        history["train_objective"].append(float(objective.detach()))
+        for m, objective in zip(members, objectives):
+            m.opt.step()
+            m.sched.step()
+            m.history["iteration"].append(done)
+            m.history["train_objective"].append(float(objective.detach()))
         if done % cfg.val_every == 0 or done == cfg.iterations:
-            policy.eval()
+            net.eval()
+            if k > 1:
+                net.bind()
             with torch.no_grad():
-                val = float(bptt.rollout(policy, surrogate, val_window, cfg.horizon_steps, weights).objective)
-            policy.train()
-            if not math.isfinite(val):
-                raise TrainingDiverged(f"{out}: validation objective {val:g} at iteration {done}: training diverged")
-            history["val_iteration"].append(done)
-            history["val_objective"].append(val)
-            bar.set_postfix(val=f"{val:.3f}")
-            if val < best:
-                best = val
-                history["best_iteration"] = done
-                save_policy(out, policy, meta={**meta, "iteration": done, "val_objective": val})
+                vals = [float(v) for v in _objectives(bptt.rollout(net, surrogate, val_window, cfg.horizon_steps,
+                                                                   weights), k, weights.discount)]
+            net.train()
+            for m, meta, val in zip(members, metas, vals):
+                if not math.isfinite(val):
+                    raise TrainingDiverged(f"{m.out}: validation objective {val:g} at iteration {done}: training "
+                                           "diverged")
+                m.history["val_iteration"].append(done)
+                m.history["val_objective"].append(val)
+                if val < m.best:
+                    m.best = val
+                    m.history["best_iteration"] = done
+                    save_policy(m.out, m.policy, meta={**meta, "iteration": done, "val_objective": val})
+            bar.set_postfix(val=f"{min(vals):.3f}")
         interrupted = stop_after is not None and done - start >= stop_after and done < cfg.iterations
         if done % cfg.checkpoint_every == 0 or done == cfg.iterations or interrupted:
-            history["seconds"] = time.perf_counter() - t0
-            save_policy(last_path(out), policy, meta=meta,
-                        train_state=checkpoint.training_state(done, best, history, config_record, opt, sched, rng,
-                                                              provenance))
+            for m, meta in zip(members, metas):
+                m.history["seconds"] = time.perf_counter() - m.t0
+                save_policy(last_path(m.out), m.policy, meta=meta,
+                            train_state=checkpoint.training_state(done, m.best, m.history, m.config_record, m.opt,
+                                                                  m.sched, m.rng, provenance))
         if interrupted:
             bar.close()
-            return policy.eval(), history
-    history["seconds"] = time.perf_counter() - t0
-    best_policy, payload = load_policy(out)
-    # the best checkpoint was written mid-run: record the finished run's length and time in it
-    save_policy(out, best_policy, meta={**payload["meta"], "iterations_total": cfg.iterations,
-                                        "training_seconds": history["seconds"]})
-    return best_policy, history
+            return True
+    return False

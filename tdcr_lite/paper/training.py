@@ -9,10 +9,11 @@ from dataclasses import replace
 
 from .. import data, surrogate
 from ..deployment import load_controller
-from ..train_policy import load_policy, train
+from ..train_policy import load_policy, train_seeds
 from . import config
 
 
+SEED_FIELD = "{seed}"  # where the training seed goes in a checkpoint name of a seed stack
 SURROGATES = {"gru": config.SURROGATE, "mlp": config.MLP}  # the surrogate a policy trains through, by kind
 
 
@@ -38,34 +39,58 @@ def shipped_controller(name: str, model=None):
     return load_controller(config.path(path), model if model is not None and kind == "gru" else shipped_surrogate(kind))
 
 
-def train_configs(configs: dict, data_path=None, progress: bool = True, log=print, resume: bool = True) -> dict:
+def train_configs(configs: dict, data_path=None, progress: bool = True, log=print, resume: bool = True,
+                  stack: bool = False) -> dict:
     """Train (or resume) each {name: (checkpoint, PolicyConfig, PolicyTrainConfig[, surrogate kind])} through the
     shipped surrogate of that kind (default the GRU), its state size taken from the surrogate; {name: training
-    history}. data_path: default the shipped dataset; resume=False starts each afresh."""
+    history}. data_path: default the shipped dataset; resume=False starts each afresh.
+
+    stack=True trains the entries that differ only in their training seed together, as one stack
+    (`train_policy.train_seeds`: each keeps its own draws and checkpoint; float32 rounds differently in the
+    batched products, so a stacked member departs from the same policy trained alone by rounding, compounding
+    over the iterations). stack=False trains one at a time, each exactly as `train` does."""
     dataset = data.load(data_path or config.path(config.DATASET), min_sessions=data.MIN_TRAINING_SESSIONS)
-    models, histories = {}, {}
+    models, groups = {}, {}
     for name, (path, pcfg, tcfg, *kind) in configs.items():
         kind = kind[0] if kind else "gru"
         model = models.setdefault(kind, shipped_surrogate(kind))
-        _, histories[name] = train(dataset, model, replace(pcfg, state_dim=model.config.hidden), tcfg,
-                                   config.path(path), resume=resume, progress=progress, log=log)
+        pcfg = replace(pcfg, state_dim=model.config.hidden)
+        key = (pcfg, replace(tcfg, seed=0), kind) if stack else name
+        groups.setdefault(key, []).append((name, config.path(path), pcfg, tcfg, kind))
+    histories = {}
+    for members in groups.values():
+        _, _, pcfg, tcfg, kind = members[0]
+        trained = train_seeds(dataset, models[kind], pcfg, tcfg, [m[3].seed for m in members],
+                              [m[1] for m in members], resume=resume, progress=progress, log=log)
+        histories.update({m[0]: history for m, (_, history) in zip(members, trained)})
     return histories
 
 
 def train_shipped(data_path=None, names=None, iterations: int | None = None, progress: bool = True,
                   log=print, action_weight: float | None = None, out=None, horizon_steps: int | None = None,
-                  motion_weight: float | None = None, resume: bool = True) -> dict:
+                  motion_weight: float | None = None, resume: bool = True, seeds=None) -> dict:
     """Train (or resume) the shipped policies (or the named shipped and ablation ones) through their surrogate;
     {name: training record}.
     iterations / action_weight / horizon_steps / motion_weight override the shipped configuration, out the
-    checkpoint path (one name)."""
+    checkpoint path (one name). seeds: train one policy per training seed, together as one stack, at `out` with
+    "{seed}" replaced by the seed (one name); the records are then keyed "<name> seed <seed>"."""
     overrides = {k: v for k, v in (("iterations", iterations), ("action_weight", action_weight),
                                    ("horizon_steps", horizon_steps), ("motion_weight", motion_weight)) if v is not None}
+    names = list(names or config.SHIPPED)
+    if seeds is not None and (len(names) != 1 or out is None or SEED_FIELD not in str(out)):
+        raise ValueError(f"seeds: train one name, to checkpoints named by --out with {SEED_FIELD} in it (for "
+                         f"example build/seeds/augmented_seed{SEED_FIELD}.pt); got names {names}, out {out}")
+    if seeds is not None and len(set(seeds)) != len(seeds):
+        raise ValueError(f"seeds: each training seed once, got {list(seeds)}")
     configs = {}
-    for name in names or config.SHIPPED:
+    for name in names:
         path, pcfg, tcfg, kind = entry(name)
-        configs[name] = (out or path, pcfg, replace(tcfg, **overrides), kind)
-    train_configs(configs, data_path, progress, log, resume=resume)
+        if seeds is None:
+            configs[name] = (out or path, pcfg, replace(tcfg, **overrides), kind)
+        for seed in seeds or ():
+            configs[f"{name} seed {seed}"] = (str(out).replace(SEED_FIELD, str(seed)), pcfg,
+                                              replace(tcfg, seed=int(seed), **overrides), kind)
+    train_configs(configs, data_path, progress, log, resume=resume, stack=seeds is not None)
     records = {}
     for name, (path, *_) in configs.items():
         records[name] = training_record(path)
