@@ -145,7 +145,22 @@ def _calibrate(args) -> int:
 def _reproduce(args) -> int:
     from .paper.reproduce import reproduce
 
-    result = reproduce(args.data, args.out, retrain=args.retrain, processes=args.processes)
+    if not args.retrain:
+        if args.scheduler or args.workers is not None:
+            raise ValueError("--scheduler and --workers run the retrain's task graph: they need --retrain")
+        result = reproduce(args.data, args.out, processes=args.processes)
+    elif args.workers == 0:  # here, one task after another
+        result = reproduce(args.data, args.out, retrain=True, processes=args.processes)
+    else:
+        from .paper import retrain
+
+        try:
+            from distributed import Client
+        except ImportError:
+            raise ValueError("--retrain runs its task graph on Dask distributed, which is not installed: pip install "
+                             "-e .[cluster] (or --workers 0 runs it here, one task after another)") from None
+        with (Client(args.scheduler) if args.scheduler else retrain.local_client(args.workers)) as client:
+            result = reproduce(args.data, args.out, retrain=True, processes=args.processes, client=client)
     ok = result["dataset"]["matches"] and all(result["calibration"]["within_targets"].values())
     return 0 if ok else 1
 
@@ -343,7 +358,12 @@ Timings and the code version go to build/run_record.json (untracked), so on an u
 leaves git status clean, on another CPU too: JSON floats are stored at 6 significant digits, a file whose numbers
 the rerun repeats is kept, and tables and PNGs are drawn from the stored numbers (a PNG redrawn only when they
 change; delete it to redraw it). --retrain first retrains the surrogates, every shipped policy, the ablation and the
-sweep policies from the data (resumable), overwriting data_sample/."""
+sweep policies from the data, overwriting data_sample/: a task graph (the data, the surrogates, one task per
+policy, the evaluation) on a local Dask cluster, or on a running scheduler (--scheduler). Resumable: a finished
+model is not trained again, and a task whose worker died reruns from its last saved state. On a SLURM cluster:
+  dask scheduler --port 8786 &                                # on the login node
+  srun -n 8 dask worker tcp://HOST:8786 --nthreads 1          # the workers, in the same checkout
+  tdcr-lite reproduce --retrain --scheduler tcp://HOST:8786"""
 
 TRACK_EPILOG = """reference file (--reference): T rows, one per 20 ms control step, of x, y, z (mm) and the rotation vector
 rx, ry, rz (rad) of the tip in the robot's base frame; .npy (T x 6) or .csv (comma-separated, a header line
@@ -389,7 +409,14 @@ def build_parser() -> argparse.ArgumentParser:
                        description=REPRODUCE_DESCRIPTION)
     p.add_argument("--data", default=data_file, help="dataset file (.npz)")
     p.add_argument("--out", type=_output_folder, default=figures, help="output folder")
-    p.add_argument("--retrain", action="store_true", help="retrain the shipped models from the data first")
+    p.add_argument("--retrain", action="store_true",
+                   help="retrain the shipped models from the data first, as a task graph on Dask distributed "
+                        "(resumable; pip install -e .[cluster])")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="with --retrain: a running Dask scheduler (tcp://host:8786) instead of a local cluster")
+    p.add_argument("--workers", type=_int_range(0, MAX_THREADS), default=None,
+                   help="with --retrain: local cluster workers, one torch thread each (default: one per core; 0: no "
+                        "cluster, every task here one after another)")
     p.add_argument("--processes", type=int, choices=(1, 2), default=2,
                    help="2: the stages that need nothing from Table I run in a second process (the same files)")
     p.set_defaults(run=_reproduce)

@@ -212,7 +212,7 @@ def _table1_stages(dataset: data.Dataset, out_dir, lap, log) -> tuple:
 
 
 def reproduce(data_path=None, out_dir=None, retrain: bool = False, log=print, run_record=None,
-              processes: int = 2) -> dict:
+              processes: int = 2, client=None, training: dict | None = None) -> dict:
     """The main job. Returns everything it measured (also written to figures/). The timings and the code version
     go to the run record (default: build/run_record.json for the repository's figures/, else
     <out_dir>/run_record.json), never into the figures.
@@ -222,9 +222,18 @@ def reproduce(data_path=None, out_dir=None, retrain: bool = False, log=print, ru
     files are the same either way (processes=1 runs them one after the other here).
 
     out_dir is held for one writer (`atomic.exclusive`): a second main job into the same folder is refused while
-    one runs, and the temporary files a killed one left there are removed."""
+    one runs, and the temporary files a killed one left there are removed.
+
+    retrain=True runs the retrain's task graph instead (`retrain.retrain_graph`: the data, the surrogates, the
+    policies, then this evaluation as its last task), on `client` (a Dask distributed client) or, without one, here
+    one task after another. training: the retrain's records {"surrogates", "policies"}, for the run record."""
     from ..atomic import exclusive
 
+    if retrain:
+        from . import retrain as graph
+
+        return graph.run(graph.retrain_graph(data_path, out_dir, processes=processes), client,
+                         threads=torch.get_num_threads(), log=log)["evaluation"]
     data_path = Path(data_path or config.path(config.DATASET))
     if not data_path.exists():
         if data_path.resolve() != config.path(config.DATASET).resolve():  # a typo never makes a dataset there
@@ -234,16 +243,14 @@ def reproduce(data_path=None, out_dir=None, retrain: bool = False, log=print, ru
         make_dataset(config.COLLECTION, data_path, command="tdcr-lite make-data")
     dataset = data.load(data_path)  # a damaged or foreign file is refused here, before minutes of work
     with exclusive(Path(out_dir or config.path(config.FIGURES)), folder=True):
-        return _reproduce(data_path, dataset, out_dir, retrain, log, run_record, processes)
+        return _reproduce(data_path, dataset, out_dir, training, log, run_record, processes)
 
 
-def _reproduce(data_path: Path, dataset: data.Dataset, out_dir, retrain: bool, log, run_record,
+def _reproduce(data_path: Path, dataset: data.Dataset, out_dir, training: dict | None, log, run_record,
                processes: int) -> dict:
     """`reproduce`, with out_dir held and the dataset at data_path loaded."""
     import concurrent.futures
     import multiprocessing
-
-    from . import sweeps, training as policy_training
 
     out_dir = Path(out_dir or config.path(config.FIGURES))
     t0 = time.perf_counter()
@@ -254,13 +261,6 @@ def _reproduce(data_path: Path, dataset: data.Dataset, out_dir, retrain: bool, l
         stages[name], mark[0] = now - mark[0], now
         log(f"wrote {out_dir}/{wrote} ({now - t0:.0f} s so far)")
 
-    training = None
-    if retrain:
-        training = {"surrogates": train_shipped_surrogates(data_path, log=log),
-                    "policies": policy_training.train_shipped(data_path, log=log),
-                    "ablation": policy_training.train_shipped(data_path, list(config.ABLATION), log=log),
-                    "sweeps": sweeps.train_sweeps(data_path, log=log)}
-        lap("retraining", "data_sample/: the retrained models")
     pool = side = independent = None
     if processes > 1:  # spawn: a fresh interpreter, no forked torch state
         pool = concurrent.futures.ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
@@ -283,12 +283,12 @@ def _reproduce(data_path: Path, dataset: data.Dataset, out_dir, retrain: bool, l
                "calibration": independent["calibration"], "surrogate": independent["surrogate"],
                "training": training, "table1": table1, "start": start_report, "ablation": ablation_report,
                "setpoint_hold": hold, "sweeps": independent["sweeps"]}
-    write_results(results, out_dir, retrain)
+    write_results(results, out_dir, training is not None)
     lap("results.json", "results.json")
     in_repo = out_dir.resolve() == (config.REPO / config.FIGURES).resolve()
     record = Path(run_record) if run_record else (config.path(config.RUN_RECORD) if in_repo
                                                   else out_dir / "run_record.json")
-    write_run_record(results, record, time.perf_counter() - t0, stages, retrain)
+    write_run_record(results, record, time.perf_counter() - t0, stages, training)
     log(f"wrote {record}: the run's timings and code version")
     return results
 
@@ -372,18 +372,19 @@ def write_results(results: dict, out_dir, retrain: bool) -> dict:
         "setpoint_hold": read_json(out_dir / "setpoint_hold.json")["rows"],
         "fig3": sweep.get("fig3"), "fig4_n_r_mm": sweep["n_r_curve_mm"], "fig5_n_p_mm": sweep["n_p_curve_mm"],
         "np50_over_worst_np_ge150": sweep.get("np50_over_worst_np_ge150"),
-        "training": results["training"],
     }
     out = numbers(out)
     write_json(out_dir / "results.json", out, repeats=sweeps.stored_repeats)
     return out
 
 
-def write_run_record(results: dict, path, seconds: float, stages: dict, retrain: bool) -> dict:
-    """The run record (untracked): the code version, when, and how long each stage took (s)."""
+def write_run_record(results: dict, path, seconds: float, stages: dict, training: dict | None) -> dict:
+    """The run record (untracked): the code version, when, how long each stage took (s), and after a retrain the
+    training records (iterations, seconds, best iteration of each model)."""
     from ..runtime import kernels
 
-    record = {"command": "tdcr-lite reproduce" + (" --retrain" if retrain else ""), "code_version": code_version(),
+    record = {"command": "tdcr-lite reproduce" + (" --retrain" if training is not None else ""),
+              "code_version": code_version(), "training": training,
               "kernels": kernels(),
               "finished": time.strftime("%Y-%m-%d %H:%M:%S %Z"), "seconds": seconds, "stages_s": stages,
               "dataset_regenerate_s": results["dataset"]["regenerate_s"],

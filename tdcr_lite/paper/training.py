@@ -40,7 +40,7 @@ def shipped_controller(name: str, model=None):
 
 
 def train_configs(configs: dict, data_path=None, progress: bool = True, log=print, resume: bool = True,
-                  stack: bool = False) -> dict:
+                  stack: bool = False, surrogates: dict | None = None) -> dict:
     """Train (or resume) each {name: (checkpoint, PolicyConfig, PolicyTrainConfig[, surrogate kind])} through the
     shipped surrogate of that kind (default the GRU), its state size taken from the surrogate; {name: training
     history}. data_path: default the shipped dataset; resume=False starts each afresh.
@@ -48,15 +48,19 @@ def train_configs(configs: dict, data_path=None, progress: bool = True, log=prin
     stack=True trains the entries that differ only in their training seed together, as one stack
     (`train_policy.train_seeds`: each keeps its own draws and checkpoint; float32 rounds differently in the
     batched products, so a stacked member departs from the same policy trained alone by rounding, compounding
-    over the iterations). stack=False trains one at a time, each exactly as `train` does."""
+    over the iterations). stack=False trains one at a time, each exactly as `train` does.
+
+    surrogates: {kind: checkpoint} to train through instead of the shipped ones (`SURROGATES`)."""
     dataset = data.load(data_path or config.path(config.DATASET), min_sessions=data.MIN_TRAINING_SESSIONS)
+    paths = {**SURROGATES, **(surrogates or {})}
     models, groups = {}, {}
     for name, (path, pcfg, tcfg, *kind) in configs.items():
         kind = kind[0] if kind else "gru"
-        model = models.setdefault(kind, shipped_surrogate(kind))
-        pcfg = replace(pcfg, state_dim=model.config.hidden)
-        key = (pcfg, replace(tcfg, seed=0), kind) if stack else name
-        groups.setdefault(key, []).append((name, config.path(path), pcfg, tcfg, kind))
+        if kind not in models:
+            models[kind] = surrogate.load(config.path(paths[kind]))[0]
+        pcfg = replace(pcfg, state_dim=models[kind].config.hidden)
+        groups.setdefault(stack_key(name, pcfg, tcfg, kind, stack), []).append((name, config.path(path), pcfg, tcfg,
+                                                                                kind))
     histories = {}
     for members in groups.values():
         _, _, pcfg, tcfg, kind = members[0]
@@ -64,6 +68,11 @@ def train_configs(configs: dict, data_path=None, progress: bool = True, log=prin
                               [m[1] for m in members], resume=resume, progress=progress, log=log)
         histories.update({m[0]: history for m, (_, history) in zip(members, trained)})
     return histories
+
+
+def stack_key(name: str, pcfg, tcfg, kind: str, stack: bool):
+    """What groups policies into one stack: with stack, everything but the training seed; else the name alone."""
+    return (pcfg, replace(tcfg, seed=0), kind) if stack else name
 
 
 def train_shipped(data_path=None, names=None, iterations: int | None = None, progress: bool = True,
