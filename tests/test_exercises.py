@@ -31,15 +31,19 @@ def test_the_solutions_switch_loads_the_reference_solution(monkeypatch):
     assert ex.solution_or(rollout_objective).__module__ != rollout_objective.__module__
 
 
-def _rollout(scale=None, first_exponent=0, shift=0):
+def _rollout(scale=None, first_exponent=0, shift=0, raw_delta=False, detach_state=False, no_grad=False, item=False):
     def rollout_objective(policy, surrogate, window, n_steps, weights):
-        return ex.stepwise_objective(policy, surrogate, window, n_steps, weights, scale, first_exponent, shift)
+        with torch.set_grad_enabled(not no_grad):
+            j = ex.stepwise_objective(policy, surrogate, window, n_steps, weights, scale, first_exponent, shift,
+                                      raw_delta, detach_state)
+        return j.item() if item else j
     return rollout_objective
 
 
-def _dls(square=True, constrain=True, relative=True):
+def _dls(square=True, constrain=True, relative=True, sign=1.0, weighted=True):
     def dls_step(jac, v, w_r, damping):
-        w = torch.tensor([1.0] * 3 + [w_r**2 if square else w_r] * 3, dtype=jac.dtype)
+        v = sign * v
+        w = torch.tensor([1.0] * 3 + [(w_r**2 if square else w_r) if weighted else 1.0] * 3, dtype=jac.dtype)
         jtw = jac.transpose(-1, -2) * w
         jtwj = jtw @ jac
         mu2 = damping**2 * (jtwj.diagonal(dim1=-2, dim2=-1).sum(-1) / 9 if relative else torch.ones(len(jac)))
@@ -48,44 +52,61 @@ def _dls(square=True, constrain=True, relative=True):
     return dls_step
 
 
-def _step(residual=True, scaled=True, new_state=True):
+def _step(residual=True, scaled=True, new_state=True, detach=False, no_grad=False):
     def surrogate_step(surrogate, h, obs, action):
-        h_next = surrogate.core(h, obs, action)
-        change = surrogate.head((h_next if new_state else h)[:, -1]) * (surrogate.delta_std if scaled else 1.0)
-        return h_next, (obs if residual else 0.0) + change
+        with torch.set_grad_enabled(not no_grad):
+            h_next = surrogate.core(h, obs, action)
+            change = surrogate.head((h_next if new_state else h)[:, -1]) * (surrogate.delta_std if scaled else 1.0)
+            o_next = (obs if residual else 0.0) + change
+        return (h_next.detach(), o_next.detach()) if detach else (h_next, o_next)
     return surrogate_step
 
 
-def _constraint(per_group=True, rescale=True, centre=True):
+def _constraint(per_group=True, rescale=True, centre=True, axis=-1, rescale_first=False):
+    def scaled(x):
+        return x / torch.clamp(x.abs().amax(-1, keepdim=True) / limit_[0], min=1.0)
+
+    def centred(x):
+        view = x.unflatten(-1, (3, 3))
+        return (view - view.mean(axis, keepdim=True)).flatten(-2) if per_group else x - x.mean(-1, keepdim=True)
+
+    limit_ = [None]
+
     def action_constraint(a, limit):
-        x = a
-        if centre:
-            x = ((x.unflatten(-1, (3, 3)) - x.unflatten(-1, (3, 3)).mean(-1, keepdim=True)).flatten(-2) if per_group
-                 else x - x.mean(-1, keepdim=True))
-        return x / torch.clamp(x.abs().amax(-1, keepdim=True) / limit, min=1.0) if rescale else x.clamp(-limit, limit)
+        limit_[0] = limit
+        if rescale_first:
+            return centred(scaled(a))
+        x = centred(a) if centre else a
+        return scaled(x) if rescale else x.clamp(-limit, limit)
     return action_constraint
 
 
-def _frame(invert=False, no_mask=False, index_shift=0):
+def _frame(invert=False, no_mask=False, index_shift=0, two_pi=True, phase=True, walk=True):
     def augmented_position(aug, base_i, i, walk_i):
         mask = torch.ones_like(aug.mask) if no_mask else (~aug.mask if invert else aug.mask)
         mixed = torch.where(mask[:, :3], base_i[:, :3], aug.start[:, :3])
         k = i + index_shift
         return mixed + aug.bias[:, :3] + aug.amplitude[:, :3] * torch.sin(
-            2 * torch.pi * aug.cycles_per_step[:, :3] * k + aug.phase[:, :3]) + walk_i[:, :3]
+            (2 * torch.pi if two_pi else 1.0) * aug.cycles_per_step[:, :3] * k
+            + (aug.phase[:, :3] if phase else 0.0)) + (walk_i[:, :3] if walk else 0.0)
     return augmented_position
 
 
-def _loss(teacher_forced=False, shift=0, weighted=True):
+def _loss(teacher_forced=False, shift=0, weighted=True, detach=False, no_grad=False, item=False,
+          warmup_gradient=False):
     def surrogate_loss(surrogate, obs, act, warmup, weights):
-        with torch.no_grad():
+        with torch.set_grad_enabled(warmup_gradient):
             h = surrogate.filter(obs[:, : warmup - 1], act[:, : warmup - 1])
-        o, preds = obs[:, warmup - 1], []
-        for k in range(act.shape[1] - warmup + 1):
-            h, o = surrogate.step(h, obs[:, warmup - 1 + k] if teacher_forced else o, act[:, warmup - 1 + k])
-            preds.append(o)
-        target = obs[:, warmup - shift: obs.shape[1] - shift]
-        return ((torch.stack(preds, 1) - target) ** 2 * (weights if weighted else 1.0)).sum(-1).mean()
+        with torch.set_grad_enabled(not no_grad):
+            o, preds = obs[:, warmup - 1], []
+            for k in range(act.shape[1] - warmup + 1):
+                h, o = surrogate.step(h, obs[:, warmup - 1 + k] if teacher_forced else o, act[:, warmup - 1 + k])
+                if detach:
+                    h, o = h.detach(), o.detach().requires_grad_(o.requires_grad)
+                preds.append(o)
+            target = obs[:, warmup - shift: obs.shape[1] - shift]
+            loss = ((torch.stack(preds, 1) - target) ** 2 * (weights if weighted else 1.0)).sum(-1).mean()
+        return loss.item() if item else loss
     return surrogate_loss
 
 
@@ -97,21 +118,30 @@ def _difference(one_sided=False, halve=True, along=True):
     return central_difference
 
 
-def _servo(closed=True, per_second=True, next_point=True):
+def _servo(closed=True, per_second=True, next_point=True, sign=1.0, record="after"):
     def follow_path(robot, path_mm):
         path, dt = torch.as_tensor(path_mm, dtype=torch.float64), robot.params.dt_s
         measured, tips = robot.last_observation[:, :9], []
         for t in range(len(path) - 1):
+            if record == "before":
+                tips.append(robot.true_pose()[:, :3])
             goal = path[t + 1] if next_point else path[t]
-            move = goal - (measured if closed else path[t])
-            measured = robot.step((move / dt if per_second else move).expand(measured.shape))[:, :9]
-            tips.append(robot.true_pose()[:, :3])
+            move = sign * (goal - (measured if closed else path[t]))
+            obs = robot.step((move / dt if per_second else move).expand(measured.shape))
+            measured = obs[:, :9]
+            if record == "after":
+                tips.append(robot.true_pose()[:, :3])
+            elif record == "mocap":
+                tips.append(obs[:, 18:21])
         return torch.stack(tips, 1)
     return follow_path
 
 
-def _mask(invert=False, first_frame=False, rz=False):
+def _mask(invert=False, first_frame=False, rz=False, in_place=False):
     def masked_base(aug, base):
+        if in_place:
+            base[..., :5] = torch.where(aug.mask[:, None], base[..., :5], aug.start[:, None, :5])
+            return base
         mask = ~aug.mask if invert else aug.mask
         first = base[:, 0] if first_frame else aug.start
         dims = 6 if rz else 5
@@ -135,30 +165,39 @@ def _policy_step(incremental=True, constrain=True, layer=-1, shift=0):
 @pytest.mark.parametrize("check, name, wrong", [
     (ex.check_follow_path, "follow_path",
      [(_servo(closed=False), "measured motor lengths"), (_servo(per_second=False), "velocity"),
-      (_servo(next_point=False), "next planned point")]),
+      (_servo(next_point=False), "command path[t + 1]"), (_servo(record="before"), "recorded before"),
+      (_servo(record="mocap"), "true tip"), (_servo(sign=-1.0), "sign is flipped")]),
     (ex.check_masked_base, "masked_base",
-     [(_mask(invert=True), "other way round"), (_mask(first_frame=True), "aug.start"), (_mask(rz=True), "rz always")]),
+     [(_mask(invert=True), "other way round"), (_mask(first_frame=True), "aug.start"), (_mask(rz=True), "rz always"),
+      (_mask(in_place=True), "changed its input in place")]),
     (ex.check_policy_action, "policy_action",
      [(_policy_step(incremental=False), "outputs a change"), (_policy_step(constrain=False), "constraint is missing"),
       (_policy_step(layer=0), "last layer"), (_policy_step(shift=1), "look-ahead window")]),
     (ex.check_surrogate_loss, "surrogate_loss",
      [(_loss(teacher_forced=True), "Feed the prediction back"), (_loss(shift=1), "one step off"),
-      (_loss(weighted=False), "Weigh each")]),
+      (_loss(weighted=False), "Weigh each"), (_loss(detach=True), "every predicted step"),
+      (_loss(no_grad=True), "torch.no_grad()"), (_loss(item=True), ".item()")]),
     (ex.check_central_difference, "central_difference",
      [(_difference(one_sided=True), "one-sided"), (_difference(halve=False), "2 eps"),
       (_difference(along=False), "along the direction")]),
     (ex.check_augmented_position, "augmented_position",
      [(_frame(invert=True), "other way round"), (_frame(no_mask=True), "mask is missing"),
-      (_frame(index_shift=-1), "counts from 1")]),
+      (_frame(index_shift=-1), "counts from 1"), (_frame(two_pi=False), "2 pi"), (_frame(phase=False), "own phase"),
+      (_frame(walk=False), "random walk")]),
     (ex.check_action_constraint, "action_constraint",
      [(_constraint(per_group=False), "own mean"), (_constraint(rescale=False), "uniformly"),
-      (_constraint(centre=False), "Centre each group")]),
+      (_constraint(centre=False), "Centre each group"), (_constraint(axis=-2), "consecutive"),
+      (_constraint(rescale_first=True), "Centre first, then rescale")]),
     (ex.check_surrogate_step, "surrogate_step",
-     [(_step(residual=False), "residual"), (_step(scaled=False), "delta_std"), (_step(new_state=False), "h_{t+1}")]),
+     [(_step(residual=False), "residual"), (_step(scaled=False), "delta_std"), (_step(new_state=False), "h_{t+1}"),
+      (_step(detach=True), "no gradient reaches it"), (_step(no_grad=True), "torch.no_grad()")]),
     (ex.check_rollout_objective, "rollout_objective",
-     [(_rollout(scale=1.0), "1/N_p"), (_rollout(first_exponent=1), "exponent starts at 0"), (_rollout(shift=1), "one step off")]),
+     [(_rollout(scale=1.0), "1/N_p"), (_rollout(first_exponent=1), "exponent starts at 0"), (_rollout(shift=1), "one step off"),
+      (_rollout(detach_state=True), "truncated BPTT"), (_rollout(no_grad=True), "torch.no_grad()"),
+      (_rollout(item=True), ".item()")]),
     (ex.check_dls_step, "dls_step",
-     [(_dls(constrain=False), "constraint is missing"), (_dls(square=False), "w_R squared"), (_dls(relative=False), "relative")]),
+     [(_dls(constrain=False), "constraint is missing"), (_dls(square=False), "w_R squared"), (_dls(relative=False), "relative"),
+      (_dls(sign=-1.0), "sign is flipped"), (_dls(weighted=False), "weighted")]),
 ])
 def test_each_checker_accepts_the_solution_and_names_each_typical_mistake(check, name, wrong, capsys):
     assert check(solution(name)) is True
@@ -176,6 +215,33 @@ def test_each_checker_accepts_the_solution_and_names_each_typical_mistake(check,
     assert out.count("\n") == 1 and "not implemented yet" in out
     assert check(lambda *args: _scaled(solution(name)(*args))) is False  # an unrecognised mistake: the values
     assert "expected" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("check, answer", [
+    (ex.check_rollout_objective, _rollout(raw_delta=True)),  # Delta a as eq. (5)'s output: the other reading
+    (ex.check_surrogate_loss, _loss(warmup_gradient=True)),  # the warm-up with its gradient kept
+    (ex.check_follow_path, _servo()),  # the solution written another way
+])
+def test_a_correct_alternative_passes(check, answer, capsys):
+    assert check(answer) is True, capsys.readouterr().out
+    assert "correct" in capsys.readouterr().out
+
+
+def test_an_error_inside_the_answer_is_explained_with_its_line_and_a_hint_where_recognised(capsys):
+    def policy_action(policy, obs, h, a_prev, references, i):  # one reference frame too many
+        return policy.act(obs, h[:, -1], a_prev, references[:, i:i + policy.config.lookahead + 1])
+
+    assert ex.check_policy_action(policy_action) is False
+    out = capsys.readouterr().out.strip()
+    assert out.startswith("policy_action: not yet: your function raised RuntimeError at line")
+    assert "policy.config.lookahead + 1" in out and "exactly N_r" in out and out.count("\n") == 0
+
+    def masked_base(aug, base):
+        return base[..., :5] * aug.mask_typo
+
+    assert ex.check_masked_base(masked_base) is False
+    out = capsys.readouterr().out.strip()
+    assert "raised AttributeError at line" in out and "mask_typo" in out
 
 
 def _scaled(out):

@@ -54,25 +54,94 @@ def _shaped(out, shape: tuple):
     return out
 
 
-def _verdict(name: str, fn, run, reference, wrong: dict, rtol: float = 1e-9) -> bool:
-    """Compare run(fn) with reference (a float); name the closest typical mistake in wrong {hint: value}."""
+def _number(x) -> float:
+    """A result as a float, a tensor's value without its graph."""
+    return float(x.detach()) if isinstance(x, torch.Tensor) else float(x)
+
+
+def _raised(name: str, exc: Exception, on_error=None) -> str:
+    """One line on an error the student's code raised: where (the last line outside the package and torch), what,
+    and a hint when on_error(exc) recognises it."""
+    import traceback
+
+    package, torch_dir = Path(__file__).resolve().parents[1], Path(torch.__file__).resolve().parent
+    frames = [f for f in traceback.extract_tb(exc.__traceback__)
+              if not Path(f.filename).resolve().is_relative_to(package)
+              and not Path(f.filename).resolve().is_relative_to(torch_dir)]
+    where = f" at line {frames[-1].lineno} ({(frames[-1].line or '').strip()})" if frames else ""
+    message = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+    hint = on_error(exc) if on_error is not None else None
+    return (f"{name}: not yet: your function raised {type(exc).__name__}{where}: {message}"
+            + (f". {hint}" if hint else ""))
+
+
+def _verdict(name: str, fn, run, reference, wrong: dict, rtol: float = 1e-9, accepted: dict | None = None,
+             gradient=None, inputs: tuple = (), on_error=None) -> bool:
+    """Compare run(fn) with reference (a float); name the closest typical mistake in wrong {hint: value or tuple of
+    values}.
+
+    accepted {note: value}: other readings of the exercise that are right too. gradient(out, note), for an
+    exercise whose result is differentiated: given run's output (a tensor) and the matched reading (None for the
+    reference), a hint when the answer's gradient is not the reference's, else None. inputs: tensors the answer
+    must leave as they were. on_error(exc): a hint for an error the answer raised, if it recognises it."""
+    before = [x.detach().clone() for x in inputs]
     try:
-        got = float(run(fn))
+        out = run(fn)
+        got = _number(out)
     except NotImplementedError:
         print(f"{name}: not implemented yet (write the body of {name} in the cell above)")
         return False
     except WrongShape as err:
         print(f"{name}: not yet: {err}")
         return False
-    if abs(got - reference) <= rtol * max(1.0, abs(reference)):
-        print(f"{name}: correct")
+    except Exception as exc:  # the student's code failed: say where and what, never a traceback from the checker
+        print(_raised(name, exc, on_error))
+        return False
+    if any(not torch.equal(x, b) for x, b in zip(inputs, before)):
+        print(f"{name}: not yet: your function changed its input in place; work on a copy (for example with "
+              "torch.where, or x.clone()), since the caller still needs the original")
+        return False
+    readings = {None: reference, **(accepted or {})}
+    matched = next((note for note, value in readings.items()
+                    if abs(got - value) <= rtol * max(1.0, abs(value))), ...)
+    if matched is not ...:
+        hint = gradient(out, matched) if gradient is not None else None
+        if hint:
+            print(f"{name}: not yet: the value is right, but {hint}")
+            return False
+        print(f"{name}: correct" + (f" ({matched})" if matched else ""))
         return True
-    for hint, value in wrong.items():
-        if abs(got - value) <= 1e-6 * max(1.0, abs(value)):
+    for hint, values in wrong.items():  # a hint may stand for several answers that come out the same
+        if any(abs(got - value) <= 1e-6 * max(1.0, abs(value)) for value in np.atleast_1d(values)):
             print(f"{name}: not yet. {hint}")
             return False
     print(f"{name}: not yet: got {got:.6g}, expected {reference:.6g}")
     return False
+
+
+def _gradient_hint(out, leaves: list, references: list, detached: str) -> str | None:
+    """Why the answer's gradient (of the scalar out with respect to leaves) is none of the accepted ones
+    (references: one list of gradients per accepted way), or None. detached: what a gradient that arrives but
+    differs usually means for this exercise."""
+    if not isinstance(out, torch.Tensor):
+        return ("it is a Python number (.item() or float() ends the graph): return the tensor, so that the gradient "
+                "flows back through it")
+    if not out.requires_grad:
+        return ("no gradient reaches it: it was computed under torch.no_grad(), or detached; training "
+                "differentiates this result, so compute it with the graph kept")
+    grads = torch.autograd.grad(out, leaves, allow_unused=True)
+    if any(g is None for g in grads):
+        return "part of the model gets no gradient: " + detached
+    if not any(all(torch.allclose(g, r, rtol=1e-6, atol=1e-9) for g, r in zip(grads, reference))
+               for reference in references):
+        return "its gradient is not the reference's: " + detached
+    return None
+
+
+def _gradients(value, leaves: list) -> list:
+    """d value / d leaves (a list of tensors, zeros where a leaf does not enter)."""
+    grads = torch.autograd.grad(value, leaves, allow_unused=True)
+    return [torch.zeros_like(x) if g is None else g for g, x in zip(grads, leaves)]
 
 
 # ------------------------------------------------------------------ notebook 00: the action constraint, a motor path
@@ -84,16 +153,25 @@ def check_action_constraint(fn) -> bool:
     limit = 4.0 * 3.141592653589793
 
     def score(out):
-        return float((out * torch.arange(1, 10, dtype=torch.float64)).sum() + 10.0 * out.abs().sum())
+        return _number((out * torch.arange(1, 10, dtype=torch.float64)).sum() + 10.0 * out.abs().sum())
 
-    centred_all = a - a.mean(-1, keepdim=True)
-    grouped = (a.unflatten(-1, (3, 3)) - a.unflatten(-1, (3, 3)).mean(-1, keepdim=True)).flatten(-2)
+    def rescaled(x):
+        return x / torch.clamp(x.abs().amax(-1, keepdim=True) / limit, min=1.0)
+
+    def grouped(x, axis=-1):
+        view = x.unflatten(-1, (3, 3))
+        return (view - view.mean(axis, keepdim=True)).flatten(-2)
+
     wrong = {"Each group of three tendons is centred on its own mean, not the 9-vector on one mean.":
-                 score(centred_all / torch.clamp(centred_all.abs().amax(-1, keepdim=True) / limit, min=1.0)),
+                 score(rescaled(a - a.mean(-1, keepdim=True))),
+             "The groups are consecutive: tendons 0-2 drive section 1, 3-5 section 2, 6-8 section 3. Centre each "
+             "over its own three (the last axis of a.unflatten(-1, (3, 3))), not across the sections.":
+                 score(rescaled(grouped(a, axis=-2))),
+             "Centre first, then rescale: centring changes the largest speed, so a rescale before it can leave "
+             "the limit exceeded.": score(grouped(rescaled(a))),
              "Rescale the whole vector uniformly (it keeps its direction); clipping each motor changes it.":
-                 score(grouped.clamp(-limit, limit)),
-             "Centre each group first: antagonistic tendons sum to zero.":
-                 score(a / torch.clamp(a.abs().amax(-1, keepdim=True) / limit, min=1.0))}
+                 score(grouped(a).clamp(-limit, limit)),
+             "Centre each group first: antagonistic tendons sum to zero.": score(rescaled(a))}
     return _verdict("action_constraint", fn, lambda f: score(f(a, limit)), score(constrain_action(a, limit)), wrong)
 
 
@@ -116,27 +194,39 @@ def check_follow_path(fn) -> bool:
     it with the deadbeat motor servo of `collect.follow_motor_path`: each step commands (next planned lengths -
     measured lengths) / dt; against that function on two sessions of a fresh robot."""
     from ..collect import follow_motor_path
+    from ..robot import POSE_SLICE
 
     robot, path, dt = _servo_setup()
 
     def score(tips):
         return float((torch.as_tensor(np.asarray(tips)) * torch.arange(1, 4, dtype=torch.float64)).sum())
 
-    def variant(command):
+    def variant(command, record="true"):
         r, tips = robot(), []
         meas = r.last_observation[:, :9]
         for t in range(len(path) - 1):
-            meas = r.step(command(torch.as_tensor(path), t, meas))[:, :9]
-            tips.append(r.true_pose()[:, :3])
+            if record == "before":
+                tips.append(r.true_pose()[:, :3])
+            obs = r.step(command(torch.as_tensor(path), t, meas))
+            meas = obs[:, :9]
+            if record != "before":
+                tips.append(obs[:, POSE_SLICE][:, :3] if record == "mocap" else r.true_pose()[:, :3])
         return score(torch.stack(tips, 1))
 
+    servo = lambda p, t, m: (p[t + 1] - m) / dt  # noqa: E731  (the answer's command, to vary what it records)
     reference = score(follow_motor_path(robot(), path)["true_pose"][:, 1:, :3])
-    wrong = {"Close the loop on the measured motor lengths: (path[t + 1] - l_measured) / dt. The planned differences "
+    wrong = {"One step behind: either the tip is recorded before robot.step(...) moves it, or the command goes to "
+             "path[t], where the robot should already be (the two differ by micrometres). Record robot.true_pose() "
+             "after each step, and command path[t + 1].":
+                 (variant(servo, record="before"), variant(lambda p, t, m: (p[t] - m) / dt)),
+             "Record the robot's true tip, robot.true_pose()[:, :3]: the observation's pose is the noisy, delayed "
+             "motion-capture reading.": variant(servo, record="mocap"),
+             "The command is where to go minus where you are, (path[t + 1] - measured) / dt: the sign is flipped.":
+                 variant(lambda p, t, m: (m - p[t + 1]) / dt),
+             "Close the loop on the measured motor lengths: (path[t + 1] - l_measured) / dt. The planned differences "
              "alone never catch up once the speed limit has held a motor back.":
                  variant(lambda p, t, m: (p[t + 1] - p[t]).expand(m.shape) / dt),
-             "An action is a velocity, mm/s: divide the length to go by dt.": variant(lambda p, t, m: p[t + 1] - m),
-             "Command the next planned point, path[t + 1]: path[t] is where the robot should already be.":
-                 variant(lambda p, t, m: (p[t] - m) / dt)}
+             "An action is a velocity, mm/s: divide the length to go by dt.": variant(lambda p, t, m: p[t + 1] - m)}
     shape = (2, len(path) - 1, 3)  # two sessions, T steps, x y z
     return _verdict("follow_path", fn, lambda f: score(_shaped(f(robot(), path), shape)), reference, wrong)
 
@@ -144,59 +234,73 @@ def check_follow_path(fn) -> bool:
 # ------------------------------------------------------------------ notebook 01: the residual step (eq. 1)
 def check_surrogate_step(fn) -> bool:
     """fn(surrogate, h (B, L, H), obs (B, 24), action (B, 9)) -> (h_{t+1}, o_{t+1}) of eq. (1), against
-    `Surrogate.step` on a small random float64 model."""
+    `Surrogate.step` on a small random float64 model: the values, and their gradient with respect to the model's
+    weights and the state h (what training and BPTT differentiate)."""
     pol, sur, win, _ = _rollout_setup(seed=1)
-    h = torch.randn(2, sur.state_layers, sur.config.hidden, dtype=torch.float64, generator=torch.Generator().manual_seed(2))
+    sur.requires_grad_(True)
+    h = torch.randn(2, sur.state_layers, sur.config.hidden, dtype=torch.float64,
+                    generator=torch.Generator().manual_seed(2)).requires_grad_()
     obs, action = win.obs[:, -1], win.actions[:, -1]
+    leaves = [h, *sur.parameters()]
 
     def score(out):
         h_next, o_next = out
-        return float(o_next.sum() + 1000.0 * h_next.sum())
+        return torch.as_tensor(o_next).sum() + 1000.0 * torch.as_tensor(h_next).sum()
 
+    reference = score(sur.step(h, obs, action))
+    grads = _gradients(reference, leaves)
     with torch.no_grad():
         h_next = sur.core(h, obs, action)
-        reference = score(sur.step(h, obs, action))
         wrong = {"Eq. (1) is residual: o_{t+1} = o_t + ..., the head predicts the change.":
-                     score((h_next, sur.delta_std * sur.head(h_next[:, -1]))),
+                     float(score((h_next, sur.delta_std * sur.head(h_next[:, -1])))),
                  "The head's output is normalised: multiply it by surrogate.delta_std.":
-                     score((h_next, obs + sur.head(h_next[:, -1]))),
+                     float(score((h_next, obs + sur.head(h_next[:, -1])))),
                  "The head reads the new state h_{t+1}, not h_t.":
-                     score((h_next, obs + sur.delta_std * sur.head(h[:, -1])))}
-        return _verdict("surrogate_step", fn, lambda f: score(f(sur, h, obs, action)), reference, wrong)
+                     float(score((h_next, obs + sur.delta_std * sur.head(h[:, -1]))))}
+    hint = ("an output detached (.detach(), torch.no_grad(), or a tensor made anew from its values) cuts the path "
+            "from the loss back to the weights and to h_t")
+    return _verdict("surrogate_step", fn, lambda f: score(f(sur, h, obs, action)), _number(reference), wrong,
+                    gradient=lambda out, _: _gradient_hint(out, leaves, [grads], hint))
 
 
 def check_surrogate_loss(fn) -> bool:
     """fn(surrogate, obs (B, N_i + N_p, 24), act (B, N_i - 1 + N_p, 9), warmup N_i, weights (24,)) -> the
     training loss of the surrogate: a warm-up on N_i - 1 real pairs, then N_p auto-regressive steps (each
     prediction fed back, the logged actions applied), the weighted squared error of every predicted step; against
-    `train_surrogate.rollout_loss` on a small random float64 model."""
+    `train_surrogate.rollout_loss` on a small random float64 model: the value, and its gradient with respect to
+    the model's weights (the warm-up with or without a gradient)."""
     from ..train_surrogate import rollout_loss
 
     _, sur, _, _ = _rollout_setup(seed=3)
+    sur.requires_grad_(True)
     g = torch.Generator().manual_seed(8)
     warmup, n_p = 4, 5
     obs = torch.randn(3, warmup + n_p, 24, generator=g, dtype=torch.float64) * 5
     act = torch.randn(3, warmup - 1 + n_p, 9, generator=g, dtype=torch.float64)
     weights = torch.rand(24, generator=g, dtype=torch.float64) + 0.5
+    leaves = list(sur.parameters())
 
-    def variant(teacher_forced=False, shift=0, weighted=True):
-        with torch.no_grad():
+    def variant(teacher_forced=False, shift=0, weighted=True, warmup_gradient=False):
+        with torch.set_grad_enabled(warmup_gradient):
             h = sur.filter(obs[:, : warmup - 1], act[:, : warmup - 1])
-            o, preds = obs[:, warmup - 1], []
-            for k in range(n_p):
-                h, o = sur.step(h, obs[:, warmup - 1 + k] if teacher_forced else o, act[:, warmup - 1 + k])
-                preds.append(o)
-            target = obs[:, warmup - shift: warmup - shift + n_p]
-            return float(((torch.stack(preds, 1) - target) ** 2 * (weights if weighted else 1.0)).sum(-1).mean())
+        o, preds = obs[:, warmup - 1], []
+        for k in range(n_p):
+            h, o = sur.step(h, obs[:, warmup - 1 + k] if teacher_forced else o, act[:, warmup - 1 + k])
+            preds.append(o)
+        target = obs[:, warmup - shift: warmup - shift + n_p]
+        return ((torch.stack(preds, 1) - target) ** 2 * (weights if weighted else 1.0)).sum(-1).mean()
 
-    with torch.no_grad():
-        reference = float(rollout_loss(sur, obs, act, warmup, weights)[0])
+    reference = rollout_loss(sur, obs, act, warmup, weights)[0]
+    accepted = [_gradients(reference, leaves), _gradients(variant(warmup_gradient=True), leaves)]
     wrong = {"Feed the prediction back: after the warm-up the model never sees a real observation "
-             "(teacher forcing trains a one-step model).": variant(teacher_forced=True),
+             "(teacher forcing trains a one-step model).": _number(variant(teacher_forced=True)),
              "The target is one step off: the prediction after action t is o_{t+1}, obs[:, warmup + k].":
-                 variant(shift=1),
-             "Weigh each observation's squared error by its weight before summing.": variant(weighted=False)}
-    return _verdict("surrogate_loss", fn, lambda f: f(sur, obs, act, warmup, weights), reference, wrong)
+                 _number(variant(shift=1)),
+             "Weigh each observation's squared error by its weight before summing.": _number(variant(weighted=False))}
+    hint = ("a state or prediction detached inside the rollout cuts the path through the steps that follow: the "
+            "loss must reach the weights through every predicted step")
+    return _verdict("surrogate_loss", fn, lambda f: f(sur, obs, act, warmup, weights), _number(reference), wrong,
+                    gradient=lambda out, _: _gradient_hint(out, leaves, accepted, hint))
 
 
 # ------------------------------------------------------------------ notebook 02: the rollout (eq. 5, 1, 9, 7)
@@ -216,35 +320,53 @@ def _rollout_setup(seed: int = 0):
     return pol, sur, window, n_steps
 
 
-def stepwise_objective(pol, sur, win, n_steps, w, scale=None, first_exponent=0, target_shift=0):
+def stepwise_objective(pol, sur, win, n_steps, w, scale=None, first_exponent=0, target_shift=0, raw_delta=False,
+                       detach_state=False):
     """J of eq. (7) written step by step, the cost of each step inside the loop: the plain reading of the equations
     that `bptt.rollout` computes with the costs vectorised after the loop. The knobs give the typical mistakes
-    (the normalisation, the discount's first exponent, the target's index); the defaults are eq. (7)."""
+    (the normalisation, the discount's first exponent, the target's index, a state detached at every step:
+    truncated BPTT) and the other reading of Delta a (raw_delta: the policy's output of eq. (5) itself, before
+    the constraint, instead of a_t - a_{t-1}); the defaults are eq. (7) as the package computes it."""
     h, obs, a_prev = bptt.warm_start(sur, win)
     total = 0.0
     for i in range(n_steps):
-        a = constrain_action(a_prev + pol(obs, h[:, -1], a_prev, win.references[:, i:i + pol.config.lookahead]))
+        delta = pol(obs, h[:, -1], a_prev, win.references[:, i:i + pol.config.lookahead])
+        a = constrain_action(a_prev + delta)
         h, obs = sur.step(h, obs, a)
+        if detach_state:
+            h, obs = h.detach(), obs.detach()
         target = win.references[:, min(i + target_shift, win.references.shape[1] - 1)]
-        total = total + w.discount ** (i + first_exponent) * bptt.step_cost(obs, target, a - a_prev, w,
-                                                                             pol.config.position_only, a)
+        total = total + w.discount ** (i + first_exponent) * bptt.step_cost(
+            obs, target, delta if raw_delta else a - a_prev, w, pol.config.position_only, a)
         a_prev = a
     return total.mean() * (1.0 / n_steps if scale is None else scale)
 
 
+RAW_DELTA = ("Delta a read as the policy's output, before the constraint; the package penalises a_t - a_{t-1} "
+             "after it, which differs only where the constraint acts")
+
+
 def check_rollout_objective(fn) -> bool:
     """fn(policy, surrogate, window, n_steps, weights) -> J of eq. (7) (a scalar tensor), against `bptt.rollout`
-    in float64 with lambda = 0.9."""
+    in float64 with lambda = 0.9: the value, and its gradient with respect to the policy's weights (eq. 10).
+    Delta a may be read either way (eq. 5's output, or a_t - a_{t-1})."""
     pol, sur, win, n = _rollout_setup()
     w = bptt.CostWeights(discount=0.9)
+    leaves = list(pol.parameters())
+    reference = bptt.rollout(pol, sur, win, n, w).objective
+    raw = stepwise_objective(pol, sur, win, n, w, raw_delta=True)
+    grads = {None: _gradients(reference, leaves), RAW_DELTA: _gradients(raw, leaves)}
     with torch.no_grad():
-        reference = float(bptt.rollout(pol, sur, win, n, w).objective)
         wrong = {"Forgot the 1/N_p of eq. (7).": float(stepwise_objective(pol, sur, win, n, w, scale=1.0)),
                  "The discount's exponent starts at 0 (lambda^(i-1) for i = 1..N_p), not at 1.":
                      float(stepwise_objective(pol, sur, win, n, w, first_exponent=1)),
                  "The target is one step off: the prediction after action i is compared with references[:, i].":
                      float(stepwise_objective(pol, sur, win, n, w, target_shift=1))}
-        return _verdict("rollout_objective", fn, lambda f: f(pol, sur, win, n, w), reference, wrong)
+    hint = ("a state detached inside the loop (truncated BPTT) cuts the paths through later steps that eq. (10) "
+            "sums over: keep h and o_hat in the graph from step to step")
+    return _verdict("rollout_objective", fn, lambda f: f(pol, sur, win, n, w), _number(reference), wrong,
+                    accepted={RAW_DELTA: _number(raw)},
+                    gradient=lambda out, note: _gradient_hint(out, leaves, [grads[note]], hint))
 
 
 def check_central_difference(fn) -> bool:
@@ -294,7 +416,7 @@ def check_masked_base(fn) -> bool:
     weights = torch.arange(1, 7, dtype=torch.float64) * torch.tensor([1.0] * 3 + [100.0] * 3, dtype=torch.float64)
 
     def score(masked):
-        return float((masked * weights).sum())
+        return _number((masked * weights).sum())
 
     def variant(mask, first, dims=5):
         out = base.clone()
@@ -309,7 +431,7 @@ def check_masked_base(fn) -> bool:
              "Only x, y, z, rx and ry are masked (aug.mask has 5 columns): rz always follows the path.":
                  variant(mask6, aug.start, dims=6)}
     return _verdict("masked_base", fn, lambda f: score(_shaped(f(aug, base), base.shape)), score(aug.components["base"]),
-                    wrong)
+                    wrong, inputs=(base,))
 
 
 def check_augmented_position(fn) -> bool:
@@ -322,18 +444,25 @@ def check_augmented_position(fn) -> bool:
     walk_i = aug.components["walk"][:, i - 1]
 
     def score(position):
-        return float((position * torch.arange(1, 4, dtype=torch.float64)).sum())
+        return _number((position * torch.arange(1, 4, dtype=torch.float64)).sum())
 
-    def frame(mask, index):
+    def frame(mask, index, two_pi=2 * math.pi, phase=True, walk=True, bias=True):
         mixed = torch.where(mask[:, :3], base[:, i - 1, :3], start[:, :3])
-        sine = aug.amplitude[:, :3] * torch.sin(2 * math.pi * aug.cycles_per_step[:, :3] * index + aug.phase[:, :3])
-        return score(mixed + aug.bias[:, :3] + sine + walk_i[:, :3])
+        sine = aug.amplitude[:, :3] * torch.sin(two_pi * aug.cycles_per_step[:, :3] * index
+                                                + (aug.phase[:, :3] if phase else 0.0))
+        return score(mixed + (aug.bias[:, :3] if bias else 0.0) + sine + (walk_i[:, :3] if walk else 0.0))
 
     wrong = {"The mask is the other way round: M_d = 1 follows the path, M_d = 0 holds the first pose.":
                  frame(~aug.mask, i),
              "The mixing mask is missing: where M_d = 0 the base is the first pose T_t.":
                  frame(torch.ones_like(aug.mask), i),
-             "The sine's step index counts from 1 for the first frame (i, not i - 1).": frame(aug.mask, i - 1)}
+             "The sine's step index counts from 1 for the first frame (i, not i - 1).": frame(aug.mask, i - 1),
+             "The sine's argument is 2 pi f i + phi: aug.cycles_per_step counts cycles, so multiply by 2 pi.":
+                 frame(aug.mask, i, two_pi=1.0),
+             "Each sample's harmonic has its own phase phi (aug.phase): sin(2 pi f i + phi).":
+                 frame(aug.mask, i, phase=False),
+             "Add the random walk: walk_i is the walk's value at this frame.": frame(aug.mask, i, walk=False),
+             "Add the constant bias b (aug.bias), drawn once per sample.": frame(aug.mask, i, bias=False)}
     return _verdict("augmented_position", fn, lambda f: score(f(aug, base[:, i - 1], i, walk_i)),
                     score(frames[:, i - 1, :3]), wrong)
 
@@ -351,7 +480,7 @@ def check_policy_action(fn) -> bool:
     n_r = pol.config.lookahead
 
     def score(a):
-        return float((a * torch.arange(1, 10, dtype=torch.float64)).sum())
+        return _number((a * torch.arange(1, 10, dtype=torch.float64)).sum())
 
     def variant(state=-1, shift=0, incremental=True, constrain=True):
         delta = pol(obs, h[:, state], a_prev, refs[:, i + shift: i + shift + n_r])
@@ -366,8 +495,15 @@ def check_policy_action(fn) -> bool:
                  "The policy reads the last layer's state, h[:, -1] (h is (B, layers, hidden)).": variant(state=0),
                  "The look-ahead window at step i starts at references[:, i] (T*_{t+i+1}), not one frame later.":
                      variant(shift=1)}
-        return _verdict("policy_action", fn, lambda f: score(_shaped(f(pol, obs, h, a_prev, refs, i), a_prev.shape)),
-                        reference, wrong)
+
+    def on_error(exc):
+        if isinstance(exc, RuntimeError) and ("mat1 and mat2" in str(exc) or "size of tensor" in str(exc)):
+            return (f"The policy's input layer takes exactly N_r = policy.config.lookahead = {n_r} reference frames: "
+                    "references[:, i : i + N_r]")
+        return None
+
+    return _verdict("policy_action", fn, lambda f: score(_shaped(f(pol, obs, h, a_prev, refs, i), a_prev.shape)),
+                    reference, wrong, on_error=on_error)
 
 
 def check_dls_step(fn) -> bool:
@@ -383,13 +519,17 @@ def check_dls_step(fn) -> bool:
         return torch.tensor([1.0] * 3 + [w] * 3, dtype=torch.float64)
 
     def score(a):  # one number that any wrong component changes
-        return float((a * torch.arange(1, 10, dtype=torch.float64)).sum())
+        return _number((a * torch.arange(1, 10, dtype=torch.float64)).sum())
 
     reference = score(constrain_action(damped_least_squares(j, v, diag(w_r**2), damping**2)))
     jtw = j.transpose(-1, -2) * diag(w_r**2)
     absolute = torch.linalg.solve(jtw @ j + damping**2 * torch.eye(9, dtype=torch.float64), jtw @ v[..., None])[..., 0]
     wrong = {"The action constraint is missing (zero mean per group of three, then |a| <= 4 pi mm/s).":
                  score(damped_least_squares(j, v, diag(w_r**2), damping**2)),
+             "The sign is flipped: the motors move along the pose error v, J a = v, not against it.":
+                 score(constrain_action(damped_least_squares(j, -v, diag(w_r**2), damping**2))),
+             "The least squares are weighted: W = diag(1, 1, 1, w_R^2, w_R^2, w_R^2) weighs the rotation rows "
+             "(mm against rad).": score(constrain_action(damped_least_squares(j, v, diag(1.0), damping**2))),
              "W's rotation rows are w_R squared: the rotation error is scaled by w_R before squaring.":
                  score(constrain_action(damped_least_squares(j, v, diag(w_r), damping**2))),
              "The damping is relative: mu^2 = damping^2 trace(J^T W J) / 9, not damping^2.":
