@@ -12,6 +12,7 @@ commands (typical time on a 2-core laptop CPU, 1 thread):
   setpoint-hold     the Jacobian baseline at rising gains and the policies holding a setpoint step (7 s)
   track             run a controller on the robot along letters or user references, in one batch (2-5 s)
   oracle            the floor (MPPI through exact copies of the true robot, privileged) and the same planner through the surrogate (about 30 min)
+  seeds             the augmented policy and Dataset Ref over ten training seeds each: means with intervals (6 min; --train: about 20 min more on 2 cores)
   info              describe a dataset file (1 s)
 
 Default paths are the repository's (data_sample/, figures/), wherever the command runs from.
@@ -269,6 +270,20 @@ def _oracle(args) -> int:
     return 0
 
 
+def _seeds(args) -> int:
+    from pathlib import Path
+
+    from .paper import seeds
+
+    if args.train:
+        seeds.train(args.data)
+    report = seeds.stage(args.out)
+    ratio = report["statistics"]["ratio_augmented_over_dataset_ref"]["average"]
+    print(f"wrote {Path(args.out) / 'seeds.json'} and seeds.md: augmented / Dataset ref {ratio['point']:.2f} "
+          f"[{ratio['interval'][0]:.2f}, {ratio['interval'][1]:.2f}] on average")
+    return 0
+
+
 def _track(args) -> int:
     import numpy as np
 
@@ -523,6 +538,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--reuse", action="store_true",
                    help="keep each stored oracle run whose settings are unchanged (the runs are deterministic)")
     p.set_defaults(run=_oracle)
+
+    p = sub.add_parser("seeds", formatter_class=fmt,
+                       help="the augmented policy and Dataset Ref over ten training seeds each, on Table I's 15 "
+                            "pairs: means with bootstrap intervals, the ratio, failed holds (6 min)")
+    p.add_argument("--train", action="store_true",
+                   help="train the seeds that are not shipped first, one stack per arm (resumable)")
+    p.add_argument("--data", default=data_file, help="dataset file (.npz), for --train")
+    p.add_argument("--out", type=_output_folder, default=figures, help="folder of seeds.json and seeds.md")
+    p.set_defaults(run=_seeds)
 
     p = sub.add_parser("info", formatter_class=fmt, help="describe a dataset file (1 s)")
     p.add_argument("path", help="dataset file (.npz)")
