@@ -89,6 +89,19 @@ class AugmentationConfig:
         return AugmentationConfig(**d)
 
 
+def random_walk(uniform: torch.Tensor, step_probability: float, step_scale: torch.Tensor,
+                walk_before: torch.Tensor) -> torch.Tensor:
+    """The masked random walk of eq. (13) over k new frames, from its uniform draws.
+
+    uniform (k, 2, B, 5) in [0, 1): per frame, [0] decides the jump (m_k = 1 below step_probability), [1] its size
+    w_k = (2 u - 1) A with A = step_scale (5,) (mm for x, y, z, rad for rx, ry). walk_before (B, 5): the walk
+    before these frames. Returns its value after each frame, (B, k, 5)."""
+    jump = uniform[:, 0] < step_probability
+    size = (2 * uniform[:, 1] - 1) * step_scale
+    walks = torch.cumsum(torch.cat([walk_before[None], jump * size]), 0)  # walk before, then after each frame
+    return walks[1:].transpose(0, 1)
+
+
 class ReferenceAugmenter:
     """Augmented references for a batch of rollouts, generated frame by frame.
 
@@ -132,10 +145,8 @@ class ReferenceAugmenter:
         self.step_index += n_frames
         # Random walk: one Bernoulli mask and one magnitude per dimension and frame, always drawn.
         draws = torch.rand(n_frames, 2, *self.walk.shape, generator=g, device=dev, dtype=torch.float64)
-        jump = draws[:, 0] < cfg.step_probability
-        size = (2 * draws[:, 1] - 1) * cfg.scale("step").to(dev)
-        walks = torch.cumsum(torch.cat([self.walk[None], jump * size]), 0)  # walk before, then after each frame
-        self.walk, walks = walks[-1], walks[1:].transpose(0, 1)  # (B, 5), (B, k, 5)
+        walks = random_walk(draws, cfg.step_probability, cfg.scale("step").to(dev), self.walk)  # (B, k, 5)
+        self.walk = walks[:, -1]
         mixed = base.clone()  # mixing mask: path or first pose, per perturbed dimension
         mixed[..., :5] = torch.where(self.mask[:, None], base[..., :5], self.start[:, None, :5])
         zeros = torch.zeros_like(walks)

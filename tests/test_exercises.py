@@ -153,6 +153,19 @@ def _mask(invert=False, first_frame=False, rz=False, in_place=False):
     return masked_base
 
 
+def _walk(mask=True, invert=False, signed=True, swapped=False, accumulate=True, from_before=True, in_place=False):
+    def random_walk(uniform, p_step, step_scale, walk_before):
+        jump_draw, size_draw = (uniform[:, 1], uniform[:, 0]) if swapped else (uniform[:, 0], uniform[:, 1])
+        jumps = (jump_draw >= p_step if invert else jump_draw < p_step) if mask else torch.ones_like(jump_draw) > 0
+        sizes = (2 * size_draw - 1) * step_scale if signed else size_draw * step_scale
+        moves = jumps * sizes
+        walk = (walk_before[None] if from_before else 0.0) + (torch.cumsum(moves, 0) if accumulate else moves)
+        if in_place:
+            uniform.zero_()
+        return walk.transpose(0, 1)
+    return random_walk
+
+
 def _policy_step(incremental=True, constrain=True, layer=-1, shift=0):
     def policy_action(policy, obs, h, a_prev, references, i):
         n_r = policy.config.lookahead
@@ -180,6 +193,11 @@ def _policy_step(incremental=True, constrain=True, layer=-1, shift=0):
     (ex.check_central_difference, "central_difference",
      [(_difference(one_sided=True), "one-sided"), (_difference(halve=False), "2 eps"),
       (_difference(along=False), "along the direction")]),
+    (ex.check_random_walk, "random_walk",
+     [(_walk(mask=False), "only with probability"), (_walk(invert=True), "other way round"),
+      (_walk(signed=False), "(-A, A)"), (_walk(swapped=True), "not the other way round"),
+      (_walk(accumulate=False), "adds up"), (_walk(from_before=False), "walk_before"),
+      (_walk(in_place=True), "in place")]),
     (ex.check_augmented_position, "augmented_position",
      [(_frame(invert=True), "other way round"), (_frame(no_mask=True), "mask is missing"),
       (_frame(index_shift=-1), "counts from 1"), (_frame(two_pi=False), "2 pi"), (_frame(phase=False), "own phase"),

@@ -434,6 +434,45 @@ def check_masked_base(fn) -> bool:
                     wrong, inputs=(base,))
 
 
+def check_random_walk(fn) -> bool:
+    """fn(uniform (k, 2, B, 5), p_step, step_scale (5,), walk_before (B, 5)) -> the random walk's value after each
+    of the k frames, (B, k, 5), against `augmentation.random_walk` (what `ReferenceAugmenter.extend` runs), with
+    p_step = 0.2 so that jumps are frequent."""
+    from ..augmentation import random_walk
+
+    g = torch.Generator().manual_seed(12)
+    k, batch, p_step = 30, 4, 0.2
+    uniform = torch.rand(k, 2, batch, 5, generator=g, dtype=torch.float64)
+    scale = torch.tensor([20.0, 20.0, 20.0, 0.1, 0.1], dtype=torch.float64)
+    before = (torch.rand(batch, 5, generator=g, dtype=torch.float64) - 0.5) * scale
+    weights = torch.arange(1, 6, dtype=torch.float64) * torch.tensor([1.0] * 3 + [100.0] * 2, dtype=torch.float64)
+    steps = torch.arange(1, k + 1, dtype=torch.float64)[:, None]
+
+    def score(walk):
+        return _number((torch.as_tensor(walk) * weights * steps).sum())
+
+    def variant(jump=None, size=None, start=before, accumulate=True):
+        jump = uniform[:, 0] < p_step if jump is None else jump
+        size = (2 * uniform[:, 1] - 1) * scale if size is None else size
+        moves = jump * size
+        return score((start[None] + (torch.cumsum(moves, 0) if accumulate else moves)).transpose(0, 1))
+
+    wrong = {"Each frame jumps only with probability p_step: m_k = 1 where uniform[:, 0] < p_step.":
+                 variant(jump=torch.ones_like(uniform[:, 0], dtype=torch.bool)),
+             "The mask is the other way round: a jump happens where the draw is *below* p_step (probability p_step).":
+                 variant(jump=uniform[:, 0] >= p_step),
+             "A jump's size is uniform on (-A, A): (2 u - 1) A, not u A.": variant(size=uniform[:, 1] * scale),
+             "uniform[:, 0] decides the jump and uniform[:, 1] its size, not the other way round.":
+                 variant(jump=uniform[:, 1] < p_step, size=(2 * uniform[:, 0] - 1) * scale),
+             "The walk adds up: its value at a frame is the sum of every jump so far (torch.cumsum over the frames).":
+                 (variant(accumulate=False), variant(start=torch.zeros_like(before), accumulate=False)),
+             "The walk goes on from where it stood: start from walk_before, not from zero.":
+                 variant(start=torch.zeros_like(before))}
+    return _verdict("random_walk", fn,
+                    lambda f: score(_shaped(f(uniform, p_step, scale, before), (batch, k, 5))),
+                    score(random_walk(uniform, p_step, scale, before)), wrong, inputs=(uniform, before))
+
+
 def check_augmented_position(fn) -> bool:
     """fn(aug, base_i (B, 6), i, walk_i (B, 5)) -> the position (B, 3) mm of augmented frame i (counted from 1):
     the mixing mask between the path and the first pose, plus bias, harmonic and random walk, against
