@@ -1,6 +1,6 @@
 """Sequential against batched closed-loop evaluation of one controller on Table I's 15 pairs (prints figures).
 
-    python benchmarks/batched_evaluation.py [--controllers augmented jacobian_feedback] [--threads 1]
+    python benchmarks/batched_evaluation.py [--controllers augmented jacobian_feedback] [--threads 1] [--copies 5]
 
 For each controller: the batched run (`evaluation.track_many`, the 15 references as one batch of robot sessions)
 first, then the same 15 runs one after another (`evaluation.track`, a batch of one each); wall time of both,
@@ -8,6 +8,10 @@ their ratio, the largest difference between the per-run position / orientation e
 resident memory after the batched runs (torch itself included). Jacobian variants take the swept gain and damping
 of figures/jacobian_sweep.json. Every controller runs in float64 (`runtime.for_evaluation`), so batched and
 sequential runs agree to float64 rounding.
+
+--copies K also times one batch of K copies of the 15 references against K x the batch of 15: the most that
+running K controllers of one kind in one closed loop could save (they would share the robot's steps and the
+Python loop, but each keeps its own arithmetic: a policy its 49-chain state estimator per robot).
 """
 from __future__ import annotations
 
@@ -63,6 +67,7 @@ def main(argv=None) -> None:
                    help="shipped policy names or jacobian_<mode> (default: augmented jacobian_feedback)")
     p.add_argument("--sweep", default="figures/jacobian_sweep.json", help="where the Jacobian's gain and damping are")
     p.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    p.add_argument("--copies", type=int, default=0, help="also time K copies of the references as one batch")
     args = p.parse_args(argv)
     configure_threads(args.threads)
     references = trajectories.test_references()
@@ -73,6 +78,14 @@ def main(argv=None) -> None:
               f"ratio {r['speedup']:5.1f}x; largest difference {r['max_position_difference_mm']:.1e} mm, "
               f"{r['max_orientation_difference_deg']:.1e} deg; peak RSS {r['peak_rss_mb_after_batched']:.0f} MB")
         sys.stdout.flush()
+        if args.copies > 1:
+            ctrl = controller(name, Path(args.sweep))
+            t0 = time.perf_counter()
+            track_many(ctrl, references * args.copies)
+            t_copies = time.perf_counter() - t0
+            print(f"{name:20s} {args.copies} copies as one batch {t_copies:6.1f} s against {args.copies} x "
+                  f"{r['batched_s']:.1f} s = {args.copies * r['batched_s']:.1f} s: "
+                  f"{t_copies / (args.copies * r['batched_s']):.2f} of the time", flush=True)
 
 
 if __name__ == "__main__":

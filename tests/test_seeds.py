@@ -61,3 +61,25 @@ def test_the_stage_refuses_to_run_before_the_seeds_are_trained(tmp_path, monkeyp
     monkeypatch.setattr(seeds, "SEED_DIR", str(tmp_path / "none"))
     with pytest.raises(FileNotFoundError, match="not trained yet"):
         seeds.stage(tmp_path)
+
+
+def test_the_augmentation_claim_follows_the_seed_intervals():
+    from tdcr_lite.paper import claims
+
+    assert claims.seed_verdict([(0.3, 0.6), (0.4, 0.7), (0.2, 0.5)]) == "reproduced"
+    assert claims.seed_verdict([(0.3, 0.6), (0.4, 0.9), (0.2, 0.5)]) == "lower, not halved"
+    assert claims.seed_verdict([(0.3, 0.6), (0.6, 1.2), (0.2, 0.5)]) == "not at every speed"
+    evaluated = {"augmented": {s: fake_runs(10.0, 1.0, s) for s in range(6)},
+                 "non_augmented": {s: fake_runs(20.0, 1.0, 100 + s) for s in range(6)}}
+    report = {"statistics": seeds.statistics(evaluated)}
+    results = {"table1": {"checks": {k: {"position_ratio_to_non_augmented": 0.9, "orientation_ratio_to_non_augmented": 1,
+                                         "position_ratio_to_best_jacobian": 1, "best_jacobian": "jacobian_hybrid",
+                                         "orientation_below_jacobian": True, "position_only_not_worse": True}
+                                     for k in claims.SPEEDS},
+                          "rows": {n: {k: {"orientation_deg": 1.0} for k in claims.SPEEDS}
+                                   for n in ("augmented", "jacobian_hybrid")}}}
+    row = claims.claims(results, seeds=report)[0]
+    ratio = report["statistics"]["ratio_augmented_over_dataset_ref"]
+    assert row["verdict"] == claims.seed_verdict([ratio[k]["interval"] for k in claims.SPEEDS]) == "reproduced"
+    assert f"{ratio['23.0']['point']:.2f} [" in row["here"] and "over 6 and 6 training seeds" in row["why"]
+    assert claims.claims(results)[0]["verdict"] == "not at every speed"  # one seed at 0.9

@@ -248,7 +248,7 @@ def test_the_claims_table_is_computed_from_the_stored_results():
     first = rows[0]
     ratios = [results["table1"]["checks"][k]["position_ratio_to_non_augmented"] for k in claims.SPEEDS]
     assert first["here"] == " / ".join(f"{r:.2f}" for r in ratios)
-    assert first["verdict"] == ("reproduced" if max(ratios) <= 0.7 else "not at every speed")
+    assert first["verdict"] == ("at the shipped seed" if max(ratios) <= 0.7 else "not at every speed")  # one draw
     assert claims.markdown(rows).count("\n") == len(rows) + 2
     assert all(r["why"] for r in rows)
     fig4 = next(r for r in rows if r["claim"].startswith("Fig. 4"))

@@ -2,10 +2,17 @@
 claim | the paper | here | verdict | why, in one line | where it is measured.
 
 A "why" names the measurement that explains the verdict (from the same files), never a guess; where nothing
-measured explains it, it says so."""
+measured explains it, it says so.
+
+With the seed study (figures/seeds.json, `tdcr-lite seeds`) the augmentation row reports the ratio of the seed
+means with its 95 % interval, and its verdict follows the interval, by a rule fixed before the study ran:
+"reproduced" where every speed's interval lies at or below RATIO_HALVED (the paper's ratios are 0.46-0.53),
+"lower, not halved" where every interval lies below 1 but one reaches above RATIO_HALVED, "not at every speed"
+where an interval reaches 1."""
 from __future__ import annotations
 
 SPEEDS = ("23.0", "38.0", "58.0")
+RATIO_HALVED = 0.7  # a ratio at or below this is "about half" (the paper: 0.46-0.53)
 
 
 def _per_speed(values) -> str:
@@ -55,16 +62,46 @@ def _jacobian_why(results: dict, oracle: dict | None, best: str) -> str:
             "and lags at 58 mm/s, the policy is furthest from it at low speed")
 
 
-def claims(results: dict, oracle: dict | None = None, sweep: dict | None = None) -> list[dict]:
-    """Rows {claim, paper, here, verdict, why, where} from figures/results.json (with figures/oracle.json and
-    figures/sweeps.json, when given, for the rows that need them)."""
+def seed_verdict(intervals: list) -> str:
+    """The augmentation row's verdict from the ratio's 95 % intervals [(low, high)] per speed (module docstring)."""
+    if all(high <= RATIO_HALVED for _, high in intervals):
+        return "reproduced"
+    return "lower, not halved" if all(high < 1 for _, high in intervals) else "not at every speed"
+
+
+def _seed_row(seeds: dict) -> dict:
+    stats = seeds["statistics"]
+    ratio = stats["ratio_augmented_over_dataset_ref"]
+    arms = stats["arms"]
+    n = {arm: len(a["seeds"]) for arm, a in arms.items()}
+    aug, ref = (arms[a]["position_mm"]["average"] for a in ("augmented", "non_augmented"))
+    why = (f"over {n['augmented']} and {n['non_augmented']} training seeds: augmented {aug['mean']:.1f} mm "
+           f"[{aug['interval'][0]:.1f}, {aug['interval'][1]:.1f}], Dataset Ref {ref['mean']:.1f} mm "
+           f"[{ref['interval'][0]:.1f}, {ref['interval'][1]:.1f}] on average; failed holds (over "
+           f"{stats['hold_failure_mm']:g} mm at the end of the hold) {arms['augmented']['failed_holds']} and "
+           f"{arms['non_augmented']['failed_holds']} of {arms['augmented']['runs']} runs; seed 0 alone (Table I) "
+           f"{aug['per_seed'][0] / ref['per_seed'][0]:.2f}")
+    return {"claim": "augmentation cuts the position error against Dataset Ref (ratio of seed means per speed, "
+                     "95 % interval)", "paper": "0.49 / 0.46 / 0.53",
+            "here": " / ".join(f"{ratio[k]['point']:.2f} [{ratio[k]['interval'][0]:.2f}, {ratio[k]['interval'][1]:.2f}]"
+                               for k in SPEEDS),
+            "verdict": seed_verdict([ratio[k]["interval"] for k in SPEEDS]), "why": why,
+            "where": "seeds.json; tdcr-lite seeds"}
+
+
+def claims(results: dict, oracle: dict | None = None, sweep: dict | None = None, seeds: dict | None = None) -> list[dict]:
+    """Rows {claim, paper, here, verdict, why, where} from figures/results.json (with figures/oracle.json,
+    figures/sweeps.json and figures/seeds.json, when given, for the rows that need them)."""
     checks = results["table1"]["checks"]
     out = []
     ratio = [checks[k]["position_ratio_to_non_augmented"] for k in SPEEDS]
-    out.append({"claim": "augmentation cuts the position error against Dataset Ref (ratio per speed)",
-                "paper": "0.49 / 0.46 / 0.53", "here": _per_speed(ratio),
-                "verdict": "reproduced" if max(ratio) <= 0.7 else "not at every speed",
-                "why": _augmentation_why(results), "where": "table1.json, ablation.json; tdcr-lite reproduce"})
+    if seeds:
+        out.append(_seed_row(seeds))
+    else:
+        out.append({"claim": "augmentation cuts the position error against Dataset Ref (ratio per speed, one seed)",
+                    "paper": "0.49 / 0.46 / 0.53", "here": _per_speed(ratio),
+                    "verdict": "at the shipped seed" if max(ratio) <= RATIO_HALVED else "not at every speed",
+                    "why": _augmentation_why(results), "where": "table1.json, ablation.json; tdcr-lite reproduce"})
     ori = [checks[k]["orientation_ratio_to_non_augmented"] for k in SPEEDS]
     out.append({"claim": "... and the orientation error", "paper": "0.68 / 0.78 / 0.69", "here": _per_speed(ori),
                 "verdict": "reproduced" if max(ori) < 1 else "not at every speed",
