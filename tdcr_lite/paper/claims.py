@@ -142,10 +142,21 @@ def claims(results: dict, oracle: dict | None = None, sweep: dict | None = None,
                            "seconds (notebook 02)", "where": "sweeps.json"})
     fig3 = results.get("fig3") or {}
     if "pearson_r" in fig3:
+        tracking = fig3.get("pearson_r_tracking")
+        holds = fig3["pearson_r"] >= 0.8 and (tracking is None or tracking >= 0.8)
+        here = f"r = {fig3['pearson_r']:.2f}"
+        if tracking is not None:
+            here += (f"; {tracking:.2f} without the policies that do not track ({fig3['n_diverged']} above "
+                     f"{fig3['diverged_above_mm']:g} mm; Spearman {fig3['spearman_r_tracking']:.2f})")
+        slope = fig3.get("surrogate_slope")
+        line = (f"surrogate = {slope:.2f} x robot + {fig3['surrogate_intercept_mm']:.1f} mm (the paper's fit, about "
+                "0.45 x)" if slope is not None else f"robot = {fig3['slope']:.2f} x surrogate")
         out.append({"claim": "Fig. 3: the surrogate ranks policies as the robot does", "paper": "strong linear relation",
-                    "here": f"r = {fig3['pearson_r']:.2f}", "verdict": "reproduced" if fig3["pearson_r"] >= 0.8
-                    else "not reproduced", "why": f"robot = {fig3['slope']:.2f} x surrogate + {fig3['intercept_mm']:.1f} mm (the paper's slope "
-                    "about 0.45): the order holds, the scale differs", "where": "sweeps.json"})
+                    "here": here, "verdict": "reproduced" if holds else
+                    ("only with the diverging policy" if fig3["pearson_r"] >= 0.8 else "not reproduced"),
+                    "why": line + ": " + ("the order holds among the policies that track" if holds else
+                                          "one policy far from the rest makes r large by itself"),
+                    "where": "sweeps.json"})
     if oracle:
         multiples = oracle["multiples_of_the_floor"]["augmented"]
         out.append({"claim": "(not in the paper) the augmented policy against the floor (oracle)", "paper": "-",

@@ -110,14 +110,32 @@ def _points(evaluated: dict) -> tuple[np.ndarray, np.ndarray]:
             np.array([e["robot_mean_mm"] for e in evaluated.values()]))
 
 
+DIVERGED_MM = 100.0  # a policy whose mean error on the robot is above this does not track (Fig. 3's outliers)
+
+
+def _spearman(x: np.ndarray, y: np.ndarray) -> float:
+    """Spearman's rank correlation (no ties among mean errors)."""
+    return float(np.corrcoef(np.argsort(np.argsort(x)), np.argsort(np.argsort(y)))[0, 1])
+
+
 def correlation(evaluated: dict) -> dict:
-    """Fig. 3 numbers: least-squares line robot = slope * surrogate + intercept over the policies, and Pearson r."""
+    """Fig. 3 numbers over the policies: the least-squares line robot = slope * surrogate + intercept, Pearson r
+    and Spearman's rank r; the line in the paper's orientation (surrogate = surrogate_slope * robot + ...); and r
+    again without the policies that do not track (robot error above DIVERGED_MM), which alone can make r large."""
     x, y = _points(evaluated)
     if len(x) < 3:
         raise ValueError(f"correlation: need at least 3 policies, got {len(x)}")
     slope, intercept = np.polyfit(x, y, 1)
-    return {"slope": float(slope), "intercept_mm": float(intercept), "pearson_r": float(np.corrcoef(x, y)[0, 1]),
-            "n_policies": len(x)}
+    paper_slope, paper_intercept = np.polyfit(y, x, 1)
+    tracking = y <= DIVERGED_MM
+    out = {"slope": float(slope), "intercept_mm": float(intercept), "pearson_r": float(np.corrcoef(x, y)[0, 1]),
+           "spearman_r": _spearman(x, y), "n_policies": len(x), "surrogate_slope": float(paper_slope),
+           "surrogate_intercept_mm": float(paper_intercept), "diverged_above_mm": DIVERGED_MM,
+           "n_diverged": int((~tracking).sum())}
+    if tracking.sum() >= 3:
+        out["pearson_r_tracking"] = float(np.corrcoef(x[tracking], y[tracking])[0, 1])
+        out["spearman_r_tracking"] = _spearman(x[tracking], y[tracking])
+    return out
 
 
 # The paper measures Fig. 4 and 5 with its surrogate as the plant ("we utilized the trained dynamics model as a
@@ -150,8 +168,10 @@ def fig3(evaluated: dict, fit: dict):
         last = at
     ax.set_xlim(0, 1.45 * x.max())
     grid = np.linspace(0, max(x.max(), 1.0) * 1.1, 10)
+    tracking = f", {fit['pearson_r_tracking']:.2f} without those above {fit['diverged_above_mm']:g} mm" \
+        if "pearson_r_tracking" in fit else ""
     ax.plot(grid, fit["slope"] * grid + fit["intercept_mm"], "k--",
-            label=f"slope {fit['slope']:.2f}, r = {fit['pearson_r']:.2f}")
+            label=f"slope {fit['slope']:.2f}, r = {fit['pearson_r']:.2f}{tracking}")
     ax.set_xlabel("error with the surrogate as plant (mm)")
     ax.set_ylabel("error on the robot (mm)")
     ax.legend(fontsize=8)
