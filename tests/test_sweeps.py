@@ -71,7 +71,7 @@ def test_figures_draw_headless():
     fig = sweeps.fig3(ev, sweeps.correlation(ev))
     points = fig.axes[0].collections  # the sweep policies and the others (here all three: no sweep names)
     assert sum(len(c.get_offsets()) for c in points) == 3
-    assert any("slope" in t.get_text() for t in fig.axes[0].get_legend().get_texts())
+    assert any("x surrogate" in t.get_text() and "r = " in t.get_text() for t in fig.axes[0].get_legend().get_texts())
     labels = sorted(t.get_text() for t in fig.axes[0].texts)
     assert labels == ["a", "b", "c"]
     fig = sweeps.fig_curve({50: 30.0, 100: 12.0, 250: 10.0}, "N_p", "t", {50: 20.0, 100: 8.0, 250: 7.0}, {50: 124.94})

@@ -102,7 +102,10 @@ def figure(tab: dict):
         ax.bar(x + (i - 1) * 0.27, [tab["rows"][n]["summary"][k]["position_mm"] for n in names], 0.27,
                label=f"{k} mm/s")
     ax.set_xticks(x, names, rotation=30, ha="right", fontsize=9)
-    ax.set_ylabel("position error on the robot (mm)")
+    ax.set_yscale("log")  # one row that does not track is 20 x the others: a linear axis squashes them
+    ax.set_ylim(bottom=1.0)
+    ax.set_ylabel("position error on the robot (mm, log scale)")
+    ax.grid(axis="y", which="both", lw=0.3, alpha=0.5)
     ax.set_title("Ablation: what each ingredient carries (15 test pairs)")
     ax.legend(fontsize=9)
     fig.tight_layout()

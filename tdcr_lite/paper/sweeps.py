@@ -159,22 +159,29 @@ def fig3(evaluated: dict, fit: dict):
     sweep = np.array([n in sweep_names for n in evaluated])
     ax.scatter(x[sweep], y[sweep], c="C0", label="sweep policies (Fig. 4, 5)")
     ax.scatter(x[~sweep], y[~sweep], c="C1", marker="s", label="shipped policies")
-    # labels stacked upwards where points crowd, so that none overlaps the next
-    gap, last, names = 0.055 * (y.max() - y.min() + 1e-9), -np.inf, list(evaluated)
-    for k in np.argsort(y):
-        at = max(y[k], last + gap)
-        ax.annotate(names[k], (x[k], y[k]), xytext=(x[k] + 0.1 * (x.max() - x.min() + 1e-9), at),
-                    fontsize=8, va="center", arrowprops=dict(arrowstyle="-", lw=0.4, color="0.5"))
+    # log axes: the errors span 5 to 200 mm, and on a linear axis the policies that track crowd into a corner.
+    # Each label sits just right of its point, moved up only as far as it must not to overlap the one below it
+    # (a leader line then shows which point it names).
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ly, last, names = np.log10(y), -np.inf, list(evaluated)
+    gap = 0.045 * (ly.max() - ly.min() + 1e-9)
+    for k in np.argsort(ly):
+        at = max(ly[k], last + gap)
+        moved = at - ly[k] > 0.5 * gap
+        ax.annotate(names[k], (x[k], y[k]), xytext=(x[k] * 1.12, 10 ** at), fontsize=8, va="center",
+                    arrowprops=dict(arrowstyle="-", lw=0.4, color="0.5") if moved else None)
         last = at
-    ax.set_xlim(0, 1.45 * x.max())
-    grid = np.linspace(0, max(x.max(), 1.0) * 1.1, 10)
+    ax.set_xlim(0.7 * x.min(), 3.0 * x.max())
+    grid = np.geomspace(0.7 * x.min(), 1.2 * x.max(), 50)
     tracking = f", {fit['pearson_r_tracking']:.2f} without those above {fit['diverged_above_mm']:g} mm" \
         if "pearson_r_tracking" in fit else ""
     ax.plot(grid, fit["slope"] * grid + fit["intercept_mm"], "k--",
-            label=f"slope {fit['slope']:.2f}, r = {fit['pearson_r']:.2f}{tracking}")
-    ax.set_xlabel("error with the surrogate as plant (mm)")
-    ax.set_ylabel("error on the robot (mm)")
-    ax.legend(fontsize=8)
+            label=f"robot = {fit['slope']:.2f} x surrogate + {fit['intercept_mm']:.1f} mm\nr = {fit['pearson_r']:.2f}"
+                  f"{tracking}")
+    ax.set_xlabel("error with the surrogate as plant (mm, log scale)")
+    ax.set_ylabel("error on the robot (mm, log scale)")
+    ax.legend(fontsize=7, loc="lower right")
     fig.tight_layout()
     return fig
 
