@@ -43,8 +43,8 @@ def _augmentation_why(results: dict) -> str:
     pairs = results.get("ablation", {}).get("augmented_over_dataset_ref_all_seed_pairs", {}).get("average")
     parts = []
     if commanded is not None and base is not None:
-        parts.append(f"the perturbations carry it: the commanded references perturbed alone give {commanded:.1f} mm "
-                     f"against {base:.1f}")
+        parts.append(f"at this seed the commanded references perturbed give {commanded:.1f} mm against "
+                     f"{base:.1f}")
     if pairs:
         parts.append(f"over the {len(pairs)} pairs of two training seeds the average ratio is {min(pairs):.2f} to "
                      f"{max(pairs):.2f}")
