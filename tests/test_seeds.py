@@ -83,3 +83,26 @@ def test_the_augmentation_claim_follows_the_seed_intervals():
     assert row["verdict"] == claims.seed_verdict([ratio[k]["interval"] for k in claims.SPEEDS]) == "reproduced"
     assert f"{ratio['23.0']['point']:.2f} [" in row["here"] and "over 6 and 6 training seeds" in row["why"]
     assert claims.claims(results)[0]["verdict"] == "not at every speed"  # one seed at 0.9
+
+
+@pytest.mark.regenerates
+def test_a_stored_seed_run_regenerates():
+    """Seed 2 of each arm (trained as part of a stack) on the line at 58 mm/s, the shortest pair, as stored by
+    `tdcr-lite seeds`: a seed checkpoint and its stored numbers belong together."""
+    import json
+
+    from tdcr_lite.deployment import load_controller
+    from tdcr_lite.evaluation import REPEAT_TOLERANCE_MM, track
+    from tdcr_lite.atomic import STORED_RELATIVE
+    from tdcr_lite.paper.training import shipped_surrogate
+
+    stored = json.loads(config.path("figures/seeds.json").read_text())
+    model = shipped_surrogate()
+    reference = trajectories.letter("line", 58.0)
+    for arm in seeds.ARMS:
+        run = next(r for r in stored["runs"][arm]["2"] if r["trajectory"] == "line" and r["speed_mm_s"] == 58.0)
+        path = seeds.checkpoints()[arm, 2][0]
+        live = track(load_controller(config.path(path), model), reference)
+        assert live.position_mm == pytest.approx(run["position_mm"], rel=STORED_RELATIVE, abs=REPEAT_TOLERANCE_MM)
+        assert live.reach_position_mm == pytest.approx(run["reach_position_mm"], rel=STORED_RELATIVE,
+                                                       abs=REPEAT_TOLERANCE_MM)
