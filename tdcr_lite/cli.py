@@ -12,7 +12,7 @@ commands (typical time on a 2-core laptop CPU, 1 thread):
   setpoint-hold     the Jacobian baseline at rising gains and the policies holding a setpoint step (7 s)
   track             run a controller on the robot along letters or user references, in one batch (2-5 s)
   oracle            the floor (MPPI through exact copies of the true robot, privileged) and the same planner through the surrogate (about 30 min)
-  seeds             the augmented policy and Dataset Ref over ten training seeds each: means with intervals (6 min; --train: about 20 min more on 2 cores)
+  seeds             the augmented policy and Dataset Ref over ten training seeds each: means with intervals (6 min; --train: about 25 min more, two stacks on 2 cores)
   info              describe a dataset file (1 s)
 
 Default paths are the repository's (data_sample/, figures/), wherever the command runs from.

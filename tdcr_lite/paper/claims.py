@@ -104,8 +104,9 @@ def claims(results: dict, oracle: dict | None = None, sweep: dict | None = None,
                     "why": _augmentation_why(results), "where": "table1.json, ablation.json; tdcr-lite reproduce"})
     ori = [checks[k]["orientation_ratio_to_non_augmented"] for k in SPEEDS]
     out.append({"claim": "... and the orientation error", "paper": "0.68 / 0.78 / 0.69", "here": _per_speed(ori),
-                "verdict": "reproduced" if max(ori) < 1 else "not at every speed",
-                "why": "the same perturbations act on rx and ry", "where": "table1.json"})
+                "verdict": "at the shipped seed" if max(ori) < 1 else "not at every speed",
+                "why": "the same perturbations act on rx and ry; one training seed of each (the seed study measures "
+                       "position only)", "where": "table1.json"})
     jac = [checks[k]["position_ratio_to_best_jacobian"] for k in SPEEDS]
     best = checks[SPEEDS[0]]["best_jacobian"]
     out.append({"claim": "the augmented policy beats the best Jacobian variant (position ratio)",
@@ -149,7 +150,8 @@ def claims(results: dict, oracle: dict | None = None, sweep: dict | None = None,
             here += (f"; {tracking:.2f} without the policies that do not track ({fig3['n_diverged']} above "
                      f"{fig3['diverged_above_mm']:g} mm; Spearman {fig3['spearman_r_tracking']:.2f})")
         slope = fig3.get("surrogate_slope")
-        line = (f"surrogate = {slope:.2f} x robot + {fig3['surrogate_intercept_mm']:.1f} mm (the paper's fit, about "
+        b = fig3.get("surrogate_intercept_mm", 0.0)
+        line = (f"surrogate = {slope:.2f} x robot {'+' if b >= 0 else '-'} {abs(b):.1f} mm (the paper's fit, about "
                 "0.45 x)" if slope is not None else f"robot = {fig3['slope']:.2f} x surrogate")
         out.append({"claim": "Fig. 3: the surrogate ranks policies as the robot does", "paper": "strong linear relation",
                     "here": here, "verdict": "reproduced" if holds else
