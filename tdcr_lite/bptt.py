@@ -128,9 +128,15 @@ def rollout(policy: Policy, surrogate: Surrogate, window: Window, n_steps: int, 
     previous = torch.cat([a_start[:, None], actions_t[:, :-1]], 1)  # a_{t+i-2}: Delta a = a - previous
     costs = step_cost(preds_t, window.references[:, :n_steps], actions_t - previous, weights,
                       policy.config.position_only, actions_t)
-    discount = weights.discount ** torch.arange(n_steps, dtype=costs.dtype, device=costs.device)
-    objective = (costs * discount).sum(1).mean() / n_steps  # eq. (7)
-    return Rollout(costs, objective, actions, preds_t, log_prob if score_function else None)
+    return Rollout(costs, objective(costs, weights.discount), actions, preds_t, log_prob if score_function else None)
+
+
+def objective(costs: torch.Tensor, discount: float) -> torch.Tensor:
+    """J of eq. (7) from the step costs (..., B, N_p): 1/N_p sum_i lambda^(i-1) l_{t+i}, averaged over the batch;
+    (...) (a scalar for one batch; one J per member for a stack's costs reshaped to (K, B, N_p))."""
+    n_steps = costs.shape[-1]
+    weights = discount ** torch.arange(n_steps, dtype=costs.dtype, device=costs.device)
+    return (costs * weights).sum(-1).mean(-1) / n_steps  # eq. (7)
 
 
 def frozen(surrogate: Surrogate) -> Surrogate:

@@ -243,10 +243,7 @@ def _objectives(roll: bptt.Rollout, k: int, discount: float) -> list:
     """Eq. (7) per member from a stacked rollout's costs (k*B, N_p); one member: the rollout's own objective."""
     if k == 1:
         return [roll.objective]
-    costs = roll.costs.reshape(k, -1, roll.costs.shape[-1])
-    n_steps = costs.shape[-1]
-    weights = discount ** torch.arange(n_steps, dtype=costs.dtype, device=costs.device)
-    return list((costs * weights).sum(-1).mean(-1) / n_steps)  # eq. (7), as `bptt.rollout` computes it
+    return list(bptt.objective(roll.costs.reshape(k, -1, roll.costs.shape[-1]), discount))
 
 
 def _train(cfgs: list, dataset: data.Dataset, surrogate: Surrogate, policy_config: PolicyConfig, outs: list, *,
@@ -271,14 +268,13 @@ def _train(cfgs: list, dataset: data.Dataset, surrogate: Surrogate, policy_confi
     weights = cfg.weights()
     stack_meta = {"stack_seeds": [c.seed for c in cfgs]} if len(cfgs) > 1 else {}
     metas = [{"split": split, "configs": m.config_record, "tdcr_lite_version": __version__,
-              "dataset_obs_sha256": dataset.meta.get("sha256", {}).get("obs"), **stack_meta} for m in members]
+              "dataset_obs_sha256": dataset.meta.get("sha256", {}).get("obs"), **stack_meta} for m in running]
     for m in members:
         m.t0 = time.perf_counter() - m.history["seconds"]
     if running:
         net = running[0].policy if len(running) == 1 else PolicyStack([m.policy for m in running])
-        net_val = _joined([val_window] * len(running))
-        if _loop(running, [metas[members.index(m)] for m in running], net, dataset, surrogate, train_starts,
-                 net_val, weights, provenance, stop_after, progress):  # interrupted: resumable, not finished
+        if _loop(running, metas, net, dataset, surrogate, train_starts, _joined([val_window] * len(running)),
+                 weights, provenance, stop_after, progress):  # interrupted: resumable, not finished
             return [(m.policy.eval(), m.history) for m in members]
     out = []
     for m in members:

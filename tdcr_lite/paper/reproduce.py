@@ -119,21 +119,6 @@ def calibration_figures(out_dir=None, params: RobotParams = RobotParams()) -> di
     return report
 
 
-def train_shipped_surrogates(data_path=None, progress: bool = True, log=print) -> dict:
-    """Retrain the shipped GRU surrogate and memoryless MLP from the data (resumes an interrupted run)."""
-    from ..train_surrogate import train
-
-    dataset = data.load(data_path or config.path(config.DATASET))
-    histories = {}
-    for kind, model_config, path in (("gru", config.GRU, config.SURROGATE), ("mlp", config.MLP_BASELINE, config.MLP)):
-        _, history = train(dataset, model_config, config.SURROGATE_TRAIN, config.path(path), progress=progress,
-                           log=log)
-        histories[kind] = {"seconds": history["seconds"], "iterations": len(history["train_loss"]),
-                           "best_iteration": history.get("best_iteration")}
-        log(f"trained {path} in {history['seconds']:.0f} s")
-    return histories
-
-
 def surrogate_stage(data_path=None, out_dir=None, log=print) -> dict:
     """Evaluate the shipped surrogate and its baselines; write figures/surrogate_*."""
     from . import surrogate_report

@@ -84,10 +84,8 @@ def evaluate(log=print) -> dict:
 def weighted(runs: list, field: str = "position_mm", keep=None) -> float:
     """Step-weighted mean of a field over runs (Table I's average); keep: indices of the runs to use (repeats
     allowed, a bootstrap resample)."""
-    index = np.arange(len(runs)) if keep is None else np.asarray(keep)
-    values = np.array([runs[i][field] for i in index])
-    steps = np.array([runs[i]["steps"] for i in index], dtype=float)
-    return float(np.sum(values * steps) / np.sum(steps))
+    index = range(len(runs)) if keep is None else keep
+    return float(np.average([runs[i][field] for i in index], weights=[runs[i]["steps"] for i in index]))
 
 
 def _groups(runs: list) -> dict:

@@ -19,7 +19,7 @@ from ..evaluation import repeats, track_many, track_many_on_surrogate
 from ..deployment import load_controller
 from . import config
 from .config import N_P_VALUES, N_R_VALUES, SWEEP_ITERATIONS
-from .training import shipped_surrogate, train_configs
+from .training import shipped_surrogate
 
 SWEEP_DIR = Path(config.SWEEP_DIR)
 SWEEP_LETTERS = trajectories.LETTERS  # evaluated at one speed
@@ -73,15 +73,6 @@ def point_name(axis: str, value: int) -> str:
     name = f"np{BASE_N_P}" if axis == "nr" and value == BASE_N_R else f"{axis}{value}"
     path = sweep_configs().get(name, (None,))[0]
     return "augmented" if path is not None and str(path) == str(config.SHIPPED["augmented"][0]) else name
-
-
-def train_sweeps(data_path=None, names=None, progress: bool = True, log=print) -> dict:
-    """Train (or resume) the sweep policies through the shipped surrogate; {name: seconds}."""
-    configs = {n: c for n, c in sweep_configs().items() if names is None or n in names}
-    histories = train_configs(configs, data_path, progress, log)
-    for name, (path, _, _) in configs.items():
-        log(f"trained {path} in {histories[name]['seconds']:.0f} s")
-    return {name: h["seconds"] for name, h in histories.items()}
 
 
 def evaluate_policies(paths: dict, references: list | None = None, log=print) -> dict:
