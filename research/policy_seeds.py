@@ -22,16 +22,16 @@ import numpy as np
 import torch
 
 from tdcr_lite import trajectories
-from tdcr_lite.paper import config, training
+from tdcr_lite.paper import config, registry, training
 from tdcr_lite.evaluation import evaluate_all
 from tdcr_lite.deployment import load_controller
 
 
-def checkpoint_for(name: str, seed: int, workdir: Path) -> tuple[Path, object, object]:
-    path, pcfg, tcfg = config.SHIPPED[name]
-    if seed == tcfg.seed:
-        return Path(path), pcfg, tcfg
-    return workdir / f"policy_{name}_seed{seed}.pt", pcfg, dataclasses.replace(tcfg, seed=seed)
+def checkpoint_for(name: str, seed: int, workdir: Path) -> tuple[str, object, object]:
+    """A shipped configuration at another training seed: the package's checkpoint where it ships one, else one in
+    workdir (`registry.checkpoint`)."""
+    _, pcfg, tcfg = config.SHIPPED[name]
+    return registry.entry(pcfg, dataclasses.replace(tcfg, seed=seed), "gru", workdir)[:3]
 
 
 def main(argv=None) -> None:
@@ -44,14 +44,13 @@ def main(argv=None) -> None:
     torch.set_num_threads(args.threads)
     args.workdir.mkdir(parents=True, exist_ok=True)
     runs = {(n, s): checkpoint_for(n, s, args.workdir) for n in args.names for s in args.seeds}
-    shipped = {Path(config.SHIPPED[n][0]) for n in args.names}
-    training.train_configs({f"{n} seed {s}": run for (n, s), run in runs.items() if run[0] not in shipped},
-                                progress=False, log=lambda *a: None, stack=True)  # never retrain a shipped checkpoint
+    ours = {f"{n} seed {s}": run for (n, s), run in runs.items() if Path(run[0]).parent == args.workdir}
+    training.train_configs(ours, progress=False, log=lambda *a: None, stack=True)  # never retrain a shipped one
     model = training.shipped_surrogate()
     references = trajectories.test_references()
     errors = {}  # (name, seed) -> [pos mm at 23, 38, 58, average]
     for (name, seed), (path, _, _) in runs.items():
-        _, summary = evaluate_all(load_controller(path, model), references)
+        _, summary = evaluate_all(load_controller(config.path(path), model), references)
         errors[name, seed] = [v["position_mm"] for v in summary.values()]
         print(f"{name:14s} seed {seed}: " + " / ".join(f"{e:.2f}" for e in errors[name, seed])
               + f" mm ({' / '.join(str(k) for k in summary)}); orientation "

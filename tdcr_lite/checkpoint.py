@@ -74,6 +74,15 @@ def load(path, expected_format: str, expected_version: int) -> dict:
     return payload
 
 
+def fit_weights(path, model, state_dict: dict, config) -> None:
+    """Load state_dict into model; weights of other shapes or names raise CheckpointError naming the file and the
+    config they were expected to fit."""
+    try:
+        model.load_state_dict(state_dict)
+    except RuntimeError as exc:
+        raise CheckpointError(f"{path}: weights do not fit config {config}: {exc}") from exc
+
+
 def training_state(iteration: int, best: float, history: dict, configs: dict, optimiser, schedule, rng,
                    provenance: dict | None = None) -> dict:
     """Everything a resumed run needs beside the weights: progress, optimiser, schedule and RNG states, and the

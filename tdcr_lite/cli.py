@@ -213,12 +213,12 @@ def _train_policy(args) -> int:
 
 
 def _tune_policy(args) -> int:
-    from .paper.tuning import TUNINGS
+    from .paper.tuning import RECORDS, TUNINGS, shipped_choices
 
     for what in (list(TUNINGS) if args.what == "all" else [args.what]):
         report = TUNINGS[what](data_path=args.data, out_dir=args.out)
-        field = next(k[len("best_"):] for k in report if k.startswith("best_"))
-        print(f"{what}: best {field} {report['best_' + field]:g} (shipped: {report['shipped_' + field]:g})")
+        field, shipped = shipped_choices()[RECORDS[what]]
+        print(f"{what}: best {field} {report['best_' + field]:g} (config ships {shipped:g})")
     return 0
 
 

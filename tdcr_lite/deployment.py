@@ -13,13 +13,18 @@ import torch
 from .policy import Policy
 from .runtime import EVAL_DTYPE, for_evaluation
 from .surrogate import Surrogate
-from .train_policy import PolicyTrainConfig, load_policy
+from .checkpoint import CheckpointError
+from .policy import load_policy
 
 
 def load_controller(policy_path, surrogate: Surrogate, device="cpu") -> "PolicyController":
     """A policy checkpoint deployed with the state-estimator warm-up it was trained with (its N_i)."""
     policy, payload = load_policy(policy_path, device)
-    warmup = payload["meta"].get("configs", {}).get("train", {}).get("warmup_steps", PolicyTrainConfig.warmup_steps)
+    try:
+        warmup = payload["meta"]["configs"]["train"]["warmup_steps"]
+    except (KeyError, TypeError):
+        raise CheckpointError(f"{policy_path}: meta.configs.train.warmup_steps missing; expected the training "
+                              "configuration a tdcr_lite policy is saved with") from None
     return PolicyController(policy, surrogate, warmup_steps=warmup)
 
 

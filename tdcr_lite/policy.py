@@ -16,16 +16,20 @@ actions as in the surrogate; the reference window by `reference_encoding`:
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+import dataclasses
+from dataclasses import asdict, dataclass
 
 import torch
 from torch import nn
 
+from . import checkpoint
 from .actions import MAX_MOTOR_SPEED_MM_S, constrain_action
 from .data import Normalization
 from .robot import ACTION_DIM, OBS_DIM, POSE_SLICE
 
 ENCODINGS = ("absolute", "relative")
+FORMAT = "tdcr_lite.policy"  # the checkpoint kind (`checkpoint.load` refuses any other)
+FORMAT_VERSION = 1
 
 
 @dataclass(frozen=True)
@@ -87,3 +91,36 @@ class Policy(nn.Module):
     def act(self, obs, h, a_prev, ref, max_speed_mm_s: float = MAX_MOTOR_SPEED_MM_S):
         """a_t = constrain(a_{t-1} + pi(o_t, h_t, a_{t-1}, r_t)): the command sent to the robot (B, 9) mm/s."""  # eq. (5)
         return constrain_action(a_prev + self(obs, h, a_prev, ref), max_speed_mm_s)
+
+
+# ------------------------------------------------------------------ the checkpoint format
+def save_policy(path, policy: Policy, train_state=None, meta=None):
+    """Write a policy checkpoint atomically (`checkpoint.save`): its config, weights (the normalisation in their
+    buffers), an optional resumable training state and metadata."""
+    return checkpoint.save(path, {"format": FORMAT, "format_version": FORMAT_VERSION, "config": asdict(policy.config),
+                                  "normalization": {}, "state_dict": policy.state_dict(), "train_state": train_state,
+                                  "meta": meta or {}})
+
+
+def load_policy(path, device="cpu") -> tuple[Policy, dict]:
+    """Load a policy checkpoint (eval mode); its normalisation is in its weights (buffers)."""
+    payload = checkpoint.load(path, FORMAT, FORMAT_VERSION)
+    sd = payload["state_dict"]
+    if not all(k in sd for k in ("obs_mean", "obs_std", "action_std")):
+        raise checkpoint.CheckpointError(f"{path}: no normalisation buffers in the weights")
+    zeros24, zeros9 = [0.0] * 24, [0.0] * 9
+    norm = Normalization(sd["obs_mean"].numpy(), sd["obs_std"].numpy(), zeros9, sd["action_std"].numpy(),
+                              zeros24, zeros24, [])
+    fields = payload["config"]
+    known = {f.name for f in dataclasses.fields(PolicyConfig)}
+    unknown, missing = sorted(set(fields) - known), sorted(known - set(fields))
+    if unknown or missing:  # every setting stated: a default never stands in for what the policy was trained with
+        raise checkpoint.CheckpointError(f"{path}: config has unknown field(s) {unknown} and lacks {missing}; not a "
+                                         "policy of this tdcr_lite")
+    try:
+        policy_config = PolicyConfig(**fields)
+    except (TypeError, ValueError) as exc:
+        raise checkpoint.CheckpointError(f"{path}: config {payload['config']} is not a valid PolicyConfig: {exc}") from None
+    policy = Policy(policy_config, norm)
+    checkpoint.fit_weights(path, policy, payload["state_dict"], payload["config"])
+    return policy.to(device).eval(), payload

@@ -184,8 +184,5 @@ def load(path, device="cpu", expected_config: SurrogateConfig | None = None) -> 
                          action_std=n["action_std"], delta_mean=[0.0] * OBS_DIM, delta_std=n["delta_std"],
                          sessions=n["sessions"])
     model = Surrogate(config, norm)
-    try:
-        model.load_state_dict(payload["state_dict"])
-    except RuntimeError as exc:
-        raise checkpoint.CheckpointError(f"{path}: weights do not fit config {config}: {exc}") from exc
+    checkpoint.fit_weights(path, model, payload["state_dict"], config)
     return model.to(device).eval(), payload

@@ -27,13 +27,11 @@ from tqdm.auto import tqdm
 from . import __version__, bptt, checkpoint, data
 from .atomic import exclusive
 from .augmentation import AugmentationConfig, augment
-from .policy import Policy, PolicyConfig
+from .policy import FORMAT, FORMAT_VERSION, Policy, PolicyConfig, load_policy, save_policy
 from .policy_stack import PolicyStack
 from .robot import POSE_SLICE
 from .surrogate import Surrogate
 
-FORMAT = "tdcr_lite.policy"
-FORMAT_VERSION = 1
 REFERENCE_BASES = ("measured", "commanded")
 # Training runs in float32, whose rounding differs between CPU kernel paths. A float32 training step stays within
 # this relative distance of the same step computed in float64: ten times the largest gap measured between the
@@ -48,7 +46,10 @@ TRAINING_STEP_TOLERANCE = 1.2e-5
 @dataclass(frozen=True)
 class PolicyTrainConfig:
     """How a policy is trained. Defaults are the paper's values where it gives them (N_p, the augmentation) and the
-    authors' code's otherwise (the eq. (9) weights); the shipped configuration is `tdcr_lite.paper.config`."""
+    authors' code's otherwise (the eq. (9) weights, `bptt.CostWeights`' defaults), so `PolicyTrainConfig()` is the
+    paper's method, not the shipped configuration (`tdcr_lite.paper.config`): at the authors' alpha = 10/9 the
+    tuning figure eight is tracked at 72 mm against 6.95 mm at the shipped 0.001111
+    (figures/action_weight_tuning.json)."""
 
     iterations: int = 600  # Adam steps (a CPU budget; the paper trains far longer)
     batch_size: int = 32  # windows per step (a CPU budget; the authors: 256)
@@ -67,11 +68,12 @@ class PolicyTrainConfig:
     checkpoint_every: int = 100  # iterations between resumable training states
     seed: int = 0  # seeds the initial weights, the windows and the augmentation
     split_seed: int = 0  # seed of data.split_sessions
-    position_weight: float = 0.001 / 3  # eq. (9), 1/mm^2: the authors' 0.001 x MSE over 3 numbers
-    rotation_weight: float = 40.0 / 3  # eq. (9), 1/rad^2: the authors' 40 x MSE over 3 numbers
-    action_weight: float = 10.0 / 9  # alpha of eq. (9), 1/(mm/s)^2: the authors' 10 x MSE over 9 numbers
-    discount: float = 1.0  # lambda of eq. (7)
-    motion_weight: float = 0.0  # beta, 1/(mm/s)^2: beta |a|^2, not in the paper (bptt.CostWeights.motion)
+    # eq. (7) and (9): the fields of bptt.CostWeights, whose defaults (and units) they take
+    position_weight: float = bptt.CostWeights.position  # w_p, 1/mm^2
+    rotation_weight: float = bptt.CostWeights.rotation  # w_R, 1/rad^2
+    action_weight: float = bptt.CostWeights.action  # alpha, 1/(mm/s)^2
+    discount: float = bptt.CostWeights.discount  # lambda of eq. (7)
+    motion_weight: float = bptt.CostWeights.motion  # beta, 1/(mm/s)^2: beta |a|^2, not in the paper
 
     def __post_init__(self):
         if self.reference not in REFERENCE_BASES:
@@ -132,39 +134,6 @@ def make_window(dataset: data.Dataset, starts: np.ndarray, cfg: PolicyTrainConfi
     if position_only:
         window.references = window.references[..., :3]
     return window
-
-
-def save_policy(path, policy: Policy, train_state=None, meta=None):
-    return checkpoint.save(path, {"format": FORMAT, "format_version": FORMAT_VERSION, "config": asdict(policy.config),
-                                  "normalization": {}, "state_dict": policy.state_dict(), "train_state": train_state,
-                                  "meta": meta or {}})
-
-
-def load_policy(path, device="cpu") -> tuple[Policy, dict]:
-    """Load a policy checkpoint (eval mode); its normalisation is in its weights (buffers)."""
-    payload = checkpoint.load(path, FORMAT, FORMAT_VERSION)
-    sd = payload["state_dict"]
-    if not all(k in sd for k in ("obs_mean", "obs_std", "action_std")):
-        raise checkpoint.CheckpointError(f"{path}: no normalisation buffers in the weights")
-    zeros24, zeros9 = [0.0] * 24, [0.0] * 9
-    norm = data.Normalization(sd["obs_mean"].numpy(), sd["obs_std"].numpy(), zeros9, sd["action_std"].numpy(),
-                              zeros24, zeros24, [])
-    fields = payload["config"]
-    known = {f.name for f in dataclasses.fields(PolicyConfig)}
-    unknown, missing = sorted(set(fields) - known), sorted(known - set(fields))
-    if unknown or missing:  # every setting stated: a default never stands in for what the policy was trained with
-        raise checkpoint.CheckpointError(f"{path}: config has unknown field(s) {unknown} and lacks {missing}; not a "
-                                         "policy of this tdcr_lite")
-    try:
-        policy_config = PolicyConfig(**fields)
-    except (TypeError, ValueError) as exc:
-        raise checkpoint.CheckpointError(f"{path}: config {payload['config']} is not a valid PolicyConfig: {exc}") from None
-    policy = Policy(policy_config, norm)
-    try:
-        policy.load_state_dict(payload["state_dict"])
-    except RuntimeError as exc:
-        raise checkpoint.CheckpointError(f"{path}: weights do not fit config {payload['config']}: {exc}") from exc
-    return policy.to(device).eval(), payload
 
 
 def train(dataset: data.Dataset, surrogate: Surrogate, policy_config: PolicyConfig, cfg: PolicyTrainConfig, out, *,

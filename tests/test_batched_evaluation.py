@@ -8,7 +8,7 @@ from tdcr_lite.jacobian import JacobianConfig, JacobianController
 from tdcr_lite.paper.config import SHIPPED
 from tdcr_lite.paper.training import shipped_surrogate
 from tdcr_lite.deployment import PolicyController
-from tdcr_lite.train_policy import load_policy
+from tdcr_lite.policy import load_policy
 
 SETTLE_S = 0.4  # s: short runs; the protocol is the same as Table I's
 

@@ -71,7 +71,7 @@ def test_train_policy_overrides_reach_the_checkpoint(tmp_path, capsys):
     assert main(["train-policy", "--name", "position_only", "--iterations", "2", "--horizon", "10",
                  "--motion-weight", "0.002", "--action-weight", "0.5", "--out", str(out)]) == 0
     assert f"wrote {out}: 2 iterations" in capsys.readouterr().out
-    from tdcr_lite.train_policy import load_policy
+    from tdcr_lite.policy import load_policy
 
     policy, payload = load_policy(out)
     train = payload["meta"]["configs"]["train"]
@@ -83,7 +83,7 @@ def test_train_policy_trains_a_seed_stack_into_one_checkpoint_per_seed(tmp_path,
     assert main(["train-policy", "--name", "augmented", "--seeds", "3", "5", "--iterations", "2", "--horizon", "10",
                  "--out", str(tmp_path / "aug_seed{seed}.pt")]) == 0
     printed = capsys.readouterr().out
-    from tdcr_lite.train_policy import load_policy
+    from tdcr_lite.policy import load_policy
 
     for seed in (3, 5):
         assert f"wrote {tmp_path / f'aug_seed{seed}.pt'}: 2 iterations" in printed

@@ -11,7 +11,8 @@ from tdcr_lite.evaluation import track
 from tdcr_lite.policy import Policy, PolicyConfig
 from tdcr_lite.surrogate import Surrogate, SurrogateConfig
 from tdcr_lite.deployment import PolicyController
-from tdcr_lite.train_policy import PolicyTrainConfig, load_policy, save_policy, train
+from tdcr_lite.policy import load_policy, save_policy
+from tdcr_lite.train_policy import PolicyTrainConfig, train
 
 PCFG = PolicyConfig(hidden=16, layers=1, lookahead=4, state_dim=8)
 TCFG = PolicyTrainConfig(iterations=4, batch_size=3, warmup_steps=5, horizon_steps=6, val_every=2, val_windows=4,

@@ -81,7 +81,7 @@ def test_tune_trains_each_candidate_measures_it_and_keeps_the_lowest(tmp_path):
                              val_windows=4, checkpoint_every=1)
     candidates = {w: (tmp_path / f"p{w}.pt", PolicyConfig(lookahead=5), dataclasses.replace(base, action_weight=w))
                   for w in (1.0, 0.1)}
-    report = tuning._tune("action_weight", candidates, 0.1, "t.json", config.path(config.DATASET),
+    report = tuning._tune("action_weight", candidates, "t.json", config.path(config.DATASET),
                                  tmp_path, progress=False, log=lambda *a: None)
     rows = report["rows"]
     assert [r["action_weight"] for r in rows] == [1.0, 0.1]
@@ -92,7 +92,7 @@ def test_tune_trains_each_candidate_measures_it_and_keeps_the_lowest(tmp_path):
     from tdcr_lite.atomic import rounded
 
     assert json.loads((tmp_path / "t.json").read_text())["rows"] == rounded(json.loads(json.dumps(rows)))
-    again = tuning._tune("action_weight", candidates, 0.1, "t.json", config.path(config.DATASET),
+    again = tuning._tune("action_weight", candidates, "t.json", config.path(config.DATASET),
                                 tmp_path, progress=False, log=lambda *a: None)
     assert again["rows"] == rows
     worst = max(rows, key=lambda r: r["average"]["position_mm"])["action_weight"]
@@ -101,7 +101,7 @@ def test_tune_trains_each_candidate_measures_it_and_keeps_the_lowest(tmp_path):
         """a rule that leaves one value"""
         return w == worst
 
-    ruled = tuning._tune("action_weight", candidates, 0.1, "t.json", config.path(config.DATASET), tmp_path,
+    ruled = tuning._tune("action_weight", candidates, "t.json", config.path(config.DATASET), tmp_path,
                          progress=False, log=lambda *a: None, eligible=only_the_worst)
     assert ruled["best_action_weight"] == worst and ruled["eligible"] == [worst]
     assert ruled["eligible_rule"] == "a rule that leaves one value"
@@ -116,75 +116,58 @@ def _tuning_candidates(monkeypatch, tune) -> dict:
     return seen
 
 
-def _chained_tuning(monkeypatch, earlier, later, chosen, reused, values) -> tuple:
-    """The candidates of `later` (checked to be `values`) and `earlier`'s run at its chosen value, checked to be
-    `later`'s own candidate `reused` (the same checkpoint and configuration)."""
-    before = _tuning_candidates(monkeypatch, earlier)
-    after = _tuning_candidates(monkeypatch, later)
-    assert set(after) == set(values)
-    assert (after[reused][0], after[reused][2]) == (before[chosen][0], before[chosen][2])
-    return before[chosen], after
+STEPS = {  # tuning step -> (the shipped policy it varies, the value it varies, its candidates)
+    "alpha": ("augmented", lambda c: c.action_weight, tuning.ACTION_WEIGHTS),
+    "alpha_dataset_ref": ("non_augmented", lambda c: c.action_weight, tuning.ACTION_WEIGHTS),
+    "horizon": ("augmented", lambda c: c.horizon_steps, tuning.HORIZONS),
+    "motion": ("position_only", lambda c: c.motion_weight, tuning.MOTION_WEIGHTS),
+    "orientation": ("augmented", lambda c: c.augmentation.bias_rad, tuning.ORIENTATION_AMPLITUDES_RAD),
+    "position": ("augmented", lambda c: c.augmentation.bias_mm / AugmentationConfig().bias_mm, tuning.POSITION_SCALES),
+    "mask": ("augmented", lambda c: c.augmentation.mask_probability, tuning.MASK_PROBABILITIES),
+}
 
 
-def test_horizon_tuning_reuses_the_alpha_run_of_the_same_configuration(monkeypatch):
-    alphas = _tuning_candidates(monkeypatch, tuning.tune_action_weight)
+@pytest.mark.parametrize("step", sorted(STEPS))
+def test_each_tuning_step_varies_one_value_of_a_shipped_policy_and_names_its_runs_by_content(monkeypatch, step):
+    """Every candidate is the shipped configuration with the step's value changed (and nothing else: putting the
+    shipped value back gives the shipped configuration); the candidate at the shipped value is the shipped
+    checkpoint itself; the others are named by the registry in the tuning folder."""
+    from tdcr_lite.paper import registry
+
+    base, value_of, values = STEPS[step]
+    shipped_path, shipped_p, shipped_t = config.SHIPPED[base]
+    got = _tuning_candidates(monkeypatch, tuning.TUNINGS[step])
+    assert list(got) == list(values)
+    _, shipped_value = tuning.shipped_choices()[tuning.RECORDS[step]]
+    assert value_of(shipped_t) == pytest.approx(shipped_value)
+    for v, (path, pcfg, tcfg) in got.items():
+        assert pcfg == shipped_p and value_of(tcfg) == pytest.approx(v)
+        if v == shipped_value:
+            assert (path, tcfg) == (shipped_path, shipped_t)
+        else:
+            assert tcfg != shipped_t and path == registry.checkpoint(pcfg, tcfg, "gru", config.TUNING_DIR)
+    if step in ("orientation", "position"):  # the amplitudes move together, three at a time
+        for v, (_, _, tcfg) in got.items():
+            aug, paper = tcfg.augmentation, AugmentationConfig()
+            if step == "orientation":
+                assert (aug.bias_rad, aug.sine_amplitude_rad, aug.step_rad) == (v, v, v)
+            else:
+                assert (aug.bias_mm, aug.sine_amplitude_mm, aug.step_mm) == pytest.approx(
+                    (v * paper.bias_mm, v * paper.sine_amplitude_mm, v * paper.step_mm))
+
+
+def test_a_tuning_candidate_that_is_a_sweep_policy_is_that_checkpoint(monkeypatch):
+    """The horizon step's N_p = 250 is the Fig. 5 sweep's point at 250: one file, trained once."""
+    from tdcr_lite.paper import sweeps
+
     horizons = _tuning_candidates(monkeypatch, tuning.tune_horizon)
-    alpha = tuning.SHIPPED_AUGMENTED.action_weight
-    path, _, cfg = horizons[tuning.ALPHA_TUNING_HORIZON]
-    assert path.name == f"policy_alpha_{alpha:.5f}.pt" and (path, cfg) == (alphas[alpha][0], alphas[alpha][2])
-    assert set(horizons) == set(tuning.HORIZONS)
-    for n, (_, _, c) in horizons.items():  # chosen before the orientation amplitude: the paper's augmentation
-        assert c.horizon_steps == n and c.augmentation == AugmentationConfig()
-
-
-def test_orientation_tuning_reuses_the_horizon_run_and_varies_only_the_orientation_amplitudes(monkeypatch):
-    paper = AugmentationConfig().bias_rad
-    shipped_n = tuning.SHIPPED_AUGMENTED.horizon_steps
-    _, amplitudes = _chained_tuning(monkeypatch, tuning.tune_horizon, tuning.tune_orientation_amplitude,
-                                    shipped_n, paper, tuning.ORIENTATION_AMPLITUDES_RAD)
-    for a, (path, _, cfg) in amplitudes.items():
-        aug = cfg.augmentation
-        assert (aug.bias_rad, aug.sine_amplitude_rad, aug.step_rad) == (a, a, a)
-        as_paper = dataclasses.replace(aug, bias_rad=paper, sine_amplitude_rad=paper, step_rad=paper)
-        assert as_paper == AugmentationConfig()
-        assert cfg.horizon_steps == shipped_n and cfg.action_weight == tuning.SHIPPED_AUGMENTED.action_weight
-    shipped = config.SHIPPED["augmented"][2]  # the mask was chosen after the amplitudes
-    shipped_before_mask = tuning.with_mask_probability(shipped, AugmentationConfig().mask_probability)
-    assert shipped_before_mask == amplitudes[tuning.SHIPPED_AUGMENTED.augmentation.bias_rad][2]
-
-
-def test_position_scale_tuning_reuses_the_chosen_orientation_run_and_scales_only_position(monkeypatch):
-    chosen, scales = _chained_tuning(monkeypatch, tuning.tune_orientation_amplitude,
-                                     tuning.tune_position_scale, tuning.SHIPPED_AUGMENTED.augmentation.bias_rad,
-                                     1.0, tuning.POSITION_SCALES)
-    paper = AugmentationConfig()
-    for s, (_, _, cfg) in scales.items():
-        aug = cfg.augmentation
-        assert (aug.bias_mm, aug.sine_amplitude_mm, aug.step_mm) == pytest.approx(
-            (s * paper.bias_mm, s * paper.sine_amplitude_mm, s * paper.step_mm))
-        assert aug.bias_rad == tuning.SHIPPED_AUGMENTED.augmentation.bias_rad
-        assert dataclasses.replace(cfg, augmentation=chosen[2].augmentation) == chosen[2]
-    shipped = config.SHIPPED["augmented"][2]
-    before_mask = tuning.with_mask_probability(shipped, paper.mask_probability)
-    assert before_mask == scales[tuning.SHIPPED_POSITION_SCALE][2]
-
-
-def test_mask_tuning_reuses_the_chosen_amplitude_run_and_varies_only_the_mask(monkeypatch):
-    paper = AugmentationConfig().mask_probability
-    chosen, masks = _chained_tuning(monkeypatch, tuning.tune_position_scale,
-                                    tuning.tune_mask_probability, tuning.SHIPPED_POSITION_SCALE,
-                                    paper, tuning.MASK_PROBABILITIES)
-    for p, (_, _, cfg) in masks.items():
-        assert cfg.augmentation.mask_probability == p
-        assert dataclasses.replace(cfg.augmentation, mask_probability=paper) == chosen[2].augmentation
-        assert dataclasses.replace(cfg, augmentation=chosen[2].augmentation) == chosen[2]
-    assert config.SHIPPED["augmented"][2] == masks[tuning.SHIPPED_AUGMENTED.augmentation.mask_probability][2]
+    assert horizons[250][0] == sweeps.sweep_configs()["np250"][0]
 
 
 def test_tuning_lines_give_each_candidate_its_value_and_errors():
     row = lambda v, mm: {"motion_weight": v, "23.0": {"position_mm": mm}, "58.0": {"position_mm": mm + 2},
                          "average": {"position_mm": mm + 1, "orientation_deg": 1.5}}
-    report = {"rows": [row(0.0, 30.0), row(1e-3, 10.0)], "best_motion_weight": 1e-3, "shipped_motion_weight": 1e-3,
+    report = {"rows": [row(0.0, 30.0), row(1e-3, 10.0)], "best_motion_weight": 1e-3,
               "speeds_mm_s": [23.0, 58.0]}
     lines = tuning.tuning_lines(report)
     assert len(lines) == 2 and lines[1].startswith("motion_weight   0.001: figure eight  11.00 mm,  1.50 deg")

@@ -11,7 +11,8 @@ from tdcr_lite.collect import CollectionConfig, collect
 from tdcr_lite.policy import Policy, PolicyConfig
 from tdcr_lite.policy_stack import PolicyStack
 from tdcr_lite.surrogate import Surrogate, SurrogateConfig
-from tdcr_lite.train_policy import PolicyTrainConfig, last_path, load_policy, train, train_seeds
+from tdcr_lite.policy import load_policy
+from tdcr_lite.train_policy import PolicyTrainConfig, last_path, train, train_seeds
 
 PCFG = PolicyConfig(hidden=16, layers=2, lookahead=4, state_dim=8)
 TCFG = PolicyTrainConfig(iterations=10, batch_size=3, warmup_steps=5, horizon_steps=6, val_every=5, val_windows=4,

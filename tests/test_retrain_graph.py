@@ -9,7 +9,8 @@ from tdcr_lite.collect import CollectionConfig
 from tdcr_lite.paper import retrain
 from tdcr_lite.policy import PolicyConfig
 from tdcr_lite.surrogate import SurrogateConfig
-from tdcr_lite.train_policy import PolicyTrainConfig, last_path, load_policy
+from tdcr_lite.policy import load_policy
+from tdcr_lite.train_policy import PolicyTrainConfig, last_path
 from tdcr_lite.train_surrogate import SurrogateTrainConfig
 
 COLLECTION = CollectionConfig(n_sessions=6, duration_s=3.0, seed=6)

@@ -22,7 +22,7 @@ def test_the_study_reuses_the_shipped_and_ablation_seeds_and_differs_only_in_the
     assert len(specs) == len(seeds.ARMS) * len(seeds.SEEDS)
     assert specs["augmented", 0][0] == config.SHIPPED["augmented"][0]
     assert specs["non_augmented", 1][0] == config.ABLATION["non_augmented_seed1"][0]
-    assert str(specs["augmented", 7][0]) == f"{seeds.SEED_DIR}/augmented_seed7.pt"
+    assert specs["augmented", 7][0].startswith(f"{config.POLICY_DIR}/policy_")  # named by content
     for (arm, seed), (_, pcfg, tcfg, kind) in specs.items():
         _, shipped_p, shipped_t = config.SHIPPED[arm]
         assert (pcfg, tcfg.seed, kind) == (shipped_p, seed, "gru")
@@ -58,7 +58,7 @@ def test_two_equal_arms_give_a_ratio_interval_around_one():
 
 
 def test_the_stage_refuses_to_run_before_the_seeds_are_trained(tmp_path, monkeypatch):
-    monkeypatch.setattr(seeds, "SEED_DIR", str(tmp_path / "none"))
+    monkeypatch.setattr(config, "POLICY_DIR", str(tmp_path / "none"))
     with pytest.raises(FileNotFoundError, match="not trained yet"):
         seeds.stage(tmp_path)
 

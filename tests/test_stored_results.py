@@ -181,7 +181,7 @@ def test_the_written_out_configuration_is_the_one_table_i_was_made_with():
 
     assert stored == rounded({n: {"policy": asdict(p), "train": asdict(t)} for n, (_, p, t) in config.SHIPPED.items()})
     for name, (path, pcfg, tcfg) in config.SHIPPED.items():  # and the checkpoints were trained with it
-        from tdcr_lite.train_policy import load_policy
+        from tdcr_lite.policy import load_policy
 
         from tdcr_lite.train_policy import PolicyTrainConfig
 

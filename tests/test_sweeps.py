@@ -59,8 +59,8 @@ def test_sweep_configs_share_the_base_point_and_vary_one_thing():
         path, p, t = cfgs[name] if name in cfgs else config.SHIPPED[name]
         assert p.lookahead == v and t.horizon_steps == sweeps.BASE_N_P
     base = sweeps.point_name("np", sweeps.BASE_N_P)
-    # the base point is the shipped augmented policy when the sweeps' budget and N_p are the shipped ones
-    assert (base == "augmented") == (cfgs[f"np{sweeps.BASE_N_P}"][2] == config.SHIPPED["augmented"][2])
+    # the base point is the shipped augmented policy: the sweeps' budget and N_p are the shipped ones
+    assert base == "augmented" and cfgs[f"np{sweeps.BASE_N_P}"][0] == config.SHIPPED["augmented"][0]
     ev = {name: {"robot_mean_mm": float(k)} for k, name in enumerate([*cfgs, "augmented"])}
     nr = sweeps.curve(ev, "nr", sweeps.N_R_VALUES)
     assert sorted(nr) == sorted(sweeps.N_R_VALUES) and nr[sweeps.BASE_N_R] == ev[base]["robot_mean_mm"]

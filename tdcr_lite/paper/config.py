@@ -7,6 +7,7 @@ by `path` against it, so the commands work from any folder of a checkout.
 """
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 from ..augmentation import AugmentationConfig
@@ -36,7 +37,8 @@ DATASET = "data_sample/tdcr_sample.npz"  # the tiny dataset (`tdcr-lite make-dat
 SURROGATE = "data_sample/surrogate_tiny.pt"  # the GRU surrogate of eq. (1) every policy trains through
 MLP = "data_sample/mlp_tiny.pt"  # the memoryless baseline surrogate
 FIGURES = "figures"  # reproduced figures and the numbers behind them
-SWEEP_DIR = "data_sample/sweeps"  # the N_p and N_r sweep policies (Fig. 4, 5)
+POLICY_DIR = "data_sample/policies"  # every other shipped policy (the sweeps, the seed study), named by content:
+#   `registry.checkpoint`
 TUNING_DIR = "data_sample/tuning"  # the tuning candidates' checkpoints (not shipped; `tdcr-lite tune-policy`)
 JACOBIAN_SWEEP = "figures/jacobian_sweep.json"  # the Jacobian baseline's swept gain and damping
 RUN_RECORD = "build/run_record.json"  # the main job's timings and code version (untracked: figures/ stays clean)
@@ -62,10 +64,10 @@ SURROGATE_TRAIN = SurrogateTrainConfig(
 POLICY = PolicyConfig(hidden=128, layers=2, dropout=0.0, lookahead=50, use_state=True, position_only=False,
                       state_dim=128,  # state_dim: the surrogate's hidden width
                       reference_encoding="absolute")  # the paper's standardised inputs
-RELATIVE_POLICY = PolicyConfig(hidden=128, layers=2, dropout=0.0, lookahead=50, use_state=True, position_only=False,
-                               state_dim=128, reference_encoding="relative")  # references seen from the pose
-PAPER_AUGMENTATION = AugmentationConfig()  # section III's values (bias 20 mm / 0.1 rad, mask 0.5, ...)
-AUGMENTATION = AugmentationConfig(
+RELATIVE_POLICY = replace(POLICY, reference_encoding="relative")  # references seen from the pose
+POSITION_ONLY_POLICY = replace(RELATIVE_POLICY, position_only=True)  # the position-only row: 3 of the 6 pose numbers
+NO_STATE_POLICY = replace(POLICY, use_state=False)  # the ablation without the surrogate state h_t as input
+AUGMENTATION = AugmentationConfig(  # section III, every value the paper's (= AugmentationConfig(), tested)
     bias_mm=20.0, bias_rad=0.1,  # orientation amplitudes 0.1 rad, the paper's: orientation_amplitude_tuning.json
     sine_amplitude_mm=25.0, sine_amplitude_rad=0.1, sine_max_hz=0.25, rate_hz=50.0,
     step_probability=0.001, step_mm=20.0, step_rad=0.1,  # position amplitudes x 1: position_scale_tuning.json
@@ -95,19 +97,17 @@ SHIPPED = {  # name -> (checkpoint, policy config, training config): the rows of
     # the paper's method: the measured future poses, augmented (section III), the paper's inputs
     "augmented": ("data_sample/policy_augmented.pt", POLICY, _train(True, AUGMENTATION, 0.0)),
     # the paper's "Dataset Ref (w/o aug.)": the commanded references of the data, unshifted, the paper's inputs
-    "non_augmented": ("data_sample/policy_non_augmented.pt", POLICY, _train(False, PAPER_AUGMENTATION, 0.0,
+    "non_augmented": ("data_sample/policy_non_augmented.pt", POLICY, _train(False, AUGMENTATION, 0.0,
                                                                             reference="commanded",
                                                                             action_weight=DATASET_REF_ACTION_WEIGHT)),
     # the measured future poses without augmentation (they always agree with the state): a stronger ablation
     "measured_ref": ("data_sample/policy_measured_ref.pt", POLICY,
-                     _train(False, PAPER_AUGMENTATION, 0.0, action_weight=DATASET_REF_ACTION_WEIGHT)),
+                     _train(False, AUGMENTATION, 0.0, action_weight=DATASET_REF_ACTION_WEIGHT)),
     # beyond the paper: the augmented policy with references relative to the current pose
     "augmented_relative": ("data_sample/policy_augmented_relative.pt", RELATIVE_POLICY,
                            _train(True, AUGMENTATION, 0.0)),
     # the paper's augmentation, with which its beta (1e-4) was chosen: motion_weight_tuning.json
-    "position_only": ("data_sample/policy_position_only.pt", PolicyConfig(
-        hidden=128, layers=2, dropout=0.0, lookahead=50, use_state=True, position_only=True, state_dim=128,
-        reference_encoding="relative"), _train(True, PAPER_AUGMENTATION, 1e-4)),
+    "position_only": ("data_sample/policy_position_only.pt", POSITION_ONLY_POLICY, _train(True, AUGMENTATION, 1e-4)),
 }
 
 # ------------------------------------------------------------------ the ablation (beyond the paper)
@@ -117,25 +117,22 @@ ABLATION = {  # name -> (checkpoint, policy config, training config, surrogate i
                             _train(True, AUGMENTATION, 0.0, reference="commanded"), "gru",
                             "perturbations on the commanded references instead of the measured poses"),
     "non_augmented_relative": (f"{ABLATION_DIR}/non_augmented_relative.pt", RELATIVE_POLICY,
-                               _train(False, PAPER_AUGMENTATION, 0.0, reference="commanded",
+                               _train(False, AUGMENTATION, 0.0, reference="commanded",
                                       action_weight=DATASET_REF_ACTION_WEIGHT), "gru",
                                "Dataset Ref with references relative to the pose"),
-    "augmented_no_state": (f"{ABLATION_DIR}/augmented_no_state.pt",
-                           PolicyConfig(hidden=128, layers=2, dropout=0.0, lookahead=50, use_state=False,
-                                        position_only=False, state_dim=128, reference_encoding="absolute"),
-                           _train(True, AUGMENTATION, 0.0), "gru", "the surrogate state h_t as policy input"),
+    "augmented_no_state": (f"{ABLATION_DIR}/augmented_no_state.pt", NO_STATE_POLICY, _train(True, AUGMENTATION, 0.0),
+                           "gru", "the surrogate state h_t as policy input"),
     "augmented_memoryless": (f"{ABLATION_DIR}/augmented_memoryless.pt", POLICY, _train(True, AUGMENTATION, 0.0),
                              "mlp", "the recurrent surrogate (trained through the memoryless MLP)"),
     "augmented_seed1": (f"{ABLATION_DIR}/augmented_seed1.pt", POLICY, _train(True, AUGMENTATION, 0.0, seed=1),
                         "gru", "nothing: the augmented policy's second training seed"),
     "non_augmented_seed1": (f"{ABLATION_DIR}/non_augmented_seed1.pt", POLICY,
-                            _train(False, PAPER_AUGMENTATION, 0.0, reference="commanded", seed=1,
+                            _train(False, AUGMENTATION, 0.0, reference="commanded", seed=1,
                                    action_weight=DATASET_REF_ACTION_WEIGHT), "gru",
                             "nothing: Dataset Ref's second training seed"),
 }
 
 # ------------------------------------------------------------------ Fig. 4 and 5: the sweep policies
-SWEEP_ITERATIONS = 600  # per sweep policy, the shipped policies' budget
-SWEEP_BASE_HORIZON = 100  # N_p of the N_r sweep (Fig. 4), the shipped policies' N_p
+SWEEP_ITERATIONS = SHIPPED["augmented"][2].iterations  # per sweep policy: the shipped policies' budget
 N_P_VALUES = (50, 100, 150, 200, 250)  # Fig. 5
 N_R_VALUES = (1, 10, 25, 50, 75)  # Fig. 4

@@ -27,42 +27,33 @@ from .. import trajectories
 from ..atomic import atomic_write, read_json, write_json
 from ..deployment import load_controller
 from ..evaluation import stored_repeats, track_many
-from . import config
+from . import config, registry
 from .training import entry, shipped_surrogate, train_configs
 
 SEEDS = tuple(range(10))
 ARMS = ("augmented", "non_augmented")
-SEED_DIR = "data_sample/seeds"
 HOLD_FAILURE_MM = 20.0  # mm from the first pose at the end of the hold
 BOOTSTRAP_RESAMPLES = 10000
 BOOTSTRAP_SEED = 0
 INTERVAL = (2.5, 97.5)  # percentiles: a 95 % interval
-KNOWN = {("augmented", 1): "augmented_seed1", ("non_augmented", 1): "non_augmented_seed1"}  # the ablation's
 
 
 def checkpoints() -> dict:
-    """{(arm, seed): (checkpoint, PolicyConfig, PolicyTrainConfig, surrogate kind)} of every policy of the study:
-    the shipped and ablation checkpoints where they are this configuration and seed, else one in SEED_DIR."""
+    """{(arm, seed): (checkpoint, PolicyConfig, PolicyTrainConfig, surrogate kind)} of every policy of the study,
+    named by `registry.checkpoint` (seed 0 is the shipped checkpoint, seed 1 the ablation's)."""
     out = {}
     for arm in ARMS:
-        path, pcfg, tcfg, kind = entry(arm)
+        _, pcfg, tcfg, kind = entry(arm)
         for seed in SEEDS:
-            if seed == tcfg.seed:
-                out[arm, seed] = (path, pcfg, tcfg, kind)
-            elif (arm, seed) in KNOWN:
-                known = entry(KNOWN[arm, seed])
-                if known[1:] != (pcfg, replace(tcfg, seed=seed), kind):
-                    raise ValueError(f"{KNOWN[arm, seed]}: not {arm} with seed {seed}")
-                out[arm, seed] = known
-            else:
-                out[arm, seed] = (f"{SEED_DIR}/{arm}_seed{seed}.pt", pcfg, replace(tcfg, seed=seed), kind)
+            out[arm, seed] = registry.entry(pcfg, replace(tcfg, seed=seed), kind)
     return out
 
 
 def train(data_path=None, log=print) -> dict:
-    """Train (or resume) the study's policies that are not shipped, one stack of seeds per arm; {name: history}."""
-    todo = {f"{arm} seed {seed}": spec for (arm, seed), spec in checkpoints().items()
-            if str(spec[0]).startswith(SEED_DIR)}
+    """Train (or resume) the study's policies that are not shipped under a name of their own, one stack of seeds
+    per arm; {name: history}."""
+    named = set(registry.aliases().values())
+    todo = {f"{arm} seed {seed}": spec for (arm, seed), spec in checkpoints().items() if spec[0] not in named}
     return train_configs(todo, data_path, progress=False, log=log, stack=True)
 
 

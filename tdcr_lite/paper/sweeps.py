@@ -1,7 +1,7 @@
 """Fig. 3-5: the rollout horizon N_p, the look-ahead N_r, and how well the surrogate predicts robot errors.
 
-Fig. 4 and Fig. 5 train one policy per N_r or N_p value (the shipped augmented configuration otherwise, with a
-shorter training budget and, for Fig. 4, N_p = BASE_N_P to fit the CPU budget) and measure each on the robot.
+Fig. 4 and Fig. 5 train one policy per N_r or N_p value (the shipped augmented configuration otherwise; Fig. 4 at
+the shipped N_p, BASE_N_P) and measure each on the robot.
 Fig. 3 takes every policy at hand (the sweeps and the shipped ones) and compares its error measured with the
 surrogate as the plant (`evaluation.track_many_on_surrogate`) against its error on the robot (`evaluation.track_many`): if
 the model ranks policies the way the robot does, it can be used to select them offline.
@@ -17,14 +17,13 @@ import numpy as np
 from .. import trajectories
 from ..evaluation import repeats, track_many, track_many_on_surrogate
 from ..deployment import load_controller
-from . import config
+from . import config, registry
 from .config import N_P_VALUES, N_R_VALUES, SWEEP_ITERATIONS
 from .training import shipped_surrogate
 
-SWEEP_DIR = Path(config.SWEEP_DIR)
 SWEEP_LETTERS = trajectories.LETTERS  # evaluated at one speed
 SWEEP_SPEED_MM_S = 38.0
-BASE_N_P = config.SWEEP_BASE_HORIZON  # N_p of the N_r sweep (the shipped policies' N_p)
+BASE_N_P = config.SHIPPED["augmented"][2].horizon_steps  # N_p of the N_r sweep: the shipped policies' N_p
 BASE_N_R = config.POLICY.lookahead
 # The sweep policies with a short look-ahead have chaotic closed loops: run on torch's native and portable kernels
 # (`python benchmarks/cross_kernel.py`), float64 rounding grows to CHAOTIC_SPREAD (relative, per run: nr1 on O with
@@ -52,27 +51,30 @@ def stored_repeats(key_path: tuple, stored: float, live: float) -> bool:
 
 
 def sweep_configs() -> dict:
-    """{name: (checkpoint path, PolicyConfig, PolicyTrainConfig)} for every sweep policy."""
+    """{name: (checkpoint path, PolicyConfig, PolicyTrainConfig)} for every point of Fig. 4 ("nr<N_r>") and Fig. 5
+    ("np<N_p>"): the shipped augmented configuration with one of the two changed. A point that is the shipped
+    configuration is the shipped checkpoint (`registry.checkpoint`), and the N_r sweep's base point is the N_p
+    sweep's point at BASE_N_P (one policy, named once)."""
     out = {}
-    shipped_path, shipped_p, shipped_t = config.SHIPPED["augmented"]
+    _, base_p, shipped_t = config.SHIPPED["augmented"]
     base_t = replace(shipped_t, iterations=SWEEP_ITERATIONS, horizon_steps=BASE_N_P)
     for n_p in N_P_VALUES:
         cfg = replace(base_t, horizon_steps=n_p)
-        same = cfg == shipped_t and config.POLICY == shipped_p  # the shipped policy itself: not trained twice
-        out[f"np{n_p}"] = (Path(shipped_path) if same else SWEEP_DIR / f"policy_np{n_p}.pt", config.POLICY, cfg)
+        out[f"np{n_p}"] = (registry.checkpoint(base_p, cfg), base_p, cfg)
     for n_r in N_R_VALUES:
         if n_r == BASE_N_R and f"np{BASE_N_P}" in out:
-            continue  # the same configuration as the N_p sweep's base point
-        out[f"nr{n_r}"] = (SWEEP_DIR / f"policy_nr{n_r}.pt", replace(config.POLICY, lookahead=n_r), base_t)
+            continue  # the N_p sweep's point at BASE_N_P
+        pcfg = replace(base_p, lookahead=n_r)
+        out[f"nr{n_r}"] = (registry.checkpoint(pcfg, base_t), pcfg, base_t)
     return out
 
 
 def point_name(axis: str, value: int) -> str:
     """The policy behind one point of Fig. 4 ('nr') or Fig. 5 ('np'): a sweep policy, or "augmented" where the
-    point's configuration is the shipped augmented policy's."""
+    point's checkpoint is the shipped augmented policy's."""
     name = f"np{BASE_N_P}" if axis == "nr" and value == BASE_N_R else f"{axis}{value}"
     path = sweep_configs().get(name, (None,))[0]
-    return "augmented" if path is not None and str(path) == str(config.SHIPPED["augmented"][0]) else name
+    return "augmented" if path == config.SHIPPED["augmented"][0] else name
 
 
 def evaluate_policies(paths: dict, references: list | None = None, log=print) -> dict:

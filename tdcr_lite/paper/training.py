@@ -9,7 +9,8 @@ from dataclasses import replace
 
 from .. import data, surrogate
 from ..deployment import load_controller
-from ..train_policy import load_policy, train_seeds
+from ..policy import load_policy
+from ..train_policy import train_seeds
 from . import config
 
 

@@ -2,11 +2,13 @@
 
 Everything is tuned on the tuning trajectory, a figure eight that is not a test letter (`TUNING`), on the robot:
 the Jacobian's gain and damping (`sweep_jacobian`), then six choices of the shipped training configuration, one
-after the other (`TUNINGS`, `tdcr-lite tune-policy`): alpha at N_p = 100, N_p at that alpha, the position-only
-policy's motion weight beta (not in the paper) at that N_p, then the augmentation's orientation amplitude, the
-scale of its position amplitudes, and its mixing mask. Each step's base is the shipped configuration
-(`config.SHIPPED`) with the choices made after it undone; each writes figures/<choice>_tuning.json, and a
-candidate that is an earlier step's run of the same configuration reuses that run.
+after the other (`TUNINGS`, `tdcr-lite tune-policy`): alpha (for the augmented policy and, again, for Dataset
+Ref), N_p, the position-only policy's motion weight beta (not in the paper), then the augmentation's orientation
+amplitude, the scale of its position amplitudes, and its mixing mask. Each step varies one field of a shipped
+configuration (`config.SHIPPED`), every other field at its shipped value, and writes figures/<choice>_tuning.json
+with its candidates and the one it chose; `config` ships the chosen values (`shipped_choices`, tested against
+the records). Candidates are named by `registry.checkpoint`, so one that is the shipped policy, a sweep policy or
+another step's candidate is that checkpoint, trained once.
 """
 from __future__ import annotations
 
@@ -19,8 +21,9 @@ from ..evaluation import summarise, track_many
 from ..jacobian import JacobianConfig, JacobianController
 from ..robot import RobotParams
 from ..deployment import load_controller
+from ..augmentation import AugmentationConfig
 from ..train_policy import PolicyTrainConfig
-from . import config
+from . import config, registry
 from .training import shipped_surrogate, train_configs
 
 TUNING = ("figure8", 38.0)  # the tuning trajectory (name, speed mm/s): not one of the test letters
@@ -100,7 +103,6 @@ def sweep_jacobian(gains=JACOBIAN_GAINS, dampings=JACOBIAN_DAMPINGS, modes=("fee
 # ------------------------------------------------------------------ the policy tuning steps, in order
 ACTION_WEIGHTS = (10.0 / 9, 0.4, 0.1111, 0.04, 0.01111, 0.003704, 0.001111, 0.0003704, 0.0)  # candidates for alpha,
 #   1/(mm/s)^2; the first is the authors'; 0 is measured to show what the smoothing term does, never chosen
-ALPHA_TUNING_HORIZON = 100  # N_p while alpha was chosen, steps
 HORIZONS = (100, 250)  # candidates for N_p, steps; 250 is the paper's
 MOTION_WEIGHTS = (0.0, 1e-5, 1e-4, 1e-3, 1e-2)  # candidates for beta of the position-only policy, 1/(mm/s)^2; 0 is eq. (9)
 ORIENTATION_AMPLITUDES_RAD = (0.1, 0.05, 0.0)  # candidates for the orientation amplitudes, rad; 0.1 is the paper's
@@ -114,32 +116,25 @@ def alpha_is_positive(alpha: float) -> bool:
 
 
 SHIPPED_AUGMENTED = config.SHIPPED["augmented"][2]
-PAPER = config.PAPER_AUGMENTATION
+PAPER = AugmentationConfig()  # section III's values, the scale of the amplitude candidates
 
 
 def with_amplitudes(cfg: PolicyTrainConfig, orientation_rad: float | None = None,
                     position_scale: float | None = None) -> PolicyTrainConfig:
     """cfg with section III's three orientation amplitudes (bias, sine, step) set to orientation_rad (rad) and/or
-    its three position amplitudes multiplied by position_scale."""
+    its three position amplitudes set to the paper's times position_scale."""
     aug = cfg.augmentation
     if orientation_rad is not None:
         aug = replace(aug, bias_rad=orientation_rad, sine_amplitude_rad=orientation_rad, step_rad=orientation_rad)
     if position_scale is not None:
-        aug = replace(aug, bias_mm=aug.bias_mm * position_scale, step_mm=aug.step_mm * position_scale,
-                      sine_amplitude_mm=aug.sine_amplitude_mm * position_scale)
+        aug = replace(aug, bias_mm=PAPER.bias_mm * position_scale, step_mm=PAPER.step_mm * position_scale,
+                      sine_amplitude_mm=PAPER.sine_amplitude_mm * position_scale)
     return replace(cfg, augmentation=aug)
 
 
 def with_mask_probability(cfg: PolicyTrainConfig, p: float) -> PolicyTrainConfig:
     """cfg with section III's mixing-mask probability P(M_d = 1) set to p."""
     return replace(cfg, augmentation=replace(cfg.augmentation, mask_probability=p))
-
-
-# Each step's base: the shipped augmented configuration with the later choices undone.
-PAPER_AUGMENTATION_BASE = replace(SHIPPED_AUGMENTED, augmentation=PAPER)  # alpha, N_p, orientation steps
-ORIENTATION_CHOSEN = with_amplitudes(PAPER_AUGMENTATION_BASE, orientation_rad=SHIPPED_AUGMENTED.augmentation.bias_rad)
-AMPLITUDES_CHOSEN = with_mask_probability(SHIPPED_AUGMENTED, PAPER.mask_probability)  # the mask step's base
-SHIPPED_POSITION_SCALE = SHIPPED_AUGMENTED.augmentation.bias_mm / PAPER.bias_mm
 
 
 def tuning_error(path, model=None, params: RobotParams = RobotParams()) -> dict:
@@ -149,8 +144,7 @@ def tuning_error(path, model=None, params: RobotParams = RobotParams()) -> dict:
     return summarise(track_many(ctrl, refs, params))
 
 
-def _tune(field: str, candidates: dict, shipped_value, report_name: str, data_path, out_dir, progress, log,
-          eligible=None) -> dict:
+def _tune(field: str, candidates: dict, report_name: str, data_path, out_dir, progress, log, eligible=None) -> dict:
     """Train (or resume) {value: (checkpoint, PolicyConfig, PolicyTrainConfig)}, measure each with
     `tuning_error`, keep the lowest step-weighted position error among the eligible values (eligible: a rule
     (value -> bool, its docstring the reason) for a value measured but not a choice of the method; default all);
@@ -165,8 +159,7 @@ def _tune(field: str, candidates: dict, shipped_value, report_name: str, data_pa
             f"{summary['average']['orientation_deg']:.2f} deg")
     choosable = [r for r in rows if eligible is None or eligible(r[field])]
     best = min(choosable, key=lambda r: r["average"]["position_mm"])
-    report = {"rows": rows, f"best_{field}": best[field], f"shipped_{field}": shipped_value,
-              "eligible": [r[field] for r in choosable],
+    report = {"rows": rows, f"best_{field}": best[field], "eligible": [r[field] for r in choosable],
               **({"eligible_rule": eligible.__doc__} if eligible is not None else {}),
               "tuning_trajectory": TUNING[0], "speeds_mm_s": list(trajectories.SPEEDS_MM_S),
               "command": "tdcr-lite tune-policy"}
@@ -184,51 +177,40 @@ def tuning_lines(report: dict) -> list[str]:
             + " / ".join(f"{row[k]['position_mm']:.1f}" for k in speeds) + ")" for row in report["rows"]]
 
 
-def _alpha_checkpoint(tuning_dir, alpha: float) -> Path:
-    return Path(tuning_dir) / f"policy_alpha_{alpha:.5f}.pt"
+def candidates(base: str, values, vary, tuning_dir=config.TUNING_DIR) -> dict:
+    """{value: (checkpoint, PolicyConfig, PolicyTrainConfig)}: the shipped policy `base` (a `config.SHIPPED` name)
+    with vary(training config, value) applied, each named by `registry.checkpoint` (so a candidate that is a
+    shipped, sweep or other step's policy is that checkpoint; the others train into tuning_dir)."""
+    _, pcfg, tcfg = config.SHIPPED[base]
+    return {v: registry.entry(pcfg, vary(tcfg, v), "gru", tuning_dir)[:3] for v in values}
 
 
 def tune_action_weight(weights=ACTION_WEIGHTS, data_path=None, out_dir=None, tuning_dir=config.TUNING_DIR,
                        progress: bool = True, log=print) -> dict:
-    """The documented choice of alpha: one augmented policy per value (the paper's augmentation, at
-    N_p = ALPHA_TUNING_HORIZON), each tracking the tuning figure eight at the three speeds on the robot; the
-    lowest step-weighted position error among alpha > 0 wins (`alpha_is_positive`). Resumable; writes
-    figures/action_weight_tuning.json."""
-    pcfg, tcfg = config.POLICY, replace(PAPER_AUGMENTATION_BASE, horizon_steps=ALPHA_TUNING_HORIZON)
-    configs = {w: (_alpha_checkpoint(tuning_dir, w), pcfg, replace(tcfg, action_weight=w)) for w in weights}
-    return _tune("action_weight", configs, SHIPPED_AUGMENTED.action_weight, "action_weight_tuning.json", data_path,
-                 out_dir, progress, log, eligible=alpha_is_positive)
+    """The documented choice of alpha: one augmented policy per value, each tracking the tuning figure eight at the
+    three speeds on the robot; the lowest step-weighted position error among alpha > 0 wins
+    (`alpha_is_positive`). Resumable; writes figures/action_weight_tuning.json."""
+    configs = candidates("augmented", weights, lambda c, w: replace(c, action_weight=w), tuning_dir)
+    return _tune("action_weight", configs, "action_weight_tuning.json", data_path, out_dir, progress, log,
+                 eligible=alpha_is_positive)
 
 
 def tune_dataset_ref_action_weight(weights=ACTION_WEIGHTS, data_path=None, out_dir=None,
                                    tuning_dir=config.TUNING_DIR, progress: bool = True, log=print) -> dict:
     """alpha chosen again for the baseline, "Dataset Ref" (the commanded references, unperturbed), the same way
-    (at N_p = ALPHA_TUNING_HORIZON, the figure eight, alpha > 0): an alpha that suits the augmented policy must not
-    weaken the policy it is compared with. The non-augmented rows train with it. Writes
-    figures/dataset_ref_action_weight_tuning.json."""
-    _, pcfg, shipped = config.SHIPPED["non_augmented"]
-    tcfg = replace(shipped, horizon_steps=ALPHA_TUNING_HORIZON)
-    configs = {w: (Path(tuning_dir) / f"policy_dataset_ref_alpha_{w:.5f}.pt", pcfg, replace(tcfg, action_weight=w))
-               for w in weights}
-    return _tune("action_weight", configs, shipped.action_weight, "dataset_ref_action_weight_tuning.json", data_path,
-                 out_dir, progress, log, eligible=alpha_is_positive)
-
-
-def _horizon_checkpoint(tuning_dir, n: int) -> Path:
-    """The N_p tuning's run at n steps; at the alpha tuning's horizon that is alpha's run of the shipped alpha."""
-    if n == ALPHA_TUNING_HORIZON and SHIPPED_AUGMENTED.action_weight in ACTION_WEIGHTS:
-        return _alpha_checkpoint(tuning_dir, SHIPPED_AUGMENTED.action_weight)
-    return Path(tuning_dir) / f"policy_np{n}.pt"
+    (the figure eight, alpha > 0): an alpha that suits the augmented policy must not weaken the policy it is
+    compared with. The non-augmented rows train with it. Writes figures/dataset_ref_action_weight_tuning.json."""
+    configs = candidates("non_augmented", weights, lambda c, w: replace(c, action_weight=w), tuning_dir)
+    return _tune("action_weight", configs, "dataset_ref_action_weight_tuning.json", data_path, out_dir, progress,
+                 log, eligible=alpha_is_positive)
 
 
 def tune_horizon(horizons=HORIZONS, data_path=None, out_dir=None, tuning_dir=config.TUNING_DIR,
                  progress: bool = True, log=print) -> dict:
-    """The documented choice of N_p for the shipped policies: the augmented policy at the shipped alpha (the
-    paper's augmentation), one per horizon, on the tuning figure eight. Writes figures/horizon_tuning.json."""
-    pcfg, tcfg = config.POLICY, PAPER_AUGMENTATION_BASE
-    configs = {n: (_horizon_checkpoint(tuning_dir, n), pcfg, replace(tcfg, horizon_steps=n)) for n in horizons}
-    return _tune("horizon_steps", configs, SHIPPED_AUGMENTED.horizon_steps, "horizon_tuning.json", data_path,
-                 out_dir, progress, log)
+    """The documented choice of N_p for the shipped policies: the augmented policy, one per horizon, on the tuning
+    figure eight. Writes figures/horizon_tuning.json."""
+    configs = candidates("augmented", horizons, lambda c, n: replace(c, horizon_steps=n), tuning_dir)
+    return _tune("horizon_steps", configs, "horizon_tuning.json", data_path, out_dir, progress, log)
 
 
 def tune_motion_weight(weights=MOTION_WEIGHTS, data_path=None, out_dir=None, tuning_dir=config.TUNING_DIR,
@@ -236,74 +218,36 @@ def tune_motion_weight(weights=MOTION_WEIGHTS, data_path=None, out_dir=None, tun
     """The documented choice of beta (bptt.CostWeights.motion) for the position-only policy, on the tuning figure
     eight (position error only counts: the policy is not given an orientation). Writes
     figures/motion_weight_tuning.json."""
-    _, pcfg, tcfg = config.SHIPPED["position_only"]
-    configs = {b: (Path(tuning_dir) / f"policy_position_only_beta_{b:g}.pt", pcfg, replace(tcfg, motion_weight=b))
-               for b in weights}
-    return _tune("motion_weight", configs, tcfg.motion_weight, "motion_weight_tuning.json", data_path, out_dir,
-                 progress, log)
-
-
-def _orientation_checkpoint(tuning_dir, amplitude_rad: float) -> Path:
-    return Path(tuning_dir) / f"policy_ori_{amplitude_rad:g}.pt"
+    configs = candidates("position_only", weights, lambda c, b: replace(c, motion_weight=b), tuning_dir)
+    return _tune("motion_weight", configs, "motion_weight_tuning.json", data_path, out_dir, progress, log)
 
 
 def tune_orientation_amplitude(amplitudes=ORIENTATION_AMPLITUDES_RAD, data_path=None, out_dir=None,
                                tuning_dir=config.TUNING_DIR, progress: bool = True, log=print) -> dict:
     """The documented choice of the orientation amplitudes of section III (bias, sine and step set alike) for the
-    augmented policy at the tuned alpha and N_p, on the tuning figure eight. The paper's +-0.1 rad asks, at a given
-    position, for orientations the 6-DOF robot may only reach elsewhere; this measures what that costs here.
-    Writes figures/orientation_amplitude_tuning.json."""
-    pcfg = config.POLICY
-    configs = {a: (_orientation_checkpoint(tuning_dir, a), pcfg,
-                   with_amplitudes(PAPER_AUGMENTATION_BASE, orientation_rad=a)) for a in amplitudes}
-    n_p = SHIPPED_AUGMENTED.horizon_steps
-    if PAPER.bias_rad in configs and n_p in HORIZONS:  # the paper's amplitude is horizon tuning's run: reuse it
-        configs[PAPER.bias_rad] = (_orientation_run(tuning_dir, PAPER.bias_rad), pcfg, PAPER_AUGMENTATION_BASE)
-    return _tune("orientation_amplitude_rad", configs, SHIPPED_AUGMENTED.augmentation.bias_rad,
-                 "orientation_amplitude_tuning.json", data_path, out_dir, progress, log)
-
-
-def _orientation_run(tuning_dir, amplitude_rad: float) -> Path:
-    """The orientation tuning's run at this amplitude; at the paper's it is the N_p tuning's run at the shipped N_p."""
-    n_p = SHIPPED_AUGMENTED.horizon_steps
-    if amplitude_rad == PAPER.bias_rad and n_p in HORIZONS:
-        return _horizon_checkpoint(tuning_dir, n_p)
-    return _orientation_checkpoint(tuning_dir, amplitude_rad)
-
-
-def _position_checkpoint(tuning_dir, scale: float) -> Path:
-    """The position-scale run; scale 1 is the orientation tuning's run of the same configuration."""
-    chosen = SHIPPED_AUGMENTED.augmentation.bias_rad
-    if scale == 1.0 and chosen in ORIENTATION_AMPLITUDES_RAD:
-        return _orientation_run(tuning_dir, chosen)
-    return Path(tuning_dir) / f"policy_ori_{chosen:g}_pos_{scale:g}.pt"
+    augmented policy, on the tuning figure eight. The paper's +-0.1 rad asks, at a given position, for
+    orientations the 6-DOF robot may only reach elsewhere; this measures what that costs here. Writes
+    figures/orientation_amplitude_tuning.json."""
+    configs = candidates("augmented", amplitudes, lambda c, a: with_amplitudes(c, orientation_rad=a), tuning_dir)
+    return _tune("orientation_amplitude_rad", configs, "orientation_amplitude_tuning.json", data_path, out_dir,
+                 progress, log)
 
 
 def tune_position_scale(scales=POSITION_SCALES, data_path=None, out_dir=None, tuning_dir=config.TUNING_DIR,
                         progress: bool = True, log=print) -> dict:
-    """The documented choice of the position amplitudes of section III (bias, sine and step, scaled together) at
-    the chosen orientation amplitude, on the tuning figure eight. Writes figures/position_scale_tuning.json."""
-    pcfg = config.POLICY
-    configs = {s: (_position_checkpoint(tuning_dir, s), pcfg, with_amplitudes(ORIENTATION_CHOSEN, position_scale=s))
-               for s in scales}
-    return _tune("position_scale", configs, SHIPPED_POSITION_SCALE, "position_scale_tuning.json", data_path,
-                 out_dir, progress, log)
+    """The documented choice of the position amplitudes of section III (bias, sine and step, the paper's scaled
+    together), on the tuning figure eight. Writes figures/position_scale_tuning.json."""
+    configs = candidates("augmented", scales, lambda c, k: with_amplitudes(c, position_scale=k), tuning_dir)
+    return _tune("position_scale", configs, "position_scale_tuning.json", data_path, out_dir, progress, log)
 
 
 def tune_mask_probability(probabilities=MASK_PROBABILITIES, data_path=None, out_dir=None,
                           tuning_dir=config.TUNING_DIR, progress: bool = True, log=print) -> dict:
-    """The documented choice of the mixing mask's P(M_d = 1) at the chosen amplitudes, on the tuning figure eight.
-    With M_d = 0 a dimension's reference is the first pose plus the perturbations: a target to converge to rather
-    than a path to anticipate. Writes figures/mask_probability_tuning.json."""
-    pcfg = config.POLICY
-    stem = f"policy_ori_{SHIPPED_AUGMENTED.augmentation.bias_rad:g}_pos_{SHIPPED_POSITION_SCALE:g}"
-    configs = {p: (Path(tuning_dir) / f"{stem}_mask_{p:g}.pt", pcfg, with_mask_probability(AMPLITUDES_CHOSEN, p))
-               for p in probabilities}
-    if PAPER.mask_probability in configs:  # the position-scale tuning's run of the same configuration: reuse it
-        configs[PAPER.mask_probability] = (_position_checkpoint(tuning_dir, SHIPPED_POSITION_SCALE), pcfg,
-                                           AMPLITUDES_CHOSEN)
-    return _tune("mask_probability", configs, SHIPPED_AUGMENTED.augmentation.mask_probability,
-                 "mask_probability_tuning.json", data_path, out_dir, progress, log)
+    """The documented choice of the mixing mask's P(M_d = 1), on the tuning figure eight. With M_d = 0 a
+    dimension's reference is the first pose plus the perturbations: a target to converge to rather than a path to
+    anticipate. Writes figures/mask_probability_tuning.json."""
+    configs = candidates("augmented", probabilities, with_mask_probability, tuning_dir)
+    return _tune("mask_probability", configs, "mask_probability_tuning.json", data_path, out_dir, progress, log)
 
 
 def shipped_choices() -> dict:
@@ -321,3 +265,6 @@ def shipped_choices() -> dict:
 TUNINGS = {"alpha": tune_action_weight, "alpha_dataset_ref": tune_dataset_ref_action_weight,
            "horizon": tune_horizon, "motion": tune_motion_weight,
            "orientation": tune_orientation_amplitude, "position": tune_position_scale, "mask": tune_mask_probability}
+RECORDS = {"alpha": "action_weight", "alpha_dataset_ref": "dataset_ref_action_weight", "horizon": "horizon",
+           "motion": "motion_weight", "orientation": "orientation_amplitude", "position": "position_scale",
+           "mask": "mask_probability"}  # each step of TUNINGS -> the stem of its record (`shipped_choices`)

@@ -1,0 +1,71 @@
+"""The registry names every policy checkpoint by its configurations, and every shipped file is what its name says."""
+import json
+from dataclasses import asdict, replace
+from pathlib import Path
+
+import pytest
+
+from tdcr_lite.paper import config, registry, seeds, sweeps
+from tdcr_lite.policy import load_policy
+
+
+def test_the_key_changes_with_every_part_and_nothing_else():
+    _, pcfg, tcfg = config.SHIPPED["augmented"]
+    k = registry.key(pcfg, tcfg)
+    assert k == registry.key(replace(pcfg), replace(tcfg)) and len(k) == registry.KEY_LENGTH
+    others = {registry.key(pcfg, replace(tcfg, seed=1)), registry.key(replace(pcfg, lookahead=49), tcfg),
+              registry.key(pcfg, replace(tcfg, augmentation=replace(tcfg.augmentation, mask_probability=0.6))),
+              registry.key(pcfg, tcfg, "mlp"), registry.key(pcfg, replace(tcfg, action_weight=0.0011110001))}
+    assert k not in others and len(others) == 5
+    with pytest.raises(ValueError, match="surrogate is a label"):
+        registry.key(pcfg, tcfg, None)
+
+
+def test_shipped_names_are_aliases_and_other_configurations_get_a_content_name(tmp_path):
+    for name, (path, pcfg, tcfg) in config.SHIPPED.items():
+        assert registry.checkpoint(pcfg, tcfg) == path, name
+    for name, (path, pcfg, tcfg, kind, _) in config.ABLATION.items():
+        assert registry.checkpoint(pcfg, tcfg, kind, tmp_path) == path, name
+    _, pcfg, tcfg = config.SHIPPED["augmented"]
+    new = replace(tcfg, seed=12345)
+    k = registry.key(pcfg, new)
+    assert registry.checkpoint(pcfg, new) == f"{config.POLICY_DIR}/policy_{k}.pt"
+    assert registry.checkpoint(pcfg, new, "gru", tmp_path) == str(tmp_path / f"policy_{k}.pt")
+    # a configuration that is shipped in POLICY_DIR is found there whatever folder is asked for
+    np250 = sweeps.sweep_configs()["np250"]
+    assert registry.checkpoint(np250[1], np250[2], "gru", tmp_path) == np250[0]
+
+
+def test_two_shipped_names_of_one_configuration_are_refused(monkeypatch):
+    twin = dict(config.ABLATION, twin=(("data_sample/x.pt",) + config.ABLATION["augmented_seed1"][1:]))
+    monkeypatch.setattr(config, "ABLATION", twin)
+    with pytest.raises(ValueError, match="same configuration as"):
+        registry.aliases()
+
+
+def _declared() -> dict:
+    """{path: (PolicyConfig, PolicyTrainConfig)} of every policy the package ships outside its aliases."""
+    named = set(registry.aliases().values())
+    out = {path: (p, t) for path, p, t in sweeps.sweep_configs().values() if path not in named}
+    out.update({path: (p, t) for path, p, t, _ in seeds.checkpoints().values() if path not in named})
+    return out
+
+
+def test_every_file_of_the_policy_folder_is_a_declared_policy_and_holds_what_its_name_says():
+    """No orphan (a file no configuration names, e.g. after a configuration changed) and no missing file; each
+    file's stored configurations are the ones its name was derived from."""
+    declared = _declared()
+    files = {f"{config.POLICY_DIR}/{p.name}" for p in config.path(config.POLICY_DIR).glob("*.pt")
+             if not p.name.endswith(".last.pt")}
+    assert files == set(declared)
+    for path, (pcfg, tcfg) in declared.items():
+        _, payload = load_policy(config.path(path))
+        stored = payload["meta"]["configs"]
+        assert stored["policy"] == asdict(pcfg) and stored["train"] == json.loads(json.dumps(asdict(tcfg))), path
+        assert Path(path).stem == f"{registry.PREFIX}{registry.key(pcfg, tcfg)}"
+
+
+def test_every_alias_file_holds_its_configuration():
+    for name, (path, pcfg, tcfg, *_) in {**config.SHIPPED, **config.ABLATION}.items():
+        stored = load_policy(config.path(path))[1]["meta"]["configs"]
+        assert stored["policy"] == asdict(pcfg) and stored["train"] == json.loads(json.dumps(asdict(tcfg))), name
