@@ -33,7 +33,7 @@ import torch
 from tdcr_lite import data, trajectories
 from tdcr_lite.evaluation import summarise, track_many
 from tdcr_lite.paper import config, training
-from tdcr_lite.paper.reproduce import coverage
+from tdcr_lite.paper.coverage import coverage
 from tdcr_lite.paper.table1 import controllers
 from tdcr_lite.robot import RobotParams
 from tdcr_lite.deployment import load_controller

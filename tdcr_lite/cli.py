@@ -135,9 +135,9 @@ def _make_data(args) -> int:
 
 
 def _calibrate(args) -> int:
-    from .paper.reproduce import calibration_figures
+    from .paper import calibration_stage
 
-    report = calibration_figures(args.out)
+    report = calibration_stage.stage(args.out)
     for k, v in report["numbers"].items():
         print(f"{k:28s} {v:10.3f}")
     return 0 if all(report["within_targets"].values()) else 1

@@ -181,6 +181,13 @@ def _letter_ik(name: str, params: RobotParams) -> tuple[np.ndarray, np.ndarray]:
     return xi, plane2d
 
 
+def letter_grid(name: str, params: RobotParams = RobotParams()) -> tuple[np.ndarray, np.ndarray]:
+    """A letter as the IK solves it, every IK_SPACING_MM of arc length: its points (N, 3) mm in the drawing plane
+    and the nominal model's configurations (N, 6) rad there."""
+    xi, plane2d = _letter_ik(name, params)
+    return _to_3d(plane2d, params), xi
+
+
 def _to_3d(plane2d: np.ndarray, params: RobotParams) -> np.ndarray:
     origin, u, w = drawing_plane(params)
     return origin + plane2d[:, :1] * u + plane2d[:, 1:] * w

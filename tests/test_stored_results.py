@@ -100,15 +100,15 @@ def test_code_version_names_the_commit_and_flags_changed_package_files(monkeypat
     from types import SimpleNamespace
 
     from tdcr_lite import __version__
-    from tdcr_lite.paper import reproduce
+    from tdcr_lite.paper import run_record
 
     def fake_run(cmd, **kwargs):
         return SimpleNamespace(stdout="abc1234\n" if "rev-parse" in cmd else status)
 
     monkeypatch.setattr(subprocess, "run", fake_run)
-    assert reproduce.code_version() == f"{__version__}+abc1234{suffix}"
+    assert run_record.code_version() == f"{__version__}+abc1234{suffix}"
     monkeypatch.setattr(subprocess, "run", lambda *a, **k: (_ for _ in ()).throw(OSError("no git")))
-    assert reproduce.code_version() == __version__
+    assert run_record.code_version() == __version__
 
 
 def stored_best_feedback() -> dict:
@@ -162,11 +162,11 @@ def test_the_figures_hold_no_timing_or_code_version():
 
 @pytest.mark.regenerates
 def test_two_runs_of_the_cheap_stages_write_byte_identical_files(tmp_path):
-    from tdcr_lite.paper.reproduce import calibration_figures, fig1_figures
+    from tdcr_lite.paper import calibration_stage
 
     for run in ("a", "b"):
-        calibration_figures(tmp_path / run)
-        fig1_figures(tmp_path / run)
+        calibration_stage.stage(tmp_path / run)
+        calibration_stage.fig1(tmp_path / run)
     files = sorted(p.name for p in (tmp_path / "a").iterdir())
     assert len(files) >= 8 and files == sorted(p.name for p in (tmp_path / "b").iterdir())
     for name in files:

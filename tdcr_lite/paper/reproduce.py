@@ -1,7 +1,8 @@
 """The main job: regenerate everything reproducible from the shipped tiny data into figures/.
 
-Stages: (1) the dataset regenerates from its stored config; (2) the robot's calibration figures; (3) the shipped
-surrogate against its baselines (error versus horizon, a long free run). `retrain=True` retrains the shipped
+Each stage has its module; this one runs them and collects their numbers into figures/results.json. Stages: (1)
+the dataset regenerates from its stored config (`dataset_check`); (2) the robot's calibration figures
+(`calibration_stage`); (3) the shipped surrogate against its baselines (`surrogate_report`: error versus horizon, a long free run). `retrain=True` retrains the shipped
 models from the data first (resumable). (4) Table I and Fig. 2: the shipped policies and the swept
 Jacobian baseline on the robot (`table1`); with `retrain=True` the policies are retrained first. (5) The
 baseline's self-excited oscillation at rising gains, against the policies, holding a setpoint step (`setpoint`).
@@ -14,125 +15,16 @@ import time
 from dataclasses import asdict
 from pathlib import Path
 
-import matplotlib
 import numpy as np
 import torch
 
-from .. import __version__, calibration, data, plots
-from ..atomic import atomic_write, read_json, save_figure, write_json
-from ..evaluation import stored_repeats
-from ..kinematics import home_config
+from .. import data
+from ..atomic import read_json, write_json
 from ..robot import RobotParams
-from . import config
+from . import calibration_stage, config, surrogate_report
+from . import run_record as run_record_module
+from .coverage import letter_coverage
 from .dataset_check import check_shipped_dataset, criterion as dataset_criterion, make_dataset
-
-def coverage(tips_mm, configs_rad, dataset: data.Dataset, params: RobotParams = RobotParams()) -> dict:
-    """How near the data come to a path: for each of its tip positions (N, 3) mm and configurations (N, 6) rad,
-    the distance to the nearest logged sample in tip position (against the noise-free tip) and in motor lengths
-    (the nominal model's motors against the measured ones); median and max over the points, mm."""
-    def nearest(points, cloud):
-        return torch.cdist(torch.as_tensor(points), torch.as_tensor(cloud)).min(1).values.numpy()
-
-    d_motor = nearest(params.nominal_model().motors(torch.as_tensor(configs_rad)).numpy(),
-                      dataset.obs[:, :9].astype(np.float64))
-    d_tip = nearest(np.asarray(tips_mm, dtype=np.float64), dataset.true_pose[:, :3].astype(np.float64))
-    return {"motor_median_mm": float(np.median(d_motor)), "motor_max_mm": float(d_motor.max()),
-            "tip_median_mm": float(np.median(d_tip)), "tip_max_mm": float(d_tip.max())}
-
-
-def letter_coverage(dataset: data.Dataset, params: RobotParams = RobotParams()) -> dict:
-    """How near the data come to the test letters: for every point of R, O, B, T and the line (every 1 mm of
-    arc), the distance to the nearest logged sample in motor lengths (mm, the nominal IK's motors against the
-    measured ones) and in tip position (mm, the letter against the noise-free tip); median and max over the
-    points, beside the same measure between neighbouring samples of the data (their own spacing)."""
-    from .. import trajectories
-
-    out = {}
-    for name in trajectories.LETTERS:
-        xi, plane2d = trajectories._letter_ik(name, params)
-        out[name] = coverage(trajectories._to_3d(plane2d, params)[::5], xi[::5], dataset, params)
-    motors = dataset.obs[:, :9].astype(np.float64)
-    same = dataset.session[1:] == dataset.session[:-1]
-    step = np.linalg.norm(np.diff(motors, axis=0), axis=1)[same]
-    out["data_neighbour_spacing_motor_median_mm"] = float(np.median(step))
-    return out
-
-
-def calibration_figures(out_dir=None, params: RobotParams = RobotParams()) -> dict:
-    """Measure the calibration figures, draw them, and write figures/calibration.{json,md} and PNGs."""
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    out = Path(out_dir or config.path(config.FIGURES))
-    loop = calibration.hysteresis_loop(params)
-    step = calibration.step_response(params)
-    path = calibration.path_dependence(params)
-    drift = calibration.session_drift(params)
-    numbers = {
-        "hysteresis_loop_width_mm": loop.width_mm,
-        "hysteresis_tip_travel_mm": loop.travel_mm,
-        "hysteresis_ratio": loop.ratio,
-        "lag_time_constant_s": step.time_constant_s,
-        "step_overshoot": step.overshoot,
-        "path_dependence_mm": path.distance_mm,
-        "session_spread_mm": drift["spread_mm"],
-    }
-    nominal = params.nominal_model()
-    figures = {
-        "robot_3d.png": plots.robot_3d(
-            np.stack([home_config(), np.zeros(6)]), nominal.lengths_mm.numpy(), labels=["home", "straight"],
-            workspace_mm=calibration.workspace_points(params, n=3000)),
-        "hysteresis_loop.png": plots.hysteresis(loop),
-        "step_response.png": plots.step_response(step),
-        "path_dependence.png": plots.path_dependence(path),
-        "session_drift.png": plots.session_drift(drift["tips_mm"]),
-    }
-    targets = {
-        "hysteresis_ratio": (0.05, 0.25),
-        "lag_time_constant_s": (0.1, 1.0),
-        "path_dependence_mm": (2.0, float("inf")),
-    }
-    report = {
-        "numbers": numbers,
-        "targets": {k: list(v) for k, v in targets.items()},
-        "within_targets": {k: bool(lo <= numbers[k] <= hi) for k, (lo, hi) in targets.items()},
-        "robot_params": params.to_dict(),
-        "tdcr_lite_version": __version__,
-        "command": "tdcr-lite calibrate",
-    }
-    write_json(out / "calibration.json", report, repeats=stored_repeats)
-    numbers = read_json(out / "calibration.json")["numbers"]  # the table from the stored numbers
-    for name, fig in figures.items():
-        save_figure(fig, out / name, numbers=out / "calibration.json")
-        plt.close(fig)
-    lines = ["| quantity | measured | target |", "| --- | --- | --- |"]
-    fmt = {"hysteresis_ratio": lambda v: f"{100 * v:.1f} % of tip travel", "lag_time_constant_s": lambda v: f"{v:.2f} s",
-           "path_dependence_mm": lambda v: f"{v:.1f} mm"}
-    tgt = {"hysteresis_ratio": "5-25 %", "lag_time_constant_s": "0.1-1 s", "path_dependence_mm": ">= 2 mm"}
-    for k in targets:
-        lines.append(f"| {k} | {fmt[k](numbers[k])} | {tgt[k]} |")
-    lines.append(f"| hysteresis loop width | {numbers['hysteresis_loop_width_mm']:.1f} mm of {numbers['hysteresis_tip_travel_mm']:.0f} mm travel | |")
-    lines.append(f"| step overshoot | {100 * numbers['step_overshoot']:.1f} % | |")
-    lines.append(f"| tip spread across 8 sessions, same motor lengths | {numbers['session_spread_mm']:.1f} mm rms | |")
-    with atomic_write(out / "calibration.md", "w") as f:
-        f.write("# Calibration of the synthetic TDCR (`tdcr-lite calibrate`)\n\n" + "\n".join(lines) + "\n")
-    return report
-
-
-def surrogate_stage(data_path=None, out_dir=None, log=print) -> dict:
-    """Evaluate the shipped surrogate and its baselines; write figures/surrogate_*."""
-    from . import surrogate_report
-
-    dataset = data.load(data_path or config.path(config.DATASET))
-    models = surrogate_report.load_models()
-    result = surrogate_report.evaluate(dataset, models)
-    report = surrogate_report.write(result, out_dir)
-    for name, r in report["summary"]["models"].items():
-        log(f"  {name:24s} position error 1/50/250 steps: {r['position_mm_1']:6.2f} {r['position_mm_50']:6.2f} "
-            f"{r['position_mm_250']:7.2f} mm; 74 s free run {r['long_run_position_mm']:6.1f} mm")
-    log(f"  surrogate / best baseline at 50 steps: {report['summary']['ratio_50_to_best_baseline']:.2f} "
-        f"(on the training sessions: {report['summary'].get('ratio_50_training_sessions', float('nan')):.2f})")
-    return report
 
 
 def independent_stages(data_path, out_dir, threads: int = 1) -> dict:
@@ -154,19 +46,19 @@ def independent_stages(data_path, out_dir, threads: int = 1) -> dict:
     log(f"dataset {check['path']}: {check['sessions']} sessions, {check['steps']} steps; regenerated in "
         f"{check['regenerate_s']:.1f} s, max |difference| {check['max_abs_difference']:.2e}, "
         f"{check['encoder_flip_rows']} rows with an encoder flip ({'matches' if check['matches'] else 'DOES NOT MATCH'})")
-    report = calibration_figures(out_dir)
+    report = calibration_stage.stage(out_dir)
     for k, v in report["numbers"].items():
         log(f"  {k:28s} {v:10.3f}")
     for k, ok in report["within_targets"].items():
         log(f"  target {k:21s} {'ok' if ok else 'MISSED'}")
     lap("dataset and calibration")
     log("The surrogate against its baselines")
-    surrogate = surrogate_stage(data_path, out_dir, log=log)
+    surrogate = surrogate_report.stage(data_path, out_dir, log=log)
     lap("surrogate")
     log("Fig. 3-5: the N_p and N_r sweep policies and the shipped ones, on the robot and on the surrogate")
     shipped = {name: path for name, (path, _, _) in config.SHIPPED.items()}
     sweep = sweeps.stage(out_dir, shipped=shipped, log=log)
-    fig1_figures(out_dir)
+    calibration_stage.fig1(out_dir)
     lap("sweeps and fig1")
     return {"dataset": check, "calibration": report, "surrogate": surrogate, "sweeps": sweep, "stages_s": times,
             "log": lines}
@@ -273,43 +165,9 @@ def _reproduce(data_path: Path, dataset: data.Dataset, out_dir, training: dict |
     in_repo = out_dir.resolve() == (config.REPO / config.FIGURES).resolve()
     record = Path(run_record) if run_record else (config.path(config.RUN_RECORD) if in_repo
                                                   else out_dir / "run_record.json")
-    write_run_record(results, record, time.perf_counter() - t0, stages, training)
+    run_record_module.write(results, record, time.perf_counter() - t0, stages, training)
     log(f"wrote {record}: the run's timings and code version")
     return results
-
-
-def fig1_figures(out_dir=None, params: RobotParams = RobotParams()) -> None:
-    """Fig. 1 counterparts: the synthetic robot drawn at home and the training pipeline as a diagram."""
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    nominal = params.nominal_model()
-    fig = plots.robot_3d(np.stack([home_config()]), nominal.lengths_mm.numpy(), labels=["home"],
-                         workspace_mm=calibration.workspace_points(params, n=2000))
-    out_dir = Path(out_dir or config.path(config.FIGURES))
-    save_figure(fig, out_dir / "fig1_robot.png", numbers=out_dir / "calibration.json")  # the robot's parameters
-    plt.close(fig)
-    fig = plots.pipeline_diagram()
-    save_figure(fig, out_dir / "fig1_pipeline.png", numbers=out_dir / "calibration.json")  # none of its own
-    plt.close(fig)
-
-
-def code_version() -> str:
-    """The package version and, when run from a git checkout, its commit, with '.dirty' when the package's own
-    files differ from that commit (no network: local git calls)."""
-    import subprocess
-
-    here = Path(__file__).resolve().parents[1]  # the package
-    try:
-        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                                cwd=here, timeout=10).stdout.strip()
-        changed = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", "."],
-                                 capture_output=True, text=True, cwd=here, timeout=10).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        commit, changed = "", ""
-    if not commit:
-        return __version__
-    return f"{__version__}+{commit}" + (".dirty" if changed else "")
 
 
 def write_results(results: dict, out_dir, retrain: bool) -> dict:
@@ -361,20 +219,3 @@ def write_results(results: dict, out_dir, retrain: bool) -> dict:
     out = numbers(out)
     write_json(out_dir / "results.json", out, repeats=sweeps.stored_repeats)
     return out
-
-
-def write_run_record(results: dict, path, seconds: float, stages: dict, training: dict | None) -> dict:
-    """The run record (untracked): the code version, when, how long each stage took (s), and after a retrain the
-    training records (iterations, seconds, best iteration of each model)."""
-    from ..runtime import kernels
-
-    record = {"command": "tdcr-lite reproduce" + (" --retrain" if training is not None else ""),
-              "code_version": code_version(), "training": training,
-              "kernels": kernels(),
-              "finished": time.strftime("%Y-%m-%d %H:%M:%S %Z"), "seconds": seconds, "stages_s": stages,
-              "dataset_regenerate_s": results["dataset"]["regenerate_s"],
-              **{f"dataset_{k}": results["dataset"][k] for k in ("max_abs_difference", "encoder_flip_rows",
-                                                                  "flip_sessions")},
-              **{f"{name}_timings": results[name].get("timings") for name in ("table1", "setpoint_hold", "sweeps")}}
-    write_json(path, record)
-    return record

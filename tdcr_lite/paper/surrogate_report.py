@@ -112,3 +112,16 @@ def write(result: dict, out_dir=None, history: dict | None = None) -> dict:
         save_figure(fig, out / name, numbers=out / "surrogate_horizon.json")
         plt.close(fig)
     return report
+
+
+def stage(data_path=None, out_dir=None, log=print) -> dict:
+    """Evaluate the shipped surrogate and its baselines; write figures/surrogate_*."""
+    dataset = data.load(data_path or config.path(config.DATASET))
+    result = evaluate(dataset, load_models())
+    report = write(result, out_dir)
+    for name, r in report["summary"]["models"].items():
+        log(f"  {name:24s} position error 1/50/250 steps: {r['position_mm_1']:6.2f} {r['position_mm_50']:6.2f} "
+            f"{r['position_mm_250']:7.2f} mm; 74 s free run {r['long_run_position_mm']:6.1f} mm")
+    log(f"  surrogate / best baseline at 50 steps: {report['summary']['ratio_50_to_best_baseline']:.2f} "
+        f"(on the training sessions: {report['summary'].get('ratio_50_training_sessions', float('nan')):.2f})")
+    return report
