@@ -14,7 +14,7 @@ from contextlib import contextmanager
 
 import torch
 
-from tdcr_lite import trajectories
+from tdcr_lite import path_ik, trajectories
 from tdcr_lite.kinematics import N_SECTIONS, forward_kinematics, pose_vector
 from tdcr_lite.robot import RobotParams, SyntheticTDCR
 
@@ -49,7 +49,7 @@ def split(overrides: dict) -> tuple[dict, float]:
 
 
 def true_kinematics(params: RobotParams, torsion_per_rad: float):
-    """The twisted true robot's kinematics, for `trajectories.true_reach_error(..., kinematics=...)`."""
+    """The twisted true robot's kinematics, for `path_ik.true_reach_error(..., kinematics=...)`."""
     return twisted_kinematics(params.true_geometry().lengths(), torsion_per_rad)
 
 
@@ -58,7 +58,7 @@ def reachable_letter(name: str, speed_mm_s: float, params: RobotParams, torsion_
     nominal reference's first configuration): a reference that robot can reach."""
     nominal = trajectories.letter(name, speed_mm_s, params)
     kinematics = true_kinematics(params, torsion_per_rad)
-    xi, _ = trajectories.solve_path_ik(nominal.poses[:, :3], params, xi_start=nominal.config[0], kinematics=kinematics)
+    xi, _ = path_ik.solve_path_ik(nominal.poses[:, :3], params, xi_start=nominal.config[0], kinematics=kinematics)
     _, rot = kinematics(torch.as_tensor(xi))
     poses = pose_vector(torch.as_tensor(nominal.poses[:, :3]), rot).numpy()
     return trajectories.Reference(name, speed_mm_s, poses, xi)

@@ -114,7 +114,8 @@ def reachability(overrides: dict, speed_mm_s: float = 38.0, every: int = 20,
                  reachable: bool = False) -> tuple[float, float]:
     """How closely the variant's true robot can reach every `every`-th pose of the test letters' references: mean
     residual position (mm) and orientation (deg), what no controller can beat there."""
-    from tdcr_lite.trajectories import LETTERS, true_reach_error
+    from tdcr_lite.path_ik import true_reach_error
+    from tdcr_lite.trajectories import LETTERS
 
     robot, twist = split(overrides)
     params = replace(RobotParams(), **robot)

@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from tdcr_lite import data, trajectories
+from tdcr_lite import data, reference_files, trajectories
 from tdcr_lite.evaluation import summarise, track_many
 from tdcr_lite.paper import config, training
 from tdcr_lite.paper.coverage import coverage
@@ -73,7 +73,7 @@ def reference(name: str, speed_mm_s: float, params: RobotParams = RobotParams())
     origin, u, w = trajectories.drawing_plane(params)
     points = origin + plane2d[:, :1] * u + plane2d[:, 1:] * w
     ref = trajectories.reference_from_positions(points, name, speed_mm_s, params)
-    trajectories.check_reference(ref.poses, params)  # never a reference the robot cannot reach
+    reference_files.check_reference(ref.poses, params)  # never a reference the robot cannot reach
     return ref
 
 

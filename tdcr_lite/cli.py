@@ -287,28 +287,20 @@ def _seeds(args) -> int:
 def _track(args) -> int:
     import numpy as np
 
-    from . import trajectories
+    from . import reference_files, trajectories
     from .evaluation import track_many
 
     if args.letter:
         refs = [trajectories.letter(name, args.speed) for name in args.letter]
     else:
-        names = [str(p) for p in args.reference]
-        poses = trajectories.check_references([trajectories.read_reference(p) for p in args.reference], names=names)
-        # where the robot is pre-positioned: the IK of the first point from home, as a letter's
-        xi0, _ = trajectories.solve_path_ik(np.stack([p[:1, :3] for p in poses]))
-        refs = [trajectories.Reference(n, float("nan"), p, x) for n, p, x in zip(names, poses, xi0)]
+        refs = reference_files.references_from_files(args.reference)
     if args.out and len(refs) != 1:
         raise ValueError(f"--out: saves one tip path; got {len(refs)} references")
     if args.controller == "jacobian":
-        from .jacobian import JacobianConfig, JacobianController
+        from .jacobian import JacobianController
+        from .paper.tuning import jacobian_for
 
-        from .paper.tuning import jacobian_config
-
-        given = {k: v for k, v in (("gain_per_s", args.gain), ("damping", args.damping)) if v is not None}
-        swept = _swept_jacobian(args.mode, args.sweep) if len(given) < 2 else {
-            "rotation_weight_mm_per_rad": JacobianConfig.rotation_weight_mm_per_rad}  # both given: no sweep read
-        cfg = jacobian_config({**swept, "mode": args.mode, **given})  # what is given overrides the sweep
+        cfg = jacobian_for(args.mode, args.sweep, gain_per_s=args.gain, damping=args.damping)
         controller = JacobianController(cfg)
         print(f"Jacobian {args.mode}: K = {cfg.gain_per_s:g} /s, damping {cfg.damping:g}, "
               f"w_R {cfg.rotation_weight_mm_per_rad:g} mm/rad")
@@ -328,16 +320,6 @@ def _track(args) -> int:
         with atomic_write(args.out, "wb") as f:
             np.save(f, result.tip_mm)
     return 0
-
-
-def _swept_jacobian(mode: str, path) -> dict:
-    """The documented sweep's best gain and damping for a Jacobian variant (figures/jacobian_sweep.json)."""
-    from .paper.tuning import read_sweep_best
-
-    best = read_sweep_best(path)
-    if mode not in best:
-        raise ValueError(f"{path}: no swept best for mode {mode!r} (has {sorted(best)})")
-    return best[mode]
 
 
 def _info(args) -> int:

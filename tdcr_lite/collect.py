@@ -9,7 +9,7 @@ Per session:
      and drawn at its own tip speed (log-uniform over `speed_mm_s`, slower and faster than the letters' 23-58
      mm/s). A placed piece that runs along a test path (the letters R, O, B, T, the line or the tuning figure
      eight: `exclusion_run_mm` of it within `exclusion_mm`) is drawn again. Its orientation comes from the same
-     regularised IK of the nominal model as the letters' (`trajectories.solve_path_ik`), so it is reachable;
+     regularised IK of the nominal model as the letters' (`path_ik.solve_path_ik`), so it is reachable;
   3. tracked by the Jacobian controller of eq. (4) (`jacobian.JacobianController`), its variant (feedforward,
      feedback, hybrid), gain and damping drawn per piece, plus per-motor perturbations of the command (a bias per
      piece, a sum of sines between 0.1 and 3 Hz, a leaky random walk), then the action constraint.
@@ -29,7 +29,8 @@ from .actions import constrain_action
 from .jacobian import MODES, JacobianConfig, JacobianController
 from .kinematics import N_TENDONS, forward_kinematics, home_config, pose_vector
 from .robot import RobotParams, SyntheticTDCR
-from .trajectories import LETTERS, drawing_plane, letter_points, resample, solve_path_ik
+from .path_ik import solve_path_ik
+from .trajectories import LETTERS, drawing_plane, letter_points, resample
 
 PATH_TYPES = ("circle", "square", "triangle", "segment", "arc", "stroke", "hold")
 EXCLUDED_PATHS = LETTERS + ("figure8",)  # the test paths and the tuning path: never in the data

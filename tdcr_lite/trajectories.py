@@ -1,17 +1,10 @@
-"""Evaluation references: the letters R, O, B, T and a straight line, and any user-given reference.
+"""Evaluation references: the letters R, O, B, T, a straight line and the tuning figure eight.
 
 Letters are stroke polylines about 120 mm tall and 80 mm wide (the line is 150 mm), corners rounded, resampled at
 constant speed (23, 38, 58 mm/s -> 0.46, 0.76, 1.16 mm per 20 ms step), drawn in the plane tangent to the
-workspace dome at the home tip. The orientation reference is reachable by construction: a smooth regularised
-inverse kinematics of the nominal model along the path,
-
-    xi_k = argmin |p(xi) - p*_k|^2 + w_smooth |xi - xi_{k-1}|^2 + w_home |xi - xi_home|^2   (Gauss-Newton, warm-started)
-
-and R*_k = R(xi_k). A reference is an array (T, 6): position (mm) and rotation vector (rad).
-
-References are planned on the nominal model, as a real robot's would be; `true_reach_error` measures how closely
-the true robot, with its own geometry, can reach them. Controllers never see the model behind a reference, only
-its poses.
+workspace dome at the home tip. Their orientations come from the nominal model's regularised IK along the path
+(`path_ik`), so they are reachable by construction. A reference is an array (T, 6): position (mm) and rotation
+vector (rad); controllers never see the model behind it, only its poses. References from files: `reference_files`.
 """
 from __future__ import annotations
 
@@ -21,26 +14,13 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
-from torch.func import jacrev, vmap
 
 from .kinematics import forward_kinematics, home_config, pose_vector
+from .path_ik import path_kinematics, solve_path_ik
 from .robot import RobotParams
 
 SPEEDS_MM_S = (23.0, 38.0, 58.0)
 LETTERS = ("R", "O", "B", "T", "line")
-
-
-def path_kinematics(params: RobotParams):
-    """The kinematics a reference is solved on, the nominal model's: xi (..., 6) rad -> (position (..., 3) mm,
-    rotation (..., 3, 3))."""
-    lengths = params.nominal_model().lengths_mm
-    return lambda xi: forward_kinematics(xi, lengths)
-
-
-def true_robot_kinematics(params: RobotParams):
-    """The true robot's kinematics (its own section lengths): xi (..., 6) rad -> (position mm, rotation)."""
-    lengths = params.true_geometry().lengths()
-    return lambda xi: forward_kinematics(xi, lengths)
 
 
 def _arc(cx, cy, rx, ry, a0, a1, n=40):
@@ -110,45 +90,6 @@ class Reference:
     poses: np.ndarray  # (T, 6): position mm, rotation vector rad
     config: np.ndarray  # (T, 6) the configuration xi (rad) of the IK model behind it; at least its first row, from
     #   which evaluation pre-positions the robot (a user reference: (1, 6), the IK of its first point)
-
-
-def solve_path_ik(points_mm: np.ndarray, params: RobotParams = RobotParams(), w_smooth: float = 10.0,
-                  w_home: float = 0.01, iterations: int = 4, xi_start=None, kinematics=None, step_tol_rad: float | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Regularised, warm-started Gauss-Newton IK along points (T, 3) mm, or a batch of paths (B, T, 3) solved
-    together, on the nominal model (or on kinematics: xi -> (position, rotation)), starting from xi_start (6,)
-    or (B, 6) rad (default: the home configuration): the smoothing term ties each point's solution to the
-    previous one, and the first point's to xi_start. With step_tol_rad, a point's iterations stop early once
-    every path's Gauss-Newton step is smaller than that (rad).
-
-    Returns the configurations (T, 6) rad and the position residuals (T,) mm ((B, T, 6) and (B, T) for a batch).
-    """
-    kin = kinematics or path_kinematics(params)
-    fk = lambda x: kin(x)[0]  # noqa: E731
-    jac = vmap(jacrev(fk))
-    points = torch.as_tensor(np.asarray(points_mm), dtype=torch.float64)
-    single = points.ndim == 2
-    points = points[None] if single else points
-    batch = points.shape[0]
-    xi_home = torch.as_tensor(home_config())
-    start = xi_home if xi_start is None else torch.as_tensor(np.asarray(xi_start), dtype=torch.float64)
-    xi = start.expand(batch, 6).clone()
-    eye = torch.eye(6, dtype=torch.float64)
-    out, resid = [], []
-    for k in range(points.shape[1]):
-        p_star, prev = points[:, k], xi.clone()
-        for _ in range(iterations):
-            j = jac(xi)  # (B, 3, 6)
-            r = fk(xi) - p_star
-            lhs = j.transpose(1, 2) @ j + (w_smooth + w_home) * eye
-            rhs = (j.transpose(1, 2) @ r[..., None])[..., 0] + w_smooth * (xi - prev) + w_home * (xi - xi_home)
-            step = torch.linalg.solve(lhs, rhs)
-            xi = xi - step
-            if step_tol_rad is not None and float(step.abs().max()) < step_tol_rad:
-                break
-        out.append(xi.clone())
-        resid.append((fk(xi) - p_star).norm(dim=-1))
-    xi_all, resid_all = torch.stack(out, 1).numpy(), torch.stack(resid, 1).numpy()
-    return (xi_all[0], resid_all[0]) if single else (xi_all, resid_all)
 
 
 def reference_from_positions(points_mm: np.ndarray, name: str, speed_mm_s: float,
@@ -234,165 +175,3 @@ def test_references(params: RobotParams = RobotParams()) -> list:
     return [letter(n, v, params) for v in SPEEDS_MM_S for n in LETTERS]
 
 
-FIRST_POINT_SOLVES = 10  # damped solves of a reference's first point before the path (each ends where the next starts)
-CHECK_STEP_TOL_RAD = 1e-7  # the check's IK stops iterating a point once its step is below this (far below 0.01 mm)
-
-
-def check_reference(poses, params: RobotParams = RobotParams(), tolerance_mm: float = 2.0,
-                    theta_limit_rad: float = 1.0, name: str = "reference") -> np.ndarray:
-    """Validate a user reference (T, 6) mm and rad; reject it, with the first offending step, if it leaves the
-    reachable workspace (the nominal IK misses a point by more than tolerance_mm, or needs a bend above
-    theta_limit_rad) or is not finite. Returns it as float64. `check_references` checks several at once."""
-    return check_references([poses], params, tolerance_mm, theta_limit_rad, [name])[0]
-
-
-# What a reference may hold, checked before anything is computed from it:
-MAX_REFERENCE_STEPS = 5000  # 100 s at 50 Hz: the longest letter (B) at the slowest speed the CLI takes (5 mm/s)
-MAX_REFERENCE_FILE_BYTES = 10 * 2**20  # a .csv of 5000 rows is about 0.4 MB
-MAX_STEP_MM = 5.0  # tip travel in one 20 ms step: the motors at full speed move the tip by up to 3.1 mm (sampled
-#   over the workspace with the nominal model), the letters by 1.16 mm at 58 mm/s
-MAX_ROTATION_RAD = math.pi  # a rotation vector's length: every orientation has one of at most pi
-
-
-def _valid_shape(poses, name: str) -> np.ndarray:
-    """poses as a float64 (T, 6) array, or ValueError naming the check that failed and the step."""
-    raw = np.asarray(poses)
-    if raw.dtype.kind not in "fiu":
-        raise ValueError(f"{name}: expected real numbers, got an array of dtype {raw.dtype}")
-    poses = raw.astype(np.float64)
-    if poses.ndim != 2 or poses.shape[1] != 6 or len(poses) < 2:
-        raise ValueError(f"{name}: expected an array (T, 6) with T >= 2 (position mm, rotation vector rad), got {poses.shape}")
-    if len(poses) > MAX_REFERENCE_STEPS:
-        raise ValueError(f"{name}: {len(poses)} steps; at most {MAX_REFERENCE_STEPS} (100 s at 50 Hz) are taken")
-    bad = ~np.isfinite(poses).all(1)
-    if bad.any():
-        raise ValueError(f"{name}: NaN or inf at step {int(np.argmax(bad))}")
-    turn = np.linalg.norm(poses[:, 3:], axis=1) > MAX_ROTATION_RAD + 1e-9
-    if turn.any():
-        k = int(np.argmax(turn))
-        raise ValueError(f"{name}: step {k}: rotation vector of {np.linalg.norm(poses[k, 3:]):.3g} rad; expected at "
-                         f"most pi (rx, ry, rz in rad)")
-    jump = np.linalg.norm(np.diff(poses[:, :3], axis=0), axis=1)
-    if (jump > MAX_STEP_MM).any():
-        k = int(np.argmax(jump > MAX_STEP_MM)) + 1
-        raise ValueError(f"{name}: step {k} moves the tip {jump[k - 1]:.1f} mm in one 20 ms step; the robot moves "
-                         f"at most about 3 mm (limit {MAX_STEP_MM:g} mm)")
-    return poses
-
-
-def check_references(references: list, params: RobotParams = RobotParams(), tolerance_mm: float = 2.0,
-                     theta_limit_rad: float = 1.0, names=None) -> list:
-    """`check_reference` for several references (T_b, 6) at once: one batched IK over all of them (each padded
-    with its last point). names: one per reference, for the messages. Returns them as float64 arrays."""
-    names = list(names) if names is not None else [f"reference {k}" for k in range(len(references))]
-    checked = [_valid_shape(p, n) for p, n in zip(references, names)]
-    t_max = max(len(p) for p in checked)
-    points = np.stack([np.concatenate([p[:, :3], np.repeat(p[-1:, :3], t_max - len(p), 0)]) for p in checked])
-    # Reach the first point before following the path: repeated, the smoothing term only damps each step (a
-    # reference may start far from home, where one warm-started solve from home stops short of it).
-    first, _ = solve_path_ik(np.repeat(points[:, :1], FIRST_POINT_SOLVES, 1), params, w_smooth=1.0, w_home=0.0,
-                             iterations=8, step_tol_rad=CHECK_STEP_TOL_RAD)
-    xi, resid = solve_path_ik(points, params, w_smooth=1.0, w_home=0.0, iterations=8, xi_start=first[:, -1],
-                              step_tol_rad=CHECK_STEP_TOL_RAD)
-    theta = np.linalg.norm(xi.reshape(*xi.shape[:2], 3, 2), axis=-1).max(-1)
-    for b, (poses, name) in enumerate(zip(checked, names)):
-        n = len(poses)
-        outside = (resid[b, :n] > tolerance_mm) | (theta[b, :n] > theta_limit_rad)
-        if outside.any():
-            k = int(np.argmax(outside))
-            raise ValueError(f"{name}: step {k} at {poses[k, :3].round(1).tolist()} mm is outside the reachable "
-                             f"workspace (IK misses it by {resid[b, k]:.1f} mm, bend {theta[b, k]:.2f} rad; limits "
-                             f"{tolerance_mm} mm, {theta_limit_rad} rad)")
-    return checked
-
-
-def true_reach_error(poses, params: RobotParams = RobotParams(), orientation_weight_mm_per_rad: float = 100.0,
-                     rounds: int = 5, kinematics=None) -> tuple[np.ndarray, np.ndarray]:
-    """How closely the *true* robot (its own geometry) can reach each pose (T, 6) mm and rad: min over xi of
-    |p(xi) - p*|^2 + w^2 |Log(R*^T R(xi))|^2 per pose, by L-BFGS from straight. References are made on the nominal
-    model; this is the floor no controller can beat on the robot. kinematics: another robot's xi -> (position,
-    rotation) instead (default `true_robot_kinematics(params)`). Returns the residual position (T,) mm and
-    orientation (T,) deg errors."""
-    from . import so3
-
-    target = torch.as_tensor(np.asarray(poses, dtype=np.float64))
-    target_r = so3.exp(target[:, 3:])
-    kin = kinematics or true_robot_kinematics(params)
-    xi = torch.zeros(len(target), 6, dtype=torch.float64, requires_grad=True)
-    opt = torch.optim.LBFGS([xi], max_iter=500, line_search_fn="strong_wolfe")
-
-    def residual():
-        p, r = kin(xi)
-        return p - target[:, :3], so3.log(target_r.transpose(-1, -2) @ r)
-
-    def closure():
-        opt.zero_grad()
-        dp, dr = residual()
-        loss = (dp**2).sum() + orientation_weight_mm_per_rad**2 * (dr**2).sum()
-        loss.backward()
-        return loss
-
-    for _ in range(rounds):
-        opt.step(closure)
-    with torch.no_grad():
-        dp, dr = residual()
-    return dp.norm(dim=-1).numpy(), torch.rad2deg(dr.norm(dim=-1)).numpy()
-
-
-def load_reference(path) -> np.ndarray:
-    """Read a user reference from .npy or .csv (T rows of x, y, z mm, rx, ry, rz rad, one row per 20 ms step; a
-    header line allowed) and check it (`check_reference`). Errors name the file and, for a CSV, the line."""
-    return check_reference(read_reference(path), name=str(path))
-
-
-def read_reference(path) -> np.ndarray:
-    """`load_reference` without the workspace check (`check_references` checks several files at once)."""
-    from pathlib import Path
-
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: reference file not found")
-    if path.stat().st_size > MAX_REFERENCE_FILE_BYTES:
-        raise ValueError(f"{path}: {path.stat().st_size / 2**20:.1f} MB; a reference file of at most "
-                         f"{MAX_REFERENCE_STEPS} steps is far smaller (limit {MAX_REFERENCE_FILE_BYTES / 2**20:g} MB)")
-    if path.suffix == ".npy":
-        try:
-            header = np.load(path, allow_pickle=False, mmap_mode="r")  # the header only, nothing allocated
-        except (OSError, EOFError, ValueError) as exc:
-            raise ValueError(f"{path}: not a readable .npy array ({type(exc).__name__}: {exc})") from exc
-        if header.ndim >= 1 and header.shape[0] > MAX_REFERENCE_STEPS:
-            raise ValueError(f"{path}: {header.shape[0]} steps; at most {MAX_REFERENCE_STEPS} (100 s at 50 Hz) are "
-                             "taken")
-        arr = np.array(header)
-    elif path.suffix == ".csv":
-        arr = _read_csv(path)
-    else:
-        raise ValueError(f"{path}: expected a .npy or .csv reference file")
-    if np.size(arr) == 0:
-        raise ValueError(f"{path}: the reference file is empty (no rows)")
-    return _valid_shape(arr, str(path))
-
-
-def _read_csv(path) -> np.ndarray:
-    """Rows of 6 comma-separated numbers; a first line that is not numbers is a header."""
-    rows = []
-    try:
-        lines = path.read_text().splitlines()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ValueError(f"{path}: unreadable text file ({type(exc).__name__})") from exc
-    for number, line in enumerate(lines, start=1):
-        if not line.strip() or line.lstrip().startswith("#"):
-            continue
-        cells = [c.strip() for c in line.split(",")]
-        try:
-            values = [float(c) for c in cells]
-        except ValueError:
-            if not rows and number == 1:
-                continue  # a header
-            raise ValueError(f"{path}: line {number}: expected 6 numbers (x, y, z mm, rx, ry, rz rad), got "
-                             f"{line.strip()[:60]!r}") from None
-        if len(values) != 6:
-            raise ValueError(f"{path}: line {number}: expected 6 numbers (x, y, z mm, rx, ry, rz rad), got "
-                             f"{len(values)}")
-        rows.append(values)
-    return np.asarray(rows, dtype=np.float64).reshape(-1, 6)

@@ -29,13 +29,14 @@ def test_every_benchmark_loads_and_parses_its_command_line(script, capsys):
     assert "usage:" in capsys.readouterr().out
 
 
-def test_policy_seeds_reuses_the_shipped_checkpoint_and_only_changes_the_seed(tmp_path):
+def test_policy_seeds_reuses_the_shipped_checkpoints_and_only_changes_the_seed(tmp_path):
     seeds = _load("policy_seeds")
     shipped_path, _, shipped_cfg = config.SHIPPED["augmented"]
     path, _, cfg = seeds.checkpoint_for("augmented", shipped_cfg.seed, tmp_path)
-    assert str(path) == shipped_path and cfg == shipped_cfg
-    path, _, cfg = seeds.checkpoint_for("augmented", shipped_cfg.seed + 1, tmp_path)
-    assert path.parent == tmp_path and cfg.seed == shipped_cfg.seed + 1
+    assert path == shipped_path and cfg == shipped_cfg
+    assert seeds.checkpoint_for("augmented", 1, tmp_path)[0] == config.ABLATION["augmented_seed1"][0]
+    path, _, cfg = seeds.checkpoint_for("augmented", 12345, tmp_path)  # not shipped: trained into the workdir
+    assert Path(path).parent == tmp_path and cfg.seed == 12345
     assert dataclasses.replace(cfg, seed=shipped_cfg.seed) == shipped_cfg
 
 

@@ -190,7 +190,7 @@ def test_setpoint_hold_needs_a_sweep(tmp_path, capsys):
 def test_track_several_references_in_one_batch(tmp_path, capsys):
     import numpy as np
 
-    from tdcr_lite import trajectories
+    from tdcr_lite import path_ik, trajectories
     from tdcr_lite.evaluation import track
     from tdcr_lite.jacobian import JacobianConfig, JacobianController
 
@@ -203,7 +203,7 @@ def test_track_several_references_in_one_batch(tmp_path, capsys):
     assert [line.split(":")[0] for line in lines] == paths
     ctrl = JacobianController(JacobianConfig(mode="feedback", gain_per_s=5.0, damping=0.3))
     for line, ref, path in zip(lines, refs, paths):  # the same run as alone
-        xi, _ = trajectories.solve_path_ik(ref[:, :3])
+        xi, _ = path_ik.solve_path_ik(ref[:, :3])
         alone = track(ctrl, trajectories.Reference(path, float("nan"), ref, xi))
         assert f"position error {alone.position_mm:.2f} mm" in line
     assert main(["track", "--reference", *paths, "--out", str(tmp_path / "tip.npy")]) == 2
@@ -217,7 +217,7 @@ def test_the_built_in_letters_round_trip_through_a_reference_file(tmp_path, caps
     first point, where the check used to fail for R and B, is reached before the path is checked)."""
     import numpy as np
 
-    from tdcr_lite import trajectories
+    from tdcr_lite import reference_files, trajectories
 
     letters = list(trajectories.LETTERS)
     paths = {}
@@ -227,11 +227,11 @@ def test_the_built_in_letters_round_trip_through_a_reference_file(tmp_path, caps
             stem = tmp_path / f"{name}_{speed:g}"
             np.save(f"{stem}.npy", poses)
             np.savetxt(f"{stem}.csv", poses, delimiter=",", header="x,y,z,rx,ry,rz")
-            assert np.array_equal(trajectories.read_reference(f"{stem}.csv"), poses)
-            assert np.array_equal(trajectories.read_reference(f"{stem}.npy"), poses)
+            assert np.array_equal(reference_files.read_reference(f"{stem}.csv"), poses)
+            assert np.array_equal(reference_files.read_reference(f"{stem}.npy"), poses)
             paths[name, speed] = f"{stem}.npy"
-    checked = trajectories.check_references([trajectories.read_reference(p) for p in paths.values()],
-                                            names=[str(p) for p in paths.values()])
+    checked = reference_files.check_references([reference_files.read_reference(p) for p in paths.values()],
+                                               names=[str(p) for p in paths.values()])
     assert len(checked) == 15
     jac = ["--mode", "feedback", "--gain", "5", "--damping", "0.3"]
 

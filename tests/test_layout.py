@@ -53,3 +53,12 @@ def test_the_rule_sees_relative_and_absolute_imports(tmp_path, monkeypatch):
 @pytest.mark.parametrize("part", ["paper", "course"])
 def test_each_part_is_a_package(part):
     assert (PACKAGE / part / "__init__.py").is_file()
+
+
+def test_nothing_imports_the_front_door():
+    """The command line only parses and dispatches: no module of the package (but `__main__`) builds on it, so its
+    logic cannot hide there."""
+    users = [f"{p.relative_to(PACKAGE.parent)}" for p in sorted(PACKAGE.rglob("*.py")) if p.name != "__main__.py"
+             and p.name != "cli.py" and any(m == "tdcr_lite.cli" or m.startswith("tdcr_lite.cli.")
+                                            for m in imported_modules(p))]
+    assert users == []

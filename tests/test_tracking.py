@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 import torch
 
+from tdcr_lite import path_ik, reference_files
 from tdcr_lite import trajectories as T
 from tdcr_lite.actions import MAX_MOTOR_SPEED_MM_S
 from tdcr_lite.evaluation import summarise, track
@@ -43,22 +44,22 @@ def test_user_reference_accepted_and_outside_rejected(tmp_path, line38):
     path = tmp_path / "ref.csv"
     ref = line38.poses[::4]  # 3 mm per step: as fast as the robot moves
     np.savetxt(path, ref, delimiter=",", header="x,y,z,rx,ry,rz", comments="")
-    loaded = T.load_reference(path)
+    loaded = reference_files.load_reference(path)
     assert loaded.shape == (len(ref), 6)
     np.save(tmp_path / "ref.npy", ref)
-    assert T.load_reference(tmp_path / "ref.npy").shape == loaded.shape
+    assert reference_files.load_reference(tmp_path / "ref.npy").shape == loaded.shape
     far = ref.copy()
     far[:, 2] += 300.0  # the whole line above the 600 mm robot
     with pytest.raises(ValueError, match=r"step 0 .* outside the reachable workspace"):
-        T.check_reference(far)
+        reference_files.check_reference(far)
     jump = ref.copy()
     jump[5:, 0] += 50.0
     with pytest.raises(ValueError, match=r"step 5 moves the tip 5\d\.\d mm in one 20 ms step"):
-        T.check_reference(jump)
+        reference_files.check_reference(jump)
     with pytest.raises(ValueError, match=r"expected an array \(T, 6\)"):
-        T.check_reference(np.zeros((5, 3)))
+        reference_files.check_reference(np.zeros((5, 3)))
     with pytest.raises(FileNotFoundError, match="reference file not found"):
-        T.load_reference(tmp_path / "none.csv")
+        reference_files.load_reference(tmp_path / "none.csv")
 
 
 def test_jacobian_matches_finite_differences_and_actions_are_constrained(line38):
@@ -118,7 +119,7 @@ def test_letters_are_reachable_by_the_true_robot_but_not_by_a_twisted_one():
     is the controller's); a robot whose sections twist with the bend beyond them cannot, in position and
     orientation together."""
     poses = T.letter("O", 38.0).poses[::60]
-    pos, ori = T.true_reach_error(poses)
+    pos, ori = path_ik.true_reach_error(poses)
     assert pos.mean() < 2.0 and ori.mean() < 1.0
     lengths = RobotParams().true_geometry().lengths()
 
@@ -126,7 +127,7 @@ def test_letters_are_reachable_by_the_true_robot_but_not_by_a_twisted_one():
         theta = xi.reshape(*xi.shape[:-1], 3, 2).norm(dim=-1)
         return forward_kinematics(xi, lengths, 0.2 * (theta.flip(-1).cumsum(-1).flip(-1) - theta))
 
-    _, ori_twisted = T.true_reach_error(poses, kinematics=twisted)
+    _, ori_twisted = path_ik.true_reach_error(poses, kinematics=twisted)
     assert ori_twisted.mean() > 3.0
 
 
@@ -165,4 +166,4 @@ def test_a_back_and_forth_between_two_reachable_points_is_accepted():
     a, b = o[0], o[len(o) // 2]  # 120 mm apart
     seg = np.linspace(a, b, int(np.ceil(np.linalg.norm(b[:3] - a[:3]) / 2.0)))  # 2 mm per step
     back_and_forth = np.concatenate([seg, seg[::-1], seg])
-    assert T.check_reference(back_and_forth).shape == back_and_forth.shape
+    assert reference_files.check_reference(back_and_forth).shape == back_and_forth.shape

@@ -70,6 +70,21 @@ def read_sweep_best(path) -> dict:
     return best
 
 
+def jacobian_for(mode: str, sweep_path, gain_per_s: float | None = None, damping: float | None = None) -> JacobianConfig:
+    """The Jacobian baseline of `mode` at its swept best (the stored sweep at sweep_path, `read_sweep_best`), with a
+    given gain (1/s) and/or damping in place of the swept ones; with both given no sweep is read, and the rotation
+    weight is JacobianConfig's default."""
+    given = {k: v for k, v in (("gain_per_s", gain_per_s), ("damping", damping)) if v is not None}
+    if len(given) == 2:
+        swept = {"rotation_weight_mm_per_rad": JacobianConfig.rotation_weight_mm_per_rad}
+    else:
+        best = read_sweep_best(sweep_path)
+        if mode not in best:
+            raise ValueError(f"{sweep_path}: no swept best for mode {mode!r} (has {sorted(best)})")
+        swept = best[mode]
+    return jacobian_config({**swept, "mode": mode, **given})
+
+
 def sweep_jacobian(gains=JACOBIAN_GAINS, dampings=JACOBIAN_DAMPINGS, modes=("feedback", "hybrid"),
                    rotation_weights=JACOBIAN_ROTATION_WEIGHTS, params: RobotParams = RobotParams(),
                    reference=None) -> dict:
