@@ -83,7 +83,6 @@ class Rollout:
     objective: torch.Tensor  # scalar J of eq. (7)
     actions: list  # N_p tensors (B, 9), in the graph
     predictions: torch.Tensor  # (B, N_p, 24)
-    log_prob: torch.Tensor | None  # (B,) sum of log pi(Delta a | s) when sampling
 
 
 def warm_start(surrogate: Surrogate, window: Window):
@@ -93,42 +92,34 @@ def warm_start(surrogate: Surrogate, window: Window):
     return h, window.obs[:, -1], window.actions[:, -1]
 
 
-def rollout(policy: Policy, surrogate: Surrogate, window: Window, n_steps: int, weights: CostWeights = CostWeights(),
-            noise_std: float = 0.0, generator: torch.Generator | None = None, score_function: bool = False) -> Rollout:
-    """Policy and frozen surrogate in a loop for n_steps (N_p). See the module docstring for the equations.
-
-    noise_std > 0 samples Delta a ~ N(pi(s), noise_std^2) (mm/s). With score_function=True the rollout is a black
-    box (states and samples detached) and `log_prob` carries the gradient, as REINFORCE needs.
-    """
+def rollout(policy: Policy, surrogate: Surrogate, window: Window, n_steps: int,
+            weights: CostWeights = CostWeights()) -> Rollout:
+    """Policy and frozen surrogate in a loop for n_steps (N_p). See the module docstring for the equations."""
     n_r = policy.config.lookahead
     if window.references.shape[1] < n_steps + n_r - 1:
         raise ValueError(f"references: need {n_steps + n_r - 1} steps for N_p = {n_steps}, N_r = {n_r}, "
                          f"got {window.references.shape[1]}")
     h, obs, a_prev = warm_start(surrogate, window)
-    actions, preds, log_prob = [], [], 0.0
-    a_start = a_prev
+    a_start, actions, preds = a_prev, [], []
     for i in range(n_steps):  # the recurrence: only what step i + 1 needs is computed inside the loop
-        ref = window.references[:, i:i + n_r]
-        state = (obs.detach(), h.detach(), a_prev.detach()) if score_function else (obs, h, a_prev)
-        mean = policy(state[0], state[1][:, -1], state[2], ref)  # eq. (5)
-        if noise_std > 0:
-            eps = torch.randn(mean.shape, generator=generator, dtype=mean.dtype, device=mean.device)
-            delta = (mean.detach() if score_function else mean) + noise_std * eps
-            if score_function:
-                log_prob = log_prob - ((delta - mean) ** 2).sum(-1) / (2 * noise_std**2)
-        else:
-            delta = mean
-        a = constrain_action(state[2] + delta, MAX_MOTOR_SPEED_MM_S)
-        h, obs = surrogate.step(state[1], state[0], a)  # eq. (1)
+        delta = policy(obs, h[:, -1], a_prev, window.references[:, i:i + n_r])  # eq. (5)
+        a = constrain_action(a_prev + delta, MAX_MOTOR_SPEED_MM_S)
+        h, obs = surrogate.step(h, obs, a)  # eq. (1)
         actions.append(a)
         preds.append(obs)
         a_prev = a
-    # eq. (9) for all N_p steps at once (each l_{t+i} depends only on step i's prediction and actions)
-    preds_t, actions_t = torch.stack(preds, 1), torch.stack(actions, 1)  # (B, N_p, 24), (B, N_p, 9)
+    costs = rollout_costs(window, preds, actions, a_start, weights, policy.config.position_only)
+    return Rollout(costs, objective(costs, weights.discount), actions, torch.stack(preds, 1))
+
+
+def rollout_costs(window: Window, predictions: list, actions: list, a_start: torch.Tensor, weights: CostWeights,
+                  position_only: bool) -> torch.Tensor:
+    """l of eq. (9) for all N_p steps of a rollout at once (each l_{t+i} depends only on step i's prediction and
+    actions): predictions and actions N_p tensors (B, 24) and (B, 9), a_start a_{t-1} (B, 9) -> (B, N_p)."""
+    preds_t, actions_t = torch.stack(predictions, 1), torch.stack(actions, 1)  # (B, N_p, 24), (B, N_p, 9)
     previous = torch.cat([a_start[:, None], actions_t[:, :-1]], 1)  # a_{t+i-2}: Delta a = a - previous
-    costs = step_cost(preds_t, window.references[:, :n_steps], actions_t - previous, weights,
-                      policy.config.position_only, actions_t)
-    return Rollout(costs, objective(costs, weights.discount), actions, preds_t, log_prob if score_function else None)
+    return step_cost(preds_t, window.references[:, :len(actions)], actions_t - previous, weights, position_only,
+                     actions_t)
 
 
 def objective(costs: torch.Tensor, discount: float) -> torch.Tensor:

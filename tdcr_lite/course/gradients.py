@@ -20,7 +20,7 @@ import torch
 from torch.func import functional_call, jacrev
 
 from ..actions import MAX_MOTOR_SPEED_MM_S, constrain_action
-from ..bptt import CostWeights, Window, rollout, step_cost, warm_start
+from ..bptt import CostWeights, Window, objective, rollout, rollout_costs, step_cost, warm_start
 from ..policy import Policy
 from ..surrogate import Surrogate
 
@@ -148,24 +148,49 @@ def action_lag_profile(policy: Policy, surrogate: Surrogate, window: Window, n_s
     return sums / counts
 
 
+def gaussian_rollout(policy, surrogate, window, n_steps, noise_std, generator, weights=CostWeights(),
+                     score_function: bool = False) -> tuple:
+    """`bptt.rollout` with a Gaussian policy, Delta a ~ N(pi(s), noise_std^2) (mm/s), the noise drawn from
+    generator. score_function=True makes the rollout a black box (states and samples detached) and returns the
+    summed log pi(Delta a | s) (B,), which carries the gradient, as REINFORCE needs. Returns (costs (B, N_p),
+    log_prob or None)."""
+    n_r = policy.config.lookahead
+    h, obs, a_prev = warm_start(surrogate, window)
+    a_start, actions, preds, log_prob = a_prev, [], [], 0.0
+    for i in range(n_steps):
+        if score_function:
+            h, obs, a_prev = h.detach(), obs.detach(), a_prev.detach()
+        mean = policy(obs, h[:, -1], a_prev, window.references[:, i:i + n_r])
+        eps = torch.randn(mean.shape, generator=generator, dtype=mean.dtype, device=mean.device)
+        delta = (mean.detach() if score_function else mean) + noise_std * eps
+        if score_function:
+            log_prob = log_prob - ((delta - mean) ** 2).sum(-1) / (2 * noise_std**2)
+        a_prev = constrain_action(a_prev + delta, MAX_MOTOR_SPEED_MM_S)
+        h, obs = surrogate.step(h, obs, a_prev)
+        actions.append(a_prev)
+        preds.append(obs)
+    costs = rollout_costs(window, preds, actions, a_start, weights, policy.config.position_only)
+    return costs, (log_prob if score_function else None)
+
+
 def pathwise_gradient(policy, surrogate, window, n_steps, noise_std, generator, weights=CostWeights()):
     """Analytic (reparameterised) gradient of E[J] for the Gaussian policy, from the rollouts of one batch."""
     params = [p for p in policy.parameters() if p.requires_grad]
-    r = rollout(policy, surrogate, window, n_steps, weights, noise_std=noise_std, generator=generator)
-    return torch.cat([g.flatten() for g in torch.autograd.grad(r.objective, params)])
+    costs, _ = gaussian_rollout(policy, surrogate, window, n_steps, noise_std, generator, weights)
+    return torch.cat([g.flatten() for g in torch.autograd.grad(objective(costs, weights.discount), params)])
 
 
 def score_function_gradient(policy, surrogate, window, n_steps, noise_std, generator, weights=CostWeights()):
     """REINFORCE estimate of grad E[J] for the Gaussian policy from the rollouts of one batch, with a
     leave-one-out mean baseline: 1/B sum_b (J_b - mean_{b' != b} J_b') grad log pi(tau_b)."""
     params = [p for p in policy.parameters() if p.requires_grad]
-    r = rollout(policy, surrogate, window, n_steps, weights, noise_std=noise_std, generator=generator,
-                score_function=True)
-    discount = weights.discount ** torch.arange(n_steps, dtype=r.costs.dtype, device=r.costs.device)
-    returns = ((r.costs * discount).sum(1) / n_steps).detach()
+    costs, log_prob = gaussian_rollout(policy, surrogate, window, n_steps, noise_std, generator, weights,
+                                       score_function=True)
+    discount = weights.discount ** torch.arange(n_steps, dtype=costs.dtype, device=costs.device)
+    returns = ((costs * discount).sum(1) / n_steps).detach()
     b = returns.shape[0]
     baseline = (returns.sum() - returns) / max(b - 1, 1)
-    surrogate_loss = ((returns - baseline) * r.log_prob).mean()
+    surrogate_loss = ((returns - baseline) * log_prob).mean()
     return torch.cat([g.flatten() for g in torch.autograd.grad(surrogate_loss, params)])
 
 
