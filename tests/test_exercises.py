@@ -175,7 +175,59 @@ def _policy_step(incremental=True, constrain=True, layer=-1, shift=0):
     return policy_action
 
 
+def _train_step(freeze=True, zero=True, clip="before", sign=1.0, no_grad=False, returned="before", as_tensor=False):
+    def training_step(policy, surrogate, window, n_steps, weights, optimiser, grad_clip):
+        if freeze:
+            surrogate.requires_grad_(False)  # freezing written by hand: as good as bptt.frozen
+        if zero:
+            optimiser.zero_grad()
+        with torch.set_grad_enabled(not no_grad):
+            objective = bptt.rollout(policy, surrogate, window, n_steps, weights).objective
+        (sign * objective).backward()
+        if clip == "before":
+            torch.nn.utils.clip_grad_norm_(list(policy.parameters()), grad_clip)
+        optimiser.step()
+        if clip == "after":
+            torch.nn.utils.clip_grad_norm_(policy.parameters(), grad_clip)
+        if returned == "after":
+            objective = bptt.rollout(policy, surrogate, window, n_steps, weights).objective
+        return objective if as_tensor else objective.item()
+    return training_step
+
+
+def _paths(through=True, discount=True, shifted=False, normalised=True, first_jacobian=False, extra=False):
+    def two_step_gradient(dl, jac_x, jac_mu, lam):
+        lam = lam if discount else 1.0
+        state = jac_x[0] if first_jacobian else jac_x[1]
+        first, second = dl[0] @ jac_mu[0], dl[1] @ jac_mu[1] + (dl[1] @ state @ jac_mu[0] if through else 0.0)
+        if extra:
+            first = first + dl[0] @ jac_x[1] @ jac_mu[0]
+        total = lam * first + second if shifted else first + lam * second
+        return total / 2 if normalised else total
+    return two_step_gradient
+
+
+def _paths_by_loop(dl, jac_x, jac_mu, lam):  # eq. (10) for any N_p, walked back from each error
+    n_steps, total = len(dl), 0.0
+    for i in range(n_steps):
+        u = dl[i] * lam ** i / n_steps
+        for j in range(i, -1, -1):
+            total = total + u @ jac_mu[j]
+            u = u @ jac_x[j]
+    return total
+
+
 @pytest.mark.parametrize("check, name, wrong", [
+    (ex.check_two_step_gradient, "two_step_gradient",
+     [(_paths(through=False), "truncated BPTT"), (_paths(discount=False), "discount is missing"),
+      (_paths(shifted=True), "wrong step"), (_paths(normalised=False), "1/N_p"),
+      (_paths(first_jacobian=True), "dF_2/dx_1"), (_paths(extra=True), "directly only"),
+      (lambda dl, jx, jm, lam: (dl[0] @ jm[0] + lam * (dl[1] @ jm[1] + jm[0] @ jx[1] @ dl[1])) / 2, "left to right")]),
+    (ex.check_training_step, "training_step",
+     [(_train_step(freeze=False), "collected gradients"), (_train_step(zero=False), "accumulate"),
+      (_train_step(clip=None), "not clipped"), (_train_step(clip="after"), "not clipped"),
+      (_train_step(sign=-1.0), "uphill"), (_train_step(no_grad=True), "J has no graph"),
+      (_train_step(returned="after"), "descended")]),
     (ex.check_follow_path, "follow_path",
      [(_servo(closed=False), "measured motor lengths"), (_servo(per_second=False), "velocity"),
       (_servo(next_point=False), "command path[t + 1]"), (_servo(record="before"), "recorded before"),
@@ -239,6 +291,8 @@ def test_each_checker_accepts_the_solution_and_names_each_typical_mistake(check,
     (ex.check_rollout_objective, _rollout(raw_delta=True)),  # Delta a as eq. (5)'s output: the other reading
     (ex.check_surrogate_loss, _loss(warmup_gradient=True)),  # the warm-up with its gradient kept
     (ex.check_follow_path, _servo()),  # the solution written another way
+    (ex.check_training_step, _train_step(as_tensor=True)),
+    (ex.check_two_step_gradient, _paths_by_loop),  # the general sum over paths, at N_p = 2  # J returned as a tensor; the surrogate frozen by hand
 ])
 def test_a_correct_alternative_passes(check, answer, capsys):
     assert check(answer) is True, capsys.readouterr().out

@@ -42,7 +42,11 @@ def solution_or(fn, folder="solutions"):
     return getattr(module, fn.__name__)
 
 
-class WrongShape(ValueError):
+class NotYet(ValueError):
+    """An answer the checker knows to be wrong before comparing values; the message says why."""
+
+
+class WrongShape(NotYet):
     """An answer of the wrong shape: the checker says which shape it expected."""
 
 
@@ -91,7 +95,7 @@ def _verdict(name: str, fn, run, reference, wrong: dict, rtol: float = 1e-9, acc
     except NotImplementedError:
         print(f"{name}: not implemented yet (write the body of {name} in the cell above)")
         return False
-    except WrongShape as err:
+    except NotYet as err:
         print(f"{name}: not yet: {err}")
         return False
     except Exception as exc:  # the student's code failed: say where and what, never a traceback from the checker
@@ -369,6 +373,55 @@ def check_rollout_objective(fn) -> bool:
                     gradient=lambda out, note: _gradient_hint(out, leaves, [grads[note]], hint))
 
 
+def two_step_pieces(seed: int = 0, discount: float = 0.9) -> tuple:
+    """A two-step rollout of the small float64 policy on one window: (its `gradients.step_jacobians` pieces, the
+    autograd gradient of its J (P,), the discount lambda)."""
+    from .gradients import flat_parameters, step_jacobians
+
+    pol, sur, win, _ = _rollout_setup(seed)
+    one = bptt.Window(win.obs[:1], win.actions[:1], win.references[:1])
+    w = bptt.CostWeights(discount=discount)
+    leaves = [q for q in pol.parameters() if q.requires_grad]
+    grad = torch.cat([g.flatten() for g in torch.autograd.grad(bptt.rollout(pol, sur, one, 2, w).objective, leaves)])
+    assert grad.shape == flat_parameters(pol).shape
+    return step_jacobians(pol, sur, one, 2, w), grad, discount
+
+
+def check_two_step_gradient(fn) -> bool:
+    """fn(dl, jac_x, jac_mu, discount) -> grad_mu J (P,) of eq. (10) for N_p = 2 from the per-step pieces
+    (`gradients.step_jacobians`: dl[i - 1] = dl_i/dx_i, jac_x[i - 1] = dF_i/dx_{i-1}, jac_mu[i - 1] = dF_i/dmu),
+    against autograd's gradient of the same rollout's J."""
+    pieces, grad, lam = two_step_pieces()
+    dl, jx, jm = pieces["dl"], pieces["jac_x"], pieces["jac_mu"]
+    direction = torch.randn(grad.shape, generator=torch.Generator().manual_seed(21), dtype=grad.dtype)
+
+    def score(g):
+        return _number(_shaped(g, grad.shape) @ direction)
+
+    direct1, direct2, through = dl[0] @ jm[0], dl[1] @ jm[1], dl[1] @ jx[1] @ jm[0]
+    wrong = {"The path from the first action to the second error is missing (dl_2/dx_2 dF_2/dx_1 dF_1/dmu): "
+             "that is truncated BPTT, every path of eq. (10) counts.": score((direct1 + lam * direct2) / 2),
+             "The discount is missing: the second step's terms carry lambda.":
+                 score((direct1 + direct2 + through) / 2),
+             "The discount sits on the wrong step: lambda^(i-1), so the first step's terms carry lambda^0 = 1.":
+                 score((lam * direct1 + direct2 + through) / 2),
+             "The 1/N_p of eq. (10) is missing (N_p = 2).": score(direct1 + lam * (direct2 + through)),
+             "The path through the state takes dF_2/dx_1 (jac_x[1]): the Jacobian of the step that carries x_1 on "
+             "to x_2, not the first step's.": score((direct1 + lam * (direct2 + dl[1] @ jx[0] @ jm[0])) / 2),
+             "The path through the state is counted at the first error too: the first action reaches the first "
+             "error directly only.": score((direct1 + dl[0] @ jx[1] @ jm[0] + lam * (direct2 + through)) / 2)}
+
+    def on_error(exc):
+        if isinstance(exc, RuntimeError) and ("mat1 and mat2" in str(exc) or "size mismatch" in str(exc)
+                                              or "shapes cannot be multiplied" in str(exc)):
+            return ("multiply left to right from the error back to the parameters: dl_i/dx_i (S,) @ dF_i/dx_{i-1} "
+                    "(S, S) @ ... @ dF_j/dmu (S, P)")
+        return None
+
+    return _verdict("two_step_gradient", fn, lambda f: score(f(dl, jx, jm, lam)), score(grad), wrong, rtol=1e-8,
+                    on_error=on_error)
+
+
 def check_central_difference(fn) -> bool:
     """fn(objective, theta (P,), direction (P,), eps) -> the derivative of objective(theta) along direction by a
     central difference, (J(theta + eps d) - J(theta - eps d)) / (2 eps), on the rollout objective of a small float64
@@ -543,6 +596,81 @@ def check_policy_action(fn) -> bool:
 
     return _verdict("policy_action", fn, lambda f: score(_shaped(f(pol, obs, h, a_prev, refs, i), a_prev.shape)),
                     reference, wrong, on_error=on_error)
+
+
+def reference_training_step(policy, surrogate, window, n_steps, weights, optimiser, grad_clip, zero=True,
+                            clip=True, sign=1.0, step=True, after=False) -> float:
+    """One iteration of `train_policy.train`'s update (eq. 10): zero the gradients, J by the rollout, backward,
+    clip the gradient norm, step; J. The knobs give the typical mistakes (no zeroing: gradients accumulate; no
+    clipping; ascent; no step; J of a new rollout after the step returned)."""
+    if zero:
+        optimiser.zero_grad()
+    objective = bptt.rollout(policy, surrogate, window, n_steps, weights).objective
+    (sign * objective).backward()
+    if clip:
+        torch.nn.utils.clip_grad_norm_(policy.parameters(), grad_clip)
+    if step:
+        optimiser.step()
+    if after:
+        with torch.no_grad():
+            objective = bptt.rollout(policy, surrogate, window, n_steps, weights).objective
+    return float(objective.detach())
+
+
+def check_training_step(fn) -> bool:
+    """fn(policy, surrogate, window, n_steps, weights, optimiser, grad_clip) -> J (float or scalar tensor): one
+    training iteration through the frozen surrogate, called twice on a small float64 policy with Adam, against
+    `reference_training_step`: the weights after both calls and the two returned objectives. The surrogate is
+    handed over with its gradients switched on, as a freshly loaded one is: the answer must freeze it."""
+    def setup():
+        pol, sur, win, n = _rollout_setup(seed=7)
+        sur.requires_grad_(True)  # as loaded: the answer freezes it
+        return pol, sur, win, n, torch.optim.Adam(pol.parameters(), lr=1e-2)
+
+    w, clip = bptt.CostWeights(discount=0.9), 0.05  # a clip small enough to act on both steps
+    probe = torch.Generator().manual_seed(13)
+    directions = None
+
+    def score(pol, objectives):  # one number that a wrong weight or a wrong objective changes
+        nonlocal directions
+        flat = torch.cat([q.detach().flatten() for q in pol.parameters()])
+        if directions is None:
+            directions = torch.randn(flat.shape, generator=probe, dtype=flat.dtype)
+        return _number(flat @ directions) + sum(_number(j) for j in objectives)
+
+    def variant(**knobs):
+        pol, sur, win, n, opt = setup()
+        bptt.frozen(sur)
+        return score(pol, [reference_training_step(pol, sur, win, n, w, opt, clip, **knobs) for _ in range(2)])
+
+    frozen_hint = ("the surrogate collected gradients: freeze it (bptt.frozen(surrogate)) before the rollout, so "
+                   "that only the policy's weights mu are trained")
+
+    def run(f):
+        pol, sur, win, n, opt = setup()
+        out = score(pol, [f(pol, sur, win, n, w, opt, clip) for _ in range(2)])
+        if any(q.grad is not None for q in sur.parameters()):
+            raise NotYet(frozen_hint)
+        return out
+
+    reference, still = variant(), variant(step=False)
+    wrong = {"The gradients accumulate from call to call: zero them (optimiser.zero_grad()) before backward().":
+                 variant(zero=False),
+             "The gradient norm is not clipped before the step: torch.nn.utils.clip_grad_norm_(policy.parameters(), "
+             "grad_clip) after backward(), before optimiser.step() (clipping after the step changes nothing).":
+                 variant(clip=False),
+             "The step went uphill: backward() of J itself, so that Adam descends it.": variant(sign=-1.0),
+             "The weights did not move: zero the gradients, J.backward(), then optimiser.step(), in that order.":
+                 still,
+             "The weights are right, but the J returned is a new rollout's after the step: return the J that was "
+             "descended.": variant(after=True)}
+
+    def on_error(exc):
+        if isinstance(exc, RuntimeError) and "does not require grad" in str(exc):
+            return "J has no graph: compute it without torch.no_grad() (or .item()) before calling backward()"
+        return None
+
+    return _verdict("training_step", fn, run, reference, wrong, rtol=1e-9, on_error=on_error)
 
 
 def check_dls_step(fn) -> bool:

@@ -76,13 +76,13 @@ def flat_parameters(policy: Policy) -> torch.Tensor:
     return torch.cat([p.detach().flatten() for p in policy.parameters() if p.requires_grad])
 
 
-def explicit_gradient(policy: Policy, surrogate: Surrogate, window: Window, n_steps: int,
-                      weights: CostWeights = CostWeights()) -> dict:
-    """Eq. (10) as an explicit sum over paths, from per-step Jacobians (torch.func). Small sizes only.
+def step_jacobians(policy: Policy, surrogate: Surrogate, window: Window, n_steps: int,
+                   weights: CostWeights = CostWeights(), sample: int = 0) -> dict:
+    """The pieces of eq. (10) for one window (sample) of the batch, with the full state x_i = (h_{t+i}, o_hat_{t+i},
+    a_{t+i-1}, Delta a_{t+i-1}) of S numbers and one step x_i = F(x_{i-1}, mu) (torch.func). Small sizes only.
 
-    Returns {'gradient' (P,), 'by_lag' (N_p, P): the part of the gradient from errors `lag` steps after the
-    action, 'terms' (N_p, N_p) norms of each (i, j) path term}. Sum of by_lag = gradient.
-    """
+    Returns lists over the steps i = 1..N_p (index i - 1): 'dl' dl_i/dx_i (S,), 'jac_x' dF_i/dx_{i-1} (S, S),
+    'jac_mu' dF_i/dmu (S, P), the parameters mu flattened as `flat_parameters` orders them."""
     names = [n for n, p in policy.named_parameters() if p.requires_grad]
     shapes = [p.shape for _, p in policy.named_parameters() if p.requires_grad]
     theta = flat_parameters(policy)
@@ -108,20 +108,34 @@ def explicit_gradient(policy: Policy, surrogate: Surrogate, window: Window, n_st
         obs, a, da = x[n_h:n_h + 24][None], x[n_h + 24:n_h + 33][None], x[n_h + 33:][None]
         return step_cost(obs, target[None], da, weights, policy.config.position_only, a)[0]
 
+    h0, o0, a0 = warm_start(surrogate, window)
+    b = sample
+    x = torch.cat([h0[b].flatten(), o0[b], a0[b], torch.zeros_like(a0[b])])
+    out = {"dl": [], "jac_x": [], "jac_mu": []}
+    for i in range(n_steps):
+        ref = window.references[b, i:i + n_r]
+        jx, jt = jacrev(step, argnums=(0, 1))(x, theta, ref)
+        x = step(x, theta, ref).detach()
+        out["jac_x"].append(jx)
+        out["jac_mu"].append(jt)
+        out["dl"].append(jacrev(cost)(x, window.references[b, i]))
+    return out
+
+
+def explicit_gradient(policy: Policy, surrogate: Surrogate, window: Window, n_steps: int,
+                      weights: CostWeights = CostWeights()) -> dict:
+    """Eq. (10) as an explicit sum over paths, from per-step Jacobians (`step_jacobians`). Small sizes only.
+
+    Returns {'gradient' (P,), 'by_lag' (N_p, P): the part of the gradient from errors `lag` steps after the
+    action, 'terms' (N_p, N_p) norms of each (i, j) path term}. Sum of by_lag = gradient.
+    """
+    theta = flat_parameters(policy)
     batch = window.obs.shape[0]
     total = torch.zeros(n_steps, theta.numel(), dtype=theta.dtype, device=theta.device)  # by lag
     terms = torch.zeros(n_steps, n_steps, dtype=theta.dtype)
-    h0, o0, a0 = warm_start(surrogate, window)
     for b in range(batch):
-        x = torch.cat([h0[b].flatten(), o0[b], a0[b], torch.zeros_like(a0[b])])
-        jac_x, jac_theta, dl = [], [], []
-        for i in range(n_steps):
-            ref = window.references[b, i:i + n_r]
-            jx, jt = jacrev(step, argnums=(0, 1))(x, theta, ref)
-            x = step(x, theta, ref).detach()
-            jac_x.append(jx)
-            jac_theta.append(jt)
-            dl.append(jacrev(cost)(x, window.references[b, i]))
+        pieces = step_jacobians(policy, surrogate, window, n_steps, weights, sample=b)
+        dl, jac_x, jac_theta = pieces["dl"], pieces["jac_x"], pieces["jac_mu"]
         for i in range(n_steps):
             u = dl[i] * weights.discount ** i / n_steps  # dl_i/dx_i, discounted and averaged
             for j in range(i, -1, -1):  # walk the path back from the error at i to the action at j
