@@ -9,10 +9,12 @@ measures every policy on the robot:
   step-weighted position error), never on a test letter;
 - then, reported and not used to choose, on Table I's 15 letter-speed pairs.
 
-Chosen before any lever was trained, and written here: LEVERS, SEEDS = (0, 1) for each lever (the shipped
+Chosen before any lever was trained, and written here: LEVERS, SEEDS = (0, 1)
+FOLLOW_UP_SEEDS = (2, 3, 4)  # for a lever that helped on SEEDS for each lever (the shipped
 configuration uses every seed the package ships, 0-9), the figure eight and Table I's pairs as above, and a lever
 "helps" only when the interval of its seed mean on the figure eight lies below the shipped mean. With two seeds
-an interval is wide; this is a first pass that says which levers deserve more seeds, not a verdict.
+an interval is wide; this is a first pass that says which levers deserve more seeds, not a verdict: a lever
+that helps is then trained with seeds 2-4 as well (`--seeds 2 3 4`, FOLLOW_UP_SEEDS) and reported over all five.
 
 Checkpoints are named by content (`registry.checkpoint`) in --workdir (a rerun resumes or only evaluates); a
 lever point the package ships (N_p = 250 at seed 0 is a Fig. 5 sweep policy) is that file. It prints figures and
@@ -39,6 +41,7 @@ from tdcr_lite.deployment import load_controller
 from tdcr_lite.policy import PolicyConfig, load_policy
 
 SEEDS = (0, 1)
+FOLLOW_UP_SEEDS = (2, 3, 4)  # for a lever that helped on SEEDS
 _, BASE_POLICY, BASE_TRAIN = config.SHIPPED["augmented"]
 
 # lever -> (PolicyConfig, PolicyTrainConfig): one change from the shipped augmented configuration
@@ -55,16 +58,16 @@ LEVERS = {
 }
 
 
-def runs(lever: str, workdir: Path) -> dict:
-    """{seed: (checkpoint, PolicyConfig, PolicyTrainConfig, "gru")} of one lever; the shipped configuration
-    over every seed of the package's seed study."""
+def runs(lever: str, workdir: Path, chosen=SEEDS) -> dict:
+    """{seed: (checkpoint, PolicyConfig, PolicyTrainConfig, "gru")} of one lever at the seeds `chosen`; the
+    shipped configuration over every seed of the package's seed study."""
     pcfg, tcfg = LEVERS[lever]
-    chosen = seeds.SEEDS if lever == "shipped" else SEEDS
+    chosen = seeds.SEEDS if lever == "shipped" else chosen
     return {s: registry.entry(pcfg, dataclasses.replace(tcfg, seed=s), "gru", workdir) for s in chosen}
 
 
-def train(lever: str, workdir: Path, log=print) -> None:
-    todo = {f"{lever} seed {s}": spec for s, spec in runs(lever, workdir).items()
+def train(lever: str, workdir: Path, chosen=SEEDS, log=print) -> None:
+    todo = {f"{lever} seed {s}": spec for s, spec in runs(lever, workdir, chosen).items()
             if Path(spec[0]).parent == workdir}  # never retrain one the package ships
     if todo:
         t0 = time.perf_counter()
@@ -79,9 +82,11 @@ def measure(path, model) -> dict:
     eight = summarise(track_many(ctrl, [trajectories.letter(TUNING[0], v) for v in trajectories.SPEEDS_MM_S]))
     letters = summarise(track_many(ctrl, trajectories.test_references()))
     meta = load_policy(config.path(path))[1]["meta"]
+    stack = len(meta.get("stack_seeds", [0]))  # trained as one of a stack: its share of the stack's time
     return {"figure8_mm": {k: v["position_mm"] for k, v in eight.items()},
             "letters_mm": {k: v["position_mm"] for k, v in letters.items()},
-            "training_seconds": meta.get("training_seconds"), "val_objective": meta.get("val_objective")}
+            "training_seconds": meta.get("training_seconds"), "stack_size": stack,
+            "val_objective": meta.get("val_objective")}
 
 
 def interval(values, resamples: int = 10000, seed: int = 0) -> list:
@@ -98,18 +103,21 @@ def main(argv=None) -> None:
     ap.add_argument("--workdir", type=Path, default=Path("build") / "amortisation")
     ap.add_argument("--out", type=Path, default=Path("build") / "amortisation" / "results.json")
     ap.add_argument("--train-only", action="store_true", help="train (or resume) and stop")
+    ap.add_argument("--seeds", type=int, nargs="+", default=list(SEEDS),
+                    help=f"training seeds of each lever (the first pass: {list(SEEDS)}; a lever that helped: "
+                         f"{list(SEEDS + FOLLOW_UP_SEEDS)})")
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
     args.workdir.mkdir(parents=True, exist_ok=True)
     for lever in args.levers:
-        train(lever, args.workdir)
+        train(lever, args.workdir, args.seeds)
     if args.train_only:
         return
     results = json.loads(args.out.read_text()) if args.out.exists() else {}
     model = training.shipped_surrogate()
     for lever in args.levers:
         per_seed = results.setdefault(lever, {})
-        for s, (path, *_) in runs(lever, args.workdir).items():
+        for s, (path, *_) in runs(lever, args.workdir, args.seeds).items():
             if str(s) not in per_seed:
                 per_seed[str(s)] = {"checkpoint": str(path), **measure(path, model)}
                 args.out.write_text(json.dumps(results, indent=1))
@@ -117,7 +125,8 @@ def main(argv=None) -> None:
         letters = [r["letters_mm"]["average"] for r in per_seed.values()]
         print(f"{lever:14s} figure eight {np.mean(eight):6.2f} mm {interval(eight)}  letters {np.mean(letters):6.2f}"
               f" mm {interval(letters)}  per seed {[round(e, 2) for e in eight]} / {[round(e, 2) for e in letters]}"
-              f"  training {np.mean([r['training_seconds'] or 0 for r in per_seed.values()]):.0f} s", flush=True)
+              f"  training {np.mean([(r['training_seconds'] or 0) / r.get('stack_size', 1) for r in per_seed.values()]):.0f}"
+              " s per policy", flush=True)
 
 
 if __name__ == "__main__":

@@ -13,6 +13,7 @@ commands (typical time on a 2-core laptop CPU, 1 thread):
   track             run a controller on the robot along letters or user references, in one batch (2-5 s)
   oracle            the floor (MPPI through exact copies of the true robot, privileged) and the same planner through the surrogate (about 30 min)
   seeds             the augmented policy and Dataset Ref over ten training seeds each: means with intervals (6 min; --train: about 25 min more, two stacks on 2 cores)
+  heldout           Table I on a held-out family of 21 paths beside the letters (about 10 min; --place: about 5 min more)
   info              describe a dataset file (1 s)
 
 Default paths are the repository's (data_sample/, figures/), wherever the command runs from.
@@ -284,6 +285,21 @@ def _seeds(args) -> int:
     return 0
 
 
+def _heldout(args) -> int:
+    from pathlib import Path
+
+    from .paper import heldout
+
+    if args.place:
+        print(f"wrote {heldout.make_family(data_path=args.data)}")
+    report = heldout.stage(args.out)
+    for where, r in report["ratios"].items():
+        print(f"{where}: augmented / Dataset ref {r['average']['augmented_over_dataset_ref']:.2f}, augmented / best "
+              f"Jacobian {r['average']['augmented_over_best_jacobian']:.2f} on average")
+    print(f"wrote {Path(args.out) / 'heldout.json'} and heldout.md")
+    return 0
+
+
 def _track(args) -> int:
     import numpy as np
 
@@ -529,6 +545,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--data", default=data_file, help="dataset file (.npz), for --train")
     p.add_argument("--out", type=_output_folder, default=figures, help="folder of seeds.json and seeds.md")
     p.set_defaults(run=_seeds)
+
+    p = sub.add_parser("heldout", formatter_class=fmt,
+                       help="Table I on a held-out family of 21 paths (letters, digits, polygons, spirals, strokes) "
+                            "beside the letters, on the robot (about 10 min)")
+    p.add_argument("--place", action="store_true",
+                   help="place the family again (seeded, against the dataset's paths) and store it first")
+    p.add_argument("--data", default=data_file, help="dataset file (.npz), for --place")
+    p.add_argument("--out", type=_output_folder, default=figures, help="folder of heldout.json and heldout.md")
+    p.set_defaults(run=_heldout)
 
     p = sub.add_parser("info", formatter_class=fmt, help="describe a dataset file (1 s)")
     p.add_argument("path", help="dataset file (.npz)")

@@ -142,13 +142,25 @@ def place(points_2d: np.ndarray, cfg: CollectionConfig, params: RobotParams, rng
     spin = rng.uniform(0, 2 * math.pi)
     tilt_axis = math.cos(spin) * u + math.sin(spin) * w
     frame = _rotation(tilt_axis, rng.uniform(-cfg.tilt_rad, cfg.tilt_rad)) @ np.stack([u, w], 1)  # (3, 2)
-    points = centre + points_2d @ frame.T
-    # The drawing plane touches the workspace's outer boundary at the home tip, which curves inwards further out:
-    # move the piece inwards until every point is DOME_SLOPE x (in-plane distance beyond DOME_FLAT_MM) inside.
-    rel = points - origin
+    return inside_dome(centre + points_2d @ frame.T, params)
+
+
+def dome_depth_mm(points_mm: np.ndarray, params: RobotParams = RobotParams()) -> float:
+    """How far (mm, along the drawing plane's normal, inwards) points (N, 3) must move so that each lies inside the
+    workspace boundary: the drawing plane touches it at the home tip, and it curves inwards further out, so every
+    point must be DOME_SLOPE x (its in-plane distance beyond DOME_FLAT_MM) inside."""
+    origin, u, w = drawing_plane(params)
+    normal = np.cross(u, w)
+    rel = np.asarray(points_mm, dtype=np.float64) - origin
     in_plane = np.linalg.norm(rel - np.outer(rel @ normal, normal), axis=1)
     outside = rel @ normal + DOME_SLOPE * np.maximum(0.0, in_plane - DOME_FLAT_MM)
-    return points - max(0.0, float(outside.max())) * normal
+    return max(0.0, float(outside.max()))
+
+
+def inside_dome(points_mm: np.ndarray, params: RobotParams = RobotParams()) -> np.ndarray:
+    """points (N, 3) mm moved inwards along the drawing plane's normal by `dome_depth_mm`."""
+    origin, u, w = drawing_plane(params)
+    return points_mm - dome_depth_mm(points_mm, params) * np.cross(u, w)
 
 
 def excluded_paths(params: RobotParams = RobotParams(), spacing_mm: float = 1.0) -> np.ndarray:
