@@ -402,6 +402,16 @@ class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescrip
     """Every option's default shown; descriptions and epilogs kept as written."""
 
 
+def _study(sub, name: str, run, help_: str, first: tuple, data_file: str, figures: str) -> None:
+    """A study's command: its one preparing flag (first: (flag, help)), the dataset that flag needs and the
+    folder of <name>.json and <name>.md."""
+    p = sub.add_parser(name, formatter_class=_HelpFormatter, help=help_)
+    p.add_argument(first[0], action="store_true", help=first[1])
+    p.add_argument("--data", default=data_file, help=f"dataset file (.npz), for {first[0]}")
+    p.add_argument("--out", type=_output_folder, default=figures, help=f"folder of {name}.json and {name}.md")
+    p.set_defaults(run=run)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The command line: every command, every option with its help and default."""
     from .paper import config
@@ -537,23 +547,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="keep each stored oracle run whose settings are unchanged (the runs are deterministic)")
     p.set_defaults(run=_oracle)
 
-    p = sub.add_parser("seeds", formatter_class=fmt,
-                       help="the augmented policy and Dataset Ref over ten training seeds each, on Table I's 15 "
-                            "pairs: means with bootstrap intervals, the ratio, failed holds (6 min)")
-    p.add_argument("--train", action="store_true",
-                   help="train the seeds that are not shipped first, one stack per arm (resumable)")
-    p.add_argument("--data", default=data_file, help="dataset file (.npz), for --train")
-    p.add_argument("--out", type=_output_folder, default=figures, help="folder of seeds.json and seeds.md")
-    p.set_defaults(run=_seeds)
-
-    p = sub.add_parser("heldout", formatter_class=fmt,
-                       help="Table I on a held-out family of 21 paths (letters, digits, polygons, spirals, strokes) "
-                            "beside the letters, on the robot (about 10 min)")
-    p.add_argument("--place", action="store_true",
-                   help="place the family again (seeded, against the dataset's paths) and store it first")
-    p.add_argument("--data", default=data_file, help="dataset file (.npz), for --place")
-    p.add_argument("--out", type=_output_folder, default=figures, help="folder of heldout.json and heldout.md")
-    p.set_defaults(run=_heldout)
+    _study(sub, "seeds", _seeds, "the augmented policy and Dataset Ref over ten training seeds each, on Table I's 15 "
+           "pairs: means with bootstrap intervals, the ratio, failed holds (6 min)",
+           ("--train", "train the seeds that are not shipped first, one stack per arm (resumable)"), data_file, figures)
+    _study(sub, "heldout", _heldout, "Table I on a held-out family of 21 paths (letters, digits, polygons, spirals, "
+           "strokes) beside the letters, on the robot (about 10 min)",
+           ("--place", "place the family again (seeded, against the dataset's paths) and store it first"), data_file,
+           figures)
 
     p = sub.add_parser("info", formatter_class=fmt, help="describe a dataset file (1 s)")
     p.add_argument("path", help="dataset file (.npz)")
