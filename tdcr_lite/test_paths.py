@@ -29,14 +29,13 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import torch
 
 from .collect import EXCLUDED_PATHS, dome_depth_mm, longest_run_near
-from .kinematics import pose_vector
-from .path_ik import path_kinematics, solve_path_ik
+from .path_ik import solve_path_ik
 from .reference_files import check_reference
 from .robot import RobotParams
-from .trajectories import LETTERS, SPEEDS_MM_S, Reference, drawing_plane, letter_points, letter_strokes, resample
+from .trajectories import (LETTERS, SPEEDS_MM_S, Reference, drawing_plane, letter_points, letter_strokes, on_ik_grid,
+                           resample)
 
 FAMILY_SEED = 0
 BOX_MM = (80.0, 120.0)  # the letters' box (width, height), mm
@@ -197,16 +196,10 @@ def _grid_ik(key: bytes, shape: tuple, depth_mm: float, params: RobotParams) -> 
 def _reference(plane2d: np.ndarray, depth_mm: float, name: str, speed_mm_s: float, params: RobotParams) -> Reference:
     """A path in the plane as a reference at a tip speed: resampled at constant speed, its orientations from the
     nominal IK on the 1 mm grid, interpolated (as `trajectories.letter`)."""
-    step = speed_mm_s * params.dt_s
-    points2d = resample(plane2d, step)
+    points2d = resample(plane2d, speed_mm_s * params.dt_s)
     contiguous = np.ascontiguousarray(plane2d, dtype=np.float64)
     xi_grid = _grid_ik(contiguous.tobytes(), contiguous.shape, float(depth_mm), params)
-    s = np.arange(len(points2d)) * step / IK_SPACING_MM
-    grid = np.arange(len(xi_grid))
-    xi = np.stack([np.interp(s, grid, xi_grid[:, k]) for k in range(6)], -1)
-    _, rot = path_kinematics(params)(torch.as_tensor(xi))
-    poses = pose_vector(torch.as_tensor(_to_3d(points2d, params, depth_mm)), rot).numpy()
-    return Reference(name, speed_mm_s, poses, xi)
+    return on_ik_grid(name, speed_mm_s, _to_3d(points2d, params, depth_mm), xi_grid, IK_SPACING_MM, params)
 
 
 def references(paths: list, speeds_mm_s=SPEEDS_MM_S, params: RobotParams = RobotParams()) -> list:

@@ -141,13 +141,20 @@ def letter(name: str, speed_mm_s: float, params: RobotParams = RobotParams()) ->
         raise ValueError(f"speed_mm_s must be positive, got {speed_mm_s}")
     step = speed_mm_s * params.dt_s
     plane2d = _plane_path(name, step)
-    xi_grid, _ = _letter_ik(name, params)
-    s = np.arange(len(plane2d)) * step / IK_SPACING_MM  # arc length in grid units
+    return on_ik_grid(name, speed_mm_s, _to_3d(plane2d, params), _letter_ik(name, params)[0], IK_SPACING_MM, params)
+
+
+def on_ik_grid(name: str, speed_mm_s: float, points_mm: np.ndarray, xi_grid: np.ndarray, spacing_mm: float,
+               params: RobotParams = RobotParams()) -> Reference:
+    """A reference through points (T, 3) mm spaced one step of speed_mm_s apart along a path whose nominal IK was
+    solved every spacing_mm of arc length (xi_grid (N, 6) rad): the configurations interpolated to the points,
+    the orientations from them."""
+    step = speed_mm_s * params.dt_s
+    s = np.arange(len(points_mm)) * step / spacing_mm  # arc length in grid units
     grid = np.arange(len(xi_grid))
     xi = np.stack([np.interp(s, grid, xi_grid[:, k]) for k in range(6)], -1)
-    points = _to_3d(plane2d, params)
     _, rot = path_kinematics(params)(torch.as_tensor(xi))
-    poses = pose_vector(torch.as_tensor(points), rot).numpy()
+    poses = pose_vector(torch.as_tensor(points_mm), rot).numpy()
     return Reference(name, speed_mm_s, poses, xi)
 
 
