@@ -12,7 +12,7 @@ commands (typical time on a 2-core laptop CPU, 1 thread):
   setpoint-hold     the Jacobian baseline at rising gains and the policies holding a setpoint step (7 s)
   track             run a controller on the robot along letters or user references, in one batch (2-5 s)
   oracle            the floor (MPPI through exact copies of the true robot, privileged) and the same planner through the surrogate (about 30 min)
-  seeds             the augmented policy and Dataset Ref over ten training seeds each: means with intervals (6 min; --train: about 25 min more, two stacks on 2 cores)
+  seeds             Table I's rows over training seeds, on the letters and the held-out family: means with intervals (about 2 h; --train: about 3 h more)
   heldout           Table I on a held-out family of 21 paths beside the letters (about 10 min; --place: about 5 min more)
   info              describe a dataset file (1 s)
 
@@ -274,12 +274,13 @@ def _oracle(args) -> int:
 def _seeds(args) -> int:
     from pathlib import Path
 
-    from .paper import seeds
+    from .paper import breakdown, seeds
 
     if args.train:
         seeds.train(args.data)
-    report = seeds.stage(args.out)
-    ratio = report["statistics"]["ratio_augmented_over_dataset_ref"]["average"]
+    report = seeds.stage(args.out, reuse=args.reuse)
+    breakdown.stage(args.out, args.data)
+    ratio = report["statistics"]["letters"]["ratios"]["augmented_over_dataset_ref"]["average"]
     print(f"wrote {Path(args.out) / 'seeds.json'} and seeds.md: augmented / Dataset ref {ratio['point']:.2f} "
           f"[{ratio['interval'][0]:.2f}, {ratio['interval'][1]:.2f}] on average")
     return 0
@@ -547,9 +548,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="keep each stored oracle run whose settings are unchanged (the runs are deterministic)")
     p.set_defaults(run=_oracle)
 
-    _study(sub, "seeds", _seeds, "the augmented policy and Dataset Ref over ten training seeds each, on Table I's 15 "
-           "pairs: means with bootstrap intervals, the ratio, failed holds (6 min)",
-           ("--train", "train the seeds that are not shipped first, one stack per arm (resumable)"), data_file, figures)
+    _study(sub, "seeds", _seeds, "Table I's rows over training seeds (the augmented policy and Dataset Ref ten each, "
+           "on the letters, a second robot and the held-out family; five each of the others, N_p = 250 too): means "
+           "with bootstrap intervals, ratios, failed holds, where augmentation pays (about 2 h)",
+           ("--train", "train the seeds that are not there first, one stack per arm (resumable)"), data_file, figures)
+    sub.choices["seeds"].add_argument("--reuse", action="store_true",
+                                      help="keep each stored policy's runs whose checkpoint is unchanged (the runs "
+                                           "are deterministic)")
     _study(sub, "heldout", _heldout, "Table I on a held-out family of 21 paths (letters, digits, polygons, spirals, "
            "strokes) beside the letters, on the robot (about 10 min)",
            ("--place", "place the family again (seeded, against the dataset's paths) and store it first"), data_file,

@@ -123,6 +123,11 @@ def _to_3d(plane2d: np.ndarray, params: RobotParams, depth_mm: float = 0.0) -> n
     return origin + plane2d[:, :1] * u + plane2d[:, 1:] * w - depth_mm * np.cross(u, w)
 
 
+def start_point_mm(path: TestPath, params: RobotParams = RobotParams()) -> np.ndarray:
+    """A placed path's first point in space, (3,) mm."""
+    return _to_3d(path.plane_mm[:1], params, path.depth_mm)[0]
+
+
 def letters_start_distances_mm() -> list:
     """Each test letter's first point's distance from the home tip, in the plane, mm (the letters' placement)."""
     return [float(np.linalg.norm(letter_strokes(n)[0] - [0.0, 60.0])) for n in LETTERS]

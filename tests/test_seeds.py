@@ -1,4 +1,6 @@
 """The seed study (`paper.seeds`): which checkpoints it uses, and its statistics on made-up runs."""
+import json
+
 import numpy as np
 import pytest
 
@@ -19,20 +21,27 @@ def fake_runs(level: float, spread: float, seed: int, reach=(5.0,)) -> list:
 
 def test_the_study_reuses_the_shipped_and_ablation_seeds_and_differs_only_in_the_seed():
     specs = seeds.checkpoints()
-    assert len(specs) == len(seeds.ARMS) * len(seeds.SEEDS)
+    assert len(specs) == sum(len(a.seeds) for a in seeds.ARMS.values())
     assert specs["augmented", 0][0] == config.SHIPPED["augmented"][0]
     assert specs["non_augmented", 1][0] == config.ABLATION["non_augmented_seed1"][0]
+    assert specs["measured_ref", 0][0] == config.SHIPPED["measured_ref"][0]
     assert specs["augmented", 7][0].startswith(f"{config.POLICY_DIR}/policy_")  # named by content
+    assert specs["non_augmented_np250", 3][0].startswith(f"{config.POLICY_DIR}/policy_")
+    from tdcr_lite.paper import sweeps
+
+    assert specs["augmented_np250", 0][0] == sweeps.sweep_configs()["np250"][0]  # Fig. 5's N_p = 250 point
     for (arm, seed), (_, pcfg, tcfg, kind) in specs.items():
-        _, shipped_p, shipped_t = config.SHIPPED[arm]
+        spec = seeds.ARMS[arm]
+        _, shipped_p, shipped_t = config.SHIPPED[spec.base]
         assert (pcfg, tcfg.seed, kind) == (shipped_p, seed, "gru")
-        assert tcfg == shipped_t.__class__(**{**shipped_t.__dict__, "seed": seed})
+        assert tcfg == shipped_t.__class__(**{**shipped_t.__dict__, **spec.changes, "seed": seed})
+    assert all(a in seeds.ARMS and b in seeds.ARMS for a, b in seeds.COMPARISONS.values())
 
 
 def test_the_statistics_are_the_seed_means_with_intervals_that_hold_them():
     evaluated = {"augmented": {s: fake_runs(10.0, 1.0, s) for s in range(6)},
                  "non_augmented": {s: fake_runs(20.0, 1.0, 100 + s, reach=(5.0, 30.0, 5.0)) for s in range(6)}}
-    stats = seeds.statistics(evaluated)
+    stats = seeds.statistics(evaluated, {"augmented_over_dataset_ref": ("augmented", "non_augmented")})
     for arm, level in (("augmented", 10.0), ("non_augmented", 20.0)):
         avg = stats["arms"][arm]["position_mm"]["average"]
         per_seed = [seeds.weighted(evaluated[arm][s]) for s in range(6)]
@@ -42,18 +51,20 @@ def test_the_statistics_are_the_seed_means_with_intervals_that_hold_them():
     assert stats["arms"]["augmented"]["failed_holds"] == 0
     assert stats["arms"]["non_augmented"]["failed_holds"] == 6 * 5  # one run in three is 30 mm off
     assert stats["arms"]["non_augmented"]["seeds_with_a_failed_hold"] == 6
-    ratio = stats["ratio_augmented_over_dataset_ref"]["average"]
+    ratio = stats["ratios"]["augmented_over_dataset_ref"]["average"]
     assert ratio["point"] == pytest.approx(stats["arms"]["augmented"]["position_mm"]["average"]["mean"]
                                            / stats["arms"]["non_augmented"]["position_mm"]["average"]["mean"])
     assert ratio["interval"][0] <= ratio["point"] <= ratio["interval"][1] < 1.0
-    assert set(stats["ratio_augmented_over_dataset_ref"]) == {"23.0", "38.0", "58.0", "average"}
+    assert set(stats["ratios"]) == {"augmented_over_dataset_ref"}  # only the comparison asked for
+    assert set(stats["ratios"]["augmented_over_dataset_ref"]) == {"23.0", "38.0", "58.0", "average"}
     again = seeds.statistics(evaluated)  # seeded: the same intervals
-    assert again["ratio_augmented_over_dataset_ref"] == stats["ratio_augmented_over_dataset_ref"]
+    assert again["ratios"]["augmented_over_dataset_ref"] == stats["ratios"]["augmented_over_dataset_ref"]
+    assert set(again["ratios"]) == {"augmented_over_dataset_ref"}  # the comparisons whose arms are there
 
 
 def test_two_equal_arms_give_a_ratio_interval_around_one():
     same = {s: fake_runs(15.0, 3.0, s) for s in range(10)}
-    ratio = seeds.statistics({"augmented": same, "non_augmented": dict(same)})["ratio_augmented_over_dataset_ref"]
+    ratio = seeds.statistics({"augmented": same, "non_augmented": dict(same)})["ratios"]["augmented_over_dataset_ref"]
     assert all(r["interval"][0] < 1.0 < r["interval"][1] and r["point"] == pytest.approx(1.0) for r in ratio.values())
 
 
@@ -71,7 +82,7 @@ def test_the_augmentation_claim_follows_the_seed_intervals():
     assert claims.seed_verdict([(0.3, 0.6), (0.6, 1.2), (0.2, 0.5)]) == "not at every speed"
     evaluated = {"augmented": {s: fake_runs(10.0, 1.0, s) for s in range(6)},
                  "non_augmented": {s: fake_runs(20.0, 1.0, 100 + s) for s in range(6)}}
-    report = {"statistics": seeds.statistics(evaluated)}
+    report = {"statistics": {"letters": seeds.statistics(evaluated)}}
     results = {"table1": {"checks": {k: {"position_ratio_to_non_augmented": 0.9, "orientation_ratio_to_non_augmented": 1,
                                          "position_ratio_to_best_jacobian": 1, "best_jacobian": "jacobian_hybrid",
                                          "orientation_below_jacobian": True, "position_only_not_worse": True}
@@ -79,7 +90,7 @@ def test_the_augmentation_claim_follows_the_seed_intervals():
                           "rows": {n: {k: {"orientation_deg": 1.0} for k in claims.SPEEDS}
                                    for n in ("augmented", "jacobian_hybrid")}}}
     row = claims.claims(results, seeds=report)[0]
-    ratio = report["statistics"]["ratio_augmented_over_dataset_ref"]
+    ratio = report["statistics"]["letters"]["ratios"]["augmented_over_dataset_ref"]
     assert row["verdict"] == claims.seed_verdict([ratio[k]["interval"] for k in claims.SPEEDS]) == "reproduced"
     assert f"{ratio['23.0']['point']:.2f} [" in row["here"] and "over 6 and 6 training seeds" in row["why"]
     assert claims.claims(results)[0]["verdict"] == "not at every speed"  # one seed at 0.9
@@ -99,10 +110,84 @@ def test_a_stored_seed_run_regenerates():
     stored = json.loads(config.path("figures/seeds.json").read_text())
     model = shipped_surrogate()
     reference = trajectories.letter("line", 58.0)
-    for arm in seeds.ARMS:
-        run = next(r for r in stored["runs"][arm]["2"] if r["trajectory"] == "line" and r["speed_mm_s"] == 58.0)
+    for arm in ("augmented", "non_augmented"):  # the arms whose seed 2 data_sample/ tracks
+        run = next(r for r in stored["runs"]["letters"][arm]["2"]
+                   if r["trajectory"] == "line" and r["speed_mm_s"] == 58.0)
         path = seeds.checkpoints()[arm, 2][0]
         live = track(load_controller(config.path(path), model), reference)
         assert live.position_mm == pytest.approx(run["position_mm"], rel=STORED_RELATIVE, abs=REPEAT_TOLERANCE_MM)
         assert live.reach_position_mm == pytest.approx(run["reach_position_mm"], rel=STORED_RELATIVE,
                                                        abs=REPEAT_TOLERANCE_MM)
+
+
+def test_an_interrupted_stage_resumes_and_reuse_keeps_only_unchanged_checkpoints(tmp_path, monkeypatch):
+    """The stage's bookkeeping on two shipped policies, with the closed loop replaced by made-up runs."""
+    calls = []
+
+    def fake(controller, refs, eval_seed):
+        calls.append(eval_seed)
+        return fake_runs(10.0 + len(calls), 1.0, len(calls))
+
+    monkeypatch.setattr(seeds, "_runs", fake)
+    monkeypatch.setattr(seeds, "references", lambda names: {n: ([], 0) for n in names})
+    monkeypatch.setattr(seeds, "ARMS", {"augmented": seeds.Arm("augmented", (0, 1), "a"),
+                                        "non_augmented": seeds.Arm("non_augmented", (0,), "b")})
+    original = seeds.write_json
+
+    def fail_after_the_first(path, obj, **kw):
+        if path.name == seeds.PARTIAL and len(obj) == 2:
+            raise KeyboardInterrupt
+        return original(path, obj, **kw)
+
+    monkeypatch.setattr(seeds, "write_json", fail_after_the_first)
+    with pytest.raises(KeyboardInterrupt):
+        seeds.stage(tmp_path)
+    assert len(calls) == 2 and (tmp_path / seeds.PARTIAL).is_file()  # the first policy's runs kept
+    monkeypatch.setattr(seeds, "write_json", original)
+    report = seeds.stage(tmp_path)
+    assert len(calls) == 4 and not (tmp_path / seeds.PARTIAL).exists()  # resumed: the other two ran
+    assert set(report["statistics"]["letters"]["arms"]) == {"augmented", "non_augmented"}
+    assert report["statistics"]["letters"]["arms"]["augmented"]["seeds"] == [0, 1]
+    assert set(report["statistics"]["letters"]["ratios"]) == {"augmented_over_dataset_ref"}
+    assert "## " + seeds.TEST_SETS["letters"] in (tmp_path / "seeds.md").read_text()
+    seeds.stage(tmp_path, reuse=True)
+    assert len(calls) == 4  # every checkpoint unchanged: nothing ran
+    stored = json.loads((tmp_path / "seeds.json").read_text())
+    stored["policies"]["augmented seed 1"]["sha256"] = "0" * 64  # as if that checkpoint had been retrained
+    (tmp_path / "seeds.json").write_text(json.dumps(stored))
+    seeds.stage(tmp_path, reuse=True)
+    assert len(calls) == 5  # that one alone ran again
+
+
+def test_the_breakdown_splits_the_difference_into_failed_holds_and_tracking():
+    """Made-up runs on the letters: Dataset Ref fails the hold on R and B (reach 30 mm, error 40 mm) and tracks
+    like the augmented policy elsewhere, so the whole difference is the failed holds."""
+    from tdcr_lite import data
+    from tdcr_lite.paper import breakdown
+    from tdcr_lite.paper.heldout import load_family
+
+    def runs(bad: bool) -> list:
+        out = []
+        for speed in trajectories.SPEEDS_MM_S:
+            for name in trajectories.LETTERS:
+                fail = bad and name in ("R", "B")
+                out.append({"trajectory": name, "speed_mm_s": speed, "steps": 100, "orientation_deg": 1.0,
+                            "position_mm": 40.0 if fail else 10.0, "reach_position_mm": 30.0 if fail else 5.0})
+        return out
+
+    policies = {f"augmented seed {s}": {"sha256": "", "runs": {"letters": runs(False)}} for s in range(3)}
+    policies.update({f"non_augmented seed {s}": {"sha256": "", "runs": {"letters": runs(s < 2)}} for s in range(3)})
+    dataset = data.load(config.path(config.DATASET))
+    tab = breakdown.breakdown({"policies": policies}, load_family(), dataset)
+    assert set(tab["sets"]) == {"letters"}
+    letters = tab["sets"]["letters"]
+    assert letters["groups"]["all"]["difference"]["held_mm"] == pytest.approx(0.0)  # tracking: no difference
+    assert letters["groups"]["all"]["difference"]["all_mm"] == pytest.approx(30.0 * (2 / 5) * (2 / 3))
+    r = letters["paths"]["R"]
+    assert r["non_augmented"]["failed_holds"] == pytest.approx(2 / 3) and r["augmented"]["failed_holds"] == 0
+    assert r["difference"]["all_mm"] == pytest.approx(20.0) and r["difference"]["held_mm"] == pytest.approx(0.0)
+    assert letters["paths"]["O"]["difference"]["all_mm"] == pytest.approx(0.0)
+    starts = {p: v["start_from_home_mm"] for p, v in letters["paths"].items()}
+    assert min(starts.values()) == pytest.approx(breakdown.NEAR_START_MM) and max(starts.values()) < 80
+    assert all(0 <= v["start_from_data_mm"] < 20 for v in letters["paths"].values())  # the data cover the letters
+    assert "| R |" in breakdown.markdown(tab)

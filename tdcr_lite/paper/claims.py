@@ -70,8 +70,8 @@ def seed_verdict(intervals: list) -> str:
 
 
 def _seed_row(seeds: dict) -> dict:
-    stats = seeds["statistics"]
-    ratio = stats["ratio_augmented_over_dataset_ref"]
+    stats = seeds["statistics"]["letters"]
+    ratio = stats["ratios"]["augmented_over_dataset_ref"]
     arms = stats["arms"]
     n = {arm: len(a["seeds"]) for arm, a in arms.items()}
     aug, ref = (arms[a]["position_mm"]["average"] for a in ("augmented", "non_augmented"))

@@ -1,24 +1,33 @@
-"""How much of Table I is the training seed: the augmented policy and Dataset Ref over ten training seeds each.
+"""How much of Table I is the training seed: its rows over several training seeds, on the letters and beyond.
 
-Table I compares one trained policy per row, one draw of its training seed. This study trains the two
-configurations the paper's headline compares (`config.SHIPPED`'s "augmented" and "non_augmented") with the
-training seeds SEEDS (the initial weights, the window sampling and the augmentation draws; the data, the session
-split and the surrogate stay), evaluates every policy on Table I's 15 trajectory-speed pairs on the robot, and
-reports each arm's mean with a 95 % bootstrap interval over seeds, the ratio augmented / Dataset Ref with a
-paired bootstrap interval, and the rate of failed holds.
+Table I compares one trained policy per row, one draw of its training seed. This study trains the rows the
+paper's claims compare over the training seeds of ARMS (the initial weights, the window sampling and the
+augmentation draws; the data, the session split and the surrogate stay), evaluates every policy on the robot on
+each of TEST_SETS, and reports each arm's mean with a 95 % bootstrap interval over seeds, the ratios of
+COMPARISONS with paired bootstrap intervals, and the rate of failed holds.
 
 Chosen before any result of the study was seen, and not changed after:
-- SEEDS = 0..9 for both arms. Seed 0 is the shipped checkpoint and seed 1 the ablation's second seed (the same
-  configurations); seeds 2-9 are trained here, as one stack per arm (`train_policy.train_seeds`).
-- The test set is Table I's: R, O, B, T and the line at 23 / 38 / 58 mm/s, the same evaluation session and seed.
+- ARMS and their seeds. The augmented policy and Dataset Ref (the headline's pair): seeds 0-9. The measured poses
+  unperturbed and the position-only policy: seeds 0-4. The augmented policy, Dataset Ref and the measured poses at
+  the paper's N_p = 250 (alpha and everything else as shipped, which tuning chose at N_p = 100): seeds 0-4.
+  Seed 0 is Table I's checkpoint (or, at N_p = 250, Fig. 5's sweep point), seed 1 the ablation's second seed
+  where it has one; the others are trained here, as one stack per arm (`train_policy.train_seeds`).
+- TEST_SETS: Table I's pairs (R, O, B, T and the line at 23 / 38 / 58 mm/s, the evaluation session and seed
+  of Table I), for every arm; for the headline's pair also the same pairs on a second evaluation robot (another
+  seed: other session physics and noise) and the held-out family (`paper.heldout`, 21 paths at the three speeds,
+  Table I's evaluation robot). The other arms are not run on those two for cost: the family takes four times
+  the letters' time (about 2.5 min per policy here).
 - A failed hold: the position error at the end of the 8 s hold on the first pose above HOLD_FAILURE_MM.
 - Intervals: the percentile bootstrap, BOOTSTRAP_RESAMPLES resamples with seed BOOTSTRAP_SEED. A mean's interval
-  resamples seeds; the ratio's resamples the seeds of each arm and, jointly for both arms, the 15 runs.
+  resamples seeds; a ratio's resamples the seeds of each arm and, jointly for both arms, the runs.
+
+Every checkpoint of the study is tracked (`config.POLICY_DIR`, named by `registry`; `data_sample/` stays under
+30 MB), so the stage re-evaluates all of them from a clean checkout.
 """
 from __future__ import annotations
 
 import time
-from dataclasses import replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -26,50 +35,131 @@ import numpy as np
 from .. import trajectories
 from ..atomic import atomic_write, read_json, write_json
 from ..deployment import load_controller
-from ..evaluation import stored_repeats, track_many
+from ..evaluation import EVAL_SEED, stored_repeats, track_many
+from ..policy import load_policy
 from . import config, registry
 from .training import entry, shipped_surrogate, train_configs
 
-SEEDS = tuple(range(10))
-ARMS = ("augmented", "non_augmented")
+
+@dataclass(frozen=True)
+class Arm:
+    """One configuration over training seeds: a Table I or ablation entry, changes to its training
+    configuration (PolicyTrainConfig fields), the training seeds, a label, and the test sets it runs on."""
+    base: str
+    seeds: tuple
+    label: str
+    changes: dict = field(default_factory=dict)
+    test_sets: tuple = ("letters",)
+
+
+ALL_SETS = ("letters", "letters_robot2", "family")
+PAPER_HORIZON = {"horizon_steps": 250}  # N_p = 250 steps (5 s), the paper's
+ARMS = {
+    "augmented": Arm("augmented", tuple(range(10)), "Ours (w/ augmentation)", test_sets=ALL_SETS),
+    "non_augmented": Arm("non_augmented", tuple(range(10)), "Dataset ref (w/o aug.)", test_sets=ALL_SETS),
+    "measured_ref": Arm("measured_ref", tuple(range(5)), "measured poses, unperturbed"),
+    "position_only": Arm("position_only", tuple(range(5)), "Ours (position only)"),
+    "augmented_np250": Arm("augmented", tuple(range(5)), "Ours (w/ augmentation), N_p = 250", PAPER_HORIZON),
+    "non_augmented_np250": Arm("non_augmented", tuple(range(5)), "Dataset ref (w/o aug.), N_p = 250", PAPER_HORIZON),
+    "measured_ref_np250": Arm("measured_ref", tuple(range(5)), "measured poses, unperturbed, N_p = 250",
+                              PAPER_HORIZON),
+}
+COMPARISONS = {  # name -> (numerator arm, denominator arm): position error ratios of the seed means
+    "augmented_over_dataset_ref": ("augmented", "non_augmented"),
+    "augmented_over_measured_ref": ("augmented", "measured_ref"),
+    "position_only_over_augmented": ("position_only", "augmented"),
+    "augmented_over_dataset_ref_np250": ("augmented_np250", "non_augmented_np250"),
+    "augmented_over_measured_ref_np250": ("augmented_np250", "measured_ref_np250"),
+    "augmented_np250_over_np100": ("augmented_np250", "augmented"),
+}
+SECOND_EVAL_SEED = EVAL_SEED + 1
+TEST_SETS = {  # name -> what it is
+    "letters": "Table I's 15 pairs, Table I's evaluation robot",
+    "letters_robot2": f"Table I's 15 pairs on a second evaluation robot (seed {SECOND_EVAL_SEED})",
+    "family": "the held-out family's 63 pairs (figures/heldout.md), Table I's evaluation robot",
+}
 HOLD_FAILURE_MM = 20.0  # mm from the first pose at the end of the hold
 BOOTSTRAP_RESAMPLES = 10000
 BOOTSTRAP_SEED = 0
 INTERVAL = (2.5, 97.5)  # percentiles: a 95 % interval
+RUN_FIELDS = ("steps", "position_mm", "orientation_deg", "reach_position_mm")
 
 
 def checkpoints() -> dict:
     """{(arm, seed): (checkpoint, PolicyConfig, PolicyTrainConfig, surrogate kind)} of every policy of the study,
-    named by `registry.checkpoint` (seed 0 is the shipped checkpoint, seed 1 the ablation's)."""
+    named by `registry.checkpoint` (its shipped name where it has one, else its file in config.POLICY_DIR)."""
     out = {}
-    for arm in ARMS:
-        _, pcfg, tcfg, kind = entry(arm)
-        for seed in SEEDS:
-            out[arm, seed] = registry.entry(pcfg, replace(tcfg, seed=seed), kind)
+    for arm, spec in ARMS.items():
+        _, pcfg, tcfg, kind = entry(spec.base)
+        for seed in spec.seeds:
+            out[arm, seed] = registry.entry(pcfg, replace(tcfg, seed=seed, **spec.changes), kind)
     return out
 
 
-def train(data_path=None, log=print) -> dict:
-    """Train (or resume) the study's policies that are not shipped under a name of their own, one stack of seeds
+def train(data_path=None, arms=None, log=print) -> dict:
+    """Train (or resume) the study's policies that are not there yet (of `arms`, default all), one stack of seeds
     per arm; {name: history}."""
-    named = set(registry.aliases().values())
-    todo = {f"{arm} seed {seed}": spec for (arm, seed), spec in checkpoints().items() if spec[0] not in named}
+    todo = {f"{arm} seed {seed}": spec for (arm, seed), spec in checkpoints().items()
+            if (arms is None or arm in arms) and not config.path(spec[0]).exists()}
     return train_configs(todo, data_path, progress=False, log=log, stack=True)
 
 
-def evaluate(log=print) -> dict:
-    """Every policy of the study on Table I's 15 pairs on the robot: {arm: {seed: [run dict]}} with each run's
-    trajectory, speed, steps, position and orientation error and reaching error at the end of the hold."""
-    model, references = shipped_surrogate(), trajectories.test_references()
-    out = {arm: {} for arm in ARMS}
-    for (arm, seed), (path, *_) in checkpoints().items():
-        t0 = time.perf_counter()
-        runs = track_many(load_controller(config.path(path), model), references)
-        out[arm][seed] = [{"trajectory": r.name, "speed_mm_s": r.speed_mm_s, "steps": r.steps,
-                           "position_mm": r.position_mm, "orientation_deg": r.orientation_deg,
-                           "reach_position_mm": r.reach_position_mm} for r in runs]
-        log(f"  {arm:14s} seed {seed}: {weighted(out[arm][seed]):6.2f} mm ({time.perf_counter() - t0:.0f} s)")
+def references(names) -> dict:
+    """{test set: (references, evaluation seed)} of the named TEST_SETS (the family's take a minute: IK)."""
+    from ..test_paths import references as family_references
+    from .heldout import load_family
+
+    out = {}
+    for name in names:
+        if name == "family":
+            out[name] = (family_references(load_family()), EVAL_SEED)
+        else:
+            out[name] = (trajectories.test_references(), SECOND_EVAL_SEED if name == "letters_robot2" else EVAL_SEED)
     return out
+
+
+def _runs(controller, refs: list, eval_seed: int) -> list:
+    return [{"trajectory": r.name, "speed_mm_s": r.speed_mm_s, **{f: getattr(r, f) for f in RUN_FIELDS}}
+            for r in track_many(controller, refs, seed=eval_seed)]
+
+
+def evaluate(done: dict | None = None, on_policy=None, log=print) -> dict:
+    """Every policy of the study on every test set on the robot: {"arm seed": {"sha256": the checkpoint's weight
+    digest, "runs": {set: [run dict]}}}. done: such a map from an earlier run; a policy whose digest is there
+    unchanged keeps its runs (the runs are deterministic). on_policy(result so far) after each policy.
+    FileNotFoundError, before anything runs, naming the policies not trained yet."""
+    specs = checkpoints()
+    missing = [str(path) for path, *_ in specs.values() if not config.path(path).exists()]
+    if missing:
+        raise FileNotFoundError(f"{', '.join(missing)}: not trained yet (tdcr-lite seeds --train)")
+    sets = references(sorted({s for arm in ARMS.values() for s in arm.test_sets}, key=list(TEST_SETS).index))
+    models, out = {}, {}
+    for (arm, seed), (path, _, _, kind) in specs.items():
+        name, digest = f"{arm} seed {seed}", load_policy(config.path(path))[1]["sha256"]
+        if (done or {}).get(name, {}).get("sha256") == digest and set(done[name]["runs"]) == set(ARMS[arm].test_sets):
+            out[name] = done[name]
+            continue
+        if kind not in models:
+            models[kind] = shipped_surrogate(kind)
+        controller, t0 = load_controller(config.path(path), models[kind]), time.perf_counter()
+        out[name] = {"sha256": digest, "runs": {s: _runs(controller, *sets[s]) for s in ARMS[arm].test_sets}}
+        log(f"  {name:28s} " + ", ".join(f"{s} {weighted(r):6.2f} mm" for s, r in out[name]["runs"].items())
+            + f" ({time.perf_counter() - t0:.0f} s)")
+        if on_policy is not None:
+            on_policy(out)
+    return out
+
+
+def by_test_set(evaluated: dict) -> dict:
+    """{set: {arm: {seed: [run dict]}}} from `evaluate`'s map (keys "<arm> seed <seed>"), seeds in order."""
+    out = {}
+    for key, policy in evaluated.items():
+        arm, seed = key.rsplit(" seed ", 1)
+        for name, runs in policy["runs"].items():
+            out.setdefault(name, {}).setdefault(arm, {})[int(seed)] = runs
+    order = list(TEST_SETS)
+    return {name: {arm: dict(sorted(v.items())) for arm, v in out[name].items()}
+            for name in sorted(out, key=lambda n: order.index(n) if n in order else len(order))}
 
 
 def weighted(runs: list, field: str = "position_mm", keep=None) -> float:
@@ -86,86 +176,126 @@ def _groups(runs: list) -> dict:
     return out
 
 
-def statistics(evaluated: dict) -> dict:
-    """Per arm and speed (and the average): each seed's error, the mean over seeds with its 95 % bootstrap
-    interval; the failed holds; the ratio augmented / Dataset Ref of the seed means with its paired interval."""
-    rng = np.random.default_rng(BOOTSTRAP_SEED)
-    seeds = {arm: sorted(evaluated[arm]) for arm in ARMS}
-    groups = _groups(evaluated[ARMS[0]][seeds[ARMS[0]][0]])
-    arms = {}
-    for arm in ARMS:
-        per_seed = {key: np.array([weighted(evaluated[arm][s], keep=idx) for s in seeds[arm]])
-                    for key, idx in groups.items()}
-        draws = rng.integers(0, len(seeds[arm]), (BOOTSTRAP_RESAMPLES, len(seeds[arm])))
-        reach = np.array([[r["reach_position_mm"] for r in evaluated[arm][s]] for s in seeds[arm]])
-        arms[arm] = {
-            "seeds": seeds[arm],
-            "position_mm": {key: {"per_seed": v.tolist(), "mean": float(v.mean()), "sd": float(v.std(ddof=1)),
-                                  "interval": np.percentile(v[draws].mean(1), INTERVAL).tolist()}
-                            for key, v in per_seed.items()},
-            "failed_holds": int((reach > HOLD_FAILURE_MM).sum()), "runs": int(reach.size),
-            "seeds_with_a_failed_hold": int((reach > HOLD_FAILURE_MM).any(1).sum()),
-        }
-    ratio = {}
-    errors = {arm: np.array([[r["position_mm"] for r in evaluated[arm][s]] for s in seeds[arm]]) for arm in ARMS}
-    steps = np.array([r["steps"] for r in evaluated[ARMS[0]][seeds[ARMS[0]][0]]], dtype=float)
+def arm_statistics(per_seed_runs: dict, rng) -> dict:
+    """One arm on one test set, {seed: [run dict]}: each seed's error per speed and on average, the mean over
+    seeds with its bootstrap interval, the failed holds."""
+    seeds = sorted(per_seed_runs)
+    groups = _groups(per_seed_runs[seeds[0]])
+    draws = rng.integers(0, len(seeds), (BOOTSTRAP_RESAMPLES, len(seeds)))
+    reach = np.array([[r["reach_position_mm"] for r in per_seed_runs[s]] for s in seeds])
+    position = {}
     for key, idx in groups.items():
+        v = np.array([weighted(per_seed_runs[s], keep=idx) for s in seeds])
+        position[key] = {"per_seed": v.tolist(), "mean": float(v.mean()),
+                         "sd": float(v.std(ddof=1)) if len(v) > 1 else 0.0,
+                         "interval": np.percentile(v[draws].mean(1), INTERVAL).tolist()}
+    return {"seeds": seeds, "position_mm": position, "failed_holds": int((reach > HOLD_FAILURE_MM).sum()),
+            "runs": int(reach.size), "seeds_with_a_failed_hold": int((reach > HOLD_FAILURE_MM).any(1).sum())}
+
+
+def ratio_statistics(numerator: dict, denominator: dict, rng) -> dict:
+    """The ratio of two arms' seed means on one test set ({seed: [run dict]} each, the same runs in the same
+    order), per speed and on average: {key: {point, interval}}. The interval resamples each arm's seeds and,
+    jointly for both arms, the runs."""
+    arms = [numerator, denominator]
+    first = next(iter(numerator.values()))
+    steps = np.array([r["steps"] for r in first], dtype=float)
+    errors = [np.array([[r["position_mm"] for r in a[s]] for s in sorted(a)]) for a in arms]  # (S, runs)
+    out = {}
+    for key, idx in _groups(first).items():
         idx = np.asarray(idx)
-        point = arms[ARMS[0]]["position_mm"][key]["mean"] / arms[ARMS[1]]["position_mm"][key]["mean"]
+        w_point = steps[idx]
+        point = [float(((e[:, idx] * w_point).sum(-1) / w_point.sum()).mean()) for e in errors]
         runs = idx[rng.integers(0, len(idx), (BOOTSTRAP_RESAMPLES, len(idx)))]  # the same runs for both arms
         w = steps[runs]  # (R, m)
         means = []
-        for arm in ARMS:
-            per_seed = (errors[arm][:, runs] * w).sum(-1) / w.sum(-1)  # (S, R): each seed on the resampled runs
-            pick = rng.integers(0, len(seeds[arm]), (BOOTSTRAP_RESAMPLES, len(seeds[arm])))  # resampled seeds
+        for e in errors:
+            per_seed = (e[:, runs] * w).sum(-1) / w.sum(-1)  # (S, R): each seed on the resampled runs
+            pick = rng.integers(0, len(e), (BOOTSTRAP_RESAMPLES, len(e)))  # resampled seeds
             means.append(np.take_along_axis(per_seed.T, pick, 1).mean(1))
-        ratio[key] = {"point": point, "interval": np.percentile(means[0] / means[1], INTERVAL).tolist()}
-    return {"arms": arms, "ratio_augmented_over_dataset_ref": ratio, "hold_failure_mm": HOLD_FAILURE_MM,
+        out[key] = {"point": point[0] / point[1], "interval": np.percentile(means[0] / means[1], INTERVAL).tolist()}
+    return out
+
+
+def statistics(evaluated: dict, comparisons: dict | None = None) -> dict:
+    """One test set, {arm: {seed: [run dict]}}: every arm's statistics (`arm_statistics`) and the ratios of
+    `comparisons` (default COMPARISONS; those whose arms are both in `evaluated`)."""
+    rng = np.random.default_rng(BOOTSTRAP_SEED)
+    arms = {arm: arm_statistics(runs, rng) for arm, runs in evaluated.items() if runs}
+    ratios = {name: ratio_statistics(evaluated[a], evaluated[b], rng)
+              for name, (a, b) in (COMPARISONS if comparisons is None else comparisons).items() if a in arms and b in arms}
+    return {"arms": arms, "ratios": ratios, "hold_failure_mm": HOLD_FAILURE_MM,
             "bootstrap": {"resamples": BOOTSTRAP_RESAMPLES, "seed": BOOTSTRAP_SEED,
                           "interval_percentiles": list(INTERVAL)}}
 
 
-LABELS = {"augmented": "Ours (w/ augmentation)", "non_augmented": "Dataset ref (w/o aug.)"}
+def _cell(s: dict) -> str:
+    return f"{s['mean']:.2f} [{s['interval'][0]:.2f}, {s['interval'][1]:.2f}]"
+
+
+def _ratio_cell(r: dict) -> str:
+    return f"{r['point']:.2f} [{r['interval'][0]:.2f}, {r['interval'][1]:.2f}]"
 
 
 def markdown(report: dict) -> str:
-    """The study as tables: each arm's mean [95 % interval] per speed, per seed, and the ratio."""
-    stats = report["statistics"]
+    """The study as tables: per test set each arm's mean [95 % interval] per speed and the ratios, then each
+    seed's average."""
     keys = [str(s) for s in trajectories.SPEEDS_MM_S] + ["average"]
-    lines = [f"Position error (mm) on Table I's 15 pairs, mean over {len(SEEDS)} training seeds [95 % bootstrap "
-             "interval]:", "", "| | " + " | ".join(f"{k} mm/s" if k != "average" else "average" for k in keys)
-             + " | failed holds |", "| --- |" + " --- |" * (len(keys) + 1)]
-    for arm, s in stats["arms"].items():
-        cells = " | ".join(f"{s['position_mm'][k]['mean']:.2f} [{s['position_mm'][k]['interval'][0]:.2f}, "
-                           f"{s['position_mm'][k]['interval'][1]:.2f}]" for k in keys)
-        lines.append(f"| {LABELS[arm]} | {cells} | {s['failed_holds']} of {s['runs']} runs "
-                     f"({s['seeds_with_a_failed_hold']} of {len(s['seeds'])} seeds) |")
-    r = stats["ratio_augmented_over_dataset_ref"]
-    lines.append("| augmented / Dataset ref | " + " | ".join(
-        f"{r[k]['point']:.2f} [{r[k]['interval'][0]:.2f}, {r[k]['interval'][1]:.2f}]" for k in keys) + " | |")
-    lines += ["", f"A failed hold: more than {stats['hold_failure_mm']:g} mm from the first pose at the end of the "
-              "8 s hold. Each seed's step-weighted average (mm):", "",
-              "| seed | " + " | ".join(LABELS[a] for a in stats["arms"]) + " |", "| --- |" + " --- |" * len(ARMS)]
-    for i, seed in enumerate(stats["arms"][ARMS[0]]["seeds"]):
-        lines.append(f"| {seed} | " + " | ".join(f"{stats['arms'][a]['position_mm']['average']['per_seed'][i]:.2f}"
-                                                 for a in ARMS) + " |")
+    head = "| | " + " | ".join(f"{k} mm/s" if k != "average" else "average" for k in keys)
+    lines = []
+    for name, stats in report["statistics"].items():
+        lines += [f"## {report['test_sets'][name]}", "", f"Position error (mm), mean over training seeds "
+                  "[95 % bootstrap interval]:", "", head + " | seeds | failed holds |", "| --- |" + " --- |" * (len(keys) + 2)]
+        for arm, s in stats["arms"].items():
+            lines.append(f"| {report['arms'][arm]['label']} | " + " | ".join(_cell(s["position_mm"][k]) for k in keys)
+                         + f" | {len(s['seeds'])} | {s['failed_holds']} of {s['runs']} runs "
+                         f"({s['seeds_with_a_failed_hold']} seeds) |")
+        lines += ["", "Ratios of the seed means [95 % paired bootstrap interval]:", "", head + " |",
+                  "| --- |" + " --- |" * len(keys)]
+        for ratio, r in stats["ratios"].items():
+            a, b = COMPARISONS[ratio]
+            lines.append(f"| {report['arms'][a]['label']} / {report['arms'][b]['label']} | "
+                         + " | ".join(_ratio_cell(r[k]) for k in keys) + " |")
+        lines.append("")
+    letters = report["statistics"]["letters"]["arms"]
+    width = max(len(s["seeds"]) for s in letters.values())
+    lines += [f"## Each seed's step-weighted average on Table I's pairs (mm)", "",
+              "| arm | " + " | ".join(f"seed {k}" for k in range(width)) + " |", "| --- |" + " --- |" * width]
+    for arm, s in letters.items():
+        cells = dict(zip(s["seeds"], s["position_mm"]["average"]["per_seed"]))
+        lines.append(f"| {report['arms'][arm]['label']} | "
+                     + " | ".join(f"{cells[k]:.2f}" if k in cells else "-" for k in range(width)) + " |")
+    lines += ["", f"A failed hold: more than {report['statistics']['letters']['hold_failure_mm']:g} mm from the first "
+              "pose at the end of the 8 s hold."]
     return "\n".join(lines) + "\n"
 
 
-def stage(out_dir=None, log=print) -> dict:
-    """Evaluate every policy of the study (they must be trained: `tdcr-lite seeds --train`); write
-    figures/seeds.{json,md}."""
-    missing = [str(p) for p, *_ in checkpoints().values() if not config.path(p).exists()]
-    if missing:
-        raise FileNotFoundError(f"{', '.join(missing)}: not trained yet (tdcr-lite seeds --train)")
+PARTIAL = "seeds.partial.json"  # an interrupted evaluation's runs so far, in the output folder
+
+
+def stage(out_dir=None, reuse: bool = False, log=print) -> dict:
+    """Evaluate every policy of the study; write out_dir/seeds.{json,md} (default figures/). An interrupted run
+    resumes from out_dir/seeds.partial.json; reuse also keeps each run stored in out_dir/seeds.json whose
+    checkpoint is unchanged."""
     out = Path(out_dir or config.path(config.FIGURES))
-    evaluated = evaluate(log=log)
-    report = {"command": "tdcr-lite seeds", "seeds": list(SEEDS), "arms": list(ARMS),
+    done = {}
+    if reuse and (out / "seeds.json").is_file():
+        done.update(read_json(out / "seeds.json").get("policies", {}))
+    if (out / PARTIAL).is_file():
+        done.update(read_json(out / PARTIAL))
+    evaluated = evaluate(done, on_policy=lambda so_far: write_json(out / PARTIAL, so_far), log=log)
+    per_set = by_test_set(evaluated)
+    report = {"command": "tdcr-lite seeds",
+              "arms": {arm: {"base": a.base, "changes": a.changes, "seeds": list(a.seeds), "label": a.label}
+                       for arm, a in ARMS.items()},
+              "comparisons": {name: list(pair) for name, pair in COMPARISONS.items()},
+              "test_sets": TEST_SETS,
               "checkpoints": {f"{arm} seed {seed}": str(spec[0]) for (arm, seed), spec in checkpoints().items()},
-              "runs": {arm: {str(s): runs for s, runs in v.items()} for arm, v in evaluated.items()},
-              "statistics": statistics(evaluated)}
+              "policies": evaluated,
+              "statistics": {name: statistics(runs) for name, runs in per_set.items()}}
     write_json(out / "seeds.json", report, repeats=stored_repeats)
     with atomic_write(out / "seeds.md", "w") as f:
-        f.write("# Training seeds: the augmented policy and Dataset Ref (`tdcr-lite seeds`)\n\n"
+        f.write("# Training seeds: Table I's rows over training seeds (`tdcr-lite seeds`)\n\n"
                 + markdown(read_json(out / "seeds.json")))
+    (out / PARTIAL).unlink(missing_ok=True)
     return report
