@@ -191,3 +191,23 @@ def test_the_breakdown_splits_the_difference_into_failed_holds_and_tracking():
     assert min(starts.values()) == pytest.approx(breakdown.NEAR_START_MM) and max(starts.values()) < 80
     assert all(0 <= v["start_from_data_mm"] < 20 for v in letters["paths"].values())  # the data cover the letters
     assert "| R |" in breakdown.markdown(tab)
+
+
+def test_the_seed_rows_beyond_the_headline_follow_their_intervals():
+    from tdcr_lite.paper import claims
+
+    assert claims.no_worse_verdict([(0.5, 0.9), (0.6, 1.0), (0.4, 0.8)]) == "reproduced"
+    assert claims.no_worse_verdict([(0.5, 0.9), (0.9, 1.2), (0.4, 0.8)]) == "not distinguishable"
+    assert claims.no_worse_verdict([(0.5, 0.9), (1.1, 1.2), (0.4, 0.8)]) == "worse"
+    arms = {"augmented": 10.0, "non_augmented": 20.0, "position_only": 7.0, "measured_ref": 200.0,
+            "augmented_np250": 8.0, "non_augmented_np250": 8.5, "measured_ref_np250": 16.0}
+    evaluated = {arm: {s: fake_runs(level, 0.3, 10 * k + s) for s in range(4)} for k, (arm, level) in enumerate(arms.items())}
+    report = {"statistics": {"letters": seeds.statistics(evaluated)},
+              "comparisons": {k: list(v) for k, v in seeds.COMPARISONS.items()}}
+    rows = {r["claim"].split(" (")[0]: r for r in claims._seed_ratio_rows(report)}
+    assert rows["a position-only policy is no worse in position"]["verdict"] == "reproduced"
+    assert rows["(not in the paper) the perturbations against the unperturbed measured poses, N_p = 100"]["verdict"] \
+        == "reproduced"
+    assert rows["(not in the paper) the same at the paper's N_p = 250"]["verdict"] == "reproduced"  # 0.5
+    assert rows["(not in the paper) augmentation against Dataset Ref at the paper's N_p = 250"]["verdict"] \
+        == "lower, not halved"  # 0.94, tight

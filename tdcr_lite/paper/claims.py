@@ -8,7 +8,10 @@ With the seed study (figures/seeds.json, `tdcr-lite seeds`) the augmentation row
 means with its 95 % interval, and its verdict follows the interval, by a rule fixed before the study ran:
 "reproduced" where every speed's interval lies at or below RATIO_HALVED (the paper's ratios are 0.46-0.53),
 "lower, not halved" where every interval lies below 1 but one reaches above RATIO_HALVED, "not at every speed"
-where an interval reaches 1."""
+where an interval reaches 1. The position-only row, with the seed study, follows the interval of the ratio
+position-only / augmented (`no_worse_verdict`): "reproduced" where every speed's interval lies at or below 1,
+"worse" where one lies above 1, else "not distinguishable". Rows beyond the paper compare the augmented policy
+with the unperturbed measured poses, and both N_p, by the same rule as the headline."""
 from __future__ import annotations
 
 SPEEDS = ("23.0", "38.0", "58.0")
@@ -69,6 +72,56 @@ def seed_verdict(intervals: list) -> str:
     return "lower, not halved" if all(high < 1 for _, high in intervals) else "not at every speed"
 
 
+def no_worse_verdict(intervals: list) -> str:
+    """The position-only row's verdict from the ratio position-only / augmented's 95 % intervals per speed."""
+    if all(high <= 1 for _, high in intervals):
+        return "reproduced"
+    return "worse" if any(low > 1 for low, _ in intervals) else "not distinguishable"
+
+
+def _ratio_here(ratio: dict) -> str:
+    return " / ".join(f"{ratio[k]['point']:.2f} [{ratio[k]['interval'][0]:.2f}, {ratio[k]['interval'][1]:.2f}]"
+                      for k in SPEEDS)
+
+
+def _arm_mean(arms: dict, arm: str) -> str:
+    a = arms[arm]["position_mm"]["average"]
+    return f"{a['mean']:.1f} mm [{a['interval'][0]:.1f}, {a['interval'][1]:.1f}] over {len(arms[arm]['seeds'])} seeds"
+
+
+def _seed_ratio_rows(seeds: dict) -> list:
+    """The rows the seed study adds beyond the headline: position-only against the augmented policy, and (not in
+    the paper) the augmented policy against the unperturbed measured poses at both N_p and against Dataset Ref at
+    the paper's N_p = 250."""
+    stats = seeds["statistics"]["letters"]
+    ratios, arms, out = stats["ratios"], stats["arms"], []
+    if "position_only_over_augmented" in ratios:
+        r = ratios["position_only_over_augmented"]
+        out.append({"claim": "a position-only policy is no worse in position (ratio position-only / augmented of "
+                             "seed means, 95 % interval)", "paper": "yes (12.37 against 14.25 mm)",
+                    "here": _ratio_here(r), "verdict": no_worse_verdict([r[k]["interval"] for k in SPEEDS]),
+                    "why": f"position-only {_arm_mean(arms, 'position_only')}, augmented "
+                           f"{_arm_mean(arms, 'augmented')}; three targets instead of six, with a penalty beta on the "
+                           "motor speeds (not in the paper) holding the three free coordinates",
+                    "where": "seeds.json; tdcr-lite seeds"})
+    beyond = (("augmented_over_measured_ref", "(not in the paper) the perturbations against the unperturbed measured "
+               "poses, N_p = 100", "measured_ref"),
+              ("augmented_over_measured_ref_np250", "(not in the paper) the same at the paper's N_p = 250",
+               "measured_ref_np250"),
+              ("augmented_over_dataset_ref_np250", "(not in the paper) augmentation against Dataset Ref at the paper's "
+               "N_p = 250", "non_augmented_np250"))
+    for name, claim, other in beyond:
+        if name in ratios:
+            r = ratios[name]
+            numerator = seeds["comparisons"][name][0]
+            out.append({"claim": claim + " (ratio of seed means, 95 % interval)", "paper": "-", "here": _ratio_here(r),
+                        "verdict": seed_verdict([r[k]["interval"] for k in SPEEDS]),
+                        "why": f"augmented {_arm_mean(arms, numerator)}, the other {_arm_mean(arms, other)}; failed "
+                               f"holds {arms[numerator]['failed_holds']} and {arms[other]['failed_holds']} of "
+                               f"{arms[other]['runs']} runs", "where": "seeds.json; tdcr-lite seeds"})
+    return out
+
+
 def _seed_row(seeds: dict) -> dict:
     stats = seeds["statistics"]["letters"]
     ratio = stats["ratios"]["augmented_over_dataset_ref"]
@@ -119,11 +172,16 @@ def claims(results: dict, oracle: dict | None = None, sweep: dict | None = None,
                 "here": " / ".join(str(b) for b in below), "verdict": "reproduced" if all(below) else "not at every speed",
                 "why": f"policy {deg('augmented')} deg, hybrid Jacobian {deg('jacobian_hybrid')} deg: the robot's "
                        "orientation errors are a few degrees for both, not the paper's 21-23", "where": "table1.json"})
-    po = [checks[k]["position_only_not_worse"] for k in SPEEDS]
-    out.append({"claim": "a position-only policy is no worse in position", "paper": "yes (12.37 against 14.25 mm)",
-                "here": " / ".join(str(b) for b in po), "verdict": "reproduced" if all(po) else "not at every speed",
-                "why": "three targets instead of six, with a penalty beta on the motor speeds (not in the paper, chosen by "
-                       "tdcr-lite tune-policy --what motion) holding the three free coordinates", "where": "table1.json"})
+    extra = _seed_ratio_rows(seeds) if seeds else []
+    if extra and extra[0]["claim"].startswith("a position-only"):
+        out.append(extra.pop(0))
+    else:
+        po = [checks[k]["position_only_not_worse"] for k in SPEEDS]
+        out.append({"claim": "a position-only policy is no worse in position", "paper": "yes (12.37 against 14.25 mm)",
+                    "here": " / ".join(str(b) for b in po), "verdict": "reproduced" if all(po) else "not at every speed",
+                    "why": "three targets instead of six, with a penalty beta on the motor speeds (not in the paper, "
+                           "chosen by tdcr-lite tune-policy --what motion) holding the three free coordinates",
+                    "where": "table1.json"})
     n_r = results.get("fig4_n_r_mm")
     if n_r:
         falls = _falls(n_r)
@@ -159,6 +217,7 @@ def claims(results: dict, oracle: dict | None = None, sweep: dict | None = None,
                     "why": line + ": " + ("the order holds among the policies that track" if holds else
                                           "one policy far from the rest makes r large by itself"),
                     "where": "sweeps.json"})
+    out += extra
     if oracle:
         multiples = oracle["multiples_of_the_floor"]["augmented"]
         out.append({"claim": "(not in the paper) the augmented policy against the floor (oracle)", "paper": "-",
