@@ -60,6 +60,8 @@ def test_the_statistics_are_the_seed_means_with_intervals_that_hold_them():
     again = seeds.statistics(evaluated)  # seeded: the same intervals
     assert again["ratios"]["augmented_over_dataset_ref"] == stats["ratios"]["augmented_over_dataset_ref"]
     assert set(again["ratios"]) == {"augmented_over_dataset_ref"}  # the comparisons whose arms are there
+    alone = seeds.statistics({"augmented": evaluated["augmented"]})  # an arm's interval ignores the other arms
+    assert alone["arms"]["augmented"] == stats["arms"]["augmented"] and not alone["ratios"]
 
 
 def test_two_equal_arms_give_a_ratio_interval_around_one():

@@ -157,9 +157,11 @@ def by_test_set(evaluated: dict) -> dict:
         arm, seed = key.rsplit(" seed ", 1)
         for name, runs in policy["runs"].items():
             out.setdefault(name, {}).setdefault(arm, {})[int(seed)] = runs
-    order = list(TEST_SETS)
-    return {name: {arm: dict(sorted(v.items())) for arm, v in out[name].items()}
-            for name in sorted(out, key=lambda n: order.index(n) if n in order else len(order))}
+    def rank(known):  # the order of the module's lists, then any other
+        return lambda n: (known.index(n), "") if n in known else (len(known), n)
+
+    return {name: {arm: dict(sorted(out[name][arm].items())) for arm in sorted(out[name], key=rank(list(ARMS)))}
+            for name in sorted(out, key=rank(list(TEST_SETS)))}
 
 
 def weighted(runs: list, field: str = "position_mm", keep=None) -> float:
@@ -217,12 +219,17 @@ def ratio_statistics(numerator: dict, denominator: dict, rng) -> dict:
     return out
 
 
+def _rng(name: str):
+    """The bootstrap's generator for one arm or ratio: seeded by BOOTSTRAP_SEED and the name, so that its interval
+    does not depend on which other arms are there, or in which order."""
+    return np.random.default_rng([BOOTSTRAP_SEED, *name.encode()])
+
+
 def statistics(evaluated: dict, comparisons: dict | None = None) -> dict:
     """One test set, {arm: {seed: [run dict]}}: every arm's statistics (`arm_statistics`) and the ratios of
     `comparisons` (default COMPARISONS; those whose arms are both in `evaluated`)."""
-    rng = np.random.default_rng(BOOTSTRAP_SEED)
-    arms = {arm: arm_statistics(runs, rng) for arm, runs in evaluated.items() if runs}
-    ratios = {name: ratio_statistics(evaluated[a], evaluated[b], rng)
+    arms = {arm: arm_statistics(runs, _rng(arm)) for arm, runs in evaluated.items() if runs}
+    ratios = {name: ratio_statistics(evaluated[a], evaluated[b], _rng(name))
               for name, (a, b) in (COMPARISONS if comparisons is None else comparisons).items() if a in arms and b in arms}
     return {"arms": arms, "ratios": ratios, "hold_failure_mm": HOLD_FAILURE_MM,
             "bootstrap": {"resamples": BOOTSTRAP_RESAMPLES, "seed": BOOTSTRAP_SEED,
