@@ -73,3 +73,32 @@ def test_readme_table1_is_the_stored_table():
             assert ori == round(want["orientation_deg"], 1), (label, column, ori, want["orientation_deg"])
             checked += 1
     assert checked == 4 * len(table1.ROW_LABELS)
+
+
+def seed_quotes() -> dict:
+    """The seed study's numbers the README and docs/results.md quote, formatted from figures/seeds.json:
+    {what: text}."""
+    stats = json.loads((ROOT / "figures" / "seeds.json").read_text())["statistics"]
+
+    def ratio(test_set, name, key="average"):
+        r = stats[test_set]["ratios"][name][key]
+        return f"{r['point']:.2f} [{r['interval'][0]:.2f}, {r['interval'][1]:.2f}]"
+
+    def mean(test_set, arm):
+        a = stats[test_set]["arms"][arm]["position_mm"]["average"]
+        return f"{a['mean']:.2f} mm [{a['interval'][0]:.2f}, {a['interval'][1]:.2f}]"
+
+    return {"headline ratio": ratio("letters", "augmented_over_dataset_ref"),
+            "headline ratio, second robot": ratio("letters_robot2", "augmented_over_dataset_ref"),
+            "headline ratio, family": ratio("family", "augmented_over_dataset_ref"),
+            "N_p = 250 ratio": ratio("letters", "augmented_over_dataset_ref_np250"),
+            "position-only ratio": ratio("letters", "position_only_over_augmented"),
+            "augmented mean": mean("letters", "augmented"), "Dataset Ref mean": mean("letters", "non_augmented")}
+
+
+@pytest.mark.parametrize("doc", ["README.md", "docs/results.md"])
+def test_the_seed_numbers_quoted_are_the_stored_ones(doc):
+    """A seed-study number in the README or docs/results.md that no longer matches figures/seeds.json fails."""
+    text = " ".join((ROOT / doc).read_text().split())  # line breaks as spaces
+    missing = {what: quote for what, quote in seed_quotes().items() if quote not in text}
+    assert not missing, f"{doc}: quote these as figures/seeds.json has them: {missing}"

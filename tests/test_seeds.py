@@ -99,27 +99,32 @@ def test_the_augmentation_claim_follows_the_seed_intervals():
 
 
 @pytest.mark.regenerates
-def test_a_stored_seed_run_regenerates():
-    """Seed 2 of each arm (trained as part of a stack) on the line at 58 mm/s, the shortest pair, as stored by
+@pytest.mark.parametrize("arm, test_set", [("augmented", "letters"), ("non_augmented", "letters"),
+                                           ("non_augmented_np250", "letters"), ("augmented", "letters_robot2"),
+                                           ("non_augmented", "family")])
+def test_a_stored_seed_run_regenerates(arm, test_set):
+    """Seed 2 of an arm (trained as part of a stack) on the shortest path of a test set at 58 mm/s, as stored by
     `tdcr-lite seeds`: a seed checkpoint and its stored numbers belong together."""
-    import json
-
+    from tdcr_lite import test_paths
+    from tdcr_lite.atomic import STORED_RELATIVE
     from tdcr_lite.deployment import load_controller
     from tdcr_lite.evaluation import REPEAT_TOLERANCE_MM, track
-    from tdcr_lite.atomic import STORED_RELATIVE
+    from tdcr_lite.paper.heldout import load_family
     from tdcr_lite.paper.training import shipped_surrogate
 
-    stored = json.loads(config.path("figures/seeds.json").read_text())
-    model = shipped_surrogate()
-    reference = trajectories.letter("line", 58.0)
-    for arm in ("augmented", "non_augmented"):  # the arms whose seed 2 data_sample/ tracks
-        run = next(r for r in stored["runs"]["letters"][arm]["2"]
-                   if r["trajectory"] == "line" and r["speed_mm_s"] == 58.0)
-        path = seeds.checkpoints()[arm, 2][0]
-        live = track(load_controller(config.path(path), model), reference)
-        assert live.position_mm == pytest.approx(run["position_mm"], rel=STORED_RELATIVE, abs=REPEAT_TOLERANCE_MM)
-        assert live.reach_position_mm == pytest.approx(run["reach_position_mm"], rel=STORED_RELATIVE,
-                                                       abs=REPEAT_TOLERANCE_MM)
+    stored = json.loads(config.path("figures/seeds.json").read_text())["policies"][f"{arm} seed 2"]["runs"][test_set]
+    run = min((r for r in stored if r["speed_mm_s"] == 58.0), key=lambda r: r["steps"])
+    if test_set == "family":
+        reference = test_paths.references([p for p in load_family() if p.name == run["trajectory"]], (58.0,))[0]
+    else:
+        reference = trajectories.letter(run["trajectory"], 58.0)
+    path = seeds.checkpoints()[arm, 2][0]
+    eval_seed = seeds.SECOND_EVAL_SEED if test_set == "letters_robot2" else seeds.EVAL_SEED
+    live = track(load_controller(config.path(path), shipped_surrogate()), reference, seed=eval_seed)
+    assert live.steps == run["steps"]
+    assert live.position_mm == pytest.approx(run["position_mm"], rel=STORED_RELATIVE, abs=REPEAT_TOLERANCE_MM)
+    assert live.reach_position_mm == pytest.approx(run["reach_position_mm"], rel=STORED_RELATIVE,
+                                                   abs=REPEAT_TOLERANCE_MM)
 
 
 def test_an_interrupted_stage_resumes_and_reuse_keeps_only_unchanged_checkpoints(tmp_path, monkeypatch):

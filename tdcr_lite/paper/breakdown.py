@@ -28,6 +28,7 @@ from ..robot import RobotParams
 from . import config, seeds
 
 PAIR = ("augmented", "non_augmented")  # (with augmentation, without): the headline's pair
+GROUPS = ("all", "near_start", "far_start")
 NEAR_START_MM = min(test_paths.letters_start_distances_mm())  # the letters' nearest start from home (mm)
 
 
@@ -98,12 +99,15 @@ def markdown(tab: dict) -> str:
         return "-" if v is None else f"{v:.2f}"
 
     lines += ["| set | paths | all runs | held runs | failed holds augmented / Dataset Ref |", "| --- |" + " --- |" * 4]
-    for name, s in tab["sets"].items():
-        for g, row in s["groups"].items():
+    for name in seeds.in_order(tab["sets"], seeds.TEST_SETS):
+        s = tab["sets"][name]
+        for g in seeds.in_order(s["groups"], GROUPS):
+            row = s["groups"][g]
             label = name if g == "all" else f"{name}, start {'<' if g == 'near_start' else '>='} {tab['near_start_mm']:.0f} mm"
             lines.append(f"| {label} | {row['paths']} | {row['difference']['all_mm']:.2f} | "
                          f"{held(row['difference']['held_mm'])} | {row[a]['failed_holds']:.0%} / {row[b]['failed_holds']:.0%} |")
-    for name, s in tab["sets"].items():
+    for name in seeds.in_order(tab["sets"], seeds.TEST_SETS):
+        s = tab["sets"][name]
         lines += ["", f"Per path on {name}:", "", "| path | start from home (mm) | start from data (mm) | augmented | "
                   "Dataset Ref | difference, all | difference, held | failed holds augmented / Dataset Ref |",
                   "| --- |" + " --- |" * 7]
@@ -120,7 +124,7 @@ def figure(tab: dict):
     import matplotlib.pyplot as plt
 
     a, b = tab["pair"]
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharex=True)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharex=True, layout="constrained")
     markers = {"letters": "s", "family": "o"}
     for ax, key, title in zip(axes, ("all_mm", "held_mm"), ("all runs", "runs whose hold succeeded")):
         for name, marker in markers.items():
@@ -137,7 +141,7 @@ def figure(tab: dict):
         ax.grid(lw=0.3, alpha=0.5)
     axes[0].set_ylabel("position error difference (mm); > 0: augmentation pays")
     axes[0].legend(fontsize=8, loc="upper left")
-    fig.colorbar(art, ax=axes, label="Dataset Ref's share of failed holds")
+    fig.colorbar(art, ax=axes, label="Dataset Ref's share of failed holds", fraction=0.04, pad=0.01)
     return fig
 
 

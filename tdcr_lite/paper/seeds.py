@@ -150,6 +150,13 @@ def evaluate(done: dict | None = None, on_policy=None, log=print) -> dict:
     return out
 
 
+def in_order(names, known) -> list:
+    """names in the order of `known` (one of the module's dicts), then any others by name: a stored file keeps its
+    keys sorted."""
+    known = list(known)
+    return sorted(names, key=lambda n: (known.index(n), "") if n in known else (len(known), n))
+
+
 def by_test_set(evaluated: dict) -> dict:
     """{set: {arm: {seed: [run dict]}}} from `evaluate`'s map (keys "<arm> seed <seed>"), seeds in order."""
     out = {}
@@ -157,11 +164,8 @@ def by_test_set(evaluated: dict) -> dict:
         arm, seed = key.rsplit(" seed ", 1)
         for name, runs in policy["runs"].items():
             out.setdefault(name, {}).setdefault(arm, {})[int(seed)] = runs
-    def rank(known):  # the order of the module's lists, then any other
-        return lambda n: (known.index(n), "") if n in known else (len(known), n)
-
-    return {name: {arm: dict(sorted(out[name][arm].items())) for arm in sorted(out[name], key=rank(list(ARMS)))}
-            for name in sorted(out, key=rank(list(TEST_SETS)))}
+    return {name: {arm: dict(sorted(out[name][arm].items())) for arm in in_order(out[name], ARMS)}
+            for name in in_order(out, TEST_SETS)}
 
 
 def weighted(runs: list, field: str = "position_mm", keep=None) -> float:
@@ -250,17 +254,19 @@ def markdown(report: dict) -> str:
     keys = [str(s) for s in trajectories.SPEEDS_MM_S] + ["average"]
     head = "| | " + " | ".join(f"{k} mm/s" if k != "average" else "average" for k in keys)
     lines = []
-    for name, stats in report["statistics"].items():
+    for name in in_order(report["statistics"], TEST_SETS):
+        stats = report["statistics"][name]
         lines += [f"## {report['test_sets'][name]}", "", f"Position error (mm), mean over training seeds "
                   "[95 % bootstrap interval]:", "", head + " | seeds | failed holds |", "| --- |" + " --- |" * (len(keys) + 2)]
-        for arm, s in stats["arms"].items():
+        for arm in in_order(stats["arms"], ARMS):
+            s = stats["arms"][arm]
             lines.append(f"| {report['arms'][arm]['label']} | " + " | ".join(_cell(s["position_mm"][k]) for k in keys)
                          + f" | {len(s['seeds'])} | {s['failed_holds']} of {s['runs']} runs "
                          f"({s['seeds_with_a_failed_hold']} seeds) |")
         lines += ["", "Ratios of the seed means [95 % paired bootstrap interval]:", "", head + " |",
                   "| --- |" + " --- |" * len(keys)]
-        for ratio, r in stats["ratios"].items():
-            a, b = COMPARISONS[ratio]
+        for ratio in in_order(stats["ratios"], COMPARISONS):
+            r, (a, b) = stats["ratios"][ratio], report["comparisons"][ratio]
             lines.append(f"| {report['arms'][a]['label']} / {report['arms'][b]['label']} | "
                          + " | ".join(_ratio_cell(r[k]) for k in keys) + " |")
         lines.append("")
@@ -268,7 +274,8 @@ def markdown(report: dict) -> str:
     width = max(len(s["seeds"]) for s in letters.values())
     lines += [f"## Each seed's step-weighted average on Table I's pairs (mm)", "",
               "| arm | " + " | ".join(f"seed {k}" for k in range(width)) + " |", "| --- |" + " --- |" * width]
-    for arm, s in letters.items():
+    for arm in in_order(letters, ARMS):
+        s = letters[arm]
         cells = dict(zip(s["seeds"], s["position_mm"]["average"]["per_seed"]))
         lines.append(f"| {report['arms'][arm]['label']} | "
                      + " | ".join(f"{cells[k]:.2f}" if k in cells else "-" for k in range(width)) + " |")
