@@ -62,7 +62,7 @@ def runs(lever: str, workdir: Path, chosen=SEEDS) -> dict:
     """{seed: (checkpoint, PolicyConfig, PolicyTrainConfig, "gru")} of one lever at the seeds `chosen`; the
     shipped configuration over every seed of the package's seed study."""
     pcfg, tcfg = LEVERS[lever]
-    chosen = seeds.SEEDS if lever == "shipped" else chosen
+    chosen = seeds.ARMS["augmented"].seeds if lever == "shipped" else chosen
     return {s: registry.entry(pcfg, dataclasses.replace(tcfg, seed=s), "gru", workdir) for s in chosen}
 
 

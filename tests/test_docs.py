@@ -86,7 +86,7 @@ def seed_quotes() -> dict:
 
     def mean(test_set, arm):
         a = stats[test_set]["arms"][arm]["position_mm"]["average"]
-        return f"{a['mean']:.2f} mm [{a['interval'][0]:.2f}, {a['interval'][1]:.2f}]"
+        return f"{a['mean']:.2f}{{}} [{a['interval'][0]:.2f}, {a['interval'][1]:.2f}]"  # with " mm" or without
 
     return {"headline ratio": ratio("letters", "augmented_over_dataset_ref"),
             "headline ratio, second robot": ratio("letters_robot2", "augmented_over_dataset_ref"),
@@ -100,5 +100,6 @@ def seed_quotes() -> dict:
 def test_the_seed_numbers_quoted_are_the_stored_ones(doc):
     """A seed-study number in the README or docs/results.md that no longer matches figures/seeds.json fails."""
     text = " ".join((ROOT / doc).read_text().split())  # line breaks as spaces
-    missing = {what: quote for what, quote in seed_quotes().items() if quote not in text}
+    missing = {what: quote for what, quote in seed_quotes().items()
+               if not any(quote.replace("{}", unit) in text for unit in ("", " mm"))}
     assert not missing, f"{doc}: quote these as figures/seeds.json has them: {missing}"

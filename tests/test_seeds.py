@@ -214,7 +214,7 @@ def test_the_seed_rows_beyond_the_headline_follow_their_intervals():
     rows = {r["claim"].split(" (")[0]: r for r in claims._seed_ratio_rows(report)}
     assert rows["a position-only policy is no worse in position"]["verdict"] == "reproduced"
     assert rows["(not in the paper) the perturbations against the unperturbed measured poses, N_p = 100"]["verdict"] \
-        == "reproduced"
-    assert rows["(not in the paper) the same at the paper's N_p = 250"]["verdict"] == "reproduced"  # 0.5
+        == "halved or better"
+    assert rows["(not in the paper) the same at the paper's N_p = 250"]["verdict"] == "halved or better"  # 0.5
     assert rows["(not in the paper) augmentation against Dataset Ref at the paper's N_p = 250"]["verdict"] \
         == "lower, not halved"  # 0.94, tight

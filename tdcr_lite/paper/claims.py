@@ -89,6 +89,9 @@ def _arm_mean(arms: dict, arm: str) -> str:
     return f"{a['mean']:.1f} mm [{a['interval'][0]:.1f}, {a['interval'][1]:.1f}] over {len(arms[arm]['seeds'])} seeds"
 
 
+BEYOND_VERDICT = {"reproduced": "halved or better"}  # a row the paper does not have reproduces nothing
+
+
 def _seed_ratio_rows(seeds: dict) -> list:
     """The rows the seed study adds beyond the headline: position-only against the augmented policy, and (not in
     the paper) the augmented policy against the unperturbed measured poses at both N_p and against Dataset Ref at
@@ -115,7 +118,7 @@ def _seed_ratio_rows(seeds: dict) -> list:
             r = ratios[name]
             numerator = seeds["comparisons"][name][0]
             out.append({"claim": claim + " (ratio of seed means, 95 % interval)", "paper": "-", "here": _ratio_here(r),
-                        "verdict": seed_verdict([r[k]["interval"] for k in SPEEDS]),
+                        "verdict": BEYOND_VERDICT.get(v := seed_verdict([r[k]["interval"] for k in SPEEDS]), v),
                         "why": f"augmented {_arm_mean(arms, numerator)}, the other {_arm_mean(arms, other)}; failed "
                                f"holds {arms[numerator]['failed_holds']} and {arms[other]['failed_holds']} of "
                                f"{arms[other]['runs']} runs", "where": "seeds.json; tdcr-lite seeds"})
@@ -134,8 +137,12 @@ def _seed_row(seeds: dict) -> dict:
            f"{stats['hold_failure_mm']:g} mm at the end of the hold) {arms['augmented']['failed_holds']} and "
            f"{arms['non_augmented']['failed_holds']} of {arms['augmented']['runs']} runs; seed 0 alone (Table I) "
            f"{aug['per_seed'][0] / ref['per_seed'][0]:.2f}")
-    return {"claim": "augmentation cuts the position error against Dataset Ref (ratio of seed means per speed, "
-                     "95 % interval)", "paper": "0.49 / 0.46 / 0.53",
+    paper_n_p = stats["ratios"].get("augmented_over_dataset_ref_np250")
+    if paper_n_p:
+        why += (f"; at the paper's N_p = 250 the ratio is {paper_n_p['average']['point']:.2f} "
+                f"[{paper_n_p['average']['interval'][0]:.2f}, {paper_n_p['average']['interval'][1]:.2f}] (a row below)")
+    return {"claim": "augmentation cuts the position error against Dataset Ref, at the shipped N_p = 100 (ratio of "
+                     "seed means per speed, 95 % interval)", "paper": "0.49 / 0.46 / 0.53 (N_p = 250)",
             "here": " / ".join(f"{ratio[k]['point']:.2f} [{ratio[k]['interval'][0]:.2f}, {ratio[k]['interval'][1]:.2f}]"
                                for k in SPEEDS),
             "verdict": seed_verdict([ratio[k]["interval"] for k in SPEEDS]), "why": why,
