@@ -10,8 +10,10 @@ Chosen before any result of the study was seen, and not changed after:
 - ARMS and their seeds. The augmented policy and Dataset Ref (the headline's pair): seeds 0-9. The measured poses
   unperturbed and the position-only policy: seeds 0-4. The augmented policy, Dataset Ref and the measured poses at
   the paper's N_p = 250 (alpha and everything else as shipped, which tuning chose at N_p = 100): seeds 0-4.
-  Seed 0 is Table I's checkpoint (or, at N_p = 250, Fig. 5's sweep point), seed 1 the ablation's second seed
-  where it has one; the others are trained here, as one stack per arm (`train_policy.train_seeds`).
+  Seed 0 is Table I's checkpoint (the augmented policy's at N_p = 250 is Fig. 5's sweep point), seed 1 the
+  ablation's second seed where it has one; the others are trained here, as one stack per arm
+  (`train_policy.train_seeds`). The augmented policy's five N_p = 250 seeds had been measured on the letters
+  before (`research/amortisation.py`); no other new arm had run.
 - TEST_SETS: Table I's pairs (R, O, B, T and the line at 23 / 38 / 58 mm/s, the evaluation session and seed
   of Table I), for every arm; for the headline's pair also the same pairs on a second evaluation robot (another
   seed: other session physics and noise) and the held-out family (`paper.heldout`, 21 paths at the three speeds,
