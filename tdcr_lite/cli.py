@@ -21,6 +21,7 @@ Default paths are the repository's (data_sample/, figures/), wherever the comman
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import shlex
 import sys
@@ -151,20 +152,29 @@ def _reproduce(args) -> int:
         if args.scheduler or args.workers is not None:
             raise ValueError("--scheduler and --workers run the retrain's task graph: they need --retrain")
         result = reproduce(args.data, args.out, processes=args.processes)
-    elif args.workers == 0:  # here, one task after another
-        result = reproduce(args.data, args.out, retrain=True, processes=args.processes)
     else:
-        from .paper import retrain
-
-        try:
-            from distributed import Client
-        except ImportError:
-            raise ValueError("--retrain runs its task graph on Dask distributed, which is not installed: pip install "
-                             "-e .[cluster] (or --workers 0 runs it here, one task after another)") from None
-        with (Client(args.scheduler) if args.scheduler else retrain.local_client(args.workers)) as client:
+        with _graph_client(args, "--retrain") as client:
             result = reproduce(args.data, args.out, retrain=True, processes=args.processes, client=client)
     ok = result["dataset"]["matches"] and all(result["calibration"]["within_targets"].values())
     return 0 if ok else 1
+
+
+@contextlib.contextmanager
+def _graph_client(args, flag: str):
+    """Where a task graph runs: None (here, one task after another) for --workers 0, else a Dask client on a
+    running scheduler (--scheduler) or on a local cluster of --workers processes."""
+    if args.workers == 0:
+        yield None
+        return
+    from .paper import retrain
+
+    try:
+        from distributed import Client
+    except ImportError:
+        raise ValueError(f"{flag} runs its task graph on Dask distributed, which is not installed: pip install "
+                         "-e .[cluster] (or --workers 0 runs it here, one task after another)") from None
+    with (Client(args.scheduler) if args.scheduler else retrain.local_client(args.workers)) as client:
+        yield client
 
 
 def _train_surrogate(args) -> int:
@@ -277,7 +287,10 @@ def _seeds(args) -> int:
     from .paper import breakdown, seeds
 
     if args.train:
-        seeds.train(args.data)
+        with _graph_client(args, "--train") as client:
+            seeds.train(args.data, client=client)
+    elif args.scheduler or args.workers is not None:
+        raise ValueError("--scheduler and --workers run the training's task graph: they need --train")
     report = seeds.stage(args.out, reuse=args.reuse)
     breakdown.stage(args.out, args.data)
     ratio = report["statistics"]["letters"]["ratios"]["augmented_over_dataset_ref"]["average"]
@@ -552,9 +565,14 @@ def build_parser() -> argparse.ArgumentParser:
            "on the letters, a second robot and the held-out family; five each of the others, N_p = 250 too): means "
            "with bootstrap intervals, ratios, failed holds, where augmentation pays (about 2 h)",
            ("--train", "train the seeds that are not there first, one stack per arm (resumable)"), data_file, figures)
-    sub.choices["seeds"].add_argument("--reuse", action="store_true",
-                                      help="keep each stored policy's runs whose checkpoint is unchanged (the runs "
-                                           "are deterministic)")
+    p = sub.choices["seeds"]
+    p.add_argument("--reuse", action="store_true",
+                   help="keep each stored policy's runs whose checkpoint is unchanged (the runs are deterministic)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="with --train: a running Dask scheduler (tcp://host:8786) instead of a local cluster")
+    p.add_argument("--workers", type=_int_range(0, MAX_THREADS), default=None,
+                   help="with --train: local cluster workers, one torch thread each (default: one per core; 0: no "
+                        "cluster, one stack after another here)")
     _study(sub, "heldout", _heldout, "Table I on a held-out family of 21 paths (letters, digits, polygons, spirals, "
            "strokes) beside the letters, on the robot (about 10 min)",
            ("--place", "place the family again (seeded, against the dataset's paths) and store it first"), data_file,

@@ -99,6 +99,8 @@ CASES = {  # name: (argv given tmp, what the one line must say)
     "scheduler without retrain": (lambda t: ["reproduce", "--scheduler", "tcp://localhost:1", "--out", str(t)],
                                   "--scheduler and --workers run the retrain's task graph: they need --retrain"),
     "workers negative": (lambda t: ["reproduce", "--retrain", "--workers", "-1", "--out", str(t)], "--workers"),
+    "seeds workers without train": (lambda t: ["seeds", "--workers", "2", "--out", str(t)],
+                                    "--scheduler and --workers run the training's task graph: they need --train"),
     "out is a folder (train-policy)": (lambda t: ["train-policy", "--name", "augmented", "--out", str(t)],
                                        "is a folder"),
     "out is a folder (train-surrogate)": (lambda t: ["train-surrogate", "--out", str(t)], "is a folder"),

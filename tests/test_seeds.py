@@ -218,3 +218,21 @@ def test_the_seed_rows_beyond_the_headline_follow_their_intervals():
     assert rows["(not in the paper) the same at the paper's N_p = 250"]["verdict"] == "halved or better"  # 0.5
     assert rows["(not in the paper) augmentation against Dataset Ref at the paper's N_p = 250"]["verdict"] \
         == "lower, not halved"  # 0.94, tight
+
+
+def test_the_training_graph_trains_each_missing_arm_as_one_stack_through_the_shipped_surrogates(tmp_path, monkeypatch):
+    from tdcr_lite.paper import retrain
+
+    assert [k for k in seeds.training_graph() if k != "data"] == []  # every checkpoint is there: nothing to train
+    monkeypatch.setattr(config, "POLICY_DIR", str(tmp_path))  # as if none of the tracked seeds were there
+    graph = seeds.training_graph()
+    assert not any(k.startswith("surrogate-") for k in graph)  # the shipped surrogates are used as they are
+    tasks = {k: t for k, t in graph.items() if k.startswith(retrain.POLICY_PREFIX)}
+    assert len(tasks) == len(seeds.ARMS)  # one stack per arm (each has seeds beyond its shipped names)
+    for task in tasks.values():
+        group = task.args[1]
+        arms = {name.rsplit(" seed ", 1)[0] for name in group}
+        assert len(arms) == 1 and task.after == ("data",) and task.args[3] is True
+        assert all(str(path).startswith(str(tmp_path)) for path, *_ in group.values())
+        assert task.args[2]["gru"] == str(config.path(config.SURROGATE))
+    assert retrain.order(graph)[0] == "data"

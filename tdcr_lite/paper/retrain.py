@@ -102,31 +102,35 @@ SHIPPED_SURROGATES = {"gru": (config.SURROGATE, config.GRU), "mlp": (config.MLP,
 
 def training_graph(data_path=None, policies: dict | None = None, surrogates: dict | None = None,
                    surrogate_train=config.SURROGATE_TRAIN, collection=config.COLLECTION,
-                   stack: bool = False) -> dict:
+                   stack: bool = False, trained_surrogates: dict | None = None) -> dict:
     """The data, the surrogates {kind: (checkpoint, SurrogateConfig)} (default the shipped two) and the policies
     {name: (checkpoint, PolicyConfig, PolicyTrainConfig, surrogate kind)} (default `all_policies`), each policy
     training after its surrogate. stack=True makes the policies that differ only in their training seed one task
-    (`training.train_configs(stack=True)`). Paths relative to the repository are resolved against it."""
+    (`training.train_configs(stack=True)`). trained_surrogates {kind: checkpoint}: surrogates to train through as
+    they are, without a task (surrogates then defaults to none). Paths relative to the repository are resolved
+    against it."""
     from .training import stack_key
 
     data_path = str(config.path(data_path or config.DATASET))
-    surrogates = SHIPPED_SURROGATES if surrogates is None else surrogates
+    trained = dict(trained_surrogates or {})
+    surrogates = (SHIPPED_SURROGATES if not trained else {}) if surrogates is None else surrogates
     policies = all_policies() if policies is None else policies
     graph = {"data": Task(ensure_dataset, (data_path, collection))}
     for kind, (path, model_config) in surrogates.items():
         graph[f"surrogate-{kind}"] = Task(train_surrogate, (data_path, kind, str(config.path(path)), model_config,
                                                             surrogate_train), after=("data",))
     checkpoints = {kind: str(config.path(path)) for kind, (path, _) in surrogates.items()}
+    checkpoints.update({kind: str(config.path(path)) for kind, path in trained.items()})
     groups = {}
     for name, (path, pcfg, tcfg, kind) in policies.items():
-        if kind not in surrogates:
-            raise ValueError(f"policies[{name!r}]: trains through surrogate kind {kind!r}; the graph trains "
-                             f"{sorted(surrogates)}")
+        if kind not in checkpoints:
+            raise ValueError(f"policies[{name!r}]: trains through surrogate kind {kind!r}; the graph has "
+                             f"{sorted(checkpoints)}")
         groups.setdefault(stack_key(name, pcfg, tcfg, kind, stack), {})[name] = (path, pcfg, tcfg, kind)
     for group in groups.values():
         kind = next(iter(group.values()))[3]
         graph[POLICY_PREFIX + "+".join(group)] = Task(train_policies, (data_path, group, checkpoints, stack),
-                                                      after=(f"surrogate-{kind}",))
+                                                      after=(f"surrogate-{kind}",) if kind in surrogates else ("data",))
     return graph
 
 

@@ -11,8 +11,8 @@ Chosen before any result of the study was seen, and not changed after:
   unperturbed and the position-only policy: seeds 0-4. The augmented policy, Dataset Ref and the measured poses at
   the paper's N_p = 250 (alpha and everything else as shipped, which tuning chose at N_p = 100): seeds 0-4.
   Seed 0 is Table I's checkpoint (the augmented policy's at N_p = 250 is Fig. 5's sweep point), seed 1 the
-  ablation's second seed where it has one; the others are trained here, as one stack per arm
-  (`train_policy.train_seeds`). The augmented policy's five N_p = 250 seeds had been measured on the letters
+  ablation's second seed where it has one; the others are trained here, one stack per arm
+  (`train_policy.train_seeds`), each stack a task of `training_graph`. The augmented policy's five N_p = 250 seeds had been measured on the letters
   before (`research/amortisation.py`); no other new arm had run.
 - TEST_SETS: Table I's pairs (R, O, B, T and the line at 23 / 38 / 58 mm/s, the evaluation session and seed
   of Table I), for every arm; for the headline's pair also the same pairs on a second evaluation robot (another
@@ -40,7 +40,7 @@ from ..deployment import load_controller
 from ..evaluation import EVAL_SEED, stored_repeats, track_many
 from ..policy import load_policy
 from . import config, registry
-from .training import entry, shipped_surrogate, train_configs
+from .training import entry, shipped_surrogate
 
 
 @dataclass(frozen=True)
@@ -98,12 +98,23 @@ def checkpoints() -> dict:
     return out
 
 
-def train(data_path=None, arms=None, log=print) -> dict:
-    """Train (or resume) the study's policies that are not there yet (of `arms`, default all), one stack of seeds
-    per arm; {name: history}."""
+def training_graph(data_path=None, arms=None) -> dict:
+    """The task graph (`retrain.training_graph`) of the study's policies that are not there yet (of `arms`, default
+    all): one task per arm, a stack of its seeds, through the shipped surrogates as they are."""
+    from .retrain import training_graph as graph
+    from .training import SURROGATES
+
     todo = {f"{arm} seed {seed}": spec for (arm, seed), spec in checkpoints().items()
             if (arms is None or arm in arms) and not config.path(spec[0]).exists()}
-    return train_configs(todo, data_path, progress=False, log=log, stack=True)
+    return graph(data_path, policies=todo, stack=True, trained_surrogates=SURROGATES)
+
+
+def train(data_path=None, arms=None, client=None, log=print) -> dict:
+    """Train (or resume) the study's policies that are not there yet: `training_graph` here, one task after
+    another (client None), or on a Dask distributed client (`retrain.local_client`, or a running scheduler's)."""
+    from .retrain import run
+
+    return run(training_graph(data_path, arms), client, log=log)
 
 
 def references(names) -> dict:
