@@ -19,13 +19,13 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-import torch
 
 from .. import data, test_paths, trajectories
 from ..atomic import atomic_write, read_json, save_figure, write_json
 from ..evaluation import stored_repeats
 from ..robot import RobotParams
 from . import config, seeds
+from .coverage import tip_distance_mm
 
 PAIR = ("augmented", "non_augmented")  # (with augmentation, without): the headline's pair
 GROUPS = ("all", "near_start", "far_start")
@@ -39,12 +39,6 @@ def starts(family: list, params: RobotParams = RobotParams()) -> dict:
                for name, d in zip(trajectories.LETTERS, test_paths.letters_start_distances_mm())}
     fam = {p.name: (p.start_distance_mm, test_paths.start_point_mm(p, params)) for p in family}
     return {"letters": letters, "letters_robot2": letters, "family": fam}
-
-
-def data_distance_mm(points_mm: np.ndarray, dataset: data.Dataset) -> np.ndarray:
-    """Distance (P,) mm from each point (P, 3) mm to the nearest noise-free tip position of the data."""
-    cloud = torch.as_tensor(dataset.true_pose[:, :3], dtype=torch.float64)
-    return torch.cdist(torch.as_tensor(np.atleast_2d(points_mm), dtype=torch.float64), cloud).min(1).values.numpy()
 
 
 def _pooled(runs: list) -> dict:
@@ -70,7 +64,7 @@ def breakdown(report: dict, family: list, dataset: data.Dataset, params: RobotPa
             continue
         runs = {a: [r for s in arms[a].values() for r in s] for a in PAIR}  # every seed's runs, pooled
         paths = list(dict.fromkeys(r["trajectory"] for r in runs[PAIR[0]]))
-        distance = data_distance_mm(np.array([where[name][p][1] for p in paths]), dataset)
+        distance = tip_distance_mm(np.array([where[name][p][1] for p in paths]), dataset)
         rows = {}
         for p, d_data in zip(paths, distance):
             pooled = {a: _pooled([r for r in runs[a] if r["trajectory"] == p]) for a in PAIR}

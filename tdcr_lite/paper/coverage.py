@@ -9,16 +9,23 @@ from .. import data, trajectories
 from ..robot import RobotParams
 
 
+def _nearest(points, cloud) -> np.ndarray:
+    """Distance from each point to the nearest point of a cloud (same units)."""
+    return torch.cdist(torch.as_tensor(points), torch.as_tensor(cloud)).min(1).values.numpy()
+
+
+def tip_distance_mm(tips_mm, dataset: data.Dataset) -> np.ndarray:
+    """Distance (P,) mm from each tip position (P, 3) mm to the nearest noise-free tip position of the data."""
+    return _nearest(np.atleast_2d(np.asarray(tips_mm, dtype=np.float64)), dataset.true_pose[:, :3].astype(np.float64))
+
+
 def coverage(tips_mm, configs_rad, dataset: data.Dataset, params: RobotParams = RobotParams()) -> dict:
     """How near the data come to a path: for each of its tip positions (N, 3) mm and configurations (N, 6) rad,
     the distance to the nearest logged sample in tip position (against the noise-free tip) and in motor lengths
     (the nominal model's motors against the measured ones); median and max over the points, mm."""
-    def nearest(points, cloud):
-        return torch.cdist(torch.as_tensor(points), torch.as_tensor(cloud)).min(1).values.numpy()
-
-    d_motor = nearest(params.nominal_model().motors(torch.as_tensor(configs_rad)).numpy(),
-                      dataset.obs[:, :9].astype(np.float64))
-    d_tip = nearest(np.asarray(tips_mm, dtype=np.float64), dataset.true_pose[:, :3].astype(np.float64))
+    d_motor = _nearest(params.nominal_model().motors(torch.as_tensor(configs_rad)).numpy(),
+                       dataset.obs[:, :9].astype(np.float64))
+    d_tip = tip_distance_mm(tips_mm, dataset)
     return {"motor_median_mm": float(np.median(d_motor)), "motor_max_mm": float(d_motor.max()),
             "tip_median_mm": float(np.median(d_tip)), "tip_max_mm": float(d_tip.max())}
 

@@ -122,12 +122,13 @@ def references(names) -> dict:
     from ..test_paths import references as family_references
     from .heldout import load_family
 
+    letters = trajectories.test_references() if {"letters", "letters_robot2"} & set(names) else None  # built once
     out = {}
     for name in names:
         if name == "family":
             out[name] = (family_references(load_family()), EVAL_SEED)
         else:
-            out[name] = (trajectories.test_references(), SECOND_EVAL_SEED if name == "letters_robot2" else EVAL_SEED)
+            out[name] = (letters, SECOND_EVAL_SEED if name == "letters_robot2" else EVAL_SEED)
     return out
 
 
