@@ -44,10 +44,11 @@ def test_two_shipped_names_of_one_configuration_are_refused(monkeypatch):
 
 
 def _declared() -> dict:
-    """{path: (PolicyConfig, PolicyTrainConfig)} of every policy the package ships outside its aliases."""
+    """{path: (PolicyConfig, PolicyTrainConfig, surrogate label)} of every policy the package ships outside its
+    aliases."""
     named = set(registry.aliases().values())
-    out = {path: (p, t) for path, p, t in sweeps.sweep_configs().values() if path not in named}
-    out.update({path: (p, t) for path, p, t, _ in seeds.checkpoints().values() if path not in named})
+    out = {path: (p, t, "gru") for path, p, t in sweeps.sweep_configs().values() if path not in named}
+    out.update({path: (p, t, kind) for path, p, t, kind in seeds.checkpoints().values() if path not in named})
     return out
 
 
@@ -58,11 +59,12 @@ def test_every_file_of_the_policy_folder_is_a_declared_policy_and_holds_what_its
     files = {f"{config.POLICY_DIR}/{p.name}" for p in config.path(config.POLICY_DIR).glob("*.pt")
              if not p.name.endswith(".last.pt")}
     assert files == set(declared)
-    for path, (pcfg, tcfg) in declared.items():
+    assert {kind for *_, kind in declared.values()} == {"gru", "mlp"}  # the memoryless ablation's seeds too
+    for path, (pcfg, tcfg, kind) in declared.items():
         _, payload = load_policy(config.path(path))
         stored = payload["meta"]["configs"]
         assert stored["policy"] == asdict(pcfg) and stored["train"] == json.loads(json.dumps(asdict(tcfg))), path
-        assert Path(path).stem == f"{registry.PREFIX}{registry.key(pcfg, tcfg)}"
+        assert Path(path).stem == f"{registry.PREFIX}{registry.key(pcfg, tcfg, kind)}"
 
 
 def test_every_alias_file_holds_its_configuration():

@@ -6,6 +6,7 @@ import pytest
 
 from tdcr_lite import trajectories
 from tdcr_lite.paper import config, seeds
+from tdcr_lite.paper.training import entry
 
 
 def fake_runs(level: float, spread: float, seed: int, reach=(5.0,)) -> list:
@@ -19,6 +20,20 @@ def fake_runs(level: float, spread: float, seed: int, reach=(5.0,)) -> list:
     return out
 
 
+def fake_closed_loop(monkeypatch) -> list:
+    """Replace the study's closed loop by made-up runs and its references by none; the list of the evaluation
+    seeds of the calls, appended to as they come."""
+    calls = []
+
+    def fake(controller, refs, eval_seed):
+        calls.append(eval_seed)
+        return fake_runs(10.0 + len(calls), 1.0, len(calls))
+
+    monkeypatch.setattr(seeds, "run_dicts", fake)
+    monkeypatch.setattr(seeds, "references", lambda names: {n: ([], 0) for n in names})
+    return calls
+
+
 def test_the_study_reuses_the_shipped_and_ablation_seeds_and_differs_only_in_the_seed():
     specs = seeds.checkpoints()
     assert len(specs) == sum(len(a.seeds) for a in seeds.ARMS.values())
@@ -30,10 +45,12 @@ def test_the_study_reuses_the_shipped_and_ablation_seeds_and_differs_only_in_the
     from tdcr_lite.paper import sweeps
 
     assert specs["augmented_np250", 0][0] == sweeps.sweep_configs()["np250"][0]  # Fig. 5's N_p = 250 point
+    assert specs["augmented_memoryless", 0][0] == config.ABLATION["augmented_memoryless"][0]
+    assert specs["augmented_relative", 0][0] == config.SHIPPED["augmented_relative"][0]
     for (arm, seed), (_, pcfg, tcfg, kind) in specs.items():
         spec = seeds.ARMS[arm]
-        _, shipped_p, shipped_t = config.SHIPPED[spec.base]
-        assert (pcfg, tcfg.seed, kind) == (shipped_p, seed, "gru")
+        _, shipped_p, shipped_t, shipped_kind = entry(spec.base)
+        assert (pcfg, tcfg.seed, kind) == (shipped_p, seed, shipped_kind)
         assert tcfg == shipped_t.__class__(**{**shipped_t.__dict__, **spec.changes, "seed": seed})
     assert all(a in seeds.ARMS and b in seeds.ARMS for a, b in seeds.COMPARISONS.values())
 
@@ -129,14 +146,7 @@ def test_a_stored_seed_run_regenerates(arm, test_set):
 
 def test_an_interrupted_stage_resumes_and_reuse_keeps_only_unchanged_checkpoints(tmp_path, monkeypatch):
     """The stage's bookkeeping on two shipped policies, with the closed loop replaced by made-up runs."""
-    calls = []
-
-    def fake(controller, refs, eval_seed):
-        calls.append(eval_seed)
-        return fake_runs(10.0 + len(calls), 1.0, len(calls))
-
-    monkeypatch.setattr(seeds, "_runs", fake)
-    monkeypatch.setattr(seeds, "references", lambda names: {n: ([], 0) for n in names})
+    calls = fake_closed_loop(monkeypatch)
     monkeypatch.setattr(seeds, "ARMS", {"augmented": seeds.Arm("augmented", (0, 1), "a"),
                                         "non_augmented": seeds.Arm("non_augmented", (0,), "b")})
     original = seeds.write_json

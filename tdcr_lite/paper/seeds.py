@@ -13,7 +13,11 @@ Chosen before any result of the study was seen, and not changed after:
   Seed 0 is Table I's checkpoint (the augmented policy's at N_p = 250 is Fig. 5's sweep point), seed 1 the
   ablation's second seed where it has one; the others are trained here, one stack per arm
   (`train_policy.train_seeds`), each stack a task of `training_graph`. The augmented policy's five N_p = 250 seeds had been measured on the letters
-  before (`research/amortisation.py`); no other new arm had run.
+  before (`research/amortisation.py`); no other new arm had run. The other ablation rows (the commanded references
+  perturbed, Dataset Ref with relative references, without h_t, through the memoryless surrogate, the augmented
+  policy with relative references): seeds 0-2, each against the row it changes (COMPARISONS); added once the
+  arms above had been measured, before any of their seeds was trained. With three seeds a percentile bootstrap
+  has ten distinct resamples: their intervals are rough.
 - TEST_SETS: Table I's pairs (R, O, B, T and the line at 23 / 38 / 58 mm/s, the evaluation session and seed
   of Table I), for every arm; for the headline's pair also the same pairs on a second evaluation robot (another
   seed: other session physics and noise) and the held-out family (`paper.heldout`, 21 paths at the three speeds,
@@ -65,6 +69,12 @@ ARMS = {
     "non_augmented_np250": Arm("non_augmented", tuple(range(5)), "Dataset ref (w/o aug.), N_p = 250", PAPER_HORIZON),
     "measured_ref_np250": Arm("measured_ref", tuple(range(5)), "measured poses, unperturbed, N_p = 250",
                               PAPER_HORIZON),
+    # the other ablation rows, three seeds each (seed 0 is the ablation's checkpoint)
+    "commanded_augmented": Arm("commanded_augmented", tuple(range(3)), "perturbed commanded references"),
+    "non_augmented_relative": Arm("non_augmented_relative", tuple(range(3)), "Dataset ref, relative references"),
+    "augmented_no_state": Arm("augmented_no_state", tuple(range(3)), "Ours without h_t as input"),
+    "augmented_memoryless": Arm("augmented_memoryless", tuple(range(3)), "Ours through the memoryless surrogate"),
+    "augmented_relative": Arm("augmented_relative", tuple(range(3)), "Ours, relative references"),
 }
 COMPARISONS = {  # name -> (numerator arm, denominator arm): position error ratios of the seed means
     "augmented_over_dataset_ref": ("augmented", "non_augmented"),
@@ -73,6 +83,11 @@ COMPARISONS = {  # name -> (numerator arm, denominator arm): position error rati
     "augmented_over_dataset_ref_np250": ("augmented_np250", "non_augmented_np250"),
     "augmented_over_measured_ref_np250": ("augmented_np250", "measured_ref_np250"),
     "augmented_np250_over_np100": ("augmented_np250", "augmented"),
+    "commanded_augmented_over_augmented": ("commanded_augmented", "augmented"),
+    "non_augmented_relative_over_dataset_ref": ("non_augmented_relative", "non_augmented"),
+    "augmented_no_state_over_augmented": ("augmented_no_state", "augmented"),
+    "augmented_memoryless_over_augmented": ("augmented_memoryless", "augmented"),
+    "augmented_relative_over_augmented": ("augmented_relative", "augmented"),
 }
 SECOND_EVAL_SEED = EVAL_SEED + 1
 TEST_SETS = {  # name -> what it is
@@ -132,7 +147,7 @@ def references(names) -> dict:
     return out
 
 
-def _runs(controller, refs: list, eval_seed: int) -> list:
+def run_dicts(controller, refs: list, eval_seed: int) -> list:
     return [{"trajectory": r.name, "speed_mm_s": r.speed_mm_s, **{f: getattr(r, f) for f in RUN_FIELDS}}
             for r in track_many(controller, refs, seed=eval_seed)]
 
@@ -156,7 +171,7 @@ def evaluate(done: dict | None = None, on_policy=None, log=print) -> dict:
         if kind not in models:
             models[kind] = shipped_surrogate(kind)
         controller, t0 = load_controller(config.path(path), models[kind]), time.perf_counter()
-        out[name] = {"sha256": digest, "runs": {s: _runs(controller, *sets[s]) for s in ARMS[arm].test_sets}}
+        out[name] = {"sha256": digest, "runs": {s: run_dicts(controller, *sets[s]) for s in ARMS[arm].test_sets}}
         log(f"  {name:28s} " + ", ".join(f"{s} {weighted(r):6.2f} mm" for s, r in out[name]["runs"].items())
             + f" ({time.perf_counter() - t0:.0f} s)")
         if on_policy is not None:
@@ -254,11 +269,11 @@ def statistics(evaluated: dict, comparisons: dict | None = None) -> dict:
                           "interval_percentiles": list(INTERVAL)}}
 
 
-def _cell(s: dict) -> str:
+def cell(s: dict) -> str:
     return f"{s['mean']:.2f} [{s['interval'][0]:.2f}, {s['interval'][1]:.2f}]"
 
 
-def _ratio_cell(r: dict) -> str:
+def ratio_cell(r: dict) -> str:
     return f"{r['point']:.2f} [{r['interval'][0]:.2f}, {r['interval'][1]:.2f}]"
 
 
@@ -274,15 +289,15 @@ def markdown(report: dict) -> str:
                   "[95 % bootstrap interval]:", "", head + " | seeds | failed holds |", "| --- |" + " --- |" * (len(keys) + 2)]
         for arm in in_order(stats["arms"], ARMS):
             s = stats["arms"][arm]
-            lines.append(f"| {report['arms'][arm]['label']} | " + " | ".join(_cell(s["position_mm"][k]) for k in keys)
+            lines.append(f"| {report['arms'][arm]['label']} | " + " | ".join(cell(s["position_mm"][k]) for k in keys)
                          + f" | {len(s['seeds'])} | {s['failed_holds']} of {s['runs']} runs "
-                         f"({s['seeds_with_a_failed_hold']} seeds) |")
+                         f"({s['seeds_with_a_failed_hold']} seed{'s' if s['seeds_with_a_failed_hold'] != 1 else ''}) |")
         lines += ["", "Ratios of the seed means [95 % paired bootstrap interval]:", "", head + " |",
                   "| --- |" + " --- |" * len(keys)]
         for ratio in in_order(stats["ratios"], COMPARISONS):
             r, (a, b) = stats["ratios"][ratio], report["comparisons"][ratio]
             lines.append(f"| {report['arms'][a]['label']} / {report['arms'][b]['label']} | "
-                         + " | ".join(_ratio_cell(r[k]) for k in keys) + " |")
+                         + " | ".join(ratio_cell(r[k]) for k in keys) + " |")
         lines.append("")
     letters = report["statistics"]["letters"]["arms"]
     width = max(len(s["seeds"]) for s in letters.values())
@@ -301,16 +316,23 @@ def markdown(report: dict) -> str:
 PARTIAL = "seeds.partial.json"  # an interrupted evaluation's runs so far, in the output folder
 
 
+def evaluated_so_far(out: Path, stored: str, partial: str, reuse: bool) -> dict:
+    """The policies' runs a study's stage need not run again: an interrupted run's (out/partial) and, with reuse,
+    the stored report's (out/stored, its "policies"); each is kept only where its checkpoint digest is unchanged."""
+    done = {}
+    if reuse and (out / stored).is_file():
+        done.update(read_json(out / stored).get("policies", {}))
+    if (out / partial).is_file():
+        done.update(read_json(out / partial))
+    return done
+
+
 def stage(out_dir=None, reuse: bool = False, log=print) -> dict:
     """Evaluate every policy of the study; write out_dir/seeds.{json,md} (default figures/). An interrupted run
     resumes from out_dir/seeds.partial.json; reuse also keeps each run stored in out_dir/seeds.json whose
     checkpoint is unchanged."""
     out = Path(out_dir or config.path(config.FIGURES))
-    done = {}
-    if reuse and (out / "seeds.json").is_file():
-        done.update(read_json(out / "seeds.json").get("policies", {}))
-    if (out / PARTIAL).is_file():
-        done.update(read_json(out / PARTIAL))
+    done = evaluated_so_far(out, "seeds.json", PARTIAL, reuse)
     evaluated = evaluate(done, on_policy=lambda so_far: write_json(out / PARTIAL, so_far), log=log)
     per_set = by_test_set(evaluated)
     report = {"command": "tdcr-lite seeds",
