@@ -299,6 +299,21 @@ def _seeds(args) -> int:
     return 0
 
 
+def _diversity(args) -> int:
+    from pathlib import Path
+
+    from .paper import diversity
+
+    if args.train:
+        with _graph_client(args, "--train") as client:
+            diversity.train(client=client)
+    elif args.scheduler or args.workers is not None:
+        raise ValueError("--scheduler and --workers run the training's task graph: they need --train")
+    diversity.stage(args.out, reuse=args.reuse)
+    print(f"wrote {Path(args.out) / 'diversity.json'} and diversity.md")
+    return 0
+
+
 def _heldout(args) -> int:
     from pathlib import Path
 
@@ -414,6 +429,17 @@ class _Parser(argparse.ArgumentParser):
 
 class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
     """Every option's default shown; descriptions and epilogs kept as written."""
+
+
+def _graph_options(p) -> None:
+    """A study's --reuse and the options of its training's task graph."""
+    p.add_argument("--reuse", action="store_true",
+                   help="keep each stored policy's runs whose checkpoint is unchanged (the runs are deterministic)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="with --train: a running Dask scheduler (tcp://host:8786) instead of a local cluster")
+    p.add_argument("--workers", type=_int_range(0, MAX_THREADS), default=None,
+                   help="with --train: local cluster workers, one torch thread each (default: one per core; 0: no "
+                        "cluster, one task after another here)")
 
 
 def _study(sub, name: str, run, help_: str, first: tuple, data_file: str, figures: str) -> None:
@@ -565,14 +591,16 @@ def build_parser() -> argparse.ArgumentParser:
            "on the letters, a second robot and the held-out family; five each of the others, N_p = 250 too): means "
            "with bootstrap intervals, ratios, failed holds, where augmentation pays (about 2 h)",
            ("--train", "train the seeds that are not there first, one stack per arm (resumable)"), data_file, figures)
-    p = sub.choices["seeds"]
-    p.add_argument("--reuse", action="store_true",
-                   help="keep each stored policy's runs whose checkpoint is unchanged (the runs are deterministic)")
-    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="with --train: a running Dask scheduler (tcp://host:8786) instead of a local cluster")
-    p.add_argument("--workers", type=_int_range(0, MAX_THREADS), default=None,
-                   help="with --train: local cluster workers, one torch thread each (default: one per core; 0: no "
-                        "cluster, one stack after another here)")
+    _graph_options(sub.choices["seeds"])
+    p = sub.add_parser("diversity", formatter_class=fmt,
+                       help="when augmentation pays: the augmented policy and Dataset Ref, three seeds each, trained "
+                            "on two narrower datasets (circles only; a third of the plane) beside the shipped one, on "
+                            "the letters and the held-out family (--train: about 1 h on 2 cores; then 25 min)")
+    p.add_argument("--train", action="store_true",
+                   help="collect the narrower datasets, train their surrogates and policies where missing (resumable)")
+    p.add_argument("--out", type=_output_folder, default=figures, help="folder of diversity.json and diversity.md")
+    p.set_defaults(run=_diversity)
+    _graph_options(p)
     _study(sub, "heldout", _heldout, "Table I on a held-out family of 21 paths (letters, digits, polygons, spirals, "
            "strokes) beside the letters, on the robot (about 10 min)",
            ("--place", "place the family again (seeded, against the dataset's paths) and store it first"), data_file,

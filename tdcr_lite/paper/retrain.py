@@ -39,12 +39,13 @@ class Task:
 
 
 # ------------------------------------------------------------------ the tasks (top-level: a worker imports them)
-def ensure_dataset(data_path, collection=config.COLLECTION) -> str:
-    """The dataset at data_path, collected with `collection` if the file is missing; its path."""
+def ensure_dataset(data_path, collection=config.COLLECTION, command: str = "tdcr-lite reproduce --retrain") -> str:
+    """The dataset at data_path, collected with `collection` if the file is missing (its meta records `command`);
+    its path."""
     from .dataset_check import make_dataset
 
     if not Path(data_path).exists():
-        make_dataset(collection, data_path, command="tdcr-lite reproduce --retrain")
+        make_dataset(collection, data_path, command=command)
     return str(data_path)
 
 
