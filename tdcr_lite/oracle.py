@@ -34,12 +34,13 @@ class OracleController:
 
     def attach(self, robot: SyntheticTDCR) -> None:
         """Plan through copies of this robot (`evaluation.track_many` attaches the robot it runs)."""
-        if robot._robot_seeds is None:
+        seeds = robot.robot_seeds
+        if seeds is None:
             raise ValueError("OracleController: needs a robot with one seed per robot, whose copies see its noise")
         cfg, batch = self.config, robot.batch_size
         self.robot = robot
         rows = [b for b in range(batch) for _ in range(cfg.samples)]
-        self.planner = SyntheticTDCR(robot.params, robot.sessions.session_ids[rows], [robot._robot_seeds[b] for b in rows],
+        self.planner = SyntheticTDCR(robot.params, robot.sessions.session_ids[rows], [seeds[b] for b in rows],
                                      dtype=robot.dtype, device=robot.device)
         self.generator = torch.Generator(device=robot.device).manual_seed(cfg.seed)
 

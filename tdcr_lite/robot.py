@@ -462,6 +462,11 @@ class SyntheticTDCR:
                                     for n in self._STATE}})
         return twin
 
+    @property
+    def robot_seeds(self) -> list | None:
+        """The seed of each robot (B ints) where each has its own noise stream, else None (one for the batch)."""
+        return None if self._robot_seeds is None else list(self._robot_seeds)
+
     def true_tip(self) -> tuple[torch.Tensor, torch.Tensor]:
         """Noise-free, latency-free tip position (B, 3) mm and rotation (B, 3, 3) in the robot base frame."""
         return self._true_tip()

@@ -92,6 +92,8 @@ def test_one_seed_per_robot_replays_each_robot_alone():
         alone = _run(SyntheticTDCR(RobotParams(), [sid], seed=seed), acts[:, b:b + 1])
         assert torch.equal(batch[:, b:b + 1], alone)  # same physics, same noise stream, bit for bit
     assert not torch.equal(batch[:, 0], batch[:, 2])  # another seed, another noise stream
+    assert SyntheticTDCR(RobotParams(), [0, 4, 0], seed=[5, 5, 7]).robot_seeds == [5, 5, 7]
+    assert SyntheticTDCR(RobotParams(), [0, 4], seed=5).robot_seeds is None  # one stream for the batch
     with pytest.raises(ValueError, match="one per robot"):
         SyntheticTDCR(RobotParams(), [0, 1], seed=[1, 2, 3])
 
