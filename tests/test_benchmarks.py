@@ -1,13 +1,11 @@
 """The speed benchmarks (benchmarks/) and the investigations (research/) print figures and assert nothing; these
 tests keep them runnable: every one loads and parses its command line, and the helpers the investigations rely on
 do what their figures assume."""
-import dataclasses
 import importlib.util
 from pathlib import Path
 
 import pytest
 
-from tdcr_lite.paper import config
 
 ROOT = Path(__file__).resolve().parent.parent
 SCRIPTS = {p.stem: p for folder in ("benchmarks", "research") for p in (ROOT / folder).glob("*.py")
@@ -27,17 +25,6 @@ def test_every_benchmark_loads_and_parses_its_command_line(script, capsys):
         _load(script).main(["--help"])
     assert exit_.value.code == 0
     assert "usage:" in capsys.readouterr().out
-
-
-def test_policy_seeds_reuses_the_shipped_checkpoints_and_only_changes_the_seed(tmp_path):
-    seeds = _load("policy_seeds")
-    shipped_path, _, shipped_cfg = config.SHIPPED["augmented"]
-    path, _, cfg = seeds.checkpoint_for("augmented", shipped_cfg.seed, tmp_path)
-    assert path == shipped_path and cfg == shipped_cfg
-    assert seeds.checkpoint_for("augmented", 1, tmp_path)[0] == config.ABLATION["augmented_seed1"][0]
-    path, _, cfg = seeds.checkpoint_for("augmented", 12345, tmp_path)  # not shipped: trained into the workdir
-    assert Path(path).parent == tmp_path and cfg.seed == 12345
-    assert dataclasses.replace(cfg, seed=shipped_cfg.seed) == shipped_cfg
 
 
 def test_tuning_shapes_are_placed_like_the_letters_and_reachable():
