@@ -3,8 +3,8 @@
     a_t = J^+(l_t) (v_ff + K e_t),    J^+ = (J^T W J + mu^2 I)^-1 J^T W
 
 J (6 x 9) is the Jacobian of the nominal tip twist with respect to the motor lengths, J = J_xi(pinv(A) l) pinv(A)
-(autograd of the PCC kinematics; the angular rows from dR R^T). The pose error is e = [p* - p; Log(R* R^T)]
-(world frame), the feedforward the reference's own velocity v_ff = [(p*_{t+1} - p*_t)/dt; Log(R*_{t+1} R*_t^T)/dt],
+(`kinematics.pose_jacobian`: the PCC kinematics differentiated analytically; the angular rows from dR R^T). The
+pose error is e = [p* - p; Log(R* R^T)] (world frame), the feedforward the reference's own velocity v_ff = [(p*_{t+1} - p*_t)/dt; Log(R*_{t+1} R*_t^T)/dt],
 W = diag(1, 1, 1, w_R^2, w_R^2, w_R^2) (rotation errors scaled by w_R, mm/rad, before squaring), and mu^2 = damping^2 * trace(J^T W J)/9 (damping relative to
 the Jacobian's scale, so one value works across the workspace). Variants as in the authors' table:
 'feedforward' (v_ff only), 'feedback' (K e only), 'hybrid' (both; the paper's "Jacobian-based" row). The output
@@ -18,11 +18,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import torch
-from torch.func import jacrev, vmap
 
 from . import so3
 from .actions import constrain_action
-from .kinematics import forward_kinematics
+from .kinematics import pose_jacobian
 from .robot import POSE_SLICE, RobotParams
 
 MODES = ("feedforward", "feedback", "hybrid")
@@ -62,17 +61,12 @@ class JacobianController:
         self._damping2 = torch.tensor([c.damping**2 for c in configs], **f64)
         self._w = torch.tensor([[1.0, 1.0, 1.0] + [c.rotation_weight_mm_per_rad**2] * 3 for c in configs], **f64)
         self.nominal = params.nominal_model()
-        pinv, lengths = self.nominal.tendon_pinv, self.nominal.lengths_mm
-
-        def pose_parts(l):
-            p, r = forward_kinematics(l @ pinv.T, lengths)
-            return (p, r), r  # differentiate p and R; also return R itself
-
-        self._jac = vmap(jacrev(pose_parts, has_aux=True))  # one batched Jacobian per control step
 
     def jacobian(self, motor_mm: torch.Tensor) -> torch.Tensor:
         """J (B, 6, 9): [dp/dl; omega/dl] at the measured motor lengths (B, 9) mm."""
-        (jp, jr), r = self._jac(motor_mm.double())  # (B, 3, 9), (B, 3, 3, 9), R (B, 3, 3)
+        pinv = self.nominal.tendon_pinv  # (6, 9): xi = pinv l
+        _, r, jp, jr = pose_jacobian(motor_mm.double() @ pinv.T, self.nominal.lengths_mm)
+        jp, jr = jp @ pinv, jr @ pinv  # (B, 3, 9), (B, 3, 3, 9): the chain rule through xi
         omega = torch.einsum("bijk,blj->bilk", jr, r)  # dR R^T, skew in (i, l)
         jw = torch.stack([omega[:, 2, 1], omega[:, 0, 2], omega[:, 1, 0]], 1)
         return torch.cat([jp, jw], 1)

@@ -134,6 +134,24 @@ def _arc(w2: torch.Tensor, length_mm: torch.Tensor) -> tuple[torch.Tensor, torch
     return out[..., :9].unflatten(-1, (3, 3)), length_mm[..., None] * out[..., 9:]
 
 
+def _arc_derivatives(w2: torch.Tensor, length_mm: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """d R / d w2 (..., 2, 3, 3) and d p / d w2 (..., 2, 3) mm/rad of `_arc`, analytically: the features' chain
+    rule through t = |w2|^2 plus their explicit dependence on w2."""
+    t = (w2 * w2).sum(-1)
+    _, sinc, f1 = so3.rodrigues_coefficients(t)
+    d_cos, d_sinc, d_f1 = so3.rodrigues_derivatives(t)
+    outer = (w2[..., :, None] * w2[..., None, :]).flatten(-2)
+    d_t = torch.cat([d_cos[..., None], d_sinc[..., None] * w2, d_f1[..., None] * outer, d_sinc[..., None],
+                     d_f1[..., None] * w2], -1)  # d features / d t (..., 10)
+    eye = torch.eye(2, dtype=w2.dtype, device=w2.device)
+    d_outer = (eye[:, :, None] * w2[..., None, None, :] + w2[..., None, :, None] * eye[:, None, :]).flatten(-2)
+    zero = torch.zeros(*w2.shape[:-1], 2, 1, dtype=w2.dtype, device=w2.device)
+    sinc, f1 = sinc[..., None, None], f1[..., None, None]
+    explicit = torch.cat([zero, sinc * eye, f1 * d_outer, zero, f1 * eye], -1)  # (..., 2, 10)
+    d_out = (2.0 * w2[..., :, None] * d_t[..., None, :] + explicit) @ _arc_map(w2.dtype, w2.device)  # (..., 2, 12)
+    return d_out[..., :9].unflatten(-1, (3, 3)), length_mm[..., None, None] * d_out[..., 9:]
+
+
 def section_transforms(xi: torch.Tensor, lengths_mm: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """Per-section transforms. xi (..., 6) rad, lengths (3,) mm -> R (..., 3, 3, 3), p (..., 3, 3) mm."""
     return _arc(xi.unflatten(-1, (N_SECTIONS, 2)), lengths_mm)
@@ -157,6 +175,31 @@ def forward_kinematics(xi: torch.Tensor, lengths_mm: torch.Tensor,
     t = torch.cat([torch.cat([rot, pos[..., None]], -1), bottom], -2)  # (..., 3, 4, 4)
     tip = t[..., 0, :, :] @ t[..., 1, :, :] @ t[..., 2, :, :]
     return tip[..., :3, 3], tip[..., :3, :3]
+
+
+def _homogeneous(rot: torch.Tensor, pos: torch.Tensor, last: float) -> torch.Tensor:
+    """[[rot, pos], [0 0 0 last]] (..., 4, 4): a transform (last 1) or its derivative (last 0)."""
+    bottom = _homogeneous_row(rot.dtype, rot.device) * last
+    return torch.cat([torch.cat([rot, pos[..., None]], -1), bottom.expand(*rot.shape[:-2], 1, 4)], -2)
+
+
+def pose_jacobian(xi: torch.Tensor, lengths_mm: torch.Tensor) -> tuple[torch.Tensor, ...]:
+    """The tip pose and its derivatives, analytically (no autograd): xi (..., 6) rad, lengths (3,) mm ->
+    position (..., 3) mm, rotation (..., 3, 3), d position / d xi (..., 3, 6) mm/rad, d rotation / d xi
+    (..., 3, 3, 6) 1/rad. The pose is `forward_kinematics`' to the bit; the derivatives are d T / d xi_k =
+    T_1..T_{k-1} (d T_k / d xi_k) T_{k+1}..T_3."""
+    w2 = xi.unflatten(-1, (N_SECTIONS, 2))
+    rot, pos = _arc(w2, lengths_mm)
+    d_rot, d_pos = _arc_derivatives(w2, lengths_mm)  # (..., 3, 2, 3, 3), (..., 3, 2, 3)
+    t = _homogeneous(rot, pos, 1.0)  # (..., 3, 4, 4)
+    d_t = _homogeneous(d_rot, d_pos, 0.0)  # (..., 3, 2, 4, 4)
+    first_two = t[..., 0, :, :] @ t[..., 1, :, :]
+    tip = first_two @ t[..., 2, :, :]
+    d_tip = torch.cat([d_t[..., 0, :, :, :] @ (t[..., 1, :, :] @ t[..., 2, :, :])[..., None, :, :],
+                       t[..., None, 0, :, :] @ d_t[..., 1, :, :, :] @ t[..., None, 2, :, :],
+                       first_two[..., None, :, :] @ d_t[..., 2, :, :, :]], -3)  # (..., 6, 4, 4)
+    return (tip[..., :3, 3], tip[..., :3, :3], d_tip[..., :3, 3].transpose(-1, -2),
+            d_tip[..., :3, :3].movedim(-3, -1))
 
 
 def backbone_points(xi: torch.Tensor, lengths_mm: torch.Tensor, points_per_section: int = 20) -> torch.Tensor:

@@ -14,7 +14,7 @@ import numpy as np
 import torch
 from torch.func import jacrev, vmap
 
-from .kinematics import forward_kinematics, home_config
+from .kinematics import forward_kinematics, home_config, pose_jacobian
 from .robot import RobotParams
 
 
@@ -41,9 +41,13 @@ def solve_path_ik(points_mm: np.ndarray, params: RobotParams = RobotParams(), w_
 
     Returns the configurations (T, 6) rad and the position residuals (T,) mm ((B, T, 6) and (B, T) for a batch).
     """
-    kin = kinematics or path_kinematics(params)
-    fk = lambda x: kin(x)[0]  # noqa: E731
-    jac = vmap(jacrev(fk))
+    if kinematics is None:  # the nominal model: position and Jacobian analytically (`pose_jacobian`, 4x autograd's speed)
+        lengths = params.nominal_model().lengths_mm
+        fk = lambda x: forward_kinematics(x, lengths)[0]  # noqa: E731
+        fk_and_jac = lambda x: pose_jacobian(x, lengths)[::2]  # noqa: E731
+    else:
+        fk = lambda x: kinematics(x)[0]  # noqa: E731
+        fk_and_jac = lambda x: (fk(x), vmap(jacrev(fk))(x))  # noqa: E731
     points = torch.as_tensor(np.asarray(points_mm), dtype=torch.float64)
     single = points.ndim == 2
     points = points[None] if single else points
@@ -56,8 +60,8 @@ def solve_path_ik(points_mm: np.ndarray, params: RobotParams = RobotParams(), w_
     for k in range(points.shape[1]):
         p_star, prev = points[:, k], xi.clone()
         for _ in range(iterations):
-            j = jac(xi)  # (B, 3, 6)
-            r = fk(xi) - p_star
+            p, j = fk_and_jac(xi)  # (B, 3), (B, 3, 6)
+            r = p - p_star
             lhs = j.transpose(1, 2) @ j + (w_smooth + w_home) * eye
             rhs = (j.transpose(1, 2) @ r[..., None])[..., 0] + w_smooth * (xi - prev) + w_home * (xi - xi_home)
             step = torch.linalg.solve(lhs, rhs)

@@ -67,6 +67,28 @@ def test_gradient_matches_finite_differences():
 
 
 @pytest.mark.parametrize("grad", [False, True])
+def test_the_analytic_jacobian_is_autograds(grad):
+    """pose_jacobian against autograd of forward_kinematics, from straight (exactly zero bends) to large bends,
+    with autograd on and off (other branches of the Rodrigues coefficients)."""
+    from torch.func import jacrev, vmap
+
+    g = torch.Generator().manual_seed(0)
+    xi = torch.randn(60, 6, generator=g, dtype=torch.float64) * torch.logspace(-9, 0.2, 60, dtype=torch.float64)[:, None]
+    xi[0], xi[1, 2:] = 0.0, 0.0
+    want_p = vmap(jacrev(lambda x: K.forward_kinematics(x, L)[0]))(xi)
+    want_r = vmap(jacrev(lambda x: K.forward_kinematics(x, L)[1]))(xi)
+    with torch.set_grad_enabled(grad):
+        p, r, jp, jr = K.pose_jacobian(xi, L)
+        p0, r0 = K.forward_kinematics(xi, L)
+    assert torch.equal(p, p0) and torch.equal(r, r0)  # the pose is forward_kinematics' to the bit
+    assert jp.shape == (60, 3, 6) and jr.shape == (60, 3, 3, 6)
+    assert torch.allclose(jp, want_p, rtol=0, atol=1e-12 * float(want_p.abs().max()))
+    assert torch.allclose(jr, want_r, rtol=0, atol=1e-12)
+    wrong = K.pose_jacobian(xi, L * 1.01)[2]  # the check can fail: other lengths, another Jacobian
+    assert not torch.allclose(wrong, want_p, rtol=0, atol=1e-6)
+
+
+@pytest.mark.parametrize("grad", [False, True])
 def test_log_inverts_exp_everywhere_including_zero_and_near_pi(grad):
     g = torch.Generator().manual_seed(0)
     axis = torch.nn.functional.normalize(torch.randn(400, 3, generator=g, dtype=torch.float64), dim=-1)
