@@ -93,7 +93,10 @@ def seed_quotes() -> dict:
             "headline ratio, family": ratio("family", "augmented_over_dataset_ref"),
             "N_p = 250 ratio": ratio("letters", "augmented_over_dataset_ref_np250"),
             "position-only ratio": ratio("letters", "position_only_over_augmented"),
-            "augmented mean": mean("letters", "augmented"), "Dataset Ref mean": mean("letters", "non_augmented")}
+            "augmented mean": mean("letters", "augmented"), "Dataset Ref mean": mean("letters", "non_augmented"),
+            "memoryless ratio": ratio("letters", "augmented_memoryless_over_augmented"),
+            "no h_t ratio": ratio("letters", "augmented_no_state_over_augmented"),
+            "commanded references ratio": ratio("letters", "commanded_augmented_over_augmented")}
 
 
 @pytest.mark.parametrize("doc", ["README.md", "docs/results.md"])
