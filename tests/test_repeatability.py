@@ -106,12 +106,15 @@ def test_a_rerun_that_repeats_the_stored_numbers_keeps_the_stored_file(tmp_path)
 
 
 def test_the_chaotic_sweep_numbers_repeat_at_their_measured_spread():
-    """Only the short-look-ahead sweep policies' numbers (and what is fitted to them) get the loose tolerance."""
+    """Only the short-look-ahead and the long-horizon sweep policies' numbers (and what is fitted to them or
+    derived from them) get the loose tolerance."""
     from tdcr_lite.paper.sweeps import CHAOTIC_RELATIVE, chaotic, stored_repeats
 
     assert chaotic(("evaluated", "nr1", "robot_mm", 1)) and chaotic(("fig4_n_r_mm", "10")) and chaotic(("fig3", "slope"))
     assert not chaotic(("evaluated", "nr50", "robot_mean_mm")) and not chaotic(("n_r_curve_mm", "50"))
     assert not chaotic(("n_p_curve_mm", "100")) and not chaotic(("table1", "rows"))
+    assert chaotic(("evaluated", "np250", "robot_mm", 4)) and chaotic(("fig5_n_p_mm", "200"))
+    assert chaotic(("np50_over_worst_np_ge150",)) and not chaotic(("evaluated", "np150", "robot_mean_mm"))
     assert stored_repeats(("evaluated", "nr1", "robot_mean_mm"), 10.0, 10.0 * (1 + 0.9 * CHAOTIC_RELATIVE))
     assert not stored_repeats(("evaluated", "nr1", "robot_mean_mm"), 10.0, 10.0 * (1 + 1.1 * CHAOTIC_RELATIVE))
     assert not stored_repeats(("evaluated", "np100", "robot_mean_mm"), 10.0, 10.001)

@@ -28,8 +28,13 @@ BASE_N_R = config.POLICY.lookahead
 # The sweep policies with a short look-ahead have chaotic closed loops: run on torch's native and portable kernels
 # (`python benchmarks/cross_kernel.py`), float64 rounding grows to CHAOTIC_SPREAD (relative, per run: nr1 on O with
 # the surrogate as the plant; 0.6 % on the robot), and with them Fig. 3's fit (its intercept 0.34 %) and Fig. 4's
-# first points. Every other number repeats to `evaluation.CROSS_KERNEL_SPREAD_MM`.
+# first points. The long-horizon points' run on the line is as sensitive to its reference: the letters' IK with
+# its Jacobian computed analytically instead of by autograd moves the reference by at most 1e-11 mm and np250 on
+# the line by 0.9 % on the robot (np200 by 0.16 % with the surrogate as the plant; across the kernel paths np250 on
+# the line differs by 6e-6 relative), and with them Fig. 5's last points and N_p = 50's multiple of the worst
+# N_p >= 150. Every other number repeats to `evaluation.CROSS_KERNEL_SPREAD_MM`.
 CHAOTIC_N_R = (1, 10, 25)
+CHAOTIC_N_P = (200, 250)
 CHAOTIC_SPREAD = 0.02
 CHAOTIC_RELATIVE = 2.5 * CHAOTIC_SPREAD  # what a rerun of those numbers must repeat to
 
@@ -38,10 +43,12 @@ def chaotic(key_path: tuple) -> bool:
     """Whether a number of sweeps.json or results.json (by its key path) comes from a chaotic closed loop."""
     head, rest = key_path[0], key_path[1:2]
     if head == "evaluated":
-        return bool(rest) and rest[0] in {f"nr{n}" for n in CHAOTIC_N_R}
+        return bool(rest) and rest[0] in {f"nr{n}" for n in CHAOTIC_N_R} | {f"np{n}" for n in CHAOTIC_N_P}
     if head in ("n_r_curve_mm", "n_r_curve_on_surrogate_mm", "fig4_n_r_mm"):
         return bool(rest) and rest[0] in {str(n) for n in CHAOTIC_N_R}
-    return head == "fig3"
+    if head in ("n_p_curve_mm", "n_p_curve_on_surrogate_mm", "fig5_n_p_mm"):
+        return bool(rest) and rest[0] in {str(n) for n in CHAOTIC_N_P}
+    return head in ("fig3", "np50_over_worst_np_ge150")
 
 
 def stored_repeats(key_path: tuple, stored: float, live: float) -> bool:
