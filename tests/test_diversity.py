@@ -132,3 +132,20 @@ def test_the_stage_reads_the_shipped_runs_from_the_seed_study_and_resumes_the_ot
     assert set(report["statistics"]["family"]["ratios"]) == {"shipped", "circles"}
     diversity.stage(tmp_path, reuse=True)
     assert len(calls) == 2 * len(diversity.TEST_SETS)  # unchanged checkpoints: nothing ran again
+
+
+def test_the_stored_study_is_the_seed_studys_runs_on_the_shipped_data_and_names_its_checkpoints():
+    from tdcr_lite.policy import load_policy
+
+    stored = json.loads((config.path(config.FIGURES) / "diversity.json").read_text())
+    study = json.loads((config.path(config.FIGURES) / "seeds.json").read_text())["policies"]
+    assert stored["checkpoints"] == {f"{n} {a} seed {s}": str(spec[0])
+                                     for (n, a, s), spec in diversity.checkpoints().items()}
+    for arm in diversity.ARMS:
+        for seed in diversity.SEEDS:
+            mine, theirs = stored["policies"][f"shipped {arm} seed {seed}"], study[f"{arm} seed {seed}"]
+            assert mine["runs"] == {s: theirs["runs"][s] for s in diversity.TEST_SETS}
+            path = diversity.checkpoints()["shipped", arm, seed][0]
+            assert mine["sha256"] == theirs["sha256"] == load_policy(config.path(path))[1]["sha256"]
+    assert set(stored["statistics"]) == set(diversity.TEST_SETS)
+    assert set(stored["statistics"]["letters"]["ratios"]) == set(diversity.DATASETS)

@@ -106,3 +106,24 @@ def test_the_seed_numbers_quoted_are_the_stored_ones(doc):
     missing = {what: quote for what, quote in seed_quotes().items()
                if not any(quote.replace("{}", unit) in text for unit in ("", " mm"))}
     assert not missing, f"{doc}: quote these as figures/seeds.json has them: {missing}"
+
+
+def diversity_quotes() -> dict:
+    """The data-diversity study's ratios the README and docs quote, formatted from figures/diversity.json."""
+    stats = json.loads((ROOT / "figures" / "diversity.json").read_text())["statistics"]
+
+    def ratio(test_set, name):
+        r = stats[test_set]["ratios"][name]["average"]
+        return f"{r['point']:.2f} [{r['interval'][0]:.2f}, {r['interval'][1]:.2f}]"
+
+    return {"a third of the sessions, letters": ratio("letters", "third_of_sessions"),
+            "a third of the sessions, family": ratio("family", "third_of_sessions"),
+            "circles only, family": ratio("family", "circles")}
+
+
+@pytest.mark.parametrize("doc", ["README.md", "docs/results.md", "docs/findings.md"])
+def test_the_diversity_numbers_quoted_are_the_stored_ones(doc):
+    """A data-diversity number in the README or docs that no longer matches figures/diversity.json fails."""
+    text = " ".join((ROOT / doc).read_text().split())
+    missing = {what: quote for what, quote in diversity_quotes().items() if quote not in text}
+    assert not missing, f"{doc}: quote these as figures/diversity.json has them: {missing}"

@@ -146,12 +146,12 @@ def train(names=None, client=None, log=print) -> dict:
     return run(training_graph(names), client, log=log)
 
 
-def evaluate(done: dict | None = None, on_policy=None, log=print) -> dict:
-    """Every policy of the narrower datasets on TEST_SETS on the robot; on the shipped dataset the seed study's
-    stored runs. {"<dataset> <arm> seed <seed>": {"sha256", "runs": {set: [run dict]}}}. done: such a map from an
-    earlier run; a policy whose digest is there unchanged keeps its runs. FileNotFoundError, before anything
-    runs, naming what is not trained yet."""
-    specs = checkpoints()
+def evaluate(done: dict | None = None, on_policy=None, names=None, log=print) -> dict:
+    """Every policy of the narrower datasets (of `names`, default all) on TEST_SETS on the robot; on the shipped
+    dataset the seed study's stored runs. {"<dataset> <arm> seed <seed>": {"sha256", "runs": {set: [run dict]}}}.
+    done: such a map from an earlier run; a policy whose digest is there unchanged keeps its runs.
+    FileNotFoundError, before anything runs, naming what is not trained yet."""
+    specs = {k: v for k, v in checkpoints().items() if names is None or k[0] in names}
     missing = [str(config.path(path)) for path, *_ in specs.values() if not config.path(path).exists()]
     if missing:
         raise FileNotFoundError(f"{', '.join(missing)}: not trained yet ({COMMAND} --train)")
@@ -225,7 +225,7 @@ def markdown(report: dict) -> str:
                   "test paths' starts' distance to the nearest logged tip, median / max (mm):", "",
                   "| dataset | augmented | failed holds | Dataset Ref | failed holds | augmented / Dataset Ref "
                   "| starts from the data (mm) |", "| --- | --- | --- | --- | --- | --- | --- |"]
-        for name in report["datasets"]:
+        for name in seeds.in_order(report["datasets"], DATASETS):  # the study's order (a stored file sorts keys)
             a, b = (stats["arms"][arm_name(name, arm)] for arm in ARMS)
             r, near = stats["ratios"][name]["average"], report["reach"][name][s]
             lines.append(f"| {report['datasets'][name]['label']} | {seeds.cell(a['position_mm']['average'])} | "
