@@ -270,7 +270,8 @@ def _oracle(args) -> int:
 
     if args.what in ("floor", "all"):
         tuning = Path(args.out) / "oracle_tuning.json"
-        tuned = oracle_floor.tune(args.out) if args.tune or not tuning.is_file() else oracle_floor.read_tuning(tuning)
+        tuned = (oracle_floor.tune(args.out, reuse=args.reuse) if args.tune or not tuning.is_file()
+                 else oracle_floor.read_tuning(tuning))
         report = oracle_floor.stage(args.out, tuned=tuned, reuse=args.reuse)
         print(f"wrote {Path(args.out) / 'oracle.json'}: floor "
               f"{report['runs']['chosen']['summary']['average']['position_mm']:.2f} mm")

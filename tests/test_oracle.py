@@ -43,3 +43,30 @@ def test_a_batch_of_oracle_runs_plans_each_run_through_its_own_copies(short):
     assert [r.steps for r in batched] == [79, 59]
     jac = track_many(JacobianController(JacobianConfig("feedback", 10.0, 0.3)), refs, settle_s=1.0)
     assert all(o.position_mm < 0.8 * j.position_mm for o, j in zip(batched, jac))
+
+
+def test_the_tuning_runs_only_the_candidates_not_stored_with_their_settings(tmp_path, monkeypatch):
+    """`tune(reuse=True)` keeps a stored row whose settings are the candidate's and runs the others; the lowest
+    error wins (the closed loop replaced by made-up errors)."""
+    import json
+    import shutil
+
+    from tdcr_lite.paper import config, oracle_floor
+
+    ran = []
+
+    def fake(cfg, refs, model=None):
+        ran.append(cfg)
+        err = 1.0 if cfg.iterations == 2 else 50.0
+        return {"summary": {"average": {"position_mm": err, "orientation_deg": 1.0}}, "seconds": 0.0}
+
+    monkeypatch.setattr(oracle_floor, "run", fake)
+    shutil.copy(config.path(config.FIGURES) / "oracle_tuning.json", tmp_path / "oracle_tuning.json")
+    stored = json.loads((tmp_path / "oracle_tuning.json").read_text())["rows"]
+    report = oracle_floor.tune(tmp_path, log=lambda *a: None, reuse=True)
+    fresh = [n for n in oracle_floor.CANDIDATES if n not in stored]
+    assert ran == [oracle_floor.CANDIDATES[n] for n in fresh]
+    assert all(report["rows"][n] == stored[n] for n in stored if n in oracle_floor.CANDIDATES)
+    assert report["best"] == "sigma3_T0.1_2iterations"  # 1 mm, below every stored row
+    oracle_floor.tune(tmp_path, log=lambda *a: None, reuse=False)
+    assert len(ran) == len(fresh) + len(oracle_floor.CANDIDATES)  # without reuse: every candidate again

@@ -31,6 +31,11 @@ CANDIDATES = {  # name -> planner settings tried on the tuning figure eight
     "sigma6_T0.1": MPPIConfig(noise_mm_s=6.0, temperature=0.1),
     "sigma6_T0.3": MPPIConfig(noise_mm_s=6.0, temperature=0.3),
     "sigma12_T0.1": MPPIConfig(noise_mm_s=12.0, temperature=0.1),
+    # beyond the edges of the grid above, where its best lies (the smallest sigma, the smallest temperature, one
+    # iteration): half the sigma, a third of the temperature, two iterations per control step
+    "sigma1.5_T0.1": MPPIConfig(noise_mm_s=1.5, temperature=0.1),
+    "sigma3_T0.03": MPPIConfig(noise_mm_s=3.0, temperature=0.03),
+    "sigma3_T0.1_2iterations": MPPIConfig(noise_mm_s=3.0, temperature=0.1, iterations=2),
 }
 
 
@@ -60,11 +65,16 @@ def run(cfg: MPPIConfig, references: list, model=None) -> dict:
             "seconds": seconds, "seconds_per_trajectory": seconds / len(references), "tracking_steps": steps}
 
 
-def _choose(candidates: dict, model=None, log=print, label="oracle") -> dict:
-    """Each candidate on the tuning figure eight at the three speeds; the lowest step-weighted position error wins."""
+def _choose(candidates: dict, model=None, log=print, label="oracle", known: dict | None = None) -> dict:
+    """Each candidate on the tuning figure eight at the three speeds; the lowest step-weighted position error wins.
+    known: stored rows {name: {"config", ...}}; one whose settings are the candidate's is kept (the runs are
+    deterministic)."""
     refs = [trajectories.letter(TUNING[0], v) for v in trajectories.SPEEDS_MM_S]
     rows = {}
     for name, cfg in candidates.items():
+        if name in (known or {}) and stored_config(known[name]) == cfg:
+            rows[name] = known[name]
+            continue
         r = run(cfg, refs, model)
         rows[name] = {"config": asdict(cfg), "summary": r["summary"], "seconds": r["seconds"]}
         log(f"  {label} {name}: figure eight {r['summary']['average']['position_mm']:.2f} mm, "
@@ -94,10 +104,13 @@ def read_tuning(path) -> dict:
     return tuned
 
 
-def tune(out_dir=None, log=print) -> dict:
-    """The oracle's candidates on the tuning figure eight. Writes figures/oracle_tuning.json."""
-    report = _choose(CANDIDATES, log=log)
-    write_json(Path(out_dir or config.path(config.FIGURES)) / "oracle_tuning.json", report, repeats=stored_repeats)
+def tune(out_dir=None, log=print, reuse: bool = False) -> dict:
+    """The oracle's candidates on the tuning figure eight. Writes figures/oracle_tuning.json; reuse keeps each
+    stored row whose settings are unchanged."""
+    path = Path(out_dir or config.path(config.FIGURES)) / "oracle_tuning.json"
+    known = read_tuning(path)["rows"] if reuse and path.is_file() else None
+    report = _choose(CANDIDATES, log=log, known=known)
+    write_json(path, report, repeats=stored_repeats)
     return report
 
 
