@@ -127,3 +127,18 @@ def test_the_diversity_numbers_quoted_are_the_stored_ones(doc):
     text = " ".join((ROOT / doc).read_text().split())
     missing = {what: quote for what, quote in diversity_quotes().items() if quote not in text}
     assert not missing, f"{doc}: quote these as figures/diversity.json has them: {missing}"
+
+
+def test_the_floor_quoted_is_the_stored_oracles():
+    """The oracle's floor and the augmented policy's multiples of it, as the README and docs/results.md quote them,
+    from figures/oracle.json."""
+    oracle = json.loads((ROOT / "figures" / "oracle.json").read_text())
+    floor, aug = oracle["runs"]["chosen"]["summary"], oracle["multiples_of_the_floor"]["augmented"]
+    keys = ("23.0", "38.0", "58.0", "average")
+    results = (ROOT / "docs" / "results.md").read_text()
+    assert "| the floor (oracle), mm / deg | " + " | ".join(
+        f"{floor[k]['position_mm']:.2f} / {floor[k]['orientation_deg']:.2f}" for k in keys) + " |" in results
+    assert "| Ours (w/ augmentation), x the floor | " + " | ".join(f"{aug[k]:.2f}" for k in keys) + " |" in results
+    readme = " ".join((ROOT / "README.md").read_text().split())
+    assert " | ".join(f"{floor[k]['position_mm']:.2f} / {floor[k]['orientation_deg']:.1f}" for k in keys) in readme
+    assert " / ".join(f"{aug[k]:.1f}" for k in keys[:3]) + " x its floor" in readme

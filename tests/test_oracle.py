@@ -49,7 +49,6 @@ def test_the_tuning_runs_only_the_candidates_not_stored_with_their_settings(tmp_
     """`tune(reuse=True)` keeps a stored row whose settings are the candidate's and runs the others; the lowest
     error wins (the closed loop replaced by made-up errors)."""
     import json
-    import shutil
 
     from tdcr_lite.paper import config, oracle_floor
 
@@ -61,8 +60,12 @@ def test_the_tuning_runs_only_the_candidates_not_stored_with_their_settings(tmp_
         return {"summary": {"average": {"position_mm": err, "orientation_deg": 1.0}}, "seconds": 0.0}
 
     monkeypatch.setattr(oracle_floor, "run", fake)
-    shutil.copy(config.path(config.FIGURES) / "oracle_tuning.json", tmp_path / "oracle_tuning.json")
-    stored = json.loads((tmp_path / "oracle_tuning.json").read_text())["rows"]
+    tuning = json.loads((config.path(config.FIGURES) / "oracle_tuning.json").read_text())
+    for name in ("sigma1.5_T0.1", "sigma3_T0.1_2iterations"):  # as if these two were never tried
+        del tuning["rows"][name]
+    (tmp_path / "oracle_tuning.json").write_text(json.dumps(tuning))
+    stored = tuning["rows"]
+    assert all(oracle_floor.same_settings(stored[n], oracle_floor.CANDIDATES[n]) for n in stored)  # as rounded
     report = oracle_floor.tune(tmp_path, log=lambda *a: None, reuse=True)
     fresh = [n for n in oracle_floor.CANDIDATES if n not in stored]
     assert ran == [oracle_floor.CANDIDATES[n] for n in fresh]

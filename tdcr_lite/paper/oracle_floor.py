@@ -72,7 +72,7 @@ def _choose(candidates: dict, model=None, log=print, label="oracle", known: dict
     refs = [trajectories.letter(TUNING[0], v) for v in trajectories.SPEEDS_MM_S]
     rows = {}
     for name, cfg in candidates.items():
-        if name in (known or {}) and stored_config(known[name]) == cfg:
+        if name in (known or {}) and same_settings(known[name], cfg):
             rows[name] = known[name]
             continue
         r = run(cfg, refs, model)
@@ -81,6 +81,18 @@ def _choose(candidates: dict, model=None, log=print, label="oracle", known: dict
             f"{r['summary']['average']['orientation_deg']:.2f} deg ({r['seconds']:.0f} s)")
     best = min(rows, key=lambda n: rows[n]["summary"]["average"]["position_mm"])
     return {"rows": rows, "best": best, "tuning_trajectory": TUNING[0], "command": "tdcr-lite oracle"}
+
+
+def same_settings(row: dict, cfg: MPPIConfig) -> bool:
+    """Whether a stored row (its "config", floats rounded as stored) holds the settings cfg."""
+    return rounded(row["config"]) == rounded(json.loads(json.dumps(asdict(cfg))))
+
+
+def chosen_config(tuned: dict) -> MPPIConfig:
+    """The tuning's winner: its candidate's exact settings where CANDIDATES still holds it (the stored file
+    rounds the weights), else the stored row's."""
+    best, row = tuned["best"], tuned["rows"][tuned["best"]]
+    return CANDIDATES[best] if best in CANDIDATES and same_settings(row, CANDIDATES[best]) else stored_config(row)
 
 
 def stored_config(row: dict) -> MPPIConfig:
@@ -137,14 +149,14 @@ def stage(out_dir=None, log=print, tuned: dict | None = None, reuse: bool = Fals
     unchanged (the runs are deterministic). Writes figures/oracle.json."""
     out = Path(out_dir or config.path(config.FIGURES))
     tuned = tuned or read_tuning(out / "oracle_tuning.json")
-    chosen = stored_config(tuned["rows"][tuned["best"]])
+    chosen = chosen_config(tuned)
     refs = trajectories.test_references()
     stored = json.loads((out / "oracle.json").read_text())["runs"] if reuse and (out / "oracle.json").is_file() else {}
     runs = {}
     for name, cfg in (("chosen", chosen), ("horizon_half", replace(chosen, horizon_steps=chosen.horizon_steps // 2)),
                       ("horizon_x2", replace(chosen, horizon_steps=2 * chosen.horizon_steps)),
                       ("samples_x2", replace(chosen, samples=2 * chosen.samples))):
-        if name in stored and rounded(stored[name]["config"]) == rounded(json.loads(json.dumps(asdict(cfg)))):
+        if name in stored and same_settings(stored[name], cfg):
             runs[name] = stored[name]  # the same settings: a deterministic run, kept
         else:
             runs[name] = {"config": asdict(cfg), **run(cfg, refs)}
