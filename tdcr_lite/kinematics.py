@@ -124,9 +124,11 @@ def _homogeneous_row(dtype: torch.dtype, device: torch.device) -> torch.Tensor:
     return torch.tensor([0.0, 0.0, 0.0, 1.0], dtype=dtype, device=device)
 
 
-def _arc(w2: torch.Tensor, length_mm: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """One constant-curvature arc: bending vector w2 (..., 2) rad, length (...) mm -> R (..., 3, 3), p (..., 3)."""
-    cos, sinc, f1 = so3.rodrigues_coefficients((w2 * w2).sum(-1))
+def _arc(w2: torch.Tensor, length_mm: torch.Tensor,
+         coefficients: tuple | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+    """One constant-curvature arc: bending vector w2 (..., 2) rad, length (...) mm -> R (..., 3, 3), p (..., 3).
+    coefficients: `so3.rodrigues_coefficients` of |w2|^2, where already computed."""
+    cos, sinc, f1 = coefficients or so3.rodrigues_coefficients((w2 * w2).sum(-1))
     outer = (w2[..., :, None] * w2[..., None, :]).flatten(-2)  # wx^2, wx*wy, wy*wx, wy^2
     sinc, f1 = sinc[..., None], f1[..., None]
     features = torch.cat([cos[..., None], sinc * w2, f1 * outer, sinc, f1 * w2], -1)
@@ -134,12 +136,12 @@ def _arc(w2: torch.Tensor, length_mm: torch.Tensor) -> tuple[torch.Tensor, torch
     return out[..., :9].unflatten(-1, (3, 3)), length_mm[..., None] * out[..., 9:]
 
 
-def _arc_derivatives(w2: torch.Tensor, length_mm: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+def _arc_derivatives(w2: torch.Tensor, length_mm: torch.Tensor, t: torch.Tensor,
+                     coefficients: tuple) -> tuple[torch.Tensor, torch.Tensor]:
     """d R / d w2 (..., 2, 3, 3) and d p / d w2 (..., 2, 3) mm/rad of `_arc`, analytically: the features' chain
-    rule through t = |w2|^2 plus their explicit dependence on w2."""
-    t = (w2 * w2).sum(-1)
-    _, sinc, f1 = so3.rodrigues_coefficients(t)
-    d_cos, d_sinc, d_f1 = so3.rodrigues_derivatives(t)
+    rule through t = |w2|^2 plus their explicit dependence on w2 (coefficients: `so3.rodrigues_coefficients(t)`)."""
+    _, sinc, f1 = coefficients
+    d_cos, d_sinc, d_f1 = so3.rodrigues_derivatives(t, coefficients)
     outer = (w2[..., :, None] * w2[..., None, :]).flatten(-2)
     d_t = torch.cat([d_cos[..., None], d_sinc[..., None] * w2, d_f1[..., None] * outer, d_sinc[..., None],
                      d_f1[..., None] * w2], -1)  # d features / d t (..., 10)
@@ -189,8 +191,10 @@ def pose_jacobian(xi: torch.Tensor, lengths_mm: torch.Tensor) -> tuple[torch.Ten
     (..., 3, 3, 6) 1/rad. The pose is `forward_kinematics`' to the bit; the derivatives are d T / d xi_k =
     T_1..T_{k-1} (d T_k / d xi_k) T_{k+1}..T_3."""
     w2 = xi.unflatten(-1, (N_SECTIONS, 2))
-    rot, pos = _arc(w2, lengths_mm)
-    d_rot, d_pos = _arc_derivatives(w2, lengths_mm)  # (..., 3, 2, 3, 3), (..., 3, 2, 3)
+    t2 = (w2 * w2).sum(-1)
+    coefficients = so3.rodrigues_coefficients(t2)  # once, for the pose and its derivatives
+    rot, pos = _arc(w2, lengths_mm, coefficients)
+    d_rot, d_pos = _arc_derivatives(w2, lengths_mm, t2, coefficients)  # (..., 3, 2, 3, 3), (..., 3, 2, 3)
     t = _homogeneous(rot, pos, 1.0)  # (..., 3, 4, 4)
     d_t = _homogeneous(d_rot, d_pos, 0.0)  # (..., 3, 2, 4, 4)
     first_two = t[..., 0, :, :] @ t[..., 1, :, :]

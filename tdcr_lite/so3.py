@@ -51,24 +51,21 @@ def rodrigues_coefficients(t: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor,
     return tuple(torch.where(small, a, b) for a, b in zip(series, closed))
 
 
-def rodrigues_derivatives(t: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """The derivatives of `rodrigues_coefficients` with respect to t = theta^2 (1/rad^2): d cos, d sinc, d f1.
-    The Taylor series below SERIES_THRESHOLD, with or without autograd: the closed forms of the derivatives
-    cancel for small theta (cos - sinc ~ -t/3)."""
+def rodrigues_derivatives(t: torch.Tensor, coefficients: tuple) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The derivatives of `rodrigues_coefficients` with respect to t = theta^2 (1/rad^2): d cos, d sinc, d f1,
+    from the coefficients `rodrigues_coefficients(t)` gave (at or above SERIES_THRESHOLD they are the closed
+    forms). The Taylor series below SERIES_THRESHOLD, with or without autograd: the closed forms of the
+    derivatives cancel for small theta (cos - sinc ~ -t/3)."""
+    cos, sinc, f1 = coefficients
     small = t < SERIES_THRESHOLD
     t_safe = torch.where(small, torch.ones_like(t), t)
-    closed, series = _closed_form_derivatives(t_safe), _series_derivatives(t)
-    return tuple(torch.where(small, a, b) for a, b in zip(series, closed))
-
-
-def _closed_form_derivatives(t):
-    cos, sinc, f1 = _closed_form(t)
-    return -0.5 * sinc, (cos - sinc) / (2.0 * t), (0.5 * sinc - f1) / t
+    closed = (-0.5 * sinc, (cos - sinc) / (2.0 * t_safe), (0.5 * sinc - f1) / t_safe)
+    return tuple(torch.where(small, a, b) for a, b in zip(_series_derivatives(t), closed))
 
 
 def _series_derivatives(t):
     t2 = t * t
-    f1 = 0.5 - t / 24.0 + t2 / 720.0 - t2 * t / 40320.0
+    f1 = _series(t)[2]
     d_f1 = -1.0 / 24.0 + t / 360.0 - t2 / 13440.0
     return -(d_f1 * t + f1), -1.0 / 6.0 + t / 60.0 - t2 / 1680.0, d_f1
 

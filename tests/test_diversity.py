@@ -96,7 +96,7 @@ def test_the_report_is_the_seed_studys_statistics_per_dataset():
             for seed in diversity.SEEDS:
                 runs = fake_runs(level, 1.0, 7 * k + seed)
                 evaluated[f"{name} {arm} seed {seed}"] = {"sha256": "x", "runs": {s: runs for s in diversity.TEST_SETS}}
-    per_set = diversity.per_test_set(evaluated)
+    per_set = seeds.by_test_set(evaluated)
     assert set(per_set) == set(diversity.TEST_SETS)
     stats = seeds.statistics(per_set["letters"], diversity.COMPARISONS)
     points = [stats["ratios"][name]["average"]["point"] for name in diversity.DATASETS]

@@ -185,16 +185,6 @@ def arm_name(name: str, arm: str) -> str:
     return f"{name} {arm}"
 
 
-def per_test_set(evaluated: dict) -> dict:
-    """{set: {"<dataset> <arm>": {seed: [run dict]}}} from `evaluate`'s map."""
-    out = {s: {} for s in TEST_SETS}
-    for key, policy in evaluated.items():
-        arm, seed = key.rsplit(" seed ", 1)
-        for s in TEST_SETS:
-            out[s].setdefault(arm, {})[int(seed)] = policy["runs"][s]
-    return {s: {arm: dict(sorted(runs.items())) for arm, runs in arms.items()} for s, arms in out.items()}
-
-
 COMPARISONS = {name: (arm_name(name, ARMS[0]), arm_name(name, ARMS[1])) for name in DATASETS}
 
 
@@ -203,10 +193,10 @@ def reach(name: str, family: list) -> dict:
     median and max per test set, and the share of starts beyond 20 mm (the hold's failure threshold)."""
     from .breakdown import starts
 
-    dataset = data.load(data_path(name))
+    dataset, where = data.load(data_path(name)), starts(family)
     out = {}
     for s in TEST_SETS:
-        points = np.stack([p for _, p in starts(family)[s].values()])
+        points = np.stack([p for _, p in where[s].values()])
         d = tip_distance_mm(points, dataset)
         out[s] = {"start_median_mm": float(np.median(d)), "start_max_mm": float(d.max()),
                   "starts_beyond_hold_threshold": float((d > seeds.HOLD_FAILURE_MM).mean())}
@@ -259,7 +249,7 @@ def stage(out_dir=None, reuse: bool = False, log=print) -> dict:
               "checkpoints": {f"{n} {a} seed {s}": str(spec[0]) for (n, a, s), spec in checkpoints().items()},
               "reach": {name: reach(name, family) for name in DATASETS},
               "policies": evaluated,
-              "statistics": {s: seeds.statistics(runs, COMPARISONS) for s, runs in per_test_set(evaluated).items()}}
+              "statistics": {s: seeds.statistics(runs, COMPARISONS) for s, runs in seeds.by_test_set(evaluated).items()}}
     write_json(out / "diversity.json", report, repeats=stored_repeats)
     with atomic_write(out / "diversity.md", "w") as f:
         f.write(f"# When augmentation pays: the headline pair on narrower data (`{COMMAND}`)\n\n"

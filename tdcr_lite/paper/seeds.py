@@ -317,8 +317,9 @@ PARTIAL = "seeds.partial.json"  # an interrupted evaluation's runs so far, in th
 
 
 def evaluated_so_far(out: Path, stored: str, partial: str, reuse: bool) -> dict:
-    """The policies' runs a study's stage need not run again: an interrupted run's (out/partial) and, with reuse,
-    the stored report's (out/stored, its "policies"); each is kept only where its checkpoint digest is unchanged."""
+    """The policies' runs a study's stage may not need to run again: an interrupted run's (out/partial) and, with
+    reuse, the stored report's (out/stored, its "policies"); the study's `evaluate` keeps one only where its
+    checkpoint digest is unchanged."""
     done = {}
     if reuse and (out / stored).is_file():
         done.update(read_json(out / stored).get("policies", {}))
