@@ -596,7 +596,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("diversity", formatter_class=fmt,
                        help="when augmentation pays: the augmented policy and Dataset Ref, three seeds each, trained "
                             "on two narrower datasets (circles only; a third of the sessions) beside the shipped one, "
-                            "on the letters and the held-out family (--train: about 1 h on 2 cores; then 20 min)")
+                            "on the letters and the held-out family (--train: about 30 min on 2 cores; then 20 min)")
     p.add_argument("--train", action="store_true",
                    help="collect the narrower datasets, train their surrogates and policies where missing (resumable)")
     p.add_argument("--out", type=_output_folder, default=figures, help="folder of diversity.json and diversity.md")
