@@ -148,7 +148,8 @@ def policies_through(surrogate_path: Path, prefix: Path, data_path, params: Robo
                      tcfg, out, progress=False, log=lambda *a: None)
         _, summary = evaluate_all(load_controller(out, model), references, params)
         print(f"   {name} policy through it, on the robot: {_cells(summary)}", flush=True)
-    sweep = sweep_jacobian(params=params, reference=tuning_reference)
+    sweep = sweep_jacobian(params=params, paths=(TUNING[0],), speeds=(TUNING[1],),
+                           make_reference=(lambda n, v: tuning_reference) if tuning_reference else None)
     jacobians = table1.controllers(sweep, params, names=[], jacobian_modes=("feedback", "hybrid"))
     for mode in ("feedback", "hybrid"):
         best = sweep["best"][mode]

@@ -8,11 +8,12 @@ commands (typical time on a 2-core laptop CPU, 1 thread):
   train-surrogate   train (or resume) the dynamics surrogate of eq. (1), or the memoryless MLP (8 min / 2.5 min)
   train-policy      train (or resume) the shipped or the ablation policies through the surrogate (600 iterations, 0.21-0.23 s each)
   tune-policy       the documented choices of alpha, N_p, beta and the augmentation (about 30 policies, 1-2 h)
-  jacobian-sweep    the gain, damping and rotation-weight sweep of the Jacobian baseline on its tuning trajectory (15 s)
+  jacobian-sweep    the gain, damping and rotation-weight sweep of the Jacobian baseline on the tuning set at each speed (about 1 min)
   setpoint-hold     the Jacobian baseline at rising gains and the policies holding a setpoint step (7 s)
   track             run a controller on the robot along letters or user references, in one batch (2-5 s)
   oracle            the floor (MPPI through exact copies of the true robot, privileged) and the same planner through the surrogate (about 30 min)
   seeds             Table I's rows over training seeds, on the letters and the held-out family: means with intervals (about 2 h; --train: about 3 h more)
+  seed-tuning       alpha per arm as the mean over three training seeds, at N_p = 250, on the tuning set (about 10 min; --train: about 2 h more)
   heldout           Table I on a held-out family of 21 paths beside the letters (about 10 min; --place: about 5 min more)
   info              describe a dataset file (1 s)
 
@@ -240,14 +241,19 @@ def _jacobian_sweep(args) -> int:
     from .paper.tuning import sweep_jacobian
 
     result = sweep_jacobian()
-    print(f"tuning trajectory {result['tuning']['trajectory']} at {result['tuning']['speed_mm_s']} mm/s")
-    print("mode         K (1/s)  damping  w_R (mm/rad)  position (mm)  orientation (deg)  pose cost  smoothness (mm/s per step)")
+    print(f"tuning set {', '.join(result['tuning']['paths'])} at {result['tuning']['speeds_mm_s']} mm/s")
+    print("mode         K (1/s)  damping  w_R (mm/rad)  speed (mm/s)  position (mm)  orientation (deg)  pose cost  "
+          "smoothness (mm/s per step)")
     for r in result["rows"]:
         print(f"{r['mode']:12s} {r['gain_per_s']:7.1f} {r['damping']:8.2f} {r['rotation_weight_mm_per_rad']:13g} "
-              f"{r['position_mm']:14.1f} {r['orientation_deg']:18.2f} {r['pose_cost']:10.3f} {r['smoothness_mm_s']:12.2f}")
+              f"{str(r['speed_mm_s']):>13s} {r['position_mm']:14.1f} {r['orientation_deg']:18.2f} {r['pose_cost']:10.3f} "
+              f"{r['smoothness_mm_s']:12.2f}")
     for mode, r in result["best"].items():
-        print(f"chosen by {result['criterion']}: {mode} K = {r['gain_per_s']:g} /s, damping {r['damping']:g}, "
-              f"w_R {r['rotation_weight_mm_per_rad']:g} mm/rad")
+        print(f"one setting, chosen by {result['criterion']}: {mode} K = {r['gain_per_s']:g} /s, damping "
+              f"{r['damping']:g}, w_R {r['rotation_weight_mm_per_rad']:g} mm/rad")
+    for speed, r in result["best_per_speed"].items():
+        print(f"at {speed} mm/s, chosen by {result['criterion']}: {r['mode']} K = {r['gain_per_s']:g} /s, damping "
+              f"{r['damping']:g}, w_R {r['rotation_weight_mm_per_rad']:g} mm/rad")
     write_json(Path(args.out) / "jacobian_sweep.json", result)
     return 0
 
@@ -282,16 +288,21 @@ def _oracle(args) -> int:
     return 0
 
 
+def _train_if_asked(args, train) -> None:
+    """A study's --train: train(client) on the task graph's client; --scheduler and --workers need --train."""
+    if args.train:
+        with _graph_client(args, "--train") as client:
+            train(client)
+    elif args.scheduler or args.workers is not None:
+        raise ValueError("--scheduler and --workers run the training's task graph: they need --train")
+
+
 def _seeds(args) -> int:
     from pathlib import Path
 
     from .paper import breakdown, seeds
 
-    if args.train:
-        with _graph_client(args, "--train") as client:
-            seeds.train(args.data, client=client)
-    elif args.scheduler or args.workers is not None:
-        raise ValueError("--scheduler and --workers run the training's task graph: they need --train")
+    _train_if_asked(args, lambda c: seeds.train(args.data, client=c))
     report = seeds.stage(args.out, reuse=args.reuse)
     breakdown.stage(args.out, args.data)
     ratio = report["statistics"]["letters"]["ratios"]["augmented_over_dataset_ref"]["average"]
@@ -305,13 +316,23 @@ def _diversity(args) -> int:
 
     from .paper import diversity
 
-    if args.train:
-        with _graph_client(args, "--train") as client:
-            diversity.train(client=client)
-    elif args.scheduler or args.workers is not None:
-        raise ValueError("--scheduler and --workers run the training's task graph: they need --train")
+    _train_if_asked(args, lambda c: diversity.train(client=c))
     diversity.stage(args.out, reuse=args.reuse)
     print(f"wrote {Path(args.out) / 'diversity.json'} and diversity.md")
+    return 0
+
+
+def _seed_tuning(args) -> int:
+    from pathlib import Path
+
+    from .paper import seed_tuning
+
+    _train_if_asked(args, lambda c: seed_tuning.train(args.data, client=c))
+    report = seed_tuning.stage(args.out, reuse=args.reuse)
+    for arm, r in report["choice"].items():
+        mean = r["candidates"][f"{r['chosen']:g}"]["mean"]
+        print(f"{arm}: alpha {r['chosen']:g}, {mean:.2f} mm on the tuning set" + (" (a grid edge)" if r["at_edge"] else ""))
+    print(f"wrote {Path(args.out) / 'seed_tuning.json'} and seed_tuning.md")
     return 0
 
 
@@ -322,7 +343,7 @@ def _heldout(args) -> int:
 
     if args.place:
         print(f"wrote {heldout.make_family(data_path=args.data)}")
-    report = heldout.stage(args.out)
+    report = heldout.stage(args.out, reuse=args.reuse)
     for where, r in report["ratios"].items():
         print(f"{where}: augmented / Dataset ref {r['average']['augmented_over_dataset_ref']:.2f}, augmented / best "
               f"Jacobian {r['average']['augmented_over_best_jacobian']:.2f} on average")
@@ -541,7 +562,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=_output_folder, default=figures, help="output folder")
     p.set_defaults(run=_calibrate)
 
-    p = sub.add_parser("jacobian-sweep", formatter_class=fmt, help="sweep the Jacobian baseline's gain, damping and rotation weight on the tuning trajectory (15 s)")
+    p = sub.add_parser("jacobian-sweep", formatter_class=fmt, help="sweep the Jacobian baseline's gain, damping and rotation weight on the tuning set at each speed (about 1 min)")
     p.add_argument("--out", type=_output_folder, default=figures, help="output folder for jacobian_sweep.json")
     p.set_defaults(run=_jacobian_sweep)
 
@@ -602,10 +623,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=_output_folder, default=figures, help="folder of diversity.json and diversity.md")
     p.set_defaults(run=_diversity)
     _graph_options(p)
+    _study(sub, "seed-tuning", _seed_tuning, "alpha chosen again for the augmented policy and Dataset Ref as the "
+           "mean over three training seeds, at N_p = 250, on the tuning set (about 10 min; --train: 12 policies, "
+           "about 2 h)", ("--train", "train the candidates that are not there first, one stack per (arm, alpha) "
+                                    "(resumable)"), data_file, figures)
+    _graph_options(sub.choices["seed-tuning"])
     _study(sub, "heldout", _heldout, "Table I on a held-out family of 21 paths (letters, digits, polygons, spirals, "
            "strokes) beside the letters, on the robot (about 10 min)",
            ("--place", "place the family again (seeded, against the dataset's paths) and store it first"), data_file,
            figures)
+    sub.choices["heldout"].add_argument("--reuse", action="store_true",
+                                        help="keep each stored controller's runs whose settings or checkpoint and "
+                                             "family file are unchanged (the runs are deterministic)")
 
     p = sub.add_parser("info", formatter_class=fmt, help="describe a dataset file (1 s)")
     p.add_argument("path", help="dataset file (.npz)")

@@ -107,6 +107,8 @@ def _settled(controller, references: list, params: RobotParams, session_ids: lis
     robot = SyntheticTDCR(params, session_ids, seeds)
     if getattr(controller, "privileged", False):
         controller.attach(robot)  # the oracle (`oracle.OracleController`) plans through copies of this very robot
+    if hasattr(controller, "prepare"):
+        controller.prepare(references)  # settings per reference (`jacobian.SpeedScheduledJacobian`)
     preposition(robot, np.stack([r.config[0] for r in references]))
     obs = robot.last_observation
     controller.reset()
@@ -174,8 +176,9 @@ def track_many(controller, references: list, params: RobotParams = RobotParams()
     over its own steps. The controller has reset() and act(obs (B, 24), reference (B, T, 6), t) -> action (B, 9)
     mm/s, where t is the index of the reference point the next observation should reach; it may look ahead in
     `reference`. With keep_first(n) (keep the first n rows of its batch) it also lets the runs at the end of the
-    batch that have ended drop out. A controller that holds one configuration per run (a JacobianController over
-    a sweep) must have them in the order of `references`."""
+    batch that have ended drop out; with prepare(references) it is told the runs' references before the first
+    step. A controller that holds one configuration per run (a JacobianController over a sweep) must have them in
+    the order of `references`."""
     n = len(references)
     robot, obs, ref, lengths, reach = _settled(controller, references, params, _per_run(session_id, n, "session_id"),
                                                _per_run(seed, n, "seed"), settle_s)

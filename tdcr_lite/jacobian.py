@@ -48,11 +48,17 @@ class JacobianController:
     config: one JacobianConfig for every row, or a sequence of them, one per row of the batch it will step."""
 
     def __init__(self, config=JacobianConfig(), params: RobotParams = RobotParams()):
+        self.params = params
+        self.nominal = params.nominal_model()
+        self._configure(config)
+
+    def _configure(self, config) -> None:
+        """Set the per-row settings from one JacobianConfig or a sequence of them."""
         configs = (config,) if isinstance(config, JacobianConfig) else tuple(config)
         if not configs or not all(isinstance(c, JacobianConfig) for c in configs):
             raise ValueError(f"JacobianController: config must be a JacobianConfig or a non-empty sequence of them, "
                              f"got {config!r}")
-        self.configs, self.params = configs, params
+        self.configs = configs
         self.config = configs[0] if len(configs) == 1 else None
         f64 = dict(dtype=torch.float64)
         # per row: v = c_ff v_ff + K_eff e with (c_ff, K_eff) = (1, 0) feedforward, (0, K) feedback, (1, K) hybrid
@@ -60,7 +66,6 @@ class JacobianController:
         self._gain = torch.tensor([0.0 if c.mode == "feedforward" else c.gain_per_s for c in configs], **f64)[:, None]
         self._damping2 = torch.tensor([c.damping**2 for c in configs], **f64)
         self._w = torch.tensor([[1.0, 1.0, 1.0] + [c.rotation_weight_mm_per_rad**2] * 3 for c in configs], **f64)
-        self.nominal = params.nominal_model()
 
     def jacobian(self, motor_mm: torch.Tensor) -> torch.Tensor:
         """J (B, 6, 9): [dp/dl; omega/dl] at the measured motor lengths (B, 9) mm."""
@@ -115,3 +120,35 @@ def damped_least_squares(j: torch.Tensor, v: torch.Tensor, w: torch.Tensor, damp
     mu2 = torch.as_tensor(damping2, dtype=j.dtype) * jtwj.diagonal(dim1=-2, dim2=-1).sum(-1) / 9
     eye = torch.eye(j.shape[-1], dtype=j.dtype, device=j.device)
     return torch.linalg.solve(jtwj + mu2[:, None, None] * eye, jtw @ v[..., None])[..., 0]
+
+
+class SpeedScheduledJacobian(JacobianController):
+    """The Jacobian baseline with its settings chosen per reference speed, as a sweep at each speed picks them:
+    configs_by_speed {tip speed mm/s: JacobianConfig}. Evaluation tells it the references it runs (`prepare`, which
+    `evaluation.track_many` calls before the first step): row b takes the settings of reference b's speed."""
+
+    def __init__(self, configs_by_speed: dict, params: RobotParams = RobotParams()):
+        by_speed = {float(v): c for v, c in dict(configs_by_speed).items()}
+        if not by_speed or not all(isinstance(c, JacobianConfig) for c in by_speed.values()):
+            raise ValueError(f"SpeedScheduledJacobian: configs_by_speed must map speeds (mm/s) to JacobianConfigs, "
+                             f"got {configs_by_speed!r}")
+        self.by_speed = by_speed
+        super().__init__(next(iter(by_speed.values())), params)
+        self._prepared = False
+
+    def prepare(self, references: list) -> None:
+        """One row per reference, each with the settings of its speed (`Reference.speed_mm_s`)."""
+        speeds = [float(r.speed_mm_s) for r in references]
+        missing = sorted(set(speeds) - set(self.by_speed))
+        if missing:
+            raise ValueError(f"SpeedScheduledJacobian: no settings for speed(s) {missing} mm/s; it has "
+                             f"{sorted(self.by_speed)}")
+        self._configure([self.by_speed[v] for v in speeds])
+        self._prepared = True
+
+    def command(self, obs, ref_now, ref_next):
+        if not self._prepared:
+            raise RuntimeError("SpeedScheduledJacobian: its settings depend on the references' speeds; run it through "
+                               "evaluation.track_many, which calls prepare(references)")
+        return super().command(obs, ref_now, ref_next)
+

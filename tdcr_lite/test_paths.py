@@ -118,14 +118,15 @@ class TestPath:
     start_distance_mm: float  # of its first point from the home tip, in the plane, mm
 
 
-def _to_3d(plane2d: np.ndarray, params: RobotParams, depth_mm: float = 0.0) -> np.ndarray:
+def to_3d(plane2d: np.ndarray, params: RobotParams, depth_mm: float = 0.0) -> np.ndarray:
+    """A polyline (N, 2) mm in the drawing plane, moved depth_mm inwards along its normal: (N, 3) mm."""
     origin, u, w = drawing_plane(params)
     return origin + plane2d[:, :1] * u + plane2d[:, 1:] * w - depth_mm * np.cross(u, w)
 
 
 def start_point_mm(path: TestPath, params: RobotParams = RobotParams()) -> np.ndarray:
     """A placed path's first point in space, (3,) mm."""
-    return _to_3d(path.plane_mm[:1], params, path.depth_mm)[0]
+    return to_3d(path.plane_mm[:1], params, path.depth_mm)[0]
 
 
 def letters_start_distances_mm() -> list:
@@ -133,7 +134,7 @@ def letters_start_distances_mm() -> list:
     return [float(np.linalg.norm(letter_strokes(n)[0] - [0.0, 60.0])) for n in LETTERS]
 
 
-def _clear(points_3d: np.ndarray, excluded: list, data_paths: list) -> bool:
+def clear(points_3d: np.ndarray, excluded: list, data_paths: list) -> bool:
     """Clear of the letters and the tuning path (excluded), and no copy of a data path (data_paths)."""
     if any(longest_run_near(points_3d, other, EXCLUSION_MM) >= EXCLUSION_RUN_MM for other in excluded):
         return False
@@ -146,8 +147,9 @@ def session_paths(dataset) -> list:
     return [dataset.reference[dataset.session == s, :3] for s in dataset.session_ids]
 
 
-def _reachable(plane2d: np.ndarray, depth_mm: float, params: RobotParams) -> bool:
-    poses = _reference(plane2d, depth_mm, "candidate", SPEEDS_MM_S[-1], params).poses  # the fewest points to check
+def reachable(plane2d: np.ndarray, depth_mm: float, params: RobotParams = RobotParams()) -> bool:
+    """Whether a placed path passes the letters' check (`reference_files.check_reference`) at the fastest speed."""
+    poses = plane_reference(plane2d, depth_mm, "candidate", SPEEDS_MM_S[-1], params).poses  # the fewest points to check
     try:
         check_reference(poses, params)
     except ValueError:
@@ -177,9 +179,9 @@ def family(data_paths_mm: list, params: RobotParams = RobotParams()) -> list:
                 if np.linalg.norm(candidate[0] - shape[0]) > CENTRE_LIMIT_MM or \
                         np.linalg.norm(candidate, axis=1).max() > REACH_LIMIT_MM:
                     continue  # outside what the letters and the data span: skip the costly checks
-                depth = dome_depth_mm(_to_3d(candidate, params), params)  # inside the workspace, as the data's
-                if _clear(_to_3d(resample(candidate, IK_SPACING_MM), params, depth), excluded, data_paths) and \
-                        _reachable(candidate, depth, params):
+                depth = dome_depth_mm(to_3d(candidate, params), params)  # inside the workspace, as the data's
+                if clear(to_3d(resample(candidate, IK_SPACING_MM), params, depth), excluded, data_paths) and \
+                        reachable(candidate, depth, params):
                     placed = candidate
                     break
             if placed is not None:
@@ -194,19 +196,20 @@ def family(data_paths_mm: list, params: RobotParams = RobotParams()) -> list:
 @functools.lru_cache(maxsize=64)
 def _grid_ik(key: bytes, shape: tuple, depth_mm: float, params: RobotParams) -> np.ndarray:
     plane2d = np.frombuffer(key).reshape(shape)
-    xi, _ = solve_path_ik(_to_3d(resample(plane2d, IK_SPACING_MM), params, depth_mm), params)
+    xi, _ = solve_path_ik(to_3d(resample(plane2d, IK_SPACING_MM), params, depth_mm), params)
     return xi
 
 
-def _reference(plane2d: np.ndarray, depth_mm: float, name: str, speed_mm_s: float, params: RobotParams) -> Reference:
+def plane_reference(plane2d: np.ndarray, depth_mm: float, name: str, speed_mm_s: float,
+                    params: RobotParams = RobotParams()) -> Reference:
     """A path in the plane as a reference at a tip speed: resampled at constant speed, its orientations from the
     nominal IK on the 1 mm grid, interpolated (as `trajectories.letter`)."""
     points2d = resample(plane2d, speed_mm_s * params.dt_s)
     contiguous = np.ascontiguousarray(plane2d, dtype=np.float64)
     xi_grid = _grid_ik(contiguous.tobytes(), contiguous.shape, float(depth_mm), params)
-    return on_ik_grid(name, speed_mm_s, _to_3d(points2d, params, depth_mm), xi_grid, IK_SPACING_MM, params)
+    return on_ik_grid(name, speed_mm_s, to_3d(points2d, params, depth_mm), xi_grid, IK_SPACING_MM, params)
 
 
 def references(paths: list, speeds_mm_s=SPEEDS_MM_S, params: RobotParams = RobotParams()) -> list:
     """Every path of the family at every speed, as References (speeds outer, as `trajectories.test_references`)."""
-    return [_reference(p.plane_mm, p.depth_mm, p.name, v, params) for v in speeds_mm_s for p in paths]
+    return [plane_reference(p.plane_mm, p.depth_mm, p.name, v, params) for v in speeds_mm_s for p in paths]

@@ -103,6 +103,8 @@ CASES = {  # name: (argv given tmp, what the one line must say)
                                     "--scheduler and --workers run the training's task graph: they need --train"),
     "diversity scheduler without train": (lambda t: ["diversity", "--scheduler", "tcp://x:1", "--out", str(t)],
                                           "--scheduler and --workers run the training's task graph: they need --train"),
+    "seed tuning workers without train": (lambda t: ["seed-tuning", "--workers", "1", "--out", str(t)],
+                                          "--scheduler and --workers run the training's task graph: they need --train"),
     "out is a folder (train-policy)": (lambda t: ["train-policy", "--name", "augmented", "--out", str(t)],
                                        "is a folder"),
     "out is a folder (train-surrogate)": (lambda t: ["train-surrogate", "--out", str(t)], "is a folder"),

@@ -43,8 +43,8 @@ def test_no_stored_path_runs_along_a_letter_or_copies_a_data_path(family):
     excluded = [test_paths.letter_points(n, 1.0) for n in test_paths.EXCLUDED_PATHS]
     sessions = test_paths.session_paths(dataset)
     for p in family:
-        points = test_paths._to_3d(test_paths.resample(p.plane_mm, 1.0), test_paths.RobotParams(), p.depth_mm)
-        assert test_paths._clear(points, excluded, sessions), p.name
+        points = test_paths.to_3d(test_paths.resample(p.plane_mm, 1.0), test_paths.RobotParams(), p.depth_mm)
+        assert test_paths.clear(points, excluded, sessions), p.name
 
 
 def test_stored_paths_are_reachable_and_run_at_their_speed(family):
@@ -114,3 +114,36 @@ def test_a_stored_family_run_regenerates(family):
                    and r["speed_mm_s"] == shortest.speed_mm_s)
         live = track(ctrls[name], shortest)
         assert live.position_mm == pytest.approx(run["position_mm"], rel=STORED_RELATIVE, abs=REPEAT_TOLERANCE_MM)
+
+
+def test_reuse_keeps_the_runs_of_unchanged_controllers_and_reruns_the_changed_ones(tmp_path, monkeypatch):
+    """`heldout.stage(reuse=True)` evaluates only the controllers whose settings (or checkpoint) changed."""
+    from types import SimpleNamespace
+
+    from tdcr_lite.atomic import write_json
+    from tdcr_lite.jacobian import JacobianConfig, JacobianController, SpeedScheduledJacobian
+    from tdcr_lite.paper import heldout
+
+    settings = {"jacobian_hybrid": JacobianController(JacobianConfig(gain_per_s=5.0)),
+                "jacobian_per_speed": SpeedScheduledJacobian({v: JacobianConfig(gain_per_s=v / 10) for v in SPEEDS_MM_S})}
+    evaluated = []
+
+    def fake_evaluate(ctrls, references, log=print):
+        evaluated.append(sorted(ctrls))
+        run = SimpleNamespace(name="p", speed_mm_s=23.0, steps=10, position_mm=1.0, reach_position_mm=2.0)
+        summary = {k: {"position_mm": 1.0, "orientation_deg": 1.0} for k in [*map(float, SPEEDS_MM_S), "average"]}
+        return {n: {"results": [run], "summary": summary} for n in ctrls}
+
+    monkeypatch.setattr(heldout, "controllers", lambda sweep, names=None: dict(settings))
+    monkeypatch.setattr(heldout, "evaluate", fake_evaluate)
+    monkeypatch.setattr(heldout.test_paths, "references", lambda family: [])
+    write_json(tmp_path / "table1.json", {"rows": {}})
+    heldout.stage(tmp_path, reuse=True, log=lambda *a: None)
+    heldout.stage(tmp_path, reuse=True, log=lambda *a: None)
+    settings["jacobian_hybrid"] = JacobianController(JacobianConfig(gain_per_s=10.0))
+    heldout.stage(tmp_path, reuse=True, log=lambda *a: None)
+    heldout.stage(tmp_path, reuse=False, log=lambda *a: None)
+    assert evaluated == [["jacobian_hybrid", "jacobian_per_speed"], [], ["jacobian_hybrid"],
+                         ["jacobian_hybrid", "jacobian_per_speed"]]
+    policy = heldout.identity("augmented", None)
+    assert set(policy) == {"sha256"} and len(policy["sha256"]) == 64

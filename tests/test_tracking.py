@@ -7,7 +7,7 @@ import torch
 from tdcr_lite import path_ik, reference_files
 from tdcr_lite import trajectories as T
 from tdcr_lite.actions import MAX_MOTOR_SPEED_MM_S
-from tdcr_lite.evaluation import summarise, track
+from tdcr_lite.evaluation import summarise, track, track_many
 from tdcr_lite.jacobian import JacobianConfig, JacobianController
 from tdcr_lite.kinematics import forward_kinematics
 from tdcr_lite.robot import RobotParams
@@ -96,22 +96,56 @@ def test_feedback_reduces_the_error_on_the_robot(line38):
     assert s["average"]["position_mm"] == pytest.approx(np.average([ff.position_mm, hybrid.position_mm], weights=w))
 
 
-def test_jacobian_sweep_picks_the_lowest_pose_cost_and_the_lowest_position_error_per_mode():
-    from tdcr_lite.paper.tuning import jacobian_config, sweep_jacobian
+def test_jacobian_sweep_picks_the_lowest_pose_cost_and_the_lowest_position_error_per_mode_and_per_speed():
+    from tdcr_lite.jacobian import SpeedScheduledJacobian
+    from tdcr_lite.paper.tuning import jacobian_config, per_speed_configs, sweep_jacobian
+    from tdcr_lite import tuning_paths
 
-    result = sweep_jacobian(gains=(1.0, 5.0), dampings=(0.3,), modes=("hybrid",), rotation_weights=(10.0, 300.0))
-    hybrid = [r for r in result["rows"] if r["mode"] == "hybrid"]
-    assert len(hybrid) == 4 and len(result["rows"]) == 6
+    paths, speeds = ("figure8", "square"), (38.0, 58.0)
+    result = sweep_jacobian(gains=(1.0, 5.0), dampings=(0.3,), modes=("hybrid",), rotation_weights=(10.0, 300.0),
+                            paths=paths, speeds=speeds)
+    average = [r for r in result["rows"] if r["speed_mm_s"] == "average"]
+    hybrid = [r for r in average if r["mode"] == "hybrid"]
+    assert len(hybrid) == 4 and len(average) == 6 and len(result["rows"]) == 6 * 3
     assert result["criterion"] == "pose_cost"
     assert result["best"]["hybrid"]["pose_cost"] == min(r["pose_cost"] for r in hybrid)
     assert result["best_position"]["hybrid"]["position_mm"] == min(r["position_mm"] for r in hybrid)
     assert len({r["pose_cost"] for r in hybrid}) == 4  # the rotation weight changes the runs
+    for v in speeds:  # per speed: the best of every mode and setting at that speed
+        at_v = [r for r in result["rows"] if r["speed_mm_s"] == v]
+        assert result["best_per_speed"][str(v)]["pose_cost"] == min(r["pose_cost"] for r in at_v)
+        assert result["best_position_per_speed"][str(v)]["position_mm"] == min(r["position_mm"] for r in at_v)
     best = result["best"]["hybrid"]
     assert [r["rotation_weight_mm_per_rad"] for r in result["rotation_weight_sensitivity"]["hybrid"]] == [10.0, 300.0]
     assert jacobian_config(best).rotation_weight_mm_per_rad == best["rotation_weight_mm_per_rad"]
     with pytest.raises(KeyError):  # a row names all its settings
         jacobian_config({"mode": "hybrid", "gain_per_s": 1.0, "damping": 0.3})
-    assert result["tuning"]["trajectory"] not in ("R", "O", "B", "T", "line")
+    assert result["tuning"] == {"paths": list(paths), "speeds_mm_s": list(speeds)}
+    # the controller tuned per speed reruns each speed's best row: its own settings on each reference
+    refs = [tuning_paths.reference(n, v) for v in speeds for n in paths]
+    runs = track_many(SpeedScheduledJacobian(per_speed_configs(result["best_position_per_speed"])), refs)
+    for v, s in summarise(runs).items():
+        if v != "average":
+            assert s["position_mm"] == pytest.approx(result["best_position_per_speed"][str(v)]["position_mm"],
+                                                     rel=1e-9)
+
+
+def test_a_jacobian_tuned_per_speed_takes_each_references_settings_and_refuses_a_speed_it_lacks():
+    from tdcr_lite.jacobian import JacobianConfig, SpeedScheduledJacobian
+
+    slow, fast = JacobianConfig(gain_per_s=2.0), JacobianConfig(gain_per_s=20.0, damping=0.1)
+    refs = [T.letter("line", 58.0), T.letter("line", 23.0)]
+    scheduled = SpeedScheduledJacobian({23.0: slow, 58.0: fast})
+    with pytest.raises(RuntimeError, match="track_many"):  # not told its references yet
+        scheduled.act(torch.zeros(1, 24, dtype=torch.float64), torch.as_tensor(refs[0].poses), 0)
+    alone = [track(JacobianController(c), r) for c, r in ((fast, refs[0]), (slow, refs[1]))]
+    together = track_many(scheduled, refs)
+    for a, b in zip(alone, together):
+        assert b.position_mm == pytest.approx(a.position_mm, rel=1e-9, abs=1e-9)
+    with pytest.raises(ValueError, match=r"no settings for speed\(s\) \[38.0\] mm/s"):
+        track_many(scheduled, [T.letter("line", 38.0)])
+    with pytest.raises(ValueError, match="configs_by_speed"):
+        SpeedScheduledJacobian({})
 
 
 def test_letters_are_reachable_by_the_true_robot_but_not_by_a_twisted_one():

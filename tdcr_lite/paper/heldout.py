@@ -8,7 +8,9 @@ step-weighted errors on the family beside its Table I row on the letters, and th
 """
 from __future__ import annotations
 
+import hashlib
 import json
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +19,10 @@ from .. import data, test_paths, trajectories
 from ..atomic import atomic_write, read_json, write_json
 from ..evaluation import stored_repeats
 from . import config
+from ..jacobian import JacobianController, SpeedScheduledJacobian
+from ..policy import load_policy
 from .table1 import controllers, evaluate
+from .training import entry
 
 FAMILY_FILE = "data_sample/test_family.json"
 FORMAT = "tdcr_lite.test_family"
@@ -63,25 +68,51 @@ def load_family(path=None) -> list:
     return out
 
 
-def stage(out_dir=None, family_path=None, names=None, log=print) -> dict:
+def identity(name: str, controller) -> dict:
+    """What a controller's runs depend on beyond the family and the robot: a Jacobian's settings (per speed where it
+    has them), a policy's checkpoint weight digest."""
+    if isinstance(controller, SpeedScheduledJacobian):
+        return {"jacobian_per_speed": {str(v): asdict(c) for v, c in sorted(controller.by_speed.items())}}
+    if isinstance(controller, JacobianController):
+        return {"jacobian": asdict(controller.config)}
+    return {"sha256": load_policy(config.path(entry(name)[0]))[1]["sha256"]}
+
+
+def stage(out_dir=None, family_path=None, names=None, reuse: bool = False, log=print) -> dict:
     """Table I's controllers (`table1.controllers`, or the shipped policies `names` with every Jacobian variant)
-    on the stored family at the three speeds; write figures/heldout.{json,md}."""
+    on the stored family at the three speeds; write figures/heldout.{json,md}. reuse: keep the stored rows of the
+    controllers whose `identity` and family file are unchanged (the runs are deterministic), evaluate the rest."""
     out = Path(out_dir or config.path(config.FIGURES))
-    family = load_family(family_path)
+    family_file = Path(family_path or config.path(FAMILY_FILE))
+    family = load_family(family_file)
+    family_digest = hashlib.sha256(family_file.read_bytes()).hexdigest()
     references = test_paths.references(family)
     sweep = read_json(config.path(config.JACOBIAN_SWEEP))
-    evaluated = evaluate(controllers(sweep, names=names), references, log=log)
+    ctrls = controllers(sweep, names=names)
+    identities = {name: identity(name, c) for name, c in ctrls.items()}
+    stored = read_json(out / "heldout.json") if reuse and (out / "heldout.json").is_file() else {}
+    kept = {name for name in ctrls if stored.get("family_sha256") == family_digest
+            and stored.get("identities", {}).get(name) == identities[name] and name in stored.get("runs", {})}
+    if kept:
+        log(f"  kept the stored runs of {', '.join(sorted(kept))}")
+    evaluated = evaluate({n: c for n, c in ctrls.items() if n not in kept}, references, log=log)
     letters = read_json(out / "table1.json")["rows"]
     speeds = [str(v) for v in trajectories.SPEEDS_MM_S]
-    rows = {name: {"family": {str(k): {f: v[f] for f in ("position_mm", "orientation_deg")}
-                              for k, v in e["summary"].items()},
-                   "letters": letters.get(name)} for name, e in evaluated.items()}
-    report = {"command": "tdcr-lite heldout", "family_file": FAMILY_FILE, "speeds_mm_s": list(trajectories.SPEEDS_MM_S),
+    rows, runs = {}, {}
+    for name in ctrls:
+        if name in kept:
+            rows[name] = {"family": stored["rows"][name]["family"], "letters": letters.get(name)}
+            runs[name] = stored["runs"][name]
+            continue
+        e = evaluated[name]
+        rows[name] = {"family": {str(k): {f: v[f] for f in ("position_mm", "orientation_deg")}
+                                 for k, v in e["summary"].items()}, "letters": letters.get(name)}
+        runs[name] = [{"trajectory": r.name, "speed_mm_s": r.speed_mm_s, "steps": r.steps,
+                       "position_mm": r.position_mm, "reach_position_mm": r.reach_position_mm} for r in e["results"]]
+    report = {"command": "tdcr-lite heldout", "family_file": FAMILY_FILE, "family_sha256": family_digest,
+              "speeds_mm_s": list(trajectories.SPEEDS_MM_S),
               "paths": [{"name": p.name, "start_distance_mm": p.start_distance_mm} for p in family],
-              "rows": rows, "ratios": ratios(rows, speeds),
-              "runs": {name: [{"trajectory": r.name, "speed_mm_s": r.speed_mm_s, "steps": r.steps,
-                               "position_mm": r.position_mm, "reach_position_mm": r.reach_position_mm}
-                              for r in e["results"]] for name, e in evaluated.items()}}
+              "rows": rows, "ratios": ratios(rows, speeds), "identities": identities, "runs": runs}
     write_json(out / "heldout.json", report, repeats=stored_repeats)
     with atomic_write(out / "heldout.md", "w") as f:
         f.write(markdown(read_json(out / "heldout.json")))
@@ -93,7 +124,7 @@ def ratios(rows: dict, speeds: list) -> dict:
     (the lowest position error among the Jacobian rows at that speed), per speed and on average."""
     out = {}
     for where in ("family", "letters"):
-        if any(rows[n][where] is None for n in ("augmented", "non_augmented")):
+        if any(rows.get(n, {}).get(where) is None for n in ("augmented", "non_augmented")):
             continue
         keys = speeds + ["average"]
         jac = [n for n in rows if n.startswith("jacobian") and rows[n][where] is not None]

@@ -176,7 +176,7 @@ def write_results(results: dict, out_dir, retrain: bool) -> dict:
     unchanged checkout reproduces it byte for byte."""
     from ..evaluation import EVAL_SEED
     from . import sweeps
-    from .tuning import TUNING
+    from .. import trajectories, tuning_paths
 
     def numbers(x):  # drop the per-run arrays; keep what JSON can hold
         if isinstance(x, dict):
@@ -198,7 +198,8 @@ def write_results(results: dict, out_dir, retrain: bool) -> dict:
         "seeds": {"dataset": config.COLLECTION.seed, "evaluation_robot": EVAL_SEED,
                   "policy_training": {n: t.seed for n, (_, _, t) in config.SHIPPED.items()}},
         "configs": {"dataset": asdict(config.COLLECTION), "robot": RobotParams().to_dict(),
-                    "policies": table1["policy_configs"], "jacobian_tuning": list(TUNING),
+                    "policies": table1["policy_configs"], "jacobian_tuning": {"paths": list(tuning_paths.TUNING_SET),
+                                                                           "speeds_mm_s": list(trajectories.SPEEDS_MM_S)},
                     "sweeps": {"n_p": list(config.N_P_VALUES), "n_r": list(config.N_R_VALUES),
                                "iterations": config.SWEEP_ITERATIONS}},
         # the measured differences move with the CPU (`dataset_check`): the run record keeps them

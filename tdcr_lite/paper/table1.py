@@ -1,8 +1,9 @@
 """Table I and Fig. 2: the shipped policies and the swept Jacobian baseline tracking the test letters on the robot.
 
 Every number here comes from closed-loop runs on the synthetic robot (`evaluation.track_many`), never the
-surrogate. The shipped policies are `config.SHIPPED`; the Jacobian variants take the best gain and damping of
-each mode from the documented sweep (`tuning.sweep_jacobian`).
+surrogate. The shipped policies are `config.SHIPPED`; the Jacobian variants take the best gain, damping and
+rotation weight of each mode from the documented sweep on the tuning set (`tuning.sweep_jacobian`): one setting for
+every speed, and (`PER_SPEED_ROWS`) the best of every mode and setting at each speed.
 """
 from __future__ import annotations
 
@@ -15,11 +16,11 @@ import numpy as np
 from .. import trajectories
 from ..atomic import atomic_write, read_json, save_figure, write_json
 from ..evaluation import HOLD_S, SUMMARY_FIELDS, evaluate_all, stored_repeats
-from ..jacobian import JacobianController
+from ..jacobian import JacobianController, SpeedScheduledJacobian
 from ..robot import RobotParams
 from . import config
 from .training import shipped_controller, shipped_surrogate, training_record
-from .tuning import jacobian_config
+from .tuning import jacobian_config, per_speed_configs
 
 ROW_LABELS = {
     "augmented": "Ours (w/ augmentation)",
@@ -29,6 +30,8 @@ ROW_LABELS = {
     "jacobian_feedforward": "Jacobian feedforward-only",
     "jacobian_hybrid_position": "Jacobian-based (hybrid), tuned for position",
     "jacobian_feedback_position": "Jacobian feedback-only, tuned for position",
+    "jacobian_per_speed": "Jacobian, swept at each speed",
+    "jacobian_per_speed_position": "Jacobian, swept at each speed for position",
     "position_only": "Ours (pos-only)",
     "measured_ref": "Measured future poses (w/o aug.; not in the paper)",
     "augmented_relative": "Ours, references relative to the pose (beyond the paper)",
@@ -41,6 +44,8 @@ PAPER_TABLE1 = {
     "position_only": [(9.79, None), (13.41, None), (17.27, None), (12.37, None)],
 }
 FIG2_SPEED_MM_S = 38.0
+PER_SPEED_ROWS = {"jacobian_per_speed": "best_per_speed", "jacobian_per_speed_position": "best_position_per_speed"}
+#   the Jacobian rows with a setting per speed (any mode), and the sweep's field they come from
 
 
 def controllers(sweep: dict, params: RobotParams = RobotParams(), names=None, jacobian_modes=None) -> dict:
@@ -54,6 +59,10 @@ def controllers(sweep: dict, params: RobotParams = RobotParams(), names=None, ja
     for mode, row in sweep.get("best_position", {}).items():  # never a weaker baseline on position than this
         if mode != "feedforward" and (jacobian_modes is None or mode in jacobian_modes):
             out[f"jacobian_{mode}_position"] = JacobianController(jacobian_config(row), params)
+    if jacobian_modes is None:  # a setting per speed, as the sweep at each speed picks it
+        for name, field in PER_SPEED_ROWS.items():
+            if field in sweep:
+                out[name] = SpeedScheduledJacobian(per_speed_configs(sweep[field]), params)
     return out
 
 
@@ -218,7 +227,7 @@ def stage(out_dir=None, params: RobotParams = RobotParams(), log=print) -> dict:
     t0 = time.perf_counter()
     sweep = sweep_jacobian(params=params)
     sweep_s = time.perf_counter() - t0
-    log(f"  Jacobian sweep on {sweep['tuning']['trajectory']}: {time.perf_counter() - t0:.0f} s; best "
+    log(f"  Jacobian sweep on {', '.join(sweep['tuning']['paths'])}: {time.perf_counter() - t0:.0f} s; best "
         + ", ".join(f"{m} K={b['gain_per_s']:g} damping {b['damping']:g} w_R {b['rotation_weight_mm_per_rad']:g}"
                     for m, b in sweep["best"].items()))
     references = trajectories.test_references(params)

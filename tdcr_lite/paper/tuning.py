@@ -1,7 +1,8 @@
 """How the shipped choices were made: the Jacobian baseline's gain and damping sweep, and the policy tuning steps.
 
-Everything is tuned on the tuning trajectory, a figure eight that is not a test letter (`TUNING`), on the robot:
-the Jacobian's gain and damping (`sweep_jacobian`), then six choices of the shipped training configuration, one
+Everything is tuned on the robot, never on a test path. The Jacobian's gain, damping and rotation weight
+(`sweep_jacobian`) on the tuning set (`tuning_paths`: the figure eight, a square and a triangle) at each of the
+three speeds, one setting for all speeds and one per speed. Then, on the tuning figure eight (`TUNING`), six choices of the shipped training configuration, one
 after the other (`TUNINGS`, `tdcr-lite tune-policy`): alpha (for the augmented policy and, again, for Dataset
 Ref), N_p, the position-only policy's motion weight beta (not in the paper), then the augmentation's orientation
 amplitude, the scale of its position amplitudes, and its mixing mask. Each step varies one field of a shipped
@@ -15,7 +16,7 @@ from __future__ import annotations
 from dataclasses import replace
 from pathlib import Path
 
-from .. import trajectories
+from .. import trajectories, tuning_paths
 from ..atomic import write_json
 from ..evaluation import summarise, track_many
 from ..jacobian import JacobianConfig, JacobianController
@@ -29,7 +30,7 @@ from .training import shipped_surrogate, train_configs
 TUNING = ("figure8", 38.0)  # the tuning trajectory (name, speed mm/s): not one of the test letters
 
 # ------------------------------------------------------------------ the Jacobian baseline
-JACOBIAN_GAINS = (1.0, 2.0, 3.0, 5.0, 10.0, 20.0, 40.0)  # K, 1/s
+JACOBIAN_GAINS = (0.5, 1.0, 2.0, 3.0, 5.0, 10.0, 20.0, 40.0)  # K, 1/s; 0.5 checks the low edge (at 58 mm/s the best gain is 1)
 JACOBIAN_DAMPINGS = (0.1, 0.3)  # relative damping of the least squares
 JACOBIAN_ROTATION_WEIGHTS = (10.0, 30.0, 100.0, 300.0, 1000.0)  # w_R of eq. (4)'s W, mm/rad (the paper gives none)
 JACOBIAN_CRITERION = "pose_cost"  # fixed before the sweep: the policies' own eq. (9) pose cost on the tuning path
@@ -87,32 +88,58 @@ def jacobian_for(mode: str, sweep_path, gain_per_s: float | None = None, damping
 
 def sweep_jacobian(gains=JACOBIAN_GAINS, dampings=JACOBIAN_DAMPINGS, modes=("feedback", "hybrid"),
                    rotation_weights=JACOBIAN_ROTATION_WEIGHTS, params: RobotParams = RobotParams(),
-                   reference=None) -> dict:
-    """The documented sweep of the Jacobian baseline's gain, damping and rotation weight on the tuning trajectory
-    (params: the robot it runs on; reference: another tuning reference than the figure eight's), every setting in
-    one batch.
+                   paths=tuning_paths.TUNING_SET, speeds=trajectories.SPEEDS_MM_S, make_reference=None) -> dict:
+    """The documented sweep of the Jacobian baseline's gain, damping and rotation weight on the tuning set
+    (`tuning_paths`: paths, default all of it) at each of the speeds (mm/s), like the policies' tuning; every
+    setting of one speed in one batch. make_reference(path name, speed) -> Reference: another robot's
+    references for those paths (default `tuning_paths.reference` on params).
 
-    Returns {'rows': [{mode, gain_per_s, damping, rotation_weight_mm_per_rad, position_mm, orientation_deg,
-    smoothness_mm_s, pose_cost}], 'best': {mode: the row with the lowest JACOBIAN_CRITERION}, 'best_position':
-    {mode: the row with the lowest position error}, 'rotation_weight_sensitivity': {mode: the rows at the best
-    row's gain and damping, one per rotation weight}} (feedforward-only has no gain)."""
-    ref = reference or trajectories.letter(*TUNING, params)
-    configs = [JacobianConfig(mode=mode, gain_per_s=gain, damping=damping, rotation_weight_mm_per_rad=w)
-               for mode in ("feedforward",) + tuple(modes)
-               for gain in ((0.0,) if mode == "feedforward" else gains) for damping in dampings for w in rotation_weights]
-    runs = track_many(JacobianController(configs, params), [ref] * len(configs), params)
-    rows = [{"mode": c.mode, "gain_per_s": c.gain_per_s, "damping": c.damping,
-             "rotation_weight_mm_per_rad": c.rotation_weight_mm_per_rad, "position_mm": r.position_mm,
-             "orientation_deg": r.orientation_deg, "smoothness_mm_s": r.smoothness_mm_s, "pose_cost": r.pose_cost}
-            for c, r in zip(configs, runs)]
+    Returns {'rows': [{mode, gain_per_s, damping, rotation_weight_mm_per_rad, speed_mm_s, position_mm,
+    orientation_deg, smoothness_mm_s, pose_cost}]: each setting's step-weighted errors over the paths at each speed,
+    and over every run with speed_mm_s 'average'; 'best': {mode: the 'average' row with the lowest
+    JACOBIAN_CRITERION}: one setting for every speed; 'best_position': {mode: the 'average' row with the lowest
+    position error}; 'best_per_speed' and 'best_position_per_speed': {speed: the row of that speed with the lowest
+    criterion / position error over every mode}: a setting per speed (`SpeedScheduledJacobian`);
+    'rotation_weight_sensitivity': {mode: the 'average' rows at the best row's gain and damping, one per rotation
+    weight}} (feedforward-only has no gain)."""
     all_modes = ("feedforward",) + tuple(modes)
-    best = {m: min((r for r in rows if r["mode"] == m), key=lambda r: r[JACOBIAN_CRITERION]) for m in all_modes}
-    best_position = {m: min((r for r in rows if r["mode"] == m), key=lambda r: r["position_mm"]) for m in all_modes}
-    sensitivity = {m: [r for r in rows if r["mode"] == m and r["gain_per_s"] == b["gain_per_s"]
+    configs = [JacobianConfig(mode=mode, gain_per_s=gain, damping=damping, rotation_weight_mm_per_rad=w)
+               for mode in all_modes
+               for gain in ((0.0,) if mode == "feedforward" else gains) for damping in dampings for w in rotation_weights]
+    runs = {c: [] for c in configs}
+    for speed in speeds:
+        refs = [make_reference(name, speed) if make_reference else tuning_paths.reference(name, speed, params)
+                for name in paths]
+        batch = track_many(JacobianController([c for c in configs for _ in refs], params),
+                           [r for _ in configs for r in refs], params)
+        for k, c in enumerate(configs):
+            runs[c] += batch[k * len(refs):(k + 1) * len(refs)]
+    rows = []
+    for c in configs:
+        for speed, summary in summarise(runs[c]).items():
+            rows.append({"mode": c.mode, "gain_per_s": c.gain_per_s, "damping": c.damping,
+                         "rotation_weight_mm_per_rad": c.rotation_weight_mm_per_rad, "speed_mm_s": speed,
+                         **{f: summary[f] for f in ("position_mm", "orientation_deg", "smoothness_mm_s", "pose_cost")}})
+    average = [r for r in rows if r["speed_mm_s"] == "average"]
+
+    def lowest(candidates, field):
+        return min(candidates, key=lambda r: r[field])
+
+    best = {m: lowest([r for r in average if r["mode"] == m], JACOBIAN_CRITERION) for m in all_modes}
+    best_position = {m: lowest([r for r in average if r["mode"] == m], "position_mm") for m in all_modes}
+    per_speed = {str(float(v)): [r for r in rows if r["speed_mm_s"] == float(v)] for v in speeds}
+    sensitivity = {m: [r for r in average if r["mode"] == m and r["gain_per_s"] == b["gain_per_s"]
                        and r["damping"] == b["damping"]] for m, b in best.items()}
     return {"rows": rows, "best": best, "best_position": best_position, "criterion": JACOBIAN_CRITERION,
+            "best_per_speed": {v: lowest(rs, JACOBIAN_CRITERION) for v, rs in per_speed.items()},
+            "best_position_per_speed": {v: lowest(rs, "position_mm") for v, rs in per_speed.items()},
             "rotation_weight_sensitivity": sensitivity,
-            "tuning": {"trajectory": TUNING[0], "speed_mm_s": TUNING[1]}}
+            "tuning": {"paths": list(paths), "speeds_mm_s": [float(v) for v in speeds]}}
+
+
+def per_speed_configs(rows_by_speed: dict) -> dict:
+    """{speed mm/s: JacobianConfig} from a sweep's 'best_per_speed' or 'best_position_per_speed' rows."""
+    return {float(v): jacobian_config(row) for v, row in rows_by_speed.items()}
 
 
 # ------------------------------------------------------------------ the policy tuning steps, in order

@@ -1,0 +1,173 @@
+"""Tuning that is fair to every arm: alpha chosen per arm as the mean over training seeds, at the paper's N_p.
+
+`tuning.py` chose alpha from one training seed per candidate, at N_p = 100, on the figure eight; the shipped
+configuration's figure-eight error spans 6.55-20.38 mm over ten seeds (`figures/seeds.json`'s arms,
+`research/amortisation.py`), so a one-seed choice is mostly that seed's draw, and Dataset Ref's curve was not
+monotone. This study chooses alpha again, for the augmented policy and for Dataset Ref alike.
+
+Chosen before any of its policies was trained or evaluated, and not changed after:
+- N_p = 250 steps (`HORIZON_STEPS`), the paper's: at the shipped alpha it beat the shipped N_p = 100 on the
+  figure eight over seeds (`research/amortisation.py`'s rule), so it is where the shipped configuration goes.
+- ARMS: the augmented policy and Dataset Ref (every other field as shipped). The other unperturbed arms take
+  Dataset Ref's alpha and the position-only policy the augmented one's, as the shipped configuration does.
+- ALPHAS per arm: the shipped value and one step of the tuning grid either side of it (`tuning.ACTION_WEIGHTS`,
+  about a factor 3; for Dataset Ref, whose value is the grid's smallest above 0, a third of it: 0.0001235).
+- SEEDS: 0, 1, 2 for every candidate (seed 0 at the shipped alpha is the seed study's N_p = 250 checkpoint).
+- The criterion: the mean over SEEDS of the step-weighted position error on the tuning set at the three speeds,
+  on the robot with Table I's protocol; the lowest wins. If a grid edge wins, the next value beyond it (about a
+  factor 3) is trained and measured as well, and the rule applied again.
+"""
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from .. import trajectories, tuning_paths
+from ..atomic import atomic_write, read_json, write_json
+from ..deployment import load_controller
+from ..evaluation import stored_repeats, summarise, track_many
+from ..policy import load_policy
+from . import config, registry
+from .training import entry, shipped_surrogate
+
+HORIZON_STEPS = 250  # N_p, steps: the paper's
+SEEDS = (0, 1, 2)
+ALPHAS = {  # arm (a config.SHIPPED name) -> alpha candidates of eq. (9), 1/(mm/s)^2
+    "augmented": (0.0003704, 0.001111, 0.003704),
+    "non_augmented": (0.0001235, 0.0003704, 0.001111),
+}
+REPORT = "seed_tuning"  # figures/seed_tuning.{json,md}
+PARTIAL = "seed_tuning.partial.json"
+
+
+def checkpoints(arms=None, tuning_dir=config.TUNING_DIR) -> dict:
+    """{(arm, alpha, seed): (checkpoint, PolicyConfig, PolicyTrainConfig, surrogate kind)} of every candidate (of
+    `arms`, default all), named by `registry.checkpoint`: one that the seed study or a sweep ships is that
+    checkpoint, the others train into tuning_dir."""
+    out = {}
+    for arm in arms or ALPHAS:
+        _, pcfg, tcfg, kind = entry(arm)
+        for alpha in ALPHAS[arm]:
+            for seed in SEEDS:
+                cfg = replace(tcfg, action_weight=alpha, horizon_steps=HORIZON_STEPS, seed=seed)
+                out[arm, alpha, seed] = registry.entry(pcfg, cfg, kind, tuning_dir)
+    return out
+
+
+def training_graph(data_path=None, arms=None, tuning_dir=config.TUNING_DIR) -> dict:
+    """The task graph (`retrain.training_graph`) of the candidates not trained yet: one stack of SEEDS per (arm,
+    alpha), through the shipped surrogate as it is."""
+    from .retrain import training_graph as graph
+    from .training import SURROGATES
+
+    todo = {f"{arm} alpha {alpha:g} seed {seed}": spec for (arm, alpha, seed), spec in checkpoints(arms, tuning_dir).items()
+            if not config.path(spec[0]).exists()}
+    return graph(data_path, policies=todo, stack=True, trained_surrogates=SURROGATES)
+
+
+def train(data_path=None, arms=None, client=None, log=print) -> dict:
+    """Train (or resume) the candidates not trained yet: `training_graph`, here one task after another (client
+    None) or on a Dask distributed client."""
+    from .retrain import run
+
+    return run(training_graph(data_path, arms), client, log=log)
+
+
+def tuning_references() -> list:
+    """The tuning set at the three speeds (speeds outer): 9 references."""
+    return [r for v in trajectories.SPEEDS_MM_S for r in tuning_paths.references(v)]
+
+
+def evaluate(done: dict | None = None, on_policy=None, log=print) -> dict:
+    """Every candidate on the tuning set at the three speeds, on the robot with Table I's protocol: {"arm alpha
+    seed": {"sha256": its checkpoint's weight digest, "runs": [{trajectory, speed_mm_s, steps, position_mm,
+    orientation_deg}]}}. done: such a map from an earlier run, kept where the digest is unchanged.
+    FileNotFoundError, before anything runs, naming the candidates not trained yet."""
+    specs = checkpoints()
+    missing = [str(path) for path, *_ in specs.values() if not config.path(path).exists()]
+    if missing:
+        raise FileNotFoundError(f"{', '.join(missing)}: not trained yet (tdcr-lite seed-tuning --train)")
+    refs, model, out = tuning_references(), shipped_surrogate(), {}
+    for (arm, alpha, seed), (path, *_) in specs.items():
+        name, digest = f"{arm} {alpha:g} {seed}", load_policy(config.path(path))[1]["sha256"]
+        if (done or {}).get(name, {}).get("sha256") == digest:
+            out[name] = done[name]
+            continue
+        runs = track_many(load_controller(config.path(path), model), refs)
+        out[name] = {"sha256": digest, "runs": [{"trajectory": r.name, "speed_mm_s": r.speed_mm_s, "steps": r.steps,
+                                                 "position_mm": r.position_mm, "orientation_deg": r.orientation_deg}
+                                                for r in runs]}
+        log(f"  {name}: {_weighted(out[name]['runs']):.2f} mm")
+        if on_policy is not None:
+            on_policy(out)
+    return out
+
+
+def _weighted(runs: list, speed=None) -> float:
+    """Step-weighted position error (mm) over the runs (of one speed, if given)."""
+    rs = [r for r in runs if speed is None or r["speed_mm_s"] == speed]
+    return float(np.average([r["position_mm"] for r in rs], weights=[r["steps"] for r in rs]))
+
+
+def choose(evaluated: dict) -> dict:
+    """Per arm: {"candidates": {alpha: {"per_seed": [mm], "mean": mm, "per_speed": {speed: seed-mean mm}}},
+    "chosen": the alpha with the lowest seed mean, "at_edge": whether that is a grid edge (the rule then asks for
+    the next value beyond it)}."""
+    out = {}
+    for arm, alphas in ALPHAS.items():
+        cands = {}
+        for alpha in alphas:
+            runs = [evaluated[f"{arm} {alpha:g} {seed}"]["runs"] for seed in SEEDS]
+            cands[f"{alpha:g}"] = {"per_seed": [_weighted(r) for r in runs],
+                                   "mean": float(np.mean([_weighted(r) for r in runs])),
+                                   "per_speed": {str(v): float(np.mean([_weighted(r, v) for r in runs]))
+                                                 for v in trajectories.SPEEDS_MM_S}}
+        chosen = min(cands, key=lambda a: cands[a]["mean"])
+        out[arm] = {"candidates": cands, "chosen": float(chosen),
+                    "at_edge": chosen in (f"{alphas[0]:g}", f"{alphas[-1]:g}")}
+    return out
+
+
+def markdown(report: dict) -> str:
+    """The study's table from its stored report."""
+    speeds = [str(float(v)) for v in trajectories.SPEEDS_MM_S]
+    lines = ["# alpha over training seeds, at N_p = %d, on the tuning set (`tdcr-lite seed-tuning`)" % HORIZON_STEPS,
+             "", f"Tuning set: {', '.join(report['tuning_set'])} at {' / '.join(s[:-2] for s in speeds)} mm/s, on the "
+             f"robot. Seeds {', '.join(map(str, report['seeds']))}. Position error, mm, step-weighted; the seed mean "
+             "decides.", "",
+             "| arm | alpha | per seed | mean | " + " | ".join(f"{s[:-2]} mm/s" for s in speeds) + " |",
+             "| --- | --- | --- | --- | " + " | ".join("---" for _ in speeds) + " |"]
+    for arm, r in report["choice"].items():
+        for alpha, c in r["candidates"].items():
+            mark = "**" if float(alpha) == r["chosen"] else ""
+            lines.append(f"| {arm} | {mark}{alpha}{mark} | " + ", ".join(f"{x:.2f}" for x in c["per_seed"])
+                         + f" | {mark}{c['mean']:.2f}{mark} | " + " | ".join(f"{c['per_speed'][s]:.2f}" for s in speeds)
+                         + " |")
+    lines.append("")
+    for arm, r in report["choice"].items():
+        lines.append(f"- {arm}: alpha {r['chosen']:g}" + (" (a grid edge: the next value beyond it is to be "
+                                                          "measured)" if r["at_edge"] else ""))
+    return "\n".join(lines) + "\n"
+
+
+def stage(out_dir=None, reuse: bool = False, log=print) -> dict:
+    """Evaluate every candidate, choose per arm, write out_dir/seed_tuning.{json,md} (default figures/). Resumes from
+    out_dir/seed_tuning.partial.json; reuse keeps each stored candidate's runs whose checkpoint is unchanged."""
+    from .seeds import evaluated_so_far
+
+    out = Path(out_dir or config.path(config.FIGURES))
+    done = evaluated_so_far(out, f"{REPORT}.json", PARTIAL, reuse)
+    evaluated = evaluate(done, on_policy=lambda so_far: write_json(out / PARTIAL, so_far), log=log)
+    report = {"command": "tdcr-lite seed-tuning", "horizon_steps": HORIZON_STEPS, "seeds": list(SEEDS),
+              "alphas": {arm: list(a) for arm, a in ALPHAS.items()}, "tuning_set": list(tuning_paths.TUNING_SET),
+              "checkpoints": {f"{arm} {alpha:g} {seed}": str(spec[0])
+                              for (arm, alpha, seed), spec in checkpoints().items()},
+              "policies": evaluated, "choice": choose(evaluated)}
+    write_json(out / f"{REPORT}.json", report, repeats=stored_repeats)
+    with atomic_write(out / f"{REPORT}.md", "w") as f:
+        f.write(markdown(read_json(out / f"{REPORT}.json")))
+    (out / PARTIAL).unlink(missing_ok=True)
+    return report
+

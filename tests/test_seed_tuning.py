@@ -1,0 +1,53 @@
+"""alpha over training seeds at the paper's N_p: the candidates' names, the rule that chooses, its table."""
+from dataclasses import replace
+
+import pytest
+
+from tdcr_lite.paper import config, seed_tuning, seeds, tuning
+
+
+def test_each_candidate_is_a_shipped_configuration_with_alpha_n_p_and_seed_set():
+    specs = seed_tuning.checkpoints()
+    assert len(specs) == sum(len(a) for a in seed_tuning.ALPHAS.values()) * len(seed_tuning.SEEDS)
+    study = seeds.checkpoints()
+    for (arm, alpha, seed), (path, pcfg, tcfg, kind) in specs.items():
+        _, shipped_pcfg, shipped_tcfg = config.SHIPPED[arm]
+        assert pcfg == shipped_pcfg and kind == "gru"
+        assert tcfg == replace(shipped_tcfg, action_weight=alpha, horizon_steps=seed_tuning.HORIZON_STEPS, seed=seed)
+        if alpha == shipped_tcfg.action_weight:  # the shipped alpha at N_p = 250: the seed study's checkpoint
+            assert path == study[f"{arm}_np250", seed][0]
+        else:
+            assert str(path).startswith(config.TUNING_DIR)
+    grid = sorted(w for w in tuning.ACTION_WEIGHTS if w > 0)
+    for arm, alphas in seed_tuning.ALPHAS.items():  # the shipped value in the middle, one grid step either side
+        k = grid.index(config.SHIPPED[arm][2].action_weight)
+        assert alphas[1:] == tuple(grid[k:k + 2])
+        assert alphas[0] == (grid[k - 1] if k > 0 else pytest.approx(grid[0] / 3, rel=1e-3))
+
+
+def _evaluated(errors: dict) -> dict:
+    """{arm alpha seed: runs} from {(arm, alpha): [mm per seed]}: two runs per seed, 23 and 58 mm/s."""
+    out = {}
+    for (arm, alpha), per_seed in errors.items():
+        for seed, mm in zip(seed_tuning.SEEDS, per_seed):
+            out[f"{arm} {alpha:g} {seed}"] = {"runs": [
+                {"trajectory": "square", "speed_mm_s": 23.0, "steps": 300, "position_mm": mm - 1},
+                {"trajectory": "square", "speed_mm_s": 38.0, "steps": 200, "position_mm": mm},
+                {"trajectory": "square", "speed_mm_s": 58.0, "steps": 100, "position_mm": mm + 5}]}
+    return out
+
+
+def test_the_lowest_seed_mean_wins_and_an_edge_is_flagged():
+    a, d = seed_tuning.ALPHAS["augmented"], seed_tuning.ALPHAS["non_augmented"]
+    errors = {("augmented", a[0]): [9, 9, 30], ("augmented", a[1]): [10, 11, 12], ("augmented", a[2]): [20, 20, 20],
+              ("non_augmented", d[0]): [5, 6, 7], ("non_augmented", d[1]): [8, 8, 8], ("non_augmented", d[2]): [9, 9, 9]}
+    choice = seed_tuning.choose(_evaluated(errors))
+    aug = choice["augmented"]
+    assert aug["chosen"] == pytest.approx(a[1]) and not aug["at_edge"]  # one good seed does not choose
+    per_seed = [(300 * (mm - 1) + 200 * mm + 100 * (mm + 5)) / 600 for mm in (9, 9, 30)]  # step-weighted
+    assert aug["candidates"][f"{a[0]:g}"]["per_seed"] == pytest.approx(per_seed)
+    assert aug["candidates"][f"{a[1]:g}"]["per_speed"]["58.0"] == pytest.approx(16.0)
+    dr = choice["non_augmented"]
+    assert dr["chosen"] == pytest.approx(d[0]) and dr["at_edge"]
+    md = seed_tuning.markdown({"tuning_set": ["figure8", "square", "triangle"], "seeds": [0, 1, 2], "choice": choice})
+    assert f"| augmented | **{a[1]:g}** |" in md and "a grid edge" in md
