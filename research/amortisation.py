@@ -58,16 +58,19 @@ LEVERS = {
 }
 
 
-def runs(lever: str, workdir: Path, chosen=SEEDS) -> dict:
+def runs(lever: str, workdir: Path, chosen=SEEDS, iterations: int | None = None) -> dict:
     """{seed: (checkpoint, PolicyConfig, PolicyTrainConfig, "gru")} of one lever at the seeds `chosen`; the
-    shipped configuration over every seed of the package's seed study."""
+    shipped configuration over every seed of the package's seed study. iterations: another training length (a
+    smoke run; its policies are named by it, so never a shipped one)."""
     pcfg, tcfg = LEVERS[lever]
-    chosen = seeds.ARMS["augmented"].seeds if lever == "shipped" else chosen
+    if iterations is not None:
+        tcfg = dataclasses.replace(tcfg, iterations=iterations, val_every=iterations, checkpoint_every=iterations)
+    chosen = seeds.ARMS["augmented"].seeds if lever == "shipped" and iterations is None else chosen
     return {s: registry.entry(pcfg, dataclasses.replace(tcfg, seed=s), "gru", workdir) for s in chosen}
 
 
-def train(lever: str, workdir: Path, chosen=SEEDS, log=print) -> None:
-    todo = {f"{lever} seed {s}": spec for s, spec in runs(lever, workdir, chosen).items()
+def train(lever: str, workdir: Path, chosen=SEEDS, iterations: int | None = None, log=print) -> None:
+    todo = {f"{lever} seed {s}": spec for s, spec in runs(lever, workdir, chosen, iterations).items()
             if Path(spec[0]).parent == workdir}  # never retrain one the package ships
     if todo:
         t0 = time.perf_counter()
@@ -106,18 +109,19 @@ def main(argv=None) -> None:
     ap.add_argument("--seeds", type=int, nargs="+", default=list(SEEDS),
                     help=f"training seeds of each lever (the first pass: {list(SEEDS)}; a lever that helped: "
                          f"{list(SEEDS + FOLLOW_UP_SEEDS)})")
+    ap.add_argument("--iterations", type=int, help="override the training length (a quick smoke run)")
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
     args.workdir.mkdir(parents=True, exist_ok=True)
     for lever in args.levers:
-        train(lever, args.workdir, args.seeds)
+        train(lever, args.workdir, args.seeds, args.iterations)
     if args.train_only:
         return
     results = json.loads(args.out.read_text()) if args.out.exists() else {}
     model = training.shipped_surrogate()
     for lever in args.levers:
         per_seed = results.setdefault(lever, {})
-        for s, (path, *_) in runs(lever, args.workdir, args.seeds).items():
+        for s, (path, *_) in runs(lever, args.workdir, args.seeds, args.iterations).items():
             if str(s) not in per_seed:
                 per_seed[str(s)] = {"checkpoint": str(path), **measure(path, model)}
                 args.out.write_text(json.dumps(results, indent=1))

@@ -9,7 +9,7 @@ a few gains of the feedback-only and hybrid variants. It prints figures; it asse
     python research/jacobian_robot_levers.py [--variants NAME ...] [--reachability]
                                                [--setpoint-hold [--sessions N]] [--reachable]
 
-The torsion variants twist the true robot's sections (`research/_twisted_robot.py`); --reachable solves the
+The torsion variants twist the true robot's sections (`RobotParams.section_torsion_per_rad`); --reachable solves the
 references' IK on each variant's true kinematics (reachable by construction) instead of the nominal model's.
 --setpoint-hold prints, instead of the tracking errors, how much the baseline keeps the tip moving by itself while holding a setpoint (the main job's
 `figures/setpoint_hold.json`) at rising gains: with `--variants shipped no_mocap_noise no_mocap_latency
@@ -34,7 +34,7 @@ from tdcr_lite.robot import RobotParams
 from tdcr_lite.trajectories import letter
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # the research folder's own helpers
-from _twisted_robot import reachable_letter, split, torsion, true_kinematics
+from _reachable import reachable_letter
 
 VARIANTS = {  # name -> RobotParams overrides
     "shipped": {},
@@ -47,12 +47,12 @@ VARIANTS = {  # name -> RobotParams overrides
     "mode_less_creep_latency_5_7": {"mode_frequency_hz": 0.9, "mode_damping_ratio": 0.08, "creep_fraction": 0.6,
                                     "latency_steps": (5, 7)},
     # torsion: the nominal model's bending directions and tip orientation go wrong with the configuration
-    "torsion_0p1": {"torsion_per_rad": 0.1},
-    "torsion_0p15": {"torsion_per_rad": 0.15},
-    "torsion_0p2": {"torsion_per_rad": 0.2},
-    "torsion_0p25": {"torsion_per_rad": 0.25},
-    "torsion_0p35": {"torsion_per_rad": 0.35},
-    "torsion_0p5": {"torsion_per_rad": 0.5},
+    "torsion_0p1": {"section_torsion_per_rad": 0.1},
+    "torsion_0p15": {"section_torsion_per_rad": 0.15},
+    "torsion_0p2": {"section_torsion_per_rad": 0.2},
+    "torsion_0p25": {"section_torsion_per_rad": 0.25},
+    "torsion_0p35": {"section_torsion_per_rad": 0.35},
+    "torsion_0p5": {"section_torsion_per_rad": 0.5},
     # what drives the self-excited oscillation (--setpoint-hold): the sensor's noise, its latency
     "no_mocap_noise": {"position_noise_mm": 0.0, "orientation_noise_deg": 0.0},
     "no_mocap_latency": {"latency_steps": (0, 0)},
@@ -62,24 +62,19 @@ CONTROLLERS = (("feedback", (3.0, 10.0, 20.0), 0.3), ("hybrid", (2.0, 5.0, 10.0)
 SPEEDS_MM_S = (23.0, 58.0)
 
 
-def _reference(name: str, speed_mm_s: float, params: RobotParams, twist: float, reachable: bool):
-    return reachable_letter(name, speed_mm_s, params, twist) if reachable else letter(name, speed_mm_s, params)
+def _reference(name: str, speed_mm_s: float, params: RobotParams, reachable: bool):
+    return reachable_letter(name, speed_mm_s, params) if reachable else letter(name, speed_mm_s, params)
 
 
 def run_variant(name: str, overrides: dict, reachable: bool = False) -> None:
-    robot, twist = split(overrides)
-    with torsion(twist):
-        _run_variant(name, overrides, replace(RobotParams(), **robot), twist, reachable)
-
-
-def _run_variant(name: str, overrides: dict, params: RobotParams, twist: float, reachable: bool) -> None:
+    params = replace(RobotParams(), **overrides)
     t0 = time.perf_counter()
     loop, step, path = (calibration.hysteresis_loop(params), calibration.step_response(params),
                         calibration.path_dependence(params))
     print(f"\n== {name} {overrides}\n   hysteresis {100 * loop.ratio:.1f} % of travel (5-25), lag "
           f"{step.time_constant_s:.2f} s (0.1-1), path dependence {path.distance_mm:.1f} mm (>= 2)")
     for speed in SPEEDS_MM_S:
-        ref = _reference(TUNING[0], speed, params, twist, reachable)
+        ref = _reference(TUNING[0], speed, params, reachable)
         for mode, gains, damping in CONTROLLERS:
             cells = []
             for gain in gains:
@@ -96,13 +91,11 @@ def setpoint_holds(name: str, overrides: dict, gains=(2.0, 10.0, 20.0), sessions
     from tdcr_lite.paper.setpoint import HOLD_TAIL_S, oscillation_sweep
 
     t0 = time.perf_counter()
-    robot, twist = split(overrides)
-    params = replace(RobotParams(), **robot)
+    params = replace(RobotParams(), **overrides)
     modes = tuple((mode, damping, 100.0) for mode, _, damping in CONTROLLERS)
     print(f"\n== {name} {overrides}: setpoint hold, last {HOLD_TAIL_S:g} s, peak to peak / rms speed")
     for session in sessions:
-        with torsion(twist):
-            rows = oscillation_sweep(gains, modes, params, session_id=session)
+        rows = oscillation_sweep(gains, modes, params, session_id=session)
         for mode, damping, _ in modes:
             cells = [f"K={r['gain_per_s']:g}: {r['tail_peak_to_peak_mm']:5.1f} mm {r['tail_speed_rms_mm_s']:5.1f} mm/s"
                      for r in rows if r["mode"] == mode]
@@ -117,10 +110,9 @@ def reachability(overrides: dict, speed_mm_s: float = 38.0, every: int = 20,
     from tdcr_lite.path_ik import true_reach_error
     from tdcr_lite.trajectories import LETTERS
 
-    robot, twist = split(overrides)
-    params = replace(RobotParams(), **robot)
-    poses = np.concatenate([_reference(n, speed_mm_s, params, twist, reachable).poses[::every] for n in LETTERS])
-    pos, ori = true_reach_error(poses, params, kinematics=true_kinematics(params, twist))
+    params = replace(RobotParams(), **overrides)
+    poses = np.concatenate([_reference(n, speed_mm_s, params, reachable).poses[::every] for n in LETTERS])
+    pos, ori = true_reach_error(poses, params)
     return float(pos.mean()), float(ori.mean())
 
 

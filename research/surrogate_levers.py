@@ -12,7 +12,7 @@ asserts nothing. Models and datasets go to --workdir (reused on a rerun: trainin
     python research/surrogate_levers.py [--variants NAME ...] [--kinds gru mlp] [--workdir DIR] [--policies]
                                           [--policy-seed N] [--policy-names NAME ...] [--reachable]
 
-The torsion variants twist the true robot's sections (`research/_twisted_robot.py`) for the data collection and
+The torsion variants twist the true robot's sections (`RobotParams.section_torsion_per_rad`) for the data collection and
 the evaluation; --reachable evaluates the policies and the Jacobian on references whose IK is solved on the
 variant robot's own kinematics (reachable by construction) instead of the nominal model's.
 """
@@ -35,7 +35,7 @@ from tdcr_lite.surrogate import SurrogateConfig
 from tdcr_lite.train_surrogate import SurrogateTrainConfig, train
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # the research folder's own helpers
-from _twisted_robot import reachable_letter, split, torsion
+from _reachable import reachable_letter
 
 TIME_SPLIT_STEP = 1200  # time_split: rows from this step on (24 s at 50 Hz) are held out of training
 VARIANTS = {  # name -> (CollectionConfig overrides, RobotParams overrides, SurrogateTrainConfig overrides)
@@ -46,8 +46,8 @@ VARIANTS = {  # name -> (CollectionConfig overrides, RobotParams overrides, Surr
     "rollout_100": ({}, {}, {"rollout_steps": 100}),
     "mode_0p9hz": ({}, {"mode_frequency_hz": 0.9, "mode_damping_ratio": 0.08, "creep_fraction": 0.6}, {}),
     "time_split": ({}, {}, {}),
-    "torsion_0p2": ({}, {"torsion_per_rad": 0.2}, {}),  # a robot the nominal Jacobian fails on (jacobian_robot_levers)
-    "torsion_0p1": ({}, {"torsion_per_rad": 0.1}, {}),  # milder: reachability floor 1.45 mm / 3.62 deg
+    "torsion_0p2": ({}, {"section_torsion_per_rad": 0.2}, {}),  # a robot the nominal Jacobian fails on (jacobian_robot_levers)
+    "torsion_0p1": ({}, {"section_torsion_per_rad": 0.1}, {}),  # milder: reachability floor 1.45 mm / 3.62 deg
     # the paper's "policies fail out of distribution": pieces spread over a larger area, or fewer path types
     "offset_x2": ({"offset_mm": (100.0, 100.0, 50.0)}, {}, {}),
     "segments_only": ({"path_types": ("segment", "hold")}, {}, {}),
@@ -70,14 +70,7 @@ def _error_50(model, dataset, sessions) -> float:
 def run_variant(name: str, kinds, workdir: Path, iterations: int | None = None, policies: bool = False,
                 policy_seed: int | None = None, policy_names=None, reachable: bool = False) -> None:
     coll, overrides, training = VARIANTS[name]
-    robot, twist = split(overrides)
-    with torsion(twist):
-        _run_variant(name, kinds, workdir, iterations, policies, policy_seed, policy_names, coll, robot, training,
-                     overrides, twist if reachable else None)
-
-
-def _run_variant(name, kinds, workdir, iterations, policies, policy_seed, policy_names, coll, robot, training,
-                 overrides, reachable_twist) -> None:
+    robot = overrides  # RobotParams overrides
     if iterations is not None:  # a quick smoke run; the figures in the README use the shipped 2,500
         training = {**training, "iterations": iterations, "val_every": iterations, "checkpoint_every": iterations}
     workdir.mkdir(parents=True, exist_ok=True)
@@ -112,17 +105,17 @@ def _run_variant(name, kinds, workdir, iterations, policies, policy_seed, policy
         policy_data = config.path(config.DATASET) if name in POLICIES_ON_SHIPPED_DATA else data_path
         policies_through(workdir / f"{name}_gru.pt", workdir / name, policy_data,
                          dataclasses.replace(RobotParams(), **robot), iterations, policy_seed, policy_names,
-                         reachable_twist)
+                         reachable)
 
 
 def policies_through(surrogate_path: Path, prefix: Path, data_path, params: RobotParams,
                      iterations: int | None = None, seed: int | None = None, names=None,
-                     reachable_twist: float | None = None) -> None:
+                     reachable: bool = False) -> None:
     """Train the shipped augmented and non-augmented policy configurations through this GRU (on the windows of
     data_path, ~15 min each) and print their errors on the robot `params`, beside the feedback-only and hybrid
     Jacobian baselines at their swept best on that robot: does a surrogate that predicts better make a better
-    policy, and does a robot the Jacobian fails on leave room for one? reachable_twist: evaluate on references
-    solved on the robot twisted by that much (`_twisted_robot.reachable_letter`) instead of the nominal ones."""
+    policy, and does a robot the Jacobian fails on leave room for one? reachable: evaluate on references solved
+    on that robot's own kinematics (`_reachable.reachable_letter`) instead of the nominal model's."""
     from tdcr_lite import trajectories
     from tdcr_lite.paper import table1
     from tdcr_lite.evaluation import evaluate_all
@@ -131,12 +124,12 @@ def policies_through(surrogate_path: Path, prefix: Path, data_path, params: Robo
     from tdcr_lite.train_policy import train as train_policy
 
     model, _ = surrogate.load(surrogate_path)
-    if reachable_twist is None:
+    if not reachable:
         references, tuning_reference = trajectories.test_references(params), None
     else:
-        references = [reachable_letter(n, v, params, reachable_twist) for v in trajectories.SPEEDS_MM_S
+        references = [reachable_letter(n, v, params) for v in trajectories.SPEEDS_MM_S
                       for n in trajectories.LETTERS]
-        tuning_reference = reachable_letter(*TUNING, params, reachable_twist)
+        tuning_reference = reachable_letter(*TUNING, params)
     for name in names or ("augmented", "non_augmented"):
         _, pcfg, tcfg = config.SHIPPED[name]
         if iterations is not None:  # smoke run
@@ -149,7 +142,7 @@ def policies_through(surrogate_path: Path, prefix: Path, data_path, params: Robo
         _, summary = evaluate_all(load_controller(out, model), references, params)
         print(f"   {name} policy through it, on the robot: {_cells(summary)}", flush=True)
     sweep = sweep_jacobian(params=params, paths=(TUNING[0],), speeds=(TUNING[1],),
-                           make_reference=(lambda n, v: tuning_reference) if tuning_reference else None)
+                           make_reference=(lambda n, v: tuning_reference) if reachable else None)
     jacobians = table1.controllers(sweep, params, names=[], jacobian_modes=("feedback", "hybrid"))
     for mode in ("feedback", "hybrid"):
         best = sweep["best"][mode]

@@ -179,6 +179,13 @@ def forward_kinematics(xi: torch.Tensor, lengths_mm: torch.Tensor,
     return tip[..., :3, 3], tip[..., :3, :3]
 
 
+def section_torsion(xi: torch.Tensor, torsion_per_rad: float) -> torch.Tensor:
+    """The twist (..., 3) rad of each section when section k turns about its own axis by torsion_per_rad x the bend
+    of the sections beyond it (the load of the distal tendons routed through it): `forward_kinematics`' twist_rad."""
+    theta = torch.linalg.vector_norm(xi.reshape(*xi.shape[:-1], N_SECTIONS, 2), dim=-1)  # bend angles, rad
+    return torsion_per_rad * (theta.flip(-1).cumsum(-1).flip(-1) - theta)
+
+
 def _homogeneous(rot: torch.Tensor, pos: torch.Tensor, last: float) -> torch.Tensor:
     """[[rot, pos], [0 0 0 last]] (..., 4, 4): a transform (last 1) or its derivative (last 0)."""
     bottom = _homogeneous_row(rot.dtype, rot.device) * last

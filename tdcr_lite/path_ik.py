@@ -15,7 +15,7 @@ import torch
 from torch.func import jacrev, vmap
 
 from .kinematics import forward_kinematics, home_config, pose_jacobian
-from .robot import RobotParams
+from .robot import RobotParams, true_tip_kinematics
 
 
 def path_kinematics(params: RobotParams):
@@ -26,26 +26,29 @@ def path_kinematics(params: RobotParams):
 
 
 def true_robot_kinematics(params: RobotParams):
-    """The true robot's kinematics (its own section lengths): xi (..., 6) rad -> (position mm, rotation)."""
-    lengths = params.true_geometry().lengths()
-    return lambda xi: forward_kinematics(xi, lengths)
+    """The true robot's kinematics (its own section lengths and torsion, `robot.true_tip_kinematics`): xi (..., 6)
+    rad -> (position mm, rotation)."""
+    return true_tip_kinematics(params, params.true_geometry().lengths())
 
 
 def solve_path_ik(points_mm: np.ndarray, params: RobotParams = RobotParams(), w_smooth: float = 10.0,
-                  w_home: float = 0.01, iterations: int = 4, xi_start=None, kinematics=None, step_tol_rad: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+                  w_home: float = 0.01, iterations: int = 4, xi_start=None, true_robot: bool = False,
+                  step_tol_rad: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Regularised, warm-started Gauss-Newton IK along points (T, 3) mm, or a batch of paths (B, T, 3) solved
-    together, on the nominal model (or on kinematics: xi -> (position, rotation)), starting from xi_start (6,)
+    together, on the nominal model (true_robot: on the true robot's own kinematics, `true_robot_kinematics`, what
+    that robot can reach), starting from xi_start (6,)
     or (B, 6) rad (default: the home configuration): the smoothing term ties each point's solution to the
     previous one, and the first point's to xi_start. With step_tol_rad, a point's iterations stop early once
     every path's Gauss-Newton step is smaller than that (rad).
 
     Returns the configurations (T, 6) rad and the position residuals (T,) mm ((B, T, 6) and (B, T) for a batch).
     """
-    if kinematics is None:  # the nominal model: position and Jacobian analytically (`pose_jacobian`, 4x autograd's speed)
+    if not true_robot:  # the nominal model: position and Jacobian analytically (`pose_jacobian`, 4x autograd's speed)
         lengths = params.nominal_model().lengths_mm
         fk = lambda x: forward_kinematics(x, lengths)[0]  # noqa: E731
         fk_and_jac = lambda x: pose_jacobian(x, lengths)[::2]  # noqa: E731
     else:
+        kinematics = true_robot_kinematics(params)
         fk = lambda x: kinematics(x)[0]  # noqa: E731
         fk_and_jac = lambda x: (fk(x), vmap(jacrev(fk))(x))  # noqa: E731
     points = torch.as_tensor(np.asarray(points_mm), dtype=torch.float64)
@@ -75,17 +78,16 @@ def solve_path_ik(points_mm: np.ndarray, params: RobotParams = RobotParams(), w_
 
 
 def true_reach_error(poses, params: RobotParams = RobotParams(), orientation_weight_mm_per_rad: float = 100.0,
-                     rounds: int = 5, kinematics=None) -> tuple[np.ndarray, np.ndarray]:
-    """How closely the *true* robot (its own geometry) can reach each pose (T, 6) mm and rad: min over xi of
-    |p(xi) - p*|^2 + w^2 |Log(R*^T R(xi))|^2 per pose, by L-BFGS from straight. References are made on the nominal
-    model; this is the floor no controller can beat on the robot. kinematics: another robot's xi -> (position,
-    rotation) instead (default `true_robot_kinematics(params)`). Returns the residual position (T,) mm and
-    orientation (T,) deg errors."""
+                     rounds: int = 5) -> tuple[np.ndarray, np.ndarray]:
+    """How closely the *true* robot (its own geometry, `true_robot_kinematics(params)`) can reach each pose (T, 6)
+    mm and rad: min over xi of |p(xi) - p*|^2 + w^2 |Log(R*^T R(xi))|^2 per pose, by L-BFGS from straight.
+    References are made on the nominal model; this is the floor no controller can beat on the robot. Returns the
+    residual position (T,) mm and orientation (T,) deg errors."""
     from . import so3
 
     target = torch.as_tensor(np.asarray(poses, dtype=np.float64))
     target_r = so3.exp(target[:, 3:])
-    kin = kinematics or true_robot_kinematics(params)
+    kin = true_robot_kinematics(params)
     xi = torch.zeros(len(target), 6, dtype=torch.float64, requires_grad=True)
     opt = torch.optim.LBFGS([xi], max_iter=500, line_search_fn="strong_wolfe")
 

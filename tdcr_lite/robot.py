@@ -45,6 +45,7 @@ from .kinematics import (
     NominalModel,
     forward_kinematics,
     pose_vector,
+    section_torsion,
     tendon_section_routing,
 )
 
@@ -85,6 +86,8 @@ class RobotParams:
     radius_error_frac: float = 0.08  # tendon radius error, uniform +- fraction
     angle_error_deg: float = 3.0  # tendon angle error, uniform +- deg
     length_error_frac: float = 0.02  # section length error, uniform +- fraction
+    section_torsion_per_rad: float = 0.0  # section k turns about its axis by this x the bend beyond it, rad/rad
+    #   (`kinematics.section_torsion`; PCC and the nominal model have none: 0, the shipped robot)
     # --- motors
     max_motor_speed_mm_s: float = MAX_MOTOR_SPEED_MM_S  # velocity limit of the motors and of the constraint, mm/s
     motor_limits_mm: tuple[float, float, float] = (45.0, 90.0, 135.0)  # |l| limit per group (section), mm
@@ -157,6 +160,15 @@ class RobotParams:
         if unknown:
             raise ValueError(f"RobotParams: unknown field(s) {sorted(unknown)}")
         return RobotParams(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
+
+
+def true_tip_kinematics(params: RobotParams, lengths_mm: torch.Tensor):
+    """The true robot's tip kinematics: xi (..., 6) rad -> (position (..., 3) mm, rotation (..., 3, 3)), PCC with
+    lengths_mm (its true section lengths) and params' section torsion."""
+    c = params.section_torsion_per_rad
+    if not c:
+        return lambda xi: forward_kinematics(xi, lengths_mm)
+    return lambda xi: forward_kinematics(xi, lengths_mm, section_torsion(xi, c))
 
 
 @dataclass
@@ -551,8 +563,9 @@ class SyntheticTDCR:
         return theta @ self.route.T
 
     def _true_tip(self):
-        """The true tip (position (B, 3) mm, rotation (B, 3, 3)): PCC with the true section lengths."""
-        return forward_kinematics(self.xi, self.lengths)
+        """The true tip (position (B, 3) mm, rotation (B, 3, 3)): PCC with the true section lengths (and its
+        sections' torsion, where the robot has one)."""
+        return true_tip_kinematics(self.params, self.lengths)(self.xi)
 
     def _quantise(self, motor: torch.Tensor) -> torch.Tensor:
         res = self.params.encoder_resolution_mm

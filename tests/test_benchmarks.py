@@ -44,3 +44,19 @@ def test_tuning_shapes_are_placed_like_the_letters_and_reachable():
     assert np.allclose(steps, 58.0 * 0.02, rtol=0.02)  # one step of the speed per control period
     with pytest.raises(ValueError, match="unknown shape"):
         shapes.strokes("square")
+
+
+@pytest.mark.parametrize("script, argv, expect", [
+    # torsion through RobotParams: the twisted robot holds a setpoint at rising gains
+    ("jacobian_robot_levers", ["--variants", "torsion_0p2", "--setpoint-hold"], "session 0 feedback"),
+    ("surrogate_levers", ["--variants", "shipped_data", "--kinds", "mlp", "--iterations", "2", "--workdir", "{tmp}"],
+     "mlp: 1 / 50 / 250 steps"),
+    ("tuning_shapes", ["--shapes", "rectangle"], "rectangle     augmented / jacobian_hybrid"),
+    ("amortisation", ["--levers", "lr_3e-3", "--seeds", "0", "--iterations", "2", "--workdir", "{tmp}", "--out",
+                      "{tmp}/results.json"], "lr_3e-3        figure eight"),
+])
+def test_every_investigation_runs_on_a_tiny_setting(script, argv, expect, tmp_path, capsys):
+    """A smoke run of each research/ script (a tiny training, one shape or one variant): it runs to its printed
+    figures, which is what its documented findings were read from."""
+    _load(script).main([a.replace("{tmp}", str(tmp_path)) for a in argv])
+    assert expect in capsys.readouterr().out

@@ -10,7 +10,7 @@ from tdcr_lite.actions import MAX_MOTOR_SPEED_MM_S
 from tdcr_lite.evaluation import summarise, track, track_many
 from tdcr_lite.jacobian import JacobianConfig, JacobianController
 from tdcr_lite.kinematics import forward_kinematics
-from tdcr_lite.robot import RobotParams
+from tdcr_lite.robot import RobotParams, SyntheticTDCR
 
 
 @pytest.fixture(scope="module")
@@ -155,14 +155,20 @@ def test_letters_are_reachable_by_the_true_robot_but_not_by_a_twisted_one():
     poses = T.letter("O", 38.0).poses[::60]
     pos, ori = path_ik.true_reach_error(poses)
     assert pos.mean() < 2.0 and ori.mean() < 1.0
-    lengths = RobotParams().true_geometry().lengths()
-
-    def twisted(xi):
-        theta = xi.reshape(*xi.shape[:-1], 3, 2).norm(dim=-1)
-        return forward_kinematics(xi, lengths, 0.2 * (theta.flip(-1).cumsum(-1).flip(-1) - theta))
-
-    _, ori_twisted = path_ik.true_reach_error(poses, kinematics=twisted)
+    twisted = RobotParams(section_torsion_per_rad=0.2)
+    _, ori_twisted = path_ik.true_reach_error(poses, twisted)
     assert ori_twisted.mean() > 3.0
+    xi = torch.tensor([[0.3, 0.1, 0.4, -0.2, 0.5, 0.2]], dtype=torch.float64)  # the twist is the one documented
+    theta = xi.reshape(3, 2).norm(dim=-1)
+    lengths = twisted.true_geometry().lengths()
+    p, r = path_ik.true_robot_kinematics(twisted)(xi)
+    p0, r0 = forward_kinematics(xi, lengths, 0.2 * torch.stack([theta[1] + theta[2], theta[2], 0 * theta[0]]))
+    assert torch.allclose(p, p0, atol=1e-12) and torch.allclose(r, r0, atol=1e-12)
+    robot = SyntheticTDCR(twisted, [0], 0)  # the robot's own tip turns with it
+    robot.xi = xi.to(robot.xi.dtype)
+    robot_p, robot_r = robot.true_tip()
+    assert torch.allclose(robot_p.double(), p0, atol=1e-4) and torch.allclose(robot_r.double(), r0, atol=1e-6)
+    assert not torch.allclose(robot_r.double(), forward_kinematics(xi, lengths)[1], atol=1e-3)
 
 
 def test_setpoint_step_holds_steps_and_stands_still():
