@@ -1,6 +1,6 @@
 """The speed benchmarks (benchmarks/) and the investigations (research/) print figures and assert nothing; these
-tests keep them runnable: every one loads and parses its command line, and the helpers the investigations rely on
-do what their figures assume."""
+tests keep them runnable: every one loads and parses its command line, every investigation runs on a tiny setting,
+and the helpers the investigations rely on do what their figures assume."""
 import importlib.util
 from pathlib import Path
 

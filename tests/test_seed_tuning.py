@@ -51,3 +51,10 @@ def test_the_lowest_seed_mean_wins_and_an_edge_is_flagged():
     assert dr["chosen"] == pytest.approx(d[0]) and dr["at_edge"]
     md = seed_tuning.markdown({"tuning_set": ["figure8", "square", "triangle"], "seeds": [0, 1, 2], "choice": choice})
     assert f"| augmented | **{a[1]:g}** |" in md and "a grid edge" in md
+
+
+def test_a_candidate_counts_as_trained_once_its_checkpoint_holds_all_its_iterations():
+    path, _, tcfg, _ = seed_tuning.checkpoints()["augmented", 0.001111, 0]  # the seed study's: trained
+    assert seed_tuning.finished(path, tcfg)
+    assert not seed_tuning.finished(path, replace(tcfg, iterations=tcfg.iterations + 1))
+    assert not seed_tuning.finished("data_sample/tuning/policy_none.pt", tcfg)

@@ -80,15 +80,17 @@ def tuning_references() -> list:
     return [r for v in trajectories.SPEEDS_MM_S for r in tuning_paths.references(v)]
 
 
-def evaluate(done: dict | None = None, on_policy=None, log=print) -> dict:
+def evaluate(done: dict | None = None, on_policy=None, log=print, trained_only: bool = False) -> dict:
     """Every candidate on the tuning set at the three speeds, on the robot with Table I's protocol: {"arm alpha
     seed": {"sha256": its checkpoint's weight digest, "runs": [{trajectory, speed_mm_s, steps, position_mm,
     orientation_deg}]}}. done: such a map from an earlier run, kept where the digest is unchanged.
-    FileNotFoundError, before anything runs, naming the candidates not trained yet."""
+    FileNotFoundError, before anything runs, naming the candidates not trained yet (trained_only: evaluate the
+    trained ones and leave the others out, while a training still runs)."""
     specs = checkpoints()
-    missing = [str(path) for path, *_ in specs.values() if not config.path(path).exists()]
-    if missing:
+    missing = [str(path) for path, _, tcfg, _ in specs.values() if not finished(path, tcfg)]
+    if missing and not trained_only:
         raise FileNotFoundError(f"{', '.join(missing)}: not trained yet (tdcr-lite seed-tuning --train)")
+    specs = {k: v for k, v in specs.items() if str(v[0]) not in missing}
     refs, model, out = tuning_references(), shipped_surrogate(), {}
     for (arm, alpha, seed), (path, *_) in specs.items():
         name, digest = f"{arm} {alpha:g} {seed}", load_policy(config.path(path))[1]["sha256"]
@@ -103,6 +105,13 @@ def evaluate(done: dict | None = None, on_policy=None, log=print) -> dict:
         if on_policy is not None:
             on_policy(out)
     return out
+
+
+def finished(path, tcfg) -> bool:
+    """Whether a candidate's training has ended: its checkpoint records all its iterations (while it trains, the
+    file holds the best iteration so far, without them)."""
+    path = config.path(path)
+    return path.exists() and load_policy(path)[1]["meta"].get("iterations_total") == tcfg.iterations
 
 
 def _weighted(runs: list, speed=None) -> float:
