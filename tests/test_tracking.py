@@ -7,7 +7,7 @@ import torch
 from tdcr_lite import path_ik, reference_files
 from tdcr_lite import trajectories as T
 from tdcr_lite.actions import MAX_MOTOR_SPEED_MM_S
-from tdcr_lite.evaluation import summarise, track, track_many
+from tdcr_lite.evaluation import REPEAT_TOLERANCE_MM, summarise, track, track_many
 from tdcr_lite.jacobian import JacobianConfig, JacobianController
 from tdcr_lite.kinematics import forward_kinematics
 from tdcr_lite.robot import RobotParams, SyntheticTDCR
@@ -127,7 +127,7 @@ def test_jacobian_sweep_picks_the_lowest_pose_cost_and_the_lowest_position_error
     for v, s in summarise(runs).items():
         if v != "average":
             assert s["position_mm"] == pytest.approx(result["best_position_per_speed"][str(v)]["position_mm"],
-                                                     rel=1e-9)
+                                                     rel=0, abs=REPEAT_TOLERANCE_MM)  # a batch of other size
 
 
 def test_a_jacobian_tuned_per_speed_takes_each_references_settings_and_refuses_a_speed_it_lacks():
@@ -141,7 +141,8 @@ def test_a_jacobian_tuned_per_speed_takes_each_references_settings_and_refuses_a
     alone = [track(JacobianController(c), r) for c, r in ((fast, refs[0]), (slow, refs[1]))]
     together = track_many(scheduled, refs)
     for a, b in zip(alone, together):
-        assert b.position_mm == pytest.approx(a.position_mm, rel=1e-9, abs=1e-9)
+        assert b.position_mm == pytest.approx(a.position_mm, rel=0, abs=REPEAT_TOLERANCE_MM)
+    assert abs(track(JacobianController(slow), refs[0]).position_mm - together[0].position_mm) > 0.1  # not one setting
     with pytest.raises(ValueError, match=r"no settings for speed\(s\) \[38.0\] mm/s"):
         track_many(scheduled, [T.letter("line", 38.0)])
     with pytest.raises(ValueError, match="configs_by_speed"):
