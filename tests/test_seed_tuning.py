@@ -58,3 +58,26 @@ def test_a_candidate_counts_as_trained_once_its_checkpoint_holds_all_its_iterati
     assert seed_tuning.finished(path, tcfg)
     assert not seed_tuning.finished(path, replace(tcfg, iterations=tcfg.iterations + 1))
     assert not seed_tuning.finished("data_sample/tuning/policy_none.pt", tcfg)
+
+
+def test_the_stored_record_is_its_runs_chosen_by_the_rule():
+    """figures/seed_tuning.json (`tdcr-lite seed-tuning`): its choice and its table regenerate from its stored runs,
+    it holds every candidate of the module at the digest its checkpoint is named with, and config's alphas are
+    what it chose where the shipped configuration is at its N_p."""
+    from tdcr_lite.atomic import read_json
+
+    from tdcr_lite.atomic import STORED_RELATIVE
+
+    stored = read_json(config.path("figures/seed_tuning.json"))
+    again = seed_tuning.choose(stored["policies"])  # from the stored (rounded) runs
+    for arm, choice in stored["choice"].items():
+        assert (choice["chosen"], choice["at_edge"]) == (again[arm]["chosen"], again[arm]["at_edge"]), arm
+        for alpha, c in choice["candidates"].items():
+            assert c["mean"] == pytest.approx(again[arm]["candidates"][alpha]["mean"], rel=10 * STORED_RELATIVE)
+    assert (config.path("figures/seed_tuning.md")).read_text() == seed_tuning.markdown(stored)
+    names = {f"{arm} {alpha:g} {seed}" for arm, alpha, seed in seed_tuning.checkpoints()}
+    assert set(stored["policies"]) == names
+    assert stored["horizon_steps"] == seed_tuning.HORIZON_STEPS and stored["seeds"] == list(seed_tuning.SEEDS)
+    for arm, choice in stored["choice"].items():
+        if config.SHIPPED[arm][2].horizon_steps == seed_tuning.HORIZON_STEPS:
+            assert config.SHIPPED[arm][2].action_weight == pytest.approx(choice["chosen"], rel=1e-3), arm
