@@ -19,10 +19,15 @@ def test_each_candidate_is_a_shipped_configuration_with_alpha_n_p_and_seed_set()
         else:
             assert str(path).startswith(config.TUNING_DIR)
     grid = sorted(w for w in tuning.ACTION_WEIGHTS if w > 0)
-    for arm, alphas in seed_tuning.ALPHAS.items():  # the shipped value in the middle, one grid step either side
+    for arm, alphas in seed_tuning.GRID.items():  # the shipped value in the middle, one grid step either side
         k = grid.index(config.SHIPPED[arm][2].action_weight)
         assert alphas[1:] == tuple(grid[k:k + 2])
         assert alphas[0] == (grid[k - 1] if k > 0 else pytest.approx(grid[0] / 3, rel=1e-3))
+        values = sorted(alphas)  # each extension a factor 3 beyond the ends so far
+        for extra in seed_tuning.EDGE_EXTENSIONS[arm]:
+            assert extra == pytest.approx(values[0] / 3, rel=1e-3) or extra == pytest.approx(values[-1] * 3, rel=1e-3)
+            values = sorted(values + [extra])
+        assert tuple(values) == seed_tuning.ALPHAS[arm]
 
 
 def _evaluated(errors: dict) -> dict:
@@ -38,10 +43,10 @@ def _evaluated(errors: dict) -> dict:
 
 
 def test_the_lowest_seed_mean_wins_and_an_edge_is_flagged():
-    a, d = seed_tuning.ALPHAS["augmented"], seed_tuning.ALPHAS["non_augmented"]
+    a, d = seed_tuning.GRID["augmented"], seed_tuning.GRID["non_augmented"]
     errors = {("augmented", a[0]): [9, 9, 30], ("augmented", a[1]): [10, 11, 12], ("augmented", a[2]): [20, 20, 20],
               ("non_augmented", d[0]): [5, 6, 7], ("non_augmented", d[1]): [8, 8, 8], ("non_augmented", d[2]): [9, 9, 9]}
-    choice = seed_tuning.choose(_evaluated(errors))
+    choice = seed_tuning.choose(_evaluated(errors), seed_tuning.GRID)
     aug = choice["augmented"]
     assert aug["chosen"] == pytest.approx(a[1]) and not aug["at_edge"]  # one good seed does not choose
     per_seed = [(300 * (mm - 1) + 200 * mm + 100 * (mm + 5)) / 600 for mm in (9, 9, 30)]  # step-weighted

@@ -10,12 +10,12 @@ Chosen before any of its policies was trained or evaluated, and not changed afte
   figure eight over seeds (`research/amortisation.py`'s rule), so it is where the shipped configuration goes.
 - ARMS: the augmented policy and Dataset Ref (every other field as shipped). The other unperturbed arms take
   Dataset Ref's alpha and the position-only policy the augmented one's, as the shipped configuration does.
-- ALPHAS per arm: the shipped value and one step of the tuning grid either side of it (`tuning.ACTION_WEIGHTS`,
+- GRID per arm: the shipped value and one step of the tuning grid either side of it (`tuning.ACTION_WEIGHTS`,
   about a factor 3; for Dataset Ref, whose value is the grid's smallest above 0, a third of it: 0.0001235).
 - SEEDS: 0, 1, 2 for every candidate (seed 0 at the shipped alpha is the seed study's N_p = 250 checkpoint).
 - The criterion: the mean over SEEDS of the step-weighted position error on the tuning set at the three speeds,
-  on the robot with Table I's protocol; the lowest wins. If a grid edge wins, the next value beyond it (about a
-  factor 3) is trained and measured as well, and the rule applied again.
+  on the robot with Table I's protocol; the lowest wins. If a grid edge wins, the value EDGE_FACTOR beyond it is
+  trained and measured as well (EDGE_EXTENSIONS; ALPHAS is the grid with them), and the rule applied again.
 """
 from __future__ import annotations
 
@@ -34,10 +34,14 @@ from .training import entry, shipped_surrogate
 
 HORIZON_STEPS = 250  # N_p, steps: the paper's
 SEEDS = (0, 1, 2)
-ALPHAS = {  # arm (a config.SHIPPED name) -> alpha candidates of eq. (9), 1/(mm/s)^2
+GRID = {  # arm (a config.SHIPPED name) -> alpha candidates of eq. (9), 1/(mm/s)^2, chosen before any was trained
     "augmented": (0.0003704, 0.001111, 0.003704),
     "non_augmented": (0.0001235, 0.0003704, 0.001111),
 }
+EDGE_FACTOR = 3.0
+EDGE_EXTENSIONS = {"augmented": (0.0001235,), "non_augmented": (0.00004115,)}  # what the edge rule added, EDGE_FACTOR beyond
+#   the edge that won (`choose`'s at_edge; figures/seed_tuning.md)
+ALPHAS = {arm: tuple(sorted(GRID[arm] + EDGE_EXTENSIONS[arm])) for arm in GRID}
 REPORT = "seed_tuning"  # figures/seed_tuning.{json,md}
 PARTIAL = "seed_tuning.partial.json"
 
@@ -120,12 +124,12 @@ def _weighted(runs: list, speed=None) -> float:
     return float(np.average([r["position_mm"] for r in rs], weights=[r["steps"] for r in rs]))
 
 
-def choose(evaluated: dict) -> dict:
+def choose(evaluated: dict, alphas_by_arm=None) -> dict:
     """Per arm: {"candidates": {alpha: {"per_seed": [mm], "mean": mm, "per_speed": {speed: seed-mean mm}}},
     "chosen": the alpha with the lowest seed mean, "at_edge": whether that is a grid edge (the rule then asks for
-    the next value beyond it)}."""
+    the next value beyond it)}. alphas_by_arm: the candidates {arm: alphas} (default ALPHAS)."""
     out = {}
-    for arm, alphas in ALPHAS.items():
+    for arm, alphas in (alphas_by_arm or ALPHAS).items():
         cands = {}
         for alpha in alphas:
             runs = [evaluated[f"{arm} {alpha:g} {seed}"]["runs"] for seed in SEEDS]
