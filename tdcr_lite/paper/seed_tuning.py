@@ -108,6 +108,8 @@ def evaluate(done: dict | None = None, on_policy=None, log=print, trained_only: 
         log(f"  {name}: {_weighted(out[name]['runs']):.2f} mm")
         if on_policy is not None:
             on_policy(out)
+    if on_policy is not None:
+        on_policy(out)  # the kept runs after the last new one too
     return out
 
 
