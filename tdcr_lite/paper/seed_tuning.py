@@ -155,7 +155,7 @@ def markdown(report: dict) -> str:
              "| arm | alpha | per seed | mean | " + " | ".join(f"{s[:-2]} mm/s" for s in speeds) + " |",
              "| --- | --- | --- | --- | " + " | ".join("---" for _ in speeds) + " |"]
     for arm, r in report["choice"].items():
-        for alpha, c in r["candidates"].items():
+        for alpha, c in sorted(r["candidates"].items(), key=lambda item: float(item[0])):  # JSON sorts them as text
             mark = "**" if float(alpha) == r["chosen"] else ""
             lines.append(f"| {arm} | {mark}{alpha}{mark} | " + ", ".join(f"{x:.2f}" for x in c["per_seed"])
                          + f" | {mark}{c['mean']:.2f}{mark} | " + " | ".join(f"{c['per_speed'][s]:.2f}" for s in speeds)
