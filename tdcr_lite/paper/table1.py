@@ -32,7 +32,7 @@ ROW_LABELS = {
     "jacobian_feedback_position": "Jacobian feedback-only, tuned for position",
     "jacobian_per_speed": "Jacobian, swept at each speed",
     "jacobian_per_speed_position": "Jacobian, swept at each speed for position",
-    "position_only": "Ours (pos-only)",
+    "position_only": "Ours (pos-only; references relative to the pose, unlike the paper's inputs)",
     "measured_ref": "Measured future poses (w/o aug.; not in the paper)",
     "augmented_relative": "Ours, references relative to the pose (beyond the paper)",
 }
@@ -43,6 +43,7 @@ PAPER_TABLE1 = {
     "jacobian_hybrid": [(24.46, 23.1), (32.97, 21.9), (43.61, 20.9), (30.84, 22.3)],
     "position_only": [(9.79, None), (13.41, None), (17.27, None), (12.37, None)],
 }
+PAPER_LABELS = {**ROW_LABELS, "position_only": "Ours (pos-only)"}  # the paper's rows, its own inputs
 FIG2_SPEED_MM_S = 38.0
 PER_SPEED_ROWS = {"jacobian_per_speed": "best_per_speed", "jacobian_per_speed_position": "best_position_per_speed"}
 #   the Jacobian rows with a setting per speed (any mode), and the sweep's field they come from
@@ -132,7 +133,7 @@ def markdown(tab: dict, floor: dict | None = None, surrogate_mpc: dict | None = 
     lines += ["", "The paper's Table I (real robot):", "", f"| method | {head} |", "| --- |" + " --- |" * (2 * len(keys))]
     for name, vals in PAPER_TABLE1.items():
         cells = " | ".join(f"{p:.2f} | {'-' if o is None else f'{o:.1f}'}" for p, o in vals)
-        lines.append(f"| {ROW_LABELS[name]} | {cells} |")
+        lines.append(f"| {PAPER_LABELS[name]} | {cells} |")
     lines += ["", f"Reaching error at the end of the {HOLD_S:g} s hold on the first reference pose, before tracking "
               "(average over the runs):", "", "| method | position (mm) | orientation (deg) |", "| --- | --- | --- |"]
     for name in ROW_LABELS:
