@@ -3,7 +3,7 @@ from dataclasses import replace
 
 import pytest
 
-from tdcr_lite.paper import config, seed_tuning, seeds, tuning
+from tdcr_lite.paper import config, seed_tuning, seeds, training, tuning
 
 
 def test_each_candidate_is_a_shipped_configuration_with_alpha_n_p_and_seed_set():
@@ -60,9 +60,9 @@ def test_the_lowest_seed_mean_wins_and_an_edge_is_flagged():
 
 def test_a_candidate_counts_as_trained_once_its_checkpoint_holds_all_its_iterations():
     path, _, tcfg, _ = seed_tuning.checkpoints()["augmented", 0.001111, 0]  # the seed study's: trained
-    assert seed_tuning.finished(path, tcfg)
-    assert not seed_tuning.finished(path, replace(tcfg, iterations=tcfg.iterations + 1))
-    assert not seed_tuning.finished("data_sample/tuning/policy_none.pt", tcfg)
+    assert training.trained(path, tcfg)
+    assert not training.trained(path, replace(tcfg, iterations=tcfg.iterations + 1))
+    assert not training.trained("data_sample/tuning/policy_none.pt", tcfg)
 
 
 def test_the_stored_record_is_its_runs_chosen_by_the_rule():

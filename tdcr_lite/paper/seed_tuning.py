@@ -30,7 +30,7 @@ from ..deployment import load_controller
 from ..evaluation import stored_repeats, summarise, track_many
 from ..policy import load_policy
 from . import config, registry
-from .training import entry, shipped_surrogate
+from .training import entry, shipped_surrogate, trained
 
 HORIZON_STEPS = 250  # N_p, steps: the paper's
 SEEDS = (0, 1, 2)
@@ -67,7 +67,7 @@ def training_graph(data_path=None, arms=None, tuning_dir=config.TUNING_DIR) -> d
     from .training import SURROGATES
 
     todo = {f"{arm} alpha {alpha:g} seed {seed}": spec for (arm, alpha, seed), spec in checkpoints(arms, tuning_dir).items()
-            if not config.path(spec[0]).exists()}
+            if not trained(spec[0], spec[2])}
     return graph(data_path, policies=todo, stack=True, trained_surrogates=SURROGATES)
 
 
@@ -91,7 +91,7 @@ def evaluate(done: dict | None = None, on_policy=None, log=print, trained_only: 
     FileNotFoundError, before anything runs, naming the candidates not trained yet (trained_only: evaluate the
     trained ones and leave the others out, while a training still runs)."""
     specs = checkpoints()
-    missing = [str(path) for path, _, tcfg, _ in specs.values() if not finished(path, tcfg)]
+    missing = [str(path) for path, _, tcfg, _ in specs.values() if not trained(path, tcfg)]
     if missing and not trained_only:
         raise FileNotFoundError(f"{', '.join(missing)}: not trained yet (tdcr-lite seed-tuning --train)")
     specs = {k: v for k, v in specs.items() if str(v[0]) not in missing}
@@ -111,13 +111,6 @@ def evaluate(done: dict | None = None, on_policy=None, log=print, trained_only: 
     if on_policy is not None:
         on_policy(out)  # the kept runs after the last new one too
     return out
-
-
-def finished(path, tcfg) -> bool:
-    """Whether a candidate's training has ended: its checkpoint records all its iterations (while it trains, the
-    file holds the best iteration so far, without them)."""
-    path = config.path(path)
-    return path.exists() and load_policy(path)[1]["meta"].get("iterations_total") == tcfg.iterations
 
 
 def _weighted(runs: list, speed=None) -> float:

@@ -108,6 +108,14 @@ def train_shipped(data_path=None, names=None, iterations: int | None = None, pro
     return records
 
 
+def trained(path, tcfg) -> bool:
+    """Whether a policy's training has ended: its checkpoint records all of tcfg's iterations. While it trains,
+    the file already holds the best iteration so far, without them (`train_policy`), so a file that exists is not
+    yet a trained policy."""
+    path = config.path(path)
+    return path.exists() and load_policy(path)[1]["meta"].get("iterations_total") == tcfg.iterations
+
+
 def training_record(path) -> dict:
     """Iterations, training seconds and best iteration of a policy checkpoint, from its metadata."""
     _, payload = load_policy(config.path(path))

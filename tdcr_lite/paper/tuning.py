@@ -2,9 +2,9 @@
 
 Everything is tuned on the robot, never on a test path. The Jacobian's gain, damping and rotation weight
 (`sweep_jacobian`) on the tuning set (`tuning_paths`: the figure eight, a square and a triangle) at each of the
-three speeds, one setting for all speeds and one per speed. Then, on the tuning figure eight (`TUNING`), six choices of the shipped training configuration, one
-after the other (`TUNINGS`, `tdcr-lite tune-policy`): alpha (for the augmented policy and, again, for Dataset
-Ref), N_p, the position-only policy's motion weight beta (not in the paper), then the augmentation's orientation
+three speeds, one setting for all speeds and one per speed. Then, on the tuning figure eight (`TUNING`), six
+choices of the shipped training configuration, one after the other (`TUNINGS`, `tdcr-lite tune-policy`): alpha
+(for the augmented policy and, again, for Dataset Ref), N_p, the position-only policy's motion weight beta (not in the paper), then the augmentation's orientation
 amplitude, the scale of its position amplitudes, and its mixing mask. Each step varies one field of a shipped
 configuration (`config.SHIPPED`), every other field at its shipped value, and writes figures/<choice>_tuning.json
 with its candidates and the one it chose; `config` ships the chosen values (`shipped_choices`, tested against
@@ -30,7 +30,7 @@ from .training import shipped_surrogate, train_configs
 TUNING = ("figure8", 38.0)  # the tuning trajectory (name, speed mm/s): not one of the test letters
 
 # ------------------------------------------------------------------ the Jacobian baseline
-JACOBIAN_GAINS = (0.5, 1.0, 2.0, 3.0, 5.0, 10.0, 20.0, 40.0)  # K, 1/s; 0.5 checks the low edge (at 58 mm/s the best gain is 1)
+JACOBIAN_GAINS = (0.5, 1.0, 2.0, 3.0, 5.0, 10.0, 20.0, 40.0)  # K, 1/s; below 0.5 lies K = 0, the feedforward-only row
 JACOBIAN_DAMPINGS = (0.1, 0.3)  # relative damping of the least squares
 JACOBIAN_ROTATION_WEIGHTS = (10.0, 30.0, 100.0, 300.0, 1000.0)  # w_R of eq. (4)'s W, mm/rad (the paper gives none)
 JACOBIAN_CRITERION = "pose_cost"  # fixed before the sweep: the policies' own eq. (9) pose cost on the tuning path
