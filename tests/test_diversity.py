@@ -83,10 +83,11 @@ def test_nothing_to_build_when_every_file_is_there(tmp_path, monkeypatch):
     monkeypatch.setattr(diversity, "DIRECTORY", str(tmp_path))
     for name in ("circles", "third_of_sessions"):
         (tmp_path / f"surrogate_{name}.pt").write_bytes(b"")
-    finished = config.path(config.SHIPPED["augmented"][0]).read_bytes()  # a file of a training that ended
     for path, *_ in diversity.checkpoints().values():
         if str(path).startswith(str(tmp_path)):
-            (tmp_path / path).write_bytes(finished)
+            (tmp_path / path).write_bytes(b"")
+    # every file there counts as trained (what `training.trained` checks is tested with it)
+    monkeypatch.setattr(diversity, "trained", lambda path, tcfg, pcfg=None: config.path(path).exists())
     assert diversity.training_graph() == {}
 
 

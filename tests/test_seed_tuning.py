@@ -58,11 +58,16 @@ def test_the_lowest_seed_mean_wins_and_an_edge_is_flagged():
     assert f"| augmented | **{a[1]:g}** |" in md and "a grid edge" in md
 
 
-def test_a_candidate_counts_as_trained_once_its_checkpoint_holds_all_its_iterations():
-    path, _, tcfg, _ = seed_tuning.checkpoints()["augmented", 0.001111, 0]  # the seed study's: trained
-    assert training.trained(path, tcfg)
+def test_a_candidate_counts_as_trained_once_its_checkpoint_holds_all_its_iterations_of_its_configuration():
+    path, pcfg, tcfg, _ = seed_tuning.checkpoints()["augmented", 0.001111, 0]  # the seed study's: trained
+    assert training.trained(path, tcfg) and training.trained(path, tcfg, pcfg)
     assert not training.trained(path, replace(tcfg, iterations=tcfg.iterations + 1))
     assert not training.trained("data_sample/tuning/policy_none.pt", tcfg)
+    # a shipped name whose configuration changed holds the old policy: not this configuration's, to train again
+    shipped, spcfg, stcfg, _ = training.entry("measured_ref")
+    assert training.trained(shipped, stcfg, spcfg)
+    assert not training.trained(shipped, replace(stcfg, horizon_steps=stcfg.horizon_steps + 150))
+    assert not training.trained(shipped, stcfg, replace(spcfg, hidden=spcfg.hidden * 2))
 
 
 def test_the_stored_record_is_its_runs_chosen_by_the_rule():

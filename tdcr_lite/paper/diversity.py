@@ -126,7 +126,7 @@ def training_graph(names=None) -> dict:
         if spec.shipped or (names is not None and name not in names):
             continue
         todo = {f"{name} {arm} seed {seed}": specs[name, arm, seed] for arm in ARMS for seed in SEEDS
-                if not trained(specs[name, arm, seed][0], specs[name, arm, seed][2])}
+                if not trained(specs[name, arm, seed][0], specs[name, arm, seed][2], specs[name, arm, seed][1])}
         if not todo and surrogate_path(name).exists():
             continue
         g = graph(data_path(name), policies=todo, surrogates={surrogate_label(name): (surrogate_path(name), config.GRU)},
@@ -152,7 +152,7 @@ def evaluate(done: dict | None = None, on_policy=None, names=None, log=print) ->
     done: such a map from an earlier run; a policy whose digest is there unchanged keeps its runs.
     FileNotFoundError, before anything runs, naming what is not trained yet."""
     specs = {k: v for k, v in checkpoints().items() if names is None or k[0] in names}
-    missing = [str(config.path(path)) for path, _, tcfg, _ in specs.values() if not trained(path, tcfg)]
+    missing = [str(config.path(path)) for path, pcfg, tcfg, _ in specs.values() if not trained(path, tcfg, pcfg)]
     if missing:
         raise FileNotFoundError(f"{', '.join(missing)}: not trained yet ({COMMAND} --train)")
     stored = read_json(config.path(config.FIGURES) / "seeds.json")["policies"]

@@ -67,7 +67,7 @@ def training_graph(data_path=None, arms=None, tuning_dir=config.TUNING_DIR) -> d
     from .training import SURROGATES
 
     todo = {f"{arm} alpha {alpha:g} seed {seed}": spec for (arm, alpha, seed), spec in checkpoints(arms, tuning_dir).items()
-            if not trained(spec[0], spec[2])}
+            if not trained(spec[0], spec[2], spec[1])}
     return graph(data_path, policies=todo, stack=True, trained_surrogates=SURROGATES)
 
 
@@ -91,7 +91,7 @@ def evaluate(done: dict | None = None, on_policy=None, log=print, trained_only: 
     FileNotFoundError, before anything runs, naming the candidates not trained yet (trained_only: evaluate the
     trained ones and leave the others out, while a training still runs)."""
     specs = checkpoints()
-    missing = [str(path) for path, _, tcfg, _ in specs.values() if not trained(path, tcfg)]
+    missing = [str(path) for path, pcfg, tcfg, _ in specs.values() if not trained(path, tcfg, pcfg)]
     if missing and not trained_only:
         raise FileNotFoundError(f"{', '.join(missing)}: not trained yet (tdcr-lite seed-tuning --train)")
     specs = {k: v for k, v in specs.items() if str(v[0]) not in missing}

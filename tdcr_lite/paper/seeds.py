@@ -120,7 +120,7 @@ def training_graph(data_path=None, arms=None) -> dict:
     from .training import SURROGATES
 
     todo = {f"{arm} seed {seed}": spec for (arm, seed), spec in checkpoints().items()
-            if (arms is None or arm in arms) and not trained(spec[0], spec[2])}
+            if (arms is None or arm in arms) and not trained(spec[0], spec[2], spec[1])}
     return graph(data_path, policies=todo, stack=True, trained_surrogates=SURROGATES)
 
 
@@ -158,7 +158,7 @@ def evaluate(done: dict | None = None, on_policy=None, log=print) -> dict:
     unchanged keeps its runs (the runs are deterministic). on_policy(result so far) after each policy.
     FileNotFoundError, before anything runs, naming the policies not trained yet."""
     specs = checkpoints()
-    missing = [str(path) for path, _, tcfg, _ in specs.values() if not trained(path, tcfg)]
+    missing = [str(path) for path, pcfg, tcfg, _ in specs.values() if not trained(path, tcfg, pcfg)]
     if missing:
         raise FileNotFoundError(f"{', '.join(missing)}: not trained yet (tdcr-lite seeds --train)")
     sets = references(sorted({s for arm in ARMS.values() for s in arm.test_sets}, key=list(TEST_SETS).index))

@@ -5,7 +5,7 @@ checkpoint paths relative to the repository are resolved against it (`config.pat
 """
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import asdict, replace
 
 from .. import data, surrogate
 from ..deployment import load_controller
@@ -108,12 +108,18 @@ def train_shipped(data_path=None, names=None, iterations: int | None = None, pro
     return records
 
 
-def trained(path, tcfg) -> bool:
-    """Whether a policy's training has ended: its checkpoint records all of tcfg's iterations. While it trains,
-    the file already holds the best iteration so far, without them (`train_policy`), so a file that exists is not
-    yet a trained policy."""
+def trained(path, tcfg, pcfg=None) -> bool:
+    """Whether this configuration's training has ended at path: the checkpoint was trained with tcfg (and pcfg, when
+    given) and records all of tcfg's iterations. While it trains, the file already holds the best iteration so far,
+    without them (`train_policy`), so a file that exists is not yet a trained policy; and a shipped name whose
+    configuration `config` has changed holds a policy of the old one, which must be trained again."""
     path = config.path(path)
-    return path.exists() and load_policy(path)[1]["meta"].get("iterations_total") == tcfg.iterations
+    if not path.exists():
+        return False
+    meta = load_policy(path)[1]["meta"]
+    configs = meta.get("configs") or {}
+    return (meta.get("iterations_total") == tcfg.iterations and configs.get("train") == asdict(tcfg)
+            and (pcfg is None or configs.get("policy") == asdict(pcfg)))
 
 
 def training_record(path) -> dict:
