@@ -142,3 +142,100 @@ def test_the_floor_quoted_is_the_stored_oracles():
     readme = " ".join((ROOT / "README.md").read_text().split())
     assert " | ".join(f"{floor[k]['position_mm']:.2f} / {floor[k]['orientation_deg']:.1f}" for k in keys) in readme
     assert " / ".join(f"{aug[k]:.1f}" for k in keys[:3]) + " x its floor" in readme
+
+
+# ------------------------------------------------------------------ every number of README's results, traced
+NUMBER = re.compile(r"(?<![\w.])\d+\.\d{2,}(?![\d])")  # a measured number: two or more decimals
+
+
+def stored(name: str, keys: str):
+    """figures/<name>'s value at a key path of '/'-separated keys (list items by index)."""
+    value = json.loads((ROOT / "figures" / name).read_text())
+    for part in keys.split("/"):
+        value = value[int(part)] if isinstance(value, list) else value[part]
+    return value
+
+
+def _interval(stat: dict, unit: str = "") -> str:
+    """'mean unit [lo, hi]' as the docs quote a statistic of figures/seeds.json or diversity.json."""
+    point = stat["mean"] if "mean" in stat else stat["point"]
+    return f"{point:.2f}{unit} [{stat['interval'][0]:.2f}, {stat['interval'][1]:.2f}]"
+
+
+def readme_quotes() -> dict:
+    """{what: text} of every measured number README's results quote, formatted from the stored file and key that
+    holds it (Table I's rows and the floor are checked above)."""
+    def seed_mean(arm, test_set="letters"):
+        return _interval(stored("seeds.json", f"statistics/{test_set}/arms/{arm}/position_mm/average"), " mm")
+
+    def seed_ratio(name, test_set="letters"):
+        return _interval(stored("seeds.json", f"statistics/{test_set}/ratios/{name}/average"))
+
+    def per_speed(name, dotted):
+        return " / ".join(f"{stored(name, dotted.format(s)):.2f}" for s in ("23.0", "38.0", "58.0"))
+
+    def margin(arm):  # how far the chosen alpha's seed mean is below the next best candidate's, mm
+        means = sorted(c["mean"] for c in stored("seed_tuning.json", f"choice/{arm}/candidates").values())
+        return f"{means[1] - means[0]:.2f}"
+
+    best = {s: stored("table1.json", f"rows/{stored('table1.json', f'checks/{s}/best_jacobian')}/{s}/position_mm")
+            for s in ("23.0", "38.0", "58.0")}
+    return {
+        "alpha margins": f"({margin('augmented')}, {margin('non_augmented')} mm)",
+        "augmented mean": seed_mean("augmented"), "Dataset Ref mean": seed_mean("non_augmented"),
+        "headline ratio": seed_ratio("augmented_over_dataset_ref"),
+        "headline ratio, second robot": seed_ratio("augmented_over_dataset_ref", "letters_robot2"),
+        "headline ratio, family": seed_ratio("augmented_over_dataset_ref", "family"),
+        "held difference, letters": f"{stored('seed_breakdown.json', 'sets/letters/groups/all/difference/held_mm'):.2f} mm",
+        "held difference, family": f"{stored('seed_breakdown.json', 'sets/family/groups/all/difference/held_mm'):.2f} mm",
+        "N_p = 250 augmented": seed_mean("augmented_np250"), "N_p = 250 Dataset Ref": seed_mean("non_augmented_np250"),
+        "N_p = 250 ratio": seed_ratio("augmented_over_dataset_ref_np250"),
+        "N_p = 250 over 100": seed_ratio("augmented_np250_over_np100"),
+        "position-only ratio": seed_ratio("position_only_over_augmented"),
+        "a third of the sessions, letters": _interval(stored("diversity.json",
+                                                             "statistics/letters/ratios/third_of_sessions/average")),
+        "a third of the sessions, family": _interval(stored("diversity.json",
+                                                            "statistics/family/ratios/third_of_sessions/average")),
+        "circles only, family": _interval(stored("diversity.json", "statistics/family/ratios/circles/average")),
+        "memoryless ratio": seed_ratio("augmented_memoryless_over_augmented"),
+        "no h_t ratio": seed_ratio("augmented_no_state_over_augmented"),
+        "commanded references ratio": seed_ratio("commanded_augmented_over_augmented"),
+        "measured poses, N_p = 100": seed_mean("measured_ref"),
+        "measured poses, N_p = 250": seed_mean("measured_ref_np250"),
+        "augmented / best Jacobian": per_speed("table1.json", "checks/{}/position_ratio_to_best_jacobian"),
+        "best Jacobian": f"{best['23.0']:.2f} mm; the hybrid at 38 and 58 mm/s, {best['38.0']:.2f} and "
+                         f"{best['58.0']:.2f} mm",
+        "augmented / best Jacobian, family": per_speed("heldout.json", "ratios/family/{}/augmented_over_best_jacobian"),
+        "surrogate MPC": f"{stored('surrogate_mpc.json', 'chosen/summary/average/position_mm'):.2f} mm on average",
+    }
+
+
+def unquoted(text: str, quotes, allowed=()) -> list:
+    """The measured numbers of text (two or more decimals) that are in none of the quotes nor allowed."""
+    known = {n for quote in quotes for n in NUMBER.findall(quote)} | set(allowed)
+    return [n for n in NUMBER.findall(text) if n not in known]
+
+
+def _readme_results() -> str:
+    """README's results section as prose: line breaks as spaces, Table I's rows (tested above) left out."""
+    text = (ROOT / "README.md").read_text()
+    section = text[text.index("## Results"):text.index("\n## ", text.index("## Results") + 1)]
+    return " ".join(" ".join(line for line in section.splitlines() if not line.startswith("|")).split())
+
+
+def test_every_number_of_readmes_results_is_a_stored_one():
+    """Each number README's results quote is its stored file's value at its key, and no measured number there is
+    without one: a number that went stale, or one added without a source, fails. The paper's own numbers are
+    table1.PAPER's and claims' (not measurements)."""
+    text, quotes = _readme_results(), readme_quotes()
+    missing = {what: quote for what, quote in quotes.items() if quote not in text}
+    assert not missing, f"README.md: quote these as figures/ has them: {missing}"
+    paper = {f"{v:.2f}" for rows in table1.PAPER_TABLE1.values() for pair in rows for v in pair if v is not None}
+    paper |= set(NUMBER.findall("0.49 / 0.46 / 0.53"))  # the paper's ratios (claims.py)
+    loose = unquoted(text, quotes.values(), paper)
+    assert not loose, f"README.md results: numbers with no stored source in readme_quotes(): {loose}"
+
+
+def test_a_number_without_a_source_is_caught():
+    assert unquoted("the error is 12.34 mm [1.00, 2.00]", ["12.34 mm"]) == ["1.00", "2.00"]
+    assert unquoted("Python 3.11, 0.49 / 0.46", [], {"0.49", "0.46"}) == ["3.11"]
