@@ -146,6 +146,19 @@ def _calibrate(args) -> int:
     return 0 if all(report["within_targets"].values()) else 1
 
 
+def _docs(args) -> int:
+    from .paper import doc_tables
+
+    if args.check:
+        stale = doc_tables.stale()
+        for doc in stale:
+            print(f"{doc}: a table differs from the stored files (tdcr-lite docs redraws it)")
+        return 1 if stale else 0
+    for doc in doc_tables.update():
+        print(f"redrew {doc}")
+    return 0
+
+
 def _reproduce(args) -> int:
     from .paper.reproduce import reproduce
 
@@ -635,6 +648,11 @@ def build_parser() -> argparse.ArgumentParser:
     sub.choices["heldout"].add_argument("--reuse", action="store_true",
                                         help="keep each stored controller's runs whose settings or checkpoint and "
                                              "family file are unchanged (the runs are deterministic)")
+
+    p = sub.add_parser("docs", formatter_class=fmt,
+                       help="redraw the marked tables of README.md and docs/results.md from figures/ (1 s)")
+    p.add_argument("--check", action="store_true", help="change nothing; exit 1 if a table differs")
+    p.set_defaults(run=_docs)
 
     p = sub.add_parser("info", formatter_class=fmt, help="describe a dataset file (1 s)")
     p.add_argument("path", help="dataset file (.npz)")

@@ -1,11 +1,11 @@
-"""The README and docs/ stay true to the repository: their links resolve and README's Table I is the stored one."""
+"""The README and docs/ stay true to the repository: their links resolve, and their numbers are the stored ones."""
 import json
 import re
 from pathlib import Path
 
 import pytest
 
-from tdcr_lite.paper import table1
+from tdcr_lite.paper import doc_tables, table1
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
@@ -47,32 +47,6 @@ def test_relative_links_resolve(doc):
         elif anchor and anchor not in anchors(path):
             broken.append(f"{target}: no heading #{anchor} in {path.name}")
     assert not broken, f"{doc.name}: " + "; ".join(broken)
-
-
-def _readme_table1() -> dict[str, list[tuple[float, float]]]:
-    """README's Table I: label -> [(position mm, orientation deg)] at 23 / 38 / 58 mm/s and the average."""
-    rows = {}
-    for line in (ROOT / "README.md").read_text().splitlines():
-        cells = [c.strip() for c in line.strip().strip("|").split("|")]
-        if len(cells) >= 5 and all(re.fullmatch(r"[\d.]+ / [\d.]+", c) for c in cells[1:5]):
-            rows[cells[0]] = [tuple(float(x) for x in c.split(" / ")) for c in cells[1:5]]
-    return rows
-
-
-def test_readme_table1_is_the_stored_table():
-    """A number in README's Table I that no longer matches figures/table1.json (written by the main job) fails."""
-    stored = json.loads((ROOT / "figures" / "table1.json").read_text())["rows"]
-    readme = _readme_table1()
-    checked = 0
-    for name, label in table1.ROW_LABELS.items():
-        row = next((v for k, v in readme.items() if k.startswith(label.rstrip(")"))), None)
-        assert row is not None, f"README.md: no Table I row for {label!r}"
-        for (pos, ori), column in zip(row, ("23.0", "38.0", "58.0", "average")):
-            want = stored[name][column]
-            assert pos == round(want["position_mm"], 2), (label, column, pos, want["position_mm"])
-            assert ori == round(want["orientation_deg"], 1), (label, column, ori, want["orientation_deg"])
-            checked += 1
-    assert checked == 4 * len(table1.ROW_LABELS)
 
 
 def seed_quotes() -> dict:
@@ -129,19 +103,12 @@ def test_the_diversity_numbers_quoted_are_the_stored_ones(doc):
     assert not missing, f"{doc}: quote these as figures/diversity.json has them: {missing}"
 
 
-def test_the_floor_quoted_is_the_stored_oracles():
-    """The oracle's floor and the augmented policy's multiples of it, as the README and docs/results.md quote them,
-    from figures/oracle.json."""
-    oracle = json.loads((ROOT / "figures" / "oracle.json").read_text())
-    floor, aug = oracle["runs"]["chosen"]["summary"], oracle["multiples_of_the_floor"]["augmented"]
-    keys = ("23.0", "38.0", "58.0", "average")
-    results = (ROOT / "docs" / "results.md").read_text()
-    assert "| the floor (oracle), mm / deg | " + " | ".join(
-        f"{floor[k]['position_mm']:.2f} / {floor[k]['orientation_deg']:.2f}" for k in keys) + " |" in results
-    assert "| Ours (w/ augmentation), x the floor | " + " | ".join(f"{aug[k]:.2f}" for k in keys) + " |" in results
+def test_the_floor_multiples_quoted_are_the_stored_oracles():
+    """The augmented policy's multiples of the floor in README's prose, from figures/oracle.json (the tables are
+    drawn: below)."""
+    aug = json.loads((ROOT / "figures" / "oracle.json").read_text())["multiples_of_the_floor"]["augmented"]
     readme = " ".join((ROOT / "README.md").read_text().split())
-    assert " | ".join(f"{floor[k]['position_mm']:.2f} / {floor[k]['orientation_deg']:.1f}" for k in keys) in readme
-    assert " / ".join(f"{aug[k]:.1f}" for k in keys[:3]) + " x its floor" in readme
+    assert " / ".join(f"{aug[k]:.1f}" for k in ("23.0", "38.0", "58.0")) + " x its floor" in readme
 
 
 # ------------------------------------------------------------------ every number of README's results, traced
@@ -226,7 +193,7 @@ def _readme_results() -> str:
 def test_every_number_of_readmes_results_is_a_stored_one():
     """Each number README's results quote is its stored file's value at its key, and no measured number there is
     without one: a number that went stale, or one added without a source, fails. The paper's own numbers are
-    table1.PAPER's and claims' (not measurements)."""
+    table1.PAPER_TABLE1's and claims' (not measurements)."""
     text, quotes = _readme_results(), readme_quotes()
     missing = {what: quote for what, quote in quotes.items() if quote not in text}
     assert not missing, f"README.md: quote these as figures/ has them: {missing}"
@@ -239,3 +206,22 @@ def test_every_number_of_readmes_results_is_a_stored_one():
 def test_a_number_without_a_source_is_caught():
     assert unquoted("the error is 12.34 mm [1.00, 2.00]", ["12.34 mm"]) == ["1.00", "2.00"]
     assert unquoted("Python 3.11, 0.49 / 0.46", [], {"0.49", "0.46"}) == ["3.11"]
+
+
+# ------------------------------------------------------------------ the drawn tables
+def test_every_marked_table_is_drawn_from_the_stored_files():
+    """README's Table I and docs/results.md's tables of measured numbers are `doc_tables`' drawings of figures/:
+    a table edited by hand, or one a retrain left behind, fails (`tdcr-lite docs` redraws them)."""
+    assert doc_tables.stale() == [], "run `tdcr-lite docs` to redraw these from figures/"
+    marked = {m.group(1) for doc in doc_tables.DOCS for m in map(doc_tables.MARKER.match,
+                                                                   (ROOT / doc).read_text().splitlines()) if m}
+    assert marked == set(doc_tables.TABLES), f"tables drawn but shown nowhere: {set(doc_tables.TABLES) - marked}"
+
+
+def test_a_stale_table_is_redrawn_and_an_unknown_one_refused():
+    drawn = doc_tables.table1()
+    stale_row = drawn[2].replace(drawn[2].split(" | ")[1], "99.99 / 9.9")
+    text = "before\n<!-- table: table1 -->\n" + "\n".join(drawn[:2] + [stale_row] + drawn[3:]) + "\nafter\n"
+    assert doc_tables.redraw(text) == "before\n<!-- table: table1 -->\n" + "\n".join(drawn) + "\nafter\n"
+    with pytest.raises(ValueError, match=r"x.md line 2: unknown table 'table9'"):
+        doc_tables.redraw("a\n<!-- table: table9 -->\n| x |\n", where="x.md")

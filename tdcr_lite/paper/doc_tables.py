@@ -1,0 +1,206 @@
+"""The tables of README.md and docs/, drawn from the stored files the main job and the studies write.
+
+A table in a markdown file is generated when the line above it is a marker, `<!-- table: NAME -->`, with NAME one
+of TABLES: `update` redraws every marked table from `figures/` (`tdcr-lite docs`), and `stale` lists those that
+differ (`tdcr-lite docs --check`, and a test). So a number in a documentation table is the stored one, and a
+retrain's new numbers reach the docs by one command.
+"""
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+from . import config, seeds
+from .table1 import PAPER_TABLE1, ROW_LABELS
+
+MARKER = re.compile(r"^<!-- table: ([\w\-]+) -->$")
+SPEEDS = ("23.0", "38.0", "58.0")
+KEYS = (*SPEEDS, "average")
+DOCS = ("README.md", "docs/results.md")  # the files whose marked tables `update` redraws
+
+
+def _stored(name: str, figures=None) -> dict:
+    return json.loads((config.path(figures or config.FIGURES) / name).read_text())
+
+
+def _table(head: list, rows: list) -> list:
+    """Markdown table lines (an empty header cell written '| |')."""
+    return [("| " + " | ".join(head) + " |").replace("|  |", "| |"), "|" + " --- |" * len(head)] + [
+        "| " + " | ".join(r) + " |" for r in rows]
+
+
+def _interval(stat: dict) -> str:
+    point = stat["mean"] if "mean" in stat else stat["point"]
+    return f"{point:.2f} [{stat['interval'][0]:.2f}, {stat['interval'][1]:.2f}]"
+
+
+def _pose(summary: dict, ori_digits: int = 1) -> list:
+    """'position / orientation' per speed and the average, mm / deg."""
+    return [f"{summary[k]['position_mm']:.2f} / {summary[k]['orientation_deg']:.{ori_digits}f}" for k in KEYS]
+
+
+def table1(figures=None, planners: bool = False) -> list:
+    """Table I: every controller's position / orientation error per speed and the average beside the paper's
+    average; with planners, the surrogate MPC's and the floor's rows under them."""
+    rows = _stored("table1.json", figures)["rows"]
+    out = []
+    for name, label in ROW_LABELS.items():
+        paper = PAPER_TABLE1.get(name)
+        paper_cell = "-" if paper is None else f"{paper[3][0]:.2f} / " + ("-" if paper[3][1] is None else f"{paper[3][1]:.1f}")
+        out.append([label, *_pose(rows[name]), paper_cell])
+    if planners:
+        mpc = _stored("surrogate_mpc.json", figures)["chosen"]["summary"]
+        floor = _stored("oracle.json", figures)["runs"]["chosen"]["summary"]
+        out.append(["the same planner through the learned surrogate (deployable)", *_pose(mpc), "-"])
+        out.append(["the floor: an oracle planning through copies of the true robot (privileged)", *_pose(floor), "-"])
+    return _table(["method", "23 mm/s", "38 mm/s", "58 mm/s", "average", "paper, average"], out)
+
+
+def seed_arms(figures=None) -> list:
+    """The seed study on Table I's pairs: each arm's mean [95 % interval] per speed, its seeds, its failed holds."""
+    report = _stored("seeds.json", figures)
+    arms = report["statistics"]["letters"]["arms"]
+    out = []
+    for arm in (a for a in seeds.ARMS if a in arms):
+        s = arms[arm]
+        failed = f"{s['failed_holds']} of {s['runs']}"
+        if s["failed_holds"]:
+            n = s["seeds_with_a_failed_hold"]
+            failed += f" ({n} seed{'s' if n != 1 else ''})"
+        out.append([report["arms"][arm]["label"], *(_interval(s["position_mm"][k]) for k in KEYS),
+                    str(len(s["seeds"])), failed])
+    return _table(["", "23 mm/s", "38 mm/s", "58 mm/s", "average", "seeds", "runs with a failed hold"], out)
+
+
+RATIO_LABELS = {  # seeds.COMPARISONS name -> the row's label in the docs
+    "augmented_over_dataset_ref": "augmented / Dataset ref, N_p = 100",
+    "augmented_over_dataset_ref_np250": "augmented / Dataset ref, N_p = 250",
+    "augmented_over_measured_ref": "augmented / measured poses unperturbed, N_p = 100",
+    "augmented_over_measured_ref_np250": "augmented / measured poses unperturbed, N_p = 250",
+    "position_only_over_augmented": "position-only / augmented",
+    "augmented_np250_over_np100": "augmented at N_p = 250 / at N_p = 100",
+    "commanded_augmented_over_augmented": "perturbed commanded references / augmented",
+    "non_augmented_relative_over_dataset_ref": "Dataset ref with relative references / Dataset ref",
+    "augmented_no_state_over_augmented": "without h_t / augmented",
+    "augmented_memoryless_over_augmented": "through the memoryless surrogate / augmented",
+    "augmented_relative_over_augmented": "relative references / augmented",
+}
+
+
+def seed_ratios(figures=None) -> list:
+    """The seed study's ratios of seed means [95 % paired interval], average, on each test set where measured."""
+    stats = _stored("seeds.json", figures)["statistics"]
+    sets = ("letters", "letters_robot2", "family")
+    out = [[label, *(_interval(stats[t]["ratios"][name]["average"]) if name in stats[t]["ratios"] else "-"
+                     for t in sets)]
+           for name, label in RATIO_LABELS.items() if name in stats["letters"]["ratios"]]
+    return _table(["", "Table I's pairs", "second robot", "held-out family"], out)
+
+
+DIVERSITY_LABELS = {"shipped": "shipped", "circles": "circles only", "third_of_sessions": "a third of the sessions"}
+
+
+def diversity(figures=None) -> list:
+    """The data-diversity study: per dataset, each arm's mean and the ratio [95 % interval], average, on the
+    letters and on the held-out family."""
+    stats = _stored("diversity.json", figures)["statistics"]
+    out = []
+    for name, label in DIVERSITY_LABELS.items():
+        row = [label]
+        for test_set in ("letters", "family"):
+            s = stats[test_set]
+            row += [_interval(s["arms"][f"{name} {arm}"]["position_mm"]["average"])
+                    for arm in ("augmented", "non_augmented")]
+            row.append(_interval(s["ratios"][name]["average"]))
+        out.append(row)
+    return _table(["dataset", "letters: augmented", "Dataset ref", "ratio", "family: augmented", "Dataset ref",
+                   "ratio"], out)
+
+
+HELDOUT_ROWS = ("augmented", "non_augmented", "position_only", "jacobian_hybrid", "jacobian_hybrid_position",
+                "jacobian_per_speed_position")  # the rows the docs show (every one: figures/heldout.md)
+
+
+def heldout(figures=None) -> list:
+    """The held-out family at the shipped seed: position error per speed and the average, the letters' average
+    beside it, and the augmented policy's ratios."""
+    report = _stored("heldout.json", figures)
+    rows = [[ROW_LABELS[n], *(f"{report['rows'][n]['family'][k]['position_mm']:.2f}" for k in KEYS),
+             f"{report['rows'][n]['letters']['average']['position_mm']:.2f}"] for n in HELDOUT_ROWS]
+    for name, label in (("augmented_over_dataset_ref", "augmented / Dataset ref"),
+                        ("augmented_over_best_jacobian", "augmented / best Jacobian")):
+        rows.append([label, *(f"{report['ratios']['family'][k][name]:.2f}" for k in KEYS),
+                     f"{report['ratios']['letters']['average'][name]:.2f}"])
+    return _table(["", "23 mm/s", "38 mm/s", "58 mm/s", "average", "the letters (Table I)"], rows)
+
+
+def start(figures=None) -> list:
+    """The start: how close each controller comes and when, where it is after the hold and after 16 s, and its
+    error over the first 2 s after a 20 mm offset."""
+    report = _stored("start.json", figures)
+    rows = [[ROW_LABELS[n], f"{c['closest_mm']:.1f} at {c['closest_at_s']:.1f}", f"{c['error_at_hold_s_mm']:.1f}",
+             f"{c['final_error_mm']:.1f}", f"{c['offset_recovery_mean_mm']:.1f}"]
+            for n, c in report["controllers"].items()]
+    return _table(["controller", "closest (mm, at s)", "at the end of the 8 s hold (mm)", "after 16 s (mm)",
+                   "first 2 s after a 20 mm offset (mm)"], rows)
+
+
+def floor(figures=None) -> list:
+    """The floor (the oracle) per speed, and every controller's position error as a multiple of it."""
+    report = _stored("oracle.json", figures)
+    rows = [["the floor (oracle), mm / deg", *_pose(report["runs"]["chosen"]["summary"], 2)]]
+    rows += [[f"{ROW_LABELS[n]}, x the floor", *(f"{m[k]:.2f}" for k in KEYS)]
+             for n, m in report["multiples_of_the_floor"].items()]
+    return _table(["", "23 mm/s", "38 mm/s", "58 mm/s", "average"], rows)
+
+
+def surrogate_mpc(figures=None) -> list:
+    """The same planner through the learned surrogate, position / orientation error per speed."""
+    summary = _stored("surrogate_mpc.json", figures)["chosen"]["summary"]
+    return _table(["", "23 mm/s", "38 mm/s", "58 mm/s", "average"],
+                  [["surrogate MPC (deployable), mm / deg", *_pose(summary, 2)]])
+
+
+TABLES = {"table1": table1, "table1-planners": lambda figures=None: table1(figures, planners=True),
+          "seed-arms": seed_arms, "seed-ratios": seed_ratios, "diversity": diversity, "heldout": heldout,
+          "start": start, "floor": floor, "surrogate-mpc": surrogate_mpc}
+
+
+def redraw(text: str, figures=None, where: str = "text") -> str:
+    """text with every marked table replaced by its drawing from the stored files. An unknown name is refused."""
+    lines, out, k = text.splitlines(), [], 0
+    while k < len(lines):
+        out.append(lines[k])
+        match = MARKER.match(lines[k])
+        k += 1
+        if not match:
+            continue
+        name = match.group(1)
+        if name not in TABLES:
+            raise ValueError(f"{where} line {k}: unknown table {name!r}; expected one of {sorted(TABLES)}")
+        while k < len(lines) and lines[k].startswith("|"):
+            k += 1  # the old table
+        out += TABLES[name](figures)
+    return "\n".join(out) + ("\n" if text.endswith("\n") else "")
+
+
+def stale(docs=DOCS, figures=None) -> list:
+    """The docs whose marked tables differ from their drawings."""
+    return [doc for doc in docs if redraw(config.path(doc).read_text(), figures, doc) != config.path(doc).read_text()]
+
+
+def update(docs=DOCS, figures=None) -> list:
+    """Redraw every marked table of docs in place; the docs that changed."""
+    from ..atomic import atomic_write
+
+    changed = []
+    for doc in docs:
+        path: Path = config.path(doc)
+        text = path.read_text()
+        new = redraw(text, figures, doc)
+        if new != text:
+            with atomic_write(path, "w") as f:
+                f.write(new)
+            changed.append(doc)
+    return changed
