@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from tdcr_lite.paper import doc_tables, table1
+from tdcr_lite.paper import config, doc_tables, table1
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
@@ -129,22 +129,41 @@ def _interval(stat: dict, unit: str = "") -> str:
     return f"{point:.2f}{unit} [{stat['interval'][0]:.2f}, {stat['interval'][1]:.2f}]"
 
 
+SPEED_KEYS = ("23.0", "38.0", "58.0")
+
+
+def seed_mean(arm, test_set="letters"):
+    return _interval(stored("seeds.json", f"statistics/{test_set}/arms/{arm}/position_mm/average"), " mm")
+
+
+def seed_ratio(name, test_set="letters", key="average"):
+    return _interval(stored("seeds.json", f"statistics/{test_set}/ratios/{name}/{key}"))
+
+
+def seed_points(name, test_set="letters"):
+    """A ratio's points at the three speeds, 'a / b / c'."""
+    return " / ".join(f"{stored('seeds.json', f'statistics/{test_set}/ratios/{name}/{s}')['point']:.2f}"
+                      for s in SPEED_KEYS)
+
+
+def per_speed(name, keys):
+    """'a / b / c' of figures/<name> at keys.format(speed) for the three speeds."""
+    return " / ".join(f"{stored(name, keys.format(s)):.2f}" for s in SPEED_KEYS)
+
+
+def margin(arm):
+    """How far the chosen alpha's seed mean lies below the next best candidate's, mm (figures/seed_tuning.json)."""
+    means = sorted(c["mean"] for c in stored("seed_tuning.json", f"choice/{arm}/candidates").values())
+    return f"{means[1] - means[0]:.2f}"
+
+
+def diversity_ratio(test_set, name):
+    return _interval(stored("diversity.json", f"statistics/{test_set}/ratios/{name}/average"))
+
+
 def readme_quotes() -> dict:
     """{what: text} of every measured number README's results quote, formatted from the stored file and key that
-    holds it (Table I's rows and the floor are checked above)."""
-    def seed_mean(arm, test_set="letters"):
-        return _interval(stored("seeds.json", f"statistics/{test_set}/arms/{arm}/position_mm/average"), " mm")
-
-    def seed_ratio(name, test_set="letters"):
-        return _interval(stored("seeds.json", f"statistics/{test_set}/ratios/{name}/average"))
-
-    def per_speed(name, dotted):
-        return " / ".join(f"{stored(name, dotted.format(s)):.2f}" for s in ("23.0", "38.0", "58.0"))
-
-    def margin(arm):  # how far the chosen alpha's seed mean is below the next best candidate's, mm
-        means = sorted(c["mean"] for c in stored("seed_tuning.json", f"choice/{arm}/candidates").values())
-        return f"{means[1] - means[0]:.2f}"
-
+    holds it (the tables are drawn: below)."""
     best = {s: stored("table1.json", f"rows/{stored('table1.json', f'checks/{s}/best_jacobian')}/{s}/position_mm")
             for s in ("23.0", "38.0", "58.0")}
     return {
@@ -159,11 +178,9 @@ def readme_quotes() -> dict:
         "N_p = 250 ratio": seed_ratio("augmented_over_dataset_ref_np250"),
         "N_p = 250 over 100": seed_ratio("augmented_np250_over_np100"),
         "position-only ratio": seed_ratio("position_only_over_augmented"),
-        "a third of the sessions, letters": _interval(stored("diversity.json",
-                                                             "statistics/letters/ratios/third_of_sessions/average")),
-        "a third of the sessions, family": _interval(stored("diversity.json",
-                                                            "statistics/family/ratios/third_of_sessions/average")),
-        "circles only, family": _interval(stored("diversity.json", "statistics/family/ratios/circles/average")),
+        "a third of the sessions, letters": diversity_ratio("letters", "third_of_sessions"),
+        "a third of the sessions, family": diversity_ratio("family", "third_of_sessions"),
+        "circles only, family": diversity_ratio("family", "circles"),
         "memoryless ratio": seed_ratio("augmented_memoryless_over_augmented"),
         "no h_t ratio": seed_ratio("augmented_no_state_over_augmented"),
         "commanded references ratio": seed_ratio("commanded_augmented_over_augmented"),
@@ -183,23 +200,36 @@ def unquoted(text: str, quotes, allowed=()) -> list:
     return [n for n in NUMBER.findall(text) if n not in known]
 
 
-def _readme_results() -> str:
-    """README's results section as prose: line breaks as spaces, Table I's rows (tested above) left out."""
-    text = (ROOT / "README.md").read_text()
-    section = text[text.index("## Results"):text.index("\n## ", text.index("## Results") + 1)]
-    return " ".join(" ".join(line for line in section.splitlines() if not line.startswith("|")).split())
+def prose(doc: str, section: str | None = None) -> str:
+    """A doc's text (of one '## ' section, if given) without its drawn tables, line breaks as spaces."""
+    text = (ROOT / doc).read_text()
+    if section:
+        start = text.index(f"## {section}")
+        end = text.find("\n## ", start + 1)
+        text = text[start:end if end > 0 else len(text)]
+    lines, keep, drawn = text.splitlines(), [], False
+    for line in lines:
+        if doc_tables.MARKER.match(line):
+            drawn = True
+            continue
+        drawn = drawn and line.startswith("|")
+        if not drawn:
+            keep.append(line)
+    return " ".join(" ".join(keep).split())
+
+
+PAPER_NUMBERS = ({f"{v:.2f}" for rows in table1.PAPER_TABLE1.values() for pair in rows for v in pair if v is not None}
+                 | {"0.49", "0.46", "0.53", "0.45", "124.94"})  # the paper's Table I, ratios, Fig. 3 slope, Fig. 5
 
 
 def test_every_number_of_readmes_results_is_a_stored_one():
     """Each number README's results quote is its stored file's value at its key, and no measured number there is
     without one: a number that went stale, or one added without a source, fails. The paper's own numbers are
-    table1.PAPER_TABLE1's and claims' (not measurements)."""
-    text, quotes = _readme_results(), readme_quotes()
+    PAPER_NUMBERS (not measurements)."""
+    text, quotes = prose("README.md", "Results"), readme_quotes()
     missing = {what: quote for what, quote in quotes.items() if quote not in text}
     assert not missing, f"README.md: quote these as figures/ has them: {missing}"
-    paper = {f"{v:.2f}" for rows in table1.PAPER_TABLE1.values() for pair in rows for v in pair if v is not None}
-    paper |= set(NUMBER.findall("0.49 / 0.46 / 0.53"))  # the paper's ratios (claims.py)
-    loose = unquoted(text, quotes.values(), paper)
+    loose = unquoted(text, quotes.values(), PAPER_NUMBERS)
     assert not loose, f"README.md results: numbers with no stored source in readme_quotes(): {loose}"
 
 
@@ -225,3 +255,108 @@ def test_a_stale_table_is_redrawn_and_an_unknown_one_refused():
     assert doc_tables.redraw(text) == "before\n<!-- table: table1 -->\n" + "\n".join(drawn) + "\nafter\n"
     with pytest.raises(ValueError, match=r"x.md line 2: unknown table 'table9'"):
         doc_tables.redraw("a\n<!-- table: table9 -->\n| x |\n", where="x.md")
+
+
+def results_quotes() -> dict:
+    """{what: text} of every measured number docs/results.md's prose quotes, formatted from its stored file and key
+    (its tables of measured numbers are drawn)."""
+    def row(name, speed="average", field="position_mm"):
+        return stored("table1.json", f"rows/{name}/{speed}/{field}")
+
+    def check(field):
+        return per_speed("table1.json", "checks/{}/" + field)
+
+    def avg_check(field):
+        return f"{stored('table1.json', f'checks/average/{field}'):.2f}"
+
+    def oracle_tuning(name):
+        return f"{stored('oracle_tuning.json', f'rows/{name}/summary/average/position_mm'):.2f}"
+
+    def oracle_run(name):
+        return f"{stored('oracle.json', f'runs/{name}/summary/average/position_mm'):.2f} mm"
+
+    def heldout_ratio(test_set, name):
+        return f"{stored('heldout.json', f'ratios/{test_set}/average/{name}'):.2f}"
+
+    mask = {r["mask_probability"]: r["average"]["position_mm"] for r in stored("mask_probability_tuning.json", "rows")}
+    mpc = " / ".join(f"{stored('surrogate_mpc.json', f'tuning/rows/{n}/summary/average/position_mm'):.2f}"
+                     for n in ("sigma3_beta0.0001", "sigma3_beta0.001", "sigma6_beta0.0001", "sigma6_beta0.001"))
+    shipped_family = stored("diversity.json", "statistics/family/ratios/shipped/average")
+    third_family = stored("diversity.json", "statistics/family/ratios/third_of_sessions/average")
+    return {
+        "alphas": f"{config.AUGMENTED_ACTION_WEIGHT:g} perturbed, {config.DATASET_REF_ACTION_WEIGHT:g} unperturbed",
+        "augmented / Dataset ref at the shipped seed": check("position_ratio_to_non_augmented"),
+        "its average": f"against {avg_check('position_ratio_to_non_augmented')} here",
+        "orientation ratios": f"orientation {check('orientation_ratio_to_non_augmented')}",
+        "over ten seeds": f"{seed_points('augmented_over_dataset_ref')}, {seed_ratio('augmented_over_dataset_ref')}",
+        "augmented / best Jacobian": check("position_ratio_to_best_jacobian"),
+        "best at 23 mm/s": f"({row('jacobian_feedback_position', '23.0'):.2f} mm)",
+        "the hybrid's one setting": " / ".join(f"{row('jacobian_hybrid', s):.2f}" for s in SPEED_KEYS) + " mm",
+        "the settings per speed": " / ".join(f"{row('jacobian_per_speed', s):.2f}" for s in SPEED_KEYS) + " mm",
+        "position-only against 6-DOF": f"{row('position_only'):.2f} against {row('augmented'):.2f} mm",
+        "family, seed means": "({point:.2f}, its interval reaching {interval[1]:.2f})".format(
+            **stored("seeds.json", "statistics/family/ratios/augmented_over_dataset_ref/average")),
+        "breakdown, all runs": f"{stored('seed_breakdown.json', 'sets/letters/groups/all/difference/all_mm'):.2f} mm worse "
+                               f"on the letters and {stored('seed_breakdown.json', 'sets/family/groups/all/difference/all_mm'):.2f} mm",
+        "breakdown, held runs": f"{stored('seed_breakdown.json', 'sets/letters/groups/all/difference/held_mm'):.2f} and "
+                                f"{stored('seed_breakdown.json', 'sets/family/groups/all/difference/held_mm'):.2f} mm",
+        "N_p = 250 per speed": seed_points("augmented_over_dataset_ref_np250"),
+        "measured poses at N_p = 250": f"({seed_ratio('augmented_over_measured_ref_np250')})",
+        "N_p = 250 over 100": seed_ratio("augmented_np250_over_np100"),
+        "position-only": seed_ratio("position_only_over_augmented"),
+        "seed 0 against the mean": f"({row('augmented'):.2f} mm against the mean "
+                                   f"{stored('seeds.json', 'statistics/letters/arms/augmented/position_mm/average/mean'):.2f})",
+        "second robot": f"{stored('seeds.json', 'statistics/letters_robot2/arms/augmented/position_mm/average/mean'):.2f} mm on the second one",
+        "ablation points": "memoryless surrogate ({:.2f} x the augmented policy's error), relative references ({:.2f} x) "
+                           "and no h_t ({:.2f} x)".format(*(stored("seeds.json", f"statistics/letters/ratios/{n}/average")["point"]
+                                                            for n in ("augmented_memoryless_over_augmented",
+                                                                      "augmented_relative_over_augmented",
+                                                                      "augmented_no_state_over_augmented"))),
+        "commanded references": seed_ratio("commanded_augmented_over_augmented"),
+        "third, letters": diversity_ratio("letters", "third_of_sessions"),
+        "shipped, letters": diversity_ratio("letters", "shipped"),
+        "third, family": diversity_ratio("family", "third_of_sessions"),
+        "shipped, family": diversity_ratio("family", "shipped"),
+        "overlap": f"{shipped_family['interval'][0]:.2f}-{third_family['interval'][1]:.2f}",
+        "circles, letters": diversity_ratio("letters", "circles"),
+        "circles, family": diversity_ratio("family", "circles"),
+        "points": f"from {shipped_family['point']:.2f} to {third_family['point']:.2f}",
+        "held-out at the seed": f"({heldout_ratio('family', 'augmented_over_dataset_ref')} against "
+                                f"{heldout_ratio('letters', 'augmented_over_dataset_ref')})",
+        "held-out over seeds": f"augmented {seed_mean('augmented', 'family')}, Dataset ref "
+                               f"{seed_mean('non_augmented', 'family')}, ratio {seed_ratio('augmented_over_dataset_ref', 'family')} "
+                               f"against {seed_ratio('augmented_over_dataset_ref')}",
+        "mask": f"0.75 gave {mask[0.75]:.2f} mm",
+        "Fig. 5's ratio": f"**{stored('results.json', 'np50_over_worst_np_ge150'):.2f} x**",
+        "Fig. 3's fit": f"slope {stored('results.json', 'fig3/slope'):.2f}, **Pearson r = {stored('results.json', 'fig3/pearson_r'):.2f}**",
+        "two seeds": f"({row('augmented'):.2f} against {stored('ablation.json', 'rows/augmented_seed1/summary/average/position_mm'):.2f} mm",
+        "the slope again": f"(slope {stored('results.json', 'fig3/slope'):.2f}: the robot's error is about "
+                           f"{stored('results.json', 'fig3/slope'):.2f} x",
+        "oracle grid": " / ".join(oracle_tuning(n) for n in ("sigma3_T0.1", "sigma6_T0.1", "sigma6_T0.3", "sigma12_T0.1")) + " mm",
+        "oracle beyond the grid": f"sigma 1.5 gave {oracle_tuning('sigma1.5_T0.1')} mm, temperature 0.03 "
+                                  f"{oracle_tuning('sigma3_T0.03')} mm and two MPPI iterations per control step "
+                                  f"{oracle_tuning('sigma3_T0.1_2iterations')} mm",
+        "more samples": f"(K = 64: {oracle_run('samples_x2')}",
+        "shorter horizon": f"({oracle_run('horizon_half')}",
+        "longer horizon": f"({oracle_run('horizon_x2')}",
+        "surrogate MPC tuning": mpc + " mm",
+    }
+
+
+# Numbers of docs/results.md with no stored file: printed by a command whose output the repository does not keep
+# ("The full retrain": a retrain's weights and errors against the shipped ones; the kernel comparison,
+# `benchmarks/cross_kernel.py`), and the encoder count (a robot constant, `RobotParams`). Listed so that no new one
+# joins them unnoticed.
+RESULTS_UNSTORED = {"0.034", "0.05", "0.21739", "0.21728", "0.24475", "0.24521", "17.69", "12.80", "29.34", "26.93",
+                    "8.75", "8.06", "145.27", "214.04", "15.70", "11.89", "16.53", "0.34", "0.09", "0.005"}
+
+
+def test_every_number_of_results_prose_is_a_stored_one():
+    """As README's: each quote of docs/results.md is its stored value, and no number there is without a source
+    (but RESULTS_UNSTORED, the one-off retrain's)."""
+    text, quotes = prose("docs/results.md"), results_quotes()
+    missing = {what: quote for what, quote in quotes.items() if quote not in text}
+    assert not missing, f"docs/results.md: quote these as figures/ has them: {missing}"
+    loose = unquoted(text, [*quotes.values(), *seed_quotes().values(), *diversity_quotes().values()],
+                     PAPER_NUMBERS | RESULTS_UNSTORED)
+    assert not loose, f"docs/results.md: numbers with no stored source in results_quotes(): {loose}"
