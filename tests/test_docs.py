@@ -118,7 +118,7 @@ NUMBER = re.compile(r"(?<![\w.])\d+\.\d{2,}(?![\d])")  # a measured number: two 
 def stored(name: str, keys: str):
     """figures/<name>'s value at a key path of '/'-separated keys (list items by index)."""
     value = json.loads((ROOT / "figures" / name).read_text())
-    for part in keys.split("/"):
+    for part in filter(None, keys.split("/")):
         value = value[int(part)] if isinstance(value, list) else value[part]
     return value
 
@@ -360,3 +360,101 @@ def test_every_number_of_results_prose_is_a_stored_one():
     loose = unquoted(text, [*quotes.values(), *seed_quotes().values(), *diversity_quotes().values()],
                      PAPER_NUMBERS | RESULTS_UNSTORED)
     assert not loose, f"docs/results.md: numbers with no stored source in results_quotes(): {loose}"
+
+
+def tuning_quotes() -> dict:
+    """{what: text} of every measured number docs/tuning.md's prose quotes, from the tuning records (figures/
+    *_tuning.json, jacobian_sweep.json, seed_tuning.json) and Table I."""
+    sweep = stored("jacobian_sweep.json", "")
+
+    def jac(row, orientation=True):
+        text = f"{row['position_mm']:.2f} mm"
+        return text + (f" / {row['orientation_deg']:.2f} deg" if orientation else "")
+
+    def record(name, field):
+        """{candidate: average summary} of figures/<name>_tuning.json."""
+        return {r[field]: r for r in stored(f"{name}_tuning.json", "rows")}
+
+    def listing(rows, labels=None, unit=""):
+        """'candidate: error' for each candidate, as the steps list them (labels: how a candidate is written)."""
+        labels = labels or {}
+        return {f"{k}": f"{labels.get(k, f'{k:g}')}: {r['average']['position_mm']:.2f}{unit}" for k, r in rows.items()}
+
+    def speeds(row):
+        return " / ".join(f"{row[s]['position_mm']:.1f}" for s in SPEED_KEYS)
+
+    alpha = record("action_weight", "action_weight")
+    dr = record("dataset_ref_action_weight", "action_weight")
+    horizon = record("horizon", "horizon_steps")
+    beta = record("motion_weight", "motion_weight")
+    orientation = record("orientation_amplitude", "orientation_amplitude_rad")
+    scale = record("position_scale", "position_scale")
+    mask = record("mask_probability", "mask_probability")
+    feedforward_58 = min(r["position_mm"] for r in sweep["rows"] if r["mode"] == "feedforward" and r["speed_mm_s"] == 58.0)
+    quotes = {
+        "hybrid, one setting": f"({jac(sweep['best']['hybrid'])} on the set)",
+        "feedback-only, one setting": f"({jac(sweep['best']['feedback'])})",
+        "hybrid, for position": f"(hybrid {jac(sweep['best_position']['hybrid'])})",
+        "per speed, 23": f"({jac(sweep['best_per_speed']['23.0'], False)} on the set)",
+        "per speed, 38": f"({jac(sweep['best_per_speed']['38.0'], False)}) by the pose cost",
+        "per speed, 38, position": f"({jac(sweep['best_position_per_speed']['38.0'], False)}) by position",
+        "per speed, 58": f"({jac(sweep['best_per_speed']['58.0'], False)} / "
+                         f"{jac(sweep['best_position_per_speed']['58.0'], False)})",
+        "feedforward at 58": f"K = 0, is {feedforward_58:.2f} mm",
+        "letters at 58": f"{stored('table1.json', 'rows/jacobian_per_speed/58.0/position_mm'):.2f} mm, the one setting at "
+                         f"{stored('table1.json', 'rows/jacobian_hybrid/58.0/position_mm'):.2f} mm",
+        "alpha's chosen": f"**{config.AUGMENTED_ACTION_WEIGHT:g}: {alpha[config.AUGMENTED_ACTION_WEIGHT]['average']['position_mm']:.2f} mm** "
+                          f"({speeds(alpha[config.AUGMENTED_ACTION_WEIGHT])}; "
+                          f"{alpha[config.AUGMENTED_ACTION_WEIGHT]['average']['orientation_deg']:.2f} deg)",
+        "alpha = 0": f"({alpha[0.0]['average']['position_mm']:.2f} mm) but never chosen",
+        "smoothness": f"against {alpha[0.001111]['average']['smoothness_mm_s']:.2f} at 0.001111 and "
+                      f"{alpha[0.1111]['average']['smoothness_mm_s']:.2f} at 0.1111",
+        "Dataset Ref at the augmented alpha": f"0.001111 it tracks the figure eight at {dr[0.001111]['average']['position_mm']:.2f} mm",
+        "Dataset Ref's chosen": f"**{config.DATASET_REF_ACTION_WEIGHT:g}: {dr[config.DATASET_REF_ACTION_WEIGHT]['average']['position_mm']:.2f} mm** "
+                                f"({speeds(dr[config.DATASET_REF_ACTION_WEIGHT])}; "
+                                f"{dr[config.DATASET_REF_ACTION_WEIGHT]['average']['orientation_deg']:.2f} deg)",
+        "Dataset Ref at 0": f"0 (not a choice): {dr[0.0]['average']['position_mm']:.2f}",
+        "N_p": f"**100 steps: {horizon[100]['average']['position_mm']:.2f} mm**; 250 steps (the paper's): "
+               f"{horizon[250]['average']['position_mm']:.2f} mm ({speeds(horizon[250])}; "
+               f"{horizon[250]['average']['orientation_deg']:.2f} deg)",
+        "beta = 0": f"0: {beta[0.0]['average']['position_mm']:.2f} mm",
+        "beta chosen": f"**1e-4: {beta[0.0001]['average']['position_mm']:.2f} mm** ({speeds(beta[0.0001])})",
+        "orientation chosen": f"**0.1 rad (the paper's): {orientation[0.1]['average']['position_mm']:.2f} mm** "
+                              f"({orientation[0.1]['average']['orientation_deg']:.2f} deg)",
+        "scale chosen": f"**1 (the paper's 20 / 25 / 20 mm): {scale[1.0]['average']['position_mm']:.2f} mm**",
+        "mask chosen": f"**0.5 (the paper's): {mask[0.5]['average']['position_mm']:.2f} mm**",
+        "seed-tuning margins": f"({margin('augmented')} and {margin('non_augmented')} mm)",
+    }
+    skip = {0.0, config.AUGMENTED_ACTION_WEIGHT}
+    quotes |= {f"alpha {k}": v for k, v in listing({k: r for k, r in alpha.items() if k not in skip},
+                                                   {1.11111: "10/9 (the authors')"}, " mm").items()}
+    quotes |= {f"Dataset Ref alpha {k}": v for k, v in listing(
+        {k: r for k, r in dr.items() if k not in {0.0, config.DATASET_REF_ACTION_WEIGHT}}, {1.11111: "10/9"}).items()}
+    quotes |= {f"beta {k}": v for k, v in listing({k: r for k, r in beta.items() if k not in {0.0, 0.0001}},
+                                                  {1e-05: "1e-5", 0.001: "1e-3", 0.01: "1e-2"}, " mm").items()}
+    for name, rows, chosen, unit in (("orientation", orientation, 0.1, " rad"), ("scale", scale, 1.0, ""),
+                                     ("mask", mask, 0.5, "")):
+        for k, r in rows.items():
+            if k != chosen:
+                label = {("mask", 1.0): "1 (always follow the moving path)"}.get((name, k), f"{k:g}{unit}" if k else "0")
+                quotes[f"{name} {k}"] = f"{label}: {r['average']['position_mm']:.2f} mm"
+    for k in (0.05, 0.0):
+        quotes[f"orientation {k}"] += f" ({orientation[k]['average']['orientation_deg']:.2f} deg)"
+    return quotes
+
+
+# Numbers of docs/tuning.md with no stored file: the float64 re-measurement of the float32-era tuning rows, and the
+# seed spread of `research/amortisation.py` (printed, not stored).
+TUNING_UNSTORED = {"0.06", "6.90", "6.95", "0.14", "6.55", "20.38"}
+
+
+def test_every_number_of_tuning_prose_is_a_stored_one():
+    """As README's: each quote of docs/tuning.md is its record's value, and no number there is without a source."""
+    text, quotes = prose("docs/tuning.md"), tuning_quotes()
+    missing = {what: quote for what, quote in quotes.items() if quote not in text}
+    assert not missing, f"docs/tuning.md: quote these as figures/ has them: {missing}"
+    candidates = {f"{a:.10f}".rstrip("0") for arm in ("augmented", "non_augmented")  # inputs, not measurements
+                  for a in map(float, stored("seed_tuning.json", f"choice/{arm}/candidates"))}
+    candidates |= {f"{r['action_weight']:g}" for r in stored("action_weight_tuning.json", "rows")}
+    loose = unquoted(text, quotes.values(), TUNING_UNSTORED | candidates)
+    assert not loose, f"docs/tuning.md: numbers with no stored source in tuning_quotes(): {loose}"

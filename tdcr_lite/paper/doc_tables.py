@@ -17,7 +17,7 @@ from .table1 import PAPER_TABLE1, ROW_LABELS
 MARKER = re.compile(r"^<!-- table: ([\w\-]+) -->$")
 SPEEDS = ("23.0", "38.0", "58.0")
 KEYS = (*SPEEDS, "average")
-DOCS = ("README.md", "docs/results.md")  # the files whose marked tables `update` redraws
+DOCS = ("README.md", "docs/results.md", "docs/tuning.md")  # the files whose marked tables `update` redraws
 
 
 def _stored(name: str, figures=None) -> dict:
@@ -162,9 +162,30 @@ def surrogate_mpc(figures=None) -> list:
                   [["surrogate MPC (deployable), mm / deg", *_pose(summary, 2)]])
 
 
+def seed_tuning(figures=None) -> list:
+    """alpha over training seeds: per candidate each arm's seed mean (the chosen in bold) and its seeds, mm."""
+    choice = _stored("seed_tuning.json", figures)["choice"]
+    arms = ("augmented", "non_augmented")
+    alphas = sorted({float(a) for arm in arms for a in choice[arm]["candidates"]})
+
+    def cell(arm, alpha):
+        found = [c for a, c in choice[arm]["candidates"].items() if float(a) == alpha]
+        if not found:
+            return "-"
+        mean = f"{found[0]['mean']:.2f}"
+        if float(choice[arm]["chosen"]) == alpha:
+            mean = f"**{mean}**"
+        return f"{mean} (" + ", ".join(f"{v:.2f}" for v in found[0]["per_seed"]) + ")"
+
+    def plain(alpha):  # decimals, never an exponent: the values the docs and config.py write
+        return f"{alpha:.10f}".rstrip("0")
+
+    return _table(["alpha", "augmented", "Dataset Ref"], [[plain(a), *(cell(arm, a) for arm in arms)] for a in alphas])
+
+
 TABLES = {"table1": table1, "table1-planners": lambda figures=None: table1(figures, planners=True),
           "seed-arms": seed_arms, "seed-ratios": seed_ratios, "diversity": diversity, "heldout": heldout,
-          "start": start, "floor": floor, "surrogate-mpc": surrogate_mpc}
+          "start": start, "floor": floor, "surrogate-mpc": surrogate_mpc, "seed-tuning": seed_tuning}
 
 
 def redraw(text: str, figures=None, where: str = "text") -> str:
