@@ -650,7 +650,7 @@ def build_parser() -> argparse.ArgumentParser:
                                              "family file are unchanged (the runs are deterministic)")
 
     p = sub.add_parser("docs", formatter_class=fmt,
-                       help="redraw the marked tables of README.md, docs/results.md and docs/tuning.md from figures/ (1 s)")
+                       help="redraw the marked tables of README.md and docs/ from figures/ (1 s)")
     p.add_argument("--check", action="store_true", help="change nothing; exit 1 if a table differs")
     p.set_defaults(run=_docs)
 

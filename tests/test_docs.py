@@ -458,3 +458,59 @@ def test_every_number_of_tuning_prose_is_a_stored_one():
     candidates |= {f"{r['action_weight']:g}" for r in stored("action_weight_tuning.json", "rows")}
     loose = unquoted(text, quotes.values(), TUNING_UNSTORED | candidates)
     assert not loose, f"docs/tuning.md: numbers with no stored source in tuning_quotes(): {loose}"
+
+
+def method_quotes() -> dict:
+    """{what: text} of docs/method.md's measured numbers: the surrogate's (figures/surrogate_horizon.json) and the
+    tuning steps' (their records), the shipped values from config."""
+    models = stored("surrogate_horizon.json", "summary/models")
+    gru, mlp = models["GRU surrogate (eq. 1)"], models["memoryless MLP"]
+
+    def error(name, field, value):
+        rows = {r[field]: r for r in stored(f"{name}_tuning.json", "rows")}
+        return f"{rows[value]['average']['position_mm']:.2f}"
+
+    shipped = error("action_weight", "action_weight", config.AUGMENTED_ACTION_WEIGHT)
+    return {
+        "50-step ratio": f"{stored('surrogate_horizon.json', 'summary/ratio_50_to_best_baseline'):.2f} x the best baseline's",
+        "free-run ratio": f"{gru['long_run_position_mm'] / mlp['long_run_position_mm']:.2f} x the MLP's",
+        "training sessions": f"**{stored('surrogate_horizon.json', 'summary/ratio_50_training_sessions'):.2f}** (GRU "
+                             f"{gru['train_position_mm_50']:.2f} mm, MLP {mlp['train_position_mm_50']:.2f} mm",
+        "alpha": f"**{config.AUGMENTED_ACTION_WEIGHT:g}**",
+        "10/9": f"{error('action_weight', 'action_weight', 1.11111)} against {shipped} mm",
+        "alpha = 0": f"alpha = 0 is measured, {error('action_weight', 'action_weight', 0.0)} mm",
+        "Dataset Ref's alpha": f"**{config.DATASET_REF_ACTION_WEIGHT:g}**",
+        "N_p": f"{error('horizon', 'horizon_steps', 250)} against {error('horizon', 'horizon_steps', 100)} mm",
+        "beta": f"{error('motion_weight', 'motion_weight', 0.0)} against {error('motion_weight', 'motion_weight', 0.0001)} mm",
+        "mask": f"0.75: {error('mask_probability', 'mask_probability', 0.75)} mm",
+    }
+
+
+# Numbers of docs/method.md with no stored file: timings printed by `benchmarks/` scripts and a surrogate's
+# training time (its checkpoint's metadata), and configuration values (augmentation defaults, a grid value).
+METHOD_UNSTORED = {"0.18", "0.054", "0.008", "0.52", "0.57", "0.065", "2.03", "1.07", "0.21", "0.23", "0.25", "0.26",
+                   "0.35", "1.00", "0.94", "0.19", "0.55", "1.87", "0.54", "0.001", "0.75"}
+
+
+def test_every_number_of_method_prose_is_a_stored_one():
+    """As README's, for docs/method.md."""
+    text, quotes = prose("docs/method.md"), method_quotes()
+    missing = {what: quote for what, quote in quotes.items() if quote not in text}
+    assert not missing, f"docs/method.md: quote these as figures/ has them: {missing}"
+    loose = unquoted(text, quotes.values(), METHOD_UNSTORED)
+    assert not loose, f"docs/method.md: numbers with no stored source in method_quotes(): {loose}"
+
+
+def test_every_number_of_robot_md_is_a_robot_constant_or_a_stored_one():
+    """docs/robot.md's numbers with two decimals: the robot's own constants (RobotParams) and its calibration
+    (figures/calibration.json)."""
+    from tdcr_lite.robot import RobotParams
+
+    params = RobotParams()
+    text = prose("docs/robot.md")
+    quotes = [f"four widths, {params.play_widths_mm[0]:.2f}-{params.play_widths_mm[-1]:.1f} mm",
+              f"exp(-{params.capstan_per_rad:.2f} x bend)", f"zeta {params.mode_damping_ratio:.2f}",
+              f"**{stored('calibration.json', 'numbers/lag_time_constant_s'):.2f} s**"]
+    missing = [q for q in quotes if q not in text]
+    assert not missing, f"docs/robot.md: quote these as the robot has them: {missing}"
+    assert not unquoted(text, quotes)

@@ -17,7 +17,7 @@ from .table1 import PAPER_TABLE1, ROW_LABELS
 MARKER = re.compile(r"^<!-- table: ([\w\-]+) -->$")
 SPEEDS = ("23.0", "38.0", "58.0")
 KEYS = (*SPEEDS, "average")
-DOCS = ("README.md", "docs/results.md", "docs/tuning.md")  # the files whose marked tables `update` redraws
+DOCS = ("README.md", "docs/results.md", "docs/tuning.md", "docs/method.md")  # the files whose marked tables `update` redraws
 
 
 def _stored(name: str, figures=None) -> dict:
@@ -183,9 +183,29 @@ def seed_tuning(figures=None) -> list:
     return _table(["alpha", "augmented", "Dataset Ref"], [[plain(a), *(cell(arm, a) for arm in arms)] for a in alphas])
 
 
+SURROGATE_LABELS = {"GRU surrogate (eq. 1)": "GRU surrogate (eq. 1)", "memoryless MLP": "memoryless MLP, trained the same way",
+                    "nominal kinematics": "nominal kinematics, commanded velocities", "zero-order hold": "zero-order hold"}
+
+
+def surrogate(figures=None) -> list:
+    """The surrogate against its baselines: auto-regressive prediction error at 1, 50 and 250 steps, orientation at
+    50, and over the long free run (the learned one's 50-step and free-run errors in bold)."""
+    models = _stored("surrogate_horizon.json", figures)["summary"]["models"]
+    rows = []
+    for name, label in SURROGATE_LABELS.items():
+        m = models[name]
+        bold = "**" if name == "GRU surrogate (eq. 1)" else ""
+        rows.append([label, f"{m['position_mm_1']:.2f} mm", f"{bold}{m['position_mm_50']:.2f} mm{bold}",
+                     f"{m['position_mm_250']:.2f} mm", f"{m['orientation_deg_50']:.2f} deg",
+                     f"{bold}{m['long_run_position_mm']:.1f} mm{bold}"])
+    return _table(["model", "1 step", "50 steps (1 s)", "250 steps (5 s)", "orientation, 50 steps", "74 s free run"],
+                  rows)
+
+
 TABLES = {"table1": table1, "table1-planners": lambda figures=None: table1(figures, planners=True),
           "seed-arms": seed_arms, "seed-ratios": seed_ratios, "diversity": diversity, "heldout": heldout,
-          "start": start, "floor": floor, "surrogate-mpc": surrogate_mpc, "seed-tuning": seed_tuning}
+          "start": start, "floor": floor, "surrogate-mpc": surrogate_mpc, "seed-tuning": seed_tuning,
+          "surrogate": surrogate}
 
 
 def redraw(text: str, figures=None, where: str = "text") -> str:
