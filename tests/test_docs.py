@@ -103,14 +103,6 @@ def test_the_diversity_numbers_quoted_are_the_stored_ones(doc):
     assert not missing, f"{doc}: quote these as figures/diversity.json has them: {missing}"
 
 
-def test_the_floor_multiples_quoted_are_the_stored_oracles():
-    """The augmented policy's multiples of the floor in README's prose, from figures/oracle.json (the tables are
-    drawn: below)."""
-    aug = json.loads((ROOT / "figures" / "oracle.json").read_text())["multiples_of_the_floor"]["augmented"]
-    readme = " ".join((ROOT / "README.md").read_text().split())
-    assert " / ".join(f"{aug[k]:.1f}" for k in ("23.0", "38.0", "58.0")) + " x its floor" in readme
-
-
 # ------------------------------------------------------------------ every number of README's results, traced
 NUMBER = re.compile(r"(?<![\w.])\d+\.\d{2,}(?![\d])")  # a measured number: two or more decimals
 
@@ -191,13 +183,27 @@ def readme_quotes() -> dict:
                          f"{best['58.0']:.2f} mm",
         "augmented / best Jacobian, family": per_speed("heldout.json", "ratios/family/{}/augmented_over_best_jacobian"),
         "surrogate MPC": f"{stored('surrogate_mpc.json', 'chosen/summary/average/position_mm'):.2f} mm on average",
+        "every interval below 0.6": below(0.6, [stored("seeds.json", f"statistics/letters/ratios/augmented_over_dataset_ref/{s}")
+                                                ["interval"][1] for s in SPEED_KEYS], "every speed's interval below 0.6"),
+        "the hold": "({:.1f} mm off after the 8 s hold, {:.1f} mm after 16 s".format(
+            stored("start.json", "controllers/augmented/error_at_hold_s_mm"), stored("start.json", "controllers/augmented/final_error_mm")),
+        "the floor multiples": " / ".join(f"{stored('oracle.json', f'multiples_of_the_floor/augmented/{s}'):.1f}"
+                                          for s in SPEED_KEYS) + " x its floor",
     }
 
 
-def unquoted(text: str, quotes, allowed=()) -> list:
-    """The measured numbers of text (two or more decimals) that are in none of the quotes nor allowed."""
-    known = {n for quote in quotes for n in NUMBER.findall(quote)} | set(allowed)
-    return [n for n in NUMBER.findall(text) if n not in known]
+ANY_NUMBER = re.compile(r"(?<![\w.])\d+\.\d+(?![\d])")  # one decimal or more
+
+
+def unquoted(text: str, quotes, allowed=(), pattern=NUMBER) -> list:
+    """The measured numbers of text (by default two or more decimals) that are in none of the quotes nor allowed."""
+    known = {n for quote in quotes for n in pattern.findall(quote)} | set(allowed)
+    return [n for n in pattern.findall(text) if n not in known]
+
+
+def below(bound: float, values, text: str) -> str:
+    """text when every value is below bound, else a text no doc says: a claim quoted only while it holds."""
+    return text if max(values) < bound else f"(not true: {max(values):.2f} >= {bound}) {text}"
 
 
 def prose(doc: str, section: str | None = None) -> str:
@@ -229,7 +235,7 @@ def test_every_number_of_readmes_results_is_a_stored_one():
     text, quotes = prose("README.md", "Results"), readme_quotes()
     missing = {what: quote for what, quote in quotes.items() if quote not in text}
     assert not missing, f"README.md: quote these as figures/ has them: {missing}"
-    loose = unquoted(text, quotes.values(), PAPER_NUMBERS)
+    loose = unquoted(text, quotes.values(), PAPER_NUMBERS, ANY_NUMBER)
     assert not loose, f"README.md results: numbers with no stored source in readme_quotes(): {loose}"
 
 
@@ -514,3 +520,60 @@ def test_every_number_of_robot_md_is_a_robot_constant_or_a_stored_one():
     missing = [q for q in quotes if q not in text]
     assert not missing, f"docs/robot.md: quote these as the robot has them: {missing}"
     assert not unquoted(text, quotes)
+
+
+def findings_quotes() -> dict:
+    """{what: text} of docs/findings.md's numbers that the package's stages store: its summary and section 1 (the
+    augmentation), and section 3's shipped surrogate. Sections 2-5 otherwise quote what `research/` scripts print."""
+    readme = readme_quotes()
+    start = stored("start.json", "controllers")
+    reach = {n: stored("table1.json", f"rows/{n}/average/reach_position_mm") for n in
+             ("augmented", "non_augmented", "jacobian_hybrid", "jacobian_hybrid_position")}
+    mask = {r["mask_probability"]: r["average"]["position_mm"] for r in stored("mask_probability_tuning.json", "rows")}
+    models = stored("surrogate_horizon.json", "summary/models")
+    gru, mlp = models["GRU surrogate (eq. 1)"], models["memoryless MLP"]
+    pick = ("headline ratio", "N_p = 250 ratio", "a third of the sessions, letters", "a third of the sessions, family",
+            "circles only, family", "augmented mean", "Dataset Ref mean", "headline ratio, second robot",
+            "headline ratio, family", "held difference, letters", "held difference, family", "N_p = 250 augmented",
+            "N_p = 250 Dataset Ref", "measured poses, N_p = 100", "measured poses, N_p = 250",
+            "every interval below 0.6", "commanded references ratio", "memoryless ratio", "no h_t ratio")
+    quotes = {what: readme[what] for what in pick}
+    quotes |= {
+        "the shipped N_p's seed mean": "against {mean:.2f} [{interval[0]:.2f}, {interval[1]:.2f}] for the shipped".format(
+            **stored("seeds.json", "statistics/letters/arms/augmented/position_mm/average")),
+        "breakdown, all runs": f"against {stored('seed_breakdown.json', 'sets/letters/groups/all/difference/all_mm'):.2f} and "
+                               f"{stored('seed_breakdown.json', 'sets/family/groups/all/difference/all_mm'):.2f} mm over all runs",
+        "measured poses helped at N_p = 250": f"({seed_ratio('augmented_over_measured_ref_np250')})",
+        "diversity, shipped": f"against {diversity_ratio('letters', 'shipped')} and {diversity_ratio('family', 'shipped')}",
+        "circles, letters": f"({diversity_ratio('letters', 'circles')})",
+        "commanded references": seed_mean("commanded_augmented"),
+        "memoryless": seed_mean("augmented_memoryless"), "no h_t": seed_mean("augmented_no_state"),
+        "relative": f"{seed_mean('augmented_relative')}, {seed_ratio('augmented_relative_over_augmented')} x",
+        "Dataset Ref relative": f"{seed_mean('non_augmented_relative')}, {seed_ratio('non_augmented_relative_over_dataset_ref')}",
+        "the start, augmented": "within {closest_mm:.1f} mm after {closest_at_s:.1f} s and stays within about "
+                                "{final_error_mm:.1f} mm for 16 s".format(**start["augmented"]),
+        "the start, Dataset Ref": "within {closest_mm:.1f} mm after {closest_at_s:.1f} s, {final_error_mm:.1f} mm after "
+                                  "16 s".format(**start["non_augmented"]),
+        "the reach": f"augmented policy is {reach['augmented']:.1f} mm off, Dataset Ref {reach['non_augmented']:.1f} mm, "
+                     f"the hybrid Jacobian {reach['jacobian_hybrid']:.1f} mm (it cycles at the gain its sweep picks; "
+                     f"{reach['jacobian_hybrid_position']:.1f} mm when tuned",
+        "the mask": f"error was {mask[0.75] / mask[0.5]:.1f} x higher",
+        "the shipped surrogate": f"{gru['position_mm_50']:.2f} mm, {stored('surrogate_horizon.json', 'summary/ratio_50_to_best_baseline'):.2f} x "
+                                 f"the memoryless MLP's {mlp['position_mm_50']:.2f} mm (target 0.5 x); on the sessions they "
+                                 f"were trained on {stored('surrogate_horizon.json', 'summary/ratio_50_training_sessions'):.2f} x "
+                                 f"({gru['train_position_mm_50']:.2f} against {mlp['train_position_mm_50']:.2f} mm)",
+    }
+    return quotes
+
+
+def test_the_numbers_of_findings_that_stages_store_are_the_stored_ones():
+    """docs/findings.md's summary and section 1 quote only stored numbers (as README's), and section 3 the shipped
+    surrogate's. Its lever studies (sections 2-5) quote `research/` scripts' printed output, which no file stores;
+    each names its command."""
+    text = prose("docs/findings.md")
+    quotes = findings_quotes()
+    missing = {what: quote for what, quote in quotes.items() if quote not in text}
+    assert not missing, f"docs/findings.md: quote these as figures/ has them: {missing}"
+    stored_part = text[:text.index("## 2. The Jacobian")]
+    loose = unquoted(stored_part, quotes.values(), PAPER_NUMBERS | {"0.5", "0.75"}, ANY_NUMBER)
+    assert not loose, f"docs/findings.md summary and section 1: numbers with no stored source: {loose}"

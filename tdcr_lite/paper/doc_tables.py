@@ -17,7 +17,7 @@ from .table1 import PAPER_TABLE1, ROW_LABELS
 MARKER = re.compile(r"^<!-- table: ([\w\-]+) -->$")
 SPEEDS = ("23.0", "38.0", "58.0")
 KEYS = (*SPEEDS, "average")
-DOCS = ("README.md", "docs/results.md", "docs/tuning.md", "docs/method.md")  # the files whose marked tables `update` redraws
+DOCS = ("README.md", "docs/results.md", "docs/tuning.md", "docs/method.md", "docs/findings.md")  # the files whose marked tables `update` redraws
 
 
 def _stored(name: str, figures=None) -> dict:
@@ -202,10 +202,32 @@ def surrogate(figures=None) -> list:
                   rows)
 
 
+ABLATION_ROWS = {  # ablation row -> (label, what differs from the augmented policy)
+    "augmented": ("augmented (the paper's method)", "-"),
+    "augmented_seed1": ("its second training seed", "the seed"),
+    "measured_ref": ("measured future poses, unperturbed", "no perturbations"),
+    "commanded_augmented": ("commanded references, perturbed", "the base path"),
+    "non_augmented": ("Dataset Ref (the paper's baseline)", "both"),
+    "non_augmented_seed1": ("Dataset Ref, second seed", "both, and the seed"),
+    "augmented_no_state": ("without h_t", "the surrogate state as input"),
+    "augmented_memoryless": ("trained through the memoryless MLP (and deployed with it)", "the recurrent surrogate"),
+    "augmented_relative": ("references relative to the pose", "the input encoding"),
+    "non_augmented_relative": ("Dataset Ref, references relative to the pose", "both, and the encoding"),
+}
+
+
+def ablation(figures=None) -> list:
+    """The ablation at the shipped seed: each row's position error per speed and on average, mm."""
+    rows = _stored("ablation.json", figures)["rows"]
+    return _table(["policy", "what differs from the augmented policy", "position (mm)", "average"],
+                  [[label, differs, " / ".join(f"{rows[n]['summary'][k]['position_mm']:.2f}" for k in SPEEDS),
+                    f"{rows[n]['summary']['average']['position_mm']:.2f}"] for n, (label, differs) in ABLATION_ROWS.items()])
+
+
 TABLES = {"table1": table1, "table1-planners": lambda figures=None: table1(figures, planners=True),
           "seed-arms": seed_arms, "seed-ratios": seed_ratios, "diversity": diversity, "heldout": heldout,
           "start": start, "floor": floor, "surrogate-mpc": surrogate_mpc, "seed-tuning": seed_tuning,
-          "surrogate": surrogate}
+          "surrogate": surrogate, "ablation": ablation}
 
 
 def redraw(text: str, figures=None, where: str = "text") -> str:
