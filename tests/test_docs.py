@@ -192,7 +192,7 @@ def readme_quotes() -> dict:
     }
 
 
-ANY_NUMBER = re.compile(r"(?<![\w.])\d+\.\d+(?![\d])")  # one decimal or more
+ANY_NUMBER = re.compile(r"(?<![\w.])\d+\.\d+(?![\de])")  # one decimal or more (not a mantissa: 1.9e-6)
 
 
 def unquoted(text: str, quotes, allowed=(), pattern=NUMBER) -> list:
@@ -288,6 +288,16 @@ def results_quotes() -> dict:
     mpc = " / ".join(f"{stored('surrogate_mpc.json', f'tuning/rows/{n}/summary/average/position_mm'):.2f}"
                      for n in ("sigma3_beta0.0001", "sigma3_beta0.001", "sigma6_beta0.0001", "sigma6_beta0.001"))
     shipped_family = stored("diversity.json", "statistics/family/ratios/shipped/average")
+    best = [row(stored("table1.json", f"checks/{s}/best_jacobian"), s) for s in SPEED_KEYS]
+    start_from_data = max(p["start_from_data_mm"] for p in stored("seed_breakdown.json", "sets/letters/paths").values())
+    seeds_mean = stored("seeds.json", "statistics/letters/arms/augmented/position_mm/average/mean")
+    hold = {(r["mode"], r["gain_per_s"]) if "gain_per_s" in r else r["mode"]: r for r in stored("setpoint_hold.json", "rows")}
+    mpc_runs = [r["position_mm"] for r in stored("surrogate_mpc.json", "chosen/runs")]
+    mpc_b = {r["speed_mm_s"]: r["position_mm"] for r in stored("surrogate_mpc.json", "chosen/runs") if r["trajectory"] == "B"}
+
+    def curve(name):
+        values = stored("sweeps.json", name)
+        return " / ".join(f"{values[k]:.1f}" for k in sorted(values, key=float)) + " mm"
     third_family = stored("diversity.json", "statistics/family/ratios/third_of_sessions/average")
     return {
         "alphas": f"{config.AUGMENTED_ACTION_WEIGHT:g} perturbed, {config.DATASET_REF_ACTION_WEIGHT:g} unperturbed",
@@ -346,6 +356,32 @@ def results_quotes() -> dict:
         "shorter horizon": f"({oracle_run('horizon_half')}",
         "longer horizon": f"({oracle_run('horizon_x2')}",
         "surrogate MPC tuning": mpc + " mm",
+        # the numbers with one decimal
+        "every interval below 0.6": below(0.6, [stored("seeds.json", f"statistics/letters/ratios/augmented_over_dataset_ref/{s}")
+                                                ["interval"][1] for s in SPEED_KEYS], "every 95 % interval below 0.6"),
+        "the Jacobian's growth": f"({best[0]:.1f} to {best[2]:.1f} mm)",
+        "the policy's growth": f"({row('augmented', '23.0'):.1f} to {row('augmented', '58.0'):.1f} mm)",
+        "orientation against the hybrid": "{} ({} against {} deg)".format(
+            " / ".join(str(stored("table1.json", f"checks/{s}/orientation_below_jacobian")) for s in SPEED_KEYS),
+            " / ".join(f"{row('augmented', s, 'orientation_deg'):.1f}" for s in SPEED_KEYS),
+            " / ".join(f"{row('jacobian_hybrid', s, 'orientation_deg'):.1f}" for s in SPEED_KEYS)),
+        "the reach": "augmented {:.1f} mm, Dataset ref {:.1f} mm, the hybrid Jacobian {:.1f} mm ({:.1f} mm tuned for "
+                     "position)".format(*(row(n, "average", "reach_position_mm") for n in
+                                          ("augmented", "non_augmented", "jacobian_hybrid", "jacobian_hybrid_position"))),
+        "starts near the data": f"within {start_from_data:.1f} mm of a logged tip",
+        "Table I flatters": f"flatters it by about {seeds_mean - row('augmented'):.1f} mm",
+        "the policies' setpoint hold": "augmented {:.1f} mm / {:.1f} mm/s ({:.1f} mm from the setpoint), Dataset ref {:.1f} / "
+                                       "{:.1f} ({:.1f} mm from the setpoint)".format(
+            *(hold[n][k] for n in ("augmented", "non_augmented")
+              for k in ("tail_peak_to_peak_mm", "tail_speed_rms_mm_s", "tail_error_mm"))),
+        "the cycles": f"feedback-only at K = 20 /s by {hold['feedback', 20.0]['tail_peak_to_peak_mm']:.1f} mm, the hybrid "
+                      f"at K = 10 /s by {hold['hybrid', 10.0]['tail_peak_to_peak_mm']:.1f} mm",
+        "Fig. 5 on the robot": curve("n_p_curve_mm"), "Fig. 5 on the surrogate": curve("n_p_curve_on_surrogate_mm"),
+        "Fig. 4 on the robot": curve("n_r_curve_mm"), "Fig. 4 on the surrogate": curve("n_r_curve_on_surrogate_mm"),
+        "more samples, relative": f"{100 * stored('oracle.json', 'relative_change/samples_x2'):.1f} %",
+        "shorter horizon at 58": f"{stored('oracle.json', 'runs/horizon_half/summary/58.0/position_mm'):.1f} mm at 58 mm/s",
+        "surrogate MPC's runs": f"at {min(mpc_runs):.1f}-{max(mpc_runs):.1f} mm",
+        "surrogate MPC on B": "(" + " / ".join(f"{mpc_b[s]:.1f}" for s in (23.0, 38.0, 58.0)) + " mm)",
     }
 
 
@@ -354,7 +390,9 @@ def results_quotes() -> dict:
 # `benchmarks/cross_kernel.py`), and the encoder count (a robot constant, `RobotParams`). Listed so that no new one
 # joins them unnoticed.
 RESULTS_UNSTORED = {"0.034", "0.05", "0.21739", "0.21728", "0.24475", "0.24521", "17.69", "12.80", "29.34", "26.93",
-                    "8.75", "8.06", "145.27", "214.04", "15.70", "11.89", "16.53", "0.34", "0.09", "0.005"}
+                    "8.75", "8.06", "145.27", "214.04", "15.70", "11.89", "16.53", "0.34", "0.09", "0.005", "0.4",
+                    "13.8", "2.5", "1.2", "2.4", "29.7", "0.2"}  # and timings (min, s) and data_sample's size (MB)
+RESULTS_CRITERIA = {"0.6", "0.7", "0.8", "0.3", "0.5", "0.1"}  # targets, thresholds, settings (damping, temperature)
 
 
 def test_every_number_of_results_prose_is_a_stored_one():
@@ -364,7 +402,7 @@ def test_every_number_of_results_prose_is_a_stored_one():
     missing = {what: quote for what, quote in quotes.items() if quote not in text}
     assert not missing, f"docs/results.md: quote these as figures/ has them: {missing}"
     loose = unquoted(text, [*quotes.values(), *seed_quotes().values(), *diversity_quotes().values()],
-                     PAPER_NUMBERS | RESULTS_UNSTORED)
+                     PAPER_NUMBERS | RESULTS_UNSTORED | RESULTS_CRITERIA, ANY_NUMBER)
     assert not loose, f"docs/results.md: numbers with no stored source in results_quotes(): {loose}"
 
 

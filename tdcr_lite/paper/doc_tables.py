@@ -224,10 +224,31 @@ def ablation(figures=None) -> list:
                     f"{rows[n]['summary']['average']['position_mm']:.2f}"] for n, (label, differs) in ABLATION_ROWS.items()])
 
 
+def setpoint(figures=None) -> list:
+    """The setpoint hold: each Jacobian mode's peak-to-peak excursion / rms speed of the tip over the hold's tail at
+    each gain, at the mode's swept damping and rotation weight (figures/jacobian_sweep.json's best)."""
+    from .tuning import jacobian_config
+
+    rows = _stored("setpoint_hold.json", figures)["rows"]
+    best = _stored("jacobian_sweep.json", figures)["best"]
+    gains = sorted({r["gain_per_s"] for r in rows if "gain_per_s" in r})
+    out = []
+    for mode, label in (("feedback", "Jacobian feedback-only"), ("hybrid", "Jacobian hybrid")):
+        w = jacobian_config(best[mode]).rotation_weight_mm_per_rad
+        by_gain = {r["gain_per_s"]: r for r in rows if r["mode"] == mode}
+        cells = [f"{by_gain[g]['tail_peak_to_peak_mm']:.1f} / {by_gain[g]['tail_speed_rms_mm_s']:.1f}" for g in gains]
+        if not out:  # the first cell carries the units
+            first = by_gain[gains[0]]
+            cells[0] = f"{first['tail_peak_to_peak_mm']:.1f} mm / {first['tail_speed_rms_mm_s']:.1f} mm/s"
+        out.append([f"{label} (damping {best[mode]['damping']:g}, w_R = {w:g} mm/rad)", *cells])
+    return _table(["controller", *(f"K = {g:g} /s" for g in gains)], out)
+
+
 TABLES = {"table1": table1, "table1-planners": lambda figures=None: table1(figures, planners=True),
           "seed-arms": seed_arms, "seed-ratios": seed_ratios, "diversity": diversity, "heldout": heldout,
           "start": start, "floor": floor, "surrogate-mpc": surrogate_mpc, "seed-tuning": seed_tuning,
-          "surrogate": surrogate, "ablation": ablation}
+          "surrogate": surrogate, "ablation": ablation,
+          "setpoint": setpoint}
 
 
 def redraw(text: str, figures=None, where: str = "text") -> str:
