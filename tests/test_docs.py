@@ -434,6 +434,9 @@ def tuning_quotes() -> dict:
     orientation = record("orientation_amplitude", "orientation_amplitude_rad")
     scale = record("position_scale", "position_scale")
     mask = record("mask_probability", "mask_probability")
+    choice = stored("seed_tuning.json", "choice")
+    references = [choice[arm]["reference"]["mean"] for arm in ("augmented", "non_augmented")]
+    chosen = [choice[arm]["candidates"][f"{choice[arm]['chosen']:g}"]["mean"] for arm in ("augmented", "non_augmented")]
     feedforward_58 = min(r["position_mm"] for r in sweep["rows"] if r["mode"] == "feedforward" and r["speed_mm_s"] == 58.0)
     quotes = {
         "hybrid, one setting": f"({jac(sweep['best']['hybrid'])} on the set)",
@@ -468,6 +471,9 @@ def tuning_quotes() -> dict:
         "scale chosen": f"**1 (the paper's 20 / 25 / 20 mm): {scale[1.0]['average']['position_mm']:.2f} mm**",
         "mask chosen": f"**0.5 (the paper's): {mask[0.5]['average']['position_mm']:.2f} mm**",
         "seed-tuning margins": f"({margin('augmented')} and {margin('non_augmented')} mm)",
+        "the N_p = 100 reference": "{:.2f} mm for the augmented policy and {:.2f} mm for Dataset Ref, against the chosen "
+                                   "{:.2f} and {:.2f} mm at N_p = 250, lower by {:.2f} and {:.2f} mm".format(
+            *references, *chosen, *(r - c for r, c in zip(references, chosen))),
     }
     skip = {0.0, config.AUGMENTED_ACTION_WEIGHT}
     quotes |= {f"alpha {k}": v for k, v in listing({k: r for k, r in alpha.items() if k not in skip},

@@ -70,6 +70,22 @@ def test_a_candidate_counts_as_trained_once_its_checkpoint_holds_all_its_iterati
     assert not training.trained(shipped, stcfg, replace(spcfg, hidden=spcfg.hidden * 2))
 
 
+def test_the_reference_is_each_arms_n_p_100_configuration_over_the_same_seeds():
+    """Beside the candidates, each arm's N_p = 100 configuration (`config.short_horizon`): a seed study policy."""
+    study = {spec[0] for spec in seeds.checkpoints().values()}
+    refs = seed_tuning.reference_checkpoints()
+    assert set(refs) == {(arm, seed) for arm in seed_tuning.ALPHAS for seed in seed_tuning.SEEDS}
+    for (arm, seed), (path, pcfg, tcfg, kind) in refs.items():
+        _, spcfg, stcfg = config.SHIPPED[arm]
+        assert (pcfg, kind) == (spcfg, "gru") and tcfg == replace(config.short_horizon(stcfg), seed=seed)
+        assert tcfg.horizon_steps == 100 and path in study
+    report = {"tuning_set": ["figure8"], "seeds": [0], "choice": {"augmented": {
+        "candidates": {"0.001": {"per_seed": [1.0], "mean": 1.0, "per_speed": {"23.0": 1.0, "38.0": 1.0, "58.0": 1.0}}},
+        "chosen": 0.001, "at_edge": True, "reference": {"horizon_steps": 100, "alpha": 0.002, "per_seed": [3.0],
+                                                        "mean": 3.0, "per_speed": {"23.0": 2.0, "38.0": 3.0, "58.0": 4.0}}}}}
+    assert "| augmented, N_p = 100 | 0.002 | 3.00 | 3.00 | 2.00 | 3.00 | 4.00 |" in seed_tuning.markdown(report)
+
+
 def test_the_stored_record_is_its_runs_chosen_by_the_rule():
     """figures/seed_tuning.json (`tdcr-lite seed-tuning`): its choice and its table regenerate from its stored runs,
     it holds every candidate of the module at the digest its checkpoint is named with, and config's alphas are
@@ -84,9 +100,16 @@ def test_the_stored_record_is_its_runs_chosen_by_the_rule():
         assert (choice["chosen"], choice["at_edge"]) == (again[arm]["chosen"], again[arm]["at_edge"]), arm
         for alpha, c in choice["candidates"].items():
             assert c["mean"] == pytest.approx(again[arm]["candidates"][alpha]["mean"], rel=10 * STORED_RELATIVE)
+        assert choice["reference"]["mean"] == pytest.approx(again[arm]["reference"]["mean"], rel=10 * STORED_RELATIVE)
     assert (config.path("figures/seed_tuning.md")).read_text() == seed_tuning.markdown(stored)
     names = {f"{arm} {alpha:g} {seed}" for arm, alpha, seed in seed_tuning.checkpoints()}
+    names |= {seed_tuning.reference_name(arm, seed) for arm, seed in seed_tuning.reference_checkpoints()}
     assert set(stored["policies"]) == names
+    for (arm, seed), (path, *_) in seed_tuning.reference_checkpoints().items():  # the digests it was measured with
+        from tdcr_lite.policy import load_policy
+
+        assert stored["policies"][seed_tuning.reference_name(arm, seed)]["sha256"] == \
+            load_policy(config.path(path))[1]["sha256"]
     assert stored["horizon_steps"] == seed_tuning.HORIZON_STEPS and stored["seeds"] == list(seed_tuning.SEEDS)
     for arm, choice in stored["choice"].items():
         if config.SHIPPED[arm][2].horizon_steps == seed_tuning.HORIZON_STEPS:

@@ -79,6 +79,19 @@ AUGMENTED_ACTION_WEIGHT = 0.001111  # alpha of the augmented policies: action_we
 DATASET_REF_ACTION_WEIGHT = 0.0003704  # alpha of the unperturbed ones: dataset_ref_action_weight_tuning.json
 
 
+# The N_p = 100 configuration that one-seed tuning chose on the figure eight (figures/action_weight_tuning.json,
+# dataset_ref_action_weight_tuning.json, horizon_tuning.json): the shipped one, and seed tuning's reference.
+SHORT_HORIZON_STEPS = 100
+SHORT_AUGMENTED_ACTION_WEIGHT = AUGMENTED_ACTION_WEIGHT
+SHORT_DATASET_REF_ACTION_WEIGHT = DATASET_REF_ACTION_WEIGHT
+
+
+def short_horizon(tcfg: PolicyTrainConfig) -> PolicyTrainConfig:
+    """tcfg at N_p = 100 with the alpha one-seed tuning chose there for its reference base (perturbed or not)."""
+    alpha = SHORT_AUGMENTED_ACTION_WEIGHT if tcfg.augment else SHORT_DATASET_REF_ACTION_WEIGHT
+    return replace(tcfg, horizon_steps=SHORT_HORIZON_STEPS, action_weight=alpha)
+
+
 def _train(augment: bool, augmentation: AugmentationConfig, motion_weight: float, reference: str = "measured",
            seed: int = 0, action_weight: float = AUGMENTED_ACTION_WEIGHT) -> PolicyTrainConfig:
     """The training configuration every shipped policy shares, literal, with what sets them apart."""

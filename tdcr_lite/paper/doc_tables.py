@@ -180,7 +180,13 @@ def seed_tuning(figures=None) -> list:
     def plain(alpha):  # decimals, never an exponent: the values the docs and config.py write
         return f"{alpha:.10f}".rstrip("0")
 
-    return _table(["alpha", "augmented", "Dataset Ref"], [[plain(a), *(cell(arm, a) for arm in arms)] for a in alphas])
+    rows = [[plain(a), *(cell(arm, a) for arm in arms)] for a in alphas]
+    if all("reference" in choice[arm] for arm in arms):  # each arm's N_p = 100 configuration, measured beside them
+        refs = [choice[arm]["reference"] for arm in arms]
+        rows.append([f"N_p = {refs[0]['horizon_steps']}, its alpha", *(
+            f"{r['mean']:.2f} (" + ", ".join(f"{v:.2f}" for v in r["per_seed"]) + f") at {plain(r['alpha'])}"
+            for r in refs)])
+    return _table(["alpha", "augmented", "Dataset Ref"], rows)
 
 
 SURROGATE_LABELS = {"GRU surrogate (eq. 1)": "GRU surrogate (eq. 1)", "memoryless MLP": "memoryless MLP, trained the same way",

@@ -16,6 +16,9 @@ Chosen before any of its policies was trained or evaluated, and not changed afte
 - The criterion: the mean over SEEDS of the step-weighted position error on the tuning set at the three speeds,
   on the robot with Table I's protocol; the lowest wins. If a grid edge wins, the value EDGE_FACTOR beyond it is
   trained and measured as well (EDGE_EXTENSIONS; ALPHAS is the grid with them), and the rule applied again.
+
+Measured beside them once the choice was made, by the same criterion and seeds: the N_p = 100 configuration each arm
+has (`config.short_horizon`, the shipped one), so that the record shows what N_p = 250 changes on the tuning set.
 """
 from __future__ import annotations
 
@@ -60,6 +63,22 @@ def checkpoints(arms=None, tuning_dir=config.TUNING_DIR) -> dict:
     return out
 
 
+def reference_checkpoints() -> dict:
+    """{(arm, seed): (checkpoint, ...)} of each arm's N_p = 100 configuration (`config.short_horizon`) over SEEDS: the
+    seed study's N_p = 100 arms."""
+    out = {}
+    for arm in ALPHAS:
+        _, pcfg, tcfg, kind = entry(arm)
+        for seed in SEEDS:
+            out[arm, seed] = registry.entry(pcfg, replace(config.short_horizon(tcfg), seed=seed), kind)
+    return out
+
+
+def reference_name(arm: str, seed: int) -> str:
+    short = config.short_horizon(entry(arm)[2])
+    return f"{arm} N_p {short.horizon_steps} {short.action_weight:g} {seed}"
+
+
 def training_graph(data_path=None, arms=None, tuning_dir=config.TUNING_DIR) -> dict:
     """The task graph (`retrain.training_graph`) of the candidates not trained yet: one stack of SEEDS per (arm,
     alpha), through the shipped surrogate as it is."""
@@ -90,14 +109,15 @@ def evaluate(done: dict | None = None, on_policy=None, log=print, trained_only: 
     orientation_deg}]}}. done: such a map from an earlier run, kept where the digest is unchanged.
     FileNotFoundError, before anything runs, naming the candidates not trained yet (trained_only: evaluate the
     trained ones and leave the others out, while a training still runs)."""
-    specs = checkpoints()
+    specs = {f"{arm} {alpha:g} {seed}": spec for (arm, alpha, seed), spec in checkpoints().items()}
+    specs |= {reference_name(arm, seed): spec for (arm, seed), spec in reference_checkpoints().items()}
     missing = [str(path) for path, pcfg, tcfg, _ in specs.values() if not trained(path, tcfg, pcfg)]
     if missing and not trained_only:
         raise FileNotFoundError(f"{', '.join(missing)}: not trained yet (tdcr-lite seed-tuning --train)")
     specs = {k: v for k, v in specs.items() if str(v[0]) not in missing}
     refs, model, out = tuning_references(), shipped_surrogate(), {}
-    for (arm, alpha, seed), (path, *_) in specs.items():
-        name, digest = f"{arm} {alpha:g} {seed}", load_policy(config.path(path))[1]["sha256"]
+    for name, (path, *_) in specs.items():
+        digest = load_policy(config.path(path))[1]["sha256"]
         if (done or {}).get(name, {}).get("sha256") == digest:
             out[name] = done[name]
             continue
@@ -135,6 +155,13 @@ def choose(evaluated: dict, alphas_by_arm=None) -> dict:
         chosen = min(cands, key=lambda a: cands[a]["mean"])
         out[arm] = {"candidates": cands, "chosen": float(chosen),
                     "at_edge": chosen in (f"{alphas[0]:g}", f"{alphas[-1]:g}")}
+        if all(reference_name(arm, seed) in evaluated for seed in SEEDS):
+            runs = [evaluated[reference_name(arm, seed)]["runs"] for seed in SEEDS]
+            short = config.short_horizon(entry(arm)[2])
+            out[arm]["reference"] = {"horizon_steps": short.horizon_steps, "alpha": short.action_weight, "per_seed": [_weighted(r) for r in runs],
+                                     "mean": float(np.mean([_weighted(r) for r in runs])),
+                                     "per_speed": {str(v): float(np.mean([_weighted(r, v) for r in runs]))
+                                                   for v in trajectories.SPEEDS_MM_S}}
     return out
 
 
@@ -153,6 +180,12 @@ def markdown(report: dict) -> str:
             lines.append(f"| {arm} | {mark}{alpha}{mark} | " + ", ".join(f"{x:.2f}" for x in c["per_seed"])
                          + f" | {mark}{c['mean']:.2f}{mark} | " + " | ".join(f"{c['per_speed'][s]:.2f}" for s in speeds)
                          + " |")
+    for arm, r in report["choice"].items():
+        if "reference" in r:
+            ref = r["reference"]
+            lines.append(f"| {arm}, N_p = {ref['horizon_steps']} | {ref['alpha']:g} | "
+                         + ", ".join(f"{x:.2f}" for x in ref["per_seed"]) + f" | {ref['mean']:.2f} | "
+                         + " | ".join(f"{ref['per_speed'][s]:.2f}" for s in speeds) + " |")
     lines.append("")
     for arm, r in report["choice"].items():
         lines.append(f"- {arm}: alpha {r['chosen']:g}" + (" (a grid edge: the next value beyond it is to be "
