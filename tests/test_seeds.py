@@ -176,6 +176,31 @@ def test_an_interrupted_stage_resumes_and_reuse_keeps_only_unchanged_checkpoints
     assert len(calls) == 5  # that one alone ran again
 
 
+def test_a_seed_the_checkout_does_not_ship_keeps_its_stored_runs(tmp_path, monkeypatch):
+    """A seed outside `Arm.shipped` whose checkpoint is not there stands as its stored runs; without them it is a
+    policy not trained yet; a shipped seed whose file is missing is never stood in for."""
+    calls = fake_closed_loop(monkeypatch)
+    arms = {"augmented": seeds.Arm("augmented", (0, 1), "a", shipped=(0,)),
+            "non_augmented": seeds.Arm("non_augmented", (0,), "b")}
+    monkeypatch.setattr(seeds, "ARMS", arms)
+    seeds.stage(tmp_path)
+    assert len(calls) == 3
+    real = seeds.checkpoints
+
+    def without(*missing):  # the checkouts where these policies' files are not there
+        return lambda: {k: ((str(tmp_path / "gone.pt"), *v[1:]) if k in missing else v) for k, v in real().items()}
+
+    monkeypatch.setattr(seeds, "checkpoints", without(("augmented", 1)))
+    report = seeds.stage(tmp_path, reuse=True)
+    assert len(calls) == 3 and report["statistics"]["letters"]["arms"]["augmented"]["seeds"] == [0, 1]
+    assert report["not_shipped"] == ["augmented seed 1"]
+    with pytest.raises(FileNotFoundError, match="gone.pt: not trained yet"):
+        seeds.stage(tmp_path)  # no stored runs to stand for it
+    monkeypatch.setattr(seeds, "checkpoints", without(("augmented", 0)))
+    with pytest.raises(FileNotFoundError, match="gone.pt: not trained yet"):
+        seeds.stage(tmp_path, reuse=True)  # a shipped seed's stored runs never stand for its file
+
+
 def test_the_breakdown_splits_the_difference_into_failed_holds_and_tracking():
     """Made-up runs on the letters: Dataset Ref fails the hold on R and B (reach 30 mm, error 40 mm) and tracks
     like the augmented policy elsewhere, so the whole difference is the failed holds."""

@@ -50,12 +50,17 @@ from .training import entry, shipped_surrogate, trained
 @dataclass(frozen=True)
 class Arm:
     """One configuration over training seeds: a Table I or ablation entry, changes to its training
-    configuration (PolicyTrainConfig fields), the training seeds, a label, and the test sets it runs on."""
+    configuration (PolicyTrainConfig fields), the training seeds, a label, the test sets it runs on, and the seeds
+    whose checkpoints the checkout ships (None: all; the others' stored runs stand for them, `evaluate`)."""
     base: str
     seeds: tuple
     label: str
     changes: dict = field(default_factory=dict)
     test_sets: tuple = ("letters",)
+    shipped: tuple | None = None
+
+    def ships(self, seed: int) -> bool:
+        return self.shipped is None or seed in self.shipped
 
 
 ALL_SETS = ("letters", "letters_robot2", "family")
@@ -156,13 +161,20 @@ def evaluate(done: dict | None = None, on_policy=None, log=print) -> dict:
     """Every policy of the study on every test set on the robot: {"arm seed": {"sha256": the checkpoint's weight
     digest, "runs": {set: [run dict]}}}. done: such a map from an earlier run; a policy whose digest is there
     unchanged keeps its runs (the runs are deterministic). on_policy(result so far) after each policy.
-    FileNotFoundError, before anything runs, naming the policies not trained yet."""
-    specs = checkpoints()
+    A seed whose checkpoint the checkout does not ship (`Arm.shipped`) and is not there keeps its stored runs from
+    done (`tdcr-lite seeds --train` rebuilds the checkpoint). FileNotFoundError, before anything runs, naming the
+    policies not trained yet that have no such runs."""
+    specs, out = checkpoints(), {}
+    for (arm, seed), (path, pcfg, tcfg, _) in list(specs.items()):
+        name = f"{arm} seed {seed}"
+        if not ARMS[arm].ships(seed) and not config.path(path).exists() and name in (done or {}):
+            out[name] = done[name]  # its stored runs, measured from the digest they record
+            del specs[arm, seed]
     missing = [str(path) for path, pcfg, tcfg, _ in specs.values() if not trained(path, tcfg, pcfg)]
     if missing:
         raise FileNotFoundError(f"{', '.join(missing)}: not trained yet (tdcr-lite seeds --train)")
     sets = references(sorted({s for arm in ARMS.values() for s in arm.test_sets}, key=list(TEST_SETS).index))
-    models, out = {}, {}
+    models = {}
     for (arm, seed), (path, _, _, kind) in specs.items():
         name, digest = f"{arm} seed {seed}", load_policy(config.path(path))[1]["sha256"]
         if (done or {}).get(name, {}).get("sha256") == digest and set(done[name]["runs"]) == set(ARMS[arm].test_sets):
@@ -342,6 +354,7 @@ def stage(out_dir=None, reuse: bool = False, log=print) -> dict:
               "comparisons": {name: list(pair) for name, pair in COMPARISONS.items()},
               "test_sets": TEST_SETS,
               "checkpoints": {f"{arm} seed {seed}": str(spec[0]) for (arm, seed), spec in checkpoints().items()},
+              "not_shipped": [f"{arm} seed {seed}" for arm, a in ARMS.items() for seed in a.seeds if not a.ships(seed)],
               "policies": evaluated,
               "statistics": {name: statistics(runs) for name, runs in per_set.items()}}
     write_json(out / "seeds.json", report, repeats=stored_repeats)
