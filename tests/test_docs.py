@@ -156,6 +156,7 @@ def diversity_ratio(test_set, name):
 def readme_quotes() -> dict:
     """{what: text} of every measured number README's results quote, formatted from the stored file and key that
     holds it (the tables are drawn: below)."""
+    failed = stored("seeds.json", "statistics/letters/arms")
     best = {s: stored("table1.json", f"rows/{stored('table1.json', f'checks/{s}/best_jacobian')}/{s}/position_mm")
             for s in ("23.0", "38.0", "58.0")}
     return {
@@ -187,6 +188,22 @@ def readme_quotes() -> dict:
                                                 ["interval"][1] for s in SPEED_KEYS], "every speed's interval below 0.6"),
         "the hold": "({:.1f} mm off after the 8 s hold, {:.1f} mm after 16 s".format(
             stored("start.json", "controllers/augmented/error_at_hold_s_mm"), stored("start.json", "controllers/augmented/final_error_mm")),
+        "N_p = 250 not resolved": holds(spans_one(stored("seeds.json", "statistics/letters/ratios/augmented_over_dataset_ref_np250/average/interval")),
+                                        "**At the paper's N_p = 250 the gain is not resolved**"),
+        "commanded references not resolved": holds(
+            spans_one(stored("seeds.json", "statistics/letters/ratios/commanded_augmented_over_augmented/average/interval")),
+            "is not resolved from the paper's method"),
+        "position-only no worse": holds(
+            stored("seeds.json", "statistics/letters/ratios/position_only_over_augmented/average/interval")[1] < 1.0,
+            "is no worse, as in the paper"),
+        "wins only at the highest speed": holds(
+            [stored("table1.json", f"checks/{s}/position_ratio_to_best_jacobian") < 1 for s in SPEED_KEYS]
+            == [False, False, True], "it wins only at the highest speed"),
+        "failed holds": "{} of Dataset ref's {} runs end the 8 s hold more than {:g} mm from the first pose ({} of {} "
+                        "seeds), against {} of {}".format(
+            failed["non_augmented"]["failed_holds"], failed["non_augmented"]["runs"],
+            stored("seeds.json", "statistics/letters/hold_failure_mm"), failed["non_augmented"]["seeds_with_a_failed_hold"],
+            len(failed["non_augmented"]["seeds"]), failed["augmented"]["failed_holds"], failed["augmented"]["runs"]),
         "the floor multiples": " / ".join(f"{stored('oracle.json', f'multiples_of_the_floor/augmented/{s}'):.1f}"
                                           for s in SPEED_KEYS) + " x its floor",
     }
@@ -204,6 +221,16 @@ def unquoted(text: str, quotes, allowed=(), pattern=NUMBER) -> list:
 def below(bound: float, values, text: str) -> str:
     """text when every value is below bound, else a text no doc says: a claim quoted only while it holds."""
     return text if max(values) < bound else f"(not true: {max(values):.2f} >= {bound}) {text}"
+
+
+def holds(condition: bool, text: str) -> str:
+    """text while condition holds, else a text no doc says: a verdict quoted only while the numbers bear it out."""
+    return text if condition else f"(no longer true) {text}"
+
+
+def spans_one(interval) -> bool:
+    """An interval of a ratio that does not resolve it from 1."""
+    return interval[0] <= 1.0 <= interval[1]
 
 
 def prose(doc: str, section: str | None = None) -> str:
@@ -274,6 +301,9 @@ def results_quotes() -> dict:
 
     def avg_check(field):
         return f"{stored('table1.json', f'checks/average/{field}'):.2f}"
+
+    def ratio(name, speed):
+        return stored("seeds.json", f"statistics/letters/ratios/{name}/{speed}")
 
     def oracle_tuning(name):
         return f"{stored('oracle_tuning.json', f'rows/{name}/summary/average/position_mm'):.2f}"
@@ -381,6 +411,17 @@ def results_quotes() -> dict:
         "more samples, relative": f"{100 * stored('oracle.json', 'relative_change/samples_x2'):.1f} %",
         "shorter horizon at 58": f"{stored('oracle.json', 'runs/horizon_half/summary/58.0/position_mm'):.1f} mm at 58 mm/s",
         "surrogate MPC's runs": f"at {min(mpc_runs):.1f}-{max(mpc_runs):.1f} mm",
+        # the verdicts, quoted only while their intervals bear them out
+        "cuts by more than half": holds(all(ratio("augmented_over_dataset_ref", s)["point"] < 0.5 for s in SPEED_KEYS),
+                                        "**At the shipped N_p = 100 augmentation cuts the error**, by more than the "
+                                        "paper's half, at every speed"),
+        "N_p = 250 not resolved": holds(all(ratio("augmented_over_dataset_ref_np250", s)["interval"][1] > 1
+                                            for s in SPEED_KEYS), "every interval reaching above 1"),
+        "less data still pays": holds(all(stored("diversity.json", f"statistics/{t}/ratios/third_of_sessions/average")
+                                          ["interval"][1] < 1 for t in ("letters", "family")),
+                                      "**Less data, the same coverage: augmentation still pays.**"),
+        "one path type can hurt": holds(stored("diversity.json", "statistics/family/ratios/circles/average")
+                                        ["interval"][0] > 1, "**One path type: augmentation can hurt.**"),
         "surrogate MPC on B": "(" + " / ".join(f"{mpc_b[s]:.1f}" for s in (23.0, 38.0, 58.0)) + " mm)",
     }
 
