@@ -662,3 +662,36 @@ def test_the_numbers_of_findings_that_stages_store_are_the_stored_ones():
     stored_part = text[:text.index("## 2. The Jacobian")]
     loose = unquoted(stored_part, quotes.values(), PAPER_NUMBERS | {"0.5", "0.75"}, ANY_NUMBER)
     assert not loose, f"docs/findings.md summary and section 1: numbers with no stored source: {loose}"
+
+
+def markdown_text(notebook: str) -> str:
+    """A notebook's markdown cells, line breaks as spaces."""
+    cells = json.loads((ROOT / "notebooks" / notebook).read_text())["cells"]
+    return " ".join(" ".join("".join(c["source"]) for c in cells if c["cell_type"] == "markdown").split())
+
+
+def test_the_numbers_the_notebooks_say_are_the_robots_the_configs_or_the_stored_ones():
+    """What the course's markdown states with decimals: the robot's constants, the shipped configuration, the
+    paper's numbers, or a stored result (a notebook's computed numbers are its outputs, which nbval compares)."""
+    from tdcr_lite.augmentation import AugmentationConfig
+    from tdcr_lite.robot import RobotParams
+
+    params, aug = RobotParams(), AugmentationConfig()
+    per_seed = stored("seeds.json", "statistics/letters/arms/augmented/position_mm/average/per_seed")
+    quotes = {
+        "00_meet_the_robot.ipynb": [f"under-damped mode ({params.mode_frequency_hz:g} Hz) plus a slow creep "
+                                    f"({params.creep_time_constant_s:g} s)"],
+        "03_reference_augmentation.ipynb": [f"$P(M_d = 1)$ = {config.AUGMENTATION.mask_probability:g}"],
+        "05_reproduce_the_paper.ipynb": [f"the augmented policy's ten seeds span {min(per_seed):.2f}-{max(per_seed):.2f} mm",
+                                         f"({stored('sweeps.json', 'paper_fig5_mm/50'):.1f} mm)"],
+    }
+    allowed = {"0.5", "0.7", "0.45", "0.001", "0.01", "0.02", "0.1", "0.25", "0.3", "6.55", "20.38"}
+    #  criteria (0.7 x), the paper's slope (0.45), exercise and configuration values (sigma 0.5 mm/s, the
+    #  augmentation's rates and amplitudes, damping 0.3), and research/amortisation.py's printed seed range
+    assert {f"{aug.step_probability:g}", f"{aug.sine_max_hz:g}", f"{aug.bias_rad:g}"} <= allowed
+    for notebook in sorted(p.name for p in (ROOT / "notebooks").glob("*.ipynb")):
+        text = markdown_text(notebook)
+        missing = [q for q in quotes.get(notebook, []) if q not in text]
+        assert not missing, f"notebooks/{notebook}: say these as stored: {missing}"
+        loose = unquoted(text, quotes.get(notebook, []), allowed, ANY_NUMBER)
+        assert not loose, f"notebooks/{notebook}: numbers with no source: {loose}"
