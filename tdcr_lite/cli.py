@@ -431,6 +431,7 @@ REPRODUCE_DESCRIPTION = """The main job (about 6 min on 2 cores). Writes into --
   setpoint_hold.{json,png}: the baseline's self-excited oscillation;
   sweeps.json, fig3_surrogate_vs_robot.png, fig4_lookahead.png, fig5_horizon.png; fig1_robot.png,
     fig1_pipeline.png; results.json: every number with the seeds and configurations.
+Into the repository's figures/, it then redraws the tables of README.md and docs/ from them (`tdcr-lite docs`).
 Timings and the code version go to build/run_record.json (untracked), so on an unchanged checkout the rerun
 leaves git status clean, on another CPU too: JSON floats are stored at 6 significant digits, a file whose numbers
 the rerun repeats is kept, and tables and PNGs are drawn from the stored numbers (a PNG redrawn only when they

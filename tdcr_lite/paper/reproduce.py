@@ -163,6 +163,11 @@ def _reproduce(data_path: Path, dataset: data.Dataset, out_dir, training: dict |
     write_results(results, out_dir, training is not None)
     lap("results.json", "results.json")
     in_repo = out_dir.resolve() == (config.REPO / config.FIGURES).resolve()
+    if in_repo:  # the docs' tables are drawings of figures/: redrawn when a number moved, untouched otherwise
+        from . import doc_tables
+
+        for doc in doc_tables.update():
+            log(f"redrew the tables of {doc}")
     record = Path(run_record) if run_record else (config.path(config.RUN_RECORD) if in_repo
                                                   else out_dir / "run_record.json")
     run_record_module.write(results, record, time.perf_counter() - t0, stages, training)
