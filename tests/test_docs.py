@@ -648,6 +648,28 @@ def findings_quotes() -> dict:
                                  f"were trained on {stored('surrogate_horizon.json', 'summary/ratio_50_training_sessions'):.2f} x "
                                  f"({gru['train_position_mm_50']:.2f} against {mlp['train_position_mm_50']:.2f} mm)",
     }
+    # section 5: the policy against the floor and the best Jacobian (issue's target), from the stored files
+    floor = [stored("oracle.json", f"runs/chosen/summary/{s}/position_mm") for s in SPEED_KEYS]
+    best = [stored("table1.json", f"rows/{stored('table1.json', f'checks/{s}/best_jacobian')}/{s}/position_mm")
+            for s in SPEED_KEYS]
+    mpc = [stored("surrogate_mpc.json", f"chosen/summary/{s}/position_mm") for s in SPEED_KEYS]
+
+    def seed_means(arm):
+        return [stored("seeds.json", f"statistics/letters/arms/{arm}/position_mm/{s}/mean") for s in SPEED_KEYS]
+
+    def over(values, by, digits):
+        return " / ".join(f"{v / b:.{digits}f}" for v, b in zip(values, by))
+
+    long, short = seed_means("augmented_np250"), seed_means("augmented")
+    quotes |= {
+        "the floor": " / ".join(f"{v:.2f}" for v in floor) + " mm",
+        "x the floor": f"that is {over(long, floor, 1)} x the floor, where the shipped seed mean is {over(short, floor, 1)} x",
+        "the best Jacobian": "(" + " / ".join(f"{v:.2f}" for v in best) + " mm, `figures/table1.md`) "
+                             + over(long, best, 2) + " x, where the shipped mean is " + over(short, best, 2) + " x",
+        "beats the surrogate MPC": holds(all(a < m for a, m in zip(long, mpc)),
+                                         "it beats the same MPPI planning through the surrogate ("
+                                         + " / ".join(f"{v:.2f}" for v in mpc) + " mm) at every speed"),
+    }
     return quotes
 
 
