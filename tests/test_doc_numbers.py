@@ -1,0 +1,645 @@
+"""Every number README, docs/ and the notebooks' text state is traced to what holds it: each quote is formatted from
+its stored file (figures/) and key, a robot constant or the configuration, and a number in the text that is none of
+them (nor a listed paper value, criterion, or a printout that no file stores) fails."""
+import json
+import re
+from pathlib import Path
+
+from tdcr_lite.paper import config, doc_tables, table1
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def seed_quotes() -> dict:
+    """The seed study's numbers the README and docs/results.md quote, formatted from figures/seeds.json:
+    {what: text}."""
+    stats = json.loads((ROOT / "figures" / "seeds.json").read_text())["statistics"]
+
+    def ratio(test_set, name, key="average"):
+        r = stats[test_set]["ratios"][name][key]
+        return f"{r['point']:.2f} [{r['interval'][0]:.2f}, {r['interval'][1]:.2f}]"
+
+    def mean(test_set, arm):
+        a = stats[test_set]["arms"][arm]["position_mm"]["average"]
+        return f"{a['mean']:.2f}{{}} [{a['interval'][0]:.2f}, {a['interval'][1]:.2f}]"  # with " mm" or without
+
+    return {"headline ratio": ratio("letters", "augmented_over_dataset_ref"),
+            "headline ratio, second robot": ratio("letters_robot2", "augmented_over_dataset_ref"),
+            "headline ratio, family": ratio("family", "augmented_over_dataset_ref"),
+            "N_p = 250 ratio": ratio("letters", "augmented_over_dataset_ref_np250"),
+            "position-only ratio": ratio("letters", "position_only_over_augmented"),
+            "augmented mean": mean("letters", "augmented"), "Dataset Ref mean": mean("letters", "non_augmented"),
+            "memoryless ratio": ratio("letters", "augmented_memoryless_over_augmented"),
+            "no h_t ratio": ratio("letters", "augmented_no_state_over_augmented"),
+            "commanded references ratio": ratio("letters", "commanded_augmented_over_augmented")}
+
+
+def diversity_quotes() -> dict:
+    """The data-diversity study's ratios the README and docs quote, formatted from figures/diversity.json."""
+    stats = json.loads((ROOT / "figures" / "diversity.json").read_text())["statistics"]
+
+    def ratio(test_set, name):
+        r = stats[test_set]["ratios"][name]["average"]
+        return f"{r['point']:.2f} [{r['interval'][0]:.2f}, {r['interval'][1]:.2f}]"
+
+    return {"a third of the sessions, letters": ratio("letters", "third_of_sessions"),
+            "a third of the sessions, family": ratio("family", "third_of_sessions"),
+            "circles only, family": ratio("family", "circles")}
+
+
+# ------------------------------------------------------------------ every number of README's results, traced
+NUMBER = re.compile(r"(?<![\w.])\d+\.\d{2,}(?![\d])")  # a measured number: two or more decimals
+
+
+def stored(name: str, keys: str):
+    """figures/<name>'s value at a key path of '/'-separated keys (list items by index)."""
+    value = json.loads((ROOT / "figures" / name).read_text())
+    for part in filter(None, keys.split("/")):
+        value = value[int(part)] if isinstance(value, list) else value[part]
+    return value
+
+
+def _interval(stat: dict, unit: str = "") -> str:
+    """'mean unit [lo, hi]' as the docs quote a statistic of figures/seeds.json or diversity.json."""
+    point = stat["mean"] if "mean" in stat else stat["point"]
+    return f"{point:.2f}{unit} [{stat['interval'][0]:.2f}, {stat['interval'][1]:.2f}]"
+
+
+SPEED_KEYS = ("23.0", "38.0", "58.0")
+
+
+def seed_mean(arm, test_set="letters"):
+    return _interval(stored("seeds.json", f"statistics/{test_set}/arms/{arm}/position_mm/average"), " mm")
+
+
+def seed_ratio(name, test_set="letters", key="average"):
+    return _interval(stored("seeds.json", f"statistics/{test_set}/ratios/{name}/{key}"))
+
+
+def seed_points(name, test_set="letters"):
+    """A ratio's points at the three speeds, 'a / b / c'."""
+    return " / ".join(f"{stored('seeds.json', f'statistics/{test_set}/ratios/{name}/{s}')['point']:.2f}"
+                      for s in SPEED_KEYS)
+
+
+def per_speed(name, keys):
+    """'a / b / c' of figures/<name> at keys.format(speed) for the three speeds."""
+    return " / ".join(f"{stored(name, keys.format(s)):.2f}" for s in SPEED_KEYS)
+
+
+def margin(arm):
+    """How far the chosen alpha's seed mean lies below the next best candidate's, mm (figures/seed_tuning.json)."""
+    means = sorted(c["mean"] for c in stored("seed_tuning.json", f"choice/{arm}/candidates").values())
+    return f"{means[1] - means[0]:.2f}"
+
+
+def diversity_ratio(test_set, name):
+    return _interval(stored("diversity.json", f"statistics/{test_set}/ratios/{name}/average"))
+
+
+def readme_quotes() -> dict:
+    """{what: text} of every measured number README's results quote, formatted from the stored file and key that
+    holds it (the tables are drawn: below)."""
+    failed = stored("seeds.json", "statistics/letters/arms")
+    best = {s: stored("table1.json", f"rows/{stored('table1.json', f'checks/{s}/best_jacobian')}/{s}/position_mm")
+            for s in ("23.0", "38.0", "58.0")}
+    return {
+        "alpha margins": f"({margin('augmented')}, {margin('non_augmented')} mm)",
+        "augmented mean": seed_mean("augmented"), "Dataset Ref mean": seed_mean("non_augmented"),
+        "headline ratio": seed_ratio("augmented_over_dataset_ref"),
+        "headline ratio, second robot": seed_ratio("augmented_over_dataset_ref", "letters_robot2"),
+        "headline ratio, family": seed_ratio("augmented_over_dataset_ref", "family"),
+        "held difference, letters": f"{stored('seed_breakdown.json', 'sets/letters/groups/all/difference/held_mm'):.2f} mm",
+        "held difference, family": f"{stored('seed_breakdown.json', 'sets/family/groups/all/difference/held_mm'):.2f} mm",
+        "N_p = 250 augmented": seed_mean("augmented_np250"), "N_p = 250 Dataset Ref": seed_mean("non_augmented_np250"),
+        "N_p = 250 ratio": seed_ratio("augmented_over_dataset_ref_np250"),
+        "N_p = 250 over 100": seed_ratio("augmented_np250_over_np100"),
+        "position-only ratio": seed_ratio("position_only_over_augmented"),
+        "a third of the sessions, letters": diversity_ratio("letters", "third_of_sessions"),
+        "a third of the sessions, family": diversity_ratio("family", "third_of_sessions"),
+        "circles only, family": diversity_ratio("family", "circles"),
+        "memoryless ratio": seed_ratio("augmented_memoryless_over_augmented"),
+        "no h_t ratio": seed_ratio("augmented_no_state_over_augmented"),
+        "commanded references ratio": seed_ratio("commanded_augmented_over_augmented"),
+        "measured poses, N_p = 100": seed_mean("measured_ref"),
+        "measured poses, N_p = 250": seed_mean("measured_ref_np250"),
+        "augmented / best Jacobian": per_speed("table1.json", "checks/{}/position_ratio_to_best_jacobian"),
+        "best Jacobian": f"{best['23.0']:.2f} mm; the hybrid at 38 and 58 mm/s, {best['38.0']:.2f} and "
+                         f"{best['58.0']:.2f} mm",
+        "augmented / best Jacobian, family": per_speed("heldout.json", "ratios/family/{}/augmented_over_best_jacobian"),
+        "surrogate MPC": f"{stored('surrogate_mpc.json', 'chosen/summary/average/position_mm'):.2f} mm on average",
+        "every interval below 0.6": below(0.6, [stored("seeds.json", f"statistics/letters/ratios/augmented_over_dataset_ref/{s}")
+                                                ["interval"][1] for s in SPEED_KEYS], "every speed's interval below 0.6"),
+        "the hold": "({:.1f} mm off after the 8 s hold, {:.1f} mm after 16 s".format(
+            stored("start.json", "controllers/augmented/error_at_hold_s_mm"), stored("start.json", "controllers/augmented/final_error_mm")),
+        "N_p = 250 not resolved": holds(spans_one(stored("seeds.json", "statistics/letters/ratios/augmented_over_dataset_ref_np250/average/interval")),
+                                        "**At the paper's N_p = 250 the gain is not resolved**"),
+        "commanded references not resolved": holds(
+            spans_one(stored("seeds.json", "statistics/letters/ratios/commanded_augmented_over_augmented/average/interval")),
+            "is not resolved from the paper's method"),
+        "position-only no worse": holds(
+            stored("seeds.json", "statistics/letters/ratios/position_only_over_augmented/average/interval")[1] < 1.0,
+            "is no worse, as in the paper"),
+        "wins only at the highest speed": holds(
+            [stored("table1.json", f"checks/{s}/position_ratio_to_best_jacobian") < 1 for s in SPEED_KEYS]
+            == [False, False, True], "it wins only at the highest speed"),
+        "failed holds": "{} of Dataset ref's {} runs end the 8 s hold more than {:g} mm from the first pose ({} of {} "
+                        "seeds), against {} of {}".format(
+            failed["non_augmented"]["failed_holds"], failed["non_augmented"]["runs"],
+            stored("seeds.json", "statistics/letters/hold_failure_mm"), failed["non_augmented"]["seeds_with_a_failed_hold"],
+            len(failed["non_augmented"]["seeds"]), failed["augmented"]["failed_holds"], failed["augmented"]["runs"]),
+        "the floor multiples": " / ".join(f"{stored('oracle.json', f'multiples_of_the_floor/augmented/{s}'):.1f}"
+                                          for s in SPEED_KEYS) + " x its floor",
+    }
+
+
+ANY_NUMBER = re.compile(r"(?<![\w.])\d+\.\d+(?![\de])")  # one decimal or more (not a mantissa: 1.9e-6)
+
+
+def unquoted(text: str, quotes, allowed=(), pattern=NUMBER) -> list:
+    """The measured numbers of text (by default two or more decimals) that are in none of the quotes nor allowed."""
+    known = {n for quote in quotes for n in pattern.findall(quote)} | set(allowed)
+    return [n for n in pattern.findall(text) if n not in known]
+
+
+def below(bound: float, values, text: str) -> str:
+    """text when every value is below bound, else a text no doc says: a claim quoted only while it holds."""
+    return text if max(values) < bound else f"(not true: {max(values):.2f} >= {bound}) {text}"
+
+
+def holds(condition: bool, text: str) -> str:
+    """text while condition holds, else a text no doc says: a verdict quoted only while the numbers bear it out."""
+    return text if condition else f"(no longer true) {text}"
+
+
+def spans_one(interval) -> bool:
+    """An interval of a ratio that does not resolve it from 1."""
+    return interval[0] <= 1.0 <= interval[1]
+
+
+def prose(doc: str, section: str | None = None) -> str:
+    """A doc's text (of one '## ' section, if given) without its drawn tables, line breaks as spaces."""
+    text = (ROOT / doc).read_text()
+    if section:
+        start = text.index(f"## {section}")
+        end = text.find("\n## ", start + 1)
+        text = text[start:end if end > 0 else len(text)]
+    lines, keep, drawn = text.splitlines(), [], False
+    for line in lines:
+        if doc_tables.MARKER.match(line):
+            drawn = True
+            continue
+        drawn = drawn and line.startswith("|")
+        if not drawn:
+            keep.append(line)
+    return " ".join(" ".join(keep).split())
+
+
+PAPER_NUMBERS = ({f"{v:.2f}" for rows in table1.PAPER_TABLE1.values() for pair in rows for v in pair if v is not None}
+                 | {"0.49", "0.46", "0.53", "0.45", "124.94"})  # the paper's Table I, ratios, Fig. 3 slope, Fig. 5
+
+
+def test_every_number_of_readmes_results_is_a_stored_one():
+    """Each number README's results quote is its stored file's value at its key, and no measured number there is
+    without one: a number that went stale, or one added without a source, fails. The paper's own numbers are
+    PAPER_NUMBERS (not measurements)."""
+    text, quotes = prose("README.md", "Results"), readme_quotes()
+    missing = {what: quote for what, quote in quotes.items() if quote not in text}
+    assert not missing, f"README.md: quote these as figures/ has them: {missing}"
+    loose = unquoted(text, quotes.values(), PAPER_NUMBERS, ANY_NUMBER)
+    assert not loose, f"README.md results: numbers with no stored source in readme_quotes(): {loose}"
+
+
+def test_a_number_without_a_source_is_caught():
+    assert unquoted("the error is 12.34 mm [1.00, 2.00]", ["12.34 mm"]) == ["1.00", "2.00"]
+    assert unquoted("Python 3.11, 0.49 / 0.46", [], {"0.49", "0.46"}) == ["3.11"]
+
+
+def results_quotes() -> dict:
+    """{what: text} of every measured number docs/results.md's prose quotes, formatted from its stored file and key
+    (its tables of measured numbers are drawn)."""
+    def row(name, speed="average", field="position_mm"):
+        return stored("table1.json", f"rows/{name}/{speed}/{field}")
+
+    def check(field):
+        return per_speed("table1.json", "checks/{}/" + field)
+
+    def avg_check(field):
+        return f"{stored('table1.json', f'checks/average/{field}'):.2f}"
+
+    def ratio(name, speed):
+        return stored("seeds.json", f"statistics/letters/ratios/{name}/{speed}")
+
+    def oracle_tuning(name):
+        return f"{stored('oracle_tuning.json', f'rows/{name}/summary/average/position_mm'):.2f}"
+
+    def oracle_run(name):
+        return f"{stored('oracle.json', f'runs/{name}/summary/average/position_mm'):.2f} mm"
+
+    def heldout_ratio(test_set, name):
+        return f"{stored('heldout.json', f'ratios/{test_set}/average/{name}'):.2f}"
+
+    mask = {r["mask_probability"]: r["average"]["position_mm"] for r in stored("mask_probability_tuning.json", "rows")}
+    mpc = " / ".join(f"{stored('surrogate_mpc.json', f'tuning/rows/{n}/summary/average/position_mm'):.2f}"
+                     for n in ("sigma3_beta0.0001", "sigma3_beta0.001", "sigma6_beta0.0001", "sigma6_beta0.001"))
+    shipped_family = stored("diversity.json", "statistics/family/ratios/shipped/average")
+    best = [row(stored("table1.json", f"checks/{s}/best_jacobian"), s) for s in SPEED_KEYS]
+    start_from_data = max(p["start_from_data_mm"] for p in stored("seed_breakdown.json", "sets/letters/paths").values())
+    seeds_mean = stored("seeds.json", "statistics/letters/arms/augmented/position_mm/average/mean")
+    hold = {(r["mode"], r["gain_per_s"]) if "gain_per_s" in r else r["mode"]: r for r in stored("setpoint_hold.json", "rows")}
+    mpc_runs = [r["position_mm"] for r in stored("surrogate_mpc.json", "chosen/runs")]
+    mpc_b = {r["speed_mm_s"]: r["position_mm"] for r in stored("surrogate_mpc.json", "chosen/runs") if r["trajectory"] == "B"}
+
+    def curve(name):
+        values = stored("sweeps.json", name)
+        return " / ".join(f"{values[k]:.1f}" for k in sorted(values, key=float)) + " mm"
+    third_family = stored("diversity.json", "statistics/family/ratios/third_of_sessions/average")
+    return {
+        "alphas": f"{config.AUGMENTED_ACTION_WEIGHT:g} perturbed, {config.DATASET_REF_ACTION_WEIGHT:g} unperturbed",
+        "augmented / Dataset ref at the shipped seed": check("position_ratio_to_non_augmented"),
+        "its average": f"against {avg_check('position_ratio_to_non_augmented')} here",
+        "orientation ratios": f"orientation {check('orientation_ratio_to_non_augmented')}",
+        "over ten seeds": f"{seed_points('augmented_over_dataset_ref')}, {seed_ratio('augmented_over_dataset_ref')}",
+        "augmented / best Jacobian": check("position_ratio_to_best_jacobian"),
+        "best at 23 mm/s": f"({row('jacobian_feedback_position', '23.0'):.2f} mm)",
+        "the hybrid's one setting": " / ".join(f"{row('jacobian_hybrid', s):.2f}" for s in SPEED_KEYS) + " mm",
+        "the settings per speed": " / ".join(f"{row('jacobian_per_speed', s):.2f}" for s in SPEED_KEYS) + " mm",
+        "position-only against 6-DOF": f"{row('position_only'):.2f} against {row('augmented'):.2f} mm",
+        "family, seed means": "({point:.2f}, its interval reaching {interval[1]:.2f})".format(
+            **stored("seeds.json", "statistics/family/ratios/augmented_over_dataset_ref/average")),
+        "breakdown, all runs": f"{stored('seed_breakdown.json', 'sets/letters/groups/all/difference/all_mm'):.2f} mm worse "
+                               f"on the letters and {stored('seed_breakdown.json', 'sets/family/groups/all/difference/all_mm'):.2f} mm",
+        "breakdown, held runs": f"{stored('seed_breakdown.json', 'sets/letters/groups/all/difference/held_mm'):.2f} and "
+                                f"{stored('seed_breakdown.json', 'sets/family/groups/all/difference/held_mm'):.2f} mm",
+        "N_p = 250 per speed": seed_points("augmented_over_dataset_ref_np250"),
+        "measured poses at N_p = 250": f"({seed_ratio('augmented_over_measured_ref_np250')})",
+        "N_p = 250 over 100": seed_ratio("augmented_np250_over_np100"),
+        "position-only": seed_ratio("position_only_over_augmented"),
+        "seed 0 against the mean": f"({row('augmented'):.2f} mm against the mean "
+                                   f"{stored('seeds.json', 'statistics/letters/arms/augmented/position_mm/average/mean'):.2f})",
+        "second robot": f"{stored('seeds.json', 'statistics/letters_robot2/arms/augmented/position_mm/average/mean'):.2f} mm on the second one",
+        "ablation points": "memoryless surrogate ({:.2f} x the augmented policy's error), relative references ({:.2f} x) "
+                           "and no h_t ({:.2f} x)".format(*(stored("seeds.json", f"statistics/letters/ratios/{n}/average")["point"]
+                                                            for n in ("augmented_memoryless_over_augmented",
+                                                                      "augmented_relative_over_augmented",
+                                                                      "augmented_no_state_over_augmented"))),
+        "commanded references": seed_ratio("commanded_augmented_over_augmented"),
+        "third, letters": diversity_ratio("letters", "third_of_sessions"),
+        "shipped, letters": diversity_ratio("letters", "shipped"),
+        "third, family": diversity_ratio("family", "third_of_sessions"),
+        "shipped, family": diversity_ratio("family", "shipped"),
+        "overlap": f"{shipped_family['interval'][0]:.2f}-{third_family['interval'][1]:.2f}",
+        "circles, letters": diversity_ratio("letters", "circles"),
+        "circles, family": diversity_ratio("family", "circles"),
+        "points": f"from {shipped_family['point']:.2f} to {third_family['point']:.2f}",
+        "held-out at the seed": f"({heldout_ratio('family', 'augmented_over_dataset_ref')} against "
+                                f"{heldout_ratio('letters', 'augmented_over_dataset_ref')})",
+        "held-out over seeds": f"augmented {seed_mean('augmented', 'family')}, Dataset ref "
+                               f"{seed_mean('non_augmented', 'family')}, ratio {seed_ratio('augmented_over_dataset_ref', 'family')} "
+                               f"against {seed_ratio('augmented_over_dataset_ref')}",
+        "mask": f"0.75 gave {mask[0.75]:.2f} mm",
+        "Fig. 5's ratio": f"**{stored('results.json', 'np50_over_worst_np_ge150'):.2f} x**",
+        "Fig. 3's fit": f"slope {stored('results.json', 'fig3/slope'):.2f}, **Pearson r = {stored('results.json', 'fig3/pearson_r'):.2f}**",
+        "two seeds": f"({row('augmented'):.2f} against {stored('ablation.json', 'rows/augmented_seed1/summary/average/position_mm'):.2f} mm",
+        "the slope again": f"(slope {stored('results.json', 'fig3/slope'):.2f}: the robot's error is about "
+                           f"{stored('results.json', 'fig3/slope'):.2f} x",
+        "oracle grid": " / ".join(oracle_tuning(n) for n in ("sigma3_T0.1", "sigma6_T0.1", "sigma6_T0.3", "sigma12_T0.1")) + " mm",
+        "oracle beyond the grid": f"sigma 1.5 gave {oracle_tuning('sigma1.5_T0.1')} mm, temperature 0.03 "
+                                  f"{oracle_tuning('sigma3_T0.03')} mm and two MPPI iterations per control step "
+                                  f"{oracle_tuning('sigma3_T0.1_2iterations')} mm",
+        "more samples": f"(K = 64: {oracle_run('samples_x2')}",
+        "shorter horizon": f"({oracle_run('horizon_half')}",
+        "longer horizon": f"({oracle_run('horizon_x2')}",
+        "surrogate MPC tuning": mpc + " mm",
+        # the numbers with one decimal
+        "every interval below 0.6": below(0.6, [stored("seeds.json", f"statistics/letters/ratios/augmented_over_dataset_ref/{s}")
+                                                ["interval"][1] for s in SPEED_KEYS], "every 95 % interval below 0.6"),
+        "the Jacobian's growth": f"({best[0]:.1f} to {best[2]:.1f} mm)",
+        "the policy's growth": f"({row('augmented', '23.0'):.1f} to {row('augmented', '58.0'):.1f} mm)",
+        "orientation against the hybrid": "{} ({} against {} deg)".format(
+            " / ".join(str(stored("table1.json", f"checks/{s}/orientation_below_jacobian")) for s in SPEED_KEYS),
+            " / ".join(f"{row('augmented', s, 'orientation_deg'):.1f}" for s in SPEED_KEYS),
+            " / ".join(f"{row('jacobian_hybrid', s, 'orientation_deg'):.1f}" for s in SPEED_KEYS)),
+        "the reach": "augmented {:.1f} mm, Dataset ref {:.1f} mm, the hybrid Jacobian {:.1f} mm ({:.1f} mm tuned for "
+                     "position)".format(*(row(n, "average", "reach_position_mm") for n in
+                                          ("augmented", "non_augmented", "jacobian_hybrid", "jacobian_hybrid_position"))),
+        "starts near the data": f"within {start_from_data:.1f} mm of a logged tip",
+        "Table I flatters": f"flatters it by about {seeds_mean - row('augmented'):.1f} mm",
+        "the policies' setpoint hold": "augmented {:.1f} mm / {:.1f} mm/s ({:.1f} mm from the setpoint), Dataset ref {:.1f} / "
+                                       "{:.1f} ({:.1f} mm from the setpoint)".format(
+            *(hold[n][k] for n in ("augmented", "non_augmented")
+              for k in ("tail_peak_to_peak_mm", "tail_speed_rms_mm_s", "tail_error_mm"))),
+        "the cycles": f"feedback-only at K = 20 /s by {hold['feedback', 20.0]['tail_peak_to_peak_mm']:.1f} mm, the hybrid "
+                      f"at K = 10 /s by {hold['hybrid', 10.0]['tail_peak_to_peak_mm']:.1f} mm",
+        "Fig. 5 on the robot": curve("n_p_curve_mm"), "Fig. 5 on the surrogate": curve("n_p_curve_on_surrogate_mm"),
+        "Fig. 4 on the robot": curve("n_r_curve_mm"), "Fig. 4 on the surrogate": curve("n_r_curve_on_surrogate_mm"),
+        "more samples, relative": f"{100 * stored('oracle.json', 'relative_change/samples_x2'):.1f} %",
+        "shorter horizon at 58": f"{stored('oracle.json', 'runs/horizon_half/summary/58.0/position_mm'):.1f} mm at 58 mm/s",
+        "surrogate MPC's runs": f"at {min(mpc_runs):.1f}-{max(mpc_runs):.1f} mm",
+        # the verdicts, quoted only while their intervals bear them out
+        "cuts by more than half": holds(all(ratio("augmented_over_dataset_ref", s)["point"] < 0.5 for s in SPEED_KEYS),
+                                        "**At the shipped N_p = 100 augmentation cuts the error**, by more than the "
+                                        "paper's half, at every speed"),
+        "N_p = 250 not resolved": holds(all(ratio("augmented_over_dataset_ref_np250", s)["interval"][1] > 1
+                                            for s in SPEED_KEYS), "every interval reaching above 1"),
+        "less data still pays": holds(all(stored("diversity.json", f"statistics/{t}/ratios/third_of_sessions/average")
+                                          ["interval"][1] < 1 for t in ("letters", "family")),
+                                      "**Less data, the same coverage: augmentation still pays.**"),
+        "one path type can hurt": holds(stored("diversity.json", "statistics/family/ratios/circles/average")
+                                        ["interval"][0] > 1, "**One path type: augmentation can hurt.**"),
+        "surrogate MPC on B": "(" + " / ".join(f"{mpc_b[s]:.1f}" for s in (23.0, 38.0, 58.0)) + " mm)",
+    }
+
+
+# Numbers of docs/results.md with no stored file: printed by a command whose output the repository does not keep
+# ("The full retrain": a retrain's weights and errors against the shipped ones; the kernel comparison,
+# `benchmarks/cross_kernel.py`), and the encoder count (a robot constant, `RobotParams`). Listed so that no new one
+# joins them unnoticed.
+RESULTS_UNSTORED = {"0.034", "0.05", "0.21739", "0.21728", "0.24475", "0.24521", "17.69", "12.80", "29.34", "26.93",
+                    "8.75", "8.06", "145.27", "214.04", "15.70", "11.89", "16.53", "0.34", "0.09", "0.005", "0.4",
+                    "13.8", "2.5", "1.2", "2.4", "29.7", "0.2"}  # and timings (min, s) and data_sample's size (MB)
+RESULTS_CRITERIA = {"0.6", "0.7", "0.8", "0.3", "0.5", "0.1"}  # targets, thresholds, settings (damping, temperature)
+
+
+def test_every_number_of_results_prose_is_a_stored_one():
+    """As README's: each quote of docs/results.md is its stored value, and no number there is without a source
+    (but RESULTS_UNSTORED, the one-off retrain's)."""
+    text, quotes = prose("docs/results.md"), results_quotes()
+    missing = {what: quote for what, quote in quotes.items() if quote not in text}
+    assert not missing, f"docs/results.md: quote these as figures/ has them: {missing}"
+    known = [*quotes.values(), *seed_quotes().values(), *diversity_quotes().values()]  # the last two: also in its
+    #   drawn tables (their drawings are tested in test_docs.py)
+    loose = unquoted(text, known, PAPER_NUMBERS | RESULTS_UNSTORED | RESULTS_CRITERIA, ANY_NUMBER)
+    assert not loose, f"docs/results.md: numbers with no stored source in results_quotes(): {loose}"
+
+
+def tuning_quotes() -> dict:
+    """{what: text} of every measured number docs/tuning.md's prose quotes, from the tuning records (figures/
+    *_tuning.json, jacobian_sweep.json, seed_tuning.json) and Table I."""
+    sweep = stored("jacobian_sweep.json", "")
+
+    def jac(row, orientation=True):
+        text = f"{row['position_mm']:.2f} mm"
+        return text + (f" / {row['orientation_deg']:.2f} deg" if orientation else "")
+
+    def record(name, field):
+        """{candidate: average summary} of figures/<name>_tuning.json."""
+        return {r[field]: r for r in stored(f"{name}_tuning.json", "rows")}
+
+    def listing(rows, labels=None, unit=""):
+        """'candidate: error' for each candidate, as the steps list them (labels: how a candidate is written)."""
+        labels = labels or {}
+        return {f"{k}": f"{labels.get(k, f'{k:g}')}: {r['average']['position_mm']:.2f}{unit}" for k, r in rows.items()}
+
+    def speeds(row):
+        return " / ".join(f"{row[s]['position_mm']:.1f}" for s in SPEED_KEYS)
+
+    alpha = record("action_weight", "action_weight")
+    dr = record("dataset_ref_action_weight", "action_weight")
+    horizon = record("horizon", "horizon_steps")
+    beta = record("motion_weight", "motion_weight")
+    orientation = record("orientation_amplitude", "orientation_amplitude_rad")
+    scale = record("position_scale", "position_scale")
+    mask = record("mask_probability", "mask_probability")
+    choice = stored("seed_tuning.json", "choice")
+    references = [choice[arm]["reference"]["mean"] for arm in ("augmented", "non_augmented")]
+    chosen = [choice[arm]["candidates"][f"{choice[arm]['chosen']:g}"]["mean"] for arm in ("augmented", "non_augmented")]
+    feedforward_58 = min(r["position_mm"] for r in sweep["rows"] if r["mode"] == "feedforward" and r["speed_mm_s"] == 58.0)
+    quotes = {
+        "hybrid, one setting": f"({jac(sweep['best']['hybrid'])} on the set)",
+        "feedback-only, one setting": f"({jac(sweep['best']['feedback'])})",
+        "hybrid, for position": f"(hybrid {jac(sweep['best_position']['hybrid'])})",
+        "per speed, 23": f"({jac(sweep['best_per_speed']['23.0'], False)} on the set)",
+        "per speed, 38": f"({jac(sweep['best_per_speed']['38.0'], False)}) by the pose cost",
+        "per speed, 38, position": f"({jac(sweep['best_position_per_speed']['38.0'], False)}) by position",
+        "per speed, 58": f"({jac(sweep['best_per_speed']['58.0'], False)} / "
+                         f"{jac(sweep['best_position_per_speed']['58.0'], False)})",
+        "feedforward at 58": f"K = 0, is {feedforward_58:.2f} mm",
+        "letters at 58": f"{stored('table1.json', 'rows/jacobian_per_speed/58.0/position_mm'):.2f} mm, the one setting at "
+                         f"{stored('table1.json', 'rows/jacobian_hybrid/58.0/position_mm'):.2f} mm",
+        "alpha's chosen": f"**{config.AUGMENTED_ACTION_WEIGHT:g}: {alpha[config.AUGMENTED_ACTION_WEIGHT]['average']['position_mm']:.2f} mm** "
+                          f"({speeds(alpha[config.AUGMENTED_ACTION_WEIGHT])}; "
+                          f"{alpha[config.AUGMENTED_ACTION_WEIGHT]['average']['orientation_deg']:.2f} deg)",
+        "alpha = 0": f"({alpha[0.0]['average']['position_mm']:.2f} mm) but never chosen",
+        "smoothness": f"against {alpha[0.001111]['average']['smoothness_mm_s']:.2f} at 0.001111 and "
+                      f"{alpha[0.1111]['average']['smoothness_mm_s']:.2f} at 0.1111",
+        "Dataset Ref at the augmented alpha": f"0.001111 it tracks the figure eight at {dr[0.001111]['average']['position_mm']:.2f} mm",
+        "Dataset Ref's chosen": f"**{config.DATASET_REF_ACTION_WEIGHT:g}: {dr[config.DATASET_REF_ACTION_WEIGHT]['average']['position_mm']:.2f} mm** "
+                                f"({speeds(dr[config.DATASET_REF_ACTION_WEIGHT])}; "
+                                f"{dr[config.DATASET_REF_ACTION_WEIGHT]['average']['orientation_deg']:.2f} deg)",
+        "Dataset Ref at 0": f"0 (not a choice): {dr[0.0]['average']['position_mm']:.2f}",
+        "N_p": f"**100 steps: {horizon[100]['average']['position_mm']:.2f} mm**; 250 steps (the paper's): "
+               f"{horizon[250]['average']['position_mm']:.2f} mm ({speeds(horizon[250])}; "
+               f"{horizon[250]['average']['orientation_deg']:.2f} deg)",
+        "beta = 0": f"0: {beta[0.0]['average']['position_mm']:.2f} mm",
+        "beta chosen": f"**1e-4: {beta[0.0001]['average']['position_mm']:.2f} mm** ({speeds(beta[0.0001])})",
+        "orientation chosen": f"**0.1 rad (the paper's): {orientation[0.1]['average']['position_mm']:.2f} mm** "
+                              f"({orientation[0.1]['average']['orientation_deg']:.2f} deg)",
+        "scale chosen": f"**1 (the paper's 20 / 25 / 20 mm): {scale[1.0]['average']['position_mm']:.2f} mm**",
+        "mask chosen": f"**0.5 (the paper's): {mask[0.5]['average']['position_mm']:.2f} mm**",
+        "seed-tuning margins": f"({margin('augmented')} and {margin('non_augmented')} mm)",
+        "the N_p = 100 reference": "{:.2f} mm for the augmented policy and {:.2f} mm for Dataset Ref, against the chosen "
+                                   "{:.2f} and {:.2f} mm at N_p = 250, lower by {:.2f} and {:.2f} mm".format(
+            *references, *chosen, *(r - c for r, c in zip(references, chosen))),
+    }
+    skip = {0.0, config.AUGMENTED_ACTION_WEIGHT}
+    quotes |= {f"alpha {k}": v for k, v in listing({k: r for k, r in alpha.items() if k not in skip},
+                                                   {1.11111: "10/9 (the authors')"}, " mm").items()}
+    quotes |= {f"Dataset Ref alpha {k}": v for k, v in listing(
+        {k: r for k, r in dr.items() if k not in {0.0, config.DATASET_REF_ACTION_WEIGHT}}, {1.11111: "10/9"}).items()}
+    quotes |= {f"beta {k}": v for k, v in listing({k: r for k, r in beta.items() if k not in {0.0, 0.0001}},
+                                                  {1e-05: "1e-5", 0.001: "1e-3", 0.01: "1e-2"}, " mm").items()}
+    for name, rows, chosen, unit in (("orientation", orientation, 0.1, " rad"), ("scale", scale, 1.0, ""),
+                                     ("mask", mask, 0.5, "")):
+        for k, r in rows.items():
+            if k != chosen:
+                label = {("mask", 1.0): "1 (always follow the moving path)"}.get((name, k), f"{k:g}{unit}" if k else "0")
+                quotes[f"{name} {k}"] = f"{label}: {r['average']['position_mm']:.2f} mm"
+    for k in (0.05, 0.0):
+        quotes[f"orientation {k}"] += f" ({orientation[k]['average']['orientation_deg']:.2f} deg)"
+    return quotes
+
+
+# Numbers of docs/tuning.md with no stored file: the float64 re-measurement of the float32-era tuning rows, and the
+# seed spread of `research/amortisation.py` (printed, not stored).
+TUNING_UNSTORED = {"0.06", "6.90", "6.95", "0.14", "6.55", "20.38"}
+
+
+def test_every_number_of_tuning_prose_is_a_stored_one():
+    """As README's: each quote of docs/tuning.md is its record's value, and no number there is without a source."""
+    text, quotes = prose("docs/tuning.md"), tuning_quotes()
+    missing = {what: quote for what, quote in quotes.items() if quote not in text}
+    assert not missing, f"docs/tuning.md: quote these as figures/ has them: {missing}"
+    candidates = {f"{a:.10f}".rstrip("0") for arm in ("augmented", "non_augmented")  # inputs, not measurements
+                  for a in map(float, stored("seed_tuning.json", f"choice/{arm}/candidates"))}
+    candidates |= {f"{r['action_weight']:g}" for r in stored("action_weight_tuning.json", "rows")}
+    loose = unquoted(text, quotes.values(), TUNING_UNSTORED | candidates)
+    assert not loose, f"docs/tuning.md: numbers with no stored source in tuning_quotes(): {loose}"
+
+
+def method_quotes() -> dict:
+    """{what: text} of docs/method.md's measured numbers: the surrogate's (figures/surrogate_horizon.json) and the
+    tuning steps' (their records), the shipped values from config."""
+    models = stored("surrogate_horizon.json", "summary/models")
+    gru, mlp = models["GRU surrogate (eq. 1)"], models["memoryless MLP"]
+
+    def error(name, field, value):
+        rows = {r[field]: r for r in stored(f"{name}_tuning.json", "rows")}
+        return f"{rows[value]['average']['position_mm']:.2f}"
+
+    shipped = error("action_weight", "action_weight", config.AUGMENTED_ACTION_WEIGHT)
+    return {
+        "50-step ratio": f"{stored('surrogate_horizon.json', 'summary/ratio_50_to_best_baseline'):.2f} x the best baseline's",
+        "free-run ratio": f"{gru['long_run_position_mm'] / mlp['long_run_position_mm']:.2f} x the MLP's",
+        "training sessions": f"**{stored('surrogate_horizon.json', 'summary/ratio_50_training_sessions'):.2f}** (GRU "
+                             f"{gru['train_position_mm_50']:.2f} mm, MLP {mlp['train_position_mm_50']:.2f} mm",
+        "alpha": f"**{config.AUGMENTED_ACTION_WEIGHT:g}**",
+        "10/9": f"{error('action_weight', 'action_weight', 1.11111)} against {shipped} mm",
+        "alpha = 0": f"alpha = 0 is measured, {error('action_weight', 'action_weight', 0.0)} mm",
+        "Dataset Ref's alpha": f"**{config.DATASET_REF_ACTION_WEIGHT:g}**",
+        "N_p": f"{error('horizon', 'horizon_steps', 250)} against {error('horizon', 'horizon_steps', 100)} mm",
+        "beta": f"{error('motion_weight', 'motion_weight', 0.0)} against {error('motion_weight', 'motion_weight', 0.0001)} mm",
+        "mask": f"0.75: {error('mask_probability', 'mask_probability', 0.75)} mm",
+    }
+
+
+# Numbers of docs/method.md with no stored file: timings printed by `benchmarks/` scripts and a surrogate's
+# training time (its checkpoint's metadata), and configuration values (augmentation defaults, a grid value).
+METHOD_UNSTORED = {"0.18", "0.054", "0.008", "0.52", "0.57", "0.065", "2.03", "1.07", "0.21", "0.23", "0.25", "0.26",
+                   "0.35", "1.00", "0.94", "0.19", "0.55", "1.87", "0.54", "0.001", "0.75"}
+
+
+def test_every_number_of_method_prose_is_a_stored_one():
+    """As README's, for docs/method.md."""
+    text, quotes = prose("docs/method.md"), method_quotes()
+    missing = {what: quote for what, quote in quotes.items() if quote not in text}
+    assert not missing, f"docs/method.md: quote these as figures/ has them: {missing}"
+    loose = unquoted(text, quotes.values(), METHOD_UNSTORED)
+    assert not loose, f"docs/method.md: numbers with no stored source in method_quotes(): {loose}"
+
+
+def test_every_number_of_robot_md_is_a_robot_constant_or_a_stored_one():
+    """docs/robot.md's numbers with two decimals: the robot's own constants (RobotParams) and its calibration
+    (figures/calibration.json)."""
+    from tdcr_lite.robot import RobotParams
+
+    params = RobotParams()
+    text = prose("docs/robot.md")
+    quotes = [f"four widths, {params.play_widths_mm[0]:.2f}-{params.play_widths_mm[-1]:.1f} mm",
+              f"exp(-{params.capstan_per_rad:.2f} x bend)", f"zeta {params.mode_damping_ratio:.2f}",
+              f"**{stored('calibration.json', 'numbers/lag_time_constant_s'):.2f} s**"]
+    missing = [q for q in quotes if q not in text]
+    assert not missing, f"docs/robot.md: quote these as the robot has them: {missing}"
+    assert not unquoted(text, quotes)
+
+
+def findings_quotes() -> dict:
+    """{what: text} of docs/findings.md's numbers that the package's stages store: its summary and section 1 (the
+    augmentation), and section 3's shipped surrogate. Sections 2-5 otherwise quote what `research/` scripts print."""
+    readme = readme_quotes()
+    start = stored("start.json", "controllers")
+    reach = {n: stored("table1.json", f"rows/{n}/average/reach_position_mm") for n in
+             ("augmented", "non_augmented", "jacobian_hybrid", "jacobian_hybrid_position")}
+    mask = {r["mask_probability"]: r["average"]["position_mm"] for r in stored("mask_probability_tuning.json", "rows")}
+    models = stored("surrogate_horizon.json", "summary/models")
+    gru, mlp = models["GRU surrogate (eq. 1)"], models["memoryless MLP"]
+    pick = ("headline ratio", "N_p = 250 ratio", "a third of the sessions, letters", "a third of the sessions, family",
+            "circles only, family", "augmented mean", "Dataset Ref mean", "headline ratio, second robot",
+            "headline ratio, family", "held difference, letters", "held difference, family", "N_p = 250 augmented",
+            "N_p = 250 Dataset Ref", "measured poses, N_p = 100", "measured poses, N_p = 250",
+            "every interval below 0.6", "commanded references ratio", "memoryless ratio", "no h_t ratio")
+    quotes = {**{what: readme[what] for what in pick}, **diversity_quotes()}
+    quotes |= {
+        "the shipped N_p's seed mean": "against {mean:.2f} [{interval[0]:.2f}, {interval[1]:.2f}] for the shipped".format(
+            **stored("seeds.json", "statistics/letters/arms/augmented/position_mm/average")),
+        "breakdown, all runs": f"against {stored('seed_breakdown.json', 'sets/letters/groups/all/difference/all_mm'):.2f} and "
+                               f"{stored('seed_breakdown.json', 'sets/family/groups/all/difference/all_mm'):.2f} mm over all runs",
+        "measured poses helped at N_p = 250": f"({seed_ratio('augmented_over_measured_ref_np250')})",
+        "diversity, shipped": f"against {diversity_ratio('letters', 'shipped')} and {diversity_ratio('family', 'shipped')}",
+        "circles, letters": f"({diversity_ratio('letters', 'circles')})",
+        "commanded references": seed_mean("commanded_augmented"),
+        "memoryless": seed_mean("augmented_memoryless"), "no h_t": seed_mean("augmented_no_state"),
+        "relative": f"{seed_mean('augmented_relative')}, {seed_ratio('augmented_relative_over_augmented')} x",
+        "Dataset Ref relative": f"{seed_mean('non_augmented_relative')}, {seed_ratio('non_augmented_relative_over_dataset_ref')}",
+        "the start, augmented": "within {closest_mm:.1f} mm after {closest_at_s:.1f} s and stays within about "
+                                "{final_error_mm:.1f} mm for 16 s".format(**start["augmented"]),
+        "the start, Dataset Ref": "within {closest_mm:.1f} mm after {closest_at_s:.1f} s, {final_error_mm:.1f} mm after "
+                                  "16 s".format(**start["non_augmented"]),
+        "the reach": f"augmented policy is {reach['augmented']:.1f} mm off, Dataset Ref {reach['non_augmented']:.1f} mm, "
+                     f"the hybrid Jacobian {reach['jacobian_hybrid']:.1f} mm (it cycles at the gain its sweep picks; "
+                     f"{reach['jacobian_hybrid_position']:.1f} mm when tuned",
+        "the mask": f"error was {mask[0.75] / mask[0.5]:.1f} x higher",
+        "the shipped surrogate": f"{gru['position_mm_50']:.2f} mm, {stored('surrogate_horizon.json', 'summary/ratio_50_to_best_baseline'):.2f} x "
+                                 f"the memoryless MLP's {mlp['position_mm_50']:.2f} mm (target 0.5 x); on the sessions they "
+                                 f"were trained on {stored('surrogate_horizon.json', 'summary/ratio_50_training_sessions'):.2f} x "
+                                 f"({gru['train_position_mm_50']:.2f} against {mlp['train_position_mm_50']:.2f} mm)",
+    }
+    # section 5: the policy against the floor and the best Jacobian (issue's target), from the stored files
+    floor = [stored("oracle.json", f"runs/chosen/summary/{s}/position_mm") for s in SPEED_KEYS]
+    best = [stored("table1.json", f"rows/{stored('table1.json', f'checks/{s}/best_jacobian')}/{s}/position_mm")
+            for s in SPEED_KEYS]
+    mpc = [stored("surrogate_mpc.json", f"chosen/summary/{s}/position_mm") for s in SPEED_KEYS]
+
+    def seed_means(arm):
+        return [stored("seeds.json", f"statistics/letters/arms/{arm}/position_mm/{s}/mean") for s in SPEED_KEYS]
+
+    def over(values, by, digits):
+        return " / ".join(f"{v / b:.{digits}f}" for v, b in zip(values, by))
+
+    long, short = seed_means("augmented_np250"), seed_means("augmented")
+    quotes |= {
+        "the floor": " / ".join(f"{v:.2f}" for v in floor) + " mm",
+        "x the floor": f"that is {over(long, floor, 1)} x the floor, where the shipped seed mean is {over(short, floor, 1)} x",
+        "the best Jacobian": "(" + " / ".join(f"{v:.2f}" for v in best) + " mm, `figures/table1.md`) "
+                             + over(long, best, 2) + " x, where the shipped mean is " + over(short, best, 2) + " x",
+        "beats the surrogate MPC": holds(all(a < m for a, m in zip(long, mpc)),
+                                         "it beats the same MPPI planning through the surrogate ("
+                                         + " / ".join(f"{v:.2f}" for v in mpc) + " mm) at every speed"),
+    }
+    return quotes
+
+
+def test_the_numbers_of_findings_that_stages_store_are_the_stored_ones():
+    """docs/findings.md's summary and section 1 quote only stored numbers (as README's), and section 3 the shipped
+    surrogate's. Its lever studies (sections 2-5) quote `research/` scripts' printed output, which no file stores;
+    each names its command."""
+    text = prose("docs/findings.md")
+    quotes = findings_quotes()
+    missing = {what: quote for what, quote in quotes.items() if quote not in text}
+    assert not missing, f"docs/findings.md: quote these as figures/ has them: {missing}"
+    stored_part = text[:text.index("## 2. The Jacobian")]
+    loose = unquoted(stored_part, quotes.values(), PAPER_NUMBERS | {"0.5", "0.75"}, ANY_NUMBER)
+    assert not loose, f"docs/findings.md summary and section 1: numbers with no stored source: {loose}"
+
+
+def markdown_text(notebook: str) -> str:
+    """A notebook's markdown cells, line breaks as spaces."""
+    cells = json.loads((ROOT / "notebooks" / notebook).read_text())["cells"]
+    return " ".join(" ".join("".join(c["source"]) for c in cells if c["cell_type"] == "markdown").split())
+
+
+def test_the_numbers_the_notebooks_say_are_the_robots_the_configs_or_the_stored_ones():
+    """What the course's markdown states with decimals: the robot's constants, the shipped configuration, the
+    paper's numbers, or a stored result (a notebook's computed numbers are its outputs, which nbval compares)."""
+    from tdcr_lite.augmentation import AugmentationConfig
+    from tdcr_lite.robot import RobotParams
+
+    params, aug = RobotParams(), AugmentationConfig()
+    per_seed = stored("seeds.json", "statistics/letters/arms/augmented/position_mm/average/per_seed")
+    quotes = {
+        "00_meet_the_robot.ipynb": [f"under-damped mode ({params.mode_frequency_hz:g} Hz) plus a slow creep "
+                                    f"({params.creep_time_constant_s:g} s)"],
+        "03_reference_augmentation.ipynb": [f"$P(M_d = 1)$ = {config.AUGMENTATION.mask_probability:g}"],
+        "05_reproduce_the_paper.ipynb": [f"the augmented policy's ten seeds span {min(per_seed):.2f}-{max(per_seed):.2f} mm",
+                                         f"({stored('sweeps.json', 'paper_fig5_mm/50'):.1f} mm)"],
+    }
+    allowed = {"0.5", "0.7", "0.45", "0.001", "0.01", "0.02", "0.1", "0.25", "0.3", "6.55", "20.38"}
+    #  criteria (0.7 x), the paper's slope (0.45), exercise and configuration values (sigma 0.5 mm/s, the
+    #  augmentation's rates and amplitudes, damping 0.3), and research/amortisation.py's printed seed range
+    assert {f"{aug.step_probability:g}", f"{aug.sine_max_hz:g}", f"{aug.bias_rad:g}"} <= allowed
+    for notebook in sorted(p.name for p in (ROOT / "notebooks").glob("*.ipynb")):
+        text = markdown_text(notebook)
+        missing = [q for q in quotes.get(notebook, []) if q not in text]
+        assert not missing, f"notebooks/{notebook}: say these as stored: {missing}"
+        loose = unquoted(text, quotes.get(notebook, []), allowed, ANY_NUMBER)
+        assert not loose, f"notebooks/{notebook}: numbers with no source: {loose}"
