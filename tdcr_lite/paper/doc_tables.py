@@ -11,13 +11,16 @@ import json
 import re
 from pathlib import Path
 
+from .. import trajectories
 from . import config, seeds
 from .table1 import PAPER_TABLE1, ROW_LABELS
 
 MARKER = re.compile(r"^<!-- table: ([\w\-]+) -->$")
-SPEEDS = ("23.0", "38.0", "58.0")
+SPEEDS = tuple(str(float(v)) for v in trajectories.SPEEDS_MM_S)  # the stored files' keys: "23.0", ...
 KEYS = (*SPEEDS, "average")
-DOCS = ("README.md", "docs/results.md", "docs/tuning.md", "docs/method.md", "docs/findings.md")  # the files whose marked tables `update` redraws
+SPEED_HEADS = tuple(f"{v:g} mm/s" for v in trajectories.SPEEDS_MM_S)
+DOCS = ("README.md", "docs/results.md", "docs/tuning.md", "docs/method.md", "docs/findings.md")  # the files whose
+#   marked tables `update` redraws
 
 
 def _stored(name: str, figures=None) -> dict:
@@ -47,14 +50,16 @@ def table1(figures=None, planners: bool = False) -> list:
     out = []
     for name, label in ROW_LABELS.items():
         paper = PAPER_TABLE1.get(name)
-        paper_cell = "-" if paper is None else f"{paper[3][0]:.2f} / " + ("-" if paper[3][1] is None else f"{paper[3][1]:.1f}")
+        paper_cell = "-"
+        if paper is not None:  # the paper's average: position mm / orientation deg (none for position-only)
+            paper_cell = f"{paper[3][0]:.2f} / " + ("-" if paper[3][1] is None else f"{paper[3][1]:.1f}")
         out.append([label, *_pose(rows[name]), paper_cell])
     if planners:
         mpc = _stored("surrogate_mpc.json", figures)["chosen"]["summary"]
         floor = _stored("oracle.json", figures)["runs"]["chosen"]["summary"]
         out.append(["the same planner through the learned surrogate (deployable)", *_pose(mpc), "-"])
         out.append(["the floor: an oracle planning through copies of the true robot (privileged)", *_pose(floor), "-"])
-    return _table(["method", "23 mm/s", "38 mm/s", "58 mm/s", "average", "paper, average"], out)
+    return _table(["method", *SPEED_HEADS, "average", "paper, average"], out)
 
 
 def seed_arms(figures=None) -> list:
@@ -70,7 +75,7 @@ def seed_arms(figures=None) -> list:
             failed += f" ({n} seed{'s' if n != 1 else ''})"
         out.append([report["arms"][arm]["label"], *(_interval(s["position_mm"][k]) for k in KEYS),
                     str(len(s["seeds"])), failed])
-    return _table(["", "23 mm/s", "38 mm/s", "58 mm/s", "average", "seeds", "runs with a failed hold"], out)
+    return _table(["", *SPEED_HEADS, "average", "seeds", "runs with a failed hold"], out)
 
 
 RATIO_LABELS = {  # seeds.COMPARISONS name -> the row's label in the docs
@@ -132,7 +137,7 @@ def heldout(figures=None) -> list:
                         ("augmented_over_best_jacobian", "augmented / best Jacobian")):
         rows.append([label, *(f"{report['ratios']['family'][k][name]:.2f}" for k in KEYS),
                      f"{report['ratios']['letters']['average'][name]:.2f}"])
-    return _table(["", "23 mm/s", "38 mm/s", "58 mm/s", "average", "the letters (Table I)"], rows)
+    return _table(["", *SPEED_HEADS, "average", "the letters (Table I)"], rows)
 
 
 def start(figures=None) -> list:
@@ -152,13 +157,13 @@ def floor(figures=None) -> list:
     rows = [["the floor (oracle), mm / deg", *_pose(report["runs"]["chosen"]["summary"], 2)]]
     rows += [[f"{ROW_LABELS[n]}, x the floor", *(f"{m[k]:.2f}" for k in KEYS)]
              for n, m in report["multiples_of_the_floor"].items()]
-    return _table(["", "23 mm/s", "38 mm/s", "58 mm/s", "average"], rows)
+    return _table(["", *SPEED_HEADS, "average"], rows)
 
 
 def surrogate_mpc(figures=None) -> list:
     """The same planner through the learned surrogate, position / orientation error per speed."""
     summary = _stored("surrogate_mpc.json", figures)["chosen"]["summary"]
-    return _table(["", "23 mm/s", "38 mm/s", "58 mm/s", "average"],
+    return _table(["", *SPEED_HEADS, "average"],
                   [["surrogate MPC (deployable), mm / deg", *_pose(summary, 2)]])
 
 
@@ -189,8 +194,10 @@ def seed_tuning(figures=None) -> list:
     return _table(["alpha", "augmented", "Dataset Ref"], rows)
 
 
-SURROGATE_LABELS = {"GRU surrogate (eq. 1)": "GRU surrogate (eq. 1)", "memoryless MLP": "memoryless MLP, trained the same way",
-                    "nominal kinematics": "nominal kinematics, commanded velocities", "zero-order hold": "zero-order hold"}
+SURROGATE_LABELS = {"GRU surrogate (eq. 1)": "GRU surrogate (eq. 1)",
+                    "memoryless MLP": "memoryless MLP, trained the same way",
+                    "nominal kinematics": "nominal kinematics, commanded velocities",
+                    "zero-order hold": "zero-order hold"}
 
 
 def surrogate(figures=None) -> list:
@@ -225,9 +232,9 @@ ABLATION_ROWS = {  # ablation row -> (label, what differs from the augmented pol
 def ablation(figures=None) -> list:
     """The ablation at the shipped seed: each row's position error per speed and on average, mm."""
     rows = _stored("ablation.json", figures)["rows"]
-    return _table(["policy", "what differs from the augmented policy", "position (mm)", "average"],
-                  [[label, differs, " / ".join(f"{rows[n]['summary'][k]['position_mm']:.2f}" for k in SPEEDS),
-                    f"{rows[n]['summary']['average']['position_mm']:.2f}"] for n, (label, differs) in ABLATION_ROWS.items()])
+    out = [[label, differs, " / ".join(f"{rows[n]['summary'][k]['position_mm']:.2f}" for k in SPEEDS),
+            f"{rows[n]['summary']['average']['position_mm']:.2f}"] for n, (label, differs) in ABLATION_ROWS.items()]
+    return _table(["policy", "what differs from the augmented policy", "position (mm)", "average"], out)
 
 
 def setpoint(figures=None) -> list:
