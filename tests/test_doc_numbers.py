@@ -105,6 +105,10 @@ def readme_quotes() -> dict:
             for s in ("23.0", "38.0", "58.0")}
     return {
         "alpha margins": f"({margin('augmented')}, {margin('non_augmented')} mm)",
+        "N_p = 100 on the tuning set": "({:.2f} against {:.2f} mm for the augmented policy, {:.2f} against {:.2f} mm for "
+                                       "Dataset ref)".format(*(v for arm in ("augmented", "non_augmented") for v in (
+            stored("seed_tuning.json", f"choice/{arm}/reference/mean"),
+            stored("seed_tuning.json", f"choice/{arm}/candidates")[f"{stored('seed_tuning.json', f'choice/{arm}/chosen'):g}"]["mean"]))),
         "augmented mean": seed_mean("augmented"), "Dataset Ref mean": seed_mean("non_augmented"),
         "headline ratio": seed_ratio("augmented_over_dataset_ref"),
         "headline ratio, second robot": seed_ratio("augmented_over_dataset_ref", "letters_robot2"),
