@@ -33,11 +33,6 @@ def _table(head: list, rows: list) -> list:
         "| " + " | ".join(r) + " |" for r in rows]
 
 
-def _interval(stat: dict) -> str:
-    point = stat["mean"] if "mean" in stat else stat["point"]
-    return f"{point:.2f} [{stat['interval'][0]:.2f}, {stat['interval'][1]:.2f}]"
-
-
 def _pose(summary: dict, ori_digits: int = 1) -> list:
     """'position / orientation' per speed and the average, mm / deg."""
     return [f"{summary[k]['position_mm']:.2f} / {summary[k]['orientation_deg']:.{ori_digits}f}" for k in KEYS]
@@ -73,7 +68,7 @@ def seed_arms(figures=None) -> list:
         if s["failed_holds"]:
             n = s["seeds_with_a_failed_hold"]
             failed += f" ({n} seed{'s' if n != 1 else ''})"
-        out.append([report["arms"][arm]["label"], *(_interval(s["position_mm"][k]) for k in KEYS),
+        out.append([report["arms"][arm]["label"], *(seeds.cell(s["position_mm"][k]) for k in KEYS),
                     str(len(s["seeds"])), failed])
     return _table(["", *SPEED_HEADS, "average", "seeds", "runs with a failed hold"], out)
 
@@ -97,7 +92,7 @@ def seed_ratios(figures=None) -> list:
     """The seed study's ratios of seed means [95 % paired interval], average, on each test set where measured."""
     stats = _stored("seeds.json", figures)["statistics"]
     sets = ("letters", "letters_robot2", "family")
-    out = [[label, *(_interval(stats[t]["ratios"][name]["average"]) if name in stats[t]["ratios"] else "-"
+    out = [[label, *(seeds.ratio_cell(stats[t]["ratios"][name]["average"]) if name in stats[t]["ratios"] else "-"
                      for t in sets)]
            for name, label in RATIO_LABELS.items() if name in stats["letters"]["ratios"]]
     return _table(["", "Table I's pairs", "second robot", "held-out family"], out)
@@ -115,9 +110,9 @@ def diversity(figures=None) -> list:
         row = [label]
         for test_set in ("letters", "family"):
             s = stats[test_set]
-            row += [_interval(s["arms"][f"{name} {arm}"]["position_mm"]["average"])
+            row += [seeds.cell(s["arms"][f"{name} {arm}"]["position_mm"]["average"])
                     for arm in ("augmented", "non_augmented")]
-            row.append(_interval(s["ratios"][name]["average"]))
+            row.append(seeds.ratio_cell(s["ratios"][name]["average"]))
         out.append(row)
     return _table(["dataset", "letters: augmented", "Dataset ref", "ratio", "family: augmented", "Dataset ref",
                    "ratio"], out)

@@ -139,6 +139,14 @@ def _weighted(runs: list, speed=None) -> float:
     return float(np.average([r["position_mm"] for r in rs], weights=[r["steps"] for r in rs]))
 
 
+def _over_seeds(runs_per_seed: list) -> dict:
+    """{"per_seed": [mm], "mean": mm, "per_speed": {speed: seed-mean mm}} of one configuration's seeds' runs."""
+    return {"per_seed": [_weighted(r) for r in runs_per_seed],
+            "mean": float(np.mean([_weighted(r) for r in runs_per_seed])),
+            "per_speed": {str(v): float(np.mean([_weighted(r, v) for r in runs_per_seed]))
+                          for v in trajectories.SPEEDS_MM_S}}
+
+
 def choose(evaluated: dict, alphas_by_arm=None) -> dict:
     """Per arm: {"candidates": {alpha: {"per_seed": [mm], "mean": mm, "per_speed": {speed: seed-mean mm}}},
     "chosen": the alpha with the lowest seed mean, "at_edge": whether that is a grid edge (the rule then asks for
@@ -147,21 +155,14 @@ def choose(evaluated: dict, alphas_by_arm=None) -> dict:
     for arm, alphas in (alphas_by_arm or ALPHAS).items():
         cands = {}
         for alpha in alphas:
-            runs = [evaluated[f"{arm} {alpha:g} {seed}"]["runs"] for seed in SEEDS]
-            cands[f"{alpha:g}"] = {"per_seed": [_weighted(r) for r in runs],
-                                   "mean": float(np.mean([_weighted(r) for r in runs])),
-                                   "per_speed": {str(v): float(np.mean([_weighted(r, v) for r in runs]))
-                                                 for v in trajectories.SPEEDS_MM_S}}
+            cands[f"{alpha:g}"] = _over_seeds([evaluated[f"{arm} {alpha:g} {seed}"]["runs"] for seed in SEEDS])
         chosen = min(cands, key=lambda a: cands[a]["mean"])
         out[arm] = {"candidates": cands, "chosen": float(chosen),
                     "at_edge": chosen in (f"{alphas[0]:g}", f"{alphas[-1]:g}")}
         if all(reference_name(arm, seed) in evaluated for seed in SEEDS):
-            runs = [evaluated[reference_name(arm, seed)]["runs"] for seed in SEEDS]
             short = config.short_horizon(entry(arm)[2])
-            out[arm]["reference"] = {"horizon_steps": short.horizon_steps, "alpha": short.action_weight, "per_seed": [_weighted(r) for r in runs],
-                                     "mean": float(np.mean([_weighted(r) for r in runs])),
-                                     "per_speed": {str(v): float(np.mean([_weighted(r, v) for r in runs]))
-                                                   for v in trajectories.SPEEDS_MM_S}}
+            out[arm]["reference"] = {"horizon_steps": short.horizon_steps, "alpha": short.action_weight,
+                                     **_over_seeds([evaluated[reference_name(arm, seed)]["runs"] for seed in SEEDS])}
     return out
 
 
