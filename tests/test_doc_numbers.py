@@ -117,6 +117,9 @@ def readme_quotes() -> dict:
         "held difference, family": f"{stored('seed_breakdown.json', 'sets/family/groups/all/difference/held_mm'):.2f} mm",
         "N_p = 250 augmented": seed_mean("augmented_np250"), "N_p = 250 Dataset Ref": seed_mean("non_augmented_np250"),
         "N_p = 250 ratio": seed_ratio("augmented_over_dataset_ref_np250"),
+        "N_p = 250 ratio, second robot": f"second robot {seed_ratio('augmented_over_dataset_ref_np250', 'letters_robot2')}",
+        "N_p = 250 ratio, family": f"family {seed_ratio('augmented_over_dataset_ref_np250', 'family')}",
+        "N_p = 250 ratio, N_p = 100 alphas": f"N_p = 100, {seed_ratio('augmented_over_dataset_ref_np250_np100_alpha')}",
         "N_p = 250 over 100": seed_ratio("augmented_np250_over_np100"),
         "position-only ratio": seed_ratio("position_only_over_augmented"),
         "a third of the sessions, letters": diversity_ratio("letters", "third_of_sessions"),
@@ -136,8 +139,10 @@ def readme_quotes() -> dict:
                                                 ["interval"][1] for s in SPEED_KEYS], "every speed's interval below 0.6"),
         "the hold": "({:.1f} mm off after the 8 s hold, {:.1f} mm after 16 s".format(
             stored("start.json", "controllers/augmented/error_at_hold_s_mm"), stored("start.json", "controllers/augmented/final_error_mm")),
-        "N_p = 250 not resolved": holds(spans_one(stored("seeds.json", "statistics/letters/ratios/augmented_over_dataset_ref_np250/average/interval")),
-                                        "**At the paper's N_p = 250 the gain is not resolved**"),
+        "N_p = 250 not resolved": holds(all(spans_one(stored("seeds.json", f"statistics/letters/ratios/augmented_over_dataset_ref_np250/{s}/interval"))
+                                            for s in SPEED_KEYS), "**At the paper's N_p = 250 the gain is not resolved at any speed**"),
+        "N_p = 250, every speed above 1": holds(all(stored("seeds.json", f"statistics/letters/ratios/augmented_over_dataset_ref_np250/{s}/interval")[1] > 1
+                                                    for s in SPEED_KEYS), "every speed's interval reaching above 1"),
         "commanded references not resolved": holds(
             spans_one(stored("seeds.json", "statistics/letters/ratios/commanded_augmented_over_augmented/average/interval")),
             "is not resolved from the paper's method"),
@@ -276,6 +281,11 @@ def results_quotes() -> dict:
         "breakdown, held runs": f"{stored('seed_breakdown.json', 'sets/letters/groups/all/difference/held_mm'):.2f} and "
                                 f"{stored('seed_breakdown.json', 'sets/family/groups/all/difference/held_mm'):.2f} mm",
         "N_p = 250 per speed": seed_points("augmented_over_dataset_ref_np250"),
+        "N_p = 250 average": f"the average, {seed_ratio('augmented_over_dataset_ref_np250')}",
+        "N_p = 250 elsewhere": f"On the second robot it is {seed_ratio('augmented_over_dataset_ref_np250', 'letters_robot2')} "
+                               f"and on the held-out family {seed_ratio('augmented_over_dataset_ref_np250', 'family')}",
+        "N_p = 250 on the family": f"({seed_mean('augmented_np250', 'family')} and {seed_mean('non_augmented_np250', 'family')})",
+        "N_p = 250 at the N_p = 100 alphas": f"the ratio is {seed_ratio('augmented_over_dataset_ref_np250_np100_alpha')}",
         "measured poses at N_p = 250": f"({seed_ratio('augmented_over_measured_ref_np250')})",
         "N_p = 250 over 100": seed_ratio("augmented_np250_over_np100"),
         "position-only": seed_ratio("position_only_over_augmented"),
@@ -361,7 +371,7 @@ def results_quotes() -> dict:
 # joins them unnoticed.
 RESULTS_UNSTORED = {"0.034", "0.05", "0.21739", "0.21728", "0.24475", "0.24521", "17.69", "12.80", "29.34", "26.93",
                     "8.75", "8.06", "145.27", "214.04", "15.70", "11.89", "16.53", "0.34", "0.09", "0.005", "0.4",
-                    "13.8", "2.5", "1.2", "2.4", "29.7", "0.2"}  # and timings (min, s) and data_sample's size (MB)
+                    "13.8", "2.5", "1.2", "2.4", "29.4", "0.2", "1.6"}  # and timings (min, s) and data_sample's size (MB)
 RESULTS_CRITERIA = {"0.6", "0.7", "0.8", "0.3", "0.5", "0.1"}  # targets, thresholds, settings (damping, temperature)
 
 
@@ -442,6 +452,16 @@ def tuning_quotes() -> dict:
         "scale chosen": f"**1 (the paper's 20 / 25 / 20 mm): {scale[1.0]['average']['position_mm']:.2f} mm**",
         "mask chosen": f"**0.5 (the paper's): {mask[0.5]['average']['position_mm']:.2f} mm**",
         "seed-tuning margins": f"({margin('augmented')} and {margin('non_augmented')} mm)",
+        "beta over seeds": "{:.2f} mm against {:.2f} mm at 1e-3 and {:.2f} mm at 1e-5".format(
+            *(choice["position_only"]["candidates"][b]["mean"] for b in ("0.0001", "0.001", "1e-05"))),
+        "beta over seeds, chosen": holds(choice["position_only"]["chosen"] == config.SHIPPED["position_only"][2].motion_weight
+                                         and not choice["position_only"]["at_edge"], "The shipped 1e-4 stays, inside the grid"),
+        "position-only at N_p = 100": "better over the same seeds, by more than the seeds' spread: {:.2f} mm against "
+                                      "{:.2f} mm".format(choice["position_only"]["reference"]["mean"],
+                                                         choice["position_only"]["candidates"]["0.0001"]["mean"]),
+        "by more than the spread": holds(max(choice["position_only"]["reference"]["per_seed"])
+                                         < min(choice["position_only"]["candidates"]["0.0001"]["per_seed"]),
+                                         "by more than the seeds' spread"),
         "the N_p = 100 reference": "{:.2f} mm for the augmented policy and {:.2f} mm for Dataset Ref, against the chosen "
                                    "{:.2f} and {:.2f} mm at N_p = 250, lower by {:.2f} and {:.2f} mm".format(
             *references, *chosen, *(r - c for r, c in zip(references, chosen))),
@@ -551,7 +571,8 @@ def findings_quotes() -> dict:
             "circles only, family", "augmented mean", "Dataset Ref mean", "headline ratio, second robot",
             "headline ratio, family", "held difference, letters", "held difference, family", "N_p = 250 augmented",
             "N_p = 250 Dataset Ref", "measured poses, N_p = 100", "measured poses, N_p = 250",
-            "every interval below 0.6", "commanded references ratio", "memoryless ratio", "no h_t ratio")
+            "every interval below 0.6", "commanded references ratio", "memoryless ratio", "no h_t ratio",
+            "N_p = 250 ratio, second robot", "N_p = 250 ratio, family", "N_p = 250 ratio, N_p = 100 alphas")
     quotes = {**{what: readme[what] for what in pick}, **diversity_quotes()}
     quotes |= {
         "the shipped N_p's seed mean": "against {mean:.2f} [{interval[0]:.2f}, {interval[1]:.2f}] for the shipped".format(
@@ -590,8 +611,17 @@ def findings_quotes() -> dict:
     def over(values, by, digits):
         return " / ".join(f"{v / b:.{digits}f}" for v, b in zip(values, by))
 
-    long, short = seed_means("augmented_np250"), seed_means("augmented")
+    long, short = seed_means("augmented_np250_np100_alpha"), seed_means("augmented")  # the lever: N_p alone
+    tuned = seed_means("augmented_np250")  # N_p = 250 at the alpha chosen there
+    arm = "statistics/letters/arms/augmented_np250_np100_alpha/position_mm"
     quotes |= {
+        "N_p = 250 alone": f"over five seeds {seed_mean('augmented_np250_np100_alpha')}",
+        "N_p = 250 with its alpha": f"({seed_mean('augmented_np250')} with alpha chosen again at N_p = 250)",
+        "N_p = 250 alone, per speed": "Per speed on the letters, " + " / ".join(
+            "{mean:.2f} [{interval[0]:.2f}, {interval[1]:.2f}]".format(**stored("seeds.json", f"{arm}/{s}"))
+            for s in SPEED_KEYS) + " mm",
+        "tuned against the floor": f"{seed_mean('augmented_np250')} on the letters: {over(tuned, floor, 1)} x the floor "
+                                   f"and {over(tuned, best, 2)} x the best Jacobian",
         "the floor": " / ".join(f"{v:.2f}" for v in floor) + " mm",
         "x the floor": f"that is {over(long, floor, 1)} x the floor, where the shipped seed mean is {over(short, floor, 1)} x",
         "the best Jacobian": "(" + " / ".join(f"{v:.2f}" for v in best) + " mm, `figures/table1.md`) "

@@ -48,7 +48,8 @@ def _declared() -> dict:
     aliases."""
     named = set(registry.aliases().values())
     out = {path: (p, t, "gru") for path, p, t in sweeps.sweep_configs().values() if path not in named}
-    out.update({path: (p, t, kind) for path, p, t, kind in seeds.checkpoints().values() if path not in named})
+    out.update({path: (p, t, kind) for (arm, seed), (path, p, t, kind) in seeds.checkpoints().items()
+                if path not in named and seeds.ARMS[arm].ships(seed)})
     return out
 
 

@@ -1,4 +1,5 @@
 """alpha over training seeds at the paper's N_p: the candidates' names, the rule that chooses, its table."""
+import json
 from dataclasses import replace
 
 import pytest
@@ -6,28 +7,46 @@ import pytest
 from tdcr_lite.paper import config, seed_tuning, seeds, training, tuning
 
 
-def test_each_candidate_is_a_shipped_configuration_with_alpha_n_p_and_seed_set():
+def test_each_candidate_is_a_shipped_configuration_with_its_field_n_p_and_seed_set():
     specs = seed_tuning.checkpoints()
-    assert len(specs) == sum(len(a) for a in seed_tuning.ALPHAS.values()) * len(seed_tuning.SEEDS)
+    assert len(specs) == sum(len(a) for a in seed_tuning.CANDIDATES.values()) * len(seed_tuning.SEEDS)
     study = seeds.checkpoints()
-    for (arm, alpha, seed), (path, pcfg, tcfg, kind) in specs.items():
+    for (arm, value, seed), (path, pcfg, tcfg, kind) in specs.items():
         _, shipped_pcfg, shipped_tcfg = config.SHIPPED[arm]
         assert pcfg == shipped_pcfg and kind == "gru"
-        assert tcfg == replace(shipped_tcfg, action_weight=alpha, horizon_steps=seed_tuning.HORIZON_STEPS, seed=seed)
-        if alpha == shipped_tcfg.action_weight:  # the shipped alpha at N_p = 250: the seed study's checkpoint
-            assert path == study[f"{arm}_np250", seed][0]
-        else:
-            assert str(path).startswith(config.TUNING_DIR)
-    grid = sorted(w for w in tuning.ACTION_WEIGHTS if w > 0)
-    for arm, alphas in seed_tuning.GRID.items():  # the shipped value in the middle, one grid step either side
-        k = grid.index(config.SHIPPED[arm][2].action_weight)
-        assert alphas[1:] == tuple(grid[k:k + 2])
-        assert alphas[0] == (grid[k - 1] if k > 0 else pytest.approx(grid[0] / 3, rel=1e-3))
-        values = sorted(alphas)  # each extension a factor 3 beyond the ends so far
+        field = seed_tuning.FIELDS[arm]
+        base = shipped_tcfg if field == "action_weight" else config.paper_horizon(shipped_tcfg)  # beta after alpha
+        assert tcfg == replace(base, horizon_steps=seed_tuning.HORIZON_STEPS, seed=seed, **{field: value})
+        if field == "action_weight" and value == config.paper_horizon(shipped_tcfg).action_weight:
+            assert path == study[f"{arm}_np250", seed][0]  # the choice: the seed study's N_p = 250 arm
+        else:  # a tuning candidate, or a tracked policy of that configuration (Fig. 5's N_p = 250 point)
+            assert str(path).startswith((config.TUNING_DIR, config.POLICY_DIR))
+    grids = {"action_weight": sorted(w for w in tuning.ACTION_WEIGHTS if w > 0),
+             "motion_weight": sorted(w for w in tuning.MOTION_WEIGHTS if w > 0)}
+    for arm, values in seed_tuning.GRID.items():  # the shipped value in the middle, one grid step either side
+        field = seed_tuning.FIELDS[arm]
+        grid, factor = grids[field], seed_tuning.EDGE_FACTOR[field]
+        k = grid.index(getattr(config.SHIPPED[arm][2], field))
+        assert values[1:] == tuple(grid[k:k + 2])
+        assert values[0] == (grid[k - 1] if k > 0 else pytest.approx(grid[0] / factor, rel=1e-3))
+        ordered = sorted(values)  # each extension one factor beyond the ends so far
         for extra in seed_tuning.EDGE_EXTENSIONS[arm]:
-            assert extra == pytest.approx(values[0] / 3, rel=1e-3) or extra == pytest.approx(values[-1] * 3, rel=1e-3)
-            values = sorted(values + [extra])
-        assert tuple(values) == seed_tuning.ALPHAS[arm]
+            assert extra == pytest.approx(ordered[0] / factor, rel=1e-3) or extra == pytest.approx(ordered[-1] * factor,
+                                                                                                   rel=1e-3)
+            ordered = sorted(ordered + [extra])
+        assert tuple(ordered) == seed_tuning.CANDIDATES[arm]
+        assert grid[k + 1] / grid[k] == pytest.approx(factor, rel=0.15)  # the factor is about the grid's step
+
+
+def test_the_paper_horizon_configuration_is_the_stored_choice():
+    """config.paper_horizon (the seed study's N_p = 250 arms) takes the alpha figures/seed_tuning.json chose."""
+    stored = json.loads((config.REPO / config.FIGURES / "seed_tuning.json").read_text())
+    assert stored["horizon_steps"] == config.PAPER_HORIZON_STEPS == seed_tuning.HORIZON_STEPS
+    for arm, choice in stored["choice"].items():
+        if seed_tuning.FIELDS[arm] != "action_weight":
+            continue
+        assert config.paper_horizon(config.SHIPPED[arm][2]).action_weight == choice["chosen"], arm
+        assert config.paper_horizon(config.SHIPPED[arm][2]).horizon_steps == config.PAPER_HORIZON_STEPS
 
 
 def _evaluated(errors: dict) -> dict:
@@ -55,7 +74,7 @@ def test_the_lowest_seed_mean_wins_and_an_edge_is_flagged():
     dr = choice["non_augmented"]
     assert dr["chosen"] == pytest.approx(d[0]) and dr["at_edge"]
     md = seed_tuning.markdown({"tuning_set": ["figure8", "square", "triangle"], "seeds": [0, 1, 2], "choice": choice})
-    assert f"| augmented | **{a[1]:g}** |" in md and "a grid edge" in md
+    assert f"| augmented | **alpha {a[1]:g}** |" in md and "a grid edge" in md
 
 
 def test_a_candidate_counts_as_trained_once_its_checkpoint_holds_all_its_iterations_of_its_configuration():
@@ -74,7 +93,7 @@ def test_the_reference_is_each_arms_n_p_100_configuration_over_the_same_seeds():
     """Beside the candidates, each arm's N_p = 100 configuration (`config.short_horizon`): a seed study policy."""
     study = {spec[0] for spec in seeds.checkpoints().values()}
     refs = seed_tuning.reference_checkpoints()
-    assert set(refs) == {(arm, seed) for arm in seed_tuning.ALPHAS for seed in seed_tuning.SEEDS}
+    assert set(refs) == {(arm, seed) for arm in seed_tuning.CANDIDATES for seed in seed_tuning.SEEDS}
     for (arm, seed), (path, pcfg, tcfg, kind) in refs.items():
         _, spcfg, stcfg = config.SHIPPED[arm]
         assert (pcfg, kind) == (spcfg, "gru") and tcfg == replace(config.short_horizon(stcfg), seed=seed)
@@ -83,7 +102,7 @@ def test_the_reference_is_each_arms_n_p_100_configuration_over_the_same_seeds():
         "candidates": {"0.001": {"per_seed": [1.0], "mean": 1.0, "per_speed": {"23.0": 1.0, "38.0": 1.0, "58.0": 1.0}}},
         "chosen": 0.001, "at_edge": True, "reference": {"horizon_steps": 100, "alpha": 0.002, "per_seed": [3.0],
                                                         "mean": 3.0, "per_speed": {"23.0": 2.0, "38.0": 3.0, "58.0": 4.0}}}}}
-    assert "| augmented, N_p = 100 | 0.002 | 3.00 | 3.00 | 2.00 | 3.00 | 4.00 |" in seed_tuning.markdown(report)
+    assert "| augmented, N_p = 100 | alpha 0.002 | 3.00 | 3.00 | 2.00 | 3.00 | 4.00 |" in seed_tuning.markdown(report)
 
 
 def test_the_stored_record_is_its_runs_chosen_by_the_rule():
@@ -113,4 +132,23 @@ def test_the_stored_record_is_its_runs_chosen_by_the_rule():
     assert stored["horizon_steps"] == seed_tuning.HORIZON_STEPS and stored["seeds"] == list(seed_tuning.SEEDS)
     for arm, choice in stored["choice"].items():
         if config.SHIPPED[arm][2].horizon_steps == seed_tuning.HORIZON_STEPS:
-            assert config.SHIPPED[arm][2].action_weight == pytest.approx(choice["chosen"], rel=1e-3), arm
+            field = seed_tuning.FIELDS[arm]
+            assert getattr(config.SHIPPED[arm][2], field) == pytest.approx(choice["chosen"], rel=1e-3), arm
+
+
+def test_a_tuning_candidate_whose_file_is_not_there_keeps_its_stored_runs(monkeypatch):
+    """The tuning folder is not tracked: a candidate there whose file is gone stands as its stored runs; without
+    them it is not trained yet; a tracked checkpoint's stored runs never stand for its missing file."""
+    _, pcfg, tcfg, kind = training.entry("augmented")
+    gone = {("augmented", 0.5, 0): (f"{config.TUNING_DIR}/policy_gone.pt", pcfg, tcfg, kind)}
+    monkeypatch.setattr(seed_tuning, "checkpoints", lambda: gone)
+    monkeypatch.setattr(seed_tuning, "reference_checkpoints", lambda: {})
+    monkeypatch.setattr(seed_tuning, "shipped_surrogate", lambda: None)
+    stored = {"augmented 0.5 0": {"sha256": "x", "runs": []}}
+    assert seed_tuning.evaluate(dict(stored)) == stored
+    with pytest.raises(FileNotFoundError, match="policy_gone.pt: not trained yet"):
+        seed_tuning.evaluate({})
+    tracked = {("augmented", 0.5, 0): (f"{config.POLICY_DIR}/policy_gone.pt", pcfg, tcfg, kind)}
+    monkeypatch.setattr(seed_tuning, "checkpoints", lambda: tracked)
+    with pytest.raises(FileNotFoundError, match="policy_gone.pt: not trained yet"):
+        seed_tuning.evaluate(dict(stored))

@@ -1,5 +1,6 @@
 """The seed study (`paper.seeds`): which checkpoints it uses, and its statistics on made-up runs."""
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -44,7 +45,8 @@ def test_the_study_reuses_the_shipped_and_ablation_seeds_and_differs_only_in_the
     assert specs["non_augmented_np250", 3][0].startswith(f"{config.POLICY_DIR}/policy_")
     from tdcr_lite.paper import sweeps
 
-    assert specs["augmented_np250", 0][0] == sweeps.sweep_configs()["np250"][0]  # Fig. 5's N_p = 250 point
+    np250 = sweeps.sweep_configs()["np250"]  # Fig. 5's N_p = 250 point: the shipped alpha, not the study's
+    assert specs["augmented_np250", 0][2] == replace(np250[2], action_weight=config.PAPER_AUGMENTED_ACTION_WEIGHT)
     assert specs["augmented_memoryless", 0][0] == config.ABLATION["augmented_memoryless"][0]
     assert specs["augmented_relative", 0][0] == config.SHIPPED["augmented_relative"][0]
     for (arm, seed), (_, pcfg, tcfg, kind) in specs.items():
@@ -201,6 +203,22 @@ def test_a_seed_the_checkout_does_not_ship_keeps_its_stored_runs(tmp_path, monke
         seeds.stage(tmp_path, reuse=True)  # a shipped seed's stored runs never stand for its file
 
 
+def test_a_seed_the_checkout_does_not_ship_trains_only_without_stored_runs(tmp_path, monkeypatch):
+    arms = {"augmented": seeds.Arm("augmented", (7, 8), "a", shipped=(7,))}  # seeds without a shipped name
+    monkeypatch.setattr(seeds, "ARMS", arms)
+    monkeypatch.setattr(config, "POLICY_DIR", str(tmp_path))  # neither seed's file is there
+
+    def trains(stored):
+        monkeypatch.setattr(seeds, "stored_runs", lambda: stored)
+        from tdcr_lite.paper import retrain
+
+        return sorted(name for key, task in seeds.training_graph().items() if key.startswith(retrain.POLICY_PREFIX)
+                      for name in task.args[1])
+
+    assert trains({}) == ["augmented seed 7", "augmented seed 8"]
+    assert trains({"augmented seed 8": {}, "augmented seed 7": {}}) == ["augmented seed 7"]  # a shipped seed trains
+
+
 def test_the_breakdown_splits_the_difference_into_failed_holds_and_tracking():
     """Made-up runs on the letters: Dataset Ref fails the hold on R and B (reach 30 mm, error 40 mm) and tracks
     like the augmented policy elsewhere, so the whole difference is the failed holds."""
@@ -263,7 +281,8 @@ def test_the_training_graph_trains_each_missing_arm_as_one_stack_through_the_shi
     graph = seeds.training_graph()
     assert not any(k.startswith("surrogate-") for k in graph)  # the shipped surrogates are used as they are
     tasks = {k: t for k, t in graph.items() if k.startswith(retrain.POLICY_PREFIX)}
-    assert len(tasks) == len(seeds.ARMS)  # one stack per arm (each has seeds beyond its shipped names)
+    shipping = [arm for arm, a in seeds.ARMS.items() if any(a.ships(seed) for seed in a.seeds)]
+    assert len(tasks) == len(shipping)  # one stack per arm with a shipped seed: the stored runs stand for the rest
     for task in tasks.values():
         group = task.args[1]
         arms = {name.rsplit(" seed ", 1)[0] for name in group}

@@ -95,7 +95,7 @@ BEYOND_VERDICT = {"reproduced": "halved or better"}  # a row the paper does not 
 def _seed_ratio_rows(seeds: dict) -> list:
     """The rows the seed study adds beyond the headline: position-only against the augmented policy, and (not in
     the paper) the augmented policy against the unperturbed measured poses at both N_p and against Dataset Ref at
-    the paper's N_p = 250."""
+    the paper's N_p = 250, at the alphas chosen there and at those chosen at N_p = 100."""
     stats = seeds["statistics"]["letters"]
     ratios, arms, out = stats["ratios"], stats["arms"], []
     if "position_only_over_augmented" in ratios:
@@ -112,7 +112,9 @@ def _seed_ratio_rows(seeds: dict) -> list:
               ("augmented_over_measured_ref_np250", "(not in the paper) the same at the paper's N_p = 250",
                "measured_ref_np250"),
               ("augmented_over_dataset_ref_np250", "(not in the paper) augmentation against Dataset Ref at the paper's "
-               "N_p = 250", "non_augmented_np250"))
+               "N_p = 250", "non_augmented_np250"),
+              ("augmented_over_dataset_ref_np250_np100_alpha", "(not in the paper) the same with the alphas tuned at "
+               "N_p = 100", "non_augmented_np250_np100_alpha"))
     for name, claim, other in beyond:
         if name in ratios:
             r = ratios[name]

@@ -92,6 +92,19 @@ def short_horizon(tcfg: PolicyTrainConfig) -> PolicyTrainConfig:
     return replace(tcfg, horizon_steps=SHORT_HORIZON_STEPS, action_weight=alpha)
 
 
+# The paper's N_p = 250 with the alpha seed tuning chose there for each reference base, as the mean over training
+# seeds 0-2 on the tuning set (figures/seed_tuning.json, `tdcr-lite seed-tuning`): the seed study's N_p = 250 arms.
+PAPER_HORIZON_STEPS = 250
+PAPER_AUGMENTED_ACTION_WEIGHT = 0.0003704  # 1/3 of the N_p = 100 choice (one grid step of x 3)
+PAPER_DATASET_REF_ACTION_WEIGHT = 0.0001235  # 1/3 of the N_p = 100 choice
+
+
+def paper_horizon(tcfg: PolicyTrainConfig) -> PolicyTrainConfig:
+    """tcfg at the paper's N_p = 250 with the alpha seed tuning chose there for its reference base."""
+    alpha = PAPER_AUGMENTED_ACTION_WEIGHT if tcfg.augment else PAPER_DATASET_REF_ACTION_WEIGHT
+    return replace(tcfg, horizon_steps=PAPER_HORIZON_STEPS, action_weight=alpha)
+
+
 def _train(augment: bool, augmentation: AugmentationConfig, motion_weight: float, reference: str = "measured",
            seed: int = 0, action_weight: float = AUGMENTED_ACTION_WEIGHT) -> PolicyTrainConfig:
     """The training configuration every shipped policy shares, literal, with what sets them apart."""

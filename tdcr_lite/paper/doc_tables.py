@@ -80,6 +80,7 @@ RATIO_LABELS = {  # seeds.COMPARISONS name -> the row's label in the docs
     "augmented_over_measured_ref_np250": "augmented / measured poses unperturbed, N_p = 250",
     "position_only_over_augmented": "position-only / augmented",
     "augmented_np250_over_np100": "augmented at N_p = 250 / at N_p = 100",
+    "augmented_over_dataset_ref_np250_np100_alpha": "augmented / Dataset ref, N_p = 250 at the N_p = 100 alphas",
     "commanded_augmented_over_augmented": "perturbed commanded references / augmented",
     "non_augmented_relative_over_dataset_ref": "Dataset ref with relative references / Dataset ref",
     "augmented_no_state_over_augmented": "without h_t / augmented",
@@ -189,6 +190,22 @@ def seed_tuning(figures=None) -> list:
     return _table(["alpha", "augmented", "Dataset Ref"], rows)
 
 
+def seed_tuning_beta(figures=None) -> list:
+    """The position-only policy's beta over training seeds (at the augmented policy's chosen alpha): per candidate
+    its seed mean (the chosen in bold) and its seeds, mm, and its N_p = 100 configuration beside them."""
+    r = _stored("seed_tuning.json", figures)["choice"]["position_only"]
+
+    def summary(c, bold=False):
+        mean = f"**{c['mean']:.2f}**" if bold else f"{c['mean']:.2f}"
+        return f"{mean} (" + ", ".join(f"{v:.2f}" for v in c["per_seed"]) + ")"
+
+    rows = [[f"{float(b):g}", summary(c, float(b) == r["chosen"])]
+            for b, c in sorted(r["candidates"].items(), key=lambda item: float(item[0]))]
+    if "reference" in r:
+        rows.append([f"N_p = {r['reference']['horizon_steps']}, {r['reference']['value']:g}", summary(r["reference"])])
+    return _table(["beta", "position-only"], rows)
+
+
 SURROGATE_LABELS = {"GRU surrogate (eq. 1)": "GRU surrogate (eq. 1)",
                     "memoryless MLP": "memoryless MLP, trained the same way",
                     "nominal kinematics": "nominal kinematics, commanded velocities",
@@ -255,6 +272,7 @@ def setpoint(figures=None) -> list:
 TABLES = {"table1": table1, "table1-planners": lambda figures=None: table1(figures, planners=True),
           "seed-arms": seed_arms, "seed-ratios": seed_ratios, "diversity": diversity, "heldout": heldout,
           "start": start, "floor": floor, "surrogate-mpc": surrogate_mpc, "seed-tuning": seed_tuning,
+          "seed-tuning-beta": seed_tuning_beta,
           "surrogate": surrogate, "ablation": ablation,
           "setpoint": setpoint}
 

@@ -1,4 +1,5 @@
-"""Tuning that is fair to every arm: alpha chosen per arm as the mean over training seeds, at the paper's N_p.
+"""Tuning that is fair to every arm: alpha (and the position-only policy's beta) chosen per arm as the mean over
+training seeds, at the paper's N_p.
 
 `tuning.py` chose alpha from one training seed per candidate, at N_p = 100, on the figure eight; the shipped
 configuration's figure-eight error spans 6.55-20.38 mm over ten seeds (`figures/seeds.json`'s arms,
@@ -10,15 +11,20 @@ Chosen before any of its policies was trained or evaluated, and not changed afte
   figure eight over seeds (`research/amortisation.py`'s rule), so it is where the shipped configuration goes.
 - ARMS: the augmented policy and Dataset Ref (every other field as shipped). The other unperturbed arms take
   Dataset Ref's alpha and the position-only policy the augmented one's, as the shipped configuration does.
-- GRID per arm: the shipped value and one step of the tuning grid either side of it (`tuning.ACTION_WEIGHTS`,
+- Then, once those alphas were chosen and before any of its candidates was trained: the position-only policy's beta
+  (the motor-speed penalty, not in the paper, chosen at N_p = 100 from one seed: motion_weight_tuning.json), at
+  N_p = 250 with the augmented policy's alpha chosen here (`config.paper_horizon`): the shipped 1e-4 and a factor
+  10 either side (the one-seed grid's steps, `tuning.MOTION_WEIGHTS`), by the same seeds and criterion.
+- GRID per arm (of FIELDS, its tuned field): for alpha the shipped value and one step of the tuning grid either side of it (`tuning.ACTION_WEIGHTS`,
   about a factor 3; for Dataset Ref, whose value is the grid's smallest above 0, a third of it: 0.0001235).
-- SEEDS: 0, 1, 2 for every candidate (seed 0 at the shipped alpha is the seed study's N_p = 250 checkpoint).
+- SEEDS: 0, 1, 2 for every candidate.
 - The criterion: the mean over SEEDS of the step-weighted position error on the tuning set at the three speeds,
   on the robot with Table I's protocol; the lowest wins. If a grid edge wins, the value EDGE_FACTOR beyond it is
-  trained and measured as well (EDGE_EXTENSIONS; ALPHAS is the grid with them), and the rule applied again.
+  trained and measured as well (EDGE_EXTENSIONS; CANDIDATES is the grid with them), and the rule applied again.
 
 Measured beside them once the choice was made, by the same criterion and seeds: the N_p = 100 configuration each arm
 has (`config.short_horizon`, the shipped one), so that the record shows what N_p = 250 changes on the tuning set.
+The choice is `config.paper_horizon`, the seed study's N_p = 250 arms (their seeds 0-2 are the chosen candidates).
 """
 from __future__ import annotations
 
@@ -35,31 +41,44 @@ from ..policy import load_policy
 from . import config, registry
 from .training import entry, shipped_surrogate, trained
 
-HORIZON_STEPS = 250  # N_p, steps: the paper's
+HORIZON_STEPS = config.PAPER_HORIZON_STEPS  # N_p, steps: the paper's 250
 SEEDS = (0, 1, 2)
-GRID = {  # arm (a config.SHIPPED name) -> alpha candidates of eq. (9), 1/(mm/s)^2, chosen before any was trained
+FIELDS = {  # arm (a config.SHIPPED name) -> the PolicyTrainConfig field it tunes
+    "augmented": "action_weight", "non_augmented": "action_weight",  # alpha of eq. (9)
+    "position_only": "motion_weight",  # beta |a|^2, not in the paper
+}
+GRID = {  # arm -> candidates of its field, 1/(mm/s)^2, chosen before any was trained
     "augmented": (0.0003704, 0.001111, 0.003704),
     "non_augmented": (0.0001235, 0.0003704, 0.001111),
+    "position_only": (1e-5, 1e-4, 1e-3),
 }
-EDGE_FACTOR = 3.0
-EDGE_EXTENSIONS = {"augmented": (0.0001235,), "non_augmented": (0.00004115,)}  # what the edge rule added, EDGE_FACTOR beyond
-#   the edge that won (`choose`'s at_edge; figures/seed_tuning.md)
-ALPHAS = {arm: tuple(sorted(GRID[arm] + EDGE_EXTENSIONS[arm])) for arm in GRID}
+EDGE_FACTOR = {"action_weight": 3.0, "motion_weight": 10.0}  # a grid step of each field
+EDGE_EXTENSIONS = {"augmented": (0.0001235,), "non_augmented": (0.00004115,), "position_only": ()}  # what the edge
+#   rule added, EDGE_FACTOR beyond the edge that won (`choose`'s at_edge; figures/seed_tuning.md)
+CANDIDATES = {arm: tuple(sorted(GRID[arm] + EDGE_EXTENSIONS[arm])) for arm in GRID}
+SYMBOLS = {"action_weight": "alpha", "motion_weight": "beta"}
+
+
+def candidate_config(arm: str, value: float, seed: int):
+    """The training configuration of a candidate: the shipped one of `arm` at N_p = HORIZON_STEPS with its field at
+    value; a field after alpha (beta) at the alpha chosen for its reference base (`config.paper_horizon`)."""
+    tcfg = entry(arm)[2]
+    base = replace(tcfg, horizon_steps=HORIZON_STEPS) if FIELDS[arm] == "action_weight" else config.paper_horizon(tcfg)
+    return replace(base, seed=seed, **{FIELDS[arm]: value})
 REPORT = "seed_tuning"  # figures/seed_tuning.{json,md}
 PARTIAL = "seed_tuning.partial.json"
 
 
 def checkpoints(arms=None, tuning_dir=config.TUNING_DIR) -> dict:
-    """{(arm, alpha, seed): (checkpoint, PolicyConfig, PolicyTrainConfig, surrogate kind)} of every candidate (of
+    """{(arm, value, seed): (checkpoint, PolicyConfig, PolicyTrainConfig, surrogate kind)} of every candidate (of
     `arms`, default all), named by `registry.checkpoint`: one that the seed study or a sweep ships is that
     checkpoint, the others train into tuning_dir."""
     out = {}
-    for arm in arms or ALPHAS:
-        _, pcfg, tcfg, kind = entry(arm)
-        for alpha in ALPHAS[arm]:
+    for arm in arms or CANDIDATES:
+        _, pcfg, _, kind = entry(arm)
+        for value in CANDIDATES[arm]:
             for seed in SEEDS:
-                cfg = replace(tcfg, action_weight=alpha, horizon_steps=HORIZON_STEPS, seed=seed)
-                out[arm, alpha, seed] = registry.entry(pcfg, cfg, kind, tuning_dir)
+                out[arm, value, seed] = registry.entry(pcfg, candidate_config(arm, value, seed), kind, tuning_dir)
     return out
 
 
@@ -67,7 +86,7 @@ def reference_checkpoints() -> dict:
     """{(arm, seed): (checkpoint, ...)} of each arm's N_p = 100 configuration (`config.short_horizon`) over SEEDS: the
     seed study's N_p = 100 arms."""
     out = {}
-    for arm in ALPHAS:
+    for arm in CANDIDATES:
         _, pcfg, tcfg, kind = entry(arm)
         for seed in SEEDS:
             out[arm, seed] = registry.entry(pcfg, replace(config.short_horizon(tcfg), seed=seed), kind)
@@ -76,16 +95,17 @@ def reference_checkpoints() -> dict:
 
 def reference_name(arm: str, seed: int) -> str:
     short = config.short_horizon(entry(arm)[2])
-    return f"{arm} N_p {short.horizon_steps} {short.action_weight:g} {seed}"
+    return f"{arm} N_p {short.horizon_steps} {getattr(short, FIELDS[arm]):g} {seed}"
 
 
 def training_graph(data_path=None, arms=None, tuning_dir=config.TUNING_DIR) -> dict:
     """The task graph (`retrain.training_graph`) of the candidates not trained yet: one stack of SEEDS per (arm,
-    alpha), through the shipped surrogate as it is."""
+    value), through the shipped surrogate as it is."""
     from .retrain import training_graph as graph
     from .training import SURROGATES
 
-    todo = {f"{arm} alpha {alpha:g} seed {seed}": spec for (arm, alpha, seed), spec in checkpoints(arms, tuning_dir).items()
+    todo = {f"{arm} {SYMBOLS[FIELDS[arm]]} {value:g} seed {seed}": spec
+            for (arm, value, seed), spec in checkpoints(arms, tuning_dir).items()
             if not trained(spec[0], spec[2], spec[1])}
     return graph(data_path, policies=todo, stack=True, trained_surrogates=SURROGATES)
 
@@ -104,18 +124,23 @@ def tuning_references() -> list:
 
 
 def evaluate(done: dict | None = None, on_policy=None, log=print, trained_only: bool = False) -> dict:
-    """Every candidate on the tuning set at the three speeds, on the robot with Table I's protocol: {"arm alpha
+    """Every candidate on the tuning set at the three speeds, on the robot with Table I's protocol: {"arm value
     seed": {"sha256": its checkpoint's weight digest, "runs": [{trajectory, speed_mm_s, steps, position_mm,
-    orientation_deg}]}}. done: such a map from an earlier run, kept where the digest is unchanged.
+    orientation_deg}]}}. done: such a map from an earlier run, kept where the digest is unchanged. A candidate of
+    the tuning folder (config.TUNING_DIR, not tracked) whose file is not there keeps its runs from done, measured
+    from the digest they record (`tdcr-lite seed-tuning --train` rebuilds it).
     FileNotFoundError, before anything runs, naming the candidates not trained yet (trained_only: evaluate the
     trained ones and leave the others out, while a training still runs)."""
-    specs = {f"{arm} {alpha:g} {seed}": spec for (arm, alpha, seed), spec in checkpoints().items()}
+    specs = {f"{arm} {value:g} {seed}": spec for (arm, value, seed), spec in checkpoints().items()}
     specs |= {reference_name(arm, seed): spec for (arm, seed), spec in reference_checkpoints().items()}
+    out = {name: done[name] for name, (path, *_) in specs.items()
+           if str(path).startswith(config.TUNING_DIR) and not config.path(path).exists() and name in (done or {})}
+    specs = {k: v for k, v in specs.items() if k not in out}
     missing = [str(path) for path, pcfg, tcfg, _ in specs.values() if not trained(path, tcfg, pcfg)]
     if missing and not trained_only:
         raise FileNotFoundError(f"{', '.join(missing)}: not trained yet (tdcr-lite seed-tuning --train)")
     specs = {k: v for k, v in specs.items() if str(v[0]) not in missing}
-    refs, model, out = tuning_references(), shipped_surrogate(), {}
+    refs, model = tuning_references(), shipped_surrogate()
     for name, (path, *_) in specs.items():
         digest = load_policy(config.path(path))[1]["sha256"]
         if (done or {}).get(name, {}).get("sha256") == digest:
@@ -147,49 +172,56 @@ def _over_seeds(runs_per_seed: list) -> dict:
                           for v in trajectories.SPEEDS_MM_S}}
 
 
-def choose(evaluated: dict, alphas_by_arm=None) -> dict:
-    """Per arm: {"candidates": {alpha: {"per_seed": [mm], "mean": mm, "per_speed": {speed: seed-mean mm}}},
-    "chosen": the alpha with the lowest seed mean, "at_edge": whether that is a grid edge (the rule then asks for
-    the next value beyond it)}. alphas_by_arm: the candidates {arm: alphas} (default ALPHAS)."""
+def choose(evaluated: dict, candidates_by_arm=None) -> dict:
+    """Per arm: {"field": what it tunes (FIELDS), "candidates": {value: {"per_seed": [mm], "mean": mm, "per_speed":
+    {speed: seed-mean mm}}}, "chosen": the value with the lowest seed mean, "at_edge": whether that is a grid edge
+    (the rule then asks for the next value beyond it)}. candidates_by_arm: {arm: values} (default CANDIDATES); an arm
+    whose candidates are not all evaluated yet is left out."""
     out = {}
-    for arm, alphas in (alphas_by_arm or ALPHAS).items():
-        cands = {}
-        for alpha in alphas:
-            cands[f"{alpha:g}"] = _over_seeds([evaluated[f"{arm} {alpha:g} {seed}"]["runs"] for seed in SEEDS])
+    for arm, values in (candidates_by_arm or CANDIDATES).items():
+        if not all(f"{arm} {v:g} {seed}" in evaluated for v in values for seed in SEEDS):
+            continue
+        cands = {f"{v:g}": _over_seeds([evaluated[f"{arm} {v:g} {seed}"]["runs"] for seed in SEEDS]) for v in values}
         chosen = min(cands, key=lambda a: cands[a]["mean"])
-        out[arm] = {"candidates": cands, "chosen": float(chosen),
-                    "at_edge": chosen in (f"{alphas[0]:g}", f"{alphas[-1]:g}")}
+        out[arm] = {"field": FIELDS[arm], "candidates": cands, "chosen": float(chosen),
+                    "at_edge": chosen in (f"{values[0]:g}", f"{values[-1]:g}")}
         if all(reference_name(arm, seed) in evaluated for seed in SEEDS):
             short = config.short_horizon(entry(arm)[2])
             out[arm]["reference"] = {"horizon_steps": short.horizon_steps, "alpha": short.action_weight,
+                                     "value": getattr(short, FIELDS[arm]),
                                      **_over_seeds([evaluated[reference_name(arm, seed)]["runs"] for seed in SEEDS])}
     return out
+
+
+def _symbol(r: dict) -> str:
+    return SYMBOLS[r.get("field", "action_weight")]
 
 
 def markdown(report: dict) -> str:
     """The study's table from its stored report."""
     speeds = [str(float(v)) for v in trajectories.SPEEDS_MM_S]
-    lines = ["# alpha over training seeds, at N_p = %d, on the tuning set (`tdcr-lite seed-tuning`)" % HORIZON_STEPS,
+    lines = ["# alpha (the position-only policy's beta) over training seeds, at N_p = %d, on the tuning set "
+             "(`tdcr-lite seed-tuning`)" % HORIZON_STEPS,
              "", f"Tuning set: {', '.join(report['tuning_set'])} at {' / '.join(s[:-2] for s in speeds)} mm/s, on the "
              f"robot. Seeds {', '.join(map(str, report['seeds']))}. Position error, mm, step-weighted; the seed mean "
              "decides.", "",
-             "| arm | alpha | per seed | mean | " + " | ".join(f"{s[:-2]} mm/s" for s in speeds) + " |",
+             "| arm | alpha or beta | per seed | mean | " + " | ".join(f"{s[:-2]} mm/s" for s in speeds) + " |",
              "| --- | --- | --- | --- | " + " | ".join("---" for _ in speeds) + " |"]
     for arm, r in report["choice"].items():
         for alpha, c in sorted(r["candidates"].items(), key=lambda item: float(item[0])):  # JSON sorts them as text
             mark = "**" if float(alpha) == r["chosen"] else ""
-            lines.append(f"| {arm} | {mark}{alpha}{mark} | " + ", ".join(f"{x:.2f}" for x in c["per_seed"])
+            lines.append(f"| {arm} | {mark}{_symbol(r)} {alpha}{mark} | " + ", ".join(f"{x:.2f}" for x in c["per_seed"])
                          + f" | {mark}{c['mean']:.2f}{mark} | " + " | ".join(f"{c['per_speed'][s]:.2f}" for s in speeds)
                          + " |")
     for arm, r in report["choice"].items():
         if "reference" in r:
             ref = r["reference"]
-            lines.append(f"| {arm}, N_p = {ref['horizon_steps']} | {ref['alpha']:g} | "
+            lines.append(f"| {arm}, N_p = {ref['horizon_steps']} | {_symbol(r)} {ref.get('value', ref['alpha']):g} | "
                          + ", ".join(f"{x:.2f}" for x in ref["per_seed"]) + f" | {ref['mean']:.2f} | "
                          + " | ".join(f"{ref['per_speed'][s]:.2f}" for s in speeds) + " |")
     lines.append("")
     for arm, r in report["choice"].items():
-        lines.append(f"- {arm}: alpha {r['chosen']:g}" + (" (a grid edge: the next value beyond it is to be "
+        lines.append(f"- {arm}: {_symbol(r)} {r['chosen']:g}" + (" (a grid edge: the next value beyond it is to be "
                                                           "measured)" if r["at_edge"] else ""))
     return "\n".join(lines) + "\n"
 
@@ -203,9 +235,10 @@ def stage(out_dir=None, reuse: bool = False, log=print) -> dict:
     done = evaluated_so_far(out, f"{REPORT}.json", PARTIAL, reuse)
     evaluated = evaluate(done, on_policy=lambda so_far: write_json(out / PARTIAL, so_far), log=log)
     report = {"command": "tdcr-lite seed-tuning", "horizon_steps": HORIZON_STEPS, "seeds": list(SEEDS),
-              "alphas": {arm: list(a) for arm, a in ALPHAS.items()}, "tuning_set": list(tuning_paths.TUNING_SET),
-              "checkpoints": {f"{arm} {alpha:g} {seed}": str(spec[0])
-                              for (arm, alpha, seed), spec in checkpoints().items()},
+              "fields": FIELDS, "values": {arm: list(a) for arm, a in CANDIDATES.items()},
+              "tuning_set": list(tuning_paths.TUNING_SET),
+              "checkpoints": {f"{arm} {value:g} {seed}": str(spec[0])
+                              for (arm, value, seed), spec in checkpoints().items()},
               "policies": evaluated, "choice": choose(evaluated)}
     write_json(out / f"{REPORT}.json", report, repeats=stored_repeats)
     with atomic_write(out / f"{REPORT}.md", "w") as f:
