@@ -256,6 +256,8 @@ def test_the_breakdown_splits_the_difference_into_failed_holds_and_tracking():
 def test_the_seed_rows_beyond_the_headline_follow_their_intervals():
     from tdcr_lite.paper import claims
 
+    assert claims.seed_verdict([(0.5, 1.1), (0.6, 1.2), (0.4, 1.05)]) == "not resolved at any speed"
+    assert claims.seed_verdict([(0.5, 0.9), (0.6, 1.2), (0.4, 0.8)]) == "not at every speed"
     assert claims.no_worse_verdict([(0.5, 0.9), (0.6, 1.0), (0.4, 0.8)]) == "reproduced"
     assert claims.no_worse_verdict([(0.5, 0.9), (0.9, 1.2), (0.4, 0.8)]) == "not distinguishable"
     assert claims.no_worse_verdict([(0.5, 0.9), (1.1, 1.2), (0.4, 0.8)]) == "worse"

@@ -8,7 +8,7 @@ With the seed study (figures/seeds.json, `tdcr-lite seeds`) the augmentation row
 means with its 95 % interval, and its verdict follows the interval, by a rule fixed before the study ran:
 "reproduced" where every speed's interval lies at or below RATIO_HALVED (the paper's ratios are 0.46-0.53),
 "lower, not halved" where every interval lies below 1 but one reaches above RATIO_HALVED, "not at every speed"
-where an interval reaches 1. The position-only row, with the seed study, follows the interval of the ratio
+where an interval reaches 1 (and "not resolved at any speed" where every interval holds 1). The position-only row, with the seed study, follows the interval of the ratio
 position-only / augmented (`no_worse_verdict`): "reproduced" where every speed's interval lies at or below 1,
 "worse" where one lies above 1, else "not distinguishable". Rows beyond the paper compare the augmented policy
 with the unperturbed measured poses, and both N_p, by the same rule as the headline."""
@@ -69,7 +69,11 @@ def seed_verdict(intervals: list) -> str:
     """The augmentation row's verdict from the ratio's 95 % intervals [(low, high)] per speed (module docstring)."""
     if all(high <= RATIO_HALVED for _, high in intervals):
         return "reproduced"
-    return "lower, not halved" if all(high < 1 for _, high in intervals) else "not at every speed"
+    if all(high < 1 for _, high in intervals):
+        return "lower, not halved"
+    if all(low <= 1 <= high for low, high in intervals):
+        return "not resolved at any speed"
+    return "not at every speed"
 
 
 def no_worse_verdict(intervals: list) -> str:
