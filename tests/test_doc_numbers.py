@@ -109,6 +109,15 @@ def readme_quotes() -> dict:
                                        "Dataset ref)".format(*(v for arm in ("augmented", "non_augmented") for v in (
             stored("seed_tuning.json", f"choice/{arm}/reference/mean"),
             stored("seed_tuning.json", f"choice/{arm}/candidates")[f"{stored('seed_tuning.json', f'choice/{arm}/chosen'):g}"]["mean"]))),
+        "position-only on the tuning set": "({:.2f} against {:.2f} mm)".format(
+            stored("seed_tuning.json", "choice/position_only/reference/mean"),
+            stored("seed_tuning.json", "choice/position_only/candidates")["0.0001"]["mean"]),
+        "position-only N_p = 100 better": holds(stored("seed_tuning.json", "choice/position_only/reference/mean")
+                                                < stored("seed_tuning.json", "choice/position_only/candidates")["0.0001"]["mean"],
+                                                "its shipped N_p = 100 does better than N_p = 250"),
+        "position-only beta stays": holds(stored("seed_tuning.json", "choice/position_only/chosen")
+                                          == config.SHIPPED["position_only"][2].motion_weight,
+                                          "the position-only policy's beta stays at 1e-4 there"),
         "augmented mean": seed_mean("augmented"), "Dataset Ref mean": seed_mean("non_augmented"),
         "headline ratio": seed_ratio("augmented_over_dataset_ref"),
         "headline ratio, second robot": seed_ratio("augmented_over_dataset_ref", "letters_robot2"),
