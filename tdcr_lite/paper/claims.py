@@ -8,8 +8,9 @@ With the seed study (figures/seeds.json, `tdcr-lite seeds`) the augmentation row
 means with its 95 % interval, and its verdict follows the interval, by a rule fixed before the study ran:
 "reproduced" where every speed's interval lies at or below RATIO_HALVED (the paper's ratios are 0.46-0.53),
 "lower, not halved" where every interval lies below 1 but one reaches above RATIO_HALVED, "not at every speed"
-where an interval reaches 1 (and "not resolved at any speed" where every interval holds 1). The position-only row, with the seed study, follows the interval of the ratio
-position-only / augmented (`no_worse_verdict`): "reproduced" where every speed's interval lies at or below 1,
+where an interval reaches 1, named "not resolved at any speed" where every interval holds 1 (the same verdict,
+said plainly). The position-only row, with the seed study, follows the interval of the ratio position-only /
+augmented (`no_worse_verdict`): "reproduced" where every speed's interval lies at or below 1,
 "worse" where one lies above 1, else "not distinguishable". Rows beyond the paper compare the augmented policy
 with the unperturbed measured poses, and both N_p, by the same rule as the headline."""
 from __future__ import annotations

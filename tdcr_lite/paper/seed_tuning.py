@@ -15,8 +15,9 @@ Chosen before any of its policies was trained or evaluated, and not changed afte
   (the motor-speed penalty, not in the paper, chosen at N_p = 100 from one seed: motion_weight_tuning.json), at
   N_p = 250 with the augmented policy's alpha chosen here (`config.paper_horizon`): the shipped 1e-4 and a factor
   10 either side (the one-seed grid's steps, `tuning.MOTION_WEIGHTS`), by the same seeds and criterion.
-- GRID per arm (of FIELDS, its tuned field): for alpha the shipped value and one step of the tuning grid either side of it (`tuning.ACTION_WEIGHTS`,
-  about a factor 3; for Dataset Ref, whose value is the grid's smallest above 0, a third of it: 0.0001235).
+- GRID per arm (of FIELDS, its tuned field): for alpha the shipped value and one step of the tuning grid either side
+  of it (`tuning.ACTION_WEIGHTS`, about a factor 3; for Dataset Ref, whose value is the grid's smallest above 0, a
+  third of it: 0.0001235).
 - SEEDS: 0, 1, 2 for every candidate.
 - The criterion: the mean over SEEDS of the step-weighted position error on the tuning set at the three speeds,
   on the robot with Table I's protocol; the lowest wins. If a grid edge wins, the value EDGE_FACTOR beyond it is

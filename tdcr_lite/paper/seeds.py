@@ -10,13 +10,13 @@ Chosen before any result of the study was seen, and not changed after:
 - ARMS and their seeds. The augmented policy and Dataset Ref (the headline's pair): seeds 0-9. The measured poses
   unperturbed and the position-only policy: seeds 0-4. The augmented policy, Dataset Ref and the measured poses at
   the paper's N_p = 250: seeds 0-4, at the alpha seed tuning chose at N_p = 250 for their reference base
-  (`config.paper_horizon`: an alpha tuned at N_p = 100 is not a fair one at N_p = 250), everything else as
-  shipped; the headline's pair at N_p = 250 on every test set. Seed 0 is Table I's checkpoint, seed 1 the
-  ablation's second seed where it has one, seeds 0-2 at N_p = 250 seed tuning's candidates; the others are
-  trained here, one stack per arm (`train_policy.train_seeds`), each stack a task of `training_graph`. The other ablation rows (the commanded references
-  perturbed, Dataset Ref with relative references, without h_t, through the memoryless surrogate, the augmented
-  policy with relative references): seeds 0-2, each against the row it changes (COMPARISONS); added once the
-  arms above had been measured, before any of their seeds was trained. With three seeds a percentile bootstrap
+  (`config.paper_horizon`: an alpha tuned at N_p = 100 is not a fair one at N_p = 250), everything else as shipped;
+  the headline's pair at N_p = 250 on every test set. Seed 0 is Table I's checkpoint, seed 1 the ablation's second
+  seed where it has one, seeds 0-2 at N_p = 250 seed tuning's candidates; the others are trained here, one stack per
+  arm (`train_policy.train_seeds`), each stack a task of `training_graph`. The other ablation rows (the commanded
+  references perturbed, Dataset Ref with relative references, without h_t, through the memoryless surrogate, the
+  augmented policy with relative references): seeds 0-2, each against the row it changes (COMPARISONS); added once
+  the arms above had been measured, before any of their seeds was trained. With three seeds a percentile bootstrap
   has ten distinct resamples: their intervals are rough.
 - TEST_SETS: Table I's pairs (R, O, B, T and the line at 23 / 38 / 58 mm/s, the evaluation session and seed
   of Table I), for every arm; for the headline's pair also the same pairs on a second evaluation robot (another
