@@ -65,22 +65,27 @@ class Arm:
 
 
 ALL_SETS = ("letters", "letters_robot2", "family")
-# N_p = 250 steps (5 s), the paper's, with the alpha seed tuning chose there (`config.paper_horizon`)
-PAPER_HORIZON = {"horizon_steps": config.PAPER_HORIZON_STEPS, "action_weight": config.PAPER_AUGMENTED_ACTION_WEIGHT}
-PAPER_HORIZON_UNPERTURBED = {"horizon_steps": config.PAPER_HORIZON_STEPS,
-                             "action_weight": config.PAPER_DATASET_REF_ACTION_WEIGHT}
+
+
+def paper_horizon(base: str) -> dict:
+    """Arm.changes of `base` at the paper's N_p = 250 steps (5 s) with the alpha seed tuning chose there for its
+    reference base (`config.paper_horizon`)."""
+    tcfg = config.paper_horizon(entry(base)[2])
+    return {"horizon_steps": tcfg.horizon_steps, "action_weight": tcfg.action_weight}
+
+
 SHORT_ALPHA_AT_250 = {"horizon_steps": config.PAPER_HORIZON_STEPS}  # alpha as shipped (tuned at N_p = 100)
 ARMS = {
     "augmented": Arm("augmented", tuple(range(10)), "Ours (w/ augmentation)", test_sets=ALL_SETS),
     "non_augmented": Arm("non_augmented", tuple(range(10)), "Dataset ref (w/o aug.)", test_sets=ALL_SETS),
     "measured_ref": Arm("measured_ref", tuple(range(5)), "measured poses, unperturbed"),
     "position_only": Arm("position_only", tuple(range(5)), "Ours (position only)"),
-    "augmented_np250": Arm("augmented", tuple(range(5)), "Ours (w/ augmentation), N_p = 250", PAPER_HORIZON,
-                           ALL_SETS),
+    "augmented_np250": Arm("augmented", tuple(range(5)), "Ours (w/ augmentation), N_p = 250",
+                           paper_horizon("augmented"), ALL_SETS),
     "non_augmented_np250": Arm("non_augmented", tuple(range(5)), "Dataset ref (w/o aug.), N_p = 250",
-                               PAPER_HORIZON_UNPERTURBED, ALL_SETS),
+                               paper_horizon("non_augmented"), ALL_SETS),
     "measured_ref_np250": Arm("measured_ref", tuple(range(5)), "measured poses, unperturbed, N_p = 250",
-                              PAPER_HORIZON_UNPERTURBED, shipped=(0, 1, 2)),  # data_sample/ within 30 MB
+                              paper_horizon("measured_ref"), shipped=(0, 1, 2)),  # data_sample/ within 30 MB
     # the same three at N_p = 250 with the alphas tuned at N_p = 100: how much the N_p = 250 verdicts rest on
     # alpha. Their stored runs stand; only the augmented seed 0 ships (Fig. 5's N_p = 250 sweep point).
     "augmented_np250_np100_alpha": Arm("augmented", tuple(range(5)), "Ours (w/ augmentation), N_p = 250, "
