@@ -72,3 +72,16 @@ def test_every_alias_file_holds_its_configuration():
     for name, (path, pcfg, tcfg, *_) in {**config.SHIPPED, **config.ABLATION}.items():
         stored = load_policy(config.path(path))[1]["meta"]["configs"]
         assert stored["policy"] == asdict(pcfg) and stored["train"] == json.loads(json.dumps(asdict(tcfg))), name
+
+
+def test_the_shipped_data_stay_within_their_size_limit():
+    """Every file git tracks under data_sample/ together: at most config.SHIPPED_DATA_LIMIT_MB."""
+    import shutil
+    import subprocess
+
+    if shutil.which("git") is None or not (config.REPO / ".git").exists():
+        pytest.skip("not a git checkout: the tracked files are unknown")
+    listed = subprocess.run(["git", "ls-files", "-z", "data_sample"], cwd=config.REPO, capture_output=True,
+                            check=True).stdout.decode().split("\0")
+    total = sum((config.REPO / f).stat().st_size for f in listed if f and (config.REPO / f).exists())
+    assert 0 < total <= config.SHIPPED_DATA_LIMIT_MB * 1e6, f"data_sample/ tracks {total / 1e6:.2f} MB"

@@ -41,6 +41,8 @@ POLICY_DIR = "data_sample/policies"  # every other shipped policy (the sweeps, t
 #   `registry.checkpoint`
 TUNING_DIR = "data_sample/tuning"  # the tuning candidates' checkpoints (not shipped; `tdcr-lite tune-policy`)
 JACOBIAN_SWEEP = "figures/jacobian_sweep.json"  # the Jacobian baseline's swept gain and damping
+SHIPPED_DATA_LIMIT_MB = 30.0  # data_sample/'s tracked files at most, MB (10^6 bytes): what the seed study ships
+#   is chosen to fit (`seeds.Arm.shipped`); the stored runs stand for the rest
 RUN_RECORD = "build/run_record.json"  # the main job's timings and code version (untracked: figures/ stays clean)
 
 # ------------------------------------------------------------------ the dataset
