@@ -97,6 +97,12 @@ def diversity_ratio(test_set, name):
     return _interval(stored("diversity.json", f"statistics/{test_set}/ratios/{name}/average"))
 
 
+NO_STATE_NP250 = "augmented_no_state_over_augmented_np250"  # the ablation's verdicts at N_p = 250
+NOT_RESOLVED_AT_NP250 = (NO_STATE_NP250, "commanded_augmented_over_augmented_np250")
+RESOLVED_AT_NP250 = ("augmented_memoryless_over_augmented_np250", "augmented_relative_over_augmented_np250",
+                     "non_augmented_relative_over_dataset_ref_np250")
+
+
 def readme_quotes() -> dict:
     """{what: text} of every measured number README's results quote, formatted from the stored file and key that
     holds it (the tables are drawn: below)."""
@@ -137,6 +143,13 @@ def readme_quotes() -> dict:
         "memoryless ratio": seed_ratio("augmented_memoryless_over_augmented"),
         "no h_t ratio": seed_ratio("augmented_no_state_over_augmented"),
         "commanded references ratio": seed_ratio("commanded_augmented_over_augmented"),
+        "memoryless ratio, N_p = 250": seed_ratio("augmented_memoryless_over_augmented_np250"),
+        "no h_t ratio, N_p = 250": seed_ratio("augmented_no_state_over_augmented_np250"),
+        "relative ratio, N_p = 250": seed_ratio("augmented_relative_over_augmented_np250"),
+        "h_t not resolved at N_p = 250": holds(spans_one(stored("seeds.json", f"statistics/letters/ratios/{NO_STATE_NP250}/average/interval")),
+                                               "h_t is not resolved"),
+        "the encoding still matters": holds(all(stored("seeds.json", f"statistics/letters/ratios/{n}/average/interval")[0] > 1
+                                                for n in RESOLVED_AT_NP250), "the paper's input encoding still matters"),
         "measured poses, N_p = 100": seed_mean("measured_ref"),
         "measured poses, N_p = 250": seed_mean("measured_ref_np250"),
         "augmented / best Jacobian": per_speed("table1.json", "checks/{}/position_ratio_to_best_jacobian"),
@@ -148,10 +161,15 @@ def readme_quotes() -> dict:
                                                 ["interval"][1] for s in SPEED_KEYS], "every speed's interval below 0.6"),
         "the hold": "({:.1f} mm off after the 8 s hold, {:.1f} mm after 16 s".format(
             stored("start.json", "controllers/augmented/error_at_hold_s_mm"), stored("start.json", "controllers/augmented/final_error_mm")),
-        "N_p = 250 not resolved": holds(all(spans_one(stored("seeds.json", f"statistics/letters/ratios/augmented_over_dataset_ref_np250/{s}/interval"))
-                                            for s in SPEED_KEYS), "**At the paper's N_p = 250 the gain is not resolved at any speed**"),
-        "N_p = 250, every speed above 1": holds(all(stored("seeds.json", f"statistics/letters/ratios/augmented_over_dataset_ref_np250/{s}/interval")[1] > 1
-                                                    for s in SPEED_KEYS), "every speed's interval reaching above 1"),
+        "N_p = 250 at the lower speeds": holds(
+            [stored("seeds.json", f"statistics/letters/ratios/augmented_over_dataset_ref_np250/{s}/interval")[1] < 1
+             for s in SPEED_KEYS] == [True, True, False], "smaller and resolved only at the two lower speeds**"),
+        "N_p = 250 per speed": seed_points("augmented_over_dataset_ref_np250"),
+        "N_p = 250 on the family": holds(spans_one(stored("seeds.json", "statistics/family/ratios/augmented_over_dataset_ref_np250/average/interval")),
+                                         "not resolved: there the two track alike"),
+        "N_p = 250 failed holds": "({} of Dataset ref's {} runs fail the hold, {} of its {} seeds)".format(
+            failed["non_augmented_np250"]["failed_holds"], failed["non_augmented_np250"]["runs"],
+            failed["non_augmented_np250"]["seeds_with_a_failed_hold"], len(failed["non_augmented_np250"]["seeds"])),
         "commanded references not resolved": holds(
             spans_one(stored("seeds.json", "statistics/letters/ratios/commanded_augmented_over_augmented/average/interval")),
             "is not resolved from the paper's method"),
@@ -307,6 +325,14 @@ def results_quotes() -> dict:
                                                                       "augmented_relative_over_augmented",
                                                                       "augmented_no_state_over_augmented"))),
         "commanded references": seed_ratio("commanded_augmented_over_augmented"),
+        "the ablation at N_p = 250": "no h_t ({}) and the commanded references perturbed ({})".format(
+            *(seed_ratio(n) for n in NOT_RESOLVED_AT_NP250)),
+        "relative at N_p = 250": "the memoryless surrogate ({}), relative references for the augmented policy ({}) and "
+                                 "for Dataset ref ({})".format(*(seed_ratio(n) for n in RESOLVED_AT_NP250)),
+        "not resolved at N_p = 250": holds(all(spans_one(stored("seeds.json", f"statistics/letters/ratios/{n}/average/interval"))
+                                               for n in NOT_RESOLVED_AT_NP250), "are not resolved from the augmented policy"),
+        "relative still costs": holds(all(stored("seeds.json", f"statistics/letters/ratios/{n}/average/interval")[0] > 1
+                                          for n in RESOLVED_AT_NP250), "still cost"),
         "third, letters": diversity_ratio("letters", "third_of_sessions"),
         "shipped, letters": diversity_ratio("letters", "shipped"),
         "third, family": diversity_ratio("family", "third_of_sessions"),
@@ -363,8 +389,11 @@ def results_quotes() -> dict:
         "cuts by more than half": holds(all(ratio("augmented_over_dataset_ref", s)["point"] < 0.5 for s in SPEED_KEYS),
                                         "**At the shipped N_p = 100 augmentation cuts the error**, by more than the "
                                         "paper's half, at every speed"),
-        "N_p = 250 not resolved": holds(all(ratio("augmented_over_dataset_ref_np250", s)["interval"][1] > 1
-                                            for s in SPEED_KEYS), "every interval reaching above 1"),
+        "N_p = 250 at the lower speeds": holds([ratio("augmented_over_dataset_ref_np250", s)["interval"][1] < 1
+                                                for s in SPEED_KEYS] == [True, True, False],
+                                               "the interval at 58 mm/s reaching above 1"),
+        "N_p = 250 not on the family": holds(spans_one(stored("seeds.json", "statistics/family/ratios/augmented_over_dataset_ref_np250/average/interval")),
+                                             "not resolved: there the two track alike"),
         "less data still pays": holds(all(stored("diversity.json", f"statistics/{t}/ratios/third_of_sessions/average")
                                           ["interval"][1] < 1 for t in ("letters", "family")),
                                       "**Less data, the same coverage: augmentation still pays.**"),
@@ -380,7 +409,7 @@ def results_quotes() -> dict:
 # joins them unnoticed.
 RESULTS_UNSTORED = {"0.034", "0.05", "0.21739", "0.21728", "0.24475", "0.24521", "17.69", "12.80", "29.34", "26.93",
                     "8.75", "8.06", "145.27", "214.04", "15.70", "11.89", "16.53", "0.34", "0.09", "0.005", "0.4",
-                    "13.8", "2.5", "1.2", "2.4", "29.4", "0.2", "1.6"}  # and timings (min, s) and data_sample's size (MB)
+                    "13.8", "2.5", "1.2", "2.4", "0.2", "1.5"}  # and timings (min, s)
 RESULTS_CRITERIA = {"0.6", "0.7", "0.8", "0.3", "0.5", "0.1"}  # targets, thresholds, settings (damping, temperature)
 
 
@@ -595,6 +624,16 @@ def findings_quotes() -> dict:
         "memoryless": seed_mean("augmented_memoryless"), "no h_t": seed_mean("augmented_no_state"),
         "relative": f"{seed_mean('augmented_relative')}, {seed_ratio('augmented_relative_over_augmented')} x",
         "Dataset Ref relative": f"{seed_mean('non_augmented_relative')}, {seed_ratio('non_augmented_relative_over_dataset_ref')}",
+        **{f"{arm} at N_p = 250": f"{seed_mean(arm)}, {seed_ratio(ratio)}" for arm, ratio in (
+            ("commanded_augmented_np250", "commanded_augmented_over_augmented_np250"),
+            ("augmented_memoryless_np250", "augmented_memoryless_over_augmented_np250"),
+            ("augmented_no_state_np250", "augmented_no_state_over_augmented_np250"),
+            ("augmented_relative_np250", "augmented_relative_over_augmented_np250"),
+            ("non_augmented_relative_np250", "non_augmented_relative_over_dataset_ref_np250"))},
+        "N_p = 100 only": holds(spans_one(stored("seeds.json", f"statistics/letters/ratios/{NO_STATE_NP250}/average/interval")),
+                                "**So \"h_t matters\" holds at N_p = 100 only"),
+        "N_p = 250 on the family": holds(spans_one(stored("seeds.json", "statistics/family/ratios/augmented_over_dataset_ref_np250/average/interval")),
+                                         "and not resolved on the held-out family"),
         "the start, augmented": "within {closest_mm:.1f} mm after {closest_at_s:.1f} s and stays within about "
                                 "{final_error_mm:.1f} mm for 16 s".format(**start["augmented"]),
         "the start, Dataset Ref": "within {closest_mm:.1f} mm after {closest_at_s:.1f} s, {final_error_mm:.1f} mm after "
@@ -644,7 +683,7 @@ def findings_quotes() -> dict:
 
 def test_the_numbers_of_findings_that_stages_store_are_the_stored_ones():
     """docs/findings.md's summary and section 1 quote only stored numbers (as README's), and section 3 the shipped
-    surrogate's. Its lever studies (sections 2-5) quote `research/` scripts' printed output, which no file stores;
+    surrogate's. Its lever studies (sections 2-6) quote `research/` scripts' printed output, which no file stores;
     each names its command."""
     text = prose("docs/findings.md")
     quotes = findings_quotes()

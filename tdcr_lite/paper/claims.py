@@ -127,8 +127,9 @@ def _seed_ratio_rows(seeds: dict) -> list:
             out.append({"claim": claim + " (ratio of seed means, 95 % interval)", "paper": "-", "here": _ratio_here(r),
                         "verdict": BEYOND_VERDICT.get(v := seed_verdict([r[k]["interval"] for k in SPEEDS]), v),
                         "why": f"augmented {_arm_mean(arms, numerator)}, the other {_arm_mean(arms, other)}; failed "
-                               f"holds {arms[numerator]['failed_holds']} and {arms[other]['failed_holds']} of "
-                               f"{arms[other]['runs']} runs", "where": "seeds.json; tdcr-lite seeds"})
+                               f"holds {arms[numerator]['failed_holds']} of {arms[numerator]['runs']} and "
+                               f"{arms[other]['failed_holds']} of {arms[other]['runs']} runs",
+                        "where": "seeds.json; tdcr-lite seeds"})
     return out
 
 

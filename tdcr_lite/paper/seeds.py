@@ -11,13 +11,17 @@ Chosen before any result of the study was seen, and not changed after:
   unperturbed and the position-only policy: seeds 0-4. The augmented policy, Dataset Ref and the measured poses at
   the paper's N_p = 250: seeds 0-4, at the alpha seed tuning chose at N_p = 250 for their reference base
   (`config.paper_horizon`: an alpha tuned at N_p = 100 is not a fair one at N_p = 250), everything else as shipped;
-  the headline's pair at N_p = 250 on every test set. Seed 0 is Table I's checkpoint, seed 1 the ablation's second
+  the headline's pair at N_p = 250 on every test set, and with seeds 5-9 too: added once seeds 0-4 had been
+  measured, for N_p = 250 to become the shipped configuration (ten seeds of each of the pair), before any of them
+  trained; every seed is reported. Seed 0 is Table I's checkpoint, seed 1 the ablation's second
   seed where it has one, seeds 0-2 at N_p = 250 seed tuning's candidates; the others are trained here, one stack per
   arm (`train_policy.train_seeds`), each stack a task of `training_graph`. The other ablation rows (the commanded
   references perturbed, Dataset Ref with relative references, without h_t, through the memoryless surrogate, the
   augmented policy with relative references): seeds 0-2, each against the row it changes (COMPARISONS); added once
-  the arms above had been measured, before any of their seeds was trained. With three seeds a percentile bootstrap
-  has ten distinct resamples: their intervals are rough.
+  the arms above had been measured, before any of their seeds was trained. The same five rows at N_p = 250 with
+  `paper_horizon`'s alphas, seeds 0-2, each against the N_p = 250 row it changes: added once every arm above had
+  been measured, before any of their seeds was trained. With three seeds a percentile bootstrap has ten distinct
+  resamples: their intervals are rough.
 - TEST_SETS: Table I's pairs (R, O, B, T and the line at 23 / 38 / 58 mm/s, the evaluation session and seed
   of Table I), for every arm; for the headline's pair also the same pairs on a second evaluation robot (another
   seed: other session physics and noise) and the held-out family (`paper.heldout`, 21 paths at the three speeds,
@@ -76,14 +80,16 @@ def paper_horizon(base: str) -> dict:
 
 SHORT_ALPHA_AT_250 = {"horizon_steps": config.PAPER_HORIZON_STEPS}  # alpha as shipped (tuned at N_p = 100)
 ARMS = {
-    "augmented": Arm("augmented", tuple(range(10)), "Ours (w/ augmentation)", test_sets=ALL_SETS),
-    "non_augmented": Arm("non_augmented", tuple(range(10)), "Dataset ref (w/o aug.)", test_sets=ALL_SETS),
+    "augmented": Arm("augmented", tuple(range(10)), "Ours (w/ augmentation)", test_sets=ALL_SETS,
+                     shipped=tuple(range(8))),  # data_sample/ within 30 MB
+    "non_augmented": Arm("non_augmented", tuple(range(10)), "Dataset ref (w/o aug.)", test_sets=ALL_SETS,
+                         shipped=tuple(range(8))),
     "measured_ref": Arm("measured_ref", tuple(range(5)), "measured poses, unperturbed"),
     "position_only": Arm("position_only", tuple(range(5)), "Ours (position only)"),
-    "augmented_np250": Arm("augmented", tuple(range(5)), "Ours (w/ augmentation), N_p = 250",
-                           paper_horizon("augmented"), ALL_SETS),
-    "non_augmented_np250": Arm("non_augmented", tuple(range(5)), "Dataset ref (w/o aug.), N_p = 250",
-                               paper_horizon("non_augmented"), ALL_SETS),
+    "augmented_np250": Arm("augmented", tuple(range(10)), "Ours (w/ augmentation), N_p = 250",
+                           paper_horizon("augmented"), ALL_SETS, shipped=tuple(range(5))),
+    "non_augmented_np250": Arm("non_augmented", tuple(range(10)), "Dataset ref (w/o aug.), N_p = 250",
+                               paper_horizon("non_augmented"), ALL_SETS, shipped=tuple(range(5))),
     "measured_ref_np250": Arm("measured_ref", tuple(range(5)), "measured poses, unperturbed, N_p = 250",
                               paper_horizon("measured_ref"), shipped=(0, 1, 2)),  # data_sample/ within 30 MB
     # the same three at N_p = 250 with the alphas tuned at N_p = 100: how much the N_p = 250 verdicts rest on
@@ -100,6 +106,20 @@ ARMS = {
     "augmented_no_state": Arm("augmented_no_state", tuple(range(3)), "Ours without h_t as input"),
     "augmented_memoryless": Arm("augmented_memoryless", tuple(range(3)), "Ours through the memoryless surrogate"),
     "augmented_relative": Arm("augmented_relative", tuple(range(3)), "Ours, relative references"),
+    # the same ablation rows at the paper's N_p = 250 with its alphas (`paper_horizon`), three seeds each
+    "commanded_augmented_np250": Arm("commanded_augmented", tuple(range(3)),
+                                     "perturbed commanded references, N_p = 250", paper_horizon("commanded_augmented"),
+                                     shipped=(0,)),
+    "non_augmented_relative_np250": Arm("non_augmented_relative", tuple(range(3)),
+                                        "Dataset ref, relative references, N_p = 250",
+                                        paper_horizon("non_augmented_relative"), shipped=(0,)),
+    "augmented_no_state_np250": Arm("augmented_no_state", tuple(range(3)), "Ours without h_t as input, N_p = 250",
+                                    paper_horizon("augmented_no_state"), shipped=(0,)),
+    "augmented_memoryless_np250": Arm("augmented_memoryless", tuple(range(3)),
+                                      "Ours through the memoryless surrogate, N_p = 250",
+                                      paper_horizon("augmented_memoryless"), shipped=(0,)),
+    "augmented_relative_np250": Arm("augmented_relative", tuple(range(3)), "Ours, relative references, N_p = 250",
+                                    paper_horizon("augmented_relative"), shipped=(0,)),
 }
 COMPARISONS = {  # name -> (numerator arm, denominator arm): position error ratios of the seed means
     "augmented_over_dataset_ref": ("augmented", "non_augmented"),
@@ -114,6 +134,11 @@ COMPARISONS = {  # name -> (numerator arm, denominator arm): position error rati
     "augmented_no_state_over_augmented": ("augmented_no_state", "augmented"),
     "augmented_memoryless_over_augmented": ("augmented_memoryless", "augmented"),
     "augmented_relative_over_augmented": ("augmented_relative", "augmented"),
+    "commanded_augmented_over_augmented_np250": ("commanded_augmented_np250", "augmented_np250"),
+    "non_augmented_relative_over_dataset_ref_np250": ("non_augmented_relative_np250", "non_augmented_np250"),
+    "augmented_no_state_over_augmented_np250": ("augmented_no_state_np250", "augmented_np250"),
+    "augmented_memoryless_over_augmented_np250": ("augmented_memoryless_np250", "augmented_np250"),
+    "augmented_relative_over_augmented_np250": ("augmented_relative_np250", "augmented_np250"),
 }
 SECOND_EVAL_SEED = EVAL_SEED + 1
 TEST_SETS = {  # name -> what it is
