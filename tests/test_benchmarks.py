@@ -2,6 +2,7 @@
 tests keep them runnable: every one loads and parses its command line, every investigation runs on a tiny setting,
 and the helpers the investigations rely on do what their figures assume."""
 import importlib.util
+import sys
 from pathlib import Path
 
 import pytest
@@ -15,6 +16,7 @@ SCRIPTS = {p.stem: p for folder in ("benchmarks", "research") for p in (ROOT / f
 def _load(name: str):
     spec = importlib.util.spec_from_file_location(f"script_{name}", SCRIPTS[name])
     module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # where a dataclass defined in the script looks itself up
     spec.loader.exec_module(module)
     return module
 
@@ -54,6 +56,8 @@ def test_tuning_shapes_are_placed_like_the_letters_and_reachable():
     ("tuning_shapes", ["--shapes", "rectangle"], "rectangle     augmented / jacobian_hybrid"),
     ("amortisation", ["--levers", "lr_3e-3", "--seeds", "0", "--iterations", "2", "--workdir", "{tmp}", "--out",
                       "{tmp}/results.json"], "lr_3e-3        figure eight"),
+    ("distill", ["--seeds", "0", "--rounds", "2", "--windows", "2", "--steps", "3", "--fit-steps", "2", "--workdir",
+                 "{tmp}", "--out", "{tmp}/results.json"], "distilled seed 0 rounds 2"),
 ])
 def test_every_investigation_runs_on_a_tiny_setting(script, argv, expect, tmp_path, capsys):
     """A smoke run of each research/ script (a tiny training, one shape or one variant): it runs to its printed
