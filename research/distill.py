@@ -35,7 +35,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import time
 from pathlib import Path
 
@@ -44,10 +43,10 @@ import torch
 
 from tdcr_lite import bptt, data, trajectories
 from tdcr_lite.actions import MAX_MOTOR_SPEED_MM_S, constrain_action
-from tdcr_lite.bptt import step_cost
+from tdcr_lite.atomic import read_json, write_json
 from tdcr_lite.deployment import load_controller
 from tdcr_lite.evaluation import summarise, track_many
-from tdcr_lite.mpc import advance, refine, sample_sequences
+from tdcr_lite.mpc import plan_through
 from tdcr_lite.paper import config, oracle_floor, seed_tuning, training
 from tdcr_lite.policy import Policy, save_policy
 from tdcr_lite.train_policy import make_window
@@ -70,26 +69,8 @@ _, POLICY, TRAIN = config.SHIPPED["augmented"]
 
 def planner_config():
     """The surrogate MPC's settings (figures/surrogate_mpc.json), the teacher."""
-    stored = json.loads(config.path(f"{config.FIGURES}/surrogate_mpc.json").read_text())
+    stored = read_json(config.path(f"{config.FIGURES}/surrogate_mpc.json"))
     return oracle_floor.stored_config(stored["chosen"])
-
-
-@torch.no_grad()
-def plan_step(surrogate, plan, h, obs, a_prev, targets, mcfg, generator):
-    """One MPPI step from (h (B, L, H), o (B, 24), a_{t-1} (B, 9)) on targets (B, H, 6): the label (B, 9) mm/s and
-    the shifted plan."""
-    k = mcfg.samples
-    for _ in range(mcfg.iterations):
-        seqs = sample_sequences(plan, mcfg, generator, MAX_MOTOR_SPEED_MM_S)
-        hh, o = h.repeat_interleave(k, 0), obs.repeat_interleave(k, 0)
-        last, cost = a_prev.repeat_interleave(k, 0), obs.new_zeros(obs.shape[0] * k)
-        target = targets.repeat_interleave(k, 0)
-        for i in range(mcfg.horizon_steps):
-            hh, o = surrogate.step(hh, o, seqs[:, i])  # eq. (1)
-            cost = cost + step_cost(o, target[:, i], seqs[:, i] - last, mcfg.weights, action=seqs[:, i])
-            last = seqs[:, i]
-        plan = refine(seqs, cost, mcfg)
-    return advance(plan, MAX_MOTOR_SPEED_MM_S)
 
 
 @torch.no_grad()
@@ -102,7 +83,8 @@ def dagger_round(student, surrogate, dataset, starts, dcfg, mcfg, rng, expert_dr
     plan = torch.zeros(dcfg.windows, horizon, 9)
     records = {k: [] for k in ("obs", "h", "a_prev", "ref", "label")}
     for t in range(dcfg.steps):
-        label, plan = plan_step(surrogate, plan, h, obs, a_prev, window.references[:, t:t + horizon], mcfg, generator)
+        target = window.references[:, t:t + horizon].repeat_interleave(mcfg.samples, 0)
+        label, plan = plan_through(surrogate, plan, h, obs, a_prev, target, mcfg, generator)
         ref = window.references[:, t:t + n_r]
         for key, value in zip(records, (obs, h[:, -1], a_prev, ref, label)):
             records[key].append(value.clone())
@@ -177,8 +159,8 @@ def bptt_reference(seeds) -> dict:
     from tdcr_lite.paper import seeds as study
     from tdcr_lite.policy import load_policy
 
-    tuned = json.loads(config.path(f"{config.FIGURES}/seed_tuning.json").read_text())["choice"]["augmented"]
-    letters = json.loads(config.path(f"{config.FIGURES}/seeds.json").read_text())["statistics"]["letters"]["arms"]
+    tuned = read_json(config.path(f"{config.FIGURES}/seed_tuning.json"))["choice"]["augmented"]
+    letters = read_json(config.path(f"{config.FIGURES}/seeds.json"))["statistics"]["letters"]["arms"]
     tuning = {"augmented": tuned["reference"], "augmented_np250": tuned["candidates"][str(tuned["chosen"])]}
     specs, out = study.checkpoints(), {}
     for arm, label in (("augmented", "BPTT, N_p = 100"), ("augmented_np250", "BPTT, N_p = 250")):
@@ -210,7 +192,7 @@ def main(argv=None) -> None:
     args.workdir.mkdir(parents=True, exist_ok=True)
     overrides = {k: v for k, v in (("rounds", args.rounds), ("windows", args.windows), ("steps", args.steps),
                                    ("fit_steps", args.fit_steps)) if v is not None}
-    results = json.loads(args.out.read_text()) if args.out.exists() else {}
+    results = read_json(args.out) if args.out.exists() else {}
     model = training.shipped_surrogate()
     for seed in args.seeds:
         dcfg = DistillConfig(seed=seed, **overrides)
@@ -222,7 +204,7 @@ def main(argv=None) -> None:
             if not args.no_eval:
                 row.update(measure(path, model))
             results[name] = row
-            args.out.write_text(json.dumps(results, indent=1))
+            write_json(args.out, results)
         row = results[name]
         print(f"distilled {name}: training {row['training_seconds']:.0f} s"
               + (f", tuning set {row['tuning_set_mm']['average']:.2f} mm, letters {row['letters_mm']['average']:.2f}"

@@ -109,16 +109,26 @@ class SurrogateMPCController:
             self.plan = torch.zeros(batch, cfg.horizon_steps, 9, **like)
         a_prev = obs.new_zeros(batch, 9) if self.prev is None else self.prev[1]
         target = horizon_targets(reference, t, cfg, batch, **like)
-        for _ in range(cfg.iterations):
-            seqs = sample_sequences(self.plan, cfg, self.generator, MAX_MOTOR_SPEED_MM_S)
-            h, o = h_t.repeat_interleave(k, 0), obs.repeat_interleave(k, 0)
-            last, cost = a_prev.repeat_interleave(k, 0), obs.new_zeros(batch * k)
-            for i in range(cfg.horizon_steps):
-                h, o = self.surrogate.step(h, o, seqs[:, i])  # eq. (1)
-                cost = cost + step_cost(o, target[:, i], seqs[:, i] - last, cfg.weights, action=seqs[:, i])
-                last = seqs[:, i]
-            self.model_steps += batch * k * cfg.horizon_steps
-            self.plan = refine(seqs, cost, cfg)
-        action, self.plan = advance(self.plan, MAX_MOTOR_SPEED_MM_S)
+        action, self.plan = plan_through(self.surrogate, self.plan, h_t, obs, a_prev, target, cfg, self.generator)
+        self.model_steps += batch * k * cfg.horizon_steps * cfg.iterations
         self.prev = (obs, action)
         return action
+
+
+@torch.no_grad()
+def plan_through(surrogate: Surrogate, plan: torch.Tensor, h_t: torch.Tensor, obs: torch.Tensor, a_prev: torch.Tensor,
+                 target: torch.Tensor, cfg: MPPIConfig, generator: torch.Generator) -> tuple:
+    """One control step of MPPI through the surrogate from its state h_t (B, L, H), o_t (B, 24) and a_{t-1} (B, 9),
+    scored on target (B K, H, 6) (`horizon_targets`): the action to apply (B, 9) mm/s and the plan shifted for the
+    next step, from the plan (B, H, 9)."""
+    batch, k = obs.shape[0], cfg.samples
+    for _ in range(cfg.iterations):
+        seqs = sample_sequences(plan, cfg, generator, MAX_MOTOR_SPEED_MM_S)
+        h, o = h_t.repeat_interleave(k, 0), obs.repeat_interleave(k, 0)
+        last, cost = a_prev.repeat_interleave(k, 0), obs.new_zeros(batch * k)
+        for i in range(cfg.horizon_steps):
+            h, o = surrogate.step(h, o, seqs[:, i])  # eq. (1)
+            cost = cost + step_cost(o, target[:, i], seqs[:, i] - last, cfg.weights, action=seqs[:, i])
+            last = seqs[:, i]
+        plan = refine(seqs, cost, cfg)
+    return advance(plan, MAX_MOTOR_SPEED_MM_S)

@@ -81,17 +81,16 @@ RATIO_LABELS = {  # seeds.COMPARISONS name -> the row's label in the docs
     "position_only_over_augmented": "position-only / augmented",
     "augmented_np250_over_np100": "augmented at N_p = 250 / at N_p = 100",
     "augmented_over_dataset_ref_np250_np100_alpha": "augmented / Dataset ref, N_p = 250 at the N_p = 100 alphas",
-    "commanded_augmented_over_augmented": "perturbed commanded references / augmented, N_p = 100",
-    "non_augmented_relative_over_dataset_ref": "Dataset ref with relative references / Dataset ref, N_p = 100",
-    "augmented_no_state_over_augmented": "without h_t / augmented, N_p = 100",
-    "augmented_memoryless_over_augmented": "through the memoryless surrogate / augmented, N_p = 100",
-    "augmented_relative_over_augmented": "relative references / augmented, N_p = 100",
-    "commanded_augmented_over_augmented_np250": "perturbed commanded references / augmented, N_p = 250",
-    "non_augmented_relative_over_dataset_ref_np250": "Dataset ref with relative references / Dataset ref, N_p = 250",
-    "augmented_no_state_over_augmented_np250": "without h_t / augmented, N_p = 250",
-    "augmented_memoryless_over_augmented_np250": "through the memoryless surrogate / augmented, N_p = 250",
-    "augmented_relative_over_augmented_np250": "relative references / augmented, N_p = 250",
 }
+ABLATION_RATIO_LABELS = {  # the other ablation rows' ratios, each at both N_p (seeds.ABLATION_ROWS)
+    "commanded_augmented_over_augmented": "perturbed commanded references / augmented",
+    "non_augmented_relative_over_dataset_ref": "Dataset ref with relative references / Dataset ref",
+    "augmented_no_state_over_augmented": "without h_t / augmented",
+    "augmented_memoryless_over_augmented": "through the memoryless surrogate / augmented",
+    "augmented_relative_over_augmented": "relative references / augmented",
+}
+RATIO_LABELS |= {f"{name}{suffix}": f"{label}, N_p = {n_p}" for suffix, n_p in (("", 100), ("_np250", 250))
+                 for name, label in ABLATION_RATIO_LABELS.items()}
 
 
 def seed_ratios(figures=None) -> list:

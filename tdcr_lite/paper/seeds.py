@@ -106,20 +106,6 @@ ARMS = {
     "augmented_no_state": Arm("augmented_no_state", tuple(range(3)), "Ours without h_t as input"),
     "augmented_memoryless": Arm("augmented_memoryless", tuple(range(3)), "Ours through the memoryless surrogate"),
     "augmented_relative": Arm("augmented_relative", tuple(range(3)), "Ours, relative references"),
-    # the same ablation rows at the paper's N_p = 250 with its alphas (`paper_horizon`), three seeds each
-    "commanded_augmented_np250": Arm("commanded_augmented", tuple(range(3)),
-                                     "perturbed commanded references, N_p = 250", paper_horizon("commanded_augmented"),
-                                     shipped=(0,)),
-    "non_augmented_relative_np250": Arm("non_augmented_relative", tuple(range(3)),
-                                        "Dataset ref, relative references, N_p = 250",
-                                        paper_horizon("non_augmented_relative"), shipped=(0,)),
-    "augmented_no_state_np250": Arm("augmented_no_state", tuple(range(3)), "Ours without h_t as input, N_p = 250",
-                                    paper_horizon("augmented_no_state"), shipped=(0,)),
-    "augmented_memoryless_np250": Arm("augmented_memoryless", tuple(range(3)),
-                                      "Ours through the memoryless surrogate, N_p = 250",
-                                      paper_horizon("augmented_memoryless"), shipped=(0,)),
-    "augmented_relative_np250": Arm("augmented_relative", tuple(range(3)), "Ours, relative references, N_p = 250",
-                                    paper_horizon("augmented_relative"), shipped=(0,)),
 }
 COMPARISONS = {  # name -> (numerator arm, denominator arm): position error ratios of the seed means
     "augmented_over_dataset_ref": ("augmented", "non_augmented"),
@@ -134,12 +120,15 @@ COMPARISONS = {  # name -> (numerator arm, denominator arm): position error rati
     "augmented_no_state_over_augmented": ("augmented_no_state", "augmented"),
     "augmented_memoryless_over_augmented": ("augmented_memoryless", "augmented"),
     "augmented_relative_over_augmented": ("augmented_relative", "augmented"),
-    "commanded_augmented_over_augmented_np250": ("commanded_augmented_np250", "augmented_np250"),
-    "non_augmented_relative_over_dataset_ref_np250": ("non_augmented_relative_np250", "non_augmented_np250"),
-    "augmented_no_state_over_augmented_np250": ("augmented_no_state_np250", "augmented_np250"),
-    "augmented_memoryless_over_augmented_np250": ("augmented_memoryless_np250", "augmented_np250"),
-    "augmented_relative_over_augmented_np250": ("augmented_relative_np250", "augmented_np250"),
 }
+# the same ablation rows at the paper's N_p = 250 with its alphas (`paper_horizon`), three seeds each, seed 0
+# shipped, each against the N_p = 250 row it changes
+ABLATION_ROWS = ("commanded_augmented", "non_augmented_relative", "augmented_no_state", "augmented_memoryless",
+                 "augmented_relative")
+ARMS |= {f"{name}_np250": replace(ARMS[name], label=f"{ARMS[name].label}, N_p = 250",
+                                  changes=paper_horizon(ARMS[name].base), shipped=(0,)) for name in ABLATION_ROWS}
+COMPARISONS |= {f"{ratio}_np250": (f"{a}_np250", f"{b}_np250") for ratio, (a, b) in list(COMPARISONS.items())
+                if a in ABLATION_ROWS}
 SECOND_EVAL_SEED = EVAL_SEED + 1
 TEST_SETS = {  # name -> what it is
     "letters": "Table I's 15 pairs, Table I's evaluation robot",
