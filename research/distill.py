@@ -64,7 +64,8 @@ class DistillConfig:
 
 
 SEEDS = (0, 1)
-_, POLICY, TRAIN = config.SHIPPED["augmented"]
+_, POLICY, _SHIPPED_TRAIN = config.SHIPPED["augmented"]
+TRAIN = config.short_horizon(_SHIPPED_TRAIN)  # the augmented configuration at N_p = 100, where the study ran
 
 
 def planner_config():

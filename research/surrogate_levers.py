@@ -132,6 +132,7 @@ def policies_through(surrogate_path: Path, prefix: Path, data_path, params: Robo
         tuning_reference = reachable_letter(*TUNING, params)
     for name in names or ("augmented", "non_augmented"):
         _, pcfg, tcfg = config.SHIPPED[name]
+        tcfg = config.short_horizon(tcfg)  # at N_p = 100, where the study ran
         if iterations is not None:  # smoke run
             tcfg = dataclasses.replace(tcfg, iterations=iterations, val_every=iterations, checkpoint_every=iterations)
         out = Path(f"{prefix}_policy_{name}.pt")

@@ -90,6 +90,7 @@ def main(argv=None) -> None:
     sweep = json.loads((config.path(config.FIGURES) / "jacobian_sweep.json").read_text())
     ctrls = controllers(sweep, names=("augmented", "non_augmented"), jacobian_modes=("hybrid",))
     path, pcfg, tcfg = config.SHIPPED["augmented"]
+    tcfg = config.short_horizon(tcfg)  # the variants vary the configuration at N_p = 100, where the study ran
     variants = {f"augmented_{v}": (args.workdir / f"policy_augmented_{v}.pt", pcfg, VARIANTS[v](tcfg))
                 for v in args.variants}
     training.train_configs(variants, progress=False, log=lambda *a: None)

@@ -134,8 +134,10 @@ SHIPPED = {  # name -> (checkpoint, policy config, training config): the rows of
     # beyond the paper: the augmented policy with references relative to the current pose
     "augmented_relative": ("data_sample/policy_augmented_relative.pt", RELATIVE_POLICY,
                            _train(True, AUGMENTATION, 0.0)),
-    # the paper's augmentation, with which its beta (1e-4) was chosen: motion_weight_tuning.json
-    "position_only": ("data_sample/policy_position_only.pt", POSITION_ONLY_POLICY, _train(True, AUGMENTATION, 1e-4)),
+    # the paper's augmentation, with which its beta (1e-4) was chosen: motion_weight_tuning.json,
+    #   at N_p = 100, where seed tuning measured it better than at N_p = 250 (figures/seed_tuning.json)
+    "position_only": ("data_sample/policy_position_only.pt", POSITION_ONLY_POLICY,
+                      short_horizon(_train(True, AUGMENTATION, 1e-4))),
 }
 
 # ------------------------------------------------------------------ the ablation (beyond the paper)

@@ -1,7 +1,9 @@
 """Fig. 3-5: the rollout horizon N_p, the look-ahead N_r, and how well the surrogate predicts robot errors.
 
-Fig. 4 and Fig. 5 train one policy per N_r or N_p value (the shipped augmented configuration otherwise; Fig. 4 at
-the shipped N_p, BASE_N_P) and measure each on the robot.
+Fig. 4 and Fig. 5 train one policy per N_r or N_p value and measure each on the robot. The sweeps vary the
+augmented configuration at N_p = 100 (`config.short_horizon`: its alpha, one-seed tuning's), at which they were
+run; Fig. 4 at that N_p, BASE_N_P, and Fig. 5's N_p = 250 point is N_p = 250 at that alpha, not the shipped
+policy (whose alpha was chosen again over seeds at N_p = 250).
 Fig. 3 takes every policy at hand (the sweeps and the shipped ones) and compares its error measured with the
 surrogate as the plant (`evaluation.track_many_on_surrogate`) against its error on the robot (`evaluation.track_many`): if
 the model ranks policies the way the robot does, it can be used to select them offline.
@@ -23,7 +25,7 @@ from .training import shipped_surrogate
 
 SWEEP_LETTERS = trajectories.LETTERS  # evaluated at one speed
 SWEEP_SPEED_MM_S = 38.0
-BASE_N_P = config.SHIPPED["augmented"][2].horizon_steps  # N_p of the N_r sweep: the shipped policies' N_p
+BASE_N_P = config.SHORT_HORIZON_STEPS  # N_p of the N_r sweep, steps
 BASE_N_R = config.POLICY.lookahead
 # The sweep policies with a short look-ahead have chaotic closed loops: run on torch's native and portable kernels
 # (`python benchmarks/cross_kernel.py`), float64 rounding grows to CHAOTIC_SPREAD (relative, per run: nr1 on O with
@@ -59,12 +61,12 @@ def stored_repeats(key_path: tuple, stored: float, live: float) -> bool:
 
 def sweep_configs() -> dict:
     """{name: (checkpoint path, PolicyConfig, PolicyTrainConfig)} for every point of Fig. 4 ("nr<N_r>") and Fig. 5
-    ("np<N_p>"): the shipped augmented configuration with one of the two changed. A point that is the shipped
-    configuration is the shipped checkpoint (`registry.checkpoint`), and the N_r sweep's base point is the N_p
-    sweep's point at BASE_N_P (one policy, named once)."""
+    ("np<N_p>"): the augmented configuration at N_p = 100 (`config.short_horizon`) with one of the two changed. A
+    point that is a shipped configuration is that checkpoint (`registry.checkpoint`), and the N_r sweep's base
+    point is the N_p sweep's point at BASE_N_P (one policy, named once)."""
     out = {}
     _, base_p, shipped_t = config.SHIPPED["augmented"]
-    base_t = replace(shipped_t, iterations=SWEEP_ITERATIONS, horizon_steps=BASE_N_P)
+    base_t = replace(config.short_horizon(shipped_t), iterations=SWEEP_ITERATIONS, horizon_steps=BASE_N_P)
     for n_p in N_P_VALUES:
         cfg = replace(base_t, horizon_steps=n_p)
         out[f"np{n_p}"] = (registry.checkpoint(base_p, cfg), base_p, cfg)

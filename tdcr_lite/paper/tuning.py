@@ -6,9 +6,10 @@ three speeds, one setting for all speeds and one per speed. Then, on the tuning 
 choices of the shipped training configuration, one after the other (`TUNINGS`, `tdcr-lite tune-policy`): alpha
 (for the augmented policy and, again, for Dataset Ref), N_p, the position-only policy's motion weight beta (not in the paper), then the augmentation's orientation
 amplitude, the scale of its position amplitudes, and its mixing mask. Each step varies one field of a shipped
-configuration (`config.SHIPPED`), every other field at its shipped value, and writes figures/<choice>_tuning.json
-with its candidates and the one it chose; `config` ships the chosen values (`shipped_choices`, tested against
-the records). Candidates are named by `registry.checkpoint`, so one that is the shipped policy, a sweep policy or
+configuration at N_p = 100 (`TUNED`, `config.short_horizon`), every other field at its value there, and writes
+figures/<choice>_tuning.json with its candidates and the one it chose; `config` keeps the chosen values
+(`shipped_choices`, tested against the records). The shipped N_p and alphas were then chosen again over training
+seeds (`seed_tuning`), which supersedes this one-seed choice of N_p and alpha. Candidates are named by `registry.checkpoint`, so one that is the shipped policy, a sweep policy or
 another step's candidate is that checkpoint, trained once.
 """
 from __future__ import annotations
@@ -157,7 +158,8 @@ def alpha_is_positive(alpha: float) -> bool:
     return alpha > 0
 
 
-SHIPPED_AUGMENTED = config.SHIPPED["augmented"][2]
+TUNED = {name: config.short_horizon(spec[2]) for name, spec in config.SHIPPED.items()}  # each shipped policy's
+#   training configuration at N_p = 100, where this one-seed tuning ran: every candidate varies it
 PAPER = AugmentationConfig()  # section III's values, the scale of the amplitude candidates
 
 
@@ -221,9 +223,10 @@ def tuning_lines(report: dict) -> list[str]:
 
 def candidates(base: str, values, vary, tuning_dir=config.TUNING_DIR) -> dict:
     """{value: (checkpoint, PolicyConfig, PolicyTrainConfig)}: the shipped policy `base` (a `config.SHIPPED` name)
-    with vary(training config, value) applied, each named by `registry.checkpoint` (so a candidate that is a
-    shipped, sweep or other step's policy is that checkpoint; the others train into tuning_dir)."""
-    _, pcfg, tcfg = config.SHIPPED[base]
+    at N_p = 100 (TUNED) with vary(training config, value) applied, each named by `registry.checkpoint` (so a
+    candidate that is a shipped, sweep or other step's policy is that checkpoint; the others train into
+    tuning_dir)."""
+    pcfg, tcfg = config.SHIPPED[base][1], TUNED[base]
     return {v: registry.entry(pcfg, vary(tcfg, v), "gru", tuning_dir)[:3] for v in values}
 
 
@@ -293,11 +296,11 @@ def tune_mask_probability(probabilities=MASK_PROBABILITIES, data_path=None, out_
 
 
 def shipped_choices() -> dict:
-    """{tuning record stem (figures/<stem>_tuning.json): (the field it chose, the shipped value of that field)}, in
-    the order the choices are made."""
-    aug, pos = SHIPPED_AUGMENTED, config.SHIPPED["position_only"][2]
+    """{tuning record stem (figures/<stem>_tuning.json): (the field it chose, the value of that field in the shipped
+    configuration at N_p = 100, TUNED)}, in the order the choices are made."""
+    aug, pos = TUNED["augmented"], TUNED["position_only"]
     return {"action_weight": ("action_weight", aug.action_weight),
-            "dataset_ref_action_weight": ("action_weight", config.SHIPPED["non_augmented"][2].action_weight),
+            "dataset_ref_action_weight": ("action_weight", TUNED["non_augmented"].action_weight),
             "horizon": ("horizon_steps", aug.horizon_steps), "motion_weight": ("motion_weight", pos.motion_weight),
             "orientation_amplitude": ("orientation_amplitude_rad", aug.augmentation.bias_rad),
             "position_scale": ("position_scale", aug.augmentation.bias_mm / PAPER.bias_mm),
