@@ -64,3 +64,15 @@ def test_every_investigation_runs_on_a_tiny_setting(script, argv, expect, tmp_pa
     figures, which is what its documented findings were read from."""
     _load(script).main([a.replace("{tmp}", str(tmp_path)) for a in argv])
     assert expect in capsys.readouterr().out
+
+
+def test_the_kernel_spread_compares_each_kind_of_statistic_by_its_largest_relative_difference():
+    spread = _load("seed_kernel_spread").spread
+    stored = {"seeds": [0, 1], "position_mm": {"23.0": {"per_seed": [10.0, 20.0], "mean": 15.0, "sd": 5.0,
+                                                        "interval": [12.0, 18.0]}}, "failed_holds": 0}
+    live = {"seeds": [0, 1], "position_mm": {"23.0": {"per_seed": [10.1, 20.0], "mean": 15.05, "sd": 5.0,
+                                                      "interval": [12.0, 18.36]}}, "failed_holds": 0}
+    out = spread(live, stored)
+    assert out == pytest.approx({"per_seed": 0.01, "mean": 0.05 / 15, "sd": 0.0, "interval": 0.02})
+    assert spread({"point": 0.5, "interval": [0.4, 0.6]}, {"point": 0.5, "interval": [0.4, 0.5]}) \
+        == pytest.approx({"point": 0.0, "interval": 0.2})

@@ -119,11 +119,12 @@ def test_the_augmentation_claim_follows_the_seed_intervals():
 
 @pytest.mark.regenerates
 @pytest.mark.parametrize("arm, test_set", [("augmented", "letters"), ("non_augmented", "letters"),
-                                           ("non_augmented_np250", "letters"), ("augmented", "letters_robot2"),
-                                           ("non_augmented", "family")])
+                                           ("non_augmented_np250", "letters"), ("augmented_np250", "letters"),
+                                           ("augmented", "letters_robot2"), ("non_augmented", "family")])
 def test_a_stored_seed_run_regenerates(arm, test_set):
     """Seed 2 of an arm (trained as part of a stack) on the shortest path of a test set at 58 mm/s, as stored by
-    `tdcr-lite seeds`: a seed checkpoint and its stored numbers belong together."""
+    `tdcr-lite seeds`: a seed checkpoint and its stored numbers belong together, to the measured spread of its
+    arm's runs (`seeds.relative_tolerance`; a batch of one rounds as another CPU does)."""
     from tdcr_lite import test_paths
     from tdcr_lite.atomic import STORED_RELATIVE
     from tdcr_lite.deployment import load_controller
@@ -140,10 +141,10 @@ def test_a_stored_seed_run_regenerates(arm, test_set):
     path = seeds.checkpoints()[arm, 2][0]
     eval_seed = seeds.SECOND_EVAL_SEED if test_set == "letters_robot2" else seeds.EVAL_SEED
     live = track(load_controller(config.path(path), shipped_surrogate()), reference, seed=eval_seed)
+    rel = max(seeds.relative_tolerance(arm), STORED_RELATIVE)
     assert live.steps == run["steps"]
-    assert live.position_mm == pytest.approx(run["position_mm"], rel=STORED_RELATIVE, abs=REPEAT_TOLERANCE_MM)
-    assert live.reach_position_mm == pytest.approx(run["reach_position_mm"], rel=STORED_RELATIVE,
-                                                   abs=REPEAT_TOLERANCE_MM)
+    assert live.position_mm == pytest.approx(run["position_mm"], rel=rel, abs=REPEAT_TOLERANCE_MM)
+    assert live.reach_position_mm == pytest.approx(run["reach_position_mm"], rel=rel, abs=REPEAT_TOLERANCE_MM)
 
 
 def test_an_interrupted_stage_resumes_and_reuse_keeps_only_unchanged_checkpoints(tmp_path, monkeypatch):
@@ -292,3 +293,37 @@ def test_the_training_graph_trains_each_missing_arm_as_one_stack_through_the_shi
         assert all(str(path).startswith(str(tmp_path)) for path, *_ in group.values())
         assert task.args[2]["gru"] == str(config.path(config.SURROGATE))
     assert retrain.order(graph)[0] == "data"
+
+
+def test_each_arms_numbers_repeat_at_their_measured_spread():
+    """The arms trained at a chaotic N_p (their runs, statistics and ratios) get the loose tolerance, the others
+    the N_p = 100 runs' spread, every other number none."""
+    assert seeds.chaotic_arm("augmented_np250") and seeds.chaotic_arm("augmented_memoryless_np250")
+    assert seeds.chaotic_arm("augmented_np250_np100_alpha")
+    assert not seeds.chaotic_arm("augmented") and not seeds.chaotic_arm("position_only")
+    loose, tight = (seeds.TOLERANCE_FACTOR * s for s in (seeds.CHAOTIC_SPREAD, seeds.RUN_SPREAD))
+    assert seeds.arms_of(("policies", "non_augmented_np250 seed 7", "runs", "letters", 3, "position_mm")) \
+        == ("non_augmented_np250",)
+    assert seeds.arms_of(("statistics", "family", "arms", "augmented_np250", "position_mm", "average", "mean")) \
+        == ("augmented_np250",)
+    assert seeds.arms_of(("statistics", "letters", "ratios", "augmented_np250_over_np100", "average", "point")) \
+        == ("augmented_np250", "augmented")
+    assert seeds.arms_of(("hold_failure_mm",)) == () and seeds.arms_of(("statistics", "letters", "bootstrap")) == ()
+    ratio = ("statistics", "letters", "ratios", "augmented_np250_over_np100", "average", "point")
+    assert seeds.stored_repeats(ratio, 1.0, 1.0 + 0.9 * loose) and not seeds.stored_repeats(ratio, 1.0, 1.0 + 1.1 * loose)
+    run = ("policies", "augmented seed 3", "runs", "letters", 0, "position_mm")
+    assert seeds.stored_repeats(run, 10.0, 10.0 * (1 + 0.9 * tight))
+    assert not seeds.stored_repeats(run, 10.0, 10.0 * (1 + 1.1 * tight))
+    assert not seeds.stored_repeats(("hold_failure_mm",), 20.0, 20.001)
+    assert seeds.RUN_SPREAD < seeds.CHAOTIC_SPREAD
+
+
+def test_seed_tunings_n_p_250_candidates_are_chaotic_and_its_n_p_100_references_not():
+    from tdcr_lite.paper import seed_tuning
+
+    assert seed_tuning.chaotic(("policies", "augmented 0.0003704 1", "runs", 2, "position_mm"))
+    assert not seed_tuning.chaotic(("policies", seed_tuning.reference_name("augmented", 1), "runs", 2, "position_mm"))
+    assert not seed_tuning.chaotic(("policies", seed_tuning.reference_name("position_only", 0), "runs", 0, "steps"))
+    assert seed_tuning.chaotic(("choice", "non_augmented", "candidates", "0.0001235", "mean"))
+    assert not seed_tuning.chaotic(("choice", "non_augmented", "reference", "mean"))
+    assert not seed_tuning.chaotic(("seeds", 0))

@@ -37,9 +37,10 @@ import numpy as np
 from .. import trajectories, tuning_paths
 from ..atomic import atomic_write, read_json, write_json
 from ..deployment import load_controller
-from ..evaluation import stored_repeats, summarise, track_many
+from ..evaluation import repeats, summarise, track_many
 from ..policy import load_policy
 from . import config, registry
+from .seeds import CHAOTIC_SPREAD, RUN_SPREAD, TOLERANCE_FACTOR
 from .training import entry, shipped_surrogate, trained
 
 HORIZON_STEPS = config.PAPER_HORIZON_STEPS  # N_p, steps: the paper's 250
@@ -192,6 +193,24 @@ def choose(evaluated: dict, candidates_by_arm=None) -> dict:
                                      "value": getattr(short, FIELDS[arm]),
                                      **_over_seeds([evaluated[reference_name(arm, seed)]["runs"] for seed in SEEDS])}
     return out
+
+
+def chaotic(key_path: tuple) -> bool:
+    """Whether a number of seed_tuning.json (by its key path) comes from the N_p = 250 candidates, whose closed loops
+    are chaotic (`seeds.CHAOTIC_SPREAD`), rather than the N_p = 100 references."""
+    if key_path[:1] == ("policies",) and len(key_path) > 1:
+        return not key_path[1].startswith(tuple(f"{arm} N_p " for arm in FIELDS))
+    return key_path[:1] == ("choice",) and "reference" not in key_path
+
+
+def stored_repeats(key_path: tuple, stored: float, live: float) -> bool:
+    """`evaluation.repeats` for seed_tuning.json, as `atomic.write_json` calls it: the seed study's tolerances
+    (`seeds.relative_tolerance`), a chaotic number's (`chaotic`) for the N_p = 250 candidates, the N_p = 100 one
+    for the references' runs and statistics."""
+    chaos = chaotic(key_path)
+    if not chaos and key_path[:1] not in (("policies",), ("choice",)):
+        return repeats(stored, live)
+    return repeats(stored, live, TOLERANCE_FACTOR * (CHAOTIC_SPREAD if chaos else RUN_SPREAD))
 
 
 def _symbol(r: dict) -> str:

@@ -46,9 +46,10 @@ import numpy as np
 from .. import trajectories
 from ..atomic import atomic_write, read_json, write_json
 from ..deployment import load_controller
-from ..evaluation import EVAL_SEED, stored_repeats, track_many
+from ..evaluation import EVAL_SEED, repeats, track_many
 from ..policy import load_policy
 from . import config, registry
+from .sweeps import CHAOTIC_N_P
 from .training import entry, shipped_surrogate, trained
 
 
@@ -140,6 +141,44 @@ BOOTSTRAP_RESAMPLES = 10000
 BOOTSTRAP_SEED = 0
 INTERVAL = (2.5, 97.5)  # percentiles: a 95 % interval
 RUN_FIELDS = ("steps", "position_mm", "orientation_deg", "reach_position_mm")
+# How far the study's stored runs repeat on another CPU. Run on torch's portable kernels and MKL's reproducible
+# branch (`python benchmarks/seed_kernel_spread.py`), one run's position error on Table I's pairs moves from its
+# stored value by up to RUN_SPREAD (relative) for the arms at N_p = 100, and by up to CHAOTIC_SPREAD for those
+# trained at N_p >= 200 (the Fig. 5 sweep's chaotic points, `sweeps.CHAOTIC_N_P`), whose closed loops are chaotic
+# on the robot: a 1e-16 difference grows over the 8 s hold of the first pose. Their seed means move far less
+# (at most 9.2e-4 at N_p = 250, 1.6e-6 at N_p = 100). A number of an arm (its runs, its statistics, a ratio with
+# it) repeats within TOLERANCE_FACTOR times its arm's spread (`relative_tolerance`).
+RUN_SPREAD = 9.2e-5
+CHAOTIC_SPREAD = 6.4e-2
+TOLERANCE_FACTOR = 2.5
+
+
+def chaotic_arm(arm: str) -> bool:
+    """Whether an arm's policies train at an N_p whose closed loops are chaotic (CHAOTIC_SPREAD)."""
+    return replace(entry(ARMS[arm].base)[2], **ARMS[arm].changes).horizon_steps >= min(CHAOTIC_N_P)
+
+
+def relative_tolerance(arm: str) -> float:
+    """How far (relative) a stored number of this arm repeats on another CPU: TOLERANCE_FACTOR x its spread."""
+    return TOLERANCE_FACTOR * (CHAOTIC_SPREAD if chaotic_arm(arm) else RUN_SPREAD)
+
+
+def arms_of(key_path: tuple) -> tuple:
+    """The arms a number of seeds.json (by its key path) comes from: a policy's runs ("policies", "<arm> seed
+    <seed>", ...), an arm's statistics or a ratio's ("statistics", <set>, "arms" / "ratios", <name>, ...)."""
+    if key_path[:1] == ("policies",) and len(key_path) > 1:
+        return (key_path[1].rsplit(" seed ", 1)[0],)
+    if key_path[:1] == ("statistics",) and len(key_path) > 3:
+        kind, name = key_path[2], key_path[3]
+        arms = (name,) if kind == "arms" else tuple(COMPARISONS.get(name, ())) if kind == "ratios" else ()
+        return tuple(a for a in arms if a in ARMS)
+    return ()
+
+
+def stored_repeats(key_path: tuple, stored: float, live: float) -> bool:
+    """`evaluation.repeats` for seeds.json, as `atomic.write_json` calls it: a number of an arm repeats within the
+    loosest `relative_tolerance` of the arms it comes from; any other number exactly so."""
+    return repeats(stored, live, max((relative_tolerance(a) for a in arms_of(key_path)), default=0.0))
 
 
 def checkpoints() -> dict:
