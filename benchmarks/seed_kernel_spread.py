@@ -13,16 +13,17 @@ interval). A closed loop whose rounding grows (a chaotic one) shows here as a di
 `evaluation.CROSS_KERNEL_SPREAD_MM`; the figures are what a test tolerance for such runs is derived from.
 
 --also: folders where a checkpoint the checkout does not ship may lie (by its file name); a policy found nowhere is
-skipped and named. It asserts nothing.
+skipped and named. --out merges the figures into that JSON file (figures/seed_kernel_spread.json holds the
+measurement `seeds.RUN_SPREAD` and `seeds.CHAOTIC_SPREAD` are read from, tested). It asserts nothing.
 """
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import time
 from pathlib import Path
 
+from tdcr_lite.atomic import read_json, write_json
 from tdcr_lite.deployment import load_controller
 from tdcr_lite.evaluation import EVAL_SEED
 from tdcr_lite.paper import config, seeds
@@ -99,7 +100,6 @@ def main(argv=None) -> None:
             print(f"  {name}: {time.perf_counter() - t0:.0f} s", flush=True)
         if not live[arm]:
             del live[arm], stored_runs[arm]
-    out["live_runs"] = {f"{arm} seed {s}": r for arm, runs in live.items() for s, r in runs.items()}
     # every number of the study's statistics over the seeds that ran, live against stored, by kind
     stats_live, stats_stored = seeds.statistics(live), seeds.statistics(stored_runs)
     for arm in live:
@@ -118,9 +118,15 @@ def main(argv=None) -> None:
         print(f"{ratio:42s} " + ", ".join(f"{k} {v:.1e}" for k, v in r.items()))
     if out["skipped"]:
         print("skipped: " + ", ".join(out["skipped"]))
-    if args.out:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(json.dumps(out, indent=1))
+    if args.out:  # merged into what the file holds: one measurement of several arms over several runs
+        old = read_json(args.out) if args.out.is_file() else {}
+        if old and old.get("kernels") != kernels:
+            raise SystemExit(f"{args.out}: measured on the kernel path {old.get('kernels')}, this run on {kernels}")
+        merged = {"command": "python benchmarks/seed_kernel_spread.py", "kernels": kernels,
+                  "arms": {**old.get("arms", {}), **out["arms"]}, "ratios": {**old.get("ratios", {}), **out["ratios"]},
+                  "runs": sorted({*old.get("runs", []), " ".join(["--arms", *args.arms] + (
+                      ["--seeds", *map(str, args.seeds)] if args.seeds is not None else []))})}
+        write_json(args.out, merged)
 
 
 if __name__ == "__main__":

@@ -59,6 +59,22 @@ def stored(name: str, keys: str):
     return value
 
 
+def kernel_spread(arm: str, kind: str = "run_max_relative") -> float:
+    """The largest relative move of one kind of number of an arm on another kernel path
+    (figures/seed_kernel_spread.json, `benchmarks/seed_kernel_spread.py`)."""
+    return stored("seed_kernel_spread.json", f"arms/{arm}/{kind}")
+
+
+def percent(x: float, digits: int) -> str:
+    return f"{100 * x:.{digits}f} %"
+
+
+def sci(x: float) -> str:
+    """x as 9.2e-5 (one decimal, the exponent without its leading zero)."""
+    mantissa, exponent = f"{x:.1e}".split("e")
+    return f"{mantissa}e{int(exponent)}"
+
+
 def _interval(stat: dict, unit: str = "") -> str:
     """'mean unit [lo, hi]' as the docs quote a statistic of figures/seeds.json or diversity.json."""
     point = stat["mean"] if "mean" in stat else stat["point"]
@@ -186,6 +202,8 @@ def readme_quotes() -> dict:
             len(failed["non_augmented"]["seeds"]), failed["augmented"]["failed_holds"], failed["augmented"]["runs"]),
         "the floor multiples": " / ".join(f"{stored('oracle.json', f'multiples_of_the_floor/augmented/{s}'):.1f}"
                                           for s in SPEED_KEYS) + " x its floor",
+        "N_p = 250 across kernels": f"one of its runs moves by up to {percent(kernel_spread('augmented_np250'), 0)} "
+                                    f"and a seed mean by {percent(max_mean_spread(), 1)}",
     }
 
 
@@ -595,6 +613,11 @@ def test_every_number_of_robot_md_is_a_robot_constant_or_a_stored_one():
     assert not unquoted(text, quotes)
 
 
+def max_mean_spread() -> float:
+    """The largest relative move of a seed mean of the N_p = 250 pair on another kernel path."""
+    return max(kernel_spread(a, "mean") for a in ("augmented_np250", "non_augmented_np250"))
+
+
 def findings_quotes() -> dict:
     """{what: text} of docs/findings.md's numbers that the package's stages store: its summary and section 1 (the
     augmentation), and section 3's shipped surrogate. Sections 2-5 otherwise quote what `research/` scripts print."""
@@ -662,7 +685,19 @@ def findings_quotes() -> dict:
     long, short = seed_means("augmented_np250_np100_alpha"), seed_means("augmented")  # the lever: N_p alone
     tuned = seed_means("augmented_np250")  # N_p = 250 at the alpha chosen there
     arm = "statistics/letters/arms/augmented_np250_np100_alpha/position_mm"
+    others = [kernel_spread(arm) for arm in ("commanded_augmented_np250", "non_augmented_relative_np250",
+                                             "augmented_no_state_np250", "augmented_memoryless_np250",
+                                             "augmented_relative_np250", "augmented_np250_np100_alpha")]
+    ratio = stored("seed_kernel_spread.json", "ratios/augmented_over_dataset_ref_np250/point")
     quotes |= {
+        "across kernels at N_p = 100": f"repeat to {sci(max(kernel_spread(a) for a in ('augmented', 'non_augmented')))}"
+                                       f" at most (relative; median {sci(kernel_spread('augmented', 'run_median_relative'))}",
+        "across kernels at N_p = 250": f"moves by up to {percent(kernel_spread('augmented_np250'), 1)} (median "
+                                       f"{percent(kernel_spread('augmented_np250', 'run_median_relative'), 2)}) and of "
+                                       f"Dataset Ref by up to {percent(kernel_spread('non_augmented_np250'), 2)}",
+        "the other rows across kernels": f"by {percent(min(others), 2)} to {percent(max(others), 1)}, the measured "
+                                         f"poses' by {sci(kernel_spread('measured_ref_np250'))}",
+        "the means across kernels": f"at most {percent(max_mean_spread(), 2)} and the pair's ratio by {percent(ratio, 2)}",
         "N_p = 250 alone": f"over five seeds {seed_mean('augmented_np250_np100_alpha')}",
         "N_p = 250 with its alpha": f"({seed_mean('augmented_np250')} with alpha chosen again at N_p = 250)",
         "N_p = 250 alone, per speed": "Per speed on the letters, " + " / ".join(

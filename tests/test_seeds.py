@@ -327,3 +327,14 @@ def test_seed_tunings_n_p_250_candidates_are_chaotic_and_its_n_p_100_references_
     assert seed_tuning.chaotic(("choice", "non_augmented", "candidates", "0.0001235", "mean"))
     assert not seed_tuning.chaotic(("choice", "non_augmented", "reference", "mean"))
     assert not seed_tuning.chaotic(("seeds", 0))
+
+
+def test_the_tolerances_are_the_largest_spreads_the_stored_measurement_found():
+    """seeds.RUN_SPREAD and CHAOTIC_SPREAD are figures/seed_kernel_spread.json's largest run differences (two
+    digits), over arms at N_p = 100 and at a chaotic N_p, the headline's pair at both over all its seeds."""
+    measured = json.loads(config.path("figures/seed_kernel_spread.json").read_text())["arms"]
+    for arm in ("augmented", "non_augmented", "augmented_np250", "non_augmented_np250"):
+        assert measured[arm]["seeds"] == list(seeds.ARMS[arm].seeds), arm
+    tight = max(m["run_max_relative"] for arm, m in measured.items() if not seeds.chaotic_arm(arm))
+    loose = max(m["run_max_relative"] for arm, m in measured.items() if seeds.chaotic_arm(arm))
+    assert seeds.RUN_SPREAD == pytest.approx(tight, rel=0.01) and seeds.CHAOTIC_SPREAD == pytest.approx(loose, rel=0.01)
