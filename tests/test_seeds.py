@@ -327,6 +327,14 @@ def test_seed_tunings_n_p_250_candidates_are_chaotic_and_its_n_p_100_references_
     assert seed_tuning.chaotic(("choice", "non_augmented", "candidates", "0.0001235", "mean"))
     assert not seed_tuning.chaotic(("choice", "non_augmented", "reference", "mean"))
     assert not seed_tuning.chaotic(("seeds", 0))
+    loose, tight = (seeds.TOLERANCE_FACTOR * s for s in (seeds.CHAOTIC_SPREAD, seeds.RUN_SPREAD))
+    candidate = ("choice", "augmented", "candidates", "0.0003704", "mean")
+    reference = ("policies", seed_tuning.reference_name("augmented", 1), "runs", 2, "position_mm")
+    assert seed_tuning.stored_repeats(candidate, 8.0, 8.0 * (1 + 0.9 * loose))
+    assert not seed_tuning.stored_repeats(candidate, 8.0, 8.0 * (1 + 1.1 * loose))
+    assert seed_tuning.stored_repeats(reference, 8.0, 8.0 * (1 + 0.9 * tight))
+    assert not seed_tuning.stored_repeats(reference, 8.0, 8.0 * (1 + 1.1 * tight))
+    assert not seed_tuning.stored_repeats(("horizon_steps",), 250.0, 250.01)  # not a run: exactly
 
 
 def test_the_tolerances_are_the_largest_spreads_the_stored_measurement_found():
