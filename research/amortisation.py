@@ -44,7 +44,6 @@ SEEDS = (0, 1)
 FOLLOW_UP_SEEDS = (2, 3, 4)  # for a lever that helped on SEEDS
 _, BASE_POLICY, _SHIPPED_TRAIN = config.SHIPPED["augmented"]
 BASE_TRAIN = config.short_horizon(_SHIPPED_TRAIN)  # the augmented configuration at N_p = 100, where the study ran
-SHIPPED_ARM = "augmented"  # the seed study's arm of BASE_TRAIN (`seeds.ARMS`): the "shipped" lever's seeds
 
 # lever -> (PolicyConfig, PolicyTrainConfig): one change from the shipped augmented configuration
 LEVERS = {
@@ -67,7 +66,7 @@ def runs(lever: str, workdir: Path, chosen=SEEDS, iterations: int | None = None)
     pcfg, tcfg = LEVERS[lever]
     if iterations is not None:
         tcfg = dataclasses.replace(tcfg, iterations=iterations, val_every=iterations, checkpoint_every=iterations)
-    chosen = seeds.ARMS[SHIPPED_ARM].seeds if lever == "shipped" and iterations is None else chosen
+    chosen = seeds.ARMS["augmented"].seeds if lever == "shipped" and iterations is None else chosen
     return {s: registry.entry(pcfg, dataclasses.replace(tcfg, seed=s), "gru", workdir) for s in chosen}
 
 

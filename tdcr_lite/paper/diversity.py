@@ -17,7 +17,7 @@ Chosen before any of its results was seen, and not changed after:
 - ARMS: the augmented policy and Dataset Ref in their configurations at N_p = 100 (`config.short_horizon`: alpha,
   N_p and the rest as one-seed tuning chose them on the shipped data; a lab with narrower data would not know to
   retune either), training seeds SEEDS. On the shipped dataset their runs are the seed study's for the same
-  seeds (`figures/seeds.json`, its arms SEED_STUDY_ARMS).
+  seeds (`figures/seeds.json`).
 - TEST_SETS: the letters (Table I's pairs) and the held-out family, on Table I's evaluation robot.
 - The statistics are the seed study's (`seeds.statistics`): seed means with bootstrap intervals, the paired
   interval of the ratio, failed holds.
@@ -67,8 +67,6 @@ DATASETS = {
     "third_of_sessions": DataSpec("a third of the sessions (13 of the 40)", sessions=SUBSET_SESSIONS),
 }
 ARMS = ("augmented", "non_augmented")  # (with augmentation, without): the headline's pair, `config.SHIPPED` names
-SEED_STUDY_ARMS = {"augmented": "augmented", "non_augmented": "non_augmented"}  # the seed study's arm of each at
-#   N_p = 100 (`seeds.ARMS`): its runs on the shipped dataset
 SEEDS = (0, 1, 2)
 TEST_SETS = ("letters", "family")
 DIRECTORY = "build/diversity"  # the narrower datasets, their surrogates and policies (untracked, rebuilt by --train)
@@ -112,8 +110,8 @@ def checkpoints() -> dict:
         for arm in ARMS:
             _, pcfg, tcfg, _ = entry(arm)
             for seed in SEEDS:
-                out[name, arm, seed] = registry.entry(pcfg, replace(config.short_horizon(tcfg), seed=seed), surrogate_label(name),
-                                                      directory=DIRECTORY)
+                out[name, arm, seed] = registry.entry(pcfg, replace(config.short_horizon(tcfg), seed=seed),
+                                                      surrogate_label(name), directory=DIRECTORY)
     return out
 
 
@@ -164,9 +162,9 @@ def evaluate(done: dict | None = None, on_policy=None, names=None, log=print) ->
     for (name, arm, seed), (path, *_) in specs.items():
         key, digest = f"{name} {arm} seed {seed}", load_policy(config.path(path))[1]["sha256"]
         if DATASETS[name].shipped:
-            run = stored[f"{SEED_STUDY_ARMS[arm]} seed {seed}"]
+            run = stored[f"{arm} seed {seed}"]
             if run["sha256"] != digest:
-                raise ValueError(f"figures/seeds.json: '{SEED_STUDY_ARMS[arm]} seed {seed}' was evaluated from other weights than "
+                raise ValueError(f"figures/seeds.json: '{arm} seed {seed}' was evaluated from other weights than "
                                  f"{path} holds; rerun tdcr-lite seeds first")
             out[key] = {"sha256": digest, "runs": {s: run["runs"][s] for s in TEST_SETS}}
             continue

@@ -40,7 +40,7 @@ from ..deployment import load_controller
 from ..evaluation import repeats, summarise, track_many
 from ..policy import load_policy
 from . import config, registry
-from .seeds import CHAOTIC_SPREAD, RUN_SPREAD, TOLERANCE_FACTOR
+from .seeds import spread_tolerance
 from .training import entry, shipped_surrogate, trained
 
 HORIZON_STEPS = config.PAPER_HORIZON_STEPS  # N_p, steps: the paper's 250
@@ -204,13 +204,11 @@ def chaotic(key_path: tuple) -> bool:
 
 
 def stored_repeats(key_path: tuple, stored: float, live: float) -> bool:
-    """`evaluation.repeats` for seed_tuning.json, as `atomic.write_json` calls it: the seed study's tolerances
-    (`seeds.relative_tolerance`), a chaotic number's (`chaotic`) for the N_p = 250 candidates, the N_p = 100 one
-    for the references' runs and statistics."""
-    chaos = chaotic(key_path)
-    if not chaos and key_path[:1] not in (("policies",), ("choice",)):
-        return repeats(stored, live)
-    return repeats(stored, live, TOLERANCE_FACTOR * (CHAOTIC_SPREAD if chaos else RUN_SPREAD))
+    """`evaluation.repeats` for seed_tuning.json, as `atomic.write_json` calls it: a run's number or statistic
+    ("policies", "choice") within `seeds.spread_tolerance` (the chaotic one for the N_p = 250 candidates,
+    `chaotic`), any other number exactly so."""
+    runs = key_path[:1] in (("policies",), ("choice",))
+    return repeats(stored, live, spread_tolerance(chaotic(key_path)) if runs else 0.0)
 
 
 def _symbol(r: dict) -> str:

@@ -158,9 +158,15 @@ def chaotic_arm(arm: str) -> bool:
     return replace(entry(ARMS[arm].base)[2], **ARMS[arm].changes).horizon_steps >= min(CHAOTIC_N_P)
 
 
+def spread_tolerance(chaotic: bool) -> float:
+    """How far (relative) a stored run's number repeats on another CPU: TOLERANCE_FACTOR x the spread measured for
+    a chaotic N_p or for N_p = 100."""
+    return TOLERANCE_FACTOR * (CHAOTIC_SPREAD if chaotic else RUN_SPREAD)
+
+
 def relative_tolerance(arm: str) -> float:
-    """How far (relative) a stored number of this arm repeats on another CPU: TOLERANCE_FACTOR x its spread."""
-    return TOLERANCE_FACTOR * (CHAOTIC_SPREAD if chaotic_arm(arm) else RUN_SPREAD)
+    """`spread_tolerance` of this arm's policies."""
+    return spread_tolerance(chaotic_arm(arm))
 
 
 def arms_of(key_path: tuple) -> tuple:

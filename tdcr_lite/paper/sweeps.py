@@ -2,8 +2,8 @@
 
 Fig. 4 and Fig. 5 train one policy per N_r or N_p value and measure each on the robot. The sweeps vary the
 augmented configuration at N_p = 100 (`config.short_horizon`: its alpha, one-seed tuning's), at which they were
-run; Fig. 4 at that N_p, BASE_N_P, and Fig. 5's N_p = 250 point is N_p = 250 at that alpha, not the shipped
-policy (whose alpha was chosen again over seeds at N_p = 250).
+run; Fig. 4 at that N_p, BASE_N_P, and Fig. 5's N_p = 250 point is N_p = 250 at that alpha, not the seed study's
+N_p = 250 arm (whose alpha was chosen again over seeds there, `config.paper_horizon`).
 Fig. 3 takes every policy at hand (the sweeps and the shipped ones) and compares its error measured with the
 surrogate as the plant (`evaluation.track_many_on_surrogate`) against its error on the robot (`evaluation.track_many`): if
 the model ranks policies the way the robot does, it can be used to select them offline.

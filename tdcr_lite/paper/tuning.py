@@ -8,8 +8,8 @@ choices of the shipped training configuration, one after the other (`TUNINGS`, `
 amplitude, the scale of its position amplitudes, and its mixing mask. Each step varies one field of a shipped
 configuration at N_p = 100 (`TUNED`, `config.short_horizon`), every other field at its value there, and writes
 figures/<choice>_tuning.json with its candidates and the one it chose; `config` keeps the chosen values
-(`shipped_choices`, tested against the records). The shipped N_p and alphas were then chosen again over training
-seeds (`seed_tuning`), which supersedes this one-seed choice of N_p and alpha. Candidates are named by `registry.checkpoint`, so one that is the shipped policy, a sweep policy or
+(`shipped_choices`, tested against the records); `seed_tuning` chooses alpha again over training seeds at the
+paper's N_p = 250 (`config.paper_horizon`, the seed study's N_p = 250 arms). Candidates are named by `registry.checkpoint`, so one that is the shipped policy, a sweep policy or
 another step's candidate is that checkpoint, trained once.
 """
 from __future__ import annotations
