@@ -76,6 +76,10 @@ class Policy(nn.Module):
         self.net = nn.Sequential(*layers)
 
     def forward(self, obs, h, a_prev, ref):
+        return self.action_std * self.net(self.inputs(obs, h, a_prev, ref))
+
+    def inputs(self, obs, h, a_prev, ref):
+        """The network's input (B, n_in): o_t, a_{t-1} and r_t standardised (r_t by `reference_encoding`), then h_t."""
         k = self.config.reference_dim
         scale = self.obs_std[POSE_SLICE][:k]
         if self.config.reference_encoding == "absolute":
@@ -86,7 +90,7 @@ class Policy(nn.Module):
         parts = [(obs - self.obs_mean) / self.obs_std, a_prev / self.action_std, encoded]
         if self.config.use_state:
             parts.append(h)
-        return self.action_std * self.net(torch.cat(parts, -1))
+        return torch.cat(parts, -1)
 
     def act(self, obs, h, a_prev, ref, max_speed_mm_s: float = MAX_MOTOR_SPEED_MM_S):
         """a_t = constrain(a_{t-1} + pi(o_t, h_t, a_{t-1}, r_t)): the command sent to the robot (B, 9) mm/s."""  # eq. (5)

@@ -1,0 +1,229 @@
+"""Does a policy with its own memory track better than the shipped MLP? The paper's recurrent policy as a lever.
+
+The paper calls its policy "a 4-layer RNN"; the authors' code is an MLP fed the surrogate's top-layer state h_t,
+which is what the package ships (`tdcr_lite.policy`): its memory is the recurrent surrogate's. This script
+measures the other reading: the shipped augmented configuration (inputs, eq. (9) weights, N_p = 100, 600
+iterations, batch 32, Adam with the cosine schedule, the best validation iteration kept) with the MLP's two
+hidden layers of 128 replaced by two GRU layers of 128, whose state z carries from step to step:
+
+    x_t = the shipped policy's input (o_t, a_{t-1}, r_t standardised, h_t)      (`Policy.inputs`)
+    z_t = GRU(x_t, z_{t-1}), z = 0 at the first policy step                      (two layers)
+    Delta a_t = std_a * W z_t,  a_t = constrain(a_{t-1} + Delta a_t)             # eq. (5)
+
+It trains by BPTT through the frozen shipped surrogate exactly as `train_policy` does (eq. (7)-(10), the same
+windows, augmentation draws and validation windows for a seed), z = 0 after each window's N_i warm-up. On the
+robot z starts at 0 at the run's first step and carries through the whole run (an RNN policy's deployment; its
+training rollouts are N_p = 100 steps long, a run is about 1,000-2,000).
+
+Chosen before it was trained, and written here: SEEDS = (0, 1), as for every lever of `research/amortisation.py`,
+measured first on the tuning figure eight at 23 / 38 / 58 mm/s, then, reported and not used to choose, on Table
+I's letters; it "helps" by that script's rule (its seed interval on the figure eight below the shipped mean over
+the package's ten seeds, which `research/amortisation.py --levers shipped` prints). It prints figures and writes
+--out (JSON); it asserts nothing.
+
+    python research/recurrent_policy.py [--seeds 0 1] [--workdir build/recurrent] [--iterations N]
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from tdcr_lite import bptt, data, trajectories
+from tdcr_lite.actions import MAX_MOTOR_SPEED_MM_S, constrain_action
+from tdcr_lite.atomic import atomic_write
+from tdcr_lite.deployment import StateEstimator
+from tdcr_lite.evaluation import summarise, track_many
+from tdcr_lite.paper import config, training
+from tdcr_lite.paper.tuning import TUNING
+from tdcr_lite.policy import Policy
+from tdcr_lite.robot import ACTION_DIM
+from tdcr_lite.runtime import EVAL_DTYPE, for_evaluation
+from tdcr_lite.train_policy import make_window
+
+SEEDS = (0, 1)
+_, POLICY, _TRAIN = config.SHIPPED["augmented"]
+TRAIN = config.short_horizon(_TRAIN)  # the shipped augmented configuration at N_p = 100
+
+
+class RecurrentPolicy(nn.Module):
+    """The shipped policy's inputs through `layers` GRU layers of `hidden` units and a linear head.
+    forward(obs (B, 24), h (B, state_dim), a_prev (B, 9), ref (B, N_r, 6), z (layers, B, hidden) or None)
+    -> (Delta a (B, 9) mm/s, z)."""
+
+    def __init__(self, policy_config, normalization):
+        super().__init__()
+        self.config = policy_config
+        self.encoder = Policy(dataclasses.replace(policy_config, layers=1), normalization)  # its inputs() only
+        del self.encoder.net
+        n_in = self.encoder.inputs(torch.zeros(1, 24), torch.zeros(1, policy_config.state_dim), torch.zeros(1, 9),
+                                   torch.zeros(1, policy_config.lookahead, policy_config.reference_dim)).shape[-1]
+        widths = [n_in] + [policy_config.hidden] * policy_config.layers
+        self.cells = nn.ModuleList(nn.GRUCell(a, b) for a, b in zip(widths[:-1], widths[1:]))
+        self.head = nn.Linear(policy_config.hidden, ACTION_DIM)
+
+    def initial_memory(self, batch: int, like: torch.Tensor) -> torch.Tensor:
+        return like.new_zeros(len(self.cells), batch, self.config.hidden)
+
+    def forward(self, obs, h, a_prev, ref, z=None):
+        x = self.encoder.inputs(obs, h, a_prev, ref)
+        z = self.initial_memory(obs.shape[0], obs) if z is None else z
+        layers = []
+        for cell, z_l in zip(self.cells, z):
+            x = cell(x, z_l)
+            layers.append(x)
+        return self.encoder.action_std * self.head(x), torch.stack(layers)
+
+
+def rollout(policy: RecurrentPolicy, surrogate, window: bptt.Window, n_steps: int, weights: bptt.CostWeights):
+    """`bptt.rollout` with the policy's memory carried: -> eq. (7)'s objective."""
+    n_r = policy.config.lookahead
+    h, obs, a_prev = bptt.warm_start(surrogate, window)
+    a_start, actions, preds, z = a_prev, [], [], None
+    for i in range(n_steps):
+        delta, z = policy(obs, h[:, -1], a_prev, window.references[:, i:i + n_r], z)  # eq. (5)
+        a = constrain_action(a_prev + delta, MAX_MOTOR_SPEED_MM_S)
+        h, obs = surrogate.step(h, obs, a)  # eq. (1)
+        actions.append(a)
+        preds.append(obs)
+        a_prev = a
+    costs = bptt.rollout_costs(window, preds, actions, a_start, weights, policy.config.position_only)
+    return bptt.objective(costs, weights.discount)
+
+
+def train(seed: int, out: Path, iterations: int, log=print) -> dict:
+    """Train one recurrent policy as `train_policy` trains the shipped one (its windows, schedule, clipping,
+    validation); keep the best validation weights at `out` (atomic). Returns its record."""
+    cfg = dataclasses.replace(TRAIN, seed=seed, iterations=iterations, val_every=min(TRAIN.val_every, iterations))
+    dataset = data.load(config.path(config.DATASET), min_sessions=data.MIN_TRAINING_SESSIONS)
+    surrogate = bptt.frozen(training.shipped_surrogate())
+    pcfg = dataclasses.replace(POLICY, state_dim=surrogate.config.hidden)
+    split = data.split_sessions(dataset.session_ids, seed=cfg.split_seed)
+    norm = data.normalization(dataset, split["train"])
+    length = cfg.warmup_steps + cfg.horizon_steps + pcfg.lookahead
+    train_starts = data.window_starts(dataset, split["train"], length)
+    val_starts = data.window_starts(dataset, split["val"], length)
+    val_starts = val_starts[np.linspace(0, len(val_starts) - 1, cfg.val_windows).astype(int)]
+    val_window = make_window(dataset, val_starts, cfg, pcfg.lookahead, pcfg.position_only, seed=12345)
+    torch.manual_seed(seed)
+    policy = RecurrentPolicy(pcfg, norm)
+    opt = torch.optim.Adam(policy.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=cfg.iterations, eta_min=cfg.lr_final)
+    rng, weights = np.random.default_rng(seed), cfg.weights()
+    best, record, t0 = math.inf, {"val_objective": [], "seed": seed, "iterations": iterations}, time.perf_counter()
+    policy.train()
+    for it in range(cfg.iterations):
+        window = make_window(dataset, rng.choice(train_starts, cfg.batch_size), cfg, pcfg.lookahead,
+                             pcfg.position_only, seed=int(rng.integers(2**31)))
+        objective = rollout(policy, surrogate, window, cfg.horizon_steps, weights)
+        opt.zero_grad(set_to_none=True)
+        objective.backward()
+        grad_norm = torch.nn.utils.clip_grad_norm_(policy.parameters(), cfg.grad_clip)
+        if not (torch.isfinite(objective) and torch.isfinite(grad_norm)):
+            raise SystemExit(f"{out}: training diverged at iteration {it + 1}")
+        opt.step()
+        sched.step()
+        if (it + 1) % cfg.val_every == 0 or it + 1 == cfg.iterations:
+            policy.eval()
+            with torch.no_grad():
+                val = float(rollout(policy, surrogate, val_window, cfg.horizon_steps, weights))
+            policy.train()
+            record["val_objective"].append(val)
+            if val < best:
+                best, record["best_iteration"] = val, it + 1
+                with atomic_write(out, "wb") as f:
+                    torch.save({"policy_config": dataclasses.asdict(pcfg), "normalization": norm,
+                                "state_dict": policy.state_dict()}, f)
+            log(f"  seed {seed} iteration {it + 1}: validation objective {val:.4f}")
+    record["training_seconds"] = time.perf_counter() - t0
+    return record
+
+
+class RecurrentController:
+    """The recurrent policy on the robot: h_t from `deployment.StateEstimator` (the shipped policy's), z carried
+    through the run from 0, float64 copies; the `evaluation.track_many` controller protocol."""
+
+    def __init__(self, policy: RecurrentPolicy, surrogate, warmup_steps: int):
+        self.policy, self.surrogate = for_evaluation(policy), for_evaluation(surrogate)
+        self.estimator = StateEstimator(self.surrogate, warmup_steps)
+        self.reset()
+
+    def reset(self) -> None:
+        self.estimator.reset()
+        self.prev, self.z = None, None
+
+    def keep_first(self, n: int) -> None:
+        self.estimator.keep_first(n)
+        if self.prev is not None:
+            self.prev, self.z = tuple(x[:n] for x in self.prev), self.z[:, :n]
+
+    @torch.no_grad()
+    def act(self, obs, reference, t: int):
+        obs = obs.to(EVAL_DTYPE)
+        batch = obs.shape[0]
+        h = self.estimator.state(batch, self.prev)
+        a_prev = obs.new_zeros(batch, ACTION_DIM) if self.prev is None else self.prev[1]
+        ref = reference if reference.ndim == 3 else reference[None]
+        idx = torch.clamp(torch.arange(t, t + self.policy.config.lookahead), max=ref.shape[1] - 1)
+        ref = ref[:, idx].to(dtype=EVAL_DTYPE).expand(batch, len(idx), ref.shape[-1])
+        delta, self.z = self.policy(obs, h[:, -1], a_prev, ref, self.z)
+        a = constrain_action(a_prev + delta, MAX_MOTOR_SPEED_MM_S)
+        self.prev = (obs, a)
+        return a
+
+
+def load(path: Path) -> RecurrentPolicy:
+    payload = torch.load(path, weights_only=False)
+    policy = RecurrentPolicy(type(POLICY)(**payload["policy_config"]), payload["normalization"])
+    policy.load_state_dict(payload["state_dict"])
+    return policy.eval()
+
+
+def measure(path: Path, model) -> dict:
+    """Step-weighted position errors (mm) on the figure eight and on Table I's pairs, per speed and on average."""
+    ctrl = RecurrentController(load(path), model, TRAIN.warmup_steps)
+    eight = summarise(track_many(ctrl, [trajectories.letter(TUNING[0], v) for v in trajectories.SPEEDS_MM_S]))
+    letters = summarise(track_many(ctrl, trajectories.test_references()))
+    return {"figure8_mm": {k: v["position_mm"] for k, v in eight.items()},
+            "letters_mm": {k: v["position_mm"] for k, v in letters.items()}}
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, nargs="+", default=list(SEEDS))
+    ap.add_argument("--workdir", type=Path, default=Path("build") / "recurrent")
+    ap.add_argument("--out", type=Path, default=None, help="results JSON (default: WORKDIR/results.json)")
+    ap.add_argument("--iterations", type=int, default=TRAIN.iterations, help="training length (a smoke run: 2)")
+    args = ap.parse_args(argv)
+    torch.set_num_threads(1)
+    args.workdir.mkdir(parents=True, exist_ok=True)
+    out = args.out or args.workdir / "results.json"
+    results = json.loads(out.read_text()) if out.exists() else {}
+    model = training.shipped_surrogate()
+    for seed in args.seeds:
+        key = f"seed {seed}, {args.iterations} iterations"
+        if key in results:
+            continue
+        path = args.workdir / f"recurrent_seed{seed}_it{args.iterations}.pt"
+        record = train(seed, path, args.iterations)
+        results[key] = {**record, **measure(path, model)}
+        with atomic_write(out, "w") as f:
+            f.write(json.dumps(results, indent=1))
+    for key, r in results.items():
+        speeds = [k for k in r["figure8_mm"] if k != "average"]
+        print(f"recurrent {key}: figure eight " + " / ".join(f"{r['figure8_mm'][k]:.2f}" for k in speeds)
+              + f" / {r['figure8_mm']['average']:.2f} mm, letters "
+              + " / ".join(f"{r['letters_mm'][k]:.2f}" for k in speeds) + f" / {r['letters_mm']['average']:.2f} mm, "
+              f"training {r['training_seconds']:.0f} s, best validation objective {min(r['val_objective']):.4f}",
+              flush=True)
+
+
+if __name__ == "__main__":
+    main()
