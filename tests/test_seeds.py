@@ -346,3 +346,16 @@ def test_the_tolerances_are_the_largest_spreads_the_stored_measurement_found():
     tight = max(m["run_max_relative"] for arm, m in measured.items() if not seeds.chaotic_arm(arm))
     loose = max(m["run_max_relative"] for arm, m in measured.items() if seeds.chaotic_arm(arm))
     assert seeds.RUN_SPREAD == pytest.approx(tight, rel=0.01) and seeds.CHAOTIC_SPREAD == pytest.approx(loose, rel=0.01)
+
+
+def test_the_shipped_policies_train_at_a_horizon_whose_runs_repeat_and_the_stored_spread_says_why():
+    """N_p = 250 tracks better over seeds, but its closed loops are chaotic on this robot: Table I, the figures and
+    the course ship an N_p below the chaotic ones (`config._train`'s comment). Fails when a shipped policy moves to
+    a chaotic N_p, or when a new measurement finds the N_p = 250 runs no longer far less repeatable."""
+    from tdcr_lite.paper.sweeps import CHAOTIC_N_P
+
+    for name, (_, _, tcfg, *_) in {**config.SHIPPED, **config.ABLATION}.items():
+        assert tcfg.horizon_steps < min(CHAOTIC_N_P), name
+    measured = json.loads(config.path("figures/seed_kernel_spread.json").read_text())["arms"]
+    spread = {arm: measured[arm]["run_max_relative"] for arm in ("augmented", "augmented_np250")}
+    assert spread["augmented_np250"] > 100 * spread["augmented"]

@@ -112,7 +112,10 @@ def _train(augment: bool, augmentation: AugmentationConfig, motion_weight: float
     """The training configuration every shipped policy shares, literal, with what sets them apart."""
     return PolicyTrainConfig(
         iterations=600, batch_size=32, warmup_steps=50,
-        horizon_steps=100,  # N_p: horizon_tuning.json (the paper's 250)
+        horizon_steps=100,  # N_p: horizon_tuning.json (the paper's 250). Over ten seeds N_p = 250 tracks better
+        #   (figures/seeds.md), but on this robot its closed loops are chaotic (the encoders' quantisation): a run
+        #   moves by up to 6 % on another CPU's kernels (figures/seed_kernel_spread.json). Table I, the figures and
+        #   the course ship N_p = 100, whose runs repeat; N_p = 250 is `paper_horizon`, measured over seeds.
         augment=augment, reference=reference, augmentation=augmentation, lr=1e-3, lr_final=1e-4, weight_decay=0.0,
         grad_clip=1.0, val_every=100, val_windows=64, checkpoint_every=100, seed=seed, split_seed=0,
         position_weight=0.001 / 3, rotation_weight=40.0 / 3,  # eq. (9): the authors' pose weights
