@@ -57,6 +57,7 @@ def test_tuning_shapes_are_placed_like_the_letters_and_reachable():
     ("amortisation", ["--levers", "lr_3e-3", "--seeds", "0", "--iterations", "2", "--workdir", "{tmp}", "--out",
                       "{tmp}/results.json"], "lr_3e-3        figure eight"),
     ("chaos_source", ["--letters", "line", "--speeds", "58"], "no_encoder_steps   largest"),
+    ("chaos_source", ["--trace", "line", "58"], "no_encoder_steps   100:"),
     ("recurrent_policy", ["--seeds", "0", "--iterations", "2", "--workdir", "{tmp}"],
      "recurrent seed 0, 2 iterations: figure eight"),
     ("distill", ["--seeds", "0", "--rounds", "2", "--windows", "2", "--steps", "3", "--fit-steps", "2", "--workdir",
