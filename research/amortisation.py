@@ -27,6 +27,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import sys
 import time
 from pathlib import Path
 
@@ -39,6 +40,9 @@ from tdcr_lite.paper import config, registry, seeds, training
 from tdcr_lite.paper.tuning import TUNING
 from tdcr_lite.deployment import load_controller
 from tdcr_lite.policy import PolicyConfig, load_policy
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # the research folder's own helpers
+from _floor import multiples
 
 SEEDS = (0, 1)
 FOLLOW_UP_SEEDS = (2, 3, 4)  # for a lever that helped on SEEDS
@@ -128,8 +132,10 @@ def main(argv=None) -> None:
                 args.out.write_text(json.dumps(results, indent=1))
         eight = [r["figure8_mm"]["average"] for r in per_seed.values()]
         letters = [r["letters_mm"]["average"] for r in per_seed.values()]
+        by_speed = np.mean([[e for k, e in r["letters_mm"].items() if k != "average"] for r in per_seed.values()], 0)
         print(f"{lever:14s} figure eight {np.mean(eight):6.2f} mm {interval(eight)}  letters {np.mean(letters):6.2f}"
-              f" mm {interval(letters)}  per seed {[round(e, 2) for e in eight]} / {[round(e, 2) for e in letters]}"
+              f" mm {interval(letters)} ({multiples(by_speed)})  per seed {[round(e, 2) for e in eight]} / "
+              f"{[round(e, 2) for e in letters]}"
               f"  training {np.mean([(r['training_seconds'] or 0) / r.get('stack_size', 1) for r in per_seed.values()]):.0f}"
               " s per policy", flush=True)
 

@@ -29,6 +29,7 @@ import argparse
 import dataclasses
 import json
 import math
+import sys
 import time
 from pathlib import Path
 
@@ -47,6 +48,9 @@ from tdcr_lite.policy import Policy
 from tdcr_lite.robot import ACTION_DIM
 from tdcr_lite.runtime import EVAL_DTYPE, for_evaluation
 from tdcr_lite.train_policy import make_window
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # the research folder's own helpers
+from _floor import multiples
 
 SEEDS = (0, 1)
 _, POLICY, _TRAIN = config.SHIPPED["augmented"]
@@ -220,9 +224,9 @@ def main(argv=None) -> None:
         speeds = [k for k in r["figure8_mm"] if k != "average"]
         print(f"recurrent {key}: figure eight " + " / ".join(f"{r['figure8_mm'][k]:.2f}" for k in speeds)
               + f" / {r['figure8_mm']['average']:.2f} mm, letters "
-              + " / ".join(f"{r['letters_mm'][k]:.2f}" for k in speeds) + f" / {r['letters_mm']['average']:.2f} mm, "
-              f"training {r['training_seconds']:.0f} s, best validation objective {min(r['val_objective']):.4f}",
-              flush=True)
+              + " / ".join(f"{r['letters_mm'][k]:.2f}" for k in speeds) + f" / {r['letters_mm']['average']:.2f} mm ("
+              + multiples([r["letters_mm"][k] for k in speeds]) + f"), training {r['training_seconds']:.0f} s, best "
+              f"validation objective {min(r['val_objective']):.4f}", flush=True)
 
 
 if __name__ == "__main__":
