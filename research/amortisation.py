@@ -42,7 +42,7 @@ from tdcr_lite.deployment import load_controller
 from tdcr_lite.policy import PolicyConfig, load_policy
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # the research folder's own helpers
-from _floor import multiples
+from _levers import interval, multiples
 
 SEEDS = (0, 1)
 FOLLOW_UP_SEEDS = (2, 3, 4)  # for a lever that helped on SEEDS
@@ -95,14 +95,6 @@ def measure(path, model) -> dict:
             "letters_mm": {k: v["position_mm"] for k, v in letters.items()},
             "training_seconds": meta.get("training_seconds"), "stack_size": stack,
             "val_objective": meta.get("val_objective")}
-
-
-def interval(values, resamples: int = 10000, seed: int = 0) -> list:
-    """95 % percentile bootstrap interval of the mean over seeds."""
-    values = np.asarray(values, dtype=float)
-    rng = np.random.default_rng(seed)
-    means = values[rng.integers(0, len(values), (resamples, len(values)))].mean(1)
-    return [float(np.percentile(means, 2.5)), float(np.percentile(means, 97.5))]
 
 
 def main(argv=None) -> None:

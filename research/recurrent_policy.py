@@ -18,8 +18,9 @@ training rollouts are N_p = 100 steps long, a run is about 1,000-2,000).
 Chosen before it was trained, and written here: SEEDS = (0, 1), as for every lever of `research/amortisation.py`,
 measured first on the tuning figure eight at 23 / 38 / 58 mm/s, then, reported and not used to choose, on Table
 I's letters; it "helps" by that script's rule (its seed interval on the figure eight below the shipped mean over
-the package's ten seeds, which `research/amortisation.py --levers shipped` prints). It prints figures and writes
---out (JSON); it asserts nothing.
+the package's ten seeds, which `research/amortisation.py --levers shipped` prints), and a lever that helps is
+trained with FOLLOW_UP_SEEDS = (2, 3, 4) as well and reported over all five. It prints figures and writes --out
+(JSON); it asserts nothing.
 
     python research/recurrent_policy.py [--seeds 0 1] [--workdir build/recurrent] [--iterations N]
 """
@@ -50,9 +51,10 @@ from tdcr_lite.runtime import EVAL_DTYPE, for_evaluation
 from tdcr_lite.train_policy import make_window
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # the research folder's own helpers
-from _floor import multiples
+from _levers import interval, multiples
 
 SEEDS = (0, 1)
+FOLLOW_UP_SEEDS = (2, 3, 4)  # for a lever that helped on SEEDS, as in research/amortisation.py
 _, POLICY, _TRAIN = config.SHIPPED["augmented"]
 TRAIN = config.short_horizon(_TRAIN)  # the shipped augmented configuration at N_p = 100
 
@@ -201,7 +203,8 @@ def measure(path: Path, model) -> dict:
 
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=int, nargs="+", default=list(SEEDS))
+    ap.add_argument("--seeds", type=int, nargs="+", default=list(SEEDS),
+                    help=f"training seeds (the first pass: {list(SEEDS)}; a lever that helped: {list(FOLLOW_UP_SEEDS)})")
     ap.add_argument("--workdir", type=Path, default=Path("build") / "recurrent")
     ap.add_argument("--out", type=Path, default=None, help="results JSON (default: WORKDIR/results.json)")
     ap.add_argument("--iterations", type=int, default=TRAIN.iterations, help="training length (a smoke run: 2)")
@@ -227,6 +230,13 @@ def main(argv=None) -> None:
               + " / ".join(f"{r['letters_mm'][k]:.2f}" for k in speeds) + f" / {r['letters_mm']['average']:.2f} mm ("
               + multiples([r["letters_mm"][k] for k in speeds]) + f"), training {r['training_seconds']:.0f} s, best "
               f"validation objective {min(r['val_objective']):.4f}", flush=True)
+    for iterations in sorted({r["iterations"] for r in results.values()}):
+        runs = [r for r in results.values() if r["iterations"] == iterations]
+        eight, letters = ([r[k]["average"] for r in runs] for k in ("figure8_mm", "letters_mm"))
+        by_speed = np.mean([[e for k, e in r["letters_mm"].items() if k != "average"] for r in runs], 0)
+        print(f"recurrent, {len(runs)} seeds at {iterations} iterations: figure eight {np.mean(eight):.2f} mm "
+              f"{np.round(interval(eight), 2).tolist()}, letters {np.mean(letters):.2f} mm "
+              f"{np.round(interval(letters), 2).tolist()} ({multiples(list(by_speed))})", flush=True)
 
 
 if __name__ == "__main__":
