@@ -22,7 +22,14 @@ the package's ten seeds, which `research/amortisation.py --levers shipped` print
 trained with FOLLOW_UP_SEEDS = (2, 3, 4) as well and reported over all five. It prints figures and writes --out
 (JSON); it asserts nothing.
 
-    python research/recurrent_policy.py [--seeds 0 1] [--workdir build/recurrent] [--iterations N]
+Combined with the paper's N_p = 250 (`--horizon 250`, `config.paper_horizon`'s alpha, the MLP's best lever), as
+the levers that helped are combined: COMBINED_SEEDS = (0, 1), measured on the figure eight, the letters and the
+tuning set; the combination helps when its mean over those seeds on the tuning set (figure eight, square, triangle:
+seed tuning's criterion, never a test path) lies below the MLP's at N_p = 250 on the same seeds
+(`figures/seed_tuning.json`, the candidate at that alpha).
+
+    python research/recurrent_policy.py [--seeds 0 1] [--horizon 100|250] [--workdir build/recurrent]
+                                        [--iterations N]
 """
 from __future__ import annotations
 
@@ -43,7 +50,7 @@ from tdcr_lite.actions import MAX_MOTOR_SPEED_MM_S, constrain_action
 from tdcr_lite.atomic import atomic_write
 from tdcr_lite.deployment import StateEstimator
 from tdcr_lite.evaluation import summarise, track_many
-from tdcr_lite.paper import config, training
+from tdcr_lite.paper import config, seed_tuning, training
 from tdcr_lite.paper.tuning import TUNING
 from tdcr_lite.policy import Policy
 from tdcr_lite.robot import ACTION_DIM
@@ -55,8 +62,11 @@ from _levers import interval, multiples
 
 SEEDS = (0, 1)
 FOLLOW_UP_SEEDS = (2, 3, 4)  # for a lever that helped on SEEDS, as in research/amortisation.py
+COMBINED_SEEDS = (0, 1)  # the recurrent policy at N_p = 250
 _, POLICY, _TRAIN = config.SHIPPED["augmented"]
-TRAIN = config.short_horizon(_TRAIN)  # the shipped augmented configuration at N_p = 100
+TRAINING = {100: config.short_horizon(_TRAIN),  # the shipped augmented configuration, N_p = 100
+            250: config.paper_horizon(_TRAIN)}  # combined with the paper's N_p = 250 at the alpha chosen there
+TRAIN = TRAINING[100]
 
 
 class RecurrentPolicy(nn.Module):
@@ -104,10 +114,12 @@ def rollout(policy: RecurrentPolicy, surrogate, window: bptt.Window, n_steps: in
     return bptt.objective(costs, weights.discount)
 
 
-def train(seed: int, out: Path, iterations: int, log=print) -> dict:
+def train(seed: int, out: Path, iterations: int, horizon: int = 100, log=print) -> dict:
     """Train one recurrent policy as `train_policy` trains the shipped one (its windows, schedule, clipping,
-    validation); keep the best validation weights at `out` (atomic). Returns its record."""
-    cfg = dataclasses.replace(TRAIN, seed=seed, iterations=iterations, val_every=min(TRAIN.val_every, iterations))
+    validation) at N_p = horizon (TRAINING); keep the best validation weights at `out` (atomic). Returns its
+    record."""
+    base = TRAINING[horizon]
+    cfg = dataclasses.replace(base, seed=seed, iterations=iterations, val_every=min(base.val_every, iterations))
     dataset = data.load(config.path(config.DATASET), min_sessions=data.MIN_TRAINING_SESSIONS)
     surrogate = bptt.frozen(training.shipped_surrogate())
     pcfg = dataclasses.replace(POLICY, state_dim=surrogate.config.hidden)
@@ -123,7 +135,8 @@ def train(seed: int, out: Path, iterations: int, log=print) -> dict:
     opt = torch.optim.Adam(policy.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=cfg.iterations, eta_min=cfg.lr_final)
     rng, weights = np.random.default_rng(seed), cfg.weights()
-    best, record, t0 = math.inf, {"val_objective": [], "seed": seed, "iterations": iterations}, time.perf_counter()
+    best, t0 = math.inf, time.perf_counter()
+    record = {"val_objective": [], "seed": seed, "iterations": iterations, "horizon_steps": horizon}
     policy.train()
     for it in range(cfg.iterations):
         window = make_window(dataset, rng.choice(train_starts, cfg.batch_size), cfg, pcfg.lookahead,
@@ -192,13 +205,14 @@ def load(path: Path) -> RecurrentPolicy:
     return policy.eval()
 
 
-def measure(path: Path, model) -> dict:
-    """Step-weighted position errors (mm) on the figure eight and on Table I's pairs, per speed and on average."""
+def measure(path: Path, model, what=("figure8_mm", "letters_mm", "tuning_set_mm")) -> dict:
+    """Step-weighted position errors (mm), per speed and on average, on the figure eight, on Table I's pairs and
+    on the tuning set (figure eight, square, triangle: `seed_tuning`'s criterion, never a test path)."""
     ctrl = RecurrentController(load(path), model, TRAIN.warmup_steps)
-    eight = summarise(track_many(ctrl, [trajectories.letter(TUNING[0], v) for v in trajectories.SPEEDS_MM_S]))
-    letters = summarise(track_many(ctrl, trajectories.test_references()))
-    return {"figure8_mm": {k: v["position_mm"] for k, v in eight.items()},
-            "letters_mm": {k: v["position_mm"] for k, v in letters.items()}}
+    sets = {"figure8_mm": lambda: [trajectories.letter(TUNING[0], v) for v in trajectories.SPEEDS_MM_S],
+            "letters_mm": trajectories.test_references, "tuning_set_mm": seed_tuning.tuning_references}
+    return {name: {k: v["position_mm"] for k, v in summarise(track_many(ctrl, sets[name]())).items()}
+            for name in what}
 
 
 def main(argv=None) -> None:
@@ -208,6 +222,8 @@ def main(argv=None) -> None:
     ap.add_argument("--workdir", type=Path, default=Path("build") / "recurrent")
     ap.add_argument("--out", type=Path, default=None, help="results JSON (default: WORKDIR/results.json)")
     ap.add_argument("--iterations", type=int, default=TRAIN.iterations, help="training length (a smoke run: 2)")
+    ap.add_argument("--horizon", type=int, choices=sorted(TRAINING), default=100,
+                    help="N_p: 100 (the lever alone) or 250 (combined with the paper's N_p, COMBINED_SEEDS)")
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
     args.workdir.mkdir(parents=True, exist_ok=True)
@@ -215,14 +231,16 @@ def main(argv=None) -> None:
     results = json.loads(out.read_text()) if out.exists() else {}
     model = training.shipped_surrogate()
     for seed in args.seeds:
-        key = f"seed {seed}, {args.iterations} iterations"
-        if key in results:
-            continue
-        path = args.workdir / f"recurrent_seed{seed}_it{args.iterations}.pt"
-        record = train(seed, path, args.iterations)
-        results[key] = {**record, **measure(path, model)}
-        with atomic_write(out, "w") as f:
-            f.write(json.dumps(results, indent=1))
+        at = "" if args.horizon == 100 else f", N_p {args.horizon}"
+        key = f"seed {seed}, {args.iterations} iterations{at}"
+        path = args.workdir / f"recurrent_seed{seed}_it{args.iterations}{at.replace(', N_p ', '_np')}.pt"
+        if key not in results:
+            results[key] = train(seed, path, args.iterations, args.horizon)
+        missing = [k for k in ("figure8_mm", "letters_mm", "tuning_set_mm") if k not in results[key]]
+        if missing:  # a new test set measures what is already trained
+            results[key].update(measure(path, model, missing))
+            with atomic_write(out, "w") as f:
+                f.write(json.dumps(results, indent=1))
     for key, r in results.items():
         speeds = [k for k in r["figure8_mm"] if k != "average"]
         print(f"recurrent {key}: figure eight " + " / ".join(f"{r['figure8_mm'][k]:.2f}" for k in speeds)
@@ -230,13 +248,16 @@ def main(argv=None) -> None:
               + " / ".join(f"{r['letters_mm'][k]:.2f}" for k in speeds) + f" / {r['letters_mm']['average']:.2f} mm ("
               + multiples([r["letters_mm"][k] for k in speeds]) + f"), training {r['training_seconds']:.0f} s, best "
               f"validation objective {min(r['val_objective']):.4f}", flush=True)
-    for iterations in sorted({r["iterations"] for r in results.values()}):
-        runs = [r for r in results.values() if r["iterations"] == iterations]
+    for iterations, horizon in sorted({(r["iterations"], r.get("horizon_steps", 100)) for r in results.values()}):
+        runs = [r for r in results.values() if (r["iterations"], r.get("horizon_steps", 100)) == (iterations, horizon)]
         eight, letters = ([r[k]["average"] for r in runs] for k in ("figure8_mm", "letters_mm"))
         by_speed = np.mean([[e for k, e in r["letters_mm"].items() if k != "average"] for r in runs], 0)
-        print(f"recurrent, {len(runs)} seeds at {iterations} iterations: figure eight {np.mean(eight):.2f} mm "
+        tuning = [r["tuning_set_mm"]["average"] for r in runs]
+        print(f"recurrent, {len(runs)} seeds at {iterations} iterations, N_p {horizon}: figure eight {np.mean(eight):.2f} mm "
               f"{np.round(interval(eight), 2).tolist()}, letters {np.mean(letters):.2f} mm "
-              f"{np.round(interval(letters), 2).tolist()} ({multiples(list(by_speed))})", flush=True)
+              f"{np.round(interval(letters), 2).tolist()} ({multiples(list(by_speed))}), tuning set "
+              f"{np.mean(tuning):.2f} mm {np.round(interval(tuning), 2).tolist()}; tuning set per seed "
+              f"{[round(t, 2) for t in tuning]}", flush=True)
 
 
 if __name__ == "__main__":
