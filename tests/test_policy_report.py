@@ -71,7 +71,8 @@ def test_plane_coordinates_of_the_drawing_axes():
 
 def test_tune_trains_each_candidate_measures_it_and_keeps_the_lowest(tmp_path):
     """The tuning helper on two tiny candidates: every row measured on the tuning trajectory, the best the min,
-    and a second call resumes the finished runs and reports the same numbers."""
+    a second call resumes the finished runs and reports the same numbers, and a finished checkpoint without its
+    resumable state (as every shipped one is) is measured, never trained again over itself."""
     import json
 
     from tdcr_lite.policy import PolicyConfig
@@ -95,6 +96,13 @@ def test_tune_trains_each_candidate_measures_it_and_keeps_the_lowest(tmp_path):
     again = tuning._tune("action_weight", candidates, "t.json", config.path(config.DATASET),
                                 tmp_path, progress=False, log=lambda *a: None)
     assert again["rows"] == rows
+    for last in tmp_path.glob("*.last.pt"):
+        last.unlink()  # as a shipped checkpoint is: finished, with no resumable state beside it
+    finished = {p: p.read_bytes() for p in tmp_path.glob("p*.pt")}
+    third = tuning._tune("action_weight", candidates, "t.json", config.path(config.DATASET),
+                         tmp_path, progress=False, log=lambda *a: None)
+    assert third["rows"] == rows and not list(tmp_path.glob("*.last.pt"))  # measured, not trained again
+    assert {p: p.read_bytes() for p in finished} == finished
     worst = max(rows, key=lambda r: r["average"]["position_mm"])["action_weight"]
 
     def only_the_worst(w):

@@ -26,7 +26,7 @@ from ..deployment import load_controller
 from ..augmentation import AugmentationConfig
 from ..train_policy import PolicyTrainConfig
 from . import config, registry
-from .training import shipped_surrogate, train_configs
+from .training import shipped_surrogate, train_configs, trained
 
 TUNING = ("figure8", 38.0)  # the tuning trajectory (name, speed mm/s): not one of the test letters
 
@@ -193,7 +193,9 @@ def _tune(field: str, candidates: dict, report_name: str, data_path, out_dir, pr
     `tuning_error`, keep the lowest step-weighted position error among the eligible values (eligible: a rule
     (value -> bool, its docstring the reason) for a value measured but not a choice of the method; default all);
     write figures/<report_name>."""
-    train_configs(candidates, data_path, progress, log)
+    todo = {v: spec for v, spec in candidates.items() if not trained(spec[0], spec[2], spec[1])}
+    if todo:  # a finished checkpoint is never trained again: a shipped one has no resumable state beside it
+        train_configs(todo, data_path, progress, log)
     model = shipped_surrogate()
     rows = []
     for value, (path, _, _) in candidates.items():
