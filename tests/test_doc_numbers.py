@@ -540,9 +540,10 @@ def tuning_quotes() -> dict:
     return quotes
 
 
-# Numbers of docs/tuning.md with no stored file: the float64 re-measurement of the float32-era tuning rows, and the
-# seed spread of `research/amortisation.py` (printed, not stored).
-TUNING_UNSTORED = {"0.06", "6.90", "6.95", "0.14", "6.55", "20.38"}
+# Numbers of docs/tuning.md with no stored file: the float64 re-measurement of the float32-era tuning rows, the
+# seed spread of `research/amortisation.py` and alpha over seeds at N_p = 100 of `research/alpha_np100.py` (printed,
+# not stored).
+TUNING_UNSTORED = {"0.06", "6.90", "6.95", "0.14", "6.55", "20.38", "9.81", "11.39", "16.29", "30.97"}
 
 
 def test_every_number_of_tuning_prose_is_a_stored_one():
