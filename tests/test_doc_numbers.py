@@ -540,10 +540,12 @@ def tuning_quotes() -> dict:
     return quotes
 
 
-# Numbers of docs/tuning.md with no stored file: the float64 re-measurement of the float32-era tuning rows, the
-# seed spread of `research/amortisation.py` and alpha over seeds at N_p = 100 of `research/alpha_np100.py` (printed,
-# not stored).
-TUNING_UNSTORED = {"0.06", "6.90", "6.95", "0.14", "6.55", "20.38", "9.81", "11.39", "16.29", "30.97"}
+# Numbers of docs/tuning.md with no stored file (printed, not stored): the float64 re-measurement of the float32-era
+# tuning rows, the seed spread of `research/amortisation.py`, alpha over seeds at N_p = 100 of
+# `research/alpha_np100.py`, and what `tdcr-lite tune-policy --out DIR` printed for a retrain of the one-seed
+# candidates.
+TUNING_UNSTORED = {"0.06", "6.90", "6.95", "0.14", "6.55", "20.38", "9.81", "11.39", "16.29", "30.97", "15.86",
+                   "29.85", "8.59"}
 
 
 def test_every_number_of_tuning_prose_is_a_stored_one():
