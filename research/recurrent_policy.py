@@ -19,8 +19,10 @@ Chosen before it was trained, and written here: SEEDS = (0, 1), as for every lev
 measured first on the tuning figure eight at 23 / 38 / 58 mm/s, then, reported and not used to choose, on Table
 I's letters; it "helps" by that script's rule (its seed interval on the figure eight below the shipped mean over
 the package's ten seeds, which `research/amortisation.py --levers shipped` prints), and a lever that helps is
-trained with FOLLOW_UP_SEEDS = (2, 3, 4) as well and reported over all five. It prints figures and writes --out
-(JSON); it asserts nothing.
+trained with FOLLOW_UP_SEEDS = (2, 3, 4) as well and reported over all five. Each policy is also measured on the
+tuning set (figure eight, square, triangle: seed tuning's criterion), a measurement added after the figure eight's
+and the letters' results were known (docs/findings.md says so). It prints figures and writes --out (JSON); it
+asserts nothing.
 
 Combined with the paper's N_p = 250 (`--horizon 250`, `config.paper_horizon`'s alpha, the MLP's best lever), as
 the levers that helped are combined: COMBINED_SEEDS = (0, 1), measured on the figure eight, the letters and the
