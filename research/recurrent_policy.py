@@ -51,8 +51,8 @@ from tdcr_lite import bptt, data, trajectories
 from tdcr_lite.actions import MAX_MOTOR_SPEED_MM_S, constrain_action
 from tdcr_lite.atomic import atomic_write
 from tdcr_lite.deployment import StateEstimator
-from tdcr_lite.evaluation import summarise, track_many
-from tdcr_lite.paper import config, seed_tuning, training
+from tdcr_lite.evaluation import EVAL_SEED, summarise, track_many
+from tdcr_lite.paper import config, seed_tuning, seeds, training
 from tdcr_lite.paper.tuning import TUNING
 from tdcr_lite.policy import Policy
 from tdcr_lite.robot import ACTION_DIM
@@ -207,13 +207,18 @@ def load(path: Path) -> RecurrentPolicy:
     return policy.eval()
 
 
-def measure(path: Path, model, what=("figure8_mm", "letters_mm", "tuning_set_mm")) -> dict:
-    """Step-weighted position errors (mm), per speed and on average, on the figure eight, on Table I's pairs and
-    on the tuning set (figure eight, square, triangle: `seed_tuning`'s criterion, never a test path)."""
+MEASURED = ("figure8_mm", "letters_mm", "tuning_set_mm", "family_mm")
+
+
+def measure(path: Path, model, what=MEASURED) -> dict:
+    """Step-weighted position errors (mm), per speed and on average, on the figure eight, on Table I's pairs, on
+    the tuning set (figure eight, square, triangle: `seed_tuning`'s criterion, never a test path) and on the
+    held-out family (`seeds.references`, as the seed study runs it)."""
     ctrl = RecurrentController(load(path), model, TRAIN.warmup_steps)
     sets = {"figure8_mm": lambda: [trajectories.letter(TUNING[0], v) for v in trajectories.SPEEDS_MM_S],
-            "letters_mm": trajectories.test_references, "tuning_set_mm": seed_tuning.tuning_references}
-    return {name: {k: v["position_mm"] for k, v in summarise(track_many(ctrl, sets[name]())).items()}
+            "letters_mm": trajectories.test_references, "tuning_set_mm": seed_tuning.tuning_references,
+            "family_mm": lambda: seeds.references(["family"])["family"][0]}
+    return {name: {k: v["position_mm"] for k, v in summarise(track_many(ctrl, sets[name](), seed=EVAL_SEED)).items()}
             for name in what}
 
 
@@ -224,6 +229,7 @@ def main(argv=None) -> None:
     ap.add_argument("--workdir", type=Path, default=Path("build") / "recurrent")
     ap.add_argument("--out", type=Path, default=None, help="results JSON (default: WORKDIR/results.json)")
     ap.add_argument("--iterations", type=int, default=TRAIN.iterations, help="training length (a smoke run: 2)")
+    ap.add_argument("--family", action="store_true", help="measure the held-out family too (about 2 min a policy)")
     ap.add_argument("--horizon", type=int, choices=sorted(TRAINING), default=100,
                     help="N_p: 100 (the lever alone) or 250 (combined with the paper's N_p, COMBINED_SEEDS)")
     args = ap.parse_args(argv)
@@ -238,7 +244,7 @@ def main(argv=None) -> None:
         path = args.workdir / f"recurrent_seed{seed}_it{args.iterations}{at.replace(', N_p ', '_np')}.pt"
         if key not in results:
             results[key] = train(seed, path, args.iterations, args.horizon)
-        missing = [k for k in ("figure8_mm", "letters_mm", "tuning_set_mm") if k not in results[key]]
+        missing = [k for k in MEASURED if k not in results[key] and (k != "family_mm" or args.family)]
         if missing:  # a new test set measures what is already trained
             results[key].update(measure(path, model, missing))
             with atomic_write(out, "w") as f:
@@ -260,6 +266,10 @@ def main(argv=None) -> None:
               f"{np.round(interval(letters), 2).tolist()} ({multiples(list(by_speed))}), tuning set "
               f"{np.mean(tuning):.2f} mm {np.round(interval(tuning), 2).tolist()}; tuning set per seed "
               f"{[round(t, 2) for t in tuning]}", flush=True)
+        family = [r["family_mm"]["average"] for r in runs if "family_mm" in r]
+        if family:
+            print(f"  held-out family over {len(family)} seeds: {np.mean(family):.2f} mm "
+                  f"{np.round(interval(family), 2).tolist()}, per seed {[round(f, 2) for f in family]}", flush=True)
 
 
 if __name__ == "__main__":
