@@ -66,18 +66,20 @@ def main(argv=None) -> None:
     if args.train_only:
         return
     model, refs = training.shipped_surrogate(), seed_tuning.tuning_references()
+
+    def key(arm, alpha, seed):
+        return f"{arm} {alpha:g} {seed}" + (f" it{args.iterations}" if args.iterations else "")
+
     for arm in args.arms:
         for (alpha, seed), (path, *_) in specs[arm].items():
-            key = f"{arm} {alpha:g} {seed}" + (f" it{args.iterations}" if args.iterations else "")
-            if key not in results:
+            if key(arm, alpha, seed) not in results:
                 summary = summarise(track_many(load_controller(config.path(path), model), refs))
-                results[key] = {"checkpoint": str(path), "tuning_set_mm": summary["average"]["position_mm"]}
+                results[key(arm, alpha, seed)] = {"checkpoint": str(path), "tuning_set_mm": summary["average"]["position_mm"]}
                 args.out.parent.mkdir(parents=True, exist_ok=True)
                 args.out.write_text(json.dumps(results, indent=1))
         means = {}
         for alpha in seed_tuning.GRID[arm]:
-            per_seed = [results[f"{arm} {alpha:g} {s}" + (f" it{args.iterations}" if args.iterations else "")]
-                        ["tuning_set_mm"] for s in args.seeds]
+            per_seed = [results[key(arm, alpha, s)]["tuning_set_mm"] for s in args.seeds]
             means[alpha] = float(np.mean(per_seed))
             print(f"{arm:14s} alpha {alpha:<9g} tuning set {means[alpha]:6.2f} mm "
                   f"{np.round(interval(per_seed), 2).tolist()}  per seed {[round(e, 2) for e in per_seed]}")

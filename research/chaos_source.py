@@ -11,8 +11,7 @@ float64 rounding is one without the discontinuity that turns rounding into a fin
 
     python research/chaos_source.py --trace B 23
 
-traces one run instead (the first of --letters at the first of --speeds, or the pair given), on the shipped robot
-and on the one without encoder steps: step by step, the largest difference between the two kernel paths' measured
+traces one run instead (the pair given), on the shipped robot and on the one without encoder steps: step by step, the largest difference between the two kernel paths' measured
 tip positions (mm) and the first step at which an encoder reading differs. A difference that grows steadily before
 any reading differs is an unstable closed loop, not a rounding tie that one reading flips.
 """
@@ -37,27 +36,6 @@ READING_DIFFERS_MM = 1e-6  # a motor reading that differs by more: an encoder st
 PORTABLE = {"ATEN_CPU_CAPABILITY": "default", "MKL_CBWR": "COMPATIBLE"}
 
 
-def worker(args) -> None:
-    """Run the policy on every robot in this process; write {robot: [position error per run, mm]} to args.worker."""
-    from tdcr_lite import trajectories
-    from tdcr_lite.deployment import load_controller
-    from tdcr_lite.evaluation import EVAL_SEED, track_many
-    from tdcr_lite.paper import config, seeds
-    from tdcr_lite.paper.training import shipped_surrogate
-    from tdcr_lite.robot import RobotParams
-    from tdcr_lite.runtime import configure_threads
-
-    configure_threads(1)
-    path = config.path(seeds.checkpoints()[args.arm, args.seed][0])
-    model = shipped_surrogate()
-    out = {}
-    for name, changes in ROBOTS.items():
-        params = replace(RobotParams(), **changes)
-        refs = [trajectories.letter(n, v, params) for v in args.speeds for n in args.letters]
-        out[name] = [r.position_mm for r in track_many(load_controller(path, model), refs, params, seed=EVAL_SEED)]
-    Path(args.worker).write_text(json.dumps(out))
-
-
 class Recorder:
     """A controller that passes every call on and keeps the first robot's observation of each step (24,)."""
 
@@ -75,9 +53,10 @@ class Recorder:
         return self.controller.act(obs, reference, t)
 
 
-def trace_worker(args) -> None:
-    """One pair on the shipped robot and the one without encoder steps, every step's observation recorded; write
-    {robot: observations (steps, 24)} to args.worker."""
+def worker(args) -> None:
+    """Run the policy in this process and write to args.worker, per robot: [position error per run, mm] on every
+    robot, or with --trace every step's observation (steps, 24) of the one pair on the shipped robot and the one
+    without encoder steps."""
     from tdcr_lite import trajectories
     from tdcr_lite.deployment import load_controller
     from tdcr_lite.evaluation import EVAL_SEED, track_many
@@ -88,13 +67,18 @@ def trace_worker(args) -> None:
 
     configure_threads(1)
     path = config.path(seeds.checkpoints()[args.arm, args.seed][0])
+    model = shipped_surrogate()
     out = {}
-    for name in ("shipped", "no_encoder_steps"):
+    for name in ("shipped", "no_encoder_steps") if args.trace else ROBOTS:
         params = replace(RobotParams(), **ROBOTS[name])
-        recorder = Recorder(load_controller(path, shipped_surrogate()))
-        track_many(recorder, [trajectories.letter(args.trace[0], float(args.trace[1]), params)], params,
-                   seed=EVAL_SEED)
-        out[name] = recorder.observations
+        if args.trace:
+            recorder = Recorder(load_controller(path, model))
+            track_many(recorder, [trajectories.letter(args.trace[0], float(args.trace[1]), params)], params,
+                       seed=EVAL_SEED)
+            out[name] = recorder.observations
+        else:
+            refs = [trajectories.letter(n, v, params) for v in args.speeds for n in args.letters]
+            out[name] = [r.position_mm for r in track_many(load_controller(path, model), refs, params, seed=EVAL_SEED)]
     Path(args.worker).write_text(json.dumps(out))
 
 
@@ -136,7 +120,7 @@ def main(argv=None) -> None:
     ap.add_argument("--worker", help=argparse.SUPPRESS)  # run in this process, write the errors there
     args = ap.parse_args(argv)
     if args.worker:
-        return trace_worker(args) if args.trace else worker(args)
+        return worker(args)
     forwarded = ["--arm", args.arm, "--seed", str(args.seed), "--letters", *args.letters,
                  "--speeds", *map(str, args.speeds), *(["--trace", *args.trace] if args.trace else [])]
     with tempfile.TemporaryDirectory() as tmp:

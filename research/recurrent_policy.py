@@ -50,14 +50,14 @@ from torch import nn
 from tdcr_lite import bptt, data, trajectories
 from tdcr_lite.actions import MAX_MOTOR_SPEED_MM_S, constrain_action
 from tdcr_lite.atomic import atomic_write
-from tdcr_lite.deployment import StateEstimator
+from tdcr_lite.deployment import StateEstimator, reference_window
 from tdcr_lite.evaluation import EVAL_SEED, summarise, track_many
 from tdcr_lite.paper import config, seed_tuning, seeds, training
 from tdcr_lite.paper.tuning import TUNING
 from tdcr_lite.policy import Policy
 from tdcr_lite.robot import ACTION_DIM
 from tdcr_lite.runtime import EVAL_DTYPE, for_evaluation
-from tdcr_lite.train_policy import make_window
+from tdcr_lite.train_policy import make_window, training_windows
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # the research folder's own helpers
 from _levers import interval, multiples
@@ -127,11 +127,7 @@ def train(seed: int, out: Path, iterations: int, horizon: int = 100, log=print) 
     pcfg = dataclasses.replace(POLICY, state_dim=surrogate.config.hidden)
     split = data.split_sessions(dataset.session_ids, seed=cfg.split_seed)
     norm = data.normalization(dataset, split["train"])
-    length = cfg.warmup_steps + cfg.horizon_steps + pcfg.lookahead
-    train_starts = data.window_starts(dataset, split["train"], length)
-    val_starts = data.window_starts(dataset, split["val"], length)
-    val_starts = val_starts[np.linspace(0, len(val_starts) - 1, cfg.val_windows).astype(int)]
-    val_window = make_window(dataset, val_starts, cfg, pcfg.lookahead, pcfg.position_only, seed=12345)
+    train_starts, val_window = training_windows(dataset, split, cfg, pcfg)
     torch.manual_seed(seed)
     policy = RecurrentPolicy(pcfg, norm)
     opt = torch.optim.Adam(policy.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
@@ -191,9 +187,7 @@ class RecurrentController:
         batch = obs.shape[0]
         h = self.estimator.state(batch, self.prev)
         a_prev = obs.new_zeros(batch, ACTION_DIM) if self.prev is None else self.prev[1]
-        ref = reference if reference.ndim == 3 else reference[None]
-        idx = torch.clamp(torch.arange(t, t + self.policy.config.lookahead), max=ref.shape[1] - 1)
-        ref = ref[:, idx].to(dtype=EVAL_DTYPE).expand(batch, len(idx), ref.shape[-1])
+        ref = reference_window(reference, t, self.policy.config.lookahead, batch, obs.device)
         delta, self.z = self.policy(obs, h[:, -1], a_prev, ref, self.z)
         a = constrain_action(a_prev + delta, MAX_MOTOR_SPEED_MM_S)
         self.prev = (obs, a)

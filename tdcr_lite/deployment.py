@@ -28,6 +28,14 @@ def load_controller(policy_path, surrogate: Surrogate, device="cpu") -> "PolicyC
     return PolicyController(policy, surrogate, warmup_steps=warmup)
 
 
+def reference_window(reference: torch.Tensor, t: int, lookahead: int, batch: int, device="cpu") -> torch.Tensor:
+    """r_t: reference (B, T, 6) (one per robot) or (T, 6) (the same for all) at steps t .. t + lookahead - 1, the
+    end repeated -> (batch, lookahead, 6) in EVAL_DTYPE."""
+    ref = reference if reference.ndim == 3 else reference[None]
+    idx = torch.clamp(torch.arange(t, t + lookahead), max=ref.shape[1] - 1)
+    return ref[:, idx].to(dtype=EVAL_DTYPE, device=device).expand(batch, len(idx), ref.shape[-1])
+
+
 class StateEstimator:
     """The surrogate as a state estimator on the robot: h_t from the real (o, a) pairs, re-warmed at every step from
     h = 0 over the last N_i - 1 pairs, exactly the warm-up a policy sees in training (`bptt.warm_start`).
@@ -96,9 +104,7 @@ class PolicyController:
         batch = obs.shape[0]
         h = self.estimator.state(batch, self.prev)
         a_prev = obs.new_zeros(batch, 9) if self.prev is None else self.prev[1]
-        ref = reference if reference.ndim == 3 else reference[None]
-        idx = torch.clamp(torch.arange(t, t + self.policy.config.lookahead), max=ref.shape[1] - 1)
-        ref = ref[:, idx].to(dtype=EVAL_DTYPE, device=obs.device).expand(batch, len(idx), ref.shape[-1])
+        ref = reference_window(reference, t, self.policy.config.lookahead, batch, obs.device)
         if self.policy.config.position_only:
             ref = ref[..., :3]
         a = self.policy.act(obs, h[:, -1], a_prev, ref)

@@ -136,6 +136,17 @@ def make_window(dataset: data.Dataset, starts: np.ndarray, cfg: PolicyTrainConfi
     return window
 
 
+def training_windows(dataset: data.Dataset, split: dict, cfg: PolicyTrainConfig, policy_config: PolicyConfig):
+    """(the rows training windows start at (the training sessions'), the fixed validation window (cfg.val_windows
+    spread over the validation sessions, its augmentation seeded once))."""
+    length = cfg.warmup_steps + cfg.horizon_steps + policy_config.lookahead
+    train_starts = data.window_starts(dataset, split["train"], length)
+    val_starts = data.window_starts(dataset, split["val"], length)
+    val_starts = val_starts[np.linspace(0, len(val_starts) - 1, cfg.val_windows).astype(int)]
+    return train_starts, make_window(dataset, val_starts, cfg, policy_config.lookahead, policy_config.position_only,
+                                     seed=12345)
+
+
 def train(dataset: data.Dataset, surrogate: Surrogate, policy_config: PolicyConfig, cfg: PolicyTrainConfig, out, *,
           resume: bool = True, stop_after: int | None = None, progress: bool = True, log=print):
     """Train (or resume) a policy through the frozen surrogate; keep the best validation policy at `out`. One
@@ -229,11 +240,7 @@ def _train(cfgs: list, dataset: data.Dataset, surrogate: Surrogate, policy_confi
         raise ValueError("resume: the members' saved states are at iterations "
                          + ", ".join(f"{last_path(m.out)} {m.start}" for m in running)
                          + "; a stack resumes together: train them one at a time, or start afresh (resume=False)")
-    length = cfg.warmup_steps + cfg.horizon_steps + policy_config.lookahead
-    train_starts = data.window_starts(dataset, split["train"], length)
-    val_starts = data.window_starts(dataset, split["val"], length)
-    val_starts = val_starts[np.linspace(0, len(val_starts) - 1, cfg.val_windows).astype(int)]
-    val_window = make_window(dataset, val_starts, cfg, policy_config.lookahead, policy_config.position_only, seed=12345)
+    train_starts, val_window = training_windows(dataset, split, cfg, policy_config)
     weights = cfg.weights()
     stack_meta = {"stack_seeds": [c.seed for c in cfgs]} if len(cfgs) > 1 else {}
     metas = [{"split": split, "configs": m.config_record, "tdcr_lite_version": __version__,
