@@ -238,12 +238,13 @@ def _train_policy(args) -> int:
 
 
 def _tune_policy(args) -> int:
-    from .paper.tuning import RECORDS, TUNINGS, shipped_choices
+    from .paper.tuning import RECORDS, SEED_TUNED, TUNINGS, shipped_choices
 
     for what in (list(TUNINGS) if args.what == "all" else [args.what]):
         report = TUNINGS[what](data_path=args.data, out_dir=args.out)
         field, shipped = shipped_choices()[RECORDS[what]]
-        print(f"{what}: best {field} {report['best_' + field]:g} (config ships {shipped:g})")
+        over_seeds = ", chosen over seeds by tdcr-lite seed-tuning" if RECORDS[what] in SEED_TUNED else ""
+        print(f"{what}: best {field} {report['best_' + field]:g} (config ships {shipped:g}{over_seeds})")
     return 0
 
 

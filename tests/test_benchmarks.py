@@ -60,8 +60,6 @@ def test_tuning_shapes_are_placed_like_the_letters_and_reachable():
     ("chaos_source", ["--trace", "line", "58"], "no_encoder_steps   100:"),
     ("recurrent_policy", ["--seeds", "0", "--iterations", "2", "--workdir", "{tmp}"],
      "recurrent seed 0, 2 iterations: figure eight"),
-    ("alpha_np100", ["--arms", "augmented", "--seeds", "0", "--iterations", "2", "--workdir", "{tmp}", "--out",
-                     "{tmp}/results.json"], "augmented      chosen alpha"),
     ("distill", ["--seeds", "0", "--rounds", "2", "--windows", "2", "--steps", "3", "--fit-steps", "2", "--workdir",
                  "{tmp}", "--out", "{tmp}/results.json"], "distilled seed 0 rounds 2"),
 ])

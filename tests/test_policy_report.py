@@ -92,10 +92,18 @@ def test_tune_trains_each_candidate_measures_it_and_keeps_the_lowest(tmp_path):
     assert report["best_action_weight"] == best["action_weight"]
     from tdcr_lite.atomic import rounded
 
-    assert json.loads((tmp_path / "t.json").read_text())["rows"] == rounded(json.loads(json.dumps(rows)))
+    stored = rounded(json.loads(json.dumps(rows)))
+    assert json.loads((tmp_path / "t.json").read_text())["rows"] == stored
+    assert all(len(r["sha256"]) == 64 for r in rows)
     again = tuning._tune("action_weight", candidates, "t.json", config.path(config.DATASET),
                                 tmp_path, progress=False, log=lambda *a: None)
-    assert again["rows"] == rows
+    assert again["rows"] == stored  # the stored rows of unchanged checkpoints, kept
+    edited = json.loads((tmp_path / "t.json").read_text())
+    edited["rows"][0].update(sha256="0" * 64, average={"position_mm": 0.0, "orientation_deg": 0.0})
+    (tmp_path / "t.json").write_text(json.dumps(edited))
+    assert tuning._tune("action_weight", candidates, "t.json", config.path(config.DATASET), tmp_path,
+                        progress=False, log=lambda *a: None)["rows"][0] == rows[0]  # another digest: measured again
+    rows = json.loads((tmp_path / "t.json").read_text())["rows"]
     for last in tmp_path.glob("*.last.pt"):
         last.unlink()  # as a shipped checkpoint is: finished, with no resumable state beside it
     finished = {p: p.read_bytes() for p in tmp_path.glob("p*.pt")}

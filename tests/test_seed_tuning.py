@@ -38,6 +38,40 @@ def test_each_candidate_is_a_shipped_configuration_with_its_field_n_p_and_seed_s
         assert grid[k + 1] / grid[k] == pytest.approx(factor, rel=0.15)  # the factor is about the grid's step
 
 
+def test_each_candidate_at_the_shipped_horizon_is_the_shipped_configuration_with_its_field_and_seed_set():
+    """At N_p = 100 the grid is the same (the shipped value in the middle); the shipped value's candidates are the
+    seed study's N_p = 100 arms, the others tuning candidates."""
+    specs = seed_tuning.shipped_checkpoints()
+    assert len(specs) == sum(len(a) for a in seed_tuning.SHIPPED_CANDIDATES.values()) * len(seed_tuning.SEEDS)
+    study = seeds.checkpoints()
+    for (arm, value, seed), (path, pcfg, tcfg, kind) in specs.items():
+        _, shipped_pcfg, shipped_tcfg = config.SHIPPED[arm]
+        field = seed_tuning.FIELDS[arm]
+        assert (pcfg, kind) == (shipped_pcfg, "gru")
+        assert tcfg == replace(config.short_horizon(shipped_tcfg), seed=seed, **{field: value})
+        assert tcfg.horizon_steps == seed_tuning.SHIPPED_HORIZON_STEPS == config.SHIPPED[arm][2].horizon_steps
+        if value == getattr(shipped_tcfg, field):
+            assert path == study[arm, seed][0]
+        else:
+            assert str(path).startswith(config.TUNING_DIR)
+    for arm, values in seed_tuning.SHIPPED_CANDIDATES.items():
+        assert set(seed_tuning.GRID[arm]) <= set(values)
+
+
+def test_the_shipped_alphas_and_beta_are_the_stored_choice_at_the_shipped_horizon():
+    """config.SHIPPED's alpha per reference base and the position-only policy's beta are what
+    figures/seed_tuning.json chose over seeds at N_p = 100, each inside its grid (not at an edge)."""
+    stored = json.loads((config.REPO / config.FIGURES / "seed_tuning.json").read_text())
+    assert stored["shipped_horizon_steps"] == config.SHORT_HORIZON_STEPS
+    assert set(stored["shipped_choice"]) == set(seed_tuning.FIELDS)
+    for arm, choice in stored["shipped_choice"].items():
+        field = seed_tuning.FIELDS[arm]
+        assert getattr(config.SHIPPED[arm][2], field) == pytest.approx(choice["chosen"], rel=1e-3), arm
+        assert not choice["at_edge"], arm
+    assert config.SHORT_DATASET_REF_ACTION_WEIGHT == stored["shipped_choice"]["non_augmented"]["chosen"]
+    assert config.SHORT_AUGMENTED_ACTION_WEIGHT == stored["shipped_choice"]["augmented"]["chosen"]
+
+
 def test_the_paper_horizon_configuration_is_the_stored_choice():
     """config.paper_horizon (the seed study's N_p = 250 arms) takes the alpha figures/seed_tuning.json chose."""
     stored = json.loads((config.REPO / config.FIGURES / "seed_tuning.json").read_text())
@@ -75,6 +109,11 @@ def test_the_lowest_seed_mean_wins_and_an_edge_is_flagged():
     assert dr["chosen"] == pytest.approx(d[0]) and dr["at_edge"]
     md = seed_tuning.markdown({"tuning_set": ["figure8", "square", "triangle"], "seeds": [0, 1, 2], "choice": choice})
     assert f"| augmented | **alpha {a[1]:g}** |" in md and "a grid edge" in md
+    names = {f"{arm} {v:g} {seed}": f"{arm} N_p 100 {v:g} {seed}" for arm, v in errors for seed in seed_tuning.SEEDS}
+    shipped = seed_tuning.choose_shipped({names[k]: v for k, v in _evaluated(errors).items()}, seed_tuning.GRID)
+    assert {arm: c["chosen"] for arm, c in shipped.items()} == {arm: c["chosen"] for arm, c in choice.items()}
+    md = seed_tuning.markdown({"tuning_set": ["figure8"], "seeds": [0, 1, 2], "choice": {}, "shipped_choice": shipped})
+    assert "## At the shipped N_p = 100" in md and f"| augmented | **alpha {a[1]:g}** |" in md
 
 
 def test_a_candidate_counts_as_trained_once_its_checkpoint_holds_all_its_iterations_of_its_configuration():
@@ -120,9 +159,13 @@ def test_the_stored_record_is_its_runs_chosen_by_the_rule():
         for alpha, c in choice["candidates"].items():
             assert c["mean"] == pytest.approx(again[arm]["candidates"][alpha]["mean"], rel=10 * STORED_RELATIVE)
         assert choice["reference"]["mean"] == pytest.approx(again[arm]["reference"]["mean"], rel=10 * STORED_RELATIVE)
+    shipped_again = seed_tuning.choose_shipped(stored["policies"])
+    for arm, choice in stored["shipped_choice"].items():
+        assert (choice["chosen"], choice["at_edge"]) == (shipped_again[arm]["chosen"], shipped_again[arm]["at_edge"])
     assert (config.path("figures/seed_tuning.md")).read_text() == seed_tuning.markdown(stored)
     names = {f"{arm} {alpha:g} {seed}" for arm, alpha, seed in seed_tuning.checkpoints()}
-    names |= {seed_tuning.reference_name(arm, seed) for arm, seed in seed_tuning.reference_checkpoints()}
+    names |= {seed_tuning.shipped_name(*key) for key in seed_tuning.shipped_checkpoints()}
+    assert {seed_tuning.reference_name(arm, seed) for arm, seed in seed_tuning.reference_checkpoints()} <= names
     assert set(stored["policies"]) == names
     for (arm, seed), (path, *_) in seed_tuning.reference_checkpoints().items():  # the digests it was measured with
         from tdcr_lite.policy import load_policy
@@ -142,7 +185,7 @@ def test_a_tuning_candidate_whose_file_is_not_there_keeps_its_stored_runs(monkey
     _, pcfg, tcfg, kind = training.entry("augmented")
     gone = {("augmented", 0.5, 0): (f"{config.TUNING_DIR}/policy_gone.pt", pcfg, tcfg, kind)}
     monkeypatch.setattr(seed_tuning, "checkpoints", lambda: gone)
-    monkeypatch.setattr(seed_tuning, "reference_checkpoints", lambda: {})
+    monkeypatch.setattr(seed_tuning, "shipped_checkpoints", lambda: {})
     monkeypatch.setattr(seed_tuning, "shipped_surrogate", lambda: None)
     stored = {"augmented 0.5 0": {"sha256": "x", "runs": []}}
     assert seed_tuning.evaluate(dict(stored)) == stored

@@ -269,12 +269,20 @@ def test_a_claim_s_verdict_and_why_follow_the_numbers():
 
 def test_every_stored_tuning_record_chose_the_shipped_value():
     """tuning.shipped_choices (what notebook 05's appendix prints) names a record for every choice, and each
-    record's choice is the shipped value."""
-    from tdcr_lite.paper import tuning
+    record's choice is the shipped value; where seed tuning chose the value again over seeds (tuning.SEED_TUNED),
+    the one-seed choice lies in the grid seed tuning measured, whose choice is the shipped value
+    (tests/test_seed_tuning.py)."""
+    from tdcr_lite.paper import seed_tuning, tuning
 
     for stem, (field, shipped) in tuning.shipped_choices().items():
         stored = json.loads((FIG / f"{stem}_tuning.json").read_text())
         eligible = [r for r in stored["rows"] if r[field] in stored["eligible"]]
         best = min(eligible, key=lambda r: r["average"]["position_mm"])  # the record's rows bear out its choice
-        assert stored[f"best_{field}"] == best[field] == shipped, stem
+        assert stored[f"best_{field}"] == best[field], stem
+        if stem in tuning.SEED_TUNED:
+            arm = tuning.SEED_TUNED[stem]
+            assert best[field] in seed_tuning.SHIPPED_CANDIDATES[arm] and shipped in seed_tuning.SHIPPED_CANDIDATES[arm]
+            assert seed_tuning.FIELDS[arm] == field
+        else:
+            assert best[field] == shipped, stem
         assert stored["tuning_trajectory"] == "figure8"  # never a test letter

@@ -77,19 +77,21 @@ AUGMENTATION = AugmentationConfig(  # section III, every value the paper's (= Au
     use_bias=True, use_sine=True, use_walk=True, use_mask=True, shared_mask=False)
 
 
-AUGMENTED_ACTION_WEIGHT = 0.001111  # alpha of the augmented policies: action_weight_tuning.json (10/9 / 1000)
-DATASET_REF_ACTION_WEIGHT = 0.0003704  # alpha of the unperturbed ones: dataset_ref_action_weight_tuning.json
+AUGMENTED_ACTION_WEIGHT = 0.001111  # alpha of the augmented policies (10/9 / 1000): seed tuning's choice at N_p = 100
+DATASET_REF_ACTION_WEIGHT = 0.0003704  # alpha of the unperturbed ones: the same (figures/seed_tuning.json)
 
 
-# The N_p = 100 configuration that one-seed tuning chose on the figure eight (figures/action_weight_tuning.json,
-# dataset_ref_action_weight_tuning.json, horizon_tuning.json): the shipped one, and seed tuning's reference.
+# The N_p = 100 configuration: N_p from one-seed tuning on the figure eight (figures/horizon_tuning.json), each
+# alpha chosen over training seeds 0-2 on the tuning set (figures/seed_tuning.json's "shipped_choice", `tdcr-lite
+# seed-tuning`) around one-seed tuning's screen of the whole grid (action_weight_tuning.json,
+# dataset_ref_action_weight_tuning.json): the shipped one, and seed tuning's reference.
 SHORT_HORIZON_STEPS = 100
 SHORT_AUGMENTED_ACTION_WEIGHT = AUGMENTED_ACTION_WEIGHT
 SHORT_DATASET_REF_ACTION_WEIGHT = DATASET_REF_ACTION_WEIGHT
 
 
 def short_horizon(tcfg: PolicyTrainConfig) -> PolicyTrainConfig:
-    """tcfg at N_p = 100 with the alpha one-seed tuning chose there for its reference base (perturbed or not)."""
+    """tcfg at N_p = 100 with the alpha seed tuning chose there for its reference base (perturbed or not)."""
     alpha = SHORT_AUGMENTED_ACTION_WEIGHT if tcfg.augment else SHORT_DATASET_REF_ACTION_WEIGHT
     return replace(tcfg, horizon_steps=SHORT_HORIZON_STEPS, action_weight=alpha)
 
@@ -137,8 +139,8 @@ SHIPPED = {  # name -> (checkpoint, policy config, training config): the rows of
     # beyond the paper: the augmented policy with references relative to the current pose
     "augmented_relative": ("data_sample/policy_augmented_relative.pt", RELATIVE_POLICY,
                            _train(True, AUGMENTATION, 0.0)),
-    # the paper's augmentation, with which its beta (1e-4) was chosen: motion_weight_tuning.json,
-    #   at N_p = 100, where seed tuning measured it better than at N_p = 250 (figures/seed_tuning.json)
+    # the paper's augmentation, with which its beta (1e-4) was chosen over seeds at N_p = 100 (figures/seed_tuning.json;
+    #   the one-seed screen motion_weight_tuning.json), where seed tuning measured it better than at N_p = 250
     "position_only": ("data_sample/policy_position_only.pt", POSITION_ONLY_POLICY,
                       short_horizon(_train(True, AUGMENTATION, 1e-4))),
 }

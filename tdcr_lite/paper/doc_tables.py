@@ -167,9 +167,10 @@ def surrogate_mpc(figures=None) -> list:
                   [["surrogate MPC (deployable), mm / deg", *_pose(summary, 2)]])
 
 
-def seed_tuning(figures=None) -> list:
-    """alpha over training seeds: per candidate each arm's seed mean (the chosen in bold) and its seeds, mm."""
-    choice = _stored("seed_tuning.json", figures)["choice"]
+def seed_tuning(figures=None, key: str = "choice") -> list:
+    """alpha over training seeds: per candidate each arm's seed mean (the chosen in bold) and its seeds, mm (key:
+    "choice", at N_p = 250 with each arm's N_p = 100 configuration beside it, or "shipped_choice", at N_p = 100)."""
+    choice = _stored("seed_tuning.json", figures)[key]
     arms = ("augmented", "non_augmented")
     alphas = sorted({float(a) for arm in arms for a in choice[arm]["candidates"]})
 
@@ -194,10 +195,11 @@ def seed_tuning(figures=None) -> list:
     return _table(["alpha", "augmented", "Dataset Ref"], rows)
 
 
-def seed_tuning_beta(figures=None) -> list:
+def seed_tuning_beta(figures=None, key: str = "choice") -> list:
     """The position-only policy's beta over training seeds (at the augmented policy's chosen alpha): per candidate
-    its seed mean (the chosen in bold) and its seeds, mm, and its N_p = 100 configuration beside them."""
-    r = _stored("seed_tuning.json", figures)["choice"]["position_only"]
+    its seed mean (the chosen in bold) and its seeds, mm, and (key "choice") its N_p = 100 configuration beside
+    them."""
+    r = _stored("seed_tuning.json", figures)[key]["position_only"]
 
     def summary(c, bold=False):
         mean = f"**{c['mean']:.2f}**" if bold else f"{c['mean']:.2f}"
@@ -277,6 +279,8 @@ TABLES = {"table1": table1, "table1-planners": lambda figures=None: table1(figur
           "seed-arms": seed_arms, "seed-ratios": seed_ratios, "diversity": diversity, "heldout": heldout,
           "start": start, "floor": floor, "surrogate-mpc": surrogate_mpc, "seed-tuning": seed_tuning,
           "seed-tuning-beta": seed_tuning_beta,
+          "seed-tuning-shipped": lambda figures=None: seed_tuning(figures, "shipped_choice"),
+          "seed-tuning-beta-shipped": lambda figures=None: seed_tuning_beta(figures, "shipped_choice"),
           "surrogate": surrogate, "ablation": ablation,
           "setpoint": setpoint}
 

@@ -1,5 +1,5 @@
 """Tuning that is fair to every arm: alpha (and the position-only policy's beta) chosen per arm as the mean over
-training seeds, at the paper's N_p.
+training seeds, at the paper's N_p = 250 and at the shipped N_p = 100.
 
 `tuning.py` chose alpha from one training seed per candidate, at N_p = 100, on the figure eight; the shipped
 configuration's figure-eight error spans 6.55-20.38 mm over ten seeds (`figures/seeds.json`'s arms,
@@ -26,6 +26,11 @@ Chosen before any of its policies was trained or evaluated, and not changed afte
 Measured beside them once the choice was made, by the same criterion and seeds: the N_p = 100 configuration each arm
 has (`config.short_horizon`, the shipped one), so that the record shows what N_p = 250 changes on the tuning set.
 The choice is `config.paper_horizon`, the seed study's N_p = 250 arms (their seeds 0-2 are the chosen candidates).
+
+At the shipped N_p = 100 (SHIPPED_HORIZON_STEPS) the same rule, grid, seeds and criterion choose the shipped
+configuration's values (`config.short_horizon`; the record's "shipped_choice"), fixed before its candidates were
+trained: each arm's grid is centred on the value one-seed tuning had chosen there (`tuning.py`), so the shipped
+value's candidates are the seed study's N_p = 100 arms. The one-seed records stay as the screen over the whole grid.
 """
 from __future__ import annotations
 
@@ -58,6 +63,9 @@ EDGE_FACTOR = {"action_weight": 3.0, "motion_weight": 10.0}  # a grid step of ea
 EDGE_EXTENSIONS = {"augmented": (0.0001235,), "non_augmented": (0.00004115,), "position_only": ()}  # what the edge
 #   rule added, EDGE_FACTOR beyond the edge that won (`choose`'s at_edge; figures/seed_tuning.md)
 CANDIDATES = {arm: tuple(sorted(GRID[arm] + EDGE_EXTENSIONS[arm])) for arm in GRID}
+SHIPPED_HORIZON_STEPS = config.SHORT_HORIZON_STEPS  # N_p, steps: the shipped 100, where GRID is centred
+SHIPPED_EDGE_EXTENSIONS = {arm: () for arm in GRID}  # none: no grid edge won at N_p = 100 (figures/seed_tuning.md)
+SHIPPED_CANDIDATES = {arm: tuple(sorted(GRID[arm] + SHIPPED_EDGE_EXTENSIONS[arm])) for arm in GRID}
 SYMBOLS = {"action_weight": "alpha", "motion_weight": "beta"}
 
 
@@ -84,20 +92,43 @@ def checkpoints(arms=None, tuning_dir=config.TUNING_DIR) -> dict:
     return out
 
 
-def reference_checkpoints() -> dict:
-    """{(arm, seed): (checkpoint, ...)} of each arm's N_p = 100 configuration (`config.short_horizon`) over SEEDS: the
-    seed study's N_p = 100 arms."""
+def shipped_config(arm: str, value: float, seed: int):
+    """The training configuration of a candidate at the shipped N_p = 100: the arm's shipped one
+    (`config.short_horizon`) with its field at value and its seed set."""
+    return replace(config.short_horizon(entry(arm)[2]), seed=seed, **{FIELDS[arm]: value})
+
+
+def shipped_name(arm: str, value: float, seed: int) -> str:
+    return f"{arm} N_p {SHIPPED_HORIZON_STEPS} {value:g} {seed}"
+
+
+def shipped_checkpoints(arms=None, tuning_dir=config.TUNING_DIR) -> dict:
+    """{(arm, value, seed): (checkpoint, PolicyConfig, PolicyTrainConfig, surrogate kind)} of every candidate at the
+    shipped N_p = 100 (SHIPPED_CANDIDATES over SEEDS): the shipped value's are the seed study's N_p = 100 arms, the
+    others train into tuning_dir."""
     out = {}
-    for arm in CANDIDATES:
-        _, pcfg, tcfg, kind = entry(arm)
-        for seed in SEEDS:
-            out[arm, seed] = registry.entry(pcfg, replace(config.short_horizon(tcfg), seed=seed), kind)
+    for arm in arms or SHIPPED_CANDIDATES:
+        _, pcfg, _, kind = entry(arm)
+        for value in SHIPPED_CANDIDATES[arm]:
+            for seed in SEEDS:
+                out[arm, value, seed] = registry.entry(pcfg, shipped_config(arm, value, seed), kind, tuning_dir)
     return out
 
 
+def shipped_value(arm: str) -> float:
+    """The value of the arm's tuned field in the shipped configuration (N_p = 100)."""
+    return getattr(config.short_horizon(entry(arm)[2]), FIELDS[arm])
+
+
+def reference_checkpoints() -> dict:
+    """{(arm, seed): (checkpoint, ...)} of each arm's shipped N_p = 100 configuration (`config.short_horizon`) over
+    SEEDS: the seed study's N_p = 100 arms, the shipped value's candidates of `shipped_checkpoints`."""
+    return {(arm, seed): spec for (arm, value, seed), spec in shipped_checkpoints().items()
+            if value == shipped_value(arm)}
+
+
 def reference_name(arm: str, seed: int) -> str:
-    short = config.short_horizon(entry(arm)[2])
-    return f"{arm} N_p {short.horizon_steps} {getattr(short, FIELDS[arm]):g} {seed}"
+    return shipped_name(arm, shipped_value(arm), seed)
 
 
 def training_graph(data_path=None, arms=None, tuning_dir=config.TUNING_DIR) -> dict:
@@ -106,9 +137,11 @@ def training_graph(data_path=None, arms=None, tuning_dir=config.TUNING_DIR) -> d
     from .retrain import training_graph as graph
     from .training import SURROGATES
 
-    todo = {f"{arm} {SYMBOLS[FIELDS[arm]]} {value:g} seed {seed}": spec
-            for (arm, value, seed), spec in checkpoints(arms, tuning_dir).items()
-            if not trained(spec[0], spec[2], spec[1])}
+    specs = {f"{arm} {SYMBOLS[FIELDS[arm]]} {value:g} seed {seed}": spec
+             for (arm, value, seed), spec in checkpoints(arms, tuning_dir).items()}
+    specs |= {f"{arm} N_p {SHIPPED_HORIZON_STEPS} {SYMBOLS[FIELDS[arm]]} {value:g} seed {seed}": spec
+              for (arm, value, seed), spec in shipped_checkpoints(arms, tuning_dir).items()}
+    todo = {name: spec for name, spec in specs.items() if not trained(spec[0], spec[2], spec[1])}
     return graph(data_path, policies=todo, stack=True, trained_surrogates=SURROGATES)
 
 
@@ -134,7 +167,7 @@ def evaluate(done: dict | None = None, on_policy=None, log=print, trained_only: 
     FileNotFoundError, before anything runs, naming the candidates not trained yet (trained_only: evaluate the
     trained ones and leave the others out, while a training still runs)."""
     specs = {f"{arm} {value:g} {seed}": spec for (arm, value, seed), spec in checkpoints().items()}
-    specs |= {reference_name(arm, seed): spec for (arm, seed), spec in reference_checkpoints().items()}
+    specs |= {shipped_name(arm, value, seed): spec for (arm, value, seed), spec in shipped_checkpoints().items()}
     out = {name: done[name] for name, (path, *_) in specs.items()
            if str(path).startswith(config.TUNING_DIR) and not config.path(path).exists() and name in (done or {})}
     specs = {k: v for k, v in specs.items() if k not in out}
@@ -174,19 +207,28 @@ def _over_seeds(runs_per_seed: list) -> dict:
                           for v in trajectories.SPEEDS_MM_S}}
 
 
-def choose(evaluated: dict, candidates_by_arm=None) -> dict:
-    """Per arm: {"field": what it tunes (FIELDS), "candidates": {value: {"per_seed": [mm], "mean": mm, "per_speed":
-    {speed: seed-mean mm}}}, "chosen": the value with the lowest seed mean, "at_edge": whether that is a grid edge
-    (the rule then asks for the next value beyond it)}. candidates_by_arm: {arm: values} (default CANDIDATES); an arm
-    whose candidates are not all evaluated yet is left out."""
+def _lowest(evaluated: dict, candidates_by_arm: dict, name) -> dict:
+    """Per arm whose candidates (name(arm, value, seed) over SEEDS) are all evaluated: {"field", "candidates": {value:
+    `_over_seeds`}, "chosen": the value with the lowest seed mean, "at_edge": whether that is a grid edge}."""
     out = {}
-    for arm, values in (candidates_by_arm or CANDIDATES).items():
-        if not all(f"{arm} {v:g} {seed}" in evaluated for v in values for seed in SEEDS):
+    for arm, values in candidates_by_arm.items():
+        if not all(name(arm, v, seed) in evaluated for v in values for seed in SEEDS):
             continue
-        cands = {f"{v:g}": _over_seeds([evaluated[f"{arm} {v:g} {seed}"]["runs"] for seed in SEEDS]) for v in values}
+        cands = {f"{v:g}": _over_seeds([evaluated[name(arm, v, seed)]["runs"] for seed in SEEDS]) for v in values}
         chosen = min(cands, key=lambda a: cands[a]["mean"])
         out[arm] = {"field": FIELDS[arm], "candidates": cands, "chosen": float(chosen),
                     "at_edge": chosen in (f"{values[0]:g}", f"{values[-1]:g}")}
+    return out
+
+
+def choose(evaluated: dict, candidates_by_arm=None) -> dict:
+    """The choice at N_p = HORIZON_STEPS. Per arm: {"field": what it tunes (FIELDS), "candidates": {value:
+    {"per_seed": [mm], "mean": mm, "per_speed": {speed: seed-mean mm}}}, "chosen": the value with the lowest seed
+    mean, "at_edge": whether that is a grid edge (the rule then asks for the next value beyond it), "reference": the
+    arm's shipped N_p = 100 configuration over the same seeds}. candidates_by_arm: {arm: values} (default
+    CANDIDATES); an arm whose candidates are not all evaluated yet is left out."""
+    out = _lowest(evaluated, candidates_by_arm or CANDIDATES, lambda arm, v, seed: f"{arm} {v:g} {seed}")
+    for arm in out:
         if all(reference_name(arm, seed) in evaluated for seed in SEEDS):
             short = config.short_horizon(entry(arm)[2])
             out[arm]["reference"] = {"horizon_steps": short.horizon_steps, "alpha": short.action_weight,
@@ -195,9 +237,15 @@ def choose(evaluated: dict, candidates_by_arm=None) -> dict:
     return out
 
 
+def choose_shipped(evaluated: dict, candidates_by_arm=None) -> dict:
+    """The same rule at the shipped N_p = 100 (SHIPPED_CANDIDATES, default): the record the shipped alphas and beta
+    rest on (`config.short_horizon`). Per arm as `choose`, without a reference."""
+    return _lowest(evaluated, candidates_by_arm or SHIPPED_CANDIDATES, shipped_name)
+
+
 def chaotic(key_path: tuple) -> bool:
     """Whether a number of seed_tuning.json (by its key path) comes from the N_p = 250 candidates, whose closed loops
-    are chaotic (`seeds.CHAOTIC_SPREAD`), rather than the N_p = 100 references."""
+    are chaotic (`seeds.CHAOTIC_SPREAD`), rather than the N_p = 100 ones (the references and "shipped_choice")."""
     if key_path[:1] == ("policies",) and len(key_path) > 1:
         return not key_path[1].startswith(tuple(f"{arm} N_p " for arm in FIELDS))
     return key_path[:1] == ("choice",) and "reference" not in key_path
@@ -205,9 +253,9 @@ def chaotic(key_path: tuple) -> bool:
 
 def stored_repeats(key_path: tuple, stored: float, live: float) -> bool:
     """`evaluation.repeats` for seed_tuning.json, as `atomic.write_json` calls it: a run's number or statistic
-    ("policies", "choice") within `seeds.spread_tolerance` (the chaotic one for the N_p = 250 candidates,
-    `chaotic`), any other number exactly so."""
-    runs = key_path[:1] in (("policies",), ("choice",))
+    ("policies", "choice", "shipped_choice") within `seeds.spread_tolerance` (the chaotic one for the N_p = 250
+    candidates, `chaotic`), any other number exactly so."""
+    runs = key_path[:1] in (("policies",), ("choice",), ("shipped_choice",))
     return repeats(stored, live, spread_tolerance(chaotic(key_path)) if runs else 0.0)
 
 
@@ -215,32 +263,46 @@ def _symbol(r: dict) -> str:
     return SYMBOLS[r.get("field", "action_weight")]
 
 
+def _rows(arm: str, r: dict, speeds: list, label=None) -> list:
+    """The table rows of one arm's candidates (the chosen in bold)."""
+    out = []
+    for value, c in sorted(r["candidates"].items(), key=lambda item: float(item[0])):  # JSON sorts them as text
+        mark = "**" if float(value) == r["chosen"] else ""
+        out.append(f"| {label or arm} | {mark}{_symbol(r)} {value}{mark} | " + ", ".join(f"{x:.2f}" for x in c["per_seed"])
+                   + f" | {mark}{c['mean']:.2f}{mark} | " + " | ".join(f"{c['per_speed'][s]:.2f}" for s in speeds) + " |")
+    return out
+
+
+def _choices(choice: dict) -> list:
+    return [f"- {arm}: {_symbol(r)} {r['chosen']:g}" + (" (a grid edge: the next value beyond it is to be measured)"
+                                                        if r["at_edge"] else "") for arm, r in choice.items()]
+
+
 def markdown(report: dict) -> str:
-    """The study's table from its stored report."""
+    """The study's tables from its stored report: the choice at N_p = HORIZON_STEPS and, where the report holds it,
+    at the shipped N_p (its "shipped_choice")."""
     speeds = [str(float(v)) for v in trajectories.SPEEDS_MM_S]
-    lines = ["# alpha (the position-only policy's beta) over training seeds, at N_p = %d, on the tuning set "
-             "(`tdcr-lite seed-tuning`)" % HORIZON_STEPS,
+    head = ["| arm | alpha or beta | per seed | mean | " + " | ".join(f"{s[:-2]} mm/s" for s in speeds) + " |",
+            "| --- | --- | --- | --- | " + " | ".join("---" for _ in speeds) + " |"]
+    lines = ["# alpha (the position-only policy's beta) over training seeds, on the tuning set (`tdcr-lite "
+             "seed-tuning`)",
              "", f"Tuning set: {', '.join(report['tuning_set'])} at {' / '.join(s[:-2] for s in speeds)} mm/s, on the "
              f"robot. Seeds {', '.join(map(str, report['seeds']))}. Position error, mm, step-weighted; the seed mean "
-             "decides.", "",
-             "| arm | alpha or beta | per seed | mean | " + " | ".join(f"{s[:-2]} mm/s" for s in speeds) + " |",
-             "| --- | --- | --- | --- | " + " | ".join("---" for _ in speeds) + " |"]
+             "decides.", "", f"## At the paper's N_p = {HORIZON_STEPS} (`config.paper_horizon`)", "", *head]
     for arm, r in report["choice"].items():
-        for alpha, c in sorted(r["candidates"].items(), key=lambda item: float(item[0])):  # JSON sorts them as text
-            mark = "**" if float(alpha) == r["chosen"] else ""
-            lines.append(f"| {arm} | {mark}{_symbol(r)} {alpha}{mark} | " + ", ".join(f"{x:.2f}" for x in c["per_seed"])
-                         + f" | {mark}{c['mean']:.2f}{mark} | " + " | ".join(f"{c['per_speed'][s]:.2f}" for s in speeds)
-                         + " |")
+        lines += _rows(arm, r, speeds)
     for arm, r in report["choice"].items():
         if "reference" in r:
             ref = r["reference"]
             lines.append(f"| {arm}, N_p = {ref['horizon_steps']} | {_symbol(r)} {ref.get('value', ref['alpha']):g} | "
                          + ", ".join(f"{x:.2f}" for x in ref["per_seed"]) + f" | {ref['mean']:.2f} | "
                          + " | ".join(f"{ref['per_speed'][s]:.2f}" for s in speeds) + " |")
-    lines.append("")
-    for arm, r in report["choice"].items():
-        lines.append(f"- {arm}: {_symbol(r)} {r['chosen']:g}" + (" (a grid edge: the next value beyond it is to be "
-                                                          "measured)" if r["at_edge"] else ""))
+    lines += ["", *_choices(report["choice"])]
+    if "shipped_choice" in report:
+        lines += ["", f"## At the shipped N_p = {SHIPPED_HORIZON_STEPS} (the shipped alphas and beta)", "", *head]
+        for arm, r in report["shipped_choice"].items():
+            lines += _rows(arm, r, speeds)
+        lines += ["", *_choices(report["shipped_choice"])]
     return "\n".join(lines) + "\n"
 
 
@@ -257,7 +319,10 @@ def stage(out_dir=None, reuse: bool = False, log=print) -> dict:
               "tuning_set": list(tuning_paths.TUNING_SET),
               "checkpoints": {f"{arm} {value:g} {seed}": str(spec[0])
                               for (arm, value, seed), spec in checkpoints().items()},
-              "policies": evaluated, "choice": choose(evaluated)}
+              "shipped_horizon_steps": SHIPPED_HORIZON_STEPS,
+              "shipped_values": {arm: list(a) for arm, a in SHIPPED_CANDIDATES.items()},
+              "shipped_checkpoints": {shipped_name(*key): str(spec[0]) for key, spec in shipped_checkpoints().items()},
+              "policies": evaluated, "choice": choose(evaluated), "shipped_choice": choose_shipped(evaluated)}
     write_json(out / f"{REPORT}.json", report, repeats=stored_repeats)
     with atomic_write(out / f"{REPORT}.md", "w") as f:
         f.write(markdown(read_json(out / f"{REPORT}.json")))

@@ -8,8 +8,9 @@ choices of the shipped training configuration, one after the other (`TUNINGS`, `
 amplitude, the scale of its position amplitudes, and its mixing mask. Each step varies one field of a shipped
 configuration at N_p = 100 (`TUNED`, `config.short_horizon`), every other field at its value there, and writes
 figures/<choice>_tuning.json with its candidates and the one it chose; `config` keeps the chosen values
-(`shipped_choices`, tested against the records); `seed_tuning` chooses alpha again over training seeds at the
-paper's N_p = 250 (`config.paper_horizon`, the seed study's N_p = 250 arms). Candidates are named by `registry.checkpoint`, so one that is the shipped policy, a sweep policy or
+(`shipped_choices`, tested against the records). One seed per candidate is one draw: `seed_tuning` chooses alpha
+and beta again over training seeds 0-2 at the shipped N_p = 100, in the grid around this screen's choice, and that
+choice is what `config` ships (SEED_TUNED); it does the same at the paper's N_p = 250 (`config.paper_horizon`). Candidates are named by `registry.checkpoint`, so one that is the shipped policy, a sweep policy or
 another step's candidate is that checkpoint, trained once.
 """
 from __future__ import annotations
@@ -18,11 +19,12 @@ from dataclasses import replace
 from pathlib import Path
 
 from .. import trajectories, tuning_paths
-from ..atomic import write_json
+from ..atomic import read_json, write_json
 from ..evaluation import summarise, track_many
 from ..jacobian import JacobianConfig, JacobianController
 from ..robot import RobotParams
 from ..deployment import load_controller
+from ..policy import load_policy
 from ..augmentation import AugmentationConfig
 from ..train_policy import PolicyTrainConfig
 from . import config, registry
@@ -192,24 +194,32 @@ def _tune(field: str, candidates: dict, report_name: str, data_path, out_dir, pr
     """Train (or resume) {value: (checkpoint, PolicyConfig, PolicyTrainConfig)}, measure each with
     `tuning_error`, keep the lowest step-weighted position error among the eligible values (eligible: a rule
     (value -> bool, its docstring the reason) for a value measured but not a choice of the method; default all);
-    write figures/<report_name>."""
+    write figures/<report_name>. Each row records its checkpoint's weight digest ("sha256"); a row of the report
+    already there whose value and digest are unchanged is kept, not measured again."""
     todo = {v: spec for v, spec in candidates.items() if not trained(spec[0], spec[2], spec[1])}
     if todo:  # a finished checkpoint is never trained again: a shipped one has no resumable state beside it
         train_configs(todo, data_path, progress, log)
+    out = Path(out_dir or config.path(config.FIGURES)) / report_name
+    before = {(r[field], r.get("sha256")): r for r in (read_json(out)["rows"] if out.exists() else [])}
     model = shipped_surrogate()
     rows = []
     for value, (path, _, _) in candidates.items():
-        summary = tuning_error(path, model)
-        rows.append({field: value, "checkpoint": str(path), **{str(k): v for k, v in summary.items()}})
-        log(f"  {field} {value:g}: {summary['average']['position_mm']:.2f} mm, "
-            f"{summary['average']['orientation_deg']:.2f} deg")
+        digest = load_policy(config.path(path))[1]["sha256"]
+        if (value, digest) in before:
+            rows.append(before[value, digest])
+        else:
+            summary = tuning_error(path, model)
+            rows.append({field: value, "checkpoint": str(path), "sha256": digest,
+                         **{str(k): v for k, v in summary.items()}})
+        log(f"  {field} {value:g}: {rows[-1]['average']['position_mm']:.2f} mm, "
+            f"{rows[-1]['average']['orientation_deg']:.2f} deg")
     choosable = [r for r in rows if eligible is None or eligible(r[field])]
     best = min(choosable, key=lambda r: r["average"]["position_mm"])
     report = {"rows": rows, f"best_{field}": best[field], "eligible": [r[field] for r in choosable],
               **({"eligible_rule": eligible.__doc__} if eligible is not None else {}),
               "tuning_trajectory": TUNING[0], "speeds_mm_s": list(trajectories.SPEEDS_MM_S),
               "command": "tdcr-lite tune-policy"}
-    write_json(Path(out_dir or config.path(config.FIGURES)) / report_name, report)
+    write_json(out, report)
     return report
 
 
@@ -312,6 +322,9 @@ def shipped_choices() -> dict:
 TUNINGS = {"alpha": tune_action_weight, "alpha_dataset_ref": tune_dataset_ref_action_weight,
            "horizon": tune_horizon, "motion": tune_motion_weight,
            "orientation": tune_orientation_amplitude, "position": tune_position_scale, "mask": tune_mask_probability}
+SEED_TUNED = {"action_weight": "augmented", "dataset_ref_action_weight": "non_augmented",
+              "motion_weight": "position_only"}  # record stem -> the arm whose value seed tuning then chose over
+#   seeds at N_p = 100 (`seed_tuning.choose_shipped`), in a grid that holds this one-seed screen's choice
 RECORDS = {"alpha": "action_weight", "alpha_dataset_ref": "dataset_ref_action_weight", "horizon": "horizon",
            "motion": "motion_weight", "orientation": "orientation_amplitude", "position": "position_scale",
            "mask": "mask_probability"}  # each step of TUNINGS -> the stem of its record (`shipped_choices`)
