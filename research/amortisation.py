@@ -42,7 +42,7 @@ from tdcr_lite.deployment import load_controller
 from tdcr_lite.policy import PolicyConfig, load_policy
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # the research folder's own helpers
-from _levers import interval, multiples
+from _levers import interval, multiples, run_recorded
 
 SEEDS = (0, 1)
 FOLLOW_UP_SEEDS = (2, 3, 4)  # for a lever that helped on SEEDS
@@ -133,4 +133,4 @@ def main(argv=None) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_recorded(main, __file__)

@@ -26,6 +26,9 @@ import tempfile
 from dataclasses import replace
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # the research folder's own helpers
+from _levers import run_recorded
+
 ROBOTS = {  # name -> RobotParams fields changed from the shipped robot
     "shipped": {},
     "no_stick_slip": {"static_friction_rad": 0.0, "kinetic_friction_rad": 0.0},
@@ -143,4 +146,4 @@ def main(argv=None) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    main() if "--worker" in sys.argv else run_recorded(main, __file__)  # a worker's output is its JSON

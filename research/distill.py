@@ -36,6 +36,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import time
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -50,6 +51,9 @@ from tdcr_lite.mpc import plan_through
 from tdcr_lite.paper import config, oracle_floor, seed_tuning, training
 from tdcr_lite.policy import Policy, save_policy
 from tdcr_lite.train_policy import make_window
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # the research folder's own helpers
+from _levers import run_recorded
 
 
 @dataclasses.dataclass(frozen=True)
@@ -217,4 +221,4 @@ def main(argv=None) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_recorded(main, __file__)

@@ -35,6 +35,7 @@ from tdcr_lite.trajectories import letter
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # the research folder's own helpers
 from _reachable import reachable_letter
+from _levers import run_recorded
 
 VARIANTS = {  # name -> RobotParams overrides
     "shipped": {},
@@ -141,4 +142,4 @@ def main(argv=None) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_recorded(main, __file__)

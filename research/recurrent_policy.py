@@ -60,7 +60,7 @@ from tdcr_lite.runtime import EVAL_DTYPE, for_evaluation
 from tdcr_lite.train_policy import make_window, training_windows
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # the research folder's own helpers
-from _levers import interval, multiples
+from _levers import interval, multiples, run_recorded
 
 SEEDS = (0, 1)
 FOLLOW_UP_SEEDS = (2, 3, 4)  # for a lever that helped on SEEDS, as in research/amortisation.py
@@ -267,4 +267,4 @@ def main(argv=None) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_recorded(main, __file__)

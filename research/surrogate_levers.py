@@ -36,6 +36,7 @@ from tdcr_lite.train_surrogate import SurrogateTrainConfig, train
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # the research folder's own helpers
 from _reachable import reachable_letter
+from _levers import run_recorded
 
 TIME_SPLIT_STEP = 1200  # time_split: rows from this step on (24 s at 50 Hz) are held out of training
 VARIANTS = {  # name -> (CollectionConfig overrides, RobotParams overrides, SurrogateTrainConfig overrides)
@@ -180,4 +181,4 @@ def main(argv=None) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_recorded(main, __file__)

@@ -25,6 +25,7 @@ import argparse
 import dataclasses
 import json
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -37,6 +38,9 @@ from tdcr_lite.paper.coverage import coverage
 from tdcr_lite.paper.table1 import controllers
 from tdcr_lite.robot import RobotParams
 from tdcr_lite.deployment import load_controller
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # the research folder's own helpers
+from _levers import run_recorded
 
 LETTER_HEIGHT_MM = 120.0  # the test letters' height in their plane (trajectories.letter_strokes)
 
@@ -130,4 +134,4 @@ def main(argv=None) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_recorded(main, __file__)

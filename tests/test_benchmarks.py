@@ -80,3 +80,28 @@ def test_the_kernel_spread_compares_each_kind_of_statistic_by_its_largest_relati
     assert out == pytest.approx({"per_seed": 0.01, "mean": 0.05 / 15, "sd": 0.0, "interval": 0.02})
     assert spread({"point": 0.5, "interval": [0.4, 0.6]}, {"point": 0.5, "interval": [0.4, 0.5]}) \
         == pytest.approx({"point": 0.0, "interval": 0.2})
+
+
+def test_a_research_script_run_from_the_command_line_keeps_its_printout(tmp_path, monkeypatch, capsys):
+    """run_recorded prints as usual and keeps the command and every printed line in its printout file, one file per
+    command line; a run that fails leaves the last complete printout as it was."""
+    spec = importlib.util.spec_from_file_location("research_levers", ROOT / "research" / "_levers.py")
+    levers = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(levers)
+    monkeypatch.setattr(levers, "PRINTOUTS", tmp_path)
+
+    def main(argv):
+        print(f"lever {argv[-1]}: 12.34 mm")
+
+    path = levers.run_recorded(main, "research/some_study.py", ["--variants", "a b", "--x"])
+    assert path == tmp_path / "some_study_variants_a_b_x.txt"
+    assert path.read_text() == "$ python research/some_study.py --variants a b --x\nlever --x: 12.34 mm\n"
+    assert capsys.readouterr().out == "lever --x: 12.34 mm\n"
+
+    def fails(argv):
+        print("half a run")
+        raise RuntimeError("stopped")
+
+    with pytest.raises(RuntimeError):
+        levers.run_recorded(fails, "research/some_study.py", ["--variants", "a b", "--x"])
+    assert path.read_text().endswith("lever --x: 12.34 mm\n")
