@@ -211,12 +211,20 @@ def main(argv=None) -> None:
             results[name] = row
             write_json(args.out, results)
         row = results[name]
+        per_speed = lambda mm: " / ".join(f"{v:.2f}" for v in mm.values())  # 23 / 38 / 58 mm/s / average
         print(f"distilled {name}: training {row['training_seconds']:.0f} s"
-              + (f", tuning set {row['tuning_set_mm']['average']:.2f} mm, letters {row['letters_mm']['average']:.2f}"
-                 " mm" if "letters_mm" in row else ""), flush=True)
+              + (f", tuning set {per_speed(row['tuning_set_mm'])} mm, letters {per_speed(row['letters_mm'])} mm"
+                 if "letters_mm" in row else "")
+              + ", fit loss by round " + " / ".join(f"{h['loss']:.3f}" for h in row["history"]), flush=True)
+    rows = [results[f"seed {seed}" + "".join(f" {k} {v}" for k, v in overrides.items())] for seed in args.seeds]
+    if all("letters_mm" in r for r in rows):
+        print(f"distilled at seeds {args.seeds}: mean tuning set "
+              f"{np.mean([r['tuning_set_mm']['average'] for r in rows]):.2f} mm, letters "
+              f"{np.mean([r['letters_mm']['average'] for r in rows]):.2f} mm", flush=True)
     for label, ref in bptt_reference(args.seeds).items():
-        tuned, letters = ([round(v, 2) for v in ref[k]] for k in ("tuning_set_mm", "letters_mm"))
-        print(f"{label} at seeds {args.seeds}: tuning set {tuned} mm, letters {letters} mm, training "
+        tuned, letters = (" / ".join(f"{v:.2f}" for v in ref[k]) for k in ("tuning_set_mm", "letters_mm"))
+        print(f"{label} at seeds {args.seeds}: tuning set {tuned} mm (mean {np.mean(ref['tuning_set_mm']):.2f}), "
+              f"letters {letters} mm (mean {np.mean(ref['letters_mm']):.2f}), training "
               f"{[round(v) for v in ref['training_seconds']]} s per policy", flush=True)
 
 

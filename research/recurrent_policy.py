@@ -254,6 +254,11 @@ def main(argv=None) -> None:
         runs = [r for r in results.values() if (r["iterations"], r.get("horizon_steps", 100)) == (iterations, horizon)]
         eight, letters = ([r[k]["average"] for r in runs] for k in ("figure8_mm", "letters_mm"))
         by_speed = np.mean([[e for k, e in r["letters_mm"].items() if k != "average"] for r in runs], 0)
+        for k in ("figure8_mm", "letters_mm"):  # the seed mean per speed and the range over seeds
+            means = [np.mean([r[k][s] for r in runs]) for s in runs[0][k]]
+            print(f"recurrent, {len(runs)} seeds, N_p {horizon}, {k[:-3]}: seed mean "
+                  + " / ".join(f"{m:.2f}" for m in means) + f" mm (23 / 38 / 58 mm/s / average), range over seeds "
+                  f"{min(r[k]['average'] for r in runs):.2f}-{max(r[k]['average'] for r in runs):.2f} mm", flush=True)
         tuning = [r["tuning_set_mm"]["average"] for r in runs]
         print(f"recurrent, {len(runs)} seeds at {iterations} iterations, N_p {horizon}: figure eight {np.mean(eight):.2f} mm "
               f"{np.round(interval(eight), 2).tolist()}, letters {np.mean(letters):.2f} mm "
