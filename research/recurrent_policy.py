@@ -260,6 +260,9 @@ def main(argv=None) -> None:
                   + " / ".join(f"{m:.2f}" for m in means) + f" mm (23 / 38 / 58 mm/s / average), range over seeds "
                   f"{min(r[k]['average'] for r in runs):.2f}-{max(r[k]['average'] for r in runs):.2f} mm", flush=True)
         tuning = [r["tuning_set_mm"]["average"] for r in runs]
+        first = [r for r in runs if r["seed"] in seed_tuning.SEEDS]  # the seeds seed tuning measures
+        print(f"recurrent, N_p {horizon}, tuning set over seeds {[r['seed'] for r in first]}: "
+              f"{np.mean([r['tuning_set_mm']['average'] for r in first]):.2f} mm", flush=True)
         print(f"recurrent, {len(runs)} seeds at {iterations} iterations, N_p {horizon}: figure eight {np.mean(eight):.2f} mm "
               f"{np.round(interval(eight), 2).tolist()}, letters {np.mean(letters):.2f} mm "
               f"{np.round(interval(letters), 2).tolist()} ({multiples(list(by_speed))}), tuning set "

@@ -763,3 +763,61 @@ def test_the_numbers_the_notebooks_say_are_the_robots_the_configs_or_the_stored_
         assert not missing, f"notebooks/{notebook}: say these as stored: {missing}"
         loose = unquoted(text, quotes.get(notebook, []), allowed, ANY_NUMBER)
         assert not loose, f"notebooks/{notebook}: numbers with no source: {loose}"
+
+
+PRINTOUTS = ROOT / "research" / "printouts"
+NOT_KEPT = re.compile(r"<!-- not kept: (python research/\S+\.py[^>]*?) -->(.*?)<!-- kept -->", re.S)
+FINDINGS_LEVERS = {  # a lever section of docs/findings.md -> the research scripts whose kept printouts it quotes
+    "5. The policy's budget": ("amortisation", "recurrent_policy"),
+    "6. Distilling the surrogate MPC": ("distill",),
+}
+FINDINGS_DERIVED = {"0.9", "0.02", "0.32", "0.34"}  # differences of two quoted numbers, said beside them
+
+
+def printed(scripts) -> str:
+    """What the scripts' kept printouts (research/printouts/<script>*.txt) hold, joined."""
+    return "\n".join(p.read_text() for script in scripts for p in sorted(PRINTOUTS.glob(f"{script}*.txt")))
+
+
+def findings_lever_quotes() -> dict:
+    """{what: text} of the stored numbers docs/findings.md's lever sections quote beside the printouts."""
+    family = dict(zip(stored("seeds.json", "statistics/family/arms/augmented/seeds"),
+                      stored("seeds.json", "statistics/family/arms/augmented/position_mm/average/per_seed")))
+    tuned = stored("seed_tuning.json", "choice/augmented")
+    chosen = tuned["candidates"][f"{tuned['chosen']:g}"]["mean"]
+
+    def first_two(test_set):  # the N_p = 250 MLP's seeds 0 and 1: 'mean (a and b)'
+        arm = f"statistics/{test_set}/arms/augmented_np250"
+        per_seed = dict(zip(stored("seeds.json", f"{arm}/seeds"), stored("seeds.json", f"{arm}/position_mm/average/per_seed")))
+        return f"{(per_seed[0] + per_seed[1]) / 2:.2f} ({per_seed[0]:.2f} and {per_seed[1]:.2f})"
+
+    tuning_np250 = tuned["candidates"][f"{tuned['chosen']:g}"]["per_seed"][:2]
+    return {
+        "the MLP at N_p = 250, tuning set": f"against the MLP's {sum(tuning_np250) / 2:.2f}",
+        "the MLP at N_p = 250, letters": f"against the same MLP seeds' {first_two('letters')}",
+        "the MLP at N_p = 250, family": f"against {first_two('family')}, alike",
+        "the teacher": f"worse than its teacher ({stored('surrogate_mpc.json', 'chosen/summary/average/position_mm'):.2f} mm)",
+        "the MLP's family, seeds 0-4": f"against {sum(family[s] for s in range(5)) / 5:.2f} for the shipped MLP's "
+                                       "seeds 0-4",
+        "the MLP's family, ten seeds": f"over all ten ({seed_mean('augmented', 'family').replace(' mm', '')})",
+        "the shipped tuning set": f"configuration's {tuned['reference']['mean']:.2f} on the same seeds, where N_p = 250 at "
+                                  f"its alpha reaches {chosen:.2f}",
+    }
+
+
+def test_every_number_of_findings_lever_sections_is_printed_by_its_script_or_stored():
+    """docs/findings.md's lever sections quote what their research/ scripts printed, kept in research/printouts/
+    (`_levers.run_recorded`), or a stored file; a passage whose printout is not kept is marked so (`<!-- not kept:
+    COMMAND -->` ... `<!-- kept -->`, said in the text beside it), and the mark goes once that printout is kept."""
+    raw = (ROOT / "docs/findings.md").read_text()
+    for command, _ in NOT_KEPT.findall(raw):
+        script = command.split()[1][len("research/"):-len(".py")]
+        assert not list(PRINTOUTS.glob(f"{script}*.txt")), f"docs/findings.md: {command}'s printout is kept now"
+    quotes = {**findings_quotes(), **findings_lever_quotes()}
+    text = prose("docs/findings.md")
+    missing = {what: quote for what, quote in findings_lever_quotes().items() if quote not in text}
+    assert not missing, f"docs/findings.md: quote these as figures/ has them: {missing}"
+    for section, scripts in FINDINGS_LEVERS.items():
+        kept = NOT_KEPT.sub(" ", prose("docs/findings.md", section))
+        loose = unquoted(kept, [printed(scripts), *quotes.values()], PAPER_NUMBERS | FINDINGS_DERIVED, ANY_NUMBER)
+        assert not loose, f"docs/findings.md section {section}: numbers in no printout of {scripts} nor stored: {loose}"
