@@ -113,12 +113,24 @@ def _repeats(stored, live, repeats, key_path: tuple) -> bool:
     return type(stored) is type(live) and stored == live
 
 
+def _kept(stored, live, repeats, key_path: tuple):
+    """live with every float that repeats its stored counterpart (the same key path, `_repeats`) replaced by it."""
+    if isinstance(stored, dict) and isinstance(live, dict):
+        return {k: _kept(stored[k], v, repeats, key_path + (k,)) if k in stored else v for k, v in live.items()}
+    if isinstance(stored, list) and isinstance(live, list) and len(stored) == len(live):
+        return [_kept(a, b, repeats, key_path + (i,)) for i, (a, b) in enumerate(zip(stored, live))]
+    if type(stored) is float and type(live) is float and _repeats(stored, live, repeats, key_path):
+        return stored
+    return live
+
+
 def write_json(path, obj, repeats=None) -> bool:
     """obj as JSON (sorted keys, floats `rounded`), written atomically. With repeats (a function (key path,
-    stored float, live float) -> bool), a file already there is kept when obj repeats it: the same keys,
-    strings, integers and booleans, every float passing repeats. Why: a rerun on another CPU moves numbers by
-    float64 rounding, and rounding to STORED_DIGITS alone would flip a last digit now and then; kept, the stored
-    bytes (and the figures stamped with them) stay. Returns True when the file was written."""
+    stored float, live float) -> bool), each float of obj that repeats the file already there at its key path
+    keeps the stored value, and a file that obj repeats whole (the same keys, strings, integers and booleans) is
+    not written again. Why: a rerun on another CPU moves numbers by float64 rounding, and rounding to
+    STORED_DIGITS alone would flip a last digit now and then; kept, the stored bytes (and the figures stamped with
+    them) stay, also when a report gains new entries. Returns True when the file was written."""
     path = Path(path)
     if repeats is not None and path.is_file():
         try:
@@ -128,6 +140,8 @@ def write_json(path, obj, repeats=None) -> bool:
         live = json.loads(json.dumps(obj, sort_keys=True))  # as JSON holds it: tuples as lists, keys as strings
         if stored is not None and _repeats(stored, live, repeats, ()):
             return False
+        if stored is not None:
+            obj = _kept(stored, live, repeats, ())
     with atomic_write(path, "w") as f:
         json.dump(rounded(obj), f, indent=2, sort_keys=True)
         f.write("\n")

@@ -100,6 +100,12 @@ def test_a_rerun_that_repeats_the_stored_numbers_keeps_the_stored_file(tmp_path)
         write_json(path, stored, repeats=stored_repeats)
         assert write_json(path, changed, repeats=stored_repeats), changed
         assert read_json(path) == rounded(changed)
+    write_json(path, stored, repeats=stored_repeats)
+    kept = read_json(path)["rows"]["a"][0]
+    grown = {"rows": {"a": [1.2345651, 2.5], "n": 3, "ok": True, "name": "x"}, "new": 4.0}  # a report gains a key
+    assert write_json(path, grown, repeats=stored_repeats)  # the floats that repeat keep their stored bytes
+    assert read_json(path) == {"rows": {"a": [kept, 2.5], "n": 3, "ok": True, "name": "x"}, "new": 4.0}
+    assert kept != float(f"{1.2345651:.{STORED_DIGITS}g}")
     path.write_text("{ not json")  # unreadable: rewritten
     assert write_json(path, stored, repeats=stored_repeats) and read_json(path) == rounded(stored)
     assert write_json(path, stored)  # without repeats: always written
