@@ -5,7 +5,7 @@ import json
 import re
 from pathlib import Path
 
-from tdcr_lite.paper import config, doc_tables, table1
+from tdcr_lite.paper import config, doc_tables, seed_tuning, table1
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -472,6 +472,8 @@ def tuning_quotes() -> dict:
     scale = record("position_scale", "position_scale")
     mask = record("mask_probability", "mask_probability")
     choice = stored("seed_tuning.json", "choice")
+    shipped_choice = stored("seed_tuning.json", "shipped_choice")
+    dr_best = stored("dataset_ref_action_weight_tuning.json", "best_action_weight")  # the screen's one-seed choice
     references = [choice[arm]["reference"]["mean"] for arm in ("augmented", "non_augmented")]
     chosen = [choice[arm]["candidates"][f"{choice[arm]['chosen']:g}"]["mean"] for arm in ("augmented", "non_augmented")]
     feedforward_58 = min(r["position_mm"] for r in sweep["rows"] if r["mode"] == "feedforward" and r["speed_mm_s"] == 58.0)
@@ -491,17 +493,23 @@ def tuning_quotes() -> dict:
                           f"({speeds(alpha[config.AUGMENTED_ACTION_WEIGHT])}; "
                           f"{alpha[config.AUGMENTED_ACTION_WEIGHT]['average']['orientation_deg']:.2f} deg)",
         "alpha = 0": f"({alpha[0.0]['average']['position_mm']:.2f} mm) but never chosen",
-        "smoothness": f"against {alpha[0.001111]['average']['smoothness_mm_s']:.2f} at 0.001111 and "
+        "smoothness": f"changes by {alpha[0.0]['average']['smoothness_mm_s']:.2f} mm/s per step on average "
+                      f"(`smoothness_mm_s`), against {alpha[0.001111]['average']['smoothness_mm_s']:.2f} at 0.001111 and "
                       f"{alpha[0.1111]['average']['smoothness_mm_s']:.2f} at 0.1111",
-        "Dataset Ref at the augmented alpha": f"0.001111 it tracks the figure eight at {dr[0.001111]['average']['position_mm']:.2f} mm",
-        "Dataset Ref's chosen": f"**{config.DATASET_REF_ACTION_WEIGHT:g}: {dr[config.DATASET_REF_ACTION_WEIGHT]['average']['position_mm']:.2f} mm** "
-                                f"({speeds(dr[config.DATASET_REF_ACTION_WEIGHT])}; "
-                                f"{dr[config.DATASET_REF_ACTION_WEIGHT]['average']['orientation_deg']:.2f} deg)",
+        "Dataset Ref's screen": f"**{dr_best:g}: {dr[dr_best]['average']['position_mm']:.2f} mm** "
+                                f"({speeds(dr[dr_best])}; {dr[dr_best]['average']['orientation_deg']:.2f} deg)",
+        "Dataset Ref over seeds": "averages {:.2f} mm over the three seeds against {:.2f} mm at the shipped {:g}".format(
+            shipped_choice["non_augmented"]["candidates"][f"{dr_best:g}"]["mean"],
+            shipped_choice["non_augmented"]["candidates"][f"{config.DATASET_REF_ACTION_WEIGHT:g}"]["mean"],
+            config.DATASET_REF_ACTION_WEIGHT),
+        "shipped over seeds": holds(all(abs(shipped_choice[arm]["chosen"] - seed_tuning.shipped_value(arm)) < 1e-9
+                                        and not shipped_choice[arm]["at_edge"] for arm in shipped_choice),
+                                    "No edge won: the shipped values are the choices, each inside its grid"),
         "Dataset Ref at 0": f"0 (not a choice): {dr[0.0]['average']['position_mm']:.2f}",
         "N_p": f"**100 steps: {horizon[100]['average']['position_mm']:.2f} mm**; 250 steps (the paper's): "
                f"{horizon[250]['average']['position_mm']:.2f} mm ({speeds(horizon[250])}; "
                f"{horizon[250]['average']['orientation_deg']:.2f} deg)",
-        "beta = 0": f"0: {beta[0.0]['average']['position_mm']:.2f} mm",
+        "beta = 0": f"0: {beta[0.0]['average']['position_mm']:.2f} mm ({beta[0.0]['average']['orientation_deg']:.2f} deg",
         "beta chosen": f"**1e-4: {beta[0.0001]['average']['position_mm']:.2f} mm** ({speeds(beta[0.0001])})",
         "orientation chosen": f"**0.1 rad (the paper's): {orientation[0.1]['average']['position_mm']:.2f} mm** "
                               f"({orientation[0.1]['average']['orientation_deg']:.2f} deg)",
@@ -526,7 +534,7 @@ def tuning_quotes() -> dict:
     quotes |= {f"alpha {k}": v for k, v in listing({k: r for k, r in alpha.items() if k not in skip},
                                                    {1.11111: "10/9 (the authors')"}, " mm").items()}
     quotes |= {f"Dataset Ref alpha {k}": v for k, v in listing(
-        {k: r for k, r in dr.items() if k not in {0.0, config.DATASET_REF_ACTION_WEIGHT}}, {1.11111: "10/9"}).items()}
+        {k: r for k, r in dr.items() if k not in {0.0, dr_best}}, {1.11111: "10/9"}).items()}
     quotes |= {f"beta {k}": v for k, v in listing({k: r for k, r in beta.items() if k not in {0.0, 0.0001}},
                                                   {1e-05: "1e-5", 0.001: "1e-3", 0.01: "1e-2"}, " mm").items()}
     for name, rows, chosen, unit in (("orientation", orientation, 0.1, " rad"), ("scale", scale, 1.0, ""),
@@ -540,12 +548,8 @@ def tuning_quotes() -> dict:
     return quotes
 
 
-# Numbers of docs/tuning.md with no stored file (printed, not stored): the float64 re-measurement of the float32-era
-# tuning rows, the seed spread of `research/amortisation.py`, alpha over seeds at N_p = 100 of
-# `research/alpha_np100.py`, and what `tdcr-lite tune-policy --out DIR` printed for a retrain of the one-seed
-# candidates.
-TUNING_UNSTORED = {"0.06", "6.90", "6.95", "0.14", "6.55", "20.38", "9.81", "11.39", "16.29", "30.97", "15.86",
-                   "29.85", "8.59"}
+# Numbers of docs/tuning.md with no stored file (printed, not stored): the seed spread of `research/amortisation.py`.
+TUNING_UNSTORED = {"6.55", "20.38"}
 
 
 def test_every_number_of_tuning_prose_is_a_stored_one():

@@ -286,3 +286,26 @@ def test_every_stored_tuning_record_chose_the_shipped_value():
         else:
             assert best[field] == shipped, stem
         assert stored["tuning_trajectory"] == "figure8"  # never a test letter
+
+
+@pytest.mark.regenerates
+def test_a_tuning_row_of_the_shipped_policy_regenerates_and_every_row_names_its_weights():
+    """Each screen's row records its checkpoint's weight digest, the tracked ones that file's; the shipped
+    augmented policy's row (the shipped candidate of five screens) regenerates on the robot, float64."""
+    from tdcr_lite.paper import tuning
+    from tdcr_lite.policy import load_policy
+
+    rows = [row for stem in tuning.shipped_choices()
+            for row in json.loads((FIG / f"{stem}_tuning.json").read_text())["rows"]]
+    for row in rows:
+        assert len(row["sha256"]) == 64
+        if not row["checkpoint"].startswith(config.TUNING_DIR):  # tracked
+            assert load_policy(ROOT / row["checkpoint"])[1]["sha256"] == row["sha256"], row["checkpoint"]
+    shipped = [r for r in rows if r["checkpoint"] == config.SHIPPED["augmented"][0]]
+    again = tuning.tuning_error(config.SHIPPED["augmented"][0])
+    keys = [str(k) for k in again]  # the three speeds and the average
+    assert len(shipped) == 5 and all([r[k] for k in keys] == [shipped[0][k] for k in keys] for r in shipped)
+    for key, live in again.items():
+        stored = shipped[0][str(key)]
+        assert live["position_mm"] == repeats(stored["position_mm"]), key
+        assert live["orientation_deg"] == repeats(stored["orientation_deg"]), key
