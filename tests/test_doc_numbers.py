@@ -750,12 +750,17 @@ def test_the_numbers_the_notebooks_say_are_the_robots_the_configs_or_the_stored_
 
     params, aug = RobotParams(), AugmentationConfig()
     per_seed = stored("seeds.json", "statistics/letters/arms/augmented/position_mm/average/per_seed")
+    screen = stored("dataset_ref_action_weight_tuning.json", "best_action_weight")
+    over_seeds = stored("seed_tuning.json", "shipped_choice/non_augmented/chosen")
     quotes = {
         "00_meet_the_robot.ipynb": [f"under-damped mode ({params.mode_frequency_hz:g} Hz) plus a slow creep "
                                     f"({params.creep_time_constant_s:g} s)"],
         "03_reference_augmentation.ipynb": [f"$P(M_d = 1)$ = {config.AUGMENTATION.mask_probability:g}"],
         "05_reproduce_the_paper.ipynb": [f"the augmented policy's ten seeds span {min(per_seed):.2f}-{max(per_seed):.2f} mm",
-                                         f"({stored('sweeps.json', 'paper_fig5_mm/50'):.1f} mm)"],
+                                         f"({stored('sweeps.json', 'paper_fig5_mm/50'):.1f} mm)",
+                                         holds(screen != config.DATASET_REF_ACTION_WEIGHT == over_seeds,
+                                               f"Dataset Ref's line at {screen:g} below is its best single seed, while "
+                                               f"over three seeds {over_seeds:g} wins")],
     }
     allowed = {"0.5", "0.7", "0.45", "0.001", "0.01", "0.02", "0.1", "0.25", "0.3", "6.55", "20.38"}
     #  criteria (0.7 x), the paper's slope (0.45), exercise and configuration values (sigma 0.5 mm/s, the
