@@ -777,6 +777,7 @@ def test_the_numbers_the_notebooks_say_are_the_robots_the_configs_or_the_stored_
 PRINTOUTS = ROOT / "research" / "printouts"
 NOT_KEPT = re.compile(r"<!-- not kept: (python research/\S+\.py[^>]*?) -->(.*?)<!-- kept -->", re.S)
 FINDINGS_LEVERS = {  # a lever section of docs/findings.md -> the research scripts whose kept printouts it quotes
+    "3. The surrogate against the memoryless model": ("surrogate_levers",),
     "5. The policy's budget": ("amortisation", "recurrent_policy"),
     "6. Distilling the surrogate MPC": ("distill",),
 }
