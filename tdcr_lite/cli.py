@@ -13,7 +13,7 @@ commands (typical time on a 2-core laptop CPU, 1 thread):
   track             run a controller on the robot along letters or user references, in one batch (2-5 s)
   oracle            the floor (MPPI through exact copies of the true robot, privileged) and the same planner through the surrogate (about 30 min)
   seeds             Table I's rows over training seeds, on the letters and the held-out family: means with intervals (about 2 h; --train: about 3 h more)
-  seed-tuning       alpha per arm (beta for the position-only policy) as the mean over three training seeds, at N_p = 250, on the tuning set (about 4 min; --train: about 2 h 30 min more on 2 cores, estimated from its stacks)
+  seed-tuning       alpha per arm (beta for the position-only policy) as the mean over three training seeds, at N_p = 250 and at the shipped N_p = 100, on the tuning set (about 6 min; --train: about 3 h more on 2 cores, estimated from its stacks)
   heldout           Table I on a held-out family of 21 paths beside the letters (about 10 min; --place: about 5 min more)
   info              describe a dataset file (1 s)
 
@@ -640,8 +640,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(run=_diversity)
     _graph_options(p)
     _study(sub, "seed-tuning", _seed_tuning, "alpha chosen again for the augmented policy and Dataset Ref, and the "
-           "position-only policy's beta, as the mean over three training seeds, at N_p = 250, on the tuning set "
-           "(about 4 min; --train: 26 untracked policies, about 2 h 30 min on 2 cores, estimated from its stacks)",
+           "position-only policy's beta, as the mean over three training seeds, at N_p = 250 and at the shipped N_p = "
+           "100, on the tuning set (about 6 min; --train: 44 untracked policies, about 3 h on 2 cores, estimated "
+           "from its stacks)",
            ("--train", "train the candidates that are not there first, one stack per (arm, value) (resumable)"),
            data_file, figures)
     _graph_options(sub.choices["seed-tuning"])
