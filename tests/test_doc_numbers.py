@@ -778,10 +778,12 @@ PRINTOUTS = ROOT / "research" / "printouts"
 NOT_KEPT = re.compile(r"<!-- not kept: (python research/\S+\.py[^>]*?) -->(.*?)<!-- kept -->", re.S)
 FINDINGS_LEVERS = {  # a lever section of docs/findings.md -> the research scripts whose kept printouts it quotes
     "3. The surrogate against the memoryless model": ("surrogate_levers",),
+    "4. The policy against the Jacobian": ("tuning_shapes",),
     "5. The policy's budget": ("amortisation", "recurrent_policy"),
     "6. Distilling the surrogate MPC": ("distill",),
 }
-FINDINGS_DERIVED = {"0.9", "0.02", "0.32", "0.34"}  # differences of two quoted numbers, said beside them
+FINDINGS_DERIVED = {"0.9", "0.02", "0.32", "0.34", "2.5"}  # differences and ratios of two quoted numbers, said
+#   beside them
 
 
 def printed(scripts) -> str:
@@ -802,7 +804,20 @@ def findings_lever_quotes() -> dict:
         return f"{(per_seed[0] + per_seed[1]) / 2:.2f} ({per_seed[0]:.2f} and {per_seed[1]:.2f})"
 
     tuning_np250 = tuned["candidates"][f"{tuned['chosen']:g}"]["per_seed"][:2]
+    coverage = stored("results.json", "dataset_coverage")
+    letters = [coverage[n] for n in ("B", "O", "R", "T", "line")]
+
+    def span(key):
+        return f"{min(c[key] for c in letters):.1f}-{max(c[key] for c in letters):.1f}"
+
     return {
+        "Table I against the best Jacobian": "the three speeds) is "
+                                             + per_speed("table1.json", "checks/{}/position_ratio_to_best_jacobian"),
+        "the letters' coverage": f"the letters {span('tip_median_mm')} and {span('motor_median_mm')} mm",
+        "the commanded base on the letters": "there the commanded base tracks at "
+                                             + per_speed("ablation.json", "rows/commanded_augmented/summary/{}/position_mm")
+                                             + " mm against the shipped "
+                                             + per_speed("ablation.json", "rows/augmented/summary/{}/position_mm"),
         "the MLP at N_p = 250, tuning set": f"against the MLP's {sum(tuning_np250) / 2:.2f}",
         "the MLP at N_p = 250, letters": f"against the same MLP seeds' {first_two('letters')}",
         "the MLP at N_p = 250, family": f"against {first_two('family')}, alike",
