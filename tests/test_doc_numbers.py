@@ -834,10 +834,16 @@ def test_every_number_of_findings_lever_sections_is_printed_by_its_script_or_sto
     """docs/findings.md's lever sections quote what their research/ scripts printed, kept in research/printouts/
     (`_levers.run_recorded`), or a stored file; a passage whose printout is not kept is marked so (`<!-- not kept:
     COMMAND -->` ... `<!-- kept -->`, said in the text beside it), and the mark goes once that printout is kept."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("research_levers", ROOT / "research" / "_levers.py")
+    levers = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(levers)
     raw = (ROOT / "docs/findings.md").read_text()
     for command, _ in NOT_KEPT.findall(raw):
-        script = command.split()[1][len("research/"):-len(".py")]
-        assert not list(PRINTOUTS.glob(f"{script}*.txt")), f"docs/findings.md: {command}'s printout is kept now"
+        words = command.split(" (")[0].split()  # python research/<script>.py [arguments] (a note)
+        kept = levers.printout_path(Path(words[1]).stem, words[2:])
+        assert not kept.exists(), f"docs/findings.md: {command}'s printout is kept now ({kept.name})"
     quotes = {**findings_quotes(), **findings_lever_quotes()}
     text = prose("docs/findings.md")
     missing = {what: quote for what, quote in findings_lever_quotes().items() if quote not in text}
