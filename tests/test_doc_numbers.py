@@ -614,7 +614,8 @@ def test_every_number_of_robot_md_is_a_robot_constant_or_a_stored_one():
     text = prose("docs/robot.md")
     quotes = [f"four widths, {params.play_widths_mm[0]:.2f}-{params.play_widths_mm[-1]:.1f} mm",
               f"exp(-{params.capstan_per_rad:.2f} x bend)", f"zeta {params.mode_damping_ratio:.2f}",
-              f"**{stored('calibration.json', 'numbers/lag_time_constant_s'):.2f} s**"]
+              f"**{stored('calibration.json', 'numbers/lag_time_constant_s'):.2f} s**",
+              "tracks the tuning set at " + per_speed("jacobian_sweep.json", "best_per_speed/{}/position_mm") + " mm"]
     missing = [q for q in quotes if q not in text]
     assert not missing, f"docs/robot.md: quote these as the robot has them: {missing}"
     assert not unquoted(text, quotes)
