@@ -778,6 +778,7 @@ def test_the_numbers_the_notebooks_say_are_the_robots_the_configs_or_the_stored_
 PRINTOUTS = ROOT / "research" / "printouts"
 NOT_KEPT = re.compile(r"<!-- not kept: (python research/\S+\.py[^>]*?) -->(.*?)<!-- kept -->", re.S)
 FINDINGS_LEVERS = {  # a lever section of docs/findings.md -> the research scripts whose kept printouts it quotes
+    "2. The Jacobian baseline": ("jacobian_robot_levers",),
     "3. The surrogate against the memoryless model": ("surrogate_levers",),
     "4. The policy against the Jacobian": ("tuning_shapes",),
     "5. The policy's budget": ("amortisation", "recurrent_policy"),
@@ -811,7 +812,15 @@ def findings_lever_quotes() -> dict:
     def span(key):
         return f"{min(c[key] for c in letters):.1f}-{max(c[key] for c in letters):.1f}"
 
+    hold = {r["gain_per_s"]: r["tail_peak_to_peak_mm"] for r in stored("setpoint_hold.json", "rows")
+            if r["mode"] == "feedback"}
+    paper_jacobian = table1.PAPER_TABLE1["jacobian_hybrid"][:3]
     return {
+        "the calibration's Jacobian": "tracks the tuning set at "
+                                      + per_speed("jacobian_sweep.json", "best_per_speed/{}/position_mm") + " mm",
+        "the setpoint hold": f"feedback-only {hold[2.0]:.2f} mm peak to peak at K = 2 /s, {hold[20.0]:.2f} mm at K = 20 /s",
+        "the paper's Jacobian orientation": "(" + " / ".join(f"{o:.1f}" for _, o in paper_jacobian) + " deg at 23 / 38 / "
+                                            "58 mm/s)",
         "Table I against the best Jacobian": "the three speeds) is "
                                              + per_speed("table1.json", "checks/{}/position_ratio_to_best_jacobian"),
         "the letters' coverage": f"the letters {span('tip_median_mm')} and {span('motor_median_mm')} mm",
