@@ -87,7 +87,7 @@ def run_variant(name: str, kinds, workdir: Path, iterations: int | None = None, 
     late = [s + 1000 for s in split["train"]]
     train_data = dataset.select(split["train"] + split["val"] + split["test"]) if name == "time_split" else dataset
     print(f"\n== {name} {coll} {overrides} {training}")
-    errors = {}
+    errors, seen = {}, {}  # 50-step position error (mm) on the test sessions, on the training sessions
     for kind in kinds:
         out = workdir / f"{name}_{kind}.pt"
         t0 = time.perf_counter()
@@ -95,13 +95,15 @@ def run_variant(name: str, kinds, workdir: Path, iterations: int | None = None, 
                                progress=False, log=lambda *a: None)
         curve = prediction.horizon_errors(model, dataset, split["test"], horizon=250)["position_mm"]
         errors[kind] = curve[49]
+        seen[kind] = _error_50(model, dataset, split["train"])
         line = (f"   {kind}: 1 / 50 / 250 steps {curve[0]:.2f} / {curve[49]:.2f} / {curve[249]:.2f} mm; "
-                f"training sessions at 50 steps {_error_50(model, dataset, split['train']):.2f} mm")
+                f"training sessions at 50 steps {seen[kind]:.2f} mm")
         if name == "time_split":
             line += f"; last 6 s of the training sessions {_error_50(model, dataset, late):.2f} mm"
         print(line + f" ({history['seconds']:.0f} s of training, {time.perf_counter() - t0:.0f} s here)", flush=True)
     if {"gru", "mlp"} <= set(errors):
-        print(f"   GRU / MLP at 50 steps on the test sessions: {errors['gru'] / errors['mlp']:.2f}")
+        print(f"   GRU / MLP at 50 steps on the test sessions: {errors['gru'] / errors['mlp']:.2f}; on the training "
+              f"sessions: {seen['gru'] / seen['mlp']:.2f}")
     if policies:
         policy_data = config.path(config.DATASET) if name in POLICIES_ON_SHIPPED_DATA else data_path
         policies_through(workdir / f"{name}_gru.pt", workdir / name, policy_data,
