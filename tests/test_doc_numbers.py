@@ -815,7 +815,12 @@ def findings_lever_quotes() -> dict:
     hold = {r["gain_per_s"]: r["tail_peak_to_peak_mm"] for r in stored("setpoint_hold.json", "rows")
             if r["mode"] == "feedback"}
     paper_jacobian = table1.PAPER_TABLE1["jacobian_hybrid"][:3]
+    fig3 = stored("sweeps.json", "evaluated/augmented")
+    o38 = fig3["trajectories"].index("O@38")
     return {
+        "the surrogate as the plant": f"error on O at 38 mm/s is {fig3['surrogate_mm'][o38]:.2f} mm with the surrogate as "
+                                      f"the plant and {fig3['robot_mm'][o38]:.2f} mm on the robot (over the five letters "
+                                      f"at 38 mm/s: {fig3['surrogate_mean_mm']:.2f} and {fig3['robot_mean_mm']:.2f} mm",
         "the calibration's Jacobian": "tracks the tuning set at "
                                       + per_speed("jacobian_sweep.json", "best_per_speed/{}/position_mm") + " mm",
         "the setpoint hold": f"feedback-only {hold[2.0]:.2f} mm peak to peak at K = 2 /s, {hold[20.0]:.2f} mm at K = 20 /s",
