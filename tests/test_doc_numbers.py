@@ -798,14 +798,14 @@ def findings_lever_quotes() -> dict:
     family = dict(zip(stored("seeds.json", "statistics/family/arms/augmented/seeds"),
                       stored("seeds.json", "statistics/family/arms/augmented/position_mm/average/per_seed")))
     tuned = stored("seed_tuning.json", "choice/augmented")
-    chosen = tuned["candidates"][f"{tuned['chosen']:g}"]["mean"]
+    chosen = tuned["candidates"][f"{tuned['chosen']:g}"]  # the N_p = 250 choice over seeds 0-2
 
     def first_two(test_set):  # the N_p = 250 MLP's seeds 0 and 1: 'mean (a and b)'
         arm = f"statistics/{test_set}/arms/augmented_np250"
         per_seed = dict(zip(stored("seeds.json", f"{arm}/seeds"), stored("seeds.json", f"{arm}/position_mm/average/per_seed")))
         return f"{(per_seed[0] + per_seed[1]) / 2:.2f} ({per_seed[0]:.2f} and {per_seed[1]:.2f})"
 
-    tuning_np250 = tuned["candidates"][f"{tuned['chosen']:g}"]["per_seed"][:2]
+    tuning_np250 = chosen["per_seed"][:2]
     coverage = stored("results.json", "dataset_coverage")
     letters = [coverage[n] for n in ("B", "O", "R", "T", "line")]
 
@@ -841,7 +841,7 @@ def findings_lever_quotes() -> dict:
                                        "seeds 0-4",
         "the MLP's family, ten seeds": f"over all ten ({seed_mean('augmented', 'family').replace(' mm', '')})",
         "the shipped tuning set": f"configuration's {tuned['reference']['mean']:.2f} on the same seeds, where N_p = 250 at "
-                                  f"its alpha reaches {chosen:.2f}",
+                                  f"its alpha reaches {chosen['mean']:.2f}",
     }
 
 
@@ -859,9 +859,10 @@ def test_every_number_of_findings_lever_sections_is_printed_by_its_script_or_sto
         words = command.split(" (")[0].split()  # python research/<script>.py [arguments] (a note)
         kept = levers.printout_path(Path(words[1]).stem, words[2:])
         assert not kept.exists(), f"docs/findings.md: {command}'s printout is kept now ({kept.name})"
-    quotes = {**findings_quotes(), **findings_lever_quotes()}
+    lever_quotes = findings_lever_quotes()
+    quotes = {**findings_quotes(), **lever_quotes}
     text = prose("docs/findings.md")
-    missing = {what: quote for what, quote in findings_lever_quotes().items() if quote not in text}
+    missing = {what: quote for what, quote in lever_quotes.items() if quote not in text}
     assert not missing, f"docs/findings.md: quote these as figures/ has them: {missing}"
     for section, scripts in FINDINGS_LEVERS.items():
         kept = NOT_KEPT.sub(" ", prose("docs/findings.md", section))
