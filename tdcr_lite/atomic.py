@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import json
+import logging
 import math
 import os
 import tempfile
@@ -68,6 +69,12 @@ def exclusive(path, folder: bool = False):
                              "another file") from None
         if not lock.exists() or os.stat(lock).st_ino != os.fstat(fd).st_ino:  # its holder removed it meanwhile
             raise OutputBusy(f"{path}: another process was writing it just now; run again")
+        left = os.read(fd, 64).decode(errors="replace").strip()
+        if left:  # a holder that ended without removing its lock (killed): flock has released it
+            logging.getLogger(__name__).warning(f"{path}: took over the lock {lock.name} that process {left} left "
+                                                "behind when it ended")
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, str(os.getpid()).encode(), 0)
         patterns = ([".*.tmp"] if folder else [f".{path.name}.*.tmp", f".{path.with_suffix('').name}.last.pt.*.tmp"])
         for pattern in patterns:  # a killed writer's (none runs: the lock is held)
             for stale in (path if folder else path.parent).glob(pattern):
@@ -148,9 +155,24 @@ def write_json(path, obj, repeats=None) -> bool:
     return True
 
 
+class StoredFileError(ValueError):
+    """A stored file that cannot be read as the JSON file it should be (truncated, damaged, of another kind)."""
+
+
 def read_json(path):
-    """A stored JSON file's tree: what a table drawn from a kept file must show (`write_json`)."""
-    return json.loads(Path(path).read_text())
+    """A stored JSON file's tree: what a table drawn from a kept file must show (`write_json`). A file that is not
+    valid JSON raises StoredFileError naming it; a missing one FileNotFoundError."""
+    path = Path(path)
+    try:
+        return json.loads(path.read_text())
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise StoredFileError(f"{path}: not a readable JSON file (truncated or damaged: {exc}); restore it (git "
+                              "checkout) or rerun the command that writes it") from None
+    except IsADirectoryError:
+        raise StoredFileError(f"{path}: is a folder; expected a stored JSON file") from None
+    except FileNotFoundError:
+        raise FileNotFoundError(f"{path}: stored file not found; restore it (git checkout) or run the command that "
+                                "writes it") from None
 
 
 NUMBERS_KEY = "tdcr_lite numbers"  # the PNG text field naming the numbers file a figure was drawn from

@@ -38,6 +38,25 @@ MAX_GAIN_PER_S = 100.0  # eq. (4)'s K: the sweep's largest is 20 /s
 MAX_DAMPING = 10.0  # eq. (4)'s relative damping: the sweep's largest is 0.5
 
 
+SCHEDULER_TIMEOUT_S = 8.0  # how long --scheduler waits for a Dask scheduler to answer (under 10 s in all)
+SCHEDULER_SCHEMES = ("tcp", "tls", "ucx", "ws", "wss")  # distributed's address protocols
+
+
+class SchedulerUnreachable(ValueError):
+    """--scheduler names an address where no Dask scheduler answers."""
+
+
+def _scheduler(text: str) -> str:
+    """argparse type: a Dask scheduler address, PROTOCOL://HOST:PORT with a port from 1 to 65535."""
+    scheme, sep, rest = text.partition("://")
+    host, colon, port = rest.rpartition(":")
+    if not sep or scheme not in SCHEDULER_SCHEMES or not colon or not host or not port.isdigit() \
+            or not 1 <= int(port) <= 65535:
+        raise argparse.ArgumentTypeError(f"expected a scheduler address such as tcp://host:8786 (a port from 1 to "
+                                         f"65535), got {text!r}")
+    return text
+
+
 def _positive_int(text: str) -> int:
     """argparse type: an integer >= 1."""
     try:
@@ -97,7 +116,17 @@ def _output_file(text: str) -> str:
     parent = next((p for p in path.parents if p.exists()), None)
     if parent is not None and not parent.is_dir():
         raise argparse.ArgumentTypeError(f"{text}: {parent} is a file, not a folder")
+    _writable(text, parent)
     return str(path)
+
+
+def _writable(text: str, folder) -> None:
+    """argparse check: this process may make files in folder (the nearest existing folder of an output)."""
+    import os
+
+    if folder is not None and not os.access(folder, os.W_OK | os.X_OK):
+        raise argparse.ArgumentTypeError(f"{text}: {folder} is not writable by this user; expected a folder you may "
+                                         "write to")
 
 
 def _output_folder(text: str) -> str:
@@ -108,6 +137,7 @@ def _output_folder(text: str) -> str:
     existing = next((p for p in (path, *path.parents) if p.exists()), None)
     if existing is not None and not existing.is_dir():
         raise argparse.ArgumentTypeError(f"{text}: {existing} is a file; expected a folder")
+    _writable(text, existing)
     return str(path)
 
 
@@ -125,14 +155,43 @@ def _device(text: str) -> str:
     raise argparse.ArgumentTypeError(f"expected cpu, cuda or cuda:N, got {text!r}")
 
 
+PAPER_SURROGATE = "build/surrogate_paper.pt"  # train-surrogate --paper's default: GPU work, never the tiny one
+
+
+def _not_default_data(args) -> bool:
+    """Whether --data names a dataset other than the shipped one."""
+    from pathlib import Path
+
+    from .paper import config
+
+    return Path(args.data).absolute().resolve() != config.path(config.DATASET).resolve()
+
+
+def _check_output(args, kind: str, target=None, regenerates=None, changes=()) -> None:
+    """The one rule for a file a command writes (`outputs.check_output`), for target (default: --out) of a `kind`
+    file; regenerates: the command's own shipped output (relative to the repository), or None."""
+    from .outputs import check_output
+    from .paper import config
+
+    check_output(target or args.out, kind, config.REPO, changes=changes,
+                 regenerates=config.path(regenerates) if regenerates else None,
+                 replace=getattr(args, "replace_shipped", None))
+
+
 def _make_data(args) -> int:
     from dataclasses import replace
 
+    from .paper import config
     from .paper.config import COLLECTION
     from .paper.dataset_check import make_dataset
 
     cfg = replace(COLLECTION, n_sessions=args.sessions, duration_s=args.duration, seed=args.seed)
-    ds = make_dataset(cfg, args.out, command="tdcr-lite " + " ".join(shlex.quote(a) for a in args.argv))
+    changes = [flag for flag, field in (("--sessions", "n_sessions"), ("--duration", "duration_s"), ("--seed", "seed"))
+               if getattr(cfg, field) != getattr(COLLECTION, field)]
+    _check_output(args, "dataset", regenerates=config.DATASET, changes=changes)
+    # the shipped configuration is recorded as the command that makes it, however its defaults were spelled
+    command = "tdcr-lite " + " ".join(shlex.quote(a) for a in args.argv) if changes else "tdcr-lite make-data"
+    ds = make_dataset(cfg, args.out, command=command)
     print(f"wrote {args.out}: {len(ds.session_ids)} sessions, {ds.obs.shape[0]} steps at {1 / ds.dt_s:.0f} Hz")
     return 0
 
@@ -177,6 +236,9 @@ def _reproduce(args) -> int:
 def _graph_client(args, flag: str):
     """Where a task graph runs: None (here, one task after another) for --workers 0, else a Dask client on a
     running scheduler (--scheduler) or on a local cluster of --workers processes."""
+    if args.scheduler and args.workers is not None:
+        raise ValueError(f"--workers {args.workers} and --scheduler {args.scheduler}: the scheduler's workers run "
+                         "the graph (--workers sizes a local cluster); give one of them")
     if args.workers == 0:
         yield None
         return
@@ -187,7 +249,14 @@ def _graph_client(args, flag: str):
     except ImportError:
         raise ValueError(f"{flag} runs its task graph on Dask distributed, which is not installed: pip install "
                          "-e .[cluster] (or --workers 0 runs it here, one task after another)") from None
-    with (Client(args.scheduler) if args.scheduler else retrain.local_client(args.workers)) as client:
+    if args.scheduler:
+        try:
+            client = Client(args.scheduler, timeout=SCHEDULER_TIMEOUT_S)
+        except (OSError, TimeoutError) as exc:  # distributed raises OSError("Timed out trying to connect ...")
+            raise SchedulerUnreachable(f"--scheduler {args.scheduler}: no Dask scheduler answered within "
+                                       f"{SCHEDULER_TIMEOUT_S:g} s ({type(exc).__name__}); start one with `dask "
+                                       "scheduler`, or leave --scheduler out for a local cluster") from None
+    with (client if args.scheduler else retrain.local_client(args.workers)) as client:
         yield client
 
 
@@ -199,9 +268,17 @@ def _train_surrogate(args) -> int:
     from .surrogate import SurrogateConfig
     from .train_surrogate import train
 
+    if args.paper and args.kind != "gru":
+        raise ValueError("--paper trains the paper's 3 x 1024 GRU: it does not go with --kind mlp")
     cfg = config.SURROGATE_TRAIN if args.iterations is None else replace(config.SURROGATE_TRAIN,
                                                                          iterations=args.iterations)
     model_cfg = SurrogateConfig.paper() if args.paper else {"gru": config.GRU, "mlp": config.MLP_BASELINE}[args.kind]
+    own = None if args.paper else {"gru": config.SURROGATE, "mlp": config.MLP}[args.kind]
+    if args.out is None:  # the default follows what is trained: --kind, --paper
+        args.out = str(config.path(own if own else PAPER_SURROGATE))
+    changes = [f for f, on in (("--iterations", cfg != config.SURROGATE_TRAIN), ("--data", _not_default_data(args)))
+               if on]
+    _check_output(args, "surrogate", regenerates=own, changes=changes)
     dataset = data.load(args.data, min_sessions=data.MIN_TRAINING_SESSIONS)
     _, history = train(dataset, model_cfg, cfg, args.out, resume=not args.no_resume, device=args.device)
     best = history.get("best_iteration")
@@ -213,8 +290,9 @@ def _train_surrogate(args) -> int:
 def _train_policy(args) -> int:
     from pathlib import Path
 
+    from .paper import config
     from .paper.config import ABLATION, SHIPPED
-    from .paper.training import train_shipped
+    from .paper.training import SEED_FIELD, entry, train_shipped
 
     names = {"all": list(SHIPPED), "ablation": list(ABLATION)}.get(args.name, [args.name])
     if args.out and len(names) != 1:
@@ -224,9 +302,18 @@ def _train_policy(args) -> int:
                          "--out build/seeds/augmented_seed{seed}.pt")
     overrides = [f"--{k.replace('_', '-')}" for k in ("iterations", "action_weight", "horizon", "motion_weight")
                  if getattr(args, k) is not None]
-    if overrides and not args.out:  # a shipped checkpoint holds the shipped configuration, never a variant of it
+    if overrides and not args.out and not args.replace_shipped:  # a shipped checkpoint holds the shipped configuration
         raise ValueError(f"{', '.join(overrides)} change the shipped configuration: name the checkpoint to write "
-                         "with --out (the shipped checkpoints are written only with the shipped configuration)")
+                         "with --out, or pass --replace-shipped (the shipped checkpoints are written only with the "
+                         "shipped configuration)")
+    changes = overrides + (["--data"] if _not_default_data(args) else [])
+    for name in names:
+        own = entry(name)[0]
+        targets = ([args.out.replace(SEED_FIELD, str(seed)) for seed in args.seeds] if args.seeds is not None
+                   else [args.out or str(config.path(own))])
+        for target in targets:
+            _check_output(args, "policy", target=target, regenerates=None if args.seeds is not None else own,
+                          changes=changes)
     out = Path(args.out) if args.out else None  # absolute (`_output_file`): relative to the current folder
     records = train_shipped(args.data, names, iterations=args.iterations, action_weight=args.action_weight,
                             out=out, horizon_steps=args.horizon, motion_weight=args.motion_weight,
@@ -238,9 +325,16 @@ def _train_policy(args) -> int:
 
 
 def _tune_policy(args) -> int:
+    from pathlib import Path
+
+    from . import data
     from .paper.tuning import RECORDS, SEED_TUNED, TUNINGS, shipped_choices
 
-    for what in (list(TUNINGS) if args.what == "all" else [args.what]):
+    steps = list(TUNINGS) if args.what == "all" else [args.what]
+    data.load(args.data, min_sessions=data.MIN_TRAINING_SESSIONS)  # before any training: a bad file is named now
+    _stored_inputs(args.out, *(f"{RECORDS[w]}_tuning.json" for w in steps
+                               if (Path(args.out) / f"{RECORDS[w]}_tuning.json").exists()))
+    for what in steps:
         report = TUNINGS[what](data_path=args.data, out_dir=args.out)
         field, shipped = shipped_choices()[RECORDS[what]]
         over_seeds = ", chosen over seeds by tdcr-lite seed-tuning" if RECORDS[what] in SEED_TUNED else ""
@@ -286,8 +380,12 @@ def _setpoint_hold(args) -> int:
 def _oracle(args) -> int:
     from pathlib import Path
 
+    from .atomic import read_json
     from .paper import oracle_floor
 
+    read_json(Path(args.out) / "table1.json")  # the floor's multiples need it: named now, not after the runs
+    if args.what in ("floor", "all") and not args.tune and (Path(args.out) / "oracle_tuning.json").is_file():
+        oracle_floor.read_tuning(Path(args.out) / "oracle_tuning.json")
     if args.what in ("floor", "all"):
         tuning = Path(args.out) / "oracle_tuning.json"
         tuned = (oracle_floor.tune(args.out, reuse=args.reuse) if args.tune or not tuning.is_file()
@@ -302,6 +400,16 @@ def _oracle(args) -> int:
     return 0
 
 
+def _stored_inputs(folder, *names) -> None:
+    """Read each stored JSON file a study needs from folder before its work: a missing or damaged one is named."""
+    from pathlib import Path
+
+    from .atomic import read_json
+
+    for name in names:
+        read_json(Path(folder) / name)
+
+
 def _train_if_asked(args, train) -> None:
     """A study's --train: train(client) on the task graph's client; --scheduler and --workers need --train."""
     if args.train:
@@ -314,8 +422,11 @@ def _train_if_asked(args, train) -> None:
 def _seeds(args) -> int:
     from pathlib import Path
 
-    from .paper import breakdown, seeds
+    from . import data
+    from .paper import breakdown, heldout, seeds
 
+    data.load(args.data)  # the breakdown reads it and the family after the evaluation: a bad file is named now
+    heldout.load_family()
     _train_if_asked(args, lambda c: seeds.train(args.data, client=c))
     report = seeds.stage(args.out, reuse=args.reuse)
     breakdown.stage(args.out, args.data)
@@ -354,9 +465,12 @@ def _seed_tuning(args) -> int:
 def _heldout(args) -> int:
     from pathlib import Path
 
+    from . import data
     from .paper import heldout
 
+    _stored_inputs(args.out, "table1.json")  # the letters' rows beside the family's: named now, not after the runs
     if args.place:
+        data.load(args.data)
         print(f"wrote {heldout.make_family(data_path=args.data)}")
     report = heldout.stage(args.out, reuse=args.reuse)
     for where, r in report["ratios"].items():
@@ -371,6 +485,7 @@ def _track(args) -> int:
 
     from . import reference_files, trajectories
     from .evaluation import track_many
+    from .paper import config
 
     if args.letter:
         refs = [trajectories.letter(name, args.speed) for name in args.letter]
@@ -378,19 +493,26 @@ def _track(args) -> int:
         refs = reference_files.references_from_files(args.reference)
     if args.out and len(refs) != 1:
         raise ValueError(f"--out: saves one tip path; got {len(refs)} references")
+    if args.out:
+        _check_output(args, "tip path")
+    other = ({"jacobian": ("--policy", "--surrogate"), "policy": ("--mode", "--gain", "--damping", "--sweep")}
+             [args.controller])
+    given = [flag for flag in other if getattr(args, flag[2:]) is not None]
+    if given:
+        raise ValueError(f"{', '.join(given)} {'does' if len(given) == 1 else 'do'} not apply to --controller "
+                         f"{args.controller}: leave {'it' if len(given) == 1 else 'them'} out")
     if args.controller == "jacobian":
         from .jacobian import JacobianController
         from .paper.tuning import jacobian_for
 
-        cfg = jacobian_for(args.mode, args.sweep, gain_per_s=args.gain, damping=args.damping)
+        mode = args.mode or "hybrid"
+        cfg = jacobian_for(mode, args.sweep or _repo(config.JACOBIAN_SWEEP), gain_per_s=args.gain,
+                           damping=args.damping)
         controller = JacobianController(cfg)
-        print(f"Jacobian {args.mode}: K = {cfg.gain_per_s:g} /s, damping {cfg.damping:g}, "
+        print(f"Jacobian {mode}: K = {cfg.gain_per_s:g} /s, damping {cfg.damping:g}, "
               f"w_R {cfg.rotation_weight_mm_per_rad:g} mm/rad")
     else:
-        from . import surrogate
-        from .deployment import load_controller
-
-        controller = load_controller(args.policy, surrogate.load(args.surrogate)[0])
+        controller = _policy_controller(args.policy or _repo(config.SHIPPED["augmented"][0]), args.surrogate)
     results = track_many(controller, refs)
     for result in results:
         print(f"{result.name}: {result.steps} steps, position error {result.position_mm:.2f} mm, orientation error "
@@ -402,6 +524,23 @@ def _track(args) -> int:
         with atomic_write(args.out, "wb") as f:
             np.save(f, result.tip_mm)
     return 0
+
+
+def _policy_controller(policy_path: str, surrogate_path: str | None):
+    """A policy deployed through its surrogate: the one given, else the one it was trained through (for the
+    repository's shipped and ablation policies their configuration says which), else the shipped GRU. Refused when
+    the two do not match (`deployment.check_surrogate`)."""
+    from dataclasses import asdict
+
+    from . import surrogate
+    from .deployment import load_controller
+    from .paper import config
+    from .paper.training import trained_surrogate_path
+
+    known = trained_surrogate_path(policy_path)  # None: not one of the repository's named policies
+    path = surrogate_path or str(config.path(known or config.SURROGATE))
+    expected = asdict(surrogate.load(config.path(known))[0].config) if known and surrogate_path else None
+    return load_controller(policy_path, surrogate.load(path)[0], surrogate_path=path, expected=expected)
 
 
 def _info(args) -> int:
@@ -473,7 +612,7 @@ def _graph_options(p) -> None:
     """A study's --reuse and the options of its training's task graph."""
     p.add_argument("--reuse", action="store_true",
                    help="keep each stored policy's runs whose checkpoint is unchanged (the runs are deterministic)")
-    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+    p.add_argument("--scheduler", type=_scheduler, default=None, metavar="ADDRESS",
                    help="with --train: a running Dask scheduler (tcp://host:8786) instead of a local cluster")
     p.add_argument("--workers", type=_int_range(0, MAX_THREADS), default=None,
                    help="with --train: local cluster workers, one torch thread each (default: one per core; 0: no "
@@ -513,7 +652,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--retrain", action="store_true",
                    help="retrain the shipped models from the data first, as a task graph on Dask distributed "
                         "(resumable; pip install -e .[cluster])")
-    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+    p.add_argument("--scheduler", type=_scheduler, default=None, metavar="ADDRESS",
                    help="with --retrain: a running Dask scheduler (tcp://host:8786) instead of a local cluster")
     p.add_argument("--workers", type=_int_range(0, MAX_THREADS), default=None,
                    help="with --retrain: local cluster workers, one torch thread each (default: one per core; 0: no "
@@ -527,10 +666,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--kind", choices=("gru", "mlp"), default="gru", help="recurrent surrogate or memoryless MLP")
     p.add_argument("--paper", action="store_true", help="the paper's size (3 x 1024 GRU): GPU work")
     p.add_argument("--data", default=data_file, help="dataset file (.npz)")
-    p.add_argument("--out", type=_output_file, default=_repo(config.SURROGATE), help="best checkpoint (.pt)")
+    p.add_argument("--out", type=_output_file, default=None,
+                   help=f"best checkpoint (.pt; default: {config.SURROGATE} for gru, {config.MLP} for mlp, "
+                        f"{PAPER_SURROGATE} with --paper)")
     p.add_argument("--iterations", type=_positive_int, default=None, help="override the number of iterations (shipped: 2500)")
     p.add_argument("--no-resume", action="store_true", help="start afresh even if a run state exists")
     p.add_argument("--device", type=_device, default="cpu", help="cpu or cuda (cuda:N)")
+    p.add_argument("--replace-shipped", action="store_true",
+                   help="allow replacing a shipped file of data_sample/ with a variant of its configuration")
     p.set_defaults(run=_train_surrogate)
 
     p = sub.add_parser("train-policy", formatter_class=fmt,
@@ -552,6 +695,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="train one policy per training seed, together as one stack (one --name; --out names the "
                         "files, with {seed} in the name)")
     p.add_argument("--no-resume", action="store_true", help="start afresh even if a run state exists")
+    p.add_argument("--replace-shipped", action="store_true",
+                   help="allow replacing a shipped file of data_sample/ with a variant of its configuration")
     p.set_defaults(run=_train_policy)
 
     p = sub.add_parser("tune-policy", formatter_class=fmt,
@@ -572,6 +717,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"seconds per session ({DURATION_RANGE_S[0]:g}-{DURATION_RANGE_S[1]:g})")
     p.add_argument("--seed", type=_int_range(0, 2**32 - 1), default=config.COLLECTION.seed,
                    help="seed of commands, session physics and noise")
+    p.add_argument("--replace-shipped", action="store_true",
+                   help="allow replacing a shipped file of data_sample/ with a variant of its configuration")
     p.set_defaults(run=_make_data)
 
     p = sub.add_parser("calibrate", formatter_class=fmt, help="measure the robot's calibration figures (7 s)")
@@ -599,15 +746,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--speed", type=_bounded(*SPEED_RANGE_MM_S, "mm/s"), default=23.0,
                    help=f"tip speed for the letters, mm/s ({SPEED_RANGE_MM_S[0]:g}-{SPEED_RANGE_MM_S[1]:g})")
     p.add_argument("--controller", choices=("jacobian", "policy"), default="jacobian", help="which controller")
-    p.add_argument("--mode", choices=("feedforward", "feedback", "hybrid"), default="hybrid", help="Jacobian variant")
+    p.add_argument("--mode", choices=("feedforward", "feedback", "hybrid"), default=None,
+                   help="Jacobian variant (None: hybrid)")
     p.add_argument("--gain", type=_bounded(0.0, MAX_GAIN_PER_S, "1/s"), default=None,
                    help=f"Jacobian gain K, 1/s, 0-{MAX_GAIN_PER_S:g} (None: the sweep's best)")
     p.add_argument("--damping", type=_bounded(0.0, MAX_DAMPING, "", low_open=True), default=None,
                    help=f"Jacobian relative damping, > 0 and <= {MAX_DAMPING:g} (None: the sweep's best)")
-    p.add_argument("--sweep", default=sweep_file, help="the sweep the Jacobian's defaults come from")
-    p.add_argument("--policy", default=_repo(config.SHIPPED["augmented"][0]),
-                   help="policy checkpoint (.pt) for --controller policy")
-    p.add_argument("--surrogate", default=_repo(config.SURROGATE), help="surrogate used as state estimator")
+    p.add_argument("--sweep", default=None,
+                   help=f"the sweep the Jacobian's defaults come from (None: {config.JACOBIAN_SWEEP})")
+    p.add_argument("--policy", default=None,
+                   help=f"policy checkpoint (.pt) for --controller policy (None: {config.SHIPPED['augmented'][0]})")
+    p.add_argument("--surrogate", default=None,
+                   help="surrogate used as state estimator (None: the one the policy was trained through)")
     p.add_argument("--out", type=_output_file,
                    help="save the noise-free tip path (T x 3, mm) to this .npy (one reference only)")
     p.set_defaults(run=_track)
@@ -680,6 +830,10 @@ def main(argv=None) -> int:
     except (ValueError, FileNotFoundError) as exc:  # bad input: a clear message, not a traceback
         print(f"tdcr-lite {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:  # a folder the user may not write, a full disk: the path and the reason
+        where = exc.filename or "a file"
+        print(f"tdcr-lite {args.command}: error: {where}: {exc.strerror or exc}", file=sys.stderr)
+        return 2 if isinstance(exc, (PermissionError, NotADirectoryError, IsADirectoryError)) else 1
 
 
 if __name__ == "__main__":

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import zipfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -164,6 +165,8 @@ def load(path, min_sessions: int = 1) -> Dataset:
     path = Path(path)
     if not path.is_file():
         raise DatasetError(f"{path}: dataset file not found")
+    if not os.access(path, os.R_OK):
+        raise DatasetError(f"{path}: not readable by this user (its permissions); expected a dataset you may read")
     _check_archive(path)
     try:
         with np.load(path, allow_pickle=False) as z:

@@ -17,9 +17,41 @@ from .checkpoint import CheckpointError
 from .policy import load_policy
 
 
-def load_controller(policy_path, surrogate: Surrogate, device="cpu") -> "PolicyController":
-    """A policy checkpoint deployed with the state-estimator warm-up it was trained with (its N_i)."""
+def trained_surrogate(payload: dict) -> dict | None:
+    """The surrogate a policy checkpoint's payload records it was trained through: {"config": SurrogateConfig as a
+    dict, "sha256": its weights' digest}, or None for a checkpoint saved before the record was kept."""
+    record = payload["meta"].get("surrogate")
+    return record if isinstance(record, dict) and isinstance(record.get("config"), dict) else None
+
+
+def check_surrogate(policy_path, payload: dict, surrogate: Surrogate, surrogate_path="the surrogate",
+                    expected: dict | None = None) -> None:
+    """Refuse (ValueError naming both files) to deploy a policy through a surrogate of another kind or size than
+    the one it was trained through: its h_t would be another state than the one the policy learnt to read.
+    expected: that surrogate's config as a dict, where the checkpoint does not record it (`trained_surrogate`)."""
+    from dataclasses import asdict
+
+    record = trained_surrogate(payload)
+    trained = record["config"] if record else expected
+    keys = ("kind", "hidden", "layers")
+    given = {k: asdict(surrogate.config)[k] for k in keys}
+    shown = ", ".join(f"{k} {v}" for k, v in given.items())
+    if trained is not None and any(trained.get(k) != given[k] for k in keys):
+        want = ", ".join(f"{k} {trained.get(k)}" for k in keys)
+        raise ValueError(f"{policy_path}: trained through a surrogate of {want}; {surrogate_path} is one of {shown}: "
+                         "deploy it through the surrogate it was trained with")
+    state_dim = payload["config"].get("state_dim")
+    if payload["config"].get("use_state", True) and state_dim != surrogate.config.hidden:
+        raise ValueError(f"{policy_path}: reads a state h_t of {state_dim} numbers; {surrogate_path} ({shown}) gives "
+                         f"{surrogate.config.hidden}")
+
+
+def load_controller(policy_path, surrogate: Surrogate, device="cpu", surrogate_path="the surrogate",
+                    expected: dict | None = None) -> "PolicyController":
+    """A policy checkpoint deployed with the state-estimator warm-up it was trained with (its N_i), through a
+    surrogate of the kind and size it was trained through (`check_surrogate`, with surrogate_path and expected)."""
     policy, payload = load_policy(policy_path, device)
+    check_surrogate(policy_path, payload, surrogate, surrogate_path, expected)
     try:
         warmup = payload["meta"]["configs"]["train"]["warmup_steps"]
     except (KeyError, TypeError):

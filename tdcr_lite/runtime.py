@@ -12,9 +12,21 @@ EVAL_DTYPE = torch.float64  # every evaluation: closed loops on the robot, the s
 FAST_ENV = "TDCR_FAST"  # set to 1 to make every notebook run its tiny configuration (the main job has none)
 
 
+SWITCH_VALUES = {"": False, "0": False, "1": True}  # what an on/off environment variable may hold (unset: off)
+
+
+def switch(name: str) -> bool:
+    """An on/off environment variable: 1 on; 0, empty or unset off. Any other value raises ValueError naming the
+    variable, so a typo (off, n, yes) never turns a switch the wrong way."""
+    text = os.environ.get(name, "").strip()
+    if text not in SWITCH_VALUES:
+        raise ValueError(f"{name}={text!r}: expected 1 (on) or 0 (off)")
+    return SWITCH_VALUES[text]
+
+
 def fast_mode() -> bool:
-    """True when the environment asks for the tiny configuration (CI, quick checks)."""
-    return os.environ.get(FAST_ENV, "0").strip().lower() not in ("", "0", "false", "no")
+    """True when the environment asks for the tiny configuration (CI, quick checks): TDCR_FAST=1."""
+    return switch(FAST_ENV)
 
 
 MAX_THREADS = 256  # more torch threads than any machine this runs on has cores
@@ -22,15 +34,16 @@ MAX_THREADS = 256  # more torch threads than any machine this runs on has cores
 
 def configure_threads(n: int | None = None) -> int:
     """Set torch's intra-op threads (default 1: on a busy 2-core machine 2 threads were 10-100x slower)."""
+    name = "threads"
     if n is None:
-        text = os.environ.get("TDCR_THREADS", "1")
+        name, text = "TDCR_THREADS", os.environ.get("TDCR_THREADS", "1")
         try:
             n = int(text)
         except ValueError:
-            raise ValueError(f"TDCR_THREADS: expected a positive integer, got {text!r}") from None
+            raise ValueError(f"TDCR_THREADS: expected an integer from 1 to {MAX_THREADS}, got {text!r}") from None
     n = int(n)
     if not 1 <= n <= MAX_THREADS:
-        raise ValueError(f"threads: expected an integer from 1 to {MAX_THREADS}, got {n}")
+        raise ValueError(f"{name}: expected an integer from 1 to {MAX_THREADS}, got {n}")
     torch.set_num_threads(n)
     return n
 
@@ -53,3 +66,18 @@ def kernels() -> dict:
     """What this process computes with: torch's CPU kernel path (AVX512, AVX2, DEFAULT, ...) and MKL's
     reproducibility branch (MKL_CBWR, empty when unset), for the run record."""
     return {"torch_kernels": torch.backends.cpu.get_cpu_capability(), "mkl_cbwr": os.environ.get("MKL_CBWR", "")}
+
+
+def end_with_parent(parent_pid: int, every_s: float = 0.5) -> None:
+    """Make this process end within every_s seconds of its parent process `parent_pid` ending, however it ends
+    (SIGKILL included): a daemon thread polls the parent's id. Why: a worker process of a killed main job would
+    otherwise keep writing into its outputs without their lock, then hang on a pipe nobody reads."""
+    import threading
+    import time
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(every_s)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="end-with-parent").start()

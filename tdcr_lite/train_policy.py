@@ -244,7 +244,9 @@ def _train(cfgs: list, dataset: data.Dataset, surrogate: Surrogate, policy_confi
     weights = cfg.weights()
     stack_meta = {"stack_seeds": [c.seed for c in cfgs]} if len(cfgs) > 1 else {}
     metas = [{"split": split, "configs": m.config_record, "tdcr_lite_version": __version__,
-              "dataset_obs_sha256": dataset.meta.get("sha256", {}).get("obs"), **stack_meta} for m in running]
+              "dataset_obs_sha256": dataset.meta.get("sha256", {}).get("obs"),
+              "surrogate": {"config": asdict(surrogate.config), "sha256": provenance["surrogate"]},  # deployment's
+              **stack_meta} for m in running]
     for m in members:
         m.t0 = time.perf_counter() - m.history["seconds"]
     if running:

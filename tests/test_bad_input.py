@@ -71,6 +71,7 @@ def _sweep(tmp, name, best):
 
 def _oracle_dir(tmp):
     (tmp / "oracle_out").mkdir()
+    (tmp / "oracle_out" / "table1.json").write_bytes((ROOT / "figures" / "table1.json").read_bytes())
     (tmp / "oracle_out" / "oracle_tuning.json").write_text('{"rows": {"a": {"config": {"bogus": 1}}}, "best": "a"}')
     return str(tmp / "oracle_out")
 
@@ -176,6 +177,42 @@ CASES = {  # name: (argv given tmp, what the one line must say)
                                                       _file(t, "s.json", b"[]")], "s.json: cannot read"),
     "oracle tuning with bad settings": (lambda t: ["oracle", "--what", "floor", "--out", _oracle_dir(t)],
                                         "oracle_tuning.json: not an oracle tuning"),
+    "oracle into a folder without Table I": (lambda t: ["oracle", "--out", str(t)], "table1.json: stored file not found"),
+    "heldout into a folder without Table I": (lambda t: ["heldout", "--out", str(t)],
+                                              "table1.json: stored file not found"),
+    "seeds on a missing dataset": (lambda t: ["seeds", "--data", str(t / "gone.npz"), "--out", str(t)], "gone.npz"),
+    "tune-policy on a missing dataset": (lambda t: ["tune-policy", "--data", str(t / "gone.npz"), "--out", str(t)],
+                                         "gone.npz"),
+    "track's tip path as a .pt": (lambda t: ["track", "--letter", "O", "--out", str(t / "x.pt")],
+                                  "a tip path is saved as a .npy file"),
+    "make-data as a .pt": (lambda t: ["make-data", "--out", str(t / "x.pt")], "a dataset is saved as a .npz file"),
+    "train-policy over a surrogate": (lambda t: ["train-policy", "--name", "augmented", "--out",
+                                                 _file(t, "s.pt", (ROOT / config.SURROGATE).read_bytes())],
+                                      "s.pt: holds a surrogate, and this command writes a policy"),
+    "train-surrogate over a damaged file": (lambda t: ["train-surrogate", "--out", _file(t, "s.pt", b"junk")],
+                                            "s.pt: holds a file tdcr_lite does not read"),
+    "--paper with --kind mlp": (lambda t: ["train-surrogate", "--paper", "--kind", "mlp", "--out", str(t / "s.pt")],
+                                "--paper trains the paper's 3 x 1024 GRU"),
+    "a policy through the MLP": (lambda t: ["track", "--letter", "O", "--controller", "policy", "--surrogate",
+                                            str(ROOT / config.MLP)],
+                                 "trained through a surrogate of kind gru, hidden 128, layers 2; "),
+    "the MLP's policy through the GRU": (lambda t: ["track", "--letter", "O", "--controller", "policy", "--policy",
+                                                    str(ROOT / config.ABLATION["augmented_memoryless"][0]),
+                                                    "--surrogate", str(ROOT / config.SURROGATE)],
+                                         "trained through a surrogate of kind mlp"),
+    "a policy with Jacobian options": (lambda t: ["track", "--letter", "O", "--controller", "policy", "--mode",
+                                                  "feedback", "--damping", "0.2"],
+                                       "--mode, --damping do not apply to --controller policy"),
+    "a Jacobian with a policy file": (lambda t: ["track", "--letter", "O", "--policy", str(POLICY)],
+                                      "--policy does not apply to --controller jacobian"),
+    "workers beside a scheduler": (lambda t: ["seeds", "--train", "--workers", "2", "--scheduler", "tcp://x:1",
+                                              "--out", str(t)], "give one of them"),
+    "workers 0 beside a scheduler": (lambda t: ["reproduce", "--retrain", "--workers", "0", "--scheduler",
+                                                "tcp://x:1", "--out", str(t)], "give one of them"),
+    "scheduler port 99999": (lambda t: ["reproduce", "--retrain", "--scheduler", "tcp://localhost:99999", "--out",
+                                        str(t)], "--scheduler: expected a scheduler address"),
+    "scheduler without a port": (lambda t: ["diversity", "--train", "--scheduler", "localhost", "--out", str(t)],
+                                 "--scheduler: expected a scheduler address"),
 }
 
 
@@ -218,7 +255,7 @@ def test_tdcr_threads_from_the_environment_is_checked(monkeypatch, capsys):
         monkeypatch.setenv("TDCR_THREADS", text)
         assert main(["info", str(ROOT / config.DATASET)]) == 2
         err = capsys.readouterr().err.strip()
-        assert err.count("\n") == 0 and ("TDCR_THREADS" in err or "threads" in err), err
+        assert err.count("\n") == 0 and "TDCR_THREADS" in err, err
 
 
 def test_a_second_writer_of_one_output_is_refused_and_stale_temporary_files_go(tmp_path):
@@ -301,3 +338,65 @@ def test_a_folder_of_outputs_is_held_for_one_main_job(tmp_path):
             with exclusive(figures, folder=True):
                 pass
     assert sorted(p.name for p in figures.iterdir()) == ["table1.json"]
+
+
+@pytest.mark.parametrize("text", ["off", "n", "yes", "true", "2"])
+def test_an_on_off_switch_accepts_its_documented_values_only(text, monkeypatch):
+    from tdcr_lite.runtime import fast_mode, switch
+
+    for value, on in (("1", True), ("0", False), ("", False)):
+        monkeypatch.setenv("TDCR_FAST", value)
+        assert fast_mode() is on
+    monkeypatch.delenv("TDCR_FAST")
+    assert fast_mode() is False
+    monkeypatch.setenv("TDCR_FAST", text)
+    with pytest.raises(ValueError, match=f"TDCR_FAST='{text}': expected 1 .on. or 0 .off."):
+        fast_mode()
+    monkeypatch.setenv("TDCR_SOLUTIONS", text)
+    with pytest.raises(ValueError, match="TDCR_SOLUTIONS"):
+        switch("TDCR_SOLUTIONS")
+
+
+def test_the_solutions_are_found_from_any_folder(tmp_path, monkeypatch):
+    """TDCR_SOLUTIONS=1 outside notebooks/: the course's own solutions, or one line naming what is missing."""
+    from tdcr_lite.course.exercises import solution_or
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("TDCR_SOLUTIONS", "1")
+
+    def action_constraint():
+        raise AssertionError("the student's stub, not the solution")
+
+    assert solution_or(action_constraint) is not action_constraint
+
+    def no_such_exercise():
+        pass
+
+    with pytest.raises(FileNotFoundError, match="TDCR_SOLUTIONS=1: no reference solution .*no_such_exercise"):
+        solution_or(no_such_exercise)
+
+
+def test_a_browser_that_does_not_exist_is_a_reason_not_a_traceback(monkeypatch):
+    import test_browser
+
+    monkeypatch.setattr(test_browser, "CHROMIUM", "/nonexistent/chrome")
+    reason = test_browser._missing()
+    assert reason is not None and "/nonexistent/chrome" in reason and "\n" not in reason
+
+
+def test_an_unwritable_output_folder_is_refused_before_any_work(tmp_path, capsys):
+    import os
+
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o500)
+    try:
+        if os.access(locked, os.W_OK):
+            pytest.skip("this user (root) may write to any folder")
+        for argv in (["calibrate", "--out", str(locked)], ["track", "--letter", "O", "--out", str(locked / "t.npy")],
+                     ["reproduce", "--out", str(locked / "figures")]):
+            assert _exit_code(argv) == 2, argv
+            line = capsys.readouterr().err.strip()
+            assert "\n" not in line and "is not writable by this user" in line, line
+    finally:
+        locked.chmod(0o700)

@@ -22,8 +22,10 @@ from pathlib import Path
 
 import pytest
 
+from tdcr_lite.runtime import switch
+
 ROOT = Path(__file__).resolve().parent.parent
-REQUIRED = os.environ.get("TDCR_BROWSER_TEST", "0") == "1"
+REQUIRED = switch("TDCR_BROWSER_TEST")
 CHROMIUM = os.environ.get("TDCR_CHROMIUM") or shutil.which("chromium") or shutil.which("chromium-browser")
 BROWSER_ARGS = ["--no-sandbox", "--disable-dev-shm-usage", "--disable-gpu", "--disable-quic", "--no-first-run",
                 "--disable-background-networking", "--disable-component-update", "--disable-sync"]
@@ -37,6 +39,8 @@ def _missing() -> str | None:
         return "playwright is not installed (pip install playwright; no browser download is needed)"
     if not CHROMIUM:
         return "no chromium executable (install the distribution's chromium, or set TDCR_CHROMIUM)"
+    if not (os.path.isfile(CHROMIUM) and os.access(CHROMIUM, os.X_OK)):
+        return f"TDCR_CHROMIUM={CHROMIUM}: no executable there"
     return None
 
 

@@ -116,8 +116,8 @@ def test_train_policy_refuses_bad_numbers_and_never_rewrites_a_shipped_checkpoin
 @pytest.mark.parametrize("args, env, message", [
     (["--threads", "0"], {}, "argument --threads: expected an integer from 1 to 256, got '0'"),
     (["--threads", "-3"], {}, "argument --threads: expected an integer from 1 to 256, got '-3'"),
-    ([], {"TDCR_THREADS": "abc"}, "TDCR_THREADS: expected a positive integer, got 'abc'"),
-    ([], {"TDCR_THREADS": "0"}, "threads: expected an integer from 1 to 256, got 0"),
+    ([], {"TDCR_THREADS": "abc"}, "TDCR_THREADS: expected an integer from 1 to 256, got 'abc'"),
+    ([], {"TDCR_THREADS": "0"}, "TDCR_THREADS: expected an integer from 1 to 256, got 0"),
 ])
 def test_bad_thread_counts_get_one_line_and_exit_2(args, env, message, monkeypatch, capsys):
     """A thread count is checked where it enters, before any work (the environment's as well as the flag's)."""

@@ -21,21 +21,31 @@ from ..actions import constrain_action
 from ..data import Normalization
 from ..jacobian import JacobianConfig, JacobianController, damped_least_squares
 from ..policy import Policy, PolicyConfig
+from ..runtime import switch
 from ..surrogate import Surrogate, SurrogateConfig
 
 SOLUTIONS_ENV = "TDCR_SOLUTIONS"  # set to 1 to run every exercise with its reference solution
 
 
+NOTEBOOKS = Path(__file__).resolve().parents[2] / "notebooks"  # the course's folder in this checkout
+
+
 def solutions_on() -> bool:
-    return os.environ.get(SOLUTIONS_ENV, "0").strip().lower() not in ("", "0", "false", "no")
+    """TDCR_SOLUTIONS=1 (`runtime.switch`: 0 or unset off, anything else refused)."""
+    return switch(SOLUTIONS_ENV)
 
 
 def solution_or(fn, folder="solutions"):
-    """fn, or with TDCR_SOLUTIONS=1 the function of the same name from folder/<name>.py (relative to the
-    notebook's folder)."""
+    """fn, or with TDCR_SOLUTIONS=1 the function of the same name from folder/<name>.py: relative to the current
+    folder (a notebook's), else to the course's notebooks/ folder."""
     if not solutions_on():
         return fn
     path = Path(folder) / f"{fn.__name__}.py"
+    if not path.is_file() and not path.is_absolute():
+        path = NOTEBOOKS / path
+    if not path.is_file():
+        raise FileNotFoundError(f"{SOLUTIONS_ENV}=1: no reference solution {path} for {fn.__name__}; run from "
+                                "notebooks/, or unset TDCR_SOLUTIONS to use your own function")
     spec = importlib.util.spec_from_file_location(f"solution_{fn.__name__}", path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)

@@ -238,9 +238,9 @@ def stage(out_dir=None, reuse: bool = False, log=print) -> dict:
     from .heldout import load_family
 
     out = Path(out_dir or config.path(config.FIGURES))
+    family = load_family()  # before the evaluation: a damaged family file is named now
     done = seeds.evaluated_so_far(out, "diversity.json", PARTIAL, reuse)
     evaluated = evaluate(done, on_policy=lambda so_far: write_json(out / PARTIAL, so_far), log=log)
-    family = load_family()
     report = {"command": COMMAND,
               "datasets": {name: {"label": d.label, "sessions": None if d.sessions is None else list(d.sessions),
                                   "collection": None if d.collection is None else  # what differs from the shipped

@@ -7,11 +7,11 @@ retrain's new numbers reach the docs by one command.
 """
 from __future__ import annotations
 
-import json
 import re
 from pathlib import Path
 
 from .. import trajectories
+from ..atomic import StoredFileError, read_json
 from . import config, seeds
 from .table1 import PAPER_TABLE1, ROW_LABELS
 
@@ -23,8 +23,29 @@ DOCS = ("README.md", "docs/results.md", "docs/tuning.md", "docs/method.md", "doc
 #   marked tables `update` redraws
 
 
+class _Stored(dict):
+    """A stored file's JSON object whose missing key raises StoredFileError naming the file and the key: a file of
+    another kind is named, not met as a bare KeyError."""
+
+    def __init__(self, tree: dict, where: str):
+        super().__init__(tree)
+        self.where = where
+
+    def __getitem__(self, key):
+        try:
+            value = super().__getitem__(key)
+        except KeyError:
+            raise StoredFileError(f"{self.where}: has no {key!r}; expected the file its command writes (restore it "
+                                  "with git checkout, or rerun that command)") from None
+        return _Stored(value, f"{self.where}[{key!r}]") if isinstance(value, dict) else value
+
+
 def _stored(name: str, figures=None) -> dict:
-    return json.loads((config.path(figures or config.FIGURES) / name).read_text())
+    path = config.path(figures or config.FIGURES) / name
+    tree = read_json(path)
+    if not isinstance(tree, dict):
+        raise StoredFileError(f"{path}: holds a JSON {type(tree).__name__}; expected the object its command writes")
+    return _Stored(tree, str(path))
 
 
 def _table(head: list, rows: list) -> list:
@@ -299,7 +320,13 @@ def redraw(text: str, figures=None, where: str = "text") -> str:
             raise ValueError(f"{where} line {k}: unknown table {name!r}; expected one of {sorted(TABLES)}")
         while k < len(lines) and lines[k].startswith("|"):
             k += 1  # the old table
-        out += TABLES[name](figures)
+        try:
+            out += TABLES[name](figures)
+        except (KeyError, TypeError, IndexError, AttributeError, ValueError) as exc:
+            if isinstance(exc, StoredFileError):
+                raise
+            raise StoredFileError(f"{where} line {k}: table {name!r}: a stored file it is drawn from is not of the "
+                                  f"kind it expects ({type(exc).__name__}: {exc})") from None
     return "\n".join(out) + ("\n" if text.endswith("\n") else "")
 
 

@@ -83,6 +83,7 @@ def stage(out_dir=None, family_path=None, names=None, reuse: bool = False, log=p
     on the stored family at the three speeds; write figures/heldout.{json,md}. reuse: keep the stored rows of the
     controllers whose `identity` and family file are unchanged (the runs are deterministic), evaluate the rest."""
     out = Path(out_dir or config.path(config.FIGURES))
+    letters = read_json(out / "table1.json")["rows"]  # read before the evaluation: a missing file is named now
     family_file = Path(family_path or config.path(FAMILY_FILE))
     family = load_family(family_file)
     family_digest = hashlib.sha256(family_file.read_bytes()).hexdigest()
@@ -96,7 +97,6 @@ def stage(out_dir=None, family_path=None, names=None, reuse: bool = False, log=p
     if kept:
         log(f"  kept the stored runs of {', '.join(sorted(kept))}")
     evaluated = evaluate({n: c for n, c in ctrls.items() if n not in kept}, references, log=log)
-    letters = read_json(out / "table1.json")["rows"]
     speeds = [str(v) for v in trajectories.SPEEDS_MM_S]
     rows, runs = {}, {}
     for name in ctrls:

@@ -17,7 +17,7 @@ from dataclasses import asdict, replace
 from pathlib import Path
 
 from .. import trajectories
-from ..atomic import rounded, write_json
+from ..atomic import read_json, rounded, write_json
 from ..bptt import CostWeights
 from ..evaluation import stored_repeats, summarise, track_many
 from ..mpc import MPPIConfig, SurrogateMPCController
@@ -148,10 +148,11 @@ def stage(out_dir=None, log=print, tuned: dict | None = None, reuse: bool = Fals
     as a multiple of the floor per speed (from figures/table1.json). reuse: keep a stored run whose settings are
     unchanged (the runs are deterministic). Writes figures/oracle.json."""
     out = Path(out_dir or config.path(config.FIGURES))
+    table = read_json(out / "table1.json")["rows"]  # read before the runs: a missing file is named now
     tuned = tuned or read_tuning(out / "oracle_tuning.json")
     chosen = chosen_config(tuned)
     refs = trajectories.test_references()
-    stored = json.loads((out / "oracle.json").read_text())["runs"] if reuse and (out / "oracle.json").is_file() else {}
+    stored = read_json(out / "oracle.json")["runs"] if reuse and (out / "oracle.json").is_file() else {}
     runs = {}
     for name, cfg in (("chosen", chosen), ("horizon_half", replace(chosen, horizon_steps=chosen.horizon_steps // 2)),
                       ("horizon_x2", replace(chosen, horizon_steps=2 * chosen.horizon_steps)),
@@ -167,7 +168,6 @@ def stage(out_dir=None, log=print, tuned: dict | None = None, reuse: bool = Fals
     floor = runs["chosen"]["summary"]
     change = {name: runs[name]["summary"]["average"]["position_mm"] / floor["average"]["position_mm"] - 1
               for name in ("horizon_half", "horizon_x2", "samples_x2")}
-    table = json.loads((out / "table1.json").read_text())["rows"]
     multiples = {name: {k: row[k]["position_mm"] / floor[k]["position_mm"] for k in floor} for name, row in table.items()}
     report = {"runs": runs, "relative_change": change, "multiples_of_the_floor": multiples,
               "privileged": "plans through exact copies of the true robot's state: a floor, not a controller",

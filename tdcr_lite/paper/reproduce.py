@@ -119,6 +119,11 @@ def reproduce(data_path=None, out_dir=None, retrain: bool = False, log=print, ru
         log(f"{data_path} not found: generating it")
         make_dataset(config.COLLECTION, data_path, command="tdcr-lite make-data")
     dataset = data.load(data_path)  # a damaged or foreign file is refused here, before minutes of work
+    out = Path(out_dir or config.path(config.FIGURES))
+    if out.resolve() == (config.REPO / config.FIGURES).resolve():  # the docs are redrawn at the end, from the
+        from . import doc_tables  # studies' stored files too: a damaged one is named now, not after the work
+
+        doc_tables.stale()
     with exclusive(Path(out_dir or config.path(config.FIGURES)), folder=True):
         return _reproduce(data_path, dataset, out_dir, training, log, run_record, processes)
 
@@ -128,6 +133,9 @@ def _reproduce(data_path: Path, dataset: data.Dataset, out_dir, training: dict |
     """`reproduce`, with out_dir held and the dataset at data_path loaded."""
     import concurrent.futures
     import multiprocessing
+    import os
+
+    from ..runtime import end_with_parent
 
     out_dir = Path(out_dir or config.path(config.FIGURES))
     t0 = time.perf_counter()
@@ -140,7 +148,8 @@ def _reproduce(data_path: Path, dataset: data.Dataset, out_dir, training: dict |
 
     pool = side = independent = None
     if processes > 1:  # spawn: a fresh interpreter, no forked torch state
-        pool = concurrent.futures.ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
+        pool = concurrent.futures.ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"),
+                                                      initializer=end_with_parent, initargs=(os.getpid(),))
         side = pool.submit(independent_stages, data_path, out_dir, torch.get_num_threads())
         log("the dataset check, the calibration, the surrogate and Fig. 3-5 run in a second process")
     else:

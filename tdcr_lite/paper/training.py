@@ -33,6 +33,20 @@ def entry(name: str) -> tuple:
     raise KeyError(f"unknown policy {name!r}; expected one of {sorted(config.SHIPPED) + sorted(config.ABLATION)}")
 
 
+def trained_surrogate_path(policy_path) -> str | None:
+    """The surrogate (relative to the repository) that a shipped or ablation policy, named by its checkpoint path,
+    was trained through; None for any other file. Its checkpoint may predate the record a training now keeps
+    (`deployment.trained_surrogate`), so the configuration says which."""
+    from pathlib import Path
+
+    target = Path(policy_path).absolute().resolve()
+    for name in (*config.SHIPPED, *config.ABLATION):
+        path, _, _, kind = entry(name)
+        if config.path(path).resolve() == target:
+            return SURROGATES[kind]
+    return None
+
+
 def shipped_controller(name: str, model=None):
     """A shipped (or ablation) policy deployed on the robot with the surrogate it was trained through as its state
     estimator (model: that surrogate, if already loaded)."""
