@@ -219,15 +219,31 @@ def _docs(args) -> int:
 
 
 def _reproduce(args) -> int:
+    """The main job (`reproduce.reproduce`), after the retrain's task graph with --retrain (`retrain.run`, whose
+    last task is the main job); then the docs' tables redrawn from the repository's figures/ (`doc_tables`)."""
+    from pathlib import Path
+
+    from .paper import config, doc_tables
     from .paper.reproduce import reproduce
 
+    in_repo = Path(args.out).resolve() == config.path(config.FIGURES).resolve()
+    if in_repo:
+        doc_tables.stale()  # the studies' stored files are drawn at the end too: a damaged one is named now
     if not args.retrain:
         if args.scheduler or args.workers is not None:
             raise ValueError("--scheduler and --workers run the retrain's task graph: they need --retrain")
         result = reproduce(args.data, args.out, processes=args.processes)
     else:
+        import torch
+
+        from .paper import retrain
+
         with _graph_client(args, "--retrain") as client:
-            result = reproduce(args.data, args.out, retrain=True, processes=args.processes, client=client)
+            graph = retrain.retrain_graph(args.data, args.out, processes=args.processes)
+            result = retrain.run(graph, client, threads=torch.get_num_threads())["evaluation"]
+    if in_repo:  # the docs' tables are drawings of figures/: redrawn when a number moved, untouched otherwise
+        for doc in doc_tables.update():
+            print(f"redrew the tables of {doc}")
     ok = result["dataset"]["matches"] and all(result["calibration"]["within_targets"].values())
     return 0 if ok else 1
 
@@ -346,7 +362,7 @@ def _jacobian_sweep(args) -> int:
     from pathlib import Path
 
     from .atomic import write_json
-    from .paper.tuning import sweep_jacobian
+    from .paper.jacobian_sweep import sweep_jacobian
 
     result = sweep_jacobian()
     print(f"tuning set {', '.join(result['tuning']['paths'])} at {result['tuning']['speeds_mm_s']} mm/s")
@@ -370,7 +386,7 @@ def _setpoint_hold(args) -> int:
     from pathlib import Path
 
     from .paper.setpoint import oscillation_stage
-    from .paper.tuning import read_sweep_best
+    from .paper.jacobian_sweep import read_sweep_best
 
     oscillation_stage(read_sweep_best(args.sweep), args.out)
     print(f"wrote {Path(args.out) / 'setpoint_hold.json'} and setpoint_hold.png")
@@ -503,7 +519,7 @@ def _track(args) -> int:
                          f"{args.controller}: leave {'it' if len(given) == 1 else 'them'} out")
     if args.controller == "jacobian":
         from .jacobian import JacobianController
-        from .paper.tuning import jacobian_for
+        from .paper.jacobian_sweep import jacobian_for
 
         mode = args.mode or "hybrid"
         cfg = jacobian_for(mode, args.sweep or _repo(config.JACOBIAN_SWEEP), gain_per_s=args.gain,

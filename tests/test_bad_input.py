@@ -384,19 +384,17 @@ def test_a_browser_that_does_not_exist_is_a_reason_not_a_traceback(monkeypatch):
     assert reason is not None and "/nonexistent/chrome" in reason and "\n" not in reason
 
 
-def test_an_unwritable_output_folder_is_refused_before_any_work(tmp_path, capsys):
+def test_an_unwritable_output_folder_is_refused_before_any_work(tmp_path, capsys, monkeypatch):
+    """A folder this user may not write to (root may write anywhere, so its permission is what os.access says)."""
     import os
 
     locked = tmp_path / "locked"
     locked.mkdir()
-    locked.chmod(0o500)
-    try:
-        if os.access(locked, os.W_OK):
-            pytest.skip("this user (root) may write to any folder")
-        for argv in (["calibrate", "--out", str(locked)], ["track", "--letter", "O", "--out", str(locked / "t.npy")],
-                     ["reproduce", "--out", str(locked / "figures")]):
-            assert _exit_code(argv) == 2, argv
-            line = capsys.readouterr().err.strip()
-            assert "\n" not in line and "is not writable by this user" in line, line
-    finally:
-        locked.chmod(0o700)
+    real = os.access
+    monkeypatch.setattr(os, "access", lambda path, mode, **kw: Path(path) != locked and real(path, mode, **kw))
+    for argv in (["calibrate", "--out", str(locked)], ["track", "--letter", "O", "--out", str(locked / "t.npy")],
+                 ["reproduce", "--out", str(locked / "figures")]):
+        assert _exit_code(argv) == 2, argv
+        line = capsys.readouterr().err.strip()
+        assert "\n" not in line and f"{locked} is not writable by this user" in line, line
+    assert list(locked.iterdir()) == []

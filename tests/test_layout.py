@@ -10,10 +10,10 @@ PACKAGE = Path(__file__).resolve().parent.parent / "tdcr_lite"
 ENTRY_POINTS = {"cli.py", "__main__.py"}
 
 
-def imported_modules(path: Path) -> set:
-    """Absolute names of every module a file imports (relative imports resolved; `from X import y` also yields
-    X.y, since y may be a module)."""
-    package = ["tdcr_lite"] + list(path.relative_to(PACKAGE).parent.parts)
+def imported_modules(path: Path, root: Path = PACKAGE) -> set:
+    """Absolute names of every module a file of the package at root imports (relative imports resolved;
+    `from X import y` also yields X.y, since y may be a module)."""
+    package = ["tdcr_lite"] + list(path.relative_to(root).parent.parts)
     names = set()
     for node in ast.walk(ast.parse(path.read_text())):
         if isinstance(node, ast.Import):
@@ -62,3 +62,63 @@ def test_nothing_imports_the_front_door():
              and p.name != "cli.py" and any(m == "tdcr_lite.cli" or m.startswith("tdcr_lite.cli.")
                                             for m in imported_modules(p))]
     assert users == []
+
+
+def import_cycles(package: Path = PACKAGE) -> list:
+    """Every import circle among the package's modules (function-level imports included), each as the sorted list
+    of the modules on it: the strongly connected components of the import graph with more than one module."""
+    paths = {".".join(p.relative_to(package.parent).with_suffix("").parts).removesuffix(".__init__"): p
+             for p in package.rglob("*.py")}
+    graph = {m: sorted(i for i in imported_modules(p, package) if i in paths and i != m) for m, p in paths.items()}
+    index, low, stack, on, out = {}, {}, [], set(), []
+
+    def visit(v):  # Tarjan's algorithm
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in graph[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while not component or component[-1] != v:
+                component.append(stack.pop())
+                on.discard(component[-1])
+            if len(component) > 1:
+                out.append(sorted(component))
+
+    for v in graph:
+        if v not in index:
+            visit(v)
+    return out
+
+
+def test_no_import_circle():
+    assert import_cycles() == []
+
+
+def test_the_circle_check_finds_a_circle(tmp_path):
+    package = tmp_path / "tdcr_lite"
+    (package / "paper").mkdir(parents=True)
+    for name, source in (("__init__.py", ""), ("a.py", "from .paper import b\n"), ("paper/__init__.py", ""),
+                         ("paper/b.py", "def f():\n    from ..c import g\n"), ("c.py", "from . import a\n")):
+        (package / name).write_text(source)
+    assert import_cycles(package) == [["tdcr_lite.a", "tdcr_lite.c", "tdcr_lite.paper.b"]]
+
+
+STUDIES = ("seeds", "seed_tuning", "tuning", "diversity", "heldout", "breakdown", "oracle_floor", "claims",
+           "doc_tables")  # tdcr_lite.paper's studies: they answer questions beyond the paper's tables and figures
+
+
+def test_the_main_job_imports_no_study():
+    """Table I, Fig. 1-5, the ablation, the start, the setpoint hold, the calibration, the dataset check and the
+    retrain build on the method and on each other, never on a study; the studies build on them."""
+    main_job = [p for p in sorted((PACKAGE / "paper").glob("*.py")) if p.stem not in STUDIES]
+    forbidden = tuple(f"tdcr_lite.paper.{s}" for s in STUDIES)
+    found = [f"{p.name} imports {m}" for p in main_job for m in sorted(imported_modules(p))
+             if any(m == f or m.startswith(f + ".") for f in forbidden)]
+    assert found == []
+    assert {p.stem for p in main_job} >= {"reproduce", "table1", "setpoint", "sweeps", "jacobian_sweep", "retrain"}

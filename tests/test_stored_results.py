@@ -10,7 +10,7 @@ from tdcr_lite.atomic import STORED_RELATIVE
 from tdcr_lite.evaluation import REPEAT_TOLERANCE_MM, track, track_on_surrogate
 from tdcr_lite.jacobian import JacobianConfig, JacobianController
 from tdcr_lite.paper import config, sweeps
-from tdcr_lite.paper.tuning import jacobian_config
+from tdcr_lite.paper.jacobian_sweep import jacobian_config
 from tdcr_lite.deployment import load_controller
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -98,7 +98,7 @@ def test_feedback_reduces_the_error_on_the_robot(line38):
 
 def test_jacobian_sweep_picks_the_lowest_pose_cost_and_the_lowest_position_error_per_mode_and_per_speed():
     from tdcr_lite.jacobian import SpeedScheduledJacobian
-    from tdcr_lite.paper.tuning import jacobian_config, per_speed_configs, sweep_jacobian
+    from tdcr_lite.paper.jacobian_sweep import jacobian_config, per_speed_configs, sweep_jacobian
     from tdcr_lite import tuning_paths
 
     paths, speeds = ("figure8", "square"), (38.0, 58.0)

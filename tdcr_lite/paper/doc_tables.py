@@ -279,7 +279,7 @@ def ablation(figures=None) -> list:
 def setpoint(figures=None) -> list:
     """The setpoint hold: each Jacobian mode's peak-to-peak excursion / rms speed of the tip over the hold's tail at
     each gain, at the mode's swept damping and rotation weight (figures/jacobian_sweep.json's best)."""
-    from .tuning import jacobian_config
+    from .jacobian_sweep import jacobian_config
 
     rows = _stored("setpoint_hold.json", figures)["rows"]
     best = _stored("jacobian_sweep.json", figures)["best"]

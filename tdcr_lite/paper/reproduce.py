@@ -2,9 +2,9 @@
 
 Each stage has its module; this one runs them and collects their numbers into figures/results.json. Stages: (1)
 the dataset regenerates from its stored config (`dataset_check`); (2) the robot's calibration figures
-(`calibration_stage`); (3) the shipped surrogate against its baselines (`surrogate_report`: error versus horizon, a long free run). `retrain=True` retrains the shipped
-models from the data first (resumable). (4) Table I and Fig. 2: the shipped policies and the swept
-Jacobian baseline on the robot (`table1`); with `retrain=True` the policies are retrained first. (5) The
+(`calibration_stage`); (3) the shipped surrogate against its baselines (`surrogate_report`: error versus horizon,
+a long free run). (4) Table I and Fig. 2: the shipped policies and the swept Jacobian baseline on the robot
+(`table1`). (5) The
 baseline's self-excited oscillation at rising gains, against the policies, holding a setpoint step (`setpoint`).
 (6) Fig. 3-5 (`sweeps`). Paths default to the repository's (`config`). Stages 1-3 and 6 need nothing from Table I:
 they run in a second process (`independent_stages`) beside 4-5 and the start and ablation stages.
@@ -88,8 +88,8 @@ def _table1_stages(dataset: data.Dataset, out_dir, lap, log) -> tuple:
     return table1, coverage, start_report, ablation_report, hold
 
 
-def reproduce(data_path=None, out_dir=None, retrain: bool = False, log=print, run_record=None,
-              processes: int = 2, client=None, training: dict | None = None) -> dict:
+def reproduce(data_path=None, out_dir=None, log=print, run_record=None, processes: int = 2,
+              training: dict | None = None) -> dict:
     """The main job. Returns everything it measured (also written to figures/). The timings and the code version
     go to the run record (default: build/run_record.json for the repository's figures/, else
     <out_dir>/run_record.json), never into the figures.
@@ -101,16 +101,11 @@ def reproduce(data_path=None, out_dir=None, retrain: bool = False, log=print, ru
     out_dir is held for one writer (`atomic.exclusive`): a second main job into the same folder is refused while
     one runs, and the temporary files a killed one left there are removed.
 
-    retrain=True runs the retrain's task graph instead (`retrain.retrain_graph`: the data, the surrogates, the
-    policies, then this evaluation as its last task), on `client` (a Dask distributed client) or, without one, here
-    one task after another. training: the retrain's records {"surrogates", "policies"}, for the run record."""
+    training: the records {"surrogates", "policies"} of a retrain that ran first (`retrain.retrain_graph`, whose
+    last task calls this), for the run record. The docs' tables are redrawn by the caller (`doc_tables.update`):
+    the command line does it after this."""
     from ..atomic import exclusive
 
-    if retrain:
-        from . import retrain as graph
-
-        return graph.run(graph.retrain_graph(data_path, out_dir, processes=processes), client,
-                         threads=torch.get_num_threads(), log=log)["evaluation"]
     data_path = Path(data_path or config.path(config.DATASET))
     if not data_path.exists():
         if data_path.resolve() != config.path(config.DATASET).resolve():  # a typo never makes a dataset there
@@ -119,11 +114,6 @@ def reproduce(data_path=None, out_dir=None, retrain: bool = False, log=print, ru
         log(f"{data_path} not found: generating it")
         make_dataset(config.COLLECTION, data_path, command="tdcr-lite make-data")
     dataset = data.load(data_path)  # a damaged or foreign file is refused here, before minutes of work
-    out = Path(out_dir or config.path(config.FIGURES))
-    if out.resolve() == (config.REPO / config.FIGURES).resolve():  # the docs are redrawn at the end, from the
-        from . import doc_tables  # studies' stored files too: a damaged one is named now, not after the work
-
-        doc_tables.stale()
     with exclusive(Path(out_dir or config.path(config.FIGURES)), folder=True):
         return _reproduce(data_path, dataset, out_dir, training, log, run_record, processes)
 
@@ -172,11 +162,6 @@ def _reproduce(data_path: Path, dataset: data.Dataset, out_dir, training: dict |
     write_results(results, out_dir, training is not None)
     lap("results.json", "results.json")
     in_repo = out_dir.resolve() == (config.REPO / config.FIGURES).resolve()
-    if in_repo:  # the docs' tables are drawings of figures/: redrawn when a number moved, untouched otherwise
-        from . import doc_tables
-
-        for doc in doc_tables.update():
-            log(f"redrew the tables of {doc}")
     record = Path(run_record) if run_record else (config.path(config.RUN_RECORD) if in_repo
                                                   else out_dir / "run_record.json")
     run_record_module.write(results, record, time.perf_counter() - t0, stages, training)

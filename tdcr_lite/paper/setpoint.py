@@ -20,7 +20,7 @@ from ..robot import RobotParams
 from ..trajectories import Reference
 from . import config
 from .table1 import ROW_LABELS, controllers
-from .tuning import jacobian_config
+from .jacobian_sweep import jacobian_config
 
 HOLD_TAIL_S = 4.0  # s: the end of a setpoint hold that is measured, well after the step has settled
 HOLD_SETTLE_S = 5.0  # s: settle on the first setpoint before the run, longer than for a letter so the step starts at rest
@@ -98,7 +98,7 @@ def hold_numbers(hold: dict) -> dict:
 def oscillation_stage(best: dict, out_dir=None, params: RobotParams = RobotParams(), log=print) -> dict:
     """The Jacobian baseline at rising gains, at each variant's swept damping, and the augmented and
     non-augmented policies, holding a setpoint step on the robot (`setpoint_hold`). best: the swept best row per
-    Jacobian mode (`tuning.sweep_jacobian(...)["best"]`). Writes figures/setpoint_hold.{json,png}."""
+    Jacobian mode (`jacobian_sweep.sweep_jacobian(...)["best"]`). Writes figures/setpoint_hold.{json,png}."""
     import matplotlib.pyplot as plt
 
     from .. import plots

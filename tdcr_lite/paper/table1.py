@@ -2,7 +2,7 @@
 
 Every number here comes from closed-loop runs on the synthetic robot (`evaluation.track_many`), never the
 surrogate. The shipped policies are `config.SHIPPED`; the Jacobian variants take the best gain, damping and
-rotation weight of each mode from the documented sweep on the tuning set (`tuning.sweep_jacobian`): one setting for
+rotation weight of each mode from the documented sweep on the tuning set (`jacobian_sweep.sweep_jacobian`): one setting for
 every speed, and (`PER_SPEED_ROWS`) the best of every mode and setting at each speed.
 """
 from __future__ import annotations
@@ -20,7 +20,7 @@ from ..jacobian import JacobianController, SpeedScheduledJacobian
 from ..robot import RobotParams
 from . import config
 from .training import shipped_controller, shipped_surrogate, training_record
-from .tuning import jacobian_config, per_speed_configs
+from .jacobian_sweep import jacobian_config, per_speed_configs
 
 ROW_LABELS = {
     "augmented": "Ours (w/ augmentation)",
@@ -223,7 +223,7 @@ def write(tab: dict, evaluated: dict, references: list, sweep: dict, training: d
 
 def stage(out_dir=None, params: RobotParams = RobotParams(), log=print) -> dict:
     """Sweep the baseline, evaluate all controllers on the 15 trajectory-speed pairs, write Table I and Fig. 2."""
-    from .tuning import sweep_jacobian
+    from .jacobian_sweep import sweep_jacobian
 
     t0 = time.perf_counter()
     sweep = sweep_jacobian(params=params)
