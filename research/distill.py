@@ -47,10 +47,12 @@ from tdcr_lite.actions import MAX_MOTOR_SPEED_MM_S, constrain_action
 from tdcr_lite.atomic import read_json, write_json
 from tdcr_lite.deployment import load_controller
 from tdcr_lite.evaluation import summarise, track_many
-from tdcr_lite.mpc import plan_through
-from tdcr_lite.paper import config, oracle_floor, seed_tuning, training
+from tdcr_lite.paper import config, seed_tuning, training
 from tdcr_lite.policy import Policy, save_policy
 from tdcr_lite.train_policy import make_window
+
+from studies import oracle_floor
+from studies.mpc import plan_through
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # the research folder's own helpers
 from _levers import run_recorded

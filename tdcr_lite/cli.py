@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import math
 import shlex
 import sys
@@ -393,29 +394,6 @@ def _setpoint_hold(args) -> int:
     return 0
 
 
-def _oracle(args) -> int:
-    from pathlib import Path
-
-    from .atomic import read_json
-    from .paper import oracle_floor
-
-    read_json(Path(args.out) / "table1.json")  # the floor's multiples need it: named now, not after the runs
-    if args.what in ("floor", "all") and not args.tune and (Path(args.out) / "oracle_tuning.json").is_file():
-        oracle_floor.read_tuning(Path(args.out) / "oracle_tuning.json")
-    if args.what in ("floor", "all"):
-        tuning = Path(args.out) / "oracle_tuning.json"
-        tuned = (oracle_floor.tune(args.out, reuse=args.reuse) if args.tune or not tuning.is_file()
-                 else oracle_floor.read_tuning(tuning))
-        report = oracle_floor.stage(args.out, tuned=tuned, reuse=args.reuse)
-        print(f"wrote {Path(args.out) / 'oracle.json'}: floor "
-              f"{report['runs']['chosen']['summary']['average']['position_mm']:.2f} mm")
-    if args.what in ("surrogate", "all"):
-        report = oracle_floor.surrogate_stage(args.out)
-        print(f"wrote {Path(args.out) / 'surrogate_mpc.json'}: surrogate MPC "
-              f"{report['chosen']['summary']['average']['position_mm']:.2f} mm")
-    return 0
-
-
 def _stored_inputs(folder, *names) -> None:
     """Read each stored JSON file a study needs from folder before its work: a missing or damaged one is named."""
     from pathlib import Path
@@ -778,19 +756,6 @@ def build_parser() -> argparse.ArgumentParser:
                    help="save the noise-free tip path (T x 3, mm) to this .npy (one reference only)")
     p.set_defaults(run=_track)
 
-    p = sub.add_parser("oracle", formatter_class=fmt,
-                       help="the floor: MPPI through exact copies of the true robot on the 15 pairs (privileged), "
-                            "and the same planner through the surrogate (about 30 min; 40 with --tune)")
-    p.add_argument("--what", choices=("all", "floor", "surrogate"), default="all",
-                   help="the oracle's floor (oracle.json), the surrogate MPC (surrogate_mpc.json, its settings "
-                        "chosen on the figure eight), or both")
-    p.add_argument("--out", type=_output_folder, default=figures,
-                   help="folder of oracle.json, oracle_tuning.json, surrogate_mpc.json and table1.json")
-    p.add_argument("--tune", action="store_true", help="choose the oracle's settings on the figure eight first")
-    p.add_argument("--reuse", action="store_true",
-                   help="keep each stored oracle run whose settings are unchanged (the runs are deterministic)")
-    p.set_defaults(run=_oracle)
-
     _study(sub, "seeds", _seeds, "Table I's rows over training seeds (the augmented policy and Dataset Ref ten each, "
            "on the letters, a second robot and the held-out family; five each of the others, N_p = 250 too): means "
            "with bootstrap intervals, ratios, failed holds, where augmentation pays (about 2 h)",
@@ -828,7 +793,37 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("info", formatter_class=fmt, help="describe a dataset file (1 s)")
     p.add_argument("path", help="dataset file (.npz)")
     p.set_defaults(run=_info)
+    _add_study_commands(sub, CommandKit(formatter=fmt, output_folder=_output_folder, figures=figures,
+                                        data_file=data_file))
     return parser
+
+
+@dataclasses.dataclass(frozen=True)
+class CommandKit:
+    """What a study's command gets to build its parser like the package's own: the help formatter, the output
+    folder type, and the default figures folder and dataset file (absolute paths)."""
+
+    formatter: type
+    output_folder: object
+    figures: str
+    data_file: str
+
+
+COMMANDS_GROUP = "tdcr_lite.commands"  # entry points: name = "module:add_command", add_command(subparsers, kit)
+
+
+def _add_study_commands(sub, kit: CommandKit) -> None:
+    """The commands that the studies beside the package (studies/) register as entry points of COMMANDS_GROUP.
+    The package never imports a study: an installed study adds its command here; without one the command is
+    simply absent."""
+    from importlib.metadata import entry_points
+
+    for point in sorted(entry_points(group=COMMANDS_GROUP), key=lambda e: e.name):
+        try:
+            add_command = point.load()
+        except ImportError:  # the study is not installed beside this package (a wheel without studies/)
+            continue
+        add_command(sub, kit)
 
 
 def main(argv=None) -> int:

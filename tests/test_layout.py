@@ -1,6 +1,7 @@
 """The package's three parts: the method (tdcr_lite's own modules) never imports the paper's reproduction
 (tdcr_lite.paper) or the course's tools (tdcr_lite.course), and the course never imports the paper. The command line
-(cli, __main__) is the front door to all three."""
+(cli, __main__) is the front door to all three. The studies beside the package (studies/) import it; no module of
+the package imports a study (a study's command reaches the command line as an entry point)."""
 import ast
 from pathlib import Path
 
@@ -122,3 +123,29 @@ def test_the_main_job_imports_no_study():
              if any(m == f or m.startswith(f + ".") for f in forbidden)]
     assert found == []
     assert {p.stem for p in main_job} >= {"reproduce", "table1", "setpoint", "sweeps", "jacobian_sweep", "retrain"}
+
+
+STUDIES_ROOT = PACKAGE.parent / "studies"
+
+
+def test_the_package_never_imports_the_studies_beside_it():
+    found = [f"{p.relative_to(PACKAGE.parent)} imports {m}" for p in sorted(PACKAGE.rglob("*.py"))
+             for m in sorted(imported_modules(p)) if m == "studies" or m.startswith("studies.")]
+    assert found == []
+    assert (STUDIES_ROOT / "__init__.py").is_file() and (STUDIES_ROOT / "oracle_floor.py").is_file()
+
+
+def test_every_study_command_is_an_entry_point_the_parser_finds():
+    """pyproject.toml's tdcr_lite.commands entry points name existing add_command functions of studies/, and the
+    installed package's parser has each command."""
+    import importlib
+    import tomllib
+
+    from tdcr_lite.cli import COMMANDS_GROUP, build_parser
+
+    points = tomllib.loads((PACKAGE.parent / "pyproject.toml").read_text())["project"]["entry-points"][COMMANDS_GROUP]
+    commands = build_parser()._subparsers._group_actions[0].choices
+    for name, target in points.items():
+        module, function = target.split(":")
+        assert module.startswith("studies.") and callable(getattr(importlib.import_module(module), function)), target
+        assert name in commands, name

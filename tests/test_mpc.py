@@ -6,7 +6,7 @@ from tdcr_lite import trajectories
 from tdcr_lite.bptt import CostWeights
 from tdcr_lite.evaluation import track
 from tdcr_lite.jacobian import JacobianConfig, JacobianController
-from tdcr_lite.mpc import MPPIConfig, SurrogateMPCController, refine
+from studies.mpc import MPPIConfig, SurrogateMPCController, refine
 from tdcr_lite.paper.training import shipped_surrogate
 
 SMALL = MPPIConfig(samples=16, weights=CostWeights(action=0.0, motion=1e-3))

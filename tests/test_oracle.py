@@ -5,9 +5,10 @@ import torch
 from tdcr_lite import trajectories
 from tdcr_lite.evaluation import track, track_many
 from tdcr_lite.jacobian import JacobianConfig, JacobianController
-from tdcr_lite.mpc import MPPIConfig
-from tdcr_lite.oracle import OracleController
 from tdcr_lite.paper.training import shipped_controller, shipped_surrogate
+
+from studies.mpc import MPPIConfig
+from studies.oracle import OracleController
 
 SMALL = MPPIConfig(samples=16)  # fewer samples than the floor's, still ahead of every controller
 
@@ -50,7 +51,8 @@ def test_the_tuning_runs_only_the_candidates_not_stored_with_their_settings(tmp_
     error wins (the closed loop replaced by made-up errors)."""
     import json
 
-    from tdcr_lite.paper import config, oracle_floor
+    from studies import oracle_floor
+    from tdcr_lite.paper import config
 
     ran = []
 

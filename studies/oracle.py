@@ -6,7 +6,7 @@ action sequences of H steps on them, and applies the first action of the refined
 this robot: what its motor speed limit, lag, play and latency allow, against which a learned controller's error is
 measured (how much of the achievable accuracy it reaches).
 
-The planner is MPPI (`tdcr_lite.mpc`: smooth sampled action sequences around a warm-started plan, scored by
+The planner is MPPI (`studies.mpc`: smooth sampled action sequences around a warm-started plan, scored by
 the pose part of the policies' eq. (9), cost-weighted into the new plan) with the sequences played on the copies'
 true poses. Every control step costs K x H x iterations robot steps.
 
@@ -16,9 +16,10 @@ from __future__ import annotations
 
 import torch
 
-from .bptt import step_cost
+from tdcr_lite.bptt import step_cost
+from tdcr_lite.robot import SyntheticTDCR
+
 from .mpc import MPPIConfig, advance, horizon_targets, refine, sample_sequences
-from .robot import SyntheticTDCR
 
 
 class OracleController:

@@ -17,11 +17,11 @@ from dataclasses import dataclass
 
 import torch
 
-from .actions import MAX_MOTOR_SPEED_MM_S, constrain_action
-from .bptt import CostWeights, step_cost
-from .deployment import StateEstimator
-from .runtime import EVAL_DTYPE, for_evaluation
-from .surrogate import Surrogate
+from tdcr_lite.actions import MAX_MOTOR_SPEED_MM_S, constrain_action
+from tdcr_lite.bptt import CostWeights, step_cost
+from tdcr_lite.deployment import StateEstimator
+from tdcr_lite.runtime import EVAL_DTYPE, for_evaluation
+from tdcr_lite.surrogate import Surrogate
 
 
 @dataclass(frozen=True)
