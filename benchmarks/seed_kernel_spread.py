@@ -26,7 +26,8 @@ from pathlib import Path
 from tdcr_lite.atomic import read_json, write_json
 from tdcr_lite.deployment import load_controller
 from tdcr_lite.evaluation import EVAL_SEED
-from tdcr_lite.paper import config, seeds
+from tdcr_lite.paper import config
+from studies import seeds
 from tdcr_lite.paper.training import shipped_surrogate
 from tdcr_lite.policy import load_policy
 from tdcr_lite.runtime import configure_threads

@@ -63,7 +63,8 @@ def worker(args) -> None:
     from tdcr_lite import trajectories
     from tdcr_lite.deployment import load_controller
     from tdcr_lite.evaluation import EVAL_SEED, track_many
-    from tdcr_lite.paper import config, seeds
+    from tdcr_lite.paper import config
+    from studies import seeds
     from tdcr_lite.paper.training import shipped_surrogate
     from tdcr_lite.robot import RobotParams
     from tdcr_lite.runtime import configure_threads

@@ -47,7 +47,8 @@ from tdcr_lite.actions import MAX_MOTOR_SPEED_MM_S, constrain_action
 from tdcr_lite.atomic import read_json, write_json
 from tdcr_lite.deployment import load_controller
 from tdcr_lite.evaluation import summarise, track_many
-from tdcr_lite.paper import config, seed_tuning, training
+from tdcr_lite.paper import config, training
+from studies import seed_tuning
 from tdcr_lite.policy import Policy, save_policy
 from tdcr_lite.train_policy import make_window
 
@@ -163,7 +164,7 @@ def bptt_reference(seeds) -> dict:
     "letters_mm": per seed, "training_seconds": per policy}}: the shipped N_p = 100 configuration and N_p = 250
     at its chosen alpha (tuning set: figures/seed_tuning.json; letters: figures/seeds.json; seconds: each
     checkpoint's, a stack's time shared among its members)."""
-    from tdcr_lite.paper import seeds as study
+    from studies import seeds as study
     from tdcr_lite.policy import load_policy
 
     tuned = read_json(config.path(f"{config.FIGURES}/seed_tuning.json"))["choice"]["augmented"]

@@ -52,7 +52,8 @@ from tdcr_lite.actions import MAX_MOTOR_SPEED_MM_S, constrain_action
 from tdcr_lite.atomic import atomic_write
 from tdcr_lite.deployment import StateEstimator, reference_window
 from tdcr_lite.evaluation import EVAL_SEED, summarise, track_many
-from tdcr_lite.paper import config, seed_tuning, seeds, training
+from tdcr_lite.paper import config, training
+from studies import seed_tuning, seeds
 from tdcr_lite.paper.tuning import TUNING
 from tdcr_lite.policy import Policy
 from tdcr_lite.robot import ACTION_DIM

@@ -175,39 +175,3 @@ def stage(out_dir=None, log=print, tuned: dict | None = None, reuse: bool = Fals
               "command": "tdcr-lite oracle"}
     write_json(out / "oracle.json", report, repeats=stored_repeats)
     return report
-
-
-# ------------------------------------------------------------------ the command: tdcr-lite oracle
-def add_command(sub, kit) -> None:
-    """`tdcr-lite oracle`, registered by the entry point of `tdcr_lite.cli.COMMANDS_GROUP` (kit: its CommandKit)."""
-    p = sub.add_parser("oracle", formatter_class=kit.formatter,
-                       help="the floor: MPPI through exact copies of the true robot on the 15 pairs (privileged), "
-                            "and the same planner through the surrogate (about 30 min; 40 with --tune)")
-    p.add_argument("--what", choices=("all", "floor", "surrogate"), default="all",
-                   help="the oracle's floor (oracle.json), the surrogate MPC (surrogate_mpc.json, its settings "
-                        "chosen on the figure eight), or both")
-    p.add_argument("--out", type=kit.output_folder, default=kit.figures,
-                   help="folder of oracle.json, oracle_tuning.json, surrogate_mpc.json and table1.json")
-    p.add_argument("--tune", action="store_true", help="choose the oracle's settings on the figure eight first")
-    p.add_argument("--reuse", action="store_true",
-                   help="keep each stored oracle run whose settings are unchanged (the runs are deterministic)")
-    p.set_defaults(run=command)
-
-
-def command(args) -> int:
-    """Run `tdcr-lite oracle`: its stored inputs read first (table1.json, a stored tuning), then the floor and the
-    surrogate MPC as --what asks."""
-    out = Path(args.out)
-    read_json(out / "table1.json")  # the floor's multiples need it: named now, not after the runs
-    tuning = out / "oracle_tuning.json"
-    if args.what in ("floor", "all") and not args.tune and tuning.is_file():
-        read_tuning(tuning)
-    if args.what in ("floor", "all"):
-        tuned = tune(out, reuse=args.reuse) if args.tune or not tuning.is_file() else read_tuning(tuning)
-        report = stage(out, tuned=tuned, reuse=args.reuse)
-        print(f"wrote {out / 'oracle.json'}: floor {report['runs']['chosen']['summary']['average']['position_mm']:.2f} mm")
-    if args.what in ("surrogate", "all"):
-        report = surrogate_stage(out)
-        print(f"wrote {out / 'surrogate_mpc.json'}: surrogate MPC "
-              f"{report['chosen']['summary']['average']['position_mm']:.2f} mm")
-    return 0

@@ -404,76 +404,6 @@ def _stored_inputs(folder, *names) -> None:
         read_json(Path(folder) / name)
 
 
-def _train_if_asked(args, train) -> None:
-    """A study's --train: train(client) on the task graph's client; --scheduler and --workers need --train."""
-    if args.train:
-        with _graph_client(args, "--train") as client:
-            train(client)
-    elif args.scheduler or args.workers is not None:
-        raise ValueError("--scheduler and --workers run the training's task graph: they need --train")
-
-
-def _seeds(args) -> int:
-    from pathlib import Path
-
-    from . import data
-    from .paper import breakdown, heldout, seeds
-
-    data.load(args.data)  # the breakdown reads it and the family after the evaluation: a bad file is named now
-    heldout.load_family()
-    _train_if_asked(args, lambda c: seeds.train(args.data, client=c))
-    report = seeds.stage(args.out, reuse=args.reuse)
-    breakdown.stage(args.out, args.data)
-    ratio = report["statistics"]["letters"]["ratios"]["augmented_over_dataset_ref"]["average"]
-    print(f"wrote {Path(args.out) / 'seeds.json'} and seeds.md: augmented / Dataset ref {ratio['point']:.2f} "
-          f"[{ratio['interval'][0]:.2f}, {ratio['interval'][1]:.2f}] on average")
-    return 0
-
-
-def _diversity(args) -> int:
-    from pathlib import Path
-
-    from .paper import diversity
-
-    _train_if_asked(args, lambda c: diversity.train(client=c))
-    diversity.stage(args.out, reuse=args.reuse)
-    print(f"wrote {Path(args.out) / 'diversity.json'} and diversity.md")
-    return 0
-
-
-def _seed_tuning(args) -> int:
-    from pathlib import Path
-
-    from .paper import seed_tuning
-
-    _train_if_asked(args, lambda c: seed_tuning.train(args.data, client=c))
-    report = seed_tuning.stage(args.out, reuse=args.reuse)
-    for arm, r in report["choice"].items():
-        mean = r["candidates"][f"{r['chosen']:g}"]["mean"]
-        print(f"{arm}: {seed_tuning.SYMBOLS[r['field']]} {r['chosen']:g}, {mean:.2f} mm on the tuning set"
-              + (" (a grid edge)" if r["at_edge"] else ""))
-    print(f"wrote {Path(args.out) / 'seed_tuning.json'} and seed_tuning.md")
-    return 0
-
-
-def _heldout(args) -> int:
-    from pathlib import Path
-
-    from . import data
-    from .paper import heldout
-
-    _stored_inputs(args.out, "table1.json")  # the letters' rows beside the family's: named now, not after the runs
-    if args.place:
-        data.load(args.data)
-        print(f"wrote {heldout.make_family(data_path=args.data)}")
-    report = heldout.stage(args.out, reuse=args.reuse)
-    for where, r in report["ratios"].items():
-        print(f"{where}: augmented / Dataset ref {r['average']['augmented_over_dataset_ref']:.2f}, augmented / best "
-              f"Jacobian {r['average']['augmented_over_best_jacobian']:.2f} on average")
-    print(f"wrote {Path(args.out) / 'heldout.json'} and heldout.md")
-    return 0
-
-
 def _track(args) -> int:
     import numpy as np
 
@@ -600,27 +530,6 @@ class _Parser(argparse.ArgumentParser):
 
 class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
     """Every option's default shown; descriptions and epilogs kept as written."""
-
-
-def _graph_options(p) -> None:
-    """A study's --reuse and the options of its training's task graph."""
-    p.add_argument("--reuse", action="store_true",
-                   help="keep each stored policy's runs whose checkpoint is unchanged (the runs are deterministic)")
-    p.add_argument("--scheduler", type=_scheduler, default=None, metavar="ADDRESS",
-                   help="with --train: a running Dask scheduler (tcp://host:8786) instead of a local cluster")
-    p.add_argument("--workers", type=_int_range(0, MAX_THREADS), default=None,
-                   help="with --train: local cluster workers, one torch thread each (default: one per core; 0: no "
-                        "cluster, one task after another here)")
-
-
-def _study(sub, name: str, run, help_: str, first: tuple, data_file: str, figures: str) -> None:
-    """A study's command: its one preparing flag (first: (flag, help)), the dataset that flag needs and the
-    folder of <name>.json and <name>.md."""
-    p = sub.add_parser(name, formatter_class=_HelpFormatter, help=help_)
-    p.add_argument(first[0], action="store_true", help=first[1])
-    p.add_argument("--data", default=data_file, help=f"dataset file (.npz), for {first[0]}")
-    p.add_argument("--out", type=_output_folder, default=figures, help=f"folder of {name}.json and {name}.md")
-    p.set_defaults(run=run)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -756,35 +665,6 @@ def build_parser() -> argparse.ArgumentParser:
                    help="save the noise-free tip path (T x 3, mm) to this .npy (one reference only)")
     p.set_defaults(run=_track)
 
-    _study(sub, "seeds", _seeds, "Table I's rows over training seeds (the augmented policy and Dataset Ref ten each, "
-           "on the letters, a second robot and the held-out family; five each of the others, N_p = 250 too): means "
-           "with bootstrap intervals, ratios, failed holds, where augmentation pays (about 2 h)",
-           ("--train", "train the seeds that are not there first, one stack per arm (resumable)"), data_file, figures)
-    _graph_options(sub.choices["seeds"])
-    p = sub.add_parser("diversity", formatter_class=fmt,
-                       help="when augmentation pays: the augmented policy and Dataset Ref, three seeds each, trained "
-                            "on two narrower datasets (circles only; a third of the sessions) beside the shipped one, "
-                            "on the letters and the held-out family (--train: about 30 min on 2 cores; then 20 min)")
-    p.add_argument("--train", action="store_true",
-                   help="collect the narrower datasets, train their surrogates and policies where missing (resumable)")
-    p.add_argument("--out", type=_output_folder, default=figures, help="folder of diversity.json and diversity.md")
-    p.set_defaults(run=_diversity)
-    _graph_options(p)
-    _study(sub, "seed-tuning", _seed_tuning, "alpha chosen again for the augmented policy and Dataset Ref, and the "
-           "position-only policy's beta, as the mean over three training seeds, at N_p = 250 and at the shipped N_p = "
-           "100, on the tuning set (about 6 min; --train: 44 untracked policies, about 3 h on 2 cores, estimated "
-           "from its stacks)",
-           ("--train", "train the candidates that are not there first, one stack per (arm, value) (resumable)"),
-           data_file, figures)
-    _graph_options(sub.choices["seed-tuning"])
-    _study(sub, "heldout", _heldout, "Table I on a held-out family of 21 paths (letters, digits, polygons, spirals, "
-           "strokes) beside the letters, on the robot (about 10 min)",
-           ("--place", "place the family again (seeded, against the dataset's paths) and store it first"), data_file,
-           figures)
-    sub.choices["heldout"].add_argument("--reuse", action="store_true",
-                                        help="keep each stored controller's runs whose settings or checkpoint and "
-                                             "family file are unchanged (the runs are deterministic)")
-
     p = sub.add_parser("docs", formatter_class=fmt,
                        help="redraw the marked tables of README.md and docs/ from figures/ (1 s)")
     p.add_argument("--check", action="store_true", help="change nothing; exit 1 if a table differs")
@@ -794,19 +674,34 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("path", help="dataset file (.npz)")
     p.set_defaults(run=_info)
     _add_study_commands(sub, CommandKit(formatter=fmt, output_folder=_output_folder, figures=figures,
-                                        data_file=data_file))
+                                        data_file=data_file, graph_options=_graph_options,
+                                        graph_client=_graph_client))
     return parser
+
+
+def _graph_options(p) -> None:
+    """A study's --reuse and the options of its training's task graph (--scheduler, --workers)."""
+    p.add_argument("--reuse", action="store_true",
+                   help="keep each stored policy's runs whose checkpoint is unchanged (the runs are deterministic)")
+    p.add_argument("--scheduler", type=_scheduler, default=None, metavar="ADDRESS",
+                   help="with --train: a running Dask scheduler (tcp://host:8786) instead of a local cluster")
+    p.add_argument("--workers", type=_int_range(0, MAX_THREADS), default=None,
+                   help="with --train: local cluster workers, one torch thread each (default: one per core; 0: no "
+                        "cluster, one task after another here)")
 
 
 @dataclasses.dataclass(frozen=True)
 class CommandKit:
     """What a study's command gets to build its parser like the package's own: the help formatter, the output
-    folder type, and the default figures folder and dataset file (absolute paths)."""
+    folder type, the default figures folder and dataset file (absolute paths), graph_options(parser) (--reuse,
+    --scheduler, --workers) and graph_client(args, flag) (the task graph's Dask client, or None to run here)."""
 
     formatter: type
     output_folder: object
     figures: str
     data_file: str
+    graph_options: object
+    graph_client: object
 
 
 COMMANDS_GROUP = "tdcr_lite.commands"  # entry points: name = "module:add_command", add_command(subparsers, kit)

@@ -42,7 +42,7 @@ HOLD_S = 8.0  # s, reaching and holding the first reference pose before tracking
 # closed loops of the sweep policies with a short look-ahead (N_r = 1, 10, 25), which are chaotic: 1e-16 grows to
 # 0.6 % on the robot and 2 % with the surrogate as the plant, and with them Fig. 3's fit and Fig. 4's first points
 # (`paper.sweeps.CHAOTIC_RELATIVE`); so are those of most policies trained at N_p = 250 (one run of the seed study
-# moves by up to 6 %, `paper.seeds.CHAOTIC_SPREAD`). A live run repeats a stored one when they agree to
+# moves by up to 6 %, `studies.seeds.CHAOTIC_SPREAD`). A live run repeats a stored one when they agree to
 # REPEAT_TOLERANCE_MM, a hundred times that spread (beside the stored number's own rounding, `atomic.STORED_RELATIVE`).
 CROSS_KERNEL_SPREAD_MM = 1e-7
 REPEAT_TOLERANCE_MM = 100 * CROSS_KERNEL_SPREAD_MM

@@ -1,4 +1,4 @@
-"""The data-diversity study (`paper.diversity`): its datasets are narrower as they say, its policies are named by
+"""The data-diversity study (`studies.diversity`): its datasets are narrower as they say, its policies are named by
 what they are, its task graph builds what is missing, and its report follows from the runs."""
 import json
 from pathlib import Path
@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from tdcr_lite.collect import session_plans
-from tdcr_lite.paper import config, diversity, retrain, seeds
+from tdcr_lite.paper import config, retrain
+from studies import diversity, seeds
 from tests.test_seeds import fake_closed_loop, fake_runs
 
 

@@ -5,7 +5,9 @@ import json
 import re
 from pathlib import Path
 
-from tdcr_lite.paper import config, doc_tables, seed_tuning, table1
+from tdcr_lite.paper import config, doc_tables, table1
+
+from studies import seed_tuning
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from tdcr_lite import data, reference_files, test_paths
-from tdcr_lite.paper import config, heldout
+from tdcr_lite.paper import config
+from studies import heldout
 from tdcr_lite.trajectories import SPEEDS_MM_S
 
 
@@ -122,7 +123,7 @@ def test_reuse_keeps_the_runs_of_unchanged_controllers_and_reruns_the_changed_on
 
     from tdcr_lite.atomic import write_json
     from tdcr_lite.jacobian import JacobianConfig, JacobianController, SpeedScheduledJacobian
-    from tdcr_lite.paper import heldout
+    from studies import heldout
 
     settings = {"jacobian_hybrid": JacobianController(JacobianConfig(gain_per_s=5.0)),
                 "jacobian_per_speed": SpeedScheduledJacobian({v: JacobianConfig(gain_per_s=v / 10) for v in SPEEDS_MM_S})}

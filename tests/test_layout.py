@@ -110,8 +110,8 @@ def test_the_circle_check_finds_a_circle(tmp_path):
     assert import_cycles(package) == [["tdcr_lite.a", "tdcr_lite.c", "tdcr_lite.paper.b"]]
 
 
-STUDIES = ("seeds", "seed_tuning", "tuning", "diversity", "heldout", "breakdown", "oracle_floor", "claims",
-           "doc_tables")  # tdcr_lite.paper's studies: they answer questions beyond the paper's tables and figures
+STUDIES = ("tuning", "claims")  # the studies still in tdcr_lite.paper: they answer questions beyond the paper's
+#   tables and figures (the others are in studies/)
 
 
 def test_the_main_job_imports_no_study():
@@ -132,7 +132,9 @@ def test_the_package_never_imports_the_studies_beside_it():
     found = [f"{p.relative_to(PACKAGE.parent)} imports {m}" for p in sorted(PACKAGE.rglob("*.py"))
              for m in sorted(imported_modules(p)) if m == "studies" or m.startswith("studies.")]
     assert found == []
-    assert (STUDIES_ROOT / "__init__.py").is_file() and (STUDIES_ROOT / "oracle_floor.py").is_file()
+    moved = ("seeds", "breakdown", "heldout", "diversity", "seed_tuning", "oracle_floor", "mpc", "oracle")
+    assert all((STUDIES_ROOT / f"{m}.py").is_file() for m in moved)
+    assert not any((PACKAGE / "paper" / f"{m}.py").exists() or (PACKAGE / f"{m}.py").exists() for m in moved)
 
 
 def test_every_study_command_is_an_entry_point_the_parser_finds():

@@ -5,7 +5,9 @@ from pathlib import Path
 
 import pytest
 
-from tdcr_lite.paper import config, registry, seeds, sweeps
+from tdcr_lite.paper import config, registry, sweeps
+
+from studies import seeds
 from tdcr_lite.policy import load_policy
 
 

@@ -4,7 +4,9 @@ from dataclasses import replace
 
 import pytest
 
-from tdcr_lite.paper import config, seed_tuning, seeds, training, tuning
+from tdcr_lite.paper import config, training, tuning
+
+from studies import seed_tuning, seeds
 
 
 def test_each_candidate_is_a_shipped_configuration_with_its_field_n_p_and_seed_set():

@@ -1,4 +1,4 @@
-"""The seed study (`paper.seeds`): which checkpoints it uses, and its statistics on made-up runs."""
+"""The seed study (`studies.seeds`): which checkpoints it uses, and its statistics on made-up runs."""
 import json
 from dataclasses import replace
 
@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from tdcr_lite import trajectories
-from tdcr_lite.paper import config, seeds
+from tdcr_lite.paper import config
+from studies import seeds
 from tdcr_lite.paper.training import entry
 
 
@@ -129,7 +130,7 @@ def test_a_stored_seed_run_regenerates(arm, test_set):
     from tdcr_lite.atomic import STORED_RELATIVE
     from tdcr_lite.deployment import load_controller
     from tdcr_lite.evaluation import REPEAT_TOLERANCE_MM, track
-    from tdcr_lite.paper.heldout import load_family
+    from studies.heldout import load_family
     from tdcr_lite.paper.training import shipped_surrogate
 
     stored = json.loads(config.path("figures/seeds.json").read_text())["policies"][f"{arm} seed 2"]["runs"][test_set]
@@ -224,8 +225,8 @@ def test_the_breakdown_splits_the_difference_into_failed_holds_and_tracking():
     """Made-up runs on the letters: Dataset Ref fails the hold on R and B (reach 30 mm, error 40 mm) and tracks
     like the augmented policy elsewhere, so the whole difference is the failed holds."""
     from tdcr_lite import data
-    from tdcr_lite.paper import breakdown
-    from tdcr_lite.paper.heldout import load_family
+    from studies import breakdown
+    from studies.heldout import load_family
 
     def runs(bad: bool) -> list:
         out = []
@@ -319,7 +320,7 @@ def test_each_arms_numbers_repeat_at_their_measured_spread():
 
 
 def test_seed_tunings_n_p_250_candidates_are_chaotic_and_its_n_p_100_references_not():
-    from tdcr_lite.paper import seed_tuning
+    from studies import seed_tuning
 
     assert seed_tuning.chaotic(("policies", "augmented 0.0003704 1", "runs", 2, "position_mm"))
     assert not seed_tuning.chaotic(("policies", seed_tuning.reference_name("augmented", 1), "runs", 2, "position_mm"))
@@ -359,3 +360,9 @@ def test_the_shipped_policies_train_at_a_horizon_whose_runs_repeat_and_the_store
     measured = json.loads(config.path("figures/seed_kernel_spread.json").read_text())["arms"]
     spread = {arm: measured[arm]["run_max_relative"] for arm in ("augmented", "augmented_np250")}
     assert spread["augmented_np250"] > 100 * spread["augmented"]
+
+
+def test_the_docs_draw_the_arms_in_the_studys_order():
+    from tdcr_lite.paper.doc_tables import SEED_ARM_ROWS
+
+    assert SEED_ARM_ROWS == tuple(seeds.ARMS)

@@ -272,7 +272,8 @@ def test_every_stored_tuning_record_chose_the_shipped_value():
     record's choice is the shipped value; where seed tuning chose the value again over seeds (tuning.SEED_TUNED),
     the one-seed choice lies in the grid seed tuning measured, whose choice is the shipped value
     (tests/test_seed_tuning.py)."""
-    from tdcr_lite.paper import seed_tuning, tuning
+    from tdcr_lite.paper import tuning
+    from studies import seed_tuning
 
     for stem, (field, shipped) in tuning.shipped_choices().items():
         stored = json.loads((FIG / f"{stem}_tuning.json").read_text())

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from tdcr_lite import test_paths, trajectories, tuning_paths
-from tdcr_lite.paper.heldout import load_family
+from studies.heldout import load_family
 from tdcr_lite.robot import RobotParams
 
 

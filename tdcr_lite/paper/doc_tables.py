@@ -12,7 +12,7 @@ from pathlib import Path
 
 from .. import trajectories
 from ..atomic import StoredFileError, read_json
-from . import config, seeds
+from . import config
 from .table1 import PAPER_TABLE1, ROW_LABELS
 
 MARKER = re.compile(r"^<!-- table: ([\w\-]+) -->$")
@@ -78,23 +78,42 @@ def table1(figures=None, planners: bool = False) -> list:
     return _table(["method", *SPEED_HEADS, "average", "paper, average"], out)
 
 
+def cell(s: dict) -> str:
+    """A seed mean and its 95 % interval: 'mean [low, high]'."""
+    return f"{s['mean']:.2f} [{s['interval'][0]:.2f}, {s['interval'][1]:.2f}]"
+
+
+def ratio_cell(r: dict) -> str:
+    """A ratio of seed means and its 95 % interval: 'point [low, high]'."""
+    return f"{r['point']:.2f} [{r['interval'][0]:.2f}, {r['interval'][1]:.2f}]"
+
+
+SEED_ARM_ROWS = ("augmented", "non_augmented", "measured_ref", "position_only", "augmented_np250",
+                 "non_augmented_np250", "measured_ref_np250", "augmented_np250_np100_alpha",
+                 "non_augmented_np250_np100_alpha", "measured_ref_np250_np100_alpha", "commanded_augmented",
+                 "non_augmented_relative", "augmented_no_state", "augmented_memoryless", "augmented_relative",
+                 "commanded_augmented_np250", "non_augmented_relative_np250", "augmented_no_state_np250",
+                 "augmented_memoryless_np250", "augmented_relative_np250")  # the seed study's arms in its order
+#   (studies/seeds.py's ARMS, tested): seeds.json stores them by name
+
+
 def seed_arms(figures=None) -> list:
     """The seed study on Table I's pairs: each arm's mean [95 % interval] per speed, its seeds, its failed holds."""
     report = _stored("seeds.json", figures)
     arms = report["statistics"]["letters"]["arms"]
     out = []
-    for arm in (a for a in seeds.ARMS if a in arms):
+    for arm in (a for a in SEED_ARM_ROWS if a in arms):
         s = arms[arm]
         failed = f"{s['failed_holds']} of {s['runs']}"
         if s["failed_holds"]:
             n = s["seeds_with_a_failed_hold"]
             failed += f" ({n} seed{'s' if n != 1 else ''})"
-        out.append([report["arms"][arm]["label"], *(seeds.cell(s["position_mm"][k]) for k in KEYS),
+        out.append([report["arms"][arm]["label"], *(cell(s["position_mm"][k]) for k in KEYS),
                     str(len(s["seeds"])), failed])
     return _table(["", *SPEED_HEADS, "average", "seeds", "runs with a failed hold"], out)
 
 
-RATIO_LABELS = {  # seeds.COMPARISONS name -> the row's label in the docs
+RATIO_LABELS = {  # studies.seeds.COMPARISONS name -> the row's label in the docs
     "augmented_over_dataset_ref": "augmented / Dataset ref, N_p = 100",
     "augmented_over_dataset_ref_np250": "augmented / Dataset ref, N_p = 250",
     "augmented_over_measured_ref": "augmented / measured poses unperturbed, N_p = 100",
@@ -103,7 +122,7 @@ RATIO_LABELS = {  # seeds.COMPARISONS name -> the row's label in the docs
     "augmented_np250_over_np100": "augmented at N_p = 250 / at N_p = 100",
     "augmented_over_dataset_ref_np250_np100_alpha": "augmented / Dataset ref, N_p = 250 at the N_p = 100 alphas",
 }
-ABLATION_RATIO_LABELS = {  # the other ablation rows' ratios, each at both N_p (seeds.ABLATION_ROWS)
+ABLATION_RATIO_LABELS = {  # the other ablation rows' ratios, each at both N_p (studies.seeds.ABLATION_ROWS)
     "commanded_augmented_over_augmented": "perturbed commanded references / augmented",
     "non_augmented_relative_over_dataset_ref": "Dataset ref with relative references / Dataset ref",
     "augmented_no_state_over_augmented": "without h_t / augmented",
@@ -118,7 +137,7 @@ def seed_ratios(figures=None) -> list:
     """The seed study's ratios of seed means [95 % paired interval], average, on each test set where measured."""
     stats = _stored("seeds.json", figures)["statistics"]
     sets = ("letters", "letters_robot2", "family")
-    out = [[label, *(seeds.ratio_cell(stats[t]["ratios"][name]["average"]) if name in stats[t]["ratios"] else "-"
+    out = [[label, *(ratio_cell(stats[t]["ratios"][name]["average"]) if name in stats[t]["ratios"] else "-"
                      for t in sets)]
            for name, label in RATIO_LABELS.items() if name in stats["letters"]["ratios"]]
     return _table(["", "Table I's pairs", "second robot", "held-out family"], out)
@@ -136,9 +155,9 @@ def diversity(figures=None) -> list:
         row = [label]
         for test_set in ("letters", "family"):
             s = stats[test_set]
-            row += [seeds.cell(s["arms"][f"{name} {arm}"]["position_mm"]["average"])
+            row += [cell(s["arms"][f"{name} {arm}"]["position_mm"]["average"])
                     for arm in ("augmented", "non_augmented")]
-            row.append(seeds.ratio_cell(s["ratios"][name]["average"]))
+            row.append(ratio_cell(s["ratios"][name]["average"]))
         out.append(row)
     return _table(["dataset", "letters: augmented", "Dataset ref", "ratio", "family: augmented", "Dataset ref",
                    "ratio"], out)

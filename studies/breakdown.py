@@ -1,7 +1,7 @@
 """Where augmentation pays: the seed study's difference between the augmented policy and Dataset Ref, path by
 path, split into the hold and the tracking, beside each path's distance from home and from the data.
 
-From figures/seeds.json (`paper.seeds`), on every test set both arms ran on:
+From figures/seeds.json (`studies.seeds`), on every test set both arms ran on:
 - per path (its three speeds pooled, step-weighted, over every seed): each arm's error over all runs, its error
   over the runs whose hold succeeded (the reach at the end of the 8 s hold within `seeds.HOLD_FAILURE_MM`), and
   its share of failed holds; the difference Dataset Ref - augmented on both. "Tracking" is the difference with
@@ -20,12 +20,14 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import data, test_paths, trajectories
-from ..atomic import atomic_write, read_json, save_figure, write_json
-from ..evaluation import stored_repeats
-from ..robot import RobotParams
-from . import config, seeds
-from .coverage import tip_distance_mm
+from tdcr_lite import data, test_paths, trajectories
+from tdcr_lite.atomic import atomic_write, read_json, save_figure, write_json
+from tdcr_lite.evaluation import stored_repeats
+from tdcr_lite.paper import config
+from tdcr_lite.paper.coverage import tip_distance_mm
+from tdcr_lite.robot import RobotParams
+
+from . import seeds
 
 PAIR = ("augmented", "non_augmented")  # (with augmentation, without): the headline's pair
 GROUPS = ("all", "near_start", "far_start")

@@ -39,14 +39,15 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import trajectories, tuning_paths
-from ..atomic import atomic_write, read_json, write_json
-from ..deployment import load_controller
-from ..evaluation import repeats, summarise, track_many
-from ..policy import load_policy
-from . import config, registry
+from tdcr_lite import trajectories, tuning_paths
+from tdcr_lite.atomic import atomic_write, read_json, write_json
+from tdcr_lite.deployment import load_controller
+from tdcr_lite.evaluation import repeats, summarise, track_many
+from tdcr_lite.paper import config, registry
+from tdcr_lite.paper.training import entry, shipped_surrogate, trained
+from tdcr_lite.policy import load_policy
+
 from .seeds import spread_tolerance
-from .training import entry, shipped_surrogate, trained
 
 HORIZON_STEPS = config.PAPER_HORIZON_STEPS  # N_p, steps: the paper's 250
 SEEDS = (0, 1, 2)
@@ -134,8 +135,8 @@ def reference_name(arm: str, seed: int) -> str:
 def training_graph(data_path=None, arms=None, tuning_dir=config.TUNING_DIR) -> dict:
     """The task graph (`retrain.training_graph`) of the candidates not trained yet: one stack of SEEDS per (arm,
     value), through the shipped surrogate as it is."""
-    from .retrain import training_graph as graph
-    from .training import SURROGATES
+    from tdcr_lite.paper.retrain import training_graph as graph
+    from tdcr_lite.paper.training import SURROGATES
 
     specs = {f"{arm} {SYMBOLS[FIELDS[arm]]} {value:g} seed {seed}": spec
              for (arm, value, seed), spec in checkpoints(arms, tuning_dir).items()}
@@ -148,7 +149,7 @@ def training_graph(data_path=None, arms=None, tuning_dir=config.TUNING_DIR) -> d
 def train(data_path=None, arms=None, client=None, log=print) -> dict:
     """Train (or resume) the candidates not trained yet: `training_graph`, here one task after another (client
     None) or on a Dask distributed client."""
-    from .retrain import run
+    from tdcr_lite.paper.retrain import run
 
     return run(training_graph(data_path, arms), client, log=log)
 

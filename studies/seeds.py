@@ -24,7 +24,7 @@ Chosen before any result of the study was seen, and not changed after:
   resamples: their intervals are rough.
 - TEST_SETS: Table I's pairs (R, O, B, T and the line at 23 / 38 / 58 mm/s, the evaluation session and seed
   of Table I), for every arm; for the headline's pair also the same pairs on a second evaluation robot (another
-  seed: other session physics and noise) and the held-out family (`paper.heldout`, 21 paths at the three speeds,
+  seed: other session physics and noise) and the held-out family (`studies.heldout`, 21 paths at the three speeds,
   Table I's evaluation robot). The other arms are not run on those two for cost: the family takes four times
   the letters' time (about 2.5 min per policy here).
 - A failed hold: the position error at the end of the 8 s hold on the first pose above HOLD_FAILURE_MM.
@@ -43,14 +43,15 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import trajectories
-from ..atomic import atomic_write, read_json, write_json
-from ..deployment import load_controller
-from ..evaluation import EVAL_SEED, repeats, track_many
-from ..policy import load_policy
-from . import config, registry
-from .sweeps import CHAOTIC_N_P
-from .training import entry, shipped_surrogate, trained
+from tdcr_lite import trajectories
+from tdcr_lite.atomic import atomic_write, read_json, write_json
+from tdcr_lite.deployment import load_controller
+from tdcr_lite.evaluation import EVAL_SEED, repeats, track_many
+from tdcr_lite.paper import config, registry
+from tdcr_lite.paper.doc_tables import cell, ratio_cell
+from tdcr_lite.paper.sweeps import CHAOTIC_N_P
+from tdcr_lite.paper.training import entry, shipped_surrogate, trained
+from tdcr_lite.policy import load_policy
 
 
 @dataclass(frozen=True)
@@ -208,8 +209,8 @@ def training_graph(data_path=None, arms=None) -> dict:
     """The task graph (`retrain.training_graph`) of the study's policies that are not there yet (of `arms`, default
     all): one task per arm, a stack of its seeds, through the shipped surrogates as they are. A seed the checkout
     does not ship (`Arm.shipped`) trains only where no stored runs stand for it."""
-    from .retrain import training_graph as graph
-    from .training import SURROGATES
+    from tdcr_lite.paper.retrain import training_graph as graph
+    from tdcr_lite.paper.training import SURROGATES
 
     standing = stored_runs()
     todo = {f"{arm} seed {seed}": spec for (arm, seed), spec in checkpoints().items()
@@ -221,14 +222,14 @@ def training_graph(data_path=None, arms=None) -> dict:
 def train(data_path=None, arms=None, client=None, log=print) -> dict:
     """Train (or resume) the study's policies that are not there yet: `training_graph` here, one task after
     another (client None), or on a Dask distributed client (`retrain.local_client`, or a running scheduler's)."""
-    from .retrain import run
+    from tdcr_lite.paper.retrain import run
 
     return run(training_graph(data_path, arms), client, log=log)
 
 
 def references(names) -> dict:
     """{test set: (references, evaluation seed)} of the named TEST_SETS (the family's take a minute: IK)."""
-    from ..test_paths import references as family_references
+    from tdcr_lite.test_paths import references as family_references
     from .heldout import load_family
 
     letters = trajectories.test_references() if {"letters", "letters_robot2"} & set(names) else None  # built once
@@ -368,14 +369,6 @@ def statistics(evaluated: dict, comparisons: dict | None = None) -> dict:
     return {"arms": arms, "ratios": ratios, "hold_failure_mm": HOLD_FAILURE_MM,
             "bootstrap": {"resamples": BOOTSTRAP_RESAMPLES, "seed": BOOTSTRAP_SEED,
                           "interval_percentiles": list(INTERVAL)}}
-
-
-def cell(s: dict) -> str:
-    return f"{s['mean']:.2f} [{s['interval'][0]:.2f}, {s['interval'][1]:.2f}]"
-
-
-def ratio_cell(r: dict) -> str:
-    return f"{r['point']:.2f} [{r['interval'][0]:.2f}, {r['interval'][1]:.2f}]"
 
 
 def markdown(report: dict) -> str:

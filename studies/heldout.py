@@ -15,14 +15,14 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import data, test_paths, trajectories
-from ..atomic import atomic_write, read_json, write_json
-from ..evaluation import stored_repeats
-from . import config
-from ..jacobian import JacobianController, SpeedScheduledJacobian
-from ..policy import load_policy
-from .table1 import controllers, evaluate
-from .training import entry
+from tdcr_lite import data, test_paths, trajectories
+from tdcr_lite.atomic import atomic_write, read_json, write_json
+from tdcr_lite.evaluation import stored_repeats
+from tdcr_lite.jacobian import JacobianController, SpeedScheduledJacobian
+from tdcr_lite.paper import config
+from tdcr_lite.paper.table1 import controllers, evaluate
+from tdcr_lite.paper.training import entry
+from tdcr_lite.policy import load_policy
 
 FAMILY_FILE = "data_sample/test_family.json"
 FORMAT = "tdcr_lite.test_family"

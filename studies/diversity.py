@@ -1,6 +1,6 @@
 """When does augmentation pay? The headline pair trained on narrower data.
 
-The seed study (`paper.seeds`) compares the augmented policy with Dataset Ref trained on the shipped dataset,
+The seed study (`studies.seeds`) compares the augmented policy with Dataset Ref trained on the shipped dataset,
 whose sessions pass within a few mm of every test path's start. Section III's argument for augmentation is the
 distance between the references a policy is trained on and those it must track; this study narrows the data and
 asks whether the gap between the two widens.
@@ -35,15 +35,18 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import data, surrogate, trajectories
-from ..atomic import atomic_write, read_json, write_json
-from ..collect import CollectionConfig
-from ..deployment import load_controller
-from ..evaluation import stored_repeats
-from ..policy import load_policy
-from . import config, registry, seeds
-from .coverage import tip_distance_mm
-from .training import entry, trained
+from tdcr_lite import data, surrogate, trajectories
+from tdcr_lite.atomic import atomic_write, read_json, write_json
+from tdcr_lite.collect import CollectionConfig
+from tdcr_lite.deployment import load_controller
+from tdcr_lite.evaluation import stored_repeats
+from tdcr_lite.paper import config, registry
+from tdcr_lite.paper.coverage import tip_distance_mm
+from tdcr_lite.paper.doc_tables import cell, ratio_cell
+from tdcr_lite.paper.training import entry, trained
+from tdcr_lite.policy import load_policy
+
+from . import seeds
 
 
 @dataclass(frozen=True)
@@ -118,8 +121,8 @@ def checkpoints() -> dict:
 def training_graph(names=None) -> dict:
     """The task graph (`retrain.Task`s) that builds what is missing of the narrower datasets (of `names`, default
     all): per dataset its collection, its surrogate, then one stack per arm; keys "<dataset>/<task>"."""
-    from .retrain import Task, ensure_dataset
-    from .retrain import training_graph as graph
+    from tdcr_lite.paper.retrain import Task, ensure_dataset
+    from tdcr_lite.paper.retrain import training_graph as graph
 
     out = {}
     specs = checkpoints()
@@ -142,7 +145,7 @@ def training_graph(names=None) -> dict:
 def train(names=None, client=None, log=print) -> dict:
     """Build (or resume) what is missing: `training_graph` here, one task after another (client None), or on a
     Dask distributed client."""
-    from .retrain import run
+    from tdcr_lite.paper.retrain import run
 
     return run(training_graph(names), client, log=log)
 
@@ -219,9 +222,9 @@ def markdown(report: dict) -> str:
         for name in seeds.in_order(report["datasets"], DATASETS):  # the study's order (a stored file sorts keys)
             a, b = (stats["arms"][arm_name(name, arm)] for arm in ARMS)
             r, near = stats["ratios"][name]["average"], report["reach"][name][s]
-            lines.append(f"| {report['datasets'][name]['label']} | {seeds.cell(a['position_mm']['average'])} | "
-                         f"{a['failed_holds']} of {a['runs']} | {seeds.cell(b['position_mm']['average'])} | "
-                         f"{b['failed_holds']} of {b['runs']} | {seeds.ratio_cell(r)} | "
+            lines.append(f"| {report['datasets'][name]['label']} | {cell(a['position_mm']['average'])} | "
+                         f"{a['failed_holds']} of {a['runs']} | {cell(b['position_mm']['average'])} | "
+                         f"{b['failed_holds']} of {b['runs']} | {ratio_cell(r)} | "
                          f"{near['start_median_mm']:.1f} / {near['start_max_mm']:.1f} |")
         lines.append("")
     lines += ["A failed hold: more than {:g} mm from the first pose at the end of the 8 s hold.".format(
