@@ -38,7 +38,7 @@ from tdcr_lite import trajectories
 from tdcr_lite.evaluation import summarise, track_many
 from tdcr_lite.paper import config, registry, training
 from studies import seeds
-from tdcr_lite.paper.tuning import TUNING
+from studies.tuning import TUNING
 from tdcr_lite.deployment import load_controller
 from tdcr_lite.policy import PolicyConfig, load_policy
 

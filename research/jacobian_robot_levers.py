@@ -28,7 +28,7 @@ import torch
 
 from tdcr_lite import calibration
 from tdcr_lite.evaluation import track
-from tdcr_lite.paper.tuning import TUNING
+from studies.tuning import TUNING
 from tdcr_lite.jacobian import JacobianConfig, JacobianController
 from tdcr_lite.robot import RobotParams
 from tdcr_lite.trajectories import letter

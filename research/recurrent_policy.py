@@ -54,7 +54,7 @@ from tdcr_lite.deployment import StateEstimator, reference_window
 from tdcr_lite.evaluation import EVAL_SEED, summarise, track_many
 from tdcr_lite.paper import config, training
 from studies import seed_tuning, seeds
-from tdcr_lite.paper.tuning import TUNING
+from studies.tuning import TUNING
 from tdcr_lite.policy import Policy
 from tdcr_lite.robot import ACTION_DIM
 from tdcr_lite.runtime import EVAL_DTYPE, for_evaluation

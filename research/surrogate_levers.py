@@ -123,7 +123,7 @@ def policies_through(surrogate_path: Path, prefix: Path, data_path, params: Robo
     from tdcr_lite.paper import table1
     from tdcr_lite.evaluation import evaluate_all
     from tdcr_lite.paper.jacobian_sweep import sweep_jacobian
-    from tdcr_lite.paper.tuning import TUNING
+    from studies.tuning import TUNING
     from tdcr_lite.deployment import load_controller
     from tdcr_lite.train_policy import train as train_policy
 

@@ -6,6 +6,7 @@ of `tdcr_lite.cli.COMMANDS_GROUP` (pyproject.toml), so `tdcr-lite <command>` run
   pays, path by path.
 - `heldout` (`tdcr-lite heldout`): Table I on a held-out family of 21 paths.
 - `diversity` (`tdcr-lite diversity`): the headline pair trained on narrower datasets.
+- `tuning` (`tdcr-lite tune-policy`): the one-seed screens of alpha, N_p, beta and the augmentation.
 - `seed_tuning` (`tdcr-lite seed-tuning`): alpha and beta chosen over three training seeds.
 - `oracle_floor` (`tdcr-lite oracle`): the floor (MPPI through exact copies of the true robot, privileged) and the
   same planner through the learned surrogate; its planners are `mpc` and `oracle`.

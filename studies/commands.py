@@ -156,3 +156,34 @@ def oracle(args) -> int:
         print(f"wrote {out / 'surrogate_mpc.json'}: surrogate MPC "
               f"{report['chosen']['summary']['average']['position_mm']:.2f} mm")
     return 0
+
+
+# ------------------------------------------------------------------ tdcr-lite tune-policy
+def add_tune_policy(sub, kit) -> None:
+    p = sub.add_parser("tune-policy", formatter_class=kit.formatter,
+                       help="choose alpha, N_p, the position-only beta and the augmentation's amplitudes and mask "
+                            "on the tuning trajectory (resumes; about 30 policies, 1-2 h)")
+    p.add_argument("--what", choices=("all", "alpha", "alpha_dataset_ref", "horizon", "motion", "orientation",
+                                      "position", "mask"),
+                   default="all", help="which choice (all: in that order); each writes its figures/*_tuning.json")
+    p.add_argument("--data", default=kit.data_file, help="dataset file (.npz)")
+    p.add_argument("--out", type=kit.output_folder, default=kit.figures, help="output folder")
+    p.set_defaults(run=tune_policy)
+
+
+def tune_policy(args) -> int:
+    """The dataset and the stored records read first, then each tuning step in order."""
+    from .tuning import RECORDS, SEED_TUNED, TUNINGS, shipped_choices
+
+    steps = list(TUNINGS) if args.what == "all" else [args.what]
+    data.load(args.data, min_sessions=data.MIN_TRAINING_SESSIONS)  # before any training: a bad file is named now
+    for what in steps:
+        record = Path(args.out) / f"{RECORDS[what]}_tuning.json"
+        if record.exists():
+            read_json(record)
+    for what in steps:
+        report = TUNINGS[what](data_path=args.data, out_dir=args.out)
+        field, shipped = shipped_choices()[RECORDS[what]]
+        over_seeds = ", chosen over seeds by tdcr-lite seed-tuning" if RECORDS[what] in SEED_TUNED else ""
+        print(f"{what}: best {field} {report['best_' + field]:g} (config ships {shipped:g}{over_seeds})")
+    return 0

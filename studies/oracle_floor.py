@@ -22,7 +22,7 @@ from tdcr_lite.bptt import CostWeights
 from tdcr_lite.evaluation import stored_repeats, summarise, track_many
 from tdcr_lite.paper import config
 from tdcr_lite.paper.training import shipped_surrogate
-from tdcr_lite.paper.tuning import TUNING
+from .tuning import TUNING
 
 from .mpc import MPPIConfig, SurrogateMPCController
 from .oracle import OracleController

@@ -341,24 +341,6 @@ def _train_policy(args) -> int:
     return 0
 
 
-def _tune_policy(args) -> int:
-    from pathlib import Path
-
-    from . import data
-    from .paper.tuning import RECORDS, SEED_TUNED, TUNINGS, shipped_choices
-
-    steps = list(TUNINGS) if args.what == "all" else [args.what]
-    data.load(args.data, min_sessions=data.MIN_TRAINING_SESSIONS)  # before any training: a bad file is named now
-    _stored_inputs(args.out, *(f"{RECORDS[w]}_tuning.json" for w in steps
-                               if (Path(args.out) / f"{RECORDS[w]}_tuning.json").exists()))
-    for what in steps:
-        report = TUNINGS[what](data_path=args.data, out_dir=args.out)
-        field, shipped = shipped_choices()[RECORDS[what]]
-        over_seeds = ", chosen over seeds by tdcr-lite seed-tuning" if RECORDS[what] in SEED_TUNED else ""
-        print(f"{what}: best {field} {report['best_' + field]:g} (config ships {shipped:g}{over_seeds})")
-    return 0
-
-
 def _jacobian_sweep(args) -> int:
     from pathlib import Path
 
@@ -392,16 +374,6 @@ def _setpoint_hold(args) -> int:
     oscillation_stage(read_sweep_best(args.sweep), args.out)
     print(f"wrote {Path(args.out) / 'setpoint_hold.json'} and setpoint_hold.png")
     return 0
-
-
-def _stored_inputs(folder, *names) -> None:
-    """Read each stored JSON file a study needs from folder before its work: a missing or damaged one is named."""
-    from pathlib import Path
-
-    from .atomic import read_json
-
-    for name in names:
-        read_json(Path(folder) / name)
 
 
 def _track(args) -> int:
@@ -601,16 +573,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--replace-shipped", action="store_true",
                    help="allow replacing a shipped file of data_sample/ with a variant of its configuration")
     p.set_defaults(run=_train_policy)
-
-    p = sub.add_parser("tune-policy", formatter_class=fmt,
-                       help="choose alpha, N_p, the position-only beta and the augmentation's amplitudes and mask "
-                            "on the tuning trajectory (resumes; about 30 policies, 1-2 h)")
-    p.add_argument("--what", choices=("all", "alpha", "alpha_dataset_ref", "horizon", "motion", "orientation", "position",
-                                      "mask"),
-                   default="all", help="which choice (all: in that order); each writes its figures/*_tuning.json")
-    p.add_argument("--data", default=data_file, help="dataset file (.npz)")
-    p.add_argument("--out", type=_output_folder, default=figures, help="output folder")
-    p.set_defaults(run=_tune_policy)
 
     p = sub.add_parser("make-data", formatter_class=fmt, help="collect a dataset on the synthetic robot (26 s for the shipped one)")
     p.add_argument("--out", type=_output_file, default=data_file, help="output file (.npz)")

@@ -110,8 +110,8 @@ def test_the_circle_check_finds_a_circle(tmp_path):
     assert import_cycles(package) == [["tdcr_lite.a", "tdcr_lite.c", "tdcr_lite.paper.b"]]
 
 
-STUDIES = ("tuning", "claims")  # the studies still in tdcr_lite.paper: they answer questions beyond the paper's
-#   tables and figures (the others are in studies/)
+STUDIES = ("claims",)  # the study still in tdcr_lite.paper: it answers questions beyond the paper's tables and
+#   figures (the others are in studies/)
 
 
 def test_the_main_job_imports_no_study():
@@ -132,7 +132,7 @@ def test_the_package_never_imports_the_studies_beside_it():
     found = [f"{p.relative_to(PACKAGE.parent)} imports {m}" for p in sorted(PACKAGE.rglob("*.py"))
              for m in sorted(imported_modules(p)) if m == "studies" or m.startswith("studies.")]
     assert found == []
-    moved = ("seeds", "breakdown", "heldout", "diversity", "seed_tuning", "oracle_floor", "mpc", "oracle")
+    moved = ("seeds", "breakdown", "heldout", "diversity", "seed_tuning", "tuning", "oracle_floor", "mpc", "oracle")
     assert all((STUDIES_ROOT / f"{m}.py").is_file() for m in moved)
     assert not any((PACKAGE / "paper" / f"{m}.py").exists() or (PACKAGE / f"{m}.py").exists() for m in moved)
 
@@ -151,3 +151,16 @@ def test_every_study_command_is_an_entry_point_the_parser_finds():
         module, function = target.split(":")
         assert module.startswith("studies.") and callable(getattr(importlib.import_module(module), function)), target
         assert name in commands, name
+
+
+def test_no_notebook_imports_a_study():
+    """The course calls the package; the studies' numbers reach it as stored files."""
+    import json
+
+    found = []
+    for nb in sorted((PACKAGE.parent / "notebooks").glob("*.ipynb")):
+        for cell in json.loads(nb.read_text())["cells"]:
+            if cell["cell_type"] == "code":
+                found += [f"{nb.name}: {line.strip()}" for line in "".join(cell["source"]).splitlines()
+                          if line.strip().startswith(("import studies", "from studies"))]
+    assert found == []

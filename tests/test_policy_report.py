@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from tdcr_lite import trajectories
-from tdcr_lite.paper import config, table1, tuning
+from tdcr_lite.paper import config, table1
+from studies import tuning
 from tdcr_lite.augmentation import AugmentationConfig
 from tdcr_lite.evaluation import TrackingResult, summarise
 
@@ -185,9 +186,12 @@ def test_tuning_lines_give_each_candidate_its_value_and_errors():
                          "average": {"position_mm": mm + 1, "orientation_deg": 1.5}}
     report = {"rows": [row(0.0, 30.0), row(1e-3, 10.0)], "best_motion_weight": 1e-3,
               "speeds_mm_s": [23.0, 58.0]}
-    lines = tuning.tuning_lines(report)
+    from tdcr_lite.paper.doc_tables import TUNING_RECORDS, tuning_lines
+
+    lines = tuning_lines(report)
     assert len(lines) == 2 and lines[1].startswith("motion_weight   0.001: figure eight  11.00 mm,  1.50 deg")
     assert lines[0].endswith("(23 / 58 mm/s: 30.0 / 32.0)")
+    assert TUNING_RECORDS == tuple(tuning.shipped_choices())  # the order notebook 05 prints the records in
 
 
 def test_markdown_shows_the_stored_floor_under_the_controllers(evaluated):

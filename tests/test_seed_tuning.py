@@ -4,7 +4,9 @@ from dataclasses import replace
 
 import pytest
 
-from tdcr_lite.paper import config, training, tuning
+from tdcr_lite.paper import config, training
+
+from studies import tuning
 
 from studies import seed_tuning, seeds
 

@@ -272,7 +272,7 @@ def test_every_stored_tuning_record_chose_the_shipped_value():
     record's choice is the shipped value; where seed tuning chose the value again over seeds (tuning.SEED_TUNED),
     the one-seed choice lies in the grid seed tuning measured, whose choice is the shipped value
     (tests/test_seed_tuning.py)."""
-    from tdcr_lite.paper import tuning
+    from studies import tuning
     from studies import seed_tuning
 
     for stem, (field, shipped) in tuning.shipped_choices().items():
@@ -293,7 +293,7 @@ def test_every_stored_tuning_record_chose_the_shipped_value():
 def test_a_tuning_row_of_the_shipped_policy_regenerates_and_every_row_names_its_weights():
     """Each screen's row records its checkpoint's weight digest, the tracked ones that file's; the shipped
     augmented policy's row (the shipped candidate of five screens) regenerates on the robot, float64."""
-    from tdcr_lite.paper import tuning
+    from studies import tuning
     from tdcr_lite.policy import load_policy
 
     rows = [row for stem in tuning.shipped_choices()

@@ -315,6 +315,21 @@ def setpoint(figures=None) -> list:
     return _table(["controller", *(f"K = {g:g} /s" for g in gains)], out)
 
 
+TUNING_RECORDS = ("action_weight", "dataset_ref_action_weight", "horizon", "motion_weight", "orientation_amplitude",
+                  "position_scale", "mask_probability")  # figures/<stem>_tuning.json in the order the choices are
+#   made (studies/tuning.py's shipped_choices, tested)
+
+
+def tuning_lines(report: dict) -> list[str]:
+    """One line per candidate of a stored tuning report (figures/*_tuning.json): its value, the step-weighted
+    errors on the tuning figure eight (mm, deg) and the position error at each speed (mm)."""
+    field = next(k[len("best_"):] for k in report if k.startswith("best_"))
+    speeds = [str(v) for v in report["speeds_mm_s"]]
+    return [f"{field} {row[field]:7g}: figure eight {row['average']['position_mm']:6.2f} mm, "
+            f"{row['average']['orientation_deg']:5.2f} deg ({' / '.join(f'{float(v):g}' for v in speeds)} mm/s: "
+            + " / ".join(f"{row[k]['position_mm']:.1f}" for k in speeds) + ")" for row in report["rows"]]
+
+
 TABLES = {"table1": table1, "table1-planners": lambda figures=None: table1(figures, planners=True),
           "seed-arms": seed_arms, "seed-ratios": seed_ratios, "diversity": diversity, "heldout": heldout,
           "start": start, "floor": floor, "surrogate-mpc": surrogate_mpc, "seed-tuning": seed_tuning,

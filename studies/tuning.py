@@ -16,16 +16,16 @@ from __future__ import annotations
 from dataclasses import replace
 from pathlib import Path
 
-from .. import trajectories
-from ..atomic import read_json, write_json
-from ..evaluation import summarise, track_many
-from ..robot import RobotParams
-from ..deployment import load_controller
-from ..policy import load_policy
-from ..augmentation import AugmentationConfig
-from ..train_policy import PolicyTrainConfig
-from . import config, registry
-from .training import shipped_surrogate, train_configs, trained
+from tdcr_lite import trajectories
+from tdcr_lite.atomic import read_json, write_json
+from tdcr_lite.evaluation import summarise, track_many
+from tdcr_lite.robot import RobotParams
+from tdcr_lite.deployment import load_controller
+from tdcr_lite.policy import load_policy
+from tdcr_lite.augmentation import AugmentationConfig
+from tdcr_lite.train_policy import PolicyTrainConfig
+from tdcr_lite.paper import config, registry
+from tdcr_lite.paper.training import shipped_surrogate, train_configs, trained
 
 TUNING = ("figure8", 38.0)  # the tuning trajectory (name, speed mm/s): not one of the test letters
 
@@ -105,16 +105,6 @@ def _tune(field: str, candidates: dict, report_name: str, data_path, out_dir, pr
               "command": "tdcr-lite tune-policy"}
     write_json(out, report)
     return report
-
-
-def tuning_lines(report: dict) -> list[str]:
-    """One line per candidate of a stored tuning report (figures/*_tuning.json): its value, the step-weighted
-    errors on the tuning figure eight (mm, deg) and the position error at each speed (mm)."""
-    field = next(k[len("best_"):] for k in report if k.startswith("best_"))
-    speeds = [str(v) for v in report["speeds_mm_s"]]
-    return [f"{field} {row[field]:7g}: figure eight {row['average']['position_mm']:6.2f} mm, "
-            f"{row['average']['orientation_deg']:5.2f} deg ({' / '.join(f'{float(v):g}' for v in speeds)} mm/s: "
-            + " / ".join(f"{row[k]['position_mm']:.1f}" for k in speeds) + ")" for row in report["rows"]]
 
 
 def candidates(base: str, values, vary, tuning_dir=config.TUNING_DIR) -> dict:
