@@ -398,3 +398,15 @@ def test_an_unwritable_output_folder_is_refused_before_any_work(tmp_path, capsys
         line = capsys.readouterr().err.strip()
         assert "\n" not in line and f"{locked} is not writable by this user" in line, line
     assert list(locked.iterdir()) == []
+
+
+def test_a_dataset_this_user_may_not_read_is_named_as_such(tmp_path, capsys, monkeypatch):
+    """Not "truncated": its permissions (simulated, as root may read anything)."""
+    import os
+
+    path = Path(_dataset(tmp_path, "mine.npz"))
+    real = os.access
+    monkeypatch.setattr(os, "access", lambda p, mode, **kw: Path(p) != path and real(p, mode, **kw))
+    assert _exit_code(["info", str(path)]) == 2
+    line = capsys.readouterr().err.strip()
+    assert "\n" not in line and "mine.npz: not readable by this user" in line, line
