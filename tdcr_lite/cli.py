@@ -39,7 +39,7 @@ MAX_GAIN_PER_S = 100.0  # eq. (4)'s K: the sweep's largest is 20 /s
 MAX_DAMPING = 10.0  # eq. (4)'s relative damping: the sweep's largest is 0.5
 
 
-SCHEDULER_TIMEOUT_S = 8.0  # how long --scheduler waits for a Dask scheduler to answer (under 10 s in all)
+SCHEDULER_TIMEOUT_S = 5.0  # how long --scheduler waits for a Dask scheduler to answer (with the imports, under 10 s)
 SCHEDULER_SCHEMES = ("tcp", "tls", "ucx", "ws", "wss")  # distributed's address protocols
 
 
