@@ -89,6 +89,8 @@ def main(argv=None) -> None:
     ap.add_argument("--variants", nargs="*", choices=sorted(VARIANTS), default=[])
     ap.add_argument("--workdir", type=Path, default=Path("build") / "tuning_shapes")
     ap.add_argument("--threads", type=int, default=1, help="torch threads (1 is fastest on a busy 2-core machine)")
+    ap.add_argument("--speeds", type=float, nargs="+", default=list(trajectories.SPEEDS_MM_S),
+                    help="tip speeds, mm/s, slowest first (default: the letters' three; a smoke run: one)")
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
     sweep = json.loads((config.path(config.FIGURES) / "jacobian_sweep.json").read_text())
@@ -103,12 +105,13 @@ def main(argv=None) -> None:
     for name in args.policies:
         path, _, _, kind = training.entry(name)
         ctrls[name] = load_controller(config.path(path), training.shipped_surrogate(kind))
-    refs = [reference(s, v) for s in args.shapes for v in trajectories.SPEEDS_MM_S]
+    speeds = sorted(args.speeds)
+    refs = [reference(s, v) for s in args.shapes for v in speeds]
     errors, profiles = {}, {}  # (controller, shape) -> [mm at 23, 38, 58, average]; -> mm per tenth of the path
     for name, ctrl in ctrls.items():
         results = track_many(ctrl, refs)
         for r, ref in zip(results, refs):
-            if r.speed_mm_s == trajectories.SPEEDS_MM_S[0]:
+            if r.speed_mm_s == speeds[0]:
                 err = np.linalg.norm(r.tip_mm - ref.poses[1:, :3], axis=1)
                 profiles[name, r.name] = [float(part.mean()) for part in np.array_split(err, 10)]
         for shape in args.shapes:
@@ -120,13 +123,12 @@ def main(argv=None) -> None:
         c = coverage(ref.poses[::5, :3], ref.config[::5], dataset)
         print(f"{shape:13s} nearest data sample: tip median {c['tip_median_mm']:.1f}, max {c['tip_max_mm']:.1f} mm; "
               f"motors median {c['motor_median_mm']:.1f}, max {c['motor_max_mm']:.1f} mm")
-    speeds = " / ".join(f"{v:g}" for v in trajectories.SPEEDS_MM_S)
-    print(f"position error (mm) at {speeds} mm/s / step-weighted average")
+    print(f"position error (mm) at {' / '.join(f'{v:g}' for v in speeds)} mm/s / step-weighted average")
     for shape in args.shapes:
         for name in ctrls:
             print(f"  {shape:13s} {name:26s} " + " / ".join(f"{e:6.2f}" for e in errors[name, shape]))
         for name in ("augmented", "jacobian_hybrid_position"):
-            print(f"  {shape:13s} {name:26s} at {trajectories.SPEEDS_MM_S[0]:g} mm/s, mean over each tenth of the path: "
+            print(f"  {shape:13s} {name:26s} at {speeds[0]:g} mm/s, mean over each tenth of the path: "
                   + " ".join(f"{e:.1f}" for e in profiles[name, shape]))
         for jac in ("jacobian_hybrid", "jacobian_hybrid_position"):
             ratio = np.divide(errors["augmented", shape], errors[jac, shape])

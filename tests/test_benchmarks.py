@@ -53,7 +53,7 @@ def test_tuning_shapes_are_placed_like_the_letters_and_reachable():
     ("jacobian_robot_levers", ["--variants", "torsion_0p2", "--setpoint-hold"], "session 0 feedback"),
     ("surrogate_levers", ["--variants", "shipped_data", "--kinds", "mlp", "--iterations", "2", "--workdir", "{tmp}"],
      "mlp: 1 / 50 / 250 steps"),
-    ("tuning_shapes", ["--shapes", "rectangle"], "rectangle     augmented / jacobian_hybrid"),
+    ("tuning_shapes", ["--shapes", "rectangle", "--speeds", "58"], "rectangle     augmented / jacobian_hybrid"),
     ("amortisation", ["--levers", "lr_3e-3", "--seeds", "0", "--iterations", "2", "--workdir", "{tmp}", "--out",
                       "{tmp}/results.json"], "lr_3e-3        figure eight"),
     ("chaos_source", ["--letters", "line", "--speeds", "58"], "no_encoder_steps   largest"),
