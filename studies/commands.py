@@ -145,10 +145,10 @@ def oracle(args) -> int:
     out = Path(args.out)
     read_json(out / "table1.json")  # the floor's multiples need it: named now, not after the runs
     tuning = out / "oracle_tuning.json"
-    if args.what in ("floor", "all") and not args.tune and tuning.is_file():
-        study.read_tuning(tuning)
-    if args.what in ("floor", "all"):
-        tuned = study.tune(out, reuse=args.reuse) if args.tune or not tuning.is_file() else study.read_tuning(tuning)
+    floor = args.what in ("floor", "all")
+    stored = study.read_tuning(tuning) if floor and not args.tune and tuning.is_file() else None
+    if floor:
+        tuned = stored or study.tune(out, reuse=args.reuse)
         report = study.stage(out, tuned=tuned, reuse=args.reuse)
         print(f"wrote {out / 'oracle.json'}: floor {report['runs']['chosen']['summary']['average']['position_mm']:.2f} mm")
     if args.what in ("surrogate", "all"):

@@ -427,6 +427,7 @@ def _policy_controller(policy_path: str, surrogate_path: str | None):
     repository's shipped and ablation policies their configuration says which), else the shipped GRU. Refused when
     the two do not match (`deployment.check_surrogate`)."""
     from dataclasses import asdict
+    from pathlib import Path
 
     from . import surrogate
     from .deployment import load_controller
@@ -435,8 +436,11 @@ def _policy_controller(policy_path: str, surrogate_path: str | None):
 
     known = trained_surrogate_path(policy_path)  # None: not one of the repository's named policies
     path = surrogate_path or str(config.path(known or config.SURROGATE))
-    expected = asdict(surrogate.load(config.path(known))[0].config) if known and surrogate_path else None
-    return load_controller(policy_path, surrogate.load(path)[0], surrogate_path=path, expected=expected)
+    model = surrogate.load(path)[0]
+    expected = None  # the surrogate the policy trained through, where the user names another file
+    if known and Path(path).resolve() != config.path(known).resolve():
+        expected = asdict(surrogate.load(config.path(known))[0].config)
+    return load_controller(policy_path, model, surrogate_path=path, expected=expected)
 
 
 def _info(args) -> int:

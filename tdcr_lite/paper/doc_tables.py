@@ -356,9 +356,9 @@ def redraw(text: str, figures=None, where: str = "text") -> str:
             k += 1  # the old table
         try:
             out += TABLES[name](figures)
+        except StoredFileError:  # names its file already
+            raise
         except (KeyError, TypeError, IndexError, AttributeError, ValueError) as exc:
-            if isinstance(exc, StoredFileError):
-                raise
             raise StoredFileError(f"{where} line {k}: table {name!r}: a stored file it is drawn from is not of the "
                                   f"kind it expects ({type(exc).__name__}: {exc})") from None
     return "\n".join(out) + ("\n" if text.endswith("\n") else "")
