@@ -22,7 +22,7 @@ Chosen before any of its results was seen, and not changed after:
 - The statistics are the seed study's (`seeds.statistics`): seed means with bootstrap intervals, the paired
   interval of the ratio, failed holds.
 
-The narrower datasets, their surrogates and policies are not shipped (data_sample/ stays under 30 MB):
+The narrower datasets, their surrogates and policies are not shipped (data_sample/ holds only what the course and the main job load):
 `tdcr-lite diversity --train` builds them in DIRECTORY (the task graph of `retrain`, resumable), and
 figures/diversity.json keeps each policy's weight digest and runs, so the stored numbers are read without them
 and a retrain's policies are told apart from the stored ones by their digests.
@@ -40,13 +40,14 @@ from tdcr_lite.atomic import atomic_write, read_json, write_json
 from tdcr_lite.collect import CollectionConfig
 from tdcr_lite.deployment import load_controller
 from tdcr_lite.evaluation import stored_repeats
-from tdcr_lite.paper import config, registry
+from tdcr_lite.paper import config
 from tdcr_lite.paper.coverage import tip_distance_mm
 from tdcr_lite.paper.doc_tables import cell, ratio_cell
 from tdcr_lite.paper.training import entry, trained
 from tdcr_lite.policy import load_policy
 
 from . import seeds
+from .checkpoints import entry as study_entry
 
 
 @dataclass(frozen=True)
@@ -113,7 +114,7 @@ def checkpoints() -> dict:
         for arm in ARMS:
             _, pcfg, tcfg, _ = entry(arm)
             for seed in SEEDS:
-                out[name, arm, seed] = registry.entry(pcfg, replace(config.short_horizon(tcfg), seed=seed),
+                out[name, arm, seed] = study_entry(pcfg, replace(config.short_horizon(tcfg), seed=seed),
                                                       surrogate_label(name), directory=DIRECTORY)
     return out
 

@@ -43,10 +43,11 @@ from tdcr_lite import trajectories, tuning_paths
 from tdcr_lite.atomic import atomic_write, read_json, write_json
 from tdcr_lite.deployment import load_controller
 from tdcr_lite.evaluation import repeats, summarise, track_many
-from tdcr_lite.paper import config, registry
+from tdcr_lite.paper import config
 from tdcr_lite.paper.training import entry, shipped_surrogate, trained
 from tdcr_lite.policy import load_policy
 
+from .checkpoints import entry as study_entry
 from .seeds import spread_tolerance
 
 HORIZON_STEPS = config.PAPER_HORIZON_STEPS  # N_p, steps: the paper's 250
@@ -89,7 +90,7 @@ def checkpoints(arms=None, tuning_dir=config.TUNING_DIR) -> dict:
         _, pcfg, _, kind = entry(arm)
         for value in CANDIDATES[arm]:
             for seed in SEEDS:
-                out[arm, value, seed] = registry.entry(pcfg, candidate_config(arm, value, seed), kind, tuning_dir)
+                out[arm, value, seed] = study_entry(pcfg, candidate_config(arm, value, seed), kind, tuning_dir)
     return out
 
 
@@ -112,7 +113,7 @@ def shipped_checkpoints(arms=None, tuning_dir=config.TUNING_DIR) -> dict:
         _, pcfg, _, kind = entry(arm)
         for value in SHIPPED_CANDIDATES[arm]:
             for seed in SEEDS:
-                out[arm, value, seed] = registry.entry(pcfg, shipped_config(arm, value, seed), kind, tuning_dir)
+                out[arm, value, seed] = study_entry(pcfg, shipped_config(arm, value, seed), kind, tuning_dir)
     return out
 
 

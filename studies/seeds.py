@@ -31,8 +31,8 @@ Chosen before any result of the study was seen, and not changed after:
 - Intervals: the percentile bootstrap, BOOTSTRAP_RESAMPLES resamples with seed BOOTSTRAP_SEED. A mean's interval
   resamples seeds; a ratio's resamples the seeds of each arm and, jointly for both arms, the runs.
 
-Every checkpoint of the study is tracked (`config.POLICY_DIR`, named by `registry`) but those outside an arm's
-`shipped` seeds, which keep `data_sample/` under 30 MB: the stage re-evaluates every tracked one from a clean
+Every checkpoint of the study is tracked (`checkpoints.CHECKPOINTS`, named by `registry`) but those outside an
+arm's `shipped` seeds, which keep that folder within `checkpoints.TRACKED_LIMIT_MB`: the stage re-evaluates every tracked one from a clean
 checkout, and the stored runs stand for the others.
 """
 from __future__ import annotations
@@ -47,11 +47,13 @@ from tdcr_lite import trajectories
 from tdcr_lite.atomic import atomic_write, read_json, write_json
 from tdcr_lite.deployment import load_controller
 from tdcr_lite.evaluation import EVAL_SEED, repeats, track_many
-from tdcr_lite.paper import config, registry
+from tdcr_lite.paper import config
 from tdcr_lite.paper.doc_tables import cell, ratio_cell
 from tdcr_lite.paper.sweeps import CHAOTIC_N_P
 from tdcr_lite.paper.training import entry, shipped_surrogate, trained
 from tdcr_lite.policy import load_policy
+
+from .checkpoints import entry as study_entry
 
 
 @dataclass(frozen=True)
@@ -83,7 +85,7 @@ def paper_horizon(base: str) -> dict:
 SHORT_ALPHA_AT_250 = {"horizon_steps": config.PAPER_HORIZON_STEPS}  # alpha as shipped (tuned at N_p = 100)
 ARMS = {
     "augmented": Arm("augmented", tuple(range(10)), "Ours (w/ augmentation)", test_sets=ALL_SETS,
-                     shipped=tuple(range(8))),  # data_sample/ within 30 MB
+                     shipped=tuple(range(8))),  # checkpoints.CHECKPOINTS within its limit
     "non_augmented": Arm("non_augmented", tuple(range(10)), "Dataset ref (w/o aug.)", test_sets=ALL_SETS,
                          shipped=tuple(range(8))),
     "measured_ref": Arm("measured_ref", tuple(range(5)), "measured poses, unperturbed"),
@@ -93,7 +95,7 @@ ARMS = {
     "non_augmented_np250": Arm("non_augmented", tuple(range(10)), "Dataset ref (w/o aug.), N_p = 250",
                                paper_horizon("non_augmented"), ALL_SETS, shipped=tuple(range(5))),
     "measured_ref_np250": Arm("measured_ref", tuple(range(5)), "measured poses, unperturbed, N_p = 250",
-                              paper_horizon("measured_ref"), shipped=(0, 1, 2)),  # data_sample/ within 30 MB
+                              paper_horizon("measured_ref"), shipped=(0, 1, 2)),  # within the folder's limit
     # the same three at N_p = 250 with the alphas tuned at N_p = 100: how much the N_p = 250 verdicts rest on
     # alpha. Their stored runs stand; only the augmented seed 0 ships (Fig. 5's N_p = 250 sweep point).
     "augmented_np250_np100_alpha": Arm("augmented", tuple(range(5)), "Ours (w/ augmentation), N_p = 250, "
@@ -190,12 +192,12 @@ def stored_repeats(key_path: tuple, stored: float, live: float) -> bool:
 
 def checkpoints() -> dict:
     """{(arm, seed): (checkpoint, PolicyConfig, PolicyTrainConfig, surrogate kind)} of every policy of the study,
-    named by `registry.checkpoint` (its shipped name where it has one, else its file in config.POLICY_DIR)."""
+    named by `checkpoints.entry` (its shipped name where it has one, else its file in `checkpoints.CHECKPOINTS`)."""
     out = {}
     for arm, spec in ARMS.items():
         _, pcfg, tcfg, kind = entry(spec.base)
         for seed in spec.seeds:
-            out[arm, seed] = registry.entry(pcfg, replace(tcfg, seed=seed, **spec.changes), kind)
+            out[arm, seed] = study_entry(pcfg, replace(tcfg, seed=seed, **spec.changes), kind)
     return out
 
 

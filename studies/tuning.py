@@ -24,8 +24,10 @@ from tdcr_lite.deployment import load_controller
 from tdcr_lite.policy import load_policy
 from tdcr_lite.augmentation import AugmentationConfig
 from tdcr_lite.train_policy import PolicyTrainConfig
-from tdcr_lite.paper import config, registry
+from tdcr_lite.paper import config
 from tdcr_lite.paper.training import shipped_surrogate, train_configs, trained
+
+from .checkpoints import entry as study_entry
 
 TUNING = ("figure8", 38.0)  # the tuning trajectory (name, speed mm/s): not one of the test letters
 
@@ -113,7 +115,7 @@ def candidates(base: str, values, vary, tuning_dir=config.TUNING_DIR) -> dict:
     candidate that is a shipped, sweep or other step's policy is that checkpoint; the others train into
     tuning_dir)."""
     pcfg, tcfg = config.SHIPPED[base][1], TUNED[base]
-    return {v: registry.entry(pcfg, vary(tcfg, v), "gru", tuning_dir)[:3] for v in values}
+    return {v: study_entry(pcfg, vary(tcfg, v), "gru", tuning_dir)[:3] for v in values}
 
 
 def tune_action_weight(weights=ACTION_WEIGHTS, data_path=None, out_dir=None, tuning_dir=config.TUNING_DIR,

@@ -1,6 +1,6 @@
 """Where a command may write: one rule that keeps the repository's shipped files as shipped.
 
-A shipped file is a file that exists in the repository's `data_sample/` or `figures/`. A command replaces one only
+A shipped file is a file that exists in the repository's `data_sample/`, `figures/` or `studies/checkpoints/`. A command replaces one only
 when it regenerates it: the file is the command's own output and no option changes what the file would hold. The
 user can still replace it on purpose with `--replace-shipped`. A file of another kind (a dataset over a
 checkpoint, a policy over a surrogate) is never replaced, whoever asks.
@@ -11,7 +11,7 @@ import json
 import warnings
 from pathlib import Path
 
-SHIPPED_FOLDERS = ("data_sample", "figures")  # relative to the repository
+SHIPPED_FOLDERS = ("data_sample", "figures", "studies/checkpoints")  # relative to the repository
 SUFFIX = {"dataset": ".npz", "surrogate": ".pt", "policy": ".pt", "tip path": ".npy"}  # what each kind is saved as
 _CHECKPOINT_KINDS = {"tdcr_lite.surrogate": "surrogate", "tdcr_lite.policy": "policy"}
 

@@ -7,7 +7,7 @@ import pytest
 
 from tdcr_lite.paper import config, registry, sweeps
 
-from studies import seeds
+from studies import checkpoints, seeds
 from tdcr_lite.policy import load_policy
 
 
@@ -46,8 +46,8 @@ def test_two_shipped_names_of_one_configuration_are_refused(monkeypatch):
 
 
 def _declared() -> dict:
-    """{path: (PolicyConfig, PolicyTrainConfig, surrogate label)} of every policy the package ships outside its
-    aliases."""
+    """{path: (PolicyConfig, PolicyTrainConfig, surrogate label)} of every policy the package and the studies track
+    outside the aliases."""
     named = set(registry.aliases().values())
     out = {path: (p, t, "gru") for path, p, t in sweeps.sweep_configs().values() if path not in named}
     out.update({path: (p, t, kind) for (arm, seed), (path, p, t, kind) in seeds.checkpoints().items()
@@ -55,19 +55,25 @@ def _declared() -> dict:
     return out
 
 
-def test_every_file_of_the_policy_folder_is_a_declared_policy_and_holds_what_its_name_says():
+@pytest.mark.parametrize("folder", [config.POLICY_DIR, checkpoints.CHECKPOINTS])
+def test_every_file_of_a_policy_folder_is_a_declared_policy_and_holds_what_its_name_says(folder):
     """No orphan (a file no configuration names, e.g. after a configuration changed) and no missing file; each
-    file's stored configurations are the ones its name was derived from."""
-    declared = _declared()
-    files = {f"{config.POLICY_DIR}/{p.name}" for p in config.path(config.POLICY_DIR).glob("*.pt")
-             if not p.name.endswith(".last.pt")}
+    file's stored configurations are the ones its name was derived from. data_sample/policies holds the sweeps'
+    policies only; the seed study's others are the studies' own."""
+    declared = {p: v for p, v in _declared().items() if Path(p).parent.as_posix() == folder}
+    files = {f"{folder}/{p.name}" for p in config.path(folder).glob("*.pt") if not p.name.endswith(".last.pt")}
     assert files == set(declared)
-    assert {kind for *_, kind in declared.values()} == {"gru", "mlp"}  # the memoryless ablation's seeds too
+    sweep_files = {path for path, *_ in sweeps.sweep_configs().values()}
+    assert (folder == config.POLICY_DIR) == (set(declared) <= sweep_files)
     for path, (pcfg, tcfg, kind) in declared.items():
         _, payload = load_policy(config.path(path))
         stored = payload["meta"]["configs"]
         assert stored["policy"] == asdict(pcfg) and stored["train"] == json.loads(json.dumps(asdict(tcfg))), path
         assert Path(path).stem == f"{registry.PREFIX}{registry.key(pcfg, tcfg, kind)}"
+
+
+def test_the_memoryless_ablation_seeds_are_tracked_too():
+    assert {kind for *_, kind in _declared().values()} == {"gru", "mlp"}
 
 
 def test_every_alias_file_holds_its_configuration():
@@ -76,14 +82,17 @@ def test_every_alias_file_holds_its_configuration():
         assert stored["policy"] == asdict(pcfg) and stored["train"] == json.loads(json.dumps(asdict(tcfg))), name
 
 
-def test_the_shipped_data_stay_within_their_size_limit():
-    """Every file git tracks under data_sample/ together: at most config.SHIPPED_DATA_LIMIT_MB."""
+@pytest.mark.parametrize("folder, limit_mb", [("data_sample", config.SHIPPED_DATA_LIMIT_MB),
+                                             (checkpoints.CHECKPOINTS, checkpoints.TRACKED_LIMIT_MB)])
+def test_the_tracked_data_stay_within_their_size_limit(folder, limit_mb):
+    """Every file git tracks under data_sample/ (what the course and the main job load) and under the studies'
+    checkpoint folder, each at most its limit."""
     import shutil
     import subprocess
 
     if shutil.which("git") is None or not (config.REPO / ".git").exists():
         pytest.skip("not a git checkout: the tracked files are unknown")
-    listed = subprocess.run(["git", "ls-files", "-z", "data_sample"], cwd=config.REPO, capture_output=True,
+    listed = subprocess.run(["git", "ls-files", "-z", folder], cwd=config.REPO, capture_output=True,
                             check=True).stdout.decode().split("\0")
     total = sum((config.REPO / f).stat().st_size for f in listed if f and (config.REPO / f).exists())
-    assert 0 < total <= config.SHIPPED_DATA_LIMIT_MB * 1e6, f"data_sample/ tracks {total / 1e6:.2f} MB"
+    assert 0 < total <= limit_mb * 1e6, f"{folder} tracks {total / 1e6:.2f} MB"

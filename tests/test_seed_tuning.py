@@ -9,6 +9,7 @@ from tdcr_lite.paper import config, training
 from studies import tuning
 
 from studies import seed_tuning, seeds
+from studies.checkpoints import CHECKPOINTS
 
 
 def test_each_candidate_is_a_shipped_configuration_with_its_field_n_p_and_seed_set():
@@ -24,7 +25,7 @@ def test_each_candidate_is_a_shipped_configuration_with_its_field_n_p_and_seed_s
         if field == "action_weight" and value == config.paper_horizon(shipped_tcfg).action_weight:
             assert path == study[f"{arm}_np250", seed][0]  # the choice: the seed study's N_p = 250 arm
         else:  # a tuning candidate, or a tracked policy of that configuration (Fig. 5's N_p = 250 point)
-            assert str(path).startswith((config.TUNING_DIR, config.POLICY_DIR))
+            assert str(path).startswith((config.TUNING_DIR, config.POLICY_DIR, CHECKPOINTS))
     grids = {"action_weight": sorted(w for w in tuning.ACTION_WEIGHTS if w > 0),
              "motion_weight": sorted(w for w in tuning.MOTION_WEIGHTS if w > 0)}
     for arm, values in seed_tuning.GRID.items():  # the shipped value in the middle, one grid step either side
@@ -195,7 +196,7 @@ def test_a_tuning_candidate_whose_file_is_not_there_keeps_its_stored_runs(monkey
     assert seed_tuning.evaluate(dict(stored)) == stored
     with pytest.raises(FileNotFoundError, match="policy_gone.pt: not trained yet"):
         seed_tuning.evaluate({})
-    tracked = {("augmented", 0.5, 0): (f"{config.POLICY_DIR}/policy_gone.pt", pcfg, tcfg, kind)}
+    tracked = {("augmented", 0.5, 0): (f"{CHECKPOINTS}/policy_gone.pt", pcfg, tcfg, kind)}
     monkeypatch.setattr(seed_tuning, "checkpoints", lambda: tracked)
     with pytest.raises(FileNotFoundError, match="policy_gone.pt: not trained yet"):
         seed_tuning.evaluate(dict(stored))

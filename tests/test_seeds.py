@@ -7,7 +7,7 @@ import pytest
 
 from tdcr_lite import trajectories
 from tdcr_lite.paper import config
-from studies import seeds
+from studies import checkpoints, seeds
 from tdcr_lite.paper.training import entry
 
 
@@ -42,8 +42,8 @@ def test_the_study_reuses_the_shipped_and_ablation_seeds_and_differs_only_in_the
     assert specs["augmented", 0][0] == config.SHIPPED["augmented"][0]
     assert specs["non_augmented", 1][0] == config.ABLATION["non_augmented_seed1"][0]
     assert specs["measured_ref", 0][0] == config.SHIPPED["measured_ref"][0]
-    assert specs["augmented", 7][0].startswith(f"{config.POLICY_DIR}/policy_")  # named by content
-    assert specs["non_augmented_np250", 3][0].startswith(f"{config.POLICY_DIR}/policy_")
+    assert specs["augmented", 7][0].startswith(f"{checkpoints.CHECKPOINTS}/policy_")  # named by content
+    assert specs["non_augmented_np250", 3][0].startswith(f"{checkpoints.CHECKPOINTS}/policy_")
     from tdcr_lite.paper import sweeps
 
     np250 = sweeps.sweep_configs()["np250"]  # Fig. 5's N_p = 250 point: the shipped alpha, not the study's
@@ -92,6 +92,7 @@ def test_two_equal_arms_give_a_ratio_interval_around_one():
 
 def test_the_stage_refuses_to_run_before_the_seeds_are_trained(tmp_path, monkeypatch):
     monkeypatch.setattr(config, "POLICY_DIR", str(tmp_path / "none"))
+    monkeypatch.setattr(checkpoints, "CHECKPOINTS", str(tmp_path / "none"))
     with pytest.raises(FileNotFoundError, match="not trained yet"):
         seeds.stage(tmp_path)
 
@@ -209,6 +210,7 @@ def test_a_seed_the_checkout_does_not_ship_trains_only_without_stored_runs(tmp_p
     arms = {"augmented": seeds.Arm("augmented", (7, 8), "a", shipped=(7,))}  # seeds without a shipped name
     monkeypatch.setattr(seeds, "ARMS", arms)
     monkeypatch.setattr(config, "POLICY_DIR", str(tmp_path))  # neither seed's file is there
+    monkeypatch.setattr(checkpoints, "CHECKPOINTS", str(tmp_path))
 
     def trains(stored):
         monkeypatch.setattr(seeds, "stored_runs", lambda: stored)
@@ -282,6 +284,7 @@ def test_the_training_graph_trains_each_missing_arm_as_one_stack_through_the_shi
 
     assert [k for k in seeds.training_graph() if k != "data"] == []  # every checkpoint is there: nothing to train
     monkeypatch.setattr(config, "POLICY_DIR", str(tmp_path))  # as if none of the tracked seeds were there
+    monkeypatch.setattr(checkpoints, "CHECKPOINTS", str(tmp_path))
     graph = seeds.training_graph()
     assert not any(k.startswith("surrogate-") for k in graph)  # the shipped surrogates are used as they are
     tasks = {k: t for k, t in graph.items() if k.startswith(retrain.POLICY_PREFIX)}

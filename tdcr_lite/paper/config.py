@@ -37,12 +37,11 @@ DATASET = "data_sample/tdcr_sample.npz"  # the tiny dataset (`tdcr-lite make-dat
 SURROGATE = "data_sample/surrogate_tiny.pt"  # the GRU surrogate of eq. (1) every policy trains through
 MLP = "data_sample/mlp_tiny.pt"  # the memoryless baseline surrogate
 FIGURES = "figures"  # reproduced figures and the numbers behind them
-POLICY_DIR = "data_sample/policies"  # every other shipped policy (the sweeps, the seed study), named by content:
-#   `registry.checkpoint`
+POLICY_DIR = "data_sample/policies"  # the sweep policies of Fig. 4 and 5, named by content: `registry.checkpoint`
 TUNING_DIR = "data_sample/tuning"  # the tuning candidates' checkpoints (not shipped; `tdcr-lite tune-policy`)
 JACOBIAN_SWEEP = "figures/jacobian_sweep.json"  # the Jacobian baseline's swept gain and damping
-SHIPPED_DATA_LIMIT_MB = 30.0  # data_sample/'s tracked files at most, MB (10^6 bytes): what the seed study ships
-#   is chosen to fit (`seeds.Arm.shipped`); the stored runs stand for the rest
+SHIPPED_DATA_LIMIT_MB = 15.0  # data_sample/'s tracked files at most, MB (10^6 bytes): what the course and the main
+#   job load
 RUN_RECORD = "build/run_record.json"  # the main job's timings and code version (untracked: figures/ stays clean)
 
 # ------------------------------------------------------------------ the dataset

@@ -5,7 +5,8 @@ included) and the surrogate it trains through. `key` hashes the three; `checkpoi
 
 - the shipped name, where `config.SHIPPED` or `config.ABLATION` declares this configuration (the aliases: Table I's
   rows and the ablation keep names a reader can find);
-- else `config.POLICY_DIR/policy_<key>.pt` when that file is there (the tracked sweep and seed policies);
+- else `<folder>/policy_<key>.pt` for the first tracked folder that holds it: `config.POLICY_DIR` (the sweep
+  policies), then any folder the caller adds (`tracked`: the studies add theirs);
 - else `<directory>/policy_<key>.pt` (default `config.POLICY_DIR`; the tuning trains into `config.TUNING_DIR`, a
   research script into its own folder).
 
@@ -53,20 +54,21 @@ def aliases() -> dict:
     return out
 
 
-def checkpoint(pcfg, tcfg, surrogate: str = "gru", directory=None) -> str:
+def checkpoint(pcfg, tcfg, surrogate: str = "gru", directory=None, tracked: tuple = ()) -> str:
     """The checkpoint of this policy (a path relative to the repository where it is one of the package's, as
-    `config.path` resolves): its shipped name, else its file in config.POLICY_DIR when that is there, else its
-    file in `directory` (default config.POLICY_DIR)."""
+    `config.path` resolves): its shipped name, else its file in the first of config.POLICY_DIR and `tracked`
+    (folders relative to the repository) that holds it, else its file in `directory` (default config.POLICY_DIR)."""
     k = key(pcfg, tcfg, surrogate)
     shipped = aliases().get(k)
     if shipped is not None:
         return shipped
-    tracked = f"{config.POLICY_DIR}/{PREFIX}{k}.pt"
-    if directory is None or config.path(tracked).exists():
-        return tracked
-    return str(Path(directory) / f"{PREFIX}{k}.pt")
+    name = f"{PREFIX}{k}.pt"
+    for folder in (config.POLICY_DIR, *tracked):
+        if config.path(f"{folder}/{name}").exists():
+            return f"{folder}/{name}"
+    return f"{config.POLICY_DIR}/{name}" if directory is None else str(Path(directory) / name)
 
 
-def entry(pcfg, tcfg, surrogate: str = "gru", directory=None) -> tuple:
+def entry(pcfg, tcfg, surrogate: str = "gru", directory=None, tracked: tuple = ()) -> tuple:
     """(checkpoint, PolicyConfig, PolicyTrainConfig, surrogate) as `training.train_configs` takes it."""
-    return checkpoint(pcfg, tcfg, surrogate, directory), pcfg, tcfg, surrogate
+    return checkpoint(pcfg, tcfg, surrogate, directory, tracked), pcfg, tcfg, surrogate
