@@ -2,7 +2,7 @@
 
     python benchmarks/policy_stack.py [--stacks 1 5 10] [--iterations 20] [--threads 1]
 
-For each K: `train_policy.train_seeds` with seeds 0..K-1 of the shipped augmented configuration (N_p = 100,
+For each K: `policy_stack.train_seeds` with seeds 0..K-1 of the shipped augmented configuration (N_p = 100,
 batch 32), timed over `--iterations` and over 2 iterations (each the faster of `--repeats` runs); their difference
 divided by the extra iterations is the time of one steady iteration (loading, the validation windows and the last
 validation cancel out). Printed:
@@ -20,7 +20,7 @@ from pathlib import Path
 from tdcr_lite import data, surrogate
 from tdcr_lite.paper import config
 from tdcr_lite.runtime import configure_threads
-from tdcr_lite.train_policy import train_seeds
+from studies.policy_stack import train_seeds
 
 
 def seconds(dataset, model, k: int, iterations: int, folder: Path) -> float:

@@ -37,6 +37,7 @@ import torch
 from tdcr_lite import trajectories
 from tdcr_lite.evaluation import summarise, track_many
 from tdcr_lite.paper import config, registry, training
+from studies.policy_stack import train_stacks
 from studies import seeds
 from studies.tuning import TUNING
 from tdcr_lite.deployment import load_controller
@@ -80,7 +81,7 @@ def train(lever: str, workdir: Path, chosen=SEEDS, iterations: int | None = None
             if Path(spec[0]).parent == workdir}  # never retrain one the package ships
     if todo:
         t0 = time.perf_counter()
-        training.train_configs(todo, progress=False, log=lambda *a: None, stack=True)
+        train_stacks(todo, progress=False, log=lambda *a: None)
         log(f"{lever}: trained {len(todo)} in {time.perf_counter() - t0:.0f} s")
 
 

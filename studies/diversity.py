@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tdcr_lite import data, surrogate, trajectories
+from tdcr_lite import data, surrogate
 from tdcr_lite.atomic import atomic_write, read_json, write_json
 from tdcr_lite.collect import CollectionConfig
 from tdcr_lite.deployment import load_controller
@@ -48,6 +48,7 @@ from tdcr_lite.policy import load_policy
 
 from . import seeds
 from .checkpoints import entry as study_entry
+from .policy_stack import stack_graph
 
 
 @dataclass(frozen=True)
@@ -123,7 +124,6 @@ def training_graph(names=None) -> dict:
     """The task graph (`retrain.Task`s) that builds what is missing of the narrower datasets (of `names`, default
     all): per dataset its collection, its surrogate, then one stack per arm; keys "<dataset>/<task>"."""
     from tdcr_lite.paper.retrain import Task, ensure_dataset
-    from tdcr_lite.paper.retrain import training_graph as graph
 
     out = {}
     specs = checkpoints()
@@ -134,8 +134,8 @@ def training_graph(names=None) -> dict:
                 if not trained(specs[name, arm, seed][0], specs[name, arm, seed][2], specs[name, arm, seed][1])}
         if not todo and surrogate_path(name).exists():
             continue
-        g = graph(data_path(name), policies=todo, surrogates={surrogate_label(name): (surrogate_path(name), config.GRU)},
-                  stack=True)
+        g = stack_graph(data_path(name), policies=todo,
+                        surrogates={surrogate_label(name): (surrogate_path(name), config.GRU)})
         g["data"] = (Task(ensure_subset, (str(data_path(name)), spec.sessions)) if spec.collection is None else
                      Task(ensure_dataset, (str(data_path(name)), spec.collection), {"command": f"{COMMAND} --train"}))
         out.update({f"{name}/{key}": replace(task, after=tuple(f"{name}/{d}" for d in task.after))

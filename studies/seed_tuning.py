@@ -42,12 +42,13 @@ import numpy as np
 from tdcr_lite import trajectories, tuning_paths
 from tdcr_lite.atomic import atomic_write, read_json, write_json
 from tdcr_lite.deployment import load_controller
-from tdcr_lite.evaluation import repeats, summarise, track_many
+from tdcr_lite.evaluation import repeats, track_many
 from tdcr_lite.paper import config
 from tdcr_lite.paper.training import entry, shipped_surrogate, trained
 from tdcr_lite.policy import load_policy
 
 from .checkpoints import entry as study_entry
+from .policy_stack import stack_graph
 from .seeds import spread_tolerance
 
 HORIZON_STEPS = config.PAPER_HORIZON_STEPS  # N_p, steps: the paper's 250
@@ -136,7 +137,6 @@ def reference_name(arm: str, seed: int) -> str:
 def training_graph(data_path=None, arms=None, tuning_dir=config.TUNING_DIR) -> dict:
     """The task graph (`retrain.training_graph`) of the candidates not trained yet: one stack of SEEDS per (arm,
     value), through the shipped surrogate as it is."""
-    from tdcr_lite.paper.retrain import training_graph as graph
     from tdcr_lite.paper.training import SURROGATES
 
     specs = {f"{arm} {SYMBOLS[FIELDS[arm]]} {value:g} seed {seed}": spec
@@ -144,7 +144,7 @@ def training_graph(data_path=None, arms=None, tuning_dir=config.TUNING_DIR) -> d
     specs |= {f"{arm} N_p {SHIPPED_HORIZON_STEPS} {SYMBOLS[FIELDS[arm]]} {value:g} seed {seed}": spec
               for (arm, value, seed), spec in shipped_checkpoints(arms, tuning_dir).items()}
     todo = {name: spec for name, spec in specs.items() if not trained(spec[0], spec[2], spec[1])}
-    return graph(data_path, policies=todo, stack=True, trained_surrogates=SURROGATES)
+    return stack_graph(data_path, policies=todo, trained_surrogates=SURROGATES)
 
 
 def train(data_path=None, arms=None, client=None, log=print) -> dict:

@@ -15,7 +15,7 @@ Chosen before any result of the study was seen, and not changed after:
   measured, for N_p = 250 to become the shipped configuration (ten seeds of each of the pair), before any of them
   trained; every seed is reported. Seed 0 is Table I's checkpoint, seed 1 the ablation's second
   seed where it has one, seeds 0-2 at N_p = 250 seed tuning's candidates; the others are trained here, one stack per
-  arm (`train_policy.train_seeds`), each stack a task of `training_graph`. The other ablation rows (the commanded
+  arm (`policy_stack.train_seeds`), each stack a task of `training_graph`. The other ablation rows (the commanded
   references perturbed, Dataset Ref with relative references, without h_t, through the memoryless surrogate, the
   augmented policy with relative references): seeds 0-2, each against the row it changes (COMPARISONS); added once
   the arms above had been measured, before any of their seeds was trained. The same five rows at N_p = 250 with
@@ -54,6 +54,7 @@ from tdcr_lite.paper.training import entry, shipped_surrogate, trained
 from tdcr_lite.policy import load_policy
 
 from .checkpoints import entry as study_entry
+from .policy_stack import stack_graph
 
 
 @dataclass(frozen=True)
@@ -211,14 +212,13 @@ def training_graph(data_path=None, arms=None) -> dict:
     """The task graph (`retrain.training_graph`) of the study's policies that are not there yet (of `arms`, default
     all): one task per arm, a stack of its seeds, through the shipped surrogates as they are. A seed the checkout
     does not ship (`Arm.shipped`) trains only where no stored runs stand for it."""
-    from tdcr_lite.paper.retrain import training_graph as graph
     from tdcr_lite.paper.training import SURROGATES
 
     standing = stored_runs()
     todo = {f"{arm} seed {seed}": spec for (arm, seed), spec in checkpoints().items()
             if (arms is None or arm in arms) and not trained(spec[0], spec[2], spec[1])
             and (ARMS[arm].ships(seed) or f"{arm} seed {seed}" not in standing)}
-    return graph(data_path, policies=todo, stack=True, trained_surrogates=SURROGATES)
+    return stack_graph(data_path, policies=todo, trained_surrogates=SURROGATES)
 
 
 def train(data_path=None, arms=None, client=None, log=print) -> dict:

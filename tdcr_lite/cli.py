@@ -571,7 +571,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=_output_file, default=None,
                    help="write here instead of the shipped checkpoint (one --name)")
     p.add_argument("--seeds", type=_int_range(0, 2**32 - 1), nargs="+", default=None,
-                   help="train one policy per training seed, together as one stack (one --name; --out names the "
+                   help="train one policy per training seed, one after another (one --name; --out names the "
                         "files, with {seed} in the name)")
     p.add_argument("--no-resume", action="store_true", help="start afresh even if a run state exists")
     p.add_argument("--replace-shipped", action="store_true",

@@ -1,20 +1,20 @@
-"""Training the tracking policy through the frozen surrogate (eq. 7-10): one policy, or one per seed as a stack.
+"""Training the tracking policy through the frozen surrogate (eq. 7-10), in one loop.
 
-Each iteration: sample windows from the training sessions; warm up the surrogate state on N_i real steps; build
-the references from the base path (the measured future poses, or the commanded references the data were collected
-with), augmented (section III) or not; roll the
-policy and the surrogate out for N_p steps (`bptt.rollout`) and step Adam on the gradient of eq. (10). The best
-policy on held-out validation windows is kept; the full training state is saved every `checkpoint_every`
-iterations to `<out>.last.pt`, from which a new call with the same configuration resumes. Training runs in
-float32; deployment on the robot (`deployment`) runs the same weights in float64.
+    for each iteration:
+        windows  <- B windows of the training sessions            (`make_window`)
+                    N_i real steps warm the surrogate state up; the references are the base path (the measured
+                    future poses, or the commanded references of the data), augmented (section III) or not
+        J        <- eq. (7) over an N_p-step rollout of the policy and the frozen surrogate   (`bptt.rollout`)
+        mu       <- Adam step on dJ/dmu, the gradient norm clipped                           # eq. (10)
+        every val_every: J on fixed validation windows; keep the best policy at `out`
+        every checkpoint_every: the whole training state at `<out>.last.pt` (a new call resumes from it)
 
-`train_seeds` trains one policy per seed together: their windows are one batch through the surrogate and their
-policies one batched network (`policy_stack`), while each keeps its own draws, optimiser and checkpoint.
+Training runs in float32; deployment on the robot (`deployment`) runs the same weights in float64. A run's
+bookkeeping (its weights, optimiser, RNG, record and files) is a `Run`, so a wrapper that trains several policies
+at once (the studies' seed stack) keeps each one's exactly as `train` does.
 """
 from __future__ import annotations
 
-import contextlib
-import dataclasses
 import math
 import time
 from dataclasses import asdict, dataclass, field
@@ -28,7 +28,6 @@ from . import __version__, bptt, checkpoint, data
 from .atomic import exclusive
 from .augmentation import AugmentationConfig, augment
 from .policy import FORMAT, FORMAT_VERSION, Policy, PolicyConfig, load_policy, save_policy
-from .policy_stack import PolicyStack
 from .robot import POSE_SLICE
 from .surrogate import Surrogate
 
@@ -151,34 +150,47 @@ def train(dataset: data.Dataset, surrogate: Surrogate, policy_config: PolicyConf
           resume: bool = True, stop_after: int | None = None, progress: bool = True, log=print):
     """Train (or resume) a policy through the frozen surrogate; keep the best validation policy at `out`. One
     writer per `out` (`atomic.exclusive`): a second training to the same file is refused while this one runs.
-    Returns (the best policy, its training history)."""
-    return train_seeds(dataset, surrogate, policy_config, cfg, [cfg.seed], [out], resume=resume,
-                       stop_after=stop_after, progress=progress, log=log)[0]
-
-
-def train_seeds(dataset: data.Dataset, surrogate: Surrogate, policy_config: PolicyConfig, cfg: PolicyTrainConfig,
-                seeds, outs, *, resume: bool = True, stop_after: int | None = None, progress: bool = True,
-                log=print) -> list:
-    """Train (or resume) one policy per seed together, as one stack (`policy_stack.PolicyStack`): member k is
-    `train` with cfg.seed = seeds[k] writing outs[k], in the same checkpoint format, with its own initial weights,
-    windows, augmentation draws, optimiser and clipping; only the forward and backward passes are shared. A single
-    seed runs the plain policy, exactly `train`. Every member must resume from the same iteration (or be
-    finished). Returns [(best policy, history)] in the order of seeds."""
-    seeds, outs = [int(s) for s in seeds], [Path(o) for o in outs]
-    if not seeds or len(seeds) != len(outs):
-        raise ValueError(f"seeds, outs: expected one output per seed, got {len(seeds)} seeds and {len(outs)} outputs")
-    if len(set(seeds)) != len(seeds) or len({o.resolve() for o in outs}) != len(outs):
-        raise ValueError(f"seeds {seeds}, outs: each seed and each output must appear once")
-    with contextlib.ExitStack() as held:
-        for out in outs:
-            held.enter_context(exclusive(out))
-        return _train([dataclasses.replace(cfg, seed=s) for s in seeds], dataset, surrogate, policy_config, outs,
-                      resume=resume, stop_after=stop_after, progress=progress, log=log)
+    stop_after: stop (resumable) after this many iterations of this call. Returns (the best policy, its training
+    history)."""
+    out = Path(out)
+    with exclusive(out):
+        surrogate = bptt.frozen(surrogate)
+        run = start(dataset, surrogate, policy_config, cfg, out, resume=resume, log=log)
+        policy, weights = run.policy, cfg.weights()
+        policy.train()
+        bar = tqdm(range(run.start, cfg.iterations), initial=run.start, total=cfg.iterations, disable=not progress,
+                   desc="policy")
+        for it in bar:
+            window = make_window(dataset, run.rng.choice(run.train_starts, cfg.batch_size), cfg,
+                                 policy_config.lookahead, policy_config.position_only,
+                                 seed=int(run.rng.integers(2**31)))
+            objective = bptt.rollout(policy, surrogate, window, cfg.horizon_steps, weights).objective  # eq. (7)
+            run.opt.zero_grad(set_to_none=True)
+            objective.backward()
+            run.clip(it, objective)
+            run.opt.step()  # eq. (10)
+            run.sched.step()
+            done = it + 1
+            run.record(done, objective)
+            if run.validates(done):
+                policy.eval()
+                with torch.no_grad():
+                    val = bptt.rollout(policy, surrogate, run.val_window, cfg.horizon_steps, weights).objective
+                policy.train()
+                run.validated(done, float(val))
+                bar.set_postfix(val=f"{float(val):.3f}")
+            if run.saves(done, stop_after):
+                run.save_state(done)
+            if run.interrupted(done, stop_after):
+                bar.close()
+                return policy.eval(), run.history
+        return run.finish()
 
 
 @dataclass
-class _Member:
-    """One policy in training: its configuration, output, weights, optimiser, schedule, RNG and record."""
+class Run:
+    """One policy's training in progress: its configuration, output, weights, optimiser, schedule, RNG, record,
+    the windows it samples from, and the metadata its checkpoints carry."""
 
     cfg: PolicyTrainConfig
     out: Path
@@ -187,142 +199,92 @@ class _Member:
     sched: object
     rng: np.random.Generator
     history: dict
-    start: int
-    best: float
+    start: int  # the iteration it resumes at (0: a fresh run)
+    best: float  # the best validation objective so far
     config_record: dict
+    provenance: dict  # {what: digest} of the inputs (`checkpoint.restore_training` checks them)
+    meta: dict  # what each checkpoint's meta records
+    train_starts: np.ndarray  # the rows training windows start at
+    val_window: bptt.Window  # the fixed validation windows
     t0: float = 0.0
 
+    def clip(self, it: int, objective: torch.Tensor) -> None:
+        """Clip the gradient norm; stop (TrainingDiverged) before the weights take in a non-finite step."""
+        grad_norm = torch.nn.utils.clip_grad_norm_(self.policy.parameters(), self.cfg.grad_clip)
+        if not (torch.isfinite(objective) and torch.isfinite(grad_norm)):
+            raise TrainingDiverged(f"{self.out}: training diverged at iteration {it + 1} (objective "
+                                   f"{float(objective.detach()):g}, gradient norm {float(grad_norm):g}); no "
+                                   "checkpoint written by this step")
 
-def _member(cfg: PolicyTrainConfig, out: Path, policy_config: PolicyConfig, norm: data.Normalization,
-            provenance: dict, resume: bool, log) -> _Member:
-    """A member's initial weights from its seed, or its saved training state at `out`'s last path."""
+    def record(self, done: int, objective: torch.Tensor) -> None:
+        self.history["iteration"].append(done)
+        self.history["train_objective"].append(float(objective.detach()))
+
+    def validates(self, done: int) -> bool:
+        return done % self.cfg.val_every == 0 or done == self.cfg.iterations
+
+    def validated(self, done: int, val: float) -> None:
+        """Record a validation objective; keep the policy at `out` when it is the best so far."""
+        if not math.isfinite(val):
+            raise TrainingDiverged(f"{self.out}: validation objective {val:g} at iteration {done}: training diverged")
+        self.history["val_iteration"].append(done)
+        self.history["val_objective"].append(val)
+        if val < self.best:
+            self.best = val
+            self.history["best_iteration"] = done
+            save_policy(self.out, self.policy, meta={**self.meta, "iteration": done, "val_objective": val})
+
+    def interrupted(self, done: int, stop_after: int | None) -> bool:
+        return stop_after is not None and done - self.start >= stop_after and done < self.cfg.iterations
+
+    def saves(self, done: int, stop_after: int | None) -> bool:
+        return (done % self.cfg.checkpoint_every == 0 or done == self.cfg.iterations
+                or self.interrupted(done, stop_after))
+
+    def save_state(self, done: int) -> None:
+        """The whole training state at `<out>.last.pt`, from which a new call resumes."""
+        self.history["seconds"] = time.perf_counter() - self.t0
+        save_policy(last_path(self.out), self.policy, meta=self.meta,
+                    train_state=checkpoint.training_state(done, self.best, self.history, self.config_record,
+                                                          self.opt, self.sched, self.rng, self.provenance))
+
+    def finish(self) -> tuple:
+        """(the best policy, the history) of a finished run; the run's length and time recorded in the best
+        checkpoint, which was written mid-run."""
+        self.history["seconds"] = time.perf_counter() - self.t0
+        best_policy, payload = load_policy(self.out)
+        save_policy(self.out, best_policy, meta={**payload["meta"], "iterations_total": self.cfg.iterations,
+                                                 "training_seconds": self.history["seconds"]})
+        return best_policy, self.history
+
+
+def start(dataset: data.Dataset, surrogate: Surrogate, policy_config: PolicyConfig, cfg: PolicyTrainConfig, out, *,
+          resume: bool, log=print, meta: dict | None = None) -> Run:
+    """A run's initial weights from cfg.seed, or its saved training state at `out`'s last path (resume), and the
+    windows it trains and validates on. surrogate: frozen (`bptt.frozen`). meta: more for its checkpoints' meta."""
+    out = Path(out)
+    split = data.split_sessions(dataset.session_ids, seed=cfg.split_seed)
+    norm = data.normalization(dataset, split["train"])
+    provenance = {"dataset": dataset.fingerprint(), "surrogate": checkpoint.state_digest(surrogate.state_dict())}
     torch.manual_seed(cfg.seed)
     policy = Policy(policy_config, norm)
     opt = torch.optim.Adam(policy.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=cfg.iterations, eta_min=cfg.lr_final)
     rng = np.random.default_rng(cfg.seed)
     history = {"iteration": [], "train_objective": [], "val_iteration": [], "val_objective": [], "seconds": 0.0}
-    start, best = 0, float("inf")
+    begin, best = 0, float("inf")
     config_record = {"policy": asdict(policy_config), "train": asdict(cfg)}
     if resume and last_path(out).exists():
         state = checkpoint.load(last_path(out), FORMAT, FORMAT_VERSION)
-        start, best, history = checkpoint.restore_training(last_path(out), state, config_record, policy, opt, sched,
+        begin, best, history = checkpoint.restore_training(last_path(out), state, config_record, policy, opt, sched,
                                                            rng, provenance)
-        log(f"resuming {out} at iteration {start}")
-    return _Member(cfg, out, policy, opt, sched, rng, history, start, best, config_record)
-
-
-def _joined(windows: list) -> bptt.Window:
-    """The members' windows as one batch, member k's rows after member k - 1's."""
-    if len(windows) == 1:
-        return windows[0]
-    return bptt.Window(*(torch.cat(parts) for parts in zip(*((w.obs, w.actions, w.references) for w in windows))))
-
-
-def _objectives(roll: bptt.Rollout, k: int, discount: float) -> list:
-    """Eq. (7) per member from a stacked rollout's costs (k*B, N_p); one member: the rollout's own objective."""
-    if k == 1:
-        return [roll.objective]
-    return list(bptt.objective(roll.costs.reshape(k, -1, roll.costs.shape[-1]), discount))
-
-
-def _train(cfgs: list, dataset: data.Dataset, surrogate: Surrogate, policy_config: PolicyConfig, outs: list, *,
-           resume: bool, stop_after: int | None, progress: bool, log) -> list:
-    """`train_seeds` with the outputs held: cfgs differ only in their seed."""
-    cfg = cfgs[0]
-    surrogate = bptt.frozen(surrogate)
-    split = data.split_sessions(dataset.session_ids, seed=cfg.split_seed)
-    norm = data.normalization(dataset, split["train"])
-    provenance = {"dataset": dataset.fingerprint(), "surrogate": checkpoint.state_digest(surrogate.state_dict())}
-    members = [_member(c, out, policy_config, norm, provenance, resume, log) for c, out in zip(cfgs, outs)]
-    running = [m for m in members if m.start < cfg.iterations]
-    if len({m.start for m in running}) > 1:
-        raise ValueError("resume: the members' saved states are at iterations "
-                         + ", ".join(f"{last_path(m.out)} {m.start}" for m in running)
-                         + "; a stack resumes together: train them one at a time, or start afresh (resume=False)")
+        log(f"resuming {out} at iteration {begin}")
     train_starts, val_window = training_windows(dataset, split, cfg, policy_config)
-    weights = cfg.weights()
-    stack_meta = {"stack_seeds": [c.seed for c in cfgs]} if len(cfgs) > 1 else {}
-    metas = [{"split": split, "configs": m.config_record, "tdcr_lite_version": __version__,
-              "dataset_obs_sha256": dataset.meta.get("sha256", {}).get("obs"),
-              "surrogate": {"config": asdict(surrogate.config), "sha256": provenance["surrogate"]},  # deployment's
-              **stack_meta} for m in running]
-    for m in members:
-        m.t0 = time.perf_counter() - m.history["seconds"]
-    if running:
-        net = running[0].policy if len(running) == 1 else PolicyStack([m.policy for m in running])
-        if _loop(running, metas, net, dataset, surrogate, train_starts, _joined([val_window] * len(running)),
-                 weights, provenance, stop_after, progress):  # interrupted: resumable, not finished
-            return [(m.policy.eval(), m.history) for m in members]
-    out = []
-    for m in members:
-        m.history["seconds"] = time.perf_counter() - m.t0
-        best_policy, payload = load_policy(m.out)
-        # the best checkpoint was written mid-run: record the finished run's length and time in it
-        save_policy(m.out, best_policy, meta={**payload["meta"], "iterations_total": cfg.iterations,
-                                              "training_seconds": m.history["seconds"]})
-        out.append((best_policy, m.history))
-    return out
-
-
-def _loop(members: list, metas: list, net, dataset, surrogate, train_starts, val_window, weights, provenance: dict,
-          stop_after: int | None, progress: bool) -> bool:
-    """The iterations every member in `members` still has (they start at the same one): sample each member's
-    windows, roll the policies and the surrogate out as one batch, step each member's own optimiser; the best
-    validation policy and the training state saved per member. Returns whether stop_after interrupted it."""
-    cfg, k = members[0].cfg, len(members)
-    start, lookahead, position_only = members[0].start, net.config.lookahead, net.config.position_only
-    net.train()
-    bar = tqdm(range(start, cfg.iterations), initial=start, total=cfg.iterations, disable=not progress, desc="policy")
-    for it in bar:
-        windows = [make_window(dataset, m.rng.choice(train_starts, cfg.batch_size), m.cfg, lookahead, position_only,
-                               seed=int(m.rng.integers(2**31))) for m in members]
-        if k > 1:
-            net.bind()
-        objectives = _objectives(bptt.rollout(net, surrogate, _joined(windows), cfg.horizon_steps, weights), k,
-                                 weights.discount)
-        for m in members:
-            m.opt.zero_grad(set_to_none=True)
-        (objectives[0] if k == 1 else torch.stack(objectives).sum()).backward()  # members share no weight
-        for m, objective in zip(members, objectives):
-            grad_norm = torch.nn.utils.clip_grad_norm_(m.policy.parameters(), cfg.grad_clip)
-            if not (torch.isfinite(objective) and torch.isfinite(grad_norm)):  # stop before the weights take it in
-                raise TrainingDiverged(f"{m.out}: training diverged at iteration {it + 1} (objective "
-                                       f"{float(objective.detach()):g}, gradient norm {float(grad_norm):g}); no "
-                                       "checkpoint written by this step")
-        done = it + 1
-        for m, objective in zip(members, objectives):
-            m.opt.step()
-            m.sched.step()
-            m.history["iteration"].append(done)
-            m.history["train_objective"].append(float(objective.detach()))
-        if done % cfg.val_every == 0 or done == cfg.iterations:
-            net.eval()
-            if k > 1:
-                net.bind()
-            with torch.no_grad():
-                vals = [float(v) for v in _objectives(bptt.rollout(net, surrogate, val_window, cfg.horizon_steps,
-                                                                   weights), k, weights.discount)]
-            net.train()
-            for m, meta, val in zip(members, metas, vals):
-                if not math.isfinite(val):
-                    raise TrainingDiverged(f"{m.out}: validation objective {val:g} at iteration {done}: training "
-                                           "diverged")
-                m.history["val_iteration"].append(done)
-                m.history["val_objective"].append(val)
-                if val < m.best:
-                    m.best = val
-                    m.history["best_iteration"] = done
-                    save_policy(m.out, m.policy, meta={**meta, "iteration": done, "val_objective": val})
-            bar.set_postfix(val=f"{min(vals):.3f}")
-        interrupted = stop_after is not None and done - start >= stop_after and done < cfg.iterations
-        if done % cfg.checkpoint_every == 0 or done == cfg.iterations or interrupted:
-            for m, meta in zip(members, metas):
-                m.history["seconds"] = time.perf_counter() - m.t0
-                save_policy(last_path(m.out), m.policy, meta=meta,
-                            train_state=checkpoint.training_state(done, m.best, m.history, m.config_record, m.opt,
-                                                                  m.sched, m.rng, provenance))
-        if interrupted:
-            bar.close()
-            return True
-    return False
+    run_meta = {"split": split, "configs": config_record, "tdcr_lite_version": __version__,
+                "dataset_obs_sha256": dataset.meta.get("sha256", {}).get("obs"),
+                "surrogate": {"config": asdict(surrogate.config), "sha256": provenance["surrogate"]},  # deployment's
+                **(meta or {})}
+    run = Run(cfg, out, policy, opt, sched, rng, history, begin, best, config_record, provenance, run_meta,
+              train_starts, val_window)
+    run.t0 = time.perf_counter() - history["seconds"]
+    return run

@@ -1,4 +1,4 @@
-"""A stack of policies trained together (`train_policy.train_seeds`, `policy_stack.PolicyStack`): each member is the
+"""A stack of policies trained together (`studies.policy_stack`: `train_seeds`, `PolicyStack`): each member is the
 policy its seed trains alone, up to float32 rounding of the batched products."""
 import dataclasses
 
@@ -9,10 +9,11 @@ import torch
 from tdcr_lite import checkpoint, data, train_policy
 from tdcr_lite.collect import CollectionConfig, collect
 from tdcr_lite.policy import Policy, PolicyConfig
-from tdcr_lite.policy_stack import PolicyStack
+from studies import policy_stack
+from studies.policy_stack import PolicyStack, train_seeds
 from tdcr_lite.surrogate import Surrogate, SurrogateConfig
 from tdcr_lite.policy import load_policy
-from tdcr_lite.train_policy import PolicyTrainConfig, last_path, train, train_seeds
+from tdcr_lite.train_policy import PolicyTrainConfig, last_path, train
 
 PCFG = PolicyConfig(hidden=16, layers=2, lookahead=4, state_dim=8)
 TCFG = PolicyTrainConfig(iterations=10, batch_size=3, warmup_steps=5, horizon_steps=6, val_every=5, val_windows=4,
@@ -43,6 +44,7 @@ def recorded_windows(monkeypatch) -> list:
         return original(dataset, starts, cfg, lookahead, position_only, seed, device)
 
     monkeypatch.setattr(train_policy, "make_window", spy)
+    monkeypatch.setattr(policy_stack, "make_window", spy)
     return calls
 
 
@@ -50,7 +52,9 @@ def test_each_member_samples_exactly_the_windows_and_draws_its_seed_samples_alon
     seeds = [0, 7]
     calls = recorded_windows(monkeypatch)
     train_seeds(tiny, sur, PCFG, TCFG, seeds, [tmp_path / f"s{s}.pt" for s in seeds], **QUIET)
-    stacked, validation = calls[1:], calls[0]  # the validation windows come first, shared by every member
+    k = len(seeds)  # each member's validation windows come first, the same for every member
+    stacked, validation = calls[k:], calls[0]
+    assert calls[:k] == [validation] * k
     alone = {}
     for s in seeds:
         calls.clear()

@@ -12,6 +12,7 @@ from tdcr_lite.surrogate import SurrogateConfig
 from tdcr_lite.policy import load_policy
 from tdcr_lite.train_policy import PolicyTrainConfig, last_path
 from tdcr_lite.train_surrogate import SurrogateTrainConfig
+from studies.policy_stack import stack_graph
 
 COLLECTION = CollectionConfig(n_sessions=6, duration_s=3.0, seed=6)
 SURROGATE_TRAIN = SurrogateTrainConfig(iterations=4, batch_size=4, warmup_steps=5, rollout_steps=5, val_every=2,
@@ -27,7 +28,8 @@ def tiny_graph(folder: Path) -> dict:
                 "a_seed1": (folder / "a1.pt", PCFG, PolicyTrainConfig(**{**TCFG.__dict__, "seed": 1}), "gru"),
                 "b": (folder / "b.pt", PCFG, PolicyTrainConfig(**{**TCFG.__dict__, "lr": 3e-3}), "gru")}
     surrogates = {"gru": (folder / "gru.pt", SurrogateConfig(hidden=8, head_hidden=8))}
-    return retrain.training_graph(folder / "data.npz", policies, surrogates, SURROGATE_TRAIN, COLLECTION, stack=True)
+    return stack_graph(folder / "data.npz", policies=policies, surrogates=surrogates, surrogate_train=SURROGATE_TRAIN,
+                       collection=COLLECTION)
 
 
 def digests(folder: Path) -> dict:

@@ -7,7 +7,7 @@ import pytest
 
 from tdcr_lite import trajectories
 from tdcr_lite.paper import config
-from studies import checkpoints, seeds
+from studies import checkpoints, policy_stack, seeds
 from tdcr_lite.paper.training import entry
 
 
@@ -293,7 +293,7 @@ def test_the_training_graph_trains_each_missing_arm_as_one_stack_through_the_shi
     for task in tasks.values():
         group = task.args[1]
         arms = {name.rsplit(" seed ", 1)[0] for name in group}
-        assert len(arms) == 1 and task.after == ("data",) and task.args[3] is True
+        assert len(arms) == 1 and task.after == ("data",) and task.fn is policy_stack.train_stack_task
         assert all(str(path).startswith(str(tmp_path)) for path, *_ in group.values())
         assert task.args[2]["gru"] == str(config.path(config.SURROGATE))
     assert retrain.order(graph)[0] == "data"

@@ -1,5 +1,5 @@
 """The full retrain as a task graph, run on Dask distributed: the data, then the surrogates, then the policies (one
-task per policy, or per stack of seeds), then the main job's evaluation.
+task per policy, or per group a caller forms: the studies' seed stacks), then the main job's evaluation.
 
     graph = retrain_graph()                       # {key: Task}, the shipped models and the main job
     run(graph)                                    # here, one task after another in dependency order
@@ -60,11 +60,19 @@ def train_surrogate(data_path, kind: str, out, model_config, train_config, *_aft
                                   "best_iteration": history.get("best_iteration")}}}
 
 
-def train_policies(data_path, configs: dict, surrogates: dict, stack: bool, *_after) -> dict:
-    """Train (or resume, or find finished) one policy or one stack of seeds; {"policies": {name: training record}}."""
-    from .training import train_configs, training_record
+def train_policies(data_path, configs: dict, surrogates: dict, *_after) -> dict:
+    """Train (or resume, or find finished) the policies of one task, one after another; {"policies": {name:
+    training record}}."""
+    from .training import train_configs
 
-    train_configs(configs, data_path, progress=False, log=lambda *a: None, stack=stack, surrogates=surrogates)
+    train_configs(configs, data_path, progress=False, log=lambda *a: None, surrogates=surrogates)
+    return records(configs)
+
+
+def records(configs: dict) -> dict:
+    """{"policies": {name: training record}} of trained {name: (checkpoint, ...)}: what a policy task returns."""
+    from .training import training_record
+
     return {"policies": {name: training_record(path) for name, (path, *_) in configs.items()}}
 
 
@@ -103,15 +111,15 @@ SHIPPED_SURROGATES = {"gru": (config.SURROGATE, config.GRU), "mlp": (config.MLP,
 
 def training_graph(data_path=None, policies: dict | None = None, surrogates: dict | None = None,
                    surrogate_train=config.SURROGATE_TRAIN, collection=config.COLLECTION,
-                   stack: bool = False, trained_surrogates: dict | None = None) -> dict:
+                   trained_surrogates: dict | None = None, group=None, trainer=train_policies) -> dict:
     """The data, the surrogates {kind: (checkpoint, SurrogateConfig)} (default the shipped two) and the policies
     {name: (checkpoint, PolicyConfig, PolicyTrainConfig, surrogate kind)} (default `all_policies`), each policy
-    training after its surrogate. stack=True makes the policies that differ only in their training seed one task
-    (`training.train_configs(stack=True)`). trained_surrogates {kind: checkpoint}: surrogates to train through as
-    they are, without a task (surrogates then defaults to none). Paths relative to the repository are resolved
-    against it."""
-    from .training import stack_key
+    training after its surrogate. trained_surrogates {kind: checkpoint}: surrogates to train through as they are,
+    without a task (surrogates then defaults to none). Paths relative to the repository are resolved against it.
 
+    One task per policy, unless group(name, PolicyConfig, PolicyTrainConfig, kind) gives several the same key:
+    those are one task, trainer(data_path, {name: entry}, {kind: surrogate checkpoint}) (a top-level function, so
+    a worker imports it; default `train_policies`, one after another)."""
     data_path = str(config.path(data_path or config.DATASET))
     trained = dict(trained_surrogates or {})
     surrogates = (SHIPPED_SURROGATES if not trained else {}) if surrogates is None else surrogates
@@ -127,18 +135,19 @@ def training_graph(data_path=None, policies: dict | None = None, surrogates: dic
         if kind not in checkpoints:
             raise ValueError(f"policies[{name!r}]: trains through surrogate kind {kind!r}; the graph has "
                              f"{sorted(checkpoints)}")
-        groups.setdefault(stack_key(name, pcfg, tcfg, kind, stack), {})[name] = (path, pcfg, tcfg, kind)
-    for group in groups.values():
-        kind = next(iter(group.values()))[3]
-        graph[POLICY_PREFIX + "+".join(group)] = Task(train_policies, (data_path, group, checkpoints, stack),
-                                                      after=(f"surrogate-{kind}",) if kind in surrogates else ("data",))
+        key = name if group is None else group(name, pcfg, tcfg, kind)
+        groups.setdefault(key, {})[name] = (path, pcfg, tcfg, kind)
+    for members in groups.values():
+        kind = next(iter(members.values()))[3]
+        graph[POLICY_PREFIX + "+".join(members)] = Task(trainer, (data_path, members, checkpoints),
+                                                        after=(f"surrogate-{kind}",) if kind in surrogates else ("data",))
     return graph
 
 
-def retrain_graph(data_path=None, out_dir=None, stack: bool = False, processes: int = 2) -> dict:
+def retrain_graph(data_path=None, out_dir=None, processes: int = 2) -> dict:
     """`training_graph` of the shipped models, then the main job's evaluation of them into out_dir (`evaluate`, in
     `processes` processes)."""
-    graph = training_graph(data_path, stack=stack)
+    graph = training_graph(data_path)
     trained = tuple(k for k in graph if k.startswith(("surrogate-", POLICY_PREFIX)))
     out_dir = str(config.path(out_dir or config.FIGURES))
     graph["evaluation"] = Task(evaluate, (graph["data"].args[0], out_dir), {"processes": processes}, after=trained)

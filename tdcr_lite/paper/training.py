@@ -10,7 +10,7 @@ from dataclasses import asdict, replace
 from .. import data, surrogate
 from ..deployment import load_controller
 from ..policy import load_policy
-from ..train_policy import train_seeds
+from ..train_policy import train
 from . import config
 
 
@@ -54,40 +54,30 @@ def shipped_controller(name: str, model=None):
     return load_controller(config.path(path), model if model is not None and kind == "gru" else shipped_surrogate(kind))
 
 
-def train_configs(configs: dict, data_path=None, progress: bool = True, log=print, resume: bool = True,
-                  stack: bool = False, surrogates: dict | None = None) -> dict:
-    """Train (or resume) each {name: (checkpoint, PolicyConfig, PolicyTrainConfig[, surrogate kind])} through the
-    shipped surrogate of that kind (default the GRU), its state size taken from the surrogate; {name: training
-    history}. data_path: default the shipped dataset; resume=False starts each afresh.
-
-    stack=True trains the entries that differ only in their training seed together, as one stack
-    (`train_policy.train_seeds`: each keeps its own draws and checkpoint; float32 rounds differently in the
-    batched products, so a stacked member departs from the same policy trained alone by rounding, compounding
-    over the iterations). stack=False trains one at a time, each exactly as `train` does.
-
-    surrogates: {kind: checkpoint} to train through instead of the shipped ones (`SURROGATES`)."""
+def prepared(configs: dict, data_path=None, surrogates: dict | None = None) -> tuple:
+    """(the dataset, {name: (checkpoint path, PolicyConfig, PolicyTrainConfig, surrogate kind, surrogate)}) of
+    {name: (checkpoint,
+    PolicyConfig, PolicyTrainConfig[, surrogate kind])}: each surrogate loaded once, of that kind (default the
+    GRU), its state size the policy's. data_path: default the shipped dataset. surrogates: {kind: checkpoint} to
+    train through instead of the shipped ones (`SURROGATES`)."""
     dataset = data.load(data_path or config.path(config.DATASET), min_sessions=data.MIN_TRAINING_SESSIONS)
     paths = {**SURROGATES, **(surrogates or {})}
-    models, groups = {}, {}
+    models, out = {}, {}
     for name, (path, pcfg, tcfg, *kind) in configs.items():
         kind = kind[0] if kind else "gru"
         if kind not in models:
             models[kind] = surrogate.load(config.path(paths[kind]))[0]
-        pcfg = replace(pcfg, state_dim=models[kind].config.hidden)
-        groups.setdefault(stack_key(name, pcfg, tcfg, kind, stack), []).append((name, config.path(path), pcfg, tcfg,
-                                                                                kind))
-    histories = {}
-    for members in groups.values():
-        _, _, pcfg, tcfg, kind = members[0]
-        trained = train_seeds(dataset, models[kind], pcfg, tcfg, [m[3].seed for m in members],
-                              [m[1] for m in members], resume=resume, progress=progress, log=log)
-        histories.update({m[0]: history for m, (_, history) in zip(members, trained)})
-    return histories
+        out[name] = (config.path(path), replace(pcfg, state_dim=models[kind].config.hidden), tcfg, kind, models[kind])
+    return dataset, out
 
 
-def stack_key(name: str, pcfg, tcfg, kind: str, stack: bool):
-    """What groups policies into one stack: with stack, everything but the training seed; else the name alone."""
-    return (pcfg, replace(tcfg, seed=0), kind) if stack else name
+def train_configs(configs: dict, data_path=None, progress: bool = True, log=print, resume: bool = True,
+                  surrogates: dict | None = None) -> dict:
+    """Train (or resume) each {name: (checkpoint, PolicyConfig, PolicyTrainConfig[, surrogate kind])}, one after
+    another, through its surrogate (`prepared`); {name: training history}. resume=False starts each afresh."""
+    dataset, entries = prepared(configs, data_path, surrogates)
+    return {name: train(dataset, model, pcfg, tcfg, path, resume=resume, progress=progress, log=log)[1]
+            for name, (path, pcfg, tcfg, _, model) in entries.items()}
 
 
 def train_shipped(data_path=None, names=None, iterations: int | None = None, progress: bool = True,
@@ -114,7 +104,7 @@ def train_shipped(data_path=None, names=None, iterations: int | None = None, pro
         for seed in seeds or ():
             configs[f"{name} seed {seed}"] = (str(out).replace(SEED_FIELD, str(seed)), pcfg,
                                               replace(tcfg, seed=int(seed), **overrides), kind)
-    train_configs(configs, data_path, progress, log, resume=resume, stack=seeds is not None)
+    train_configs(configs, data_path, progress, log, resume=resume)
     records = {}
     for name, (path, *_) in configs.items():
         records[name] = training_record(path)
