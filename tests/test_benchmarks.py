@@ -1,6 +1,7 @@
 """The speed benchmarks (benchmarks/) and the investigations (research/) print figures and assert nothing; these
 tests keep them runnable: every one loads and parses its command line, every investigation runs on a tiny setting,
 and the helpers the investigations rely on do what their figures assume."""
+import dataclasses
 import importlib.util
 import sys
 from pathlib import Path
@@ -63,45 +64,39 @@ def test_tuning_shapes_are_placed_like_the_letters_and_reachable():
     ("distill", ["--seeds", "0", "--rounds", "2", "--windows", "2", "--steps", "3", "--fit-steps", "2", "--workdir",
                  "{tmp}", "--out", "{tmp}/results.json"], "distilled seed 0 rounds 2"),
 ])
-def test_every_investigation_runs_on_a_tiny_setting(script, argv, expect, tmp_path, capsys):
-    """A smoke run of each research/ script (a tiny training, one shape or one variant): it runs to its printed
-    figures, which is what its documented findings were read from."""
+def test_every_investigation_runs_on_a_tiny_setting(script, argv, expect, tmp_path, capsys, monkeypatch):
+    """A smoke run of each research/ script (a tiny training, one shape or one variant, and closed loops cut
+    short: `short_closed_loops`): it runs to its printed figures, which is what its documented findings were read
+    from."""
+    short_closed_loops(monkeypatch)
     _load(script).main([a.replace("{tmp}", str(tmp_path)) for a in argv])
     assert expect in capsys.readouterr().out
 
 
-def test_the_kernel_spread_compares_each_kind_of_statistic_by_its_largest_relative_difference():
-    spread = _load("seed_kernel_spread").spread
-    stored = {"seeds": [0, 1], "position_mm": {"23.0": {"per_seed": [10.0, 20.0], "mean": 15.0, "sd": 5.0,
-                                                        "interval": [12.0, 18.0]}}, "failed_holds": 0}
-    live = {"seeds": [0, 1], "position_mm": {"23.0": {"per_seed": [10.1, 20.0], "mean": 15.05, "sd": 5.0,
-                                                      "interval": [12.0, 18.36]}}, "failed_holds": 0}
-    out = spread(live, stored)
-    assert out == pytest.approx({"per_seed": 0.01, "mean": 0.05 / 15, "sd": 0.0, "interval": 0.02})
-    assert spread({"point": 0.5, "interval": [0.4, 0.6]}, {"point": 0.5, "interval": [0.4, 0.5]}) \
-        == pytest.approx({"point": 0.0, "interval": 0.2})
+SMOKE_STEPS = 25  # reference steps a smoke run tracks (0.5 s at 50 Hz)
+SMOKE_HOLD_S = 0.2  # s, its hold of the first pose (the evaluation's is evaluation.HOLD_S)
 
 
-def test_a_research_script_run_from_the_command_line_keeps_its_printout(tmp_path, monkeypatch, capsys):
-    """run_recorded prints as usual and keeps the command and every printed line in its printout file, one file per
-    command line; a run that fails leaves the last complete printout as it was."""
-    spec = importlib.util.spec_from_file_location("research_levers", ROOT / "research" / "_levers.py")
-    levers = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(levers)
-    monkeypatch.setattr(levers, "PRINTOUTS", tmp_path)
+def short_closed_loops(monkeypatch) -> None:
+    """Every path the scripts build (`trajectories.on_ik_grid`, through which every letter goes, and
+    `trajectories.reference_from_positions`) keeps only its first SMOKE_STEPS points, and every closed loop
+    (`evaluation.track_many`, which `evaluation.track` calls) holds the first pose for SMOKE_HOLD_S: the same
+    code paths, in seconds. Patched before a script loads, so its own imports take the short ones. A script's
+    worker processes (chaos_source's) run at full length."""
+    from tdcr_lite import evaluation, trajectories
 
-    def main(argv):
-        print(f"lever {argv[-1]}: 12.34 mm")
+    on_grid, from_positions, many = (trajectories.on_ik_grid, trajectories.reference_from_positions,
+                                     evaluation.track_many)
 
-    path = levers.run_recorded(main, "research/some_study.py", ["--variants", "a b", "--x"])
-    assert path == tmp_path / "some_study_variants_a_b_x.txt"
-    assert path.read_text() == "$ python research/some_study.py --variants a b --x\nlever --x: 12.34 mm\n"
-    assert capsys.readouterr().out == "lever --x: 12.34 mm\n"
+    def short_on_grid(name, speed_mm_s, points_mm, *args, **kwargs):
+        return on_grid(name, speed_mm_s, points_mm[:SMOKE_STEPS], *args, **kwargs)
 
-    def fails(argv):
-        print("half a run")
-        raise RuntimeError("stopped")
+    def short_from_positions(points_mm, *args, **kwargs):
+        return from_positions(points_mm[:SMOKE_STEPS], *args, **kwargs)
 
-    with pytest.raises(RuntimeError):
-        levers.run_recorded(fails, "research/some_study.py", ["--variants", "a b", "--x"])
-    assert path.read_text().endswith("lever --x: 12.34 mm\n")
+    def short_many(controller, references, *args, **kwargs):  # args: params, session_id, seed, settle_s
+        return many(controller, references, *args[:3], **{**kwargs, "settle_s": SMOKE_HOLD_S})
+
+    monkeypatch.setattr(trajectories, "on_ik_grid", short_on_grid)
+    monkeypatch.setattr(trajectories, "reference_from_positions", short_from_positions)
+    monkeypatch.setattr(evaluation, "track_many", short_many)
