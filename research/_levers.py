@@ -21,6 +21,8 @@ from tdcr_lite import trajectories
 from tdcr_lite.atomic import atomic_write
 from tdcr_lite.paper import config
 
+from studies import statistics
+
 PRINTOUTS = Path(__file__).resolve().parent / "printouts"
 
 
@@ -76,9 +78,6 @@ def multiples(letters_mm: list) -> str:
                      for name in refs)
 
 
-def interval(values, resamples: int = 10000, seed: int = 0) -> list:
-    """95 % percentile bootstrap interval of the mean over seeds."""
-    values = np.asarray(values, dtype=float)
-    rng = np.random.default_rng(seed)
-    means = values[rng.integers(0, len(values), (resamples, len(values)))].mean(1)
-    return [float(np.percentile(means, 2.5)), float(np.percentile(means, 97.5))]
+def interval(values, resamples: int = statistics.RESAMPLES, seed: int = 0) -> list:
+    """95 % percentile bootstrap interval of the mean over seeds (`studies.statistics`)."""
+    return statistics.mean_interval(values, statistics.resamples(np.random.default_rng(seed), len(values), resamples))

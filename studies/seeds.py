@@ -53,6 +53,7 @@ from tdcr_lite.paper.sweeps import CHAOTIC_N_P
 from tdcr_lite.paper.training import entry, shipped_surrogate, trained
 from tdcr_lite.policy import load_policy
 
+from . import statistics as statistics_
 from .checkpoints import entry as study_entry
 from .policy_stack import stack_graph
 
@@ -141,9 +142,9 @@ TEST_SETS = {  # name -> what it is
     "family": "the held-out family's 63 pairs (figures/heldout.md), Table I's evaluation robot",
 }
 HOLD_FAILURE_MM = 20.0  # mm from the first pose at the end of the hold
-BOOTSTRAP_RESAMPLES = 10000
+BOOTSTRAP_RESAMPLES = statistics_.RESAMPLES
 BOOTSTRAP_SEED = 0
-INTERVAL = (2.5, 97.5)  # percentiles: a 95 % interval
+INTERVAL = statistics_.INTERVAL  # percentiles: a 95 % interval
 RUN_FIELDS = ("steps", "position_mm", "orientation_deg", "reach_position_mm")
 # How far the study's stored runs repeat on another CPU. Run on torch's portable kernels and MKL's reproducible
 # branch (`python benchmarks/seed_kernel_spread.py`), one run's position error on Table I's pairs moves from its
@@ -320,14 +321,14 @@ def arm_statistics(per_seed_runs: dict, rng) -> dict:
     seeds with its bootstrap interval, the failed holds."""
     seeds = sorted(per_seed_runs)
     groups = _groups(per_seed_runs[seeds[0]])
-    draws = rng.integers(0, len(seeds), (BOOTSTRAP_RESAMPLES, len(seeds)))
+    draws = statistics_.resamples(rng, len(seeds))  # the same seeds resampled for every speed
     reach = np.array([[r["reach_position_mm"] for r in per_seed_runs[s]] for s in seeds])
     position = {}
     for key, idx in groups.items():
         v = np.array([weighted(per_seed_runs[s], keep=idx) for s in seeds])
         position[key] = {"per_seed": v.tolist(), "mean": float(v.mean()),
                          "sd": float(v.std(ddof=1)) if len(v) > 1 else 0.0,
-                         "interval": np.percentile(v[draws].mean(1), INTERVAL).tolist()}
+                         "interval": statistics_.mean_interval(v, draws)}
     return {"seeds": seeds, "position_mm": position, "failed_holds": int((reach > HOLD_FAILURE_MM).sum()),
             "runs": int(reach.size), "seeds_with_a_failed_hold": int((reach > HOLD_FAILURE_MM).any(1).sum())}
 
@@ -345,14 +346,14 @@ def ratio_statistics(numerator: dict, denominator: dict, rng) -> dict:
         idx = np.asarray(idx)
         w_point = steps[idx]
         point = [float(((e[:, idx] * w_point).sum(-1) / w_point.sum()).mean()) for e in errors]
-        runs = idx[rng.integers(0, len(idx), (BOOTSTRAP_RESAMPLES, len(idx)))]  # the same runs for both arms
+        runs = idx[statistics_.resamples(rng, len(idx))]  # the same runs for both arms
         w = steps[runs]  # (R, m)
         means = []
         for e in errors:
             per_seed = (e[:, runs] * w).sum(-1) / w.sum(-1)  # (S, R): each seed on the resampled runs
-            pick = rng.integers(0, len(e), (BOOTSTRAP_RESAMPLES, len(e)))  # resampled seeds
+            pick = statistics_.resamples(rng, len(e))  # resampled seeds
             means.append(np.take_along_axis(per_seed.T, pick, 1).mean(1))
-        out[key] = {"point": point[0] / point[1], "interval": np.percentile(means[0] / means[1], INTERVAL).tolist()}
+        out[key] = {"point": point[0] / point[1], "interval": statistics_.percentile_interval(means[0] / means[1])}
     return out
 
 
