@@ -79,7 +79,7 @@ def test_train_policy_overrides_reach_the_checkpoint(tmp_path, capsys):
     assert policy.config.position_only
 
 
-def test_train_policy_trains_a_seed_stack_into_one_checkpoint_per_seed(tmp_path, capsys):
+def test_train_policy_trains_one_checkpoint_per_seed_each_as_alone(tmp_path, capsys):
     assert main(["train-policy", "--name", "augmented", "--seeds", "3", "5", "--iterations", "2", "--horizon", "10",
                  "--out", str(tmp_path / "aug_seed{seed}.pt")]) == 0
     printed = capsys.readouterr().out
@@ -88,7 +88,7 @@ def test_train_policy_trains_a_seed_stack_into_one_checkpoint_per_seed(tmp_path,
     for seed in (3, 5):
         assert f"wrote {tmp_path / f'aug_seed{seed}.pt'}: 2 iterations" in printed
         _, payload = load_policy(tmp_path / f"aug_seed{seed}.pt")
-        assert payload["meta"]["configs"]["train"]["seed"] == seed and payload["meta"]["stack_seeds"] == [3, 5]
+        assert payload["meta"]["configs"]["train"]["seed"] == seed and "stack_seeds" not in payload["meta"]
 
 
 @pytest.mark.parametrize("args, message", [
