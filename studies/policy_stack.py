@@ -28,7 +28,7 @@ from tqdm.auto import tqdm
 
 from tdcr_lite import bptt
 from tdcr_lite.atomic import exclusive
-from tdcr_lite.train_policy import last_path, make_window, start, train
+from tdcr_lite.train_policy import begin, last_path, make_window, train
 
 
 class PolicyStack:
@@ -103,7 +103,7 @@ def train_seeds(dataset, surrogate, policy_config, cfg, seeds, outs, *, resume: 
         for out in outs:
             held.enter_context(exclusive(out))
         surrogate = bptt.frozen(surrogate)
-        runs = [start(dataset, surrogate, policy_config, replace(cfg, seed=s), out, resume=resume, log=log,
+        runs = [begin(dataset, surrogate, policy_config, replace(cfg, seed=s), out, resume=resume, log=log,
                       meta={"stack_seeds": seeds}) for s, out in zip(seeds, outs)]
         running = [r for r in runs if r.start < cfg.iterations]
         if len({r.start for r in running}) > 1:

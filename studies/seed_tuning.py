@@ -86,12 +86,18 @@ def checkpoints(arms=None, tuning_dir=config.TUNING_DIR) -> dict:
     """{(arm, value, seed): (checkpoint, PolicyConfig, PolicyTrainConfig, surrogate kind)} of every candidate (of
     `arms`, default all), named by `registry.checkpoint`: one that the seed study or a sweep ships is that
     checkpoint, the others train into tuning_dir."""
+    return _entries(CANDIDATES, candidate_config, arms, tuning_dir)
+
+
+def _entries(grid: dict, config_of, arms, tuning_dir) -> dict:
+    """{(arm, value, seed): checkpoints entry} over grid {arm: values} and SEEDS, each trained with
+    config_of(arm, value, seed) (of `arms`, default all of grid's)."""
     out = {}
-    for arm in arms or CANDIDATES:
+    for arm in arms or grid:
         _, pcfg, _, kind = entry(arm)
-        for value in CANDIDATES[arm]:
+        for value in grid[arm]:
             for seed in SEEDS:
-                out[arm, value, seed] = study_entry(pcfg, candidate_config(arm, value, seed), kind, tuning_dir)
+                out[arm, value, seed] = study_entry(pcfg, config_of(arm, value, seed), kind, tuning_dir)
     return out
 
 
@@ -109,13 +115,7 @@ def shipped_checkpoints(arms=None, tuning_dir=config.TUNING_DIR) -> dict:
     """{(arm, value, seed): (checkpoint, PolicyConfig, PolicyTrainConfig, surrogate kind)} of every candidate at the
     shipped N_p = 100 (SHIPPED_CANDIDATES over SEEDS): the shipped value's are the seed study's N_p = 100 arms, the
     others train into tuning_dir."""
-    out = {}
-    for arm in arms or SHIPPED_CANDIDATES:
-        _, pcfg, _, kind = entry(arm)
-        for value in SHIPPED_CANDIDATES[arm]:
-            for seed in SEEDS:
-                out[arm, value, seed] = study_entry(pcfg, shipped_config(arm, value, seed), kind, tuning_dir)
-    return out
+    return _entries(SHIPPED_CANDIDATES, shipped_config, arms, tuning_dir)
 
 
 def shipped_value(arm: str) -> float:

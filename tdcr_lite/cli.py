@@ -508,6 +508,12 @@ class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescrip
     """Every option's default shown; descriptions and epilogs kept as written."""
 
 
+def _replace_shipped_option(p) -> None:
+    """--replace-shipped, for a command that regenerates a shipped file (`outputs.check_output`)."""
+    p.add_argument("--replace-shipped", action="store_true",
+                   help="allow replacing a shipped file of data_sample/ with a variant of its configuration")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The command line: every command, every option with its help and default."""
     from .paper import config
@@ -551,8 +557,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--iterations", type=_positive_int, default=None, help="override the number of iterations (shipped: 2500)")
     p.add_argument("--no-resume", action="store_true", help="start afresh even if a run state exists")
     p.add_argument("--device", type=_device, default="cpu", help="cpu or cuda (cuda:N)")
-    p.add_argument("--replace-shipped", action="store_true",
-                   help="allow replacing a shipped file of data_sample/ with a variant of its configuration")
+    _replace_shipped_option(p)
     p.set_defaults(run=_train_surrogate)
 
     p = sub.add_parser("train-policy", formatter_class=fmt,
@@ -574,8 +579,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="train one policy per training seed, one after another (one --name; --out names the "
                         "files, with {seed} in the name)")
     p.add_argument("--no-resume", action="store_true", help="start afresh even if a run state exists")
-    p.add_argument("--replace-shipped", action="store_true",
-                   help="allow replacing a shipped file of data_sample/ with a variant of its configuration")
+    _replace_shipped_option(p)
     p.set_defaults(run=_train_policy)
 
     p = sub.add_parser("make-data", formatter_class=fmt, help="collect a dataset on the synthetic robot (26 s for the shipped one)")
@@ -586,8 +590,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"seconds per session ({DURATION_RANGE_S[0]:g}-{DURATION_RANGE_S[1]:g})")
     p.add_argument("--seed", type=_int_range(0, 2**32 - 1), default=config.COLLECTION.seed,
                    help="seed of commands, session physics and noise")
-    p.add_argument("--replace-shipped", action="store_true",
-                   help="allow replacing a shipped file of data_sample/ with a variant of its configuration")
+    _replace_shipped_option(p)
     p.set_defaults(run=_make_data)
 
     p = sub.add_parser("calibrate", formatter_class=fmt, help="measure the robot's calibration figures (7 s)")

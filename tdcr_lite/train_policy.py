@@ -155,7 +155,7 @@ def train(dataset: data.Dataset, surrogate: Surrogate, policy_config: PolicyConf
     out = Path(out)
     with exclusive(out):
         surrogate = bptt.frozen(surrogate)
-        run = start(dataset, surrogate, policy_config, cfg, out, resume=resume, log=log)
+        run = begin(dataset, surrogate, policy_config, cfg, out, resume=resume, log=log)
         policy, weights = run.policy, cfg.weights()
         policy.train()
         bar = tqdm(range(run.start, cfg.iterations), initial=run.start, total=cfg.iterations, disable=not progress,
@@ -258,7 +258,7 @@ class Run:
         return best_policy, self.history
 
 
-def start(dataset: data.Dataset, surrogate: Surrogate, policy_config: PolicyConfig, cfg: PolicyTrainConfig, out, *,
+def begin(dataset: data.Dataset, surrogate: Surrogate, policy_config: PolicyConfig, cfg: PolicyTrainConfig, out, *,
           resume: bool, log=print, meta: dict | None = None) -> Run:
     """A run's initial weights from cfg.seed, or its saved training state at `out`'s last path (resume), and the
     windows it trains and validates on. surrogate: frozen (`bptt.frozen`). meta: more for its checkpoints' meta."""
@@ -272,19 +272,19 @@ def start(dataset: data.Dataset, surrogate: Surrogate, policy_config: PolicyConf
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=cfg.iterations, eta_min=cfg.lr_final)
     rng = np.random.default_rng(cfg.seed)
     history = {"iteration": [], "train_objective": [], "val_iteration": [], "val_objective": [], "seconds": 0.0}
-    begin, best = 0, float("inf")
+    first, best = 0, float("inf")
     config_record = {"policy": asdict(policy_config), "train": asdict(cfg)}
     if resume and last_path(out).exists():
         state = checkpoint.load(last_path(out), FORMAT, FORMAT_VERSION)
-        begin, best, history = checkpoint.restore_training(last_path(out), state, config_record, policy, opt, sched,
+        first, best, history = checkpoint.restore_training(last_path(out), state, config_record, policy, opt, sched,
                                                            rng, provenance)
-        log(f"resuming {out} at iteration {begin}")
+        log(f"resuming {out} at iteration {first}")
     train_starts, val_window = training_windows(dataset, split, cfg, policy_config)
     run_meta = {"split": split, "configs": config_record, "tdcr_lite_version": __version__,
                 "dataset_obs_sha256": dataset.meta.get("sha256", {}).get("obs"),
                 "surrogate": {"config": asdict(surrogate.config), "sha256": provenance["surrogate"]},  # deployment's
                 **(meta or {})}
-    run = Run(cfg, out, policy, opt, sched, rng, history, begin, best, config_record, provenance, run_meta,
+    run = Run(cfg, out, policy, opt, sched, rng, history, first, best, config_record, provenance, run_meta,
               train_starts, val_window)
     run.t0 = time.perf_counter() - history["seconds"]
     return run

@@ -56,9 +56,8 @@ def shipped_controller(name: str, model=None):
 
 def prepared(configs: dict, data_path=None, surrogates: dict | None = None) -> tuple:
     """(the dataset, {name: (checkpoint path, PolicyConfig, PolicyTrainConfig, surrogate kind, surrogate)}) of
-    {name: (checkpoint,
-    PolicyConfig, PolicyTrainConfig[, surrogate kind])}: each surrogate loaded once, of that kind (default the
-    GRU), its state size the policy's. data_path: default the shipped dataset. surrogates: {kind: checkpoint} to
+    {name: (checkpoint, PolicyConfig, PolicyTrainConfig[, surrogate kind])}: each surrogate loaded once, of that
+    kind (default the GRU), its state size the policy's. data_path: default the shipped dataset. surrogates: {kind: checkpoint} to
     train through instead of the shipped ones (`SURROGATES`)."""
     dataset = data.load(data_path or config.path(config.DATASET), min_sessions=data.MIN_TRAINING_SESSIONS)
     paths = {**SURROGATES, **(surrogates or {})}
