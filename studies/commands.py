@@ -97,6 +97,31 @@ def seed_tuning(args, kit) -> int:
     return 0
 
 
+# ------------------------------------------------------------------ tdcr-lite claims
+def add_claims(sub, kit) -> None:
+    p = sub.add_parser("claims", formatter_class=kit.formatter,
+                       help="the paper's claims table, a verdict per claim by one written rule, from the stored "
+                            "files (seeds.json, table1.json, sweeps.json); redraws it in README.md and docs/ (2 s)")
+    p.add_argument("--out", type=kit.output_folder, default=kit.figures,
+                   help="folder of the stored files it reads, and of claims.json and claims.md")
+    p.set_defaults(run=claims)
+
+
+def claims(args) -> int:
+    from tdcr_lite.paper import config, doc_tables
+
+    from . import claims as study
+
+    rows = study.stage(args.out)
+    for r in rows:
+        print(f"{study.verdict_cell(r).replace('**', ''):32s} {r['claim']}")
+    print(f"wrote {Path(args.out) / 'claims.json'} and claims.md")
+    if Path(args.out).resolve() == config.path(config.FIGURES).resolve():
+        for doc in doc_tables.update():
+            print(f"redrew the tables of {doc}")
+    return 0
+
+
 # ------------------------------------------------------------------ tdcr-lite heldout
 def add_heldout(sub, kit) -> None:
     p = _study(sub, kit, "heldout", heldout, "Table I on a held-out family of 21 paths (letters, digits, polygons, "

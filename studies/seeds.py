@@ -333,14 +333,14 @@ def arm_statistics(per_seed_runs: dict, rng) -> dict:
             "runs": int(reach.size), "seeds_with_a_failed_hold": int((reach > HOLD_FAILURE_MM).any(1).sum())}
 
 
-def ratio_statistics(numerator: dict, denominator: dict, rng) -> dict:
-    """The ratio of two arms' seed means on one test set ({seed: [run dict]} each, the same runs in the same
-    order), per speed and on average: {key: {point, interval}}. The interval resamples each arm's seeds and,
-    jointly for both arms, the runs."""
+def ratio_statistics(numerator: dict, denominator: dict, rng, field: str = "position_mm") -> dict:
+    """The ratio of two arms' seed means of one run field (position_mm, or orientation_deg) on one test set
+    ({seed: [run dict]} each, the same runs in the same order), per speed and on average: {key: {point, interval}}.
+    The interval resamples each arm's seeds and, jointly for both arms, the runs."""
     arms = [numerator, denominator]
     first = next(iter(numerator.values()))
     steps = np.array([r["steps"] for r in first], dtype=float)
-    errors = [np.array([[r["position_mm"] for r in a[s]] for s in sorted(a)]) for a in arms]  # (S, runs)
+    errors = [np.array([[r[field] for r in a[s]] for s in sorted(a)]) for a in arms]  # (S, runs)
     out = {}
     for key, idx in _groups(first).items():
         idx = np.asarray(idx)

@@ -110,19 +110,12 @@ def test_the_circle_check_finds_a_circle(tmp_path):
     assert import_cycles(package) == [["tdcr_lite.a", "tdcr_lite.c", "tdcr_lite.paper.b"]]
 
 
-STUDIES = ("claims",)  # the study still in tdcr_lite.paper: it answers questions beyond the paper's tables and
-#   figures (the others are in studies/)
-
-
-def test_the_main_job_imports_no_study():
+def test_the_main_job_holds_the_paper_s_stages_and_no_study():
     """Table I, Fig. 1-5, the ablation, the start, the setpoint hold, the calibration, the dataset check and the
-    retrain build on the method and on each other, never on a study; the studies build on them."""
-    main_job = [p for p in sorted((PACKAGE / "paper").glob("*.py")) if p.stem not in STUDIES]
-    forbidden = tuple(f"tdcr_lite.paper.{s}" for s in STUDIES)
-    found = [f"{p.name} imports {m}" for p in main_job for m in sorted(imported_modules(p))
-             if any(m == f or m.startswith(f + ".") for f in forbidden)]
-    assert found == []
-    assert {p.stem for p in main_job} >= {"reproduce", "table1", "setpoint", "sweeps", "jacobian_sweep", "retrain"}
+    retrain live in tdcr_lite.paper; every study (the claims table among them) lives in studies/."""
+    main_job = {p.stem for p in (PACKAGE / "paper").glob("*.py")}
+    assert main_job >= {"reproduce", "table1", "setpoint", "sweeps", "jacobian_sweep", "retrain"}
+    assert "claims" not in main_job and (STUDIES_ROOT / "claims.py").is_file()
 
 
 STUDIES_ROOT = PACKAGE.parent / "studies"
@@ -132,7 +125,8 @@ def test_the_package_never_imports_the_studies_beside_it():
     found = [f"{p.relative_to(PACKAGE.parent)} imports {m}" for p in sorted(PACKAGE.rglob("*.py"))
              for m in sorted(imported_modules(p)) if m == "studies" or m.startswith("studies.")]
     assert found == []
-    moved = ("seeds", "breakdown", "heldout", "diversity", "seed_tuning", "tuning", "oracle_floor", "mpc", "oracle")
+    moved = ("seeds", "breakdown", "heldout", "diversity", "seed_tuning", "tuning", "oracle_floor", "mpc", "oracle",
+             "claims")
     assert all((STUDIES_ROOT / f"{m}.py").is_file() for m in moved)
     assert not any((PACKAGE / "paper" / f"{m}.py").exists() or (PACKAGE / f"{m}.py").exists() for m in moved)
 

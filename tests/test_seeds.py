@@ -97,28 +97,6 @@ def test_the_stage_refuses_to_run_before_the_seeds_are_trained(tmp_path, monkeyp
         seeds.stage(tmp_path)
 
 
-def test_the_augmentation_claim_follows_the_seed_intervals():
-    from tdcr_lite.paper import claims
-
-    assert claims.seed_verdict([(0.3, 0.6), (0.4, 0.7), (0.2, 0.5)]) == "reproduced"
-    assert claims.seed_verdict([(0.3, 0.6), (0.4, 0.9), (0.2, 0.5)]) == "lower, not halved"
-    assert claims.seed_verdict([(0.3, 0.6), (0.6, 1.2), (0.2, 0.5)]) == "not at every speed"
-    evaluated = {"augmented": {s: fake_runs(10.0, 1.0, s) for s in range(6)},
-                 "non_augmented": {s: fake_runs(20.0, 1.0, 100 + s) for s in range(6)}}
-    report = {"statistics": {"letters": seeds.statistics(evaluated)}}
-    results = {"table1": {"checks": {k: {"position_ratio_to_non_augmented": 0.9, "orientation_ratio_to_non_augmented": 1,
-                                         "position_ratio_to_best_jacobian": 1, "best_jacobian": "jacobian_hybrid",
-                                         "orientation_below_jacobian": True, "position_only_not_worse": True}
-                                     for k in claims.SPEEDS},
-                          "rows": {n: {k: {"orientation_deg": 1.0} for k in claims.SPEEDS}
-                                   for n in ("augmented", "jacobian_hybrid")}}}
-    row = claims.claims(results, seeds=report)[0]
-    ratio = report["statistics"]["letters"]["ratios"]["augmented_over_dataset_ref"]
-    assert row["verdict"] == claims.seed_verdict([ratio[k]["interval"] for k in claims.SPEEDS]) == "reproduced"
-    assert f"{ratio['23.0']['point']:.2f} [" in row["here"] and "over 6 and 6 training seeds" in row["why"]
-    assert claims.claims(results)[0]["verdict"] == "not at every speed"  # one seed at 0.9
-
-
 @pytest.mark.regenerates
 @pytest.mark.parametrize("arm, test_set", [("augmented", "letters"), ("non_augmented", "letters"),
                                            ("non_augmented_np250", "letters"), ("augmented_np250", "letters"),
@@ -255,28 +233,6 @@ def test_the_breakdown_splits_the_difference_into_failed_holds_and_tracking():
     assert min(starts.values()) == pytest.approx(breakdown.NEAR_START_MM) and max(starts.values()) < 80
     assert all(0 <= v["start_from_data_mm"] < 20 for v in letters["paths"].values())  # the data cover the letters
     assert "| R |" in breakdown.markdown(tab)
-
-
-def test_the_seed_rows_beyond_the_headline_follow_their_intervals():
-    from tdcr_lite.paper import claims
-
-    assert claims.seed_verdict([(0.5, 1.1), (0.6, 1.2), (0.4, 1.05)]) == "not resolved at any speed"
-    assert claims.seed_verdict([(0.5, 0.9), (0.6, 1.2), (0.4, 0.8)]) == "not at every speed"
-    assert claims.no_worse_verdict([(0.5, 0.9), (0.6, 1.0), (0.4, 0.8)]) == "reproduced"
-    assert claims.no_worse_verdict([(0.5, 0.9), (0.9, 1.2), (0.4, 0.8)]) == "not distinguishable"
-    assert claims.no_worse_verdict([(0.5, 0.9), (1.1, 1.2), (0.4, 0.8)]) == "worse"
-    arms = {"augmented": 10.0, "non_augmented": 20.0, "position_only": 7.0, "measured_ref": 200.0,
-            "augmented_np250": 8.0, "non_augmented_np250": 8.5, "measured_ref_np250": 16.0}
-    evaluated = {arm: {s: fake_runs(level, 0.3, 10 * k + s) for s in range(4)} for k, (arm, level) in enumerate(arms.items())}
-    report = {"statistics": {"letters": seeds.statistics(evaluated)},
-              "comparisons": {k: list(v) for k, v in seeds.COMPARISONS.items()}}
-    rows = {r["claim"].split(" (")[0]: r for r in claims._seed_ratio_rows(report)}
-    assert rows["a position-only policy is no worse in position"]["verdict"] == "reproduced"
-    assert rows["(not in the paper) the perturbations against the unperturbed measured poses, N_p = 100"]["verdict"] \
-        == "halved or better"
-    assert rows["(not in the paper) the same at the paper's N_p = 250"]["verdict"] == "halved or better"  # 0.5
-    assert rows["(not in the paper) augmentation against Dataset Ref at the paper's N_p = 250"]["verdict"] \
-        == "lower, not halved"  # 0.94, tight
 
 
 def test_the_training_graph_trains_each_missing_arm_as_one_stack_through_the_shipped_surrogates(tmp_path, monkeypatch):

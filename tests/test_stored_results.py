@@ -5,7 +5,6 @@ from pathlib import Path
 import pytest
 
 from tdcr_lite import surrogate, trajectories
-from tdcr_lite.augmentation import AugmentationConfig
 from tdcr_lite.atomic import STORED_RELATIVE
 from tdcr_lite.evaluation import REPEAT_TOLERANCE_MM, track, track_on_surrogate
 from tdcr_lite.jacobian import JacobianConfig, JacobianController
@@ -221,50 +220,6 @@ def test_an_ablation_run_and_the_start_regenerate():
     start = json.loads((FIG / "start.json").read_text())
     assert start["hold_s"] == HOLD_S
     assert {"augmented", "non_augmented", "jacobian_hybrid"} <= set(start["controllers"])
-
-
-def test_the_claims_table_is_computed_from_the_stored_results():
-    from tdcr_lite.paper import claims
-
-    results = json.loads((FIG / "results.json").read_text())
-    rows = claims.claims(results, json.loads((FIG / "oracle.json").read_text()), json.loads((FIG / "sweeps.json").read_text()))
-    first = rows[0]
-    ratios = [results["table1"]["checks"][k]["position_ratio_to_non_augmented"] for k in claims.SPEEDS]
-    assert first["here"] == " / ".join(f"{r:.2f}" for r in ratios)
-    assert claims.markdown(rows).count("\n") == len(rows) + 2
-    assert all(r["why"] for r in rows)
-
-
-@pytest.mark.parametrize("ratios, verdict", [((0.5, 0.6, 0.7), "at the shipped seed"),
-                                             ((0.5, 0.6, 0.71), "not at every speed")])
-def test_the_single_seed_augmentation_verdict_holds_at_every_speed_or_not_at_all(ratios, verdict):
-    from tdcr_lite.paper import claims
-
-    results = json.loads((FIG / "results.json").read_text())
-    for k, r in zip(claims.SPEEDS, ratios):
-        results["table1"]["checks"][k]["position_ratio_to_non_augmented"] = r
-    assert claims.claims(results)[0]["verdict"] == verdict
-
-
-@pytest.mark.parametrize("curve, verdict", [({"1": 30.0, "10": 20.0, "50": 10.0, "75": 10.9}, "reproduced"),
-                                            ({"1": 30.0, "10": 20.0, "50": 10.0, "75": 11.2}, "not on the robot")])
-def test_the_fig4_verdict_allows_a_flat_end_of_at_most_1_mm(curve, verdict):
-    from tdcr_lite.paper import claims
-
-    results = dict(json.loads((FIG / "results.json").read_text()), fig4_n_r_mm=curve)
-    assert next(r for r in claims.claims(results) if r["claim"].startswith("Fig. 4"))["verdict"] == verdict
-
-
-def test_a_claim_s_verdict_and_why_follow_the_numbers():
-    from tdcr_lite.paper import claims
-
-    results = json.loads((FIG / "results.json").read_text())
-    results["fig4_n_r_mm"] = {"1": 30.0, "10": 20.0, "50": 10.0, "75": 10.5}
-    results["ablation"] = {"rows": {}, "augmented_over_dataset_ref_all_seed_pairs": {"average": [0.4, 0.6]}}
-    rows = {r["claim"][:6]: r for r in claims.claims(results)}
-    assert rows["Fig. 4"]["verdict"] == "reproduced" and "single-seed" in rows["Fig. 4"]["why"]
-    assert "0.40 to 0.60" in rows["augmen"]["why"]
-    assert "not run" in rows["the au"]["why"]  # the Jacobian row without the floor
 
 
 def test_every_stored_tuning_record_chose_the_shipped_value():

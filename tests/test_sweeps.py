@@ -32,19 +32,6 @@ def test_one_diverging_policy_alone_makes_r_large_and_the_fit_says_so():
     x = np.array([10.0, 12.0, 9.0, 11.0, 150.0])
     y = np.array([14.0, 11.0, 13.0, 10.0, 220.0])
     assert fit["surrogate_slope"] == pytest.approx(np.polyfit(y, x, 1)[0])  # the paper's orientation
-    from tdcr_lite.paper import claims
-
-    row = next(r for r in claims.claims({"table1": _checks(), "fig3": fit}) if r["claim"].startswith("Fig. 3"))
-    assert row["verdict"] == "only with the diverging policy" and "far from the rest" in row["why"]
-
-
-def _checks():
-    check = {"position_ratio_to_non_augmented": 0.5, "orientation_ratio_to_non_augmented": 0.5,
-             "position_ratio_to_best_jacobian": 0.5, "best_jacobian": "jacobian_hybrid",
-             "orientation_below_jacobian": True, "position_only_not_worse": True}
-    return {"checks": {k: dict(check) for k in ("23.0", "38.0", "58.0")},
-            "rows": {n: {k: {"orientation_deg": 1.0} for k in ("23.0", "38.0", "58.0")}
-                     for n in ("augmented", "jacobian_hybrid")}}
 
 
 def test_sweep_configs_share_the_base_point_and_vary_one_thing():

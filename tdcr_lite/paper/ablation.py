@@ -74,7 +74,7 @@ def markdown(tab: dict) -> str:
     budget = ", ".join(f"{i} iterations, N_p = {n}" for i, n in sorted(trained))
     lines = [f"Position error (mm) on the robot, orientation (deg) on average; every policy {budget}; alpha "
              f"{config.AUGMENTED_ACTION_WEIGHT:g} for the perturbed references, {config.DATASET_REF_ACTION_WEIGHT:g} "
-             "for the unperturbed ones (each tuned on the figure eight).",
+             "for the unperturbed ones (each chosen over three training seeds on the tuning set, `tdcr-lite seed-tuning`).",
              "", f"| policy | base | perturbed | inputs | h_t | surrogate | seed | {head} | ori. (deg) | removes |",
              "| --- |" * 1 + " --- |" * (7 + len(keys) + 1)]
     for name in (n for n in ROWS if n in tab["rows"]):  # the rows' own order (a stored file sorts its keys)

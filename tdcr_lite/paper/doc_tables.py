@@ -330,7 +330,21 @@ def tuning_lines(report: dict) -> list[str]:
             + " / ".join(f"{row[k]['position_mm']:.1f}" for k in speeds) + ")" for row in report["rows"]]
 
 
-TABLES = {"table1": table1, "table1-planners": lambda figures=None: table1(figures, planners=True),
+def claims(figures=None) -> list:
+    """The paper's claims table, as `tdcr-lite claims` wrote it into figures/claims.md (its first table)."""
+    path = config.path(figures or config.FIGURES) / "claims.md"
+    try:
+        lines = path.read_text().splitlines()
+    except OSError as exc:
+        raise StoredFileError(f"{path}: cannot be read ({exc.strerror}); `tdcr-lite claims` writes it") from None
+    start = next((k for k, line in enumerate(lines) if line.startswith("|")), None)
+    if start is None:
+        raise StoredFileError(f"{path}: holds no table; expected the claims table `tdcr-lite claims` writes")
+    end = next((k for k in range(start, len(lines)) if not lines[k].startswith("|")), len(lines))
+    return lines[start:end]
+
+
+TABLES = {"claims": claims, "table1": table1, "table1-planners": lambda figures=None: table1(figures, planners=True),
           "seed-arms": seed_arms, "seed-ratios": seed_ratios, "diversity": diversity, "heldout": heldout,
           "start": start, "floor": floor, "surrogate-mpc": surrogate_mpc, "seed-tuning": seed_tuning,
           "seed-tuning-beta": seed_tuning_beta,
