@@ -7,7 +7,7 @@ from pathlib import Path
 
 from tdcr_lite.paper import config, doc_tables, table1
 
-from studies import seed_tuning
+from studies import claims, seed_tuning
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -121,9 +121,9 @@ RESOLVED_AT_NP250 = ("augmented_memoryless_over_augmented_np250", "augmented_rel
                      "non_augmented_relative_over_dataset_ref_np250")
 
 
-def readme_quotes() -> dict:
-    """{what: text} of every measured number README's results quote, formatted from the stored file and key that
-    holds it (the tables are drawn: below)."""
+def stored_quotes() -> dict:
+    """{what: text} of measured numbers the docs quote (docs/findings.md picks from them), formatted from the
+    stored file and key that holds it."""
     failed = stored("seeds.json", "statistics/letters/arms")
     best = {s: stored("table1.json", f"rows/{stored('table1.json', f'checks/{s}/best_jacobian')}/{s}/position_mm")
             for s in ("23.0", "38.0", "58.0")}
@@ -209,6 +209,53 @@ def readme_quotes() -> dict:
     }
 
 
+def _ordinal(n: int) -> str:
+    return f"{n}{'st' if n == 1 else 'nd' if n == 2 else 'rd' if n == 3 else 'th'}"
+
+
+def seed0_rank(arm: str) -> str:
+    """Where seed 0's average lies among an arm's seeds on Table I's pairs (1st: the lowest error)."""
+    a = stored("seeds.json", f"statistics/letters/arms/{arm}")
+    values = a["position_mm"]["average"]["per_seed"]
+    return f"{_ordinal(sorted(values).index(values[a['seeds'].index(0)]) + 1)} of {len(values)}"
+
+
+def claim_verdicts(start: str, key: str = "paper_np") -> dict:
+    """The per-speed verdicts of the claims row whose claim starts with `start` (figures/claims.json)."""
+    row = next(r for r in stored("claims.json", "rows") if r["claim"].startswith(start))
+    return row[key]["verdicts"]
+
+
+README_TIMES = {"2.5"}  # the commands table's measured durations (min): timed runs, not stored results
+
+
+def readme_results_quotes() -> dict:
+    """{what: text} of every number and verdict README's Results prose states (its two tables are drawn)."""
+    arms = stored("seeds.json", "statistics/letters/arms")
+    upper = {s: stored("seeds.json", f"statistics/letters/ratios/augmented_over_dataset_ref_np250/{s}/interval")[1]
+             for s in SPEED_KEYS}
+    jac = [claim_verdicts("The policy beats the Jacobian", k) for k in ("paper_np", "shipped")]
+    return {
+        "N_p = 250 at the lower speeds": holds(upper["23.0"] < 1 and upper["38.0"] < 1,
+                                               "augmentation lowers the position error at 23 and 38 mm/s"),
+        "N_p = 250 at 58 mm/s": holds(upper["58.0"] >= 1, "At 58 mm/s the interval\n  reaches 1"),
+        "failed holds": "Dataset Ref fails {} of {} holds, the\n  augmented policy {} of {}".format(
+            arms["non_augmented"]["failed_holds"], arms["non_augmented"]["runs"], arms["augmented"]["failed_holds"],
+            arms["augmented"]["runs"]),
+        "the family at N_p = 250": holds(spans_one(stored("seeds.json", "statistics/family/ratios/"
+                                                          "augmented_over_dataset_ref_np250/average/interval")),
+                                         "the two are not resolved: "
+                                         + seed_ratio("augmented_over_dataset_ref_np250", "family")),
+        "the Jacobian": holds(all([v[s] for s in SPEED_KEYS[:2]] == ["No", "No"] and v["58.0"] in ("Yes", "Partly")
+                                  for v in jac), "The best Jacobian variant beats the policy at 23 and 38 mm/s. The "
+                                                 "policy beats it at 58 mm/s."),
+        "Fig. 3": holds(claim_verdicts("The surrogate's errors", "shipped")["value"] == "Not resolved",
+                        f"r is not resolved from {claims.STRONG_R:g}"),
+        "seed 0's rank": f"seed 0 ranks {seed0_rank('augmented')} for the augmented policy and "
+                         f"{seed0_rank('non_augmented')} for Dataset Ref",
+    }
+
+
 ANY_NUMBER = re.compile(r"(?<![\w.])\d+\.\d+(?![\de])")  # one decimal or more (not a mantissa: 1.9e-6)
 
 
@@ -259,11 +306,11 @@ def test_every_number_of_readmes_results_is_a_stored_one():
     """Each number README's results quote is its stored file's value at its key, and no measured number there is
     without one: a number that went stale, or one added without a source, fails. The paper's own numbers are
     PAPER_NUMBERS (not measurements)."""
-    text, quotes = prose("README.md", "Results"), readme_quotes()
-    missing = {what: quote for what, quote in quotes.items() if quote not in text}
+    text, quotes = prose("README.md", "Results"), readme_results_quotes()
+    missing = {what: quote for what, quote in quotes.items() if " ".join(quote.split()) not in text}
     assert not missing, f"README.md: quote these as figures/ has them: {missing}"
-    loose = unquoted(text, quotes.values(), PAPER_NUMBERS, ANY_NUMBER)
-    assert not loose, f"README.md results: numbers with no stored source in readme_quotes(): {loose}"
+    loose = unquoted(text, quotes.values(), PAPER_NUMBERS | README_TIMES | {f"{claims.STRONG_R:g}"}, ANY_NUMBER)
+    assert not loose, f"README.md results: numbers with no stored source in readme_results_quotes(): {loose}"
 
 
 def test_a_number_without_a_source_is_caught():
@@ -310,6 +357,18 @@ def results_quotes() -> dict:
         values = stored("sweeps.json", name)
         return " / ".join(f"{values[k]:.1f}" for k in sorted(values, key=float)) + " mm"
     third_family = stored("diversity.json", "statistics/family/ratios/third_of_sessions/average")
+
+    def claim_row(prefix):  # a row of figures/claims.json by the start of its claim
+        return next(r for r in stored("claims.json", "rows") if r["claim"].startswith(prefix))
+
+    def spans(interval, value):
+        return interval[0] <= value <= interval[1]
+
+    paper_ratios = [a / d for (a, _), (d, _) in zip(table1.PAPER_TABLE1["augmented"][:3],
+                                                    table1.PAPER_TABLE1["non_augmented"][:3])]
+    jacobian_seeds = claim_row("The policy beats the Jacobian")["shipped"]["statistics"]
+    speed_claim = claim_row("The error grows with speed")
+    failed = stored("seeds.json", "statistics/letters/arms")
     return {
         "alphas": f"{config.AUGMENTED_ACTION_WEIGHT:g} perturbed, {config.DATASET_REF_ACTION_WEIGHT:g} unperturbed",
         "augmented / Dataset ref at the shipped seed": check("position_ratio_to_non_augmented"),
@@ -368,7 +427,15 @@ def results_quotes() -> dict:
                                f"against {seed_ratio('augmented_over_dataset_ref')}",
         "mask": f"0.75 gave {mask[0.75]:.2f} mm",
         "Fig. 5's ratio": f"**{stored('results.json', 'np50_over_worst_np_ge150'):.2f} x**",
-        "Fig. 3's fit": f"slope {stored('results.json', 'fig3/slope'):.2f}, **Pearson r = {stored('results.json', 'fig3/pearson_r'):.2f}**",
+        "Fig. 3's fit": f"slope {stored('results.json', 'fig3/slope'):.2f}, Pearson r = {stored('results.json', 'fig3/pearson_r'):.2f} "
+                        f"over all {stored('results.json', 'fig3/n_policies')} policies",
+        "Fig. 3 without the diverged policy": "without the one that diverged, r = {} (Fisher 95 % interval), Spearman {:.2f}".format(
+            _interval(claim_row("The surrogate's errors correlate")["shipped"]["statistics"]["value"]),
+            stored("sweeps.json", "fig3/spearman_r_tracking")),
+        "Fig. 3 not resolved": holds(spans(claim_row("The surrogate's errors correlate")["shipped"]["statistics"]["value"]["interval"],
+                                           stored("claims.json", "strong_r")),
+                                     f"r > {stored('claims.json', 'strong_r'):g} (strong): **not resolved**"),
+        "Fig. 3 inverted": f"surrogate = {stored('sweeps.json', 'fig3/surrogate_slope'):.2f} x robot",
         "two seeds": f"({row('augmented'):.2f} against {stored('ablation.json', 'rows/augmented_seed1/summary/average/position_mm'):.2f} mm",
         "the slope again": f"(slope {stored('results.json', 'fig3/slope'):.2f}: the robot's error is about "
                            f"{stored('results.json', 'fig3/slope'):.2f} x",
@@ -406,9 +473,44 @@ def results_quotes() -> dict:
         "shorter horizon at 58": f"{stored('oracle.json', 'runs/horizon_half/summary/58.0/position_mm'):.1f} mm at 58 mm/s",
         "surrogate MPC's runs": f"at {min(mpc_runs):.1f}-{max(mpc_runs):.1f} mm",
         # the verdicts, quoted only while their intervals bear them out
-        "cuts by more than half": holds(all(ratio("augmented_over_dataset_ref", s)["point"] < 0.5 for s in SPEED_KEYS),
-                                        "**At the shipped N_p = 100 augmentation cuts the error**, by more than the "
-                                        "paper's half, at every speed"),
+        "about half or less": holds(all(ratio("augmented_over_dataset_ref", s)["interval"][1] < 0.6 for s in SPEED_KEYS),
+                                    "**At the shipped N_p = 100 augmentation cuts the error to about half or less** at "
+                                    "every speed"),
+        "the paper's ratios inside": holds(all(spans(ratio("augmented_over_dataset_ref", s)["interval"], p)
+                                               for s, p in zip(SPEED_KEYS, paper_ratios)),
+                                           "The paper's ratios (" + " / ".join(f"{p:.2f}" for p in paper_ratios)
+                                           + ") lie inside every interval"),
+        "augmented / best Jacobian over seeds": " / ".join(f"{jacobian_seeds[s]['point']:.2f}" for s in SPEED_KEYS)
+                                                + ", the interval at 58 mm/s [{:.2f}, {:.2f}]".format(*jacobian_seeds["58.0"]["interval"]),
+        "the error over speed": "{}, the paper's {} (at N_p = 250 here {})".format(
+            _interval(speed_claim["shipped"]["statistics"]["value"]), speed_claim["paper"],
+            _interval(speed_claim["paper_np"]["statistics"]["value"])),
+        "Dataset ref over speed": "from {:.1f} to {:.1f} mm (23 to 58 mm/s)".format(
+            *(stored("seeds.json", f"statistics/letters/arms/non_augmented/position_mm/{s}/mean") for s in ("23.0", "58.0"))),
+        "alpha margins": f"({margin('augmented')}, {margin('non_augmented')} mm)",
+        "alpha a third": holds(all(abs(3 * stored("seed_tuning.json", f"choice/{arm}/chosen")
+                                       - stored("seed_tuning.json", f"choice/{arm}/reference/alpha")) < 1e-6
+                                   for arm in ("augmented", "non_augmented")),
+                               "each arm's chosen alpha is a third of its shipped value"),
+        "N_p = 100 on the tuning set": "({:.2f} against {:.2f} mm for the augmented policy, {:.2f} against {:.2f} mm for "
+                                       "Dataset ref)".format(*(v for arm in ("augmented", "non_augmented") for v in (
+            stored("seed_tuning.json", f"choice/{arm}/reference/mean"),
+            stored("seed_tuning.json", f"choice/{arm}/candidates")[f"{stored('seed_tuning.json', f'choice/{arm}/chosen'):g}"]["mean"]))),
+        "position-only on the tuning set": holds(max(stored("seed_tuning.json", "choice/position_only/reference/per_seed"))
+                                                 < min(stored("seed_tuning.json", "choice/position_only/candidates")["0.0001"]["per_seed"]),
+                                                 "by more than the seeds' spread ({:.2f} against {:.2f} mm)".format(
+            stored("seed_tuning.json", "choice/position_only/reference/mean"),
+            stored("seed_tuning.json", "choice/position_only/candidates")["0.0001"]["mean"])),
+        "position-only beta stays": holds(stored("seed_tuning.json", "choice/position_only/chosen")
+                                          == config.SHIPPED["position_only"][2].motion_weight,
+                                          "The position-only policy's beta stays at 1e-4 at N_p = 250"),
+        "measured poses over seeds": "do not track at N_p = 100 ({}, five seeds). At N_p = 250 they track ({})".format(
+            seed_mean("measured_ref"), seed_mean("measured_ref_np250")),
+        "the hold profile": "{:.1f} mm at 8 s, the mean over the five letters' first poses".format(
+            stored("start.json", "controllers/augmented/error_at_hold_s_mm")),
+        "failed holds over seeds": "in {} of {} of Table I's runs, at {} of its {} seeds; Dataset ref in {} of {}".format(
+            failed["augmented"]["failed_holds"], failed["augmented"]["runs"], failed["augmented"]["seeds_with_a_failed_hold"],
+            len(failed["augmented"]["seeds"]), failed["non_augmented"]["failed_holds"], failed["non_augmented"]["runs"]),
         "N_p = 250 at the lower speeds": holds([ratio("augmented_over_dataset_ref_np250", s)["interval"][1] < 1
                                                 for s in SPEED_KEYS] == [True, True, False],
                                                "the interval at 58 mm/s reaching above 1"),
@@ -428,7 +530,7 @@ def results_quotes() -> dict:
 # `benchmarks/cross_kernel.py`), and the encoder count (a robot constant, `RobotParams`). Listed so that no new one
 # joins them unnoticed.
 RESULTS_UNSTORED = {"0.034", "0.05", "0.21739", "0.21728", "0.24475", "0.24521", "17.69", "12.80", "29.34", "26.93",
-                    "8.75", "8.06", "145.27", "214.04", "15.70", "11.89", "16.53", "0.34", "0.09", "0.005", "0.4",
+                    "8.75", "8.06", "145.27", "214.04", "11.89", "16.53", "0.34", "0.09", "0.005", "0.4",
                     "13.8", "2.5", "1.2", "2.4", "0.2", "1.5"}  # and timings (min, s)
 RESULTS_CRITERIA = {"0.6", "0.7", "0.8", "0.3", "0.5", "0.1"}  # targets, thresholds, settings (damping, temperature)
 
@@ -516,7 +618,7 @@ def tuning_quotes() -> dict:
         "orientation chosen": f"**0.1 rad (the paper's): {orientation[0.1]['average']['position_mm']:.2f} mm** "
                               f"({orientation[0.1]['average']['orientation_deg']:.2f} deg)",
         "scale chosen": f"**1 (the paper's 20 / 25 / 20 mm): {scale[1.0]['average']['position_mm']:.2f} mm**",
-        "mask chosen": f"**0.5 (the paper's): {mask[0.5]['average']['position_mm']:.2f} mm**",
+        "mask chosen": f"**0.5 (the authors' code's; the paper gives none): {mask[0.5]['average']['position_mm']:.2f} mm**",
         "seed-tuning margins": f"({margin('augmented')} and {margin('non_augmented')} mm)",
         "beta over seeds": "{:.2f} mm against {:.2f} mm at 1e-3 and {:.2f} mm at 1e-5".format(
             *(choice["position_only"]["candidates"][b]["mean"] for b in ("0.0001", "0.001", "1e-05"))),
@@ -631,7 +733,7 @@ def max_mean_spread() -> float:
 def findings_quotes() -> dict:
     """{what: text} of docs/findings.md's numbers that the package's stages store: its summary and section 1 (the
     augmentation), and section 3's shipped surrogate. Sections 2-5 otherwise quote what `research/` scripts print."""
-    readme = readme_quotes()
+    readme = stored_quotes()
     start = stored("start.json", "controllers")
     reach = {n: stored("table1.json", f"rows/{n}/average/reach_position_mm") for n in
              ("augmented", "non_augmented", "jacobian_hybrid", "jacobian_hybrid_position")}
@@ -663,8 +765,9 @@ def findings_quotes() -> dict:
             ("augmented_no_state_np250", "augmented_no_state_over_augmented_np250"),
             ("augmented_relative_np250", "augmented_relative_over_augmented_np250"),
             ("non_augmented_relative_np250", "non_augmented_relative_over_dataset_ref_np250"))},
-        "N_p = 100 only": holds(spans_one(stored("seeds.json", f"statistics/letters/ratios/{NO_STATE_NP250}/average/interval")),
-                                "**So \"h_t matters\" holds at N_p = 100 only"),
+        "N_p = 100 only": holds(spans_one(stored("seeds.json", f"statistics/letters/ratios/{NO_STATE_NP250}/average/interval"))
+                                and stored("seeds.json", "statistics/letters/ratios/augmented_no_state_over_augmented/average/interval")[0] > 1,
+                                "**So \"h_t matters\" is resolved at N_p = 100 only"),
         "N_p = 250 on the family": holds(spans_one(stored("seeds.json", "statistics/family/ratios/augmented_over_dataset_ref_np250/average/interval")),
                                          "and not resolved on the held-out family"),
         "the start, augmented": "within {closest_mm:.1f} mm after {closest_at_s:.1f} s and stays within about "
@@ -708,7 +811,7 @@ def findings_quotes() -> dict:
         "the other rows across kernels": f"by {percent(min(others), 2)} to {percent(max(others), 1)}, the measured "
                                          f"poses' by {sci(kernel_spread('measured_ref_np250'))}",
         "the means across kernels": f"at most {percent(max_mean_spread(), 2)} and the pair's ratio by {percent(ratio, 2)}",
-        "N_p = 250 alone": f"over five seeds {seed_mean('augmented_np250_np100_alpha')}",
+        "N_p = 250 alone": f"Over five seeds it tracks at {seed_mean('augmented_np250_np100_alpha')}",
         "N_p = 250 with its alpha": f"({seed_mean('augmented_np250')} with alpha chosen again at N_p = 250)",
         "N_p = 250 alone, per speed": "Per speed on the letters, " + " / ".join(
             "{mean:.2f} [{interval[0]:.2f}, {interval[1]:.2f}]".format(**stored("seeds.json", f"{arm}/{s}"))
@@ -752,15 +855,15 @@ def test_the_numbers_the_notebooks_say_are_the_robots_the_configs_or_the_stored_
     from tdcr_lite.robot import RobotParams
 
     params, aug = RobotParams(), AugmentationConfig()
-    per_seed = stored("seeds.json", "statistics/letters/arms/augmented/position_mm/average/per_seed")
+    per_seed = stored("seeds.json", "statistics/letters/arms/augmented/position_mm/38.0/per_seed")  # Fig. 4's speed
     screen = stored("dataset_ref_action_weight_tuning.json", "best_action_weight")
     over_seeds = stored("seed_tuning.json", "shipped_choice/non_augmented/chosen")
     quotes = {
         "00_meet_the_robot.ipynb": [f"under-damped mode ({params.mode_frequency_hz:g} Hz) plus a slow creep "
                                     f"({params.creep_time_constant_s:g} s)"],
         "03_reference_augmentation.ipynb": [f"$P(M_d = 1)$ = {config.AUGMENTATION.mask_probability:g}"],
-        "05_reproduce_the_paper.ipynb": [f"the augmented policy's ten seeds span {min(per_seed):.2f}-{max(per_seed):.2f} mm",
-                                         f"({stored('sweeps.json', 'paper_fig5_mm/50'):.1f} mm)",
+        "05_reproduce_the_paper.ipynb": [f"At 38 mm/s the augmented policy's ten seeds span {min(per_seed):.2f}-{max(per_seed):.2f} mm",
+                                         f"{stored('sweeps.json', 'paper_fig5_mm/50'):.2f} mm at N_p = 50",
                                          holds(screen != config.DATASET_REF_ACTION_WEIGHT == over_seeds,
                                                f"Dataset Ref's line at {screen:g} below is its best single seed, while "
                                                f"over three seeds {over_seeds:g} wins")],
