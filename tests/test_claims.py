@@ -197,3 +197,22 @@ def test_notebook_05_s_summary_states_the_table_s_verdicts():
             f"The policy against the best Jacobian variant: {v('The policy beats')}.",
             f"Fig. 3's correlation is {v('The surrogate', 'shipped')} from \"strong\""]
     assert [s for s in said if s not in summary] == []
+
+
+def test_notebook_05_opens_with_the_table_s_verdicts():
+    rows = json.loads((FIG / "claims.json").read_text())["rows"]
+
+    def v(start, key="paper_np"):
+        return next(r for r in rows if r["claim"].startswith(start))[key]["verdict"]
+
+    opening = next(t for t in _notebook_markdown("05_reproduce_the_paper.ipynb")
+                   if t.startswith("**The verdict in five lines**"))
+    said = [f"the position error: {v('Augmentation lowers the position error')} at the paper's N_p = 250 (not resolved "
+            f"at 58 mm/s), {v('Augmentation lowers the position error', 'shipped')} at the shipped N_p = 100",
+            f"the orientation error: {v('Augmentation lowers the orientation error')} at both",
+            f"the best Jacobian variant: {v('The policy beats')}.",
+            f"A longer N_p helps: {v('A longer N_p')}.",
+            f"more precise in position: {v('A position-only', 'shipped')}.",
+            f"Fig. 3's strong correlation: {v('The surrogate', 'shipped')}.",
+            f"Fig. 4 and Fig. 5: {v('The error falls as N_r', 'shipped')} per point"]
+    assert [s for s in said if s not in opening] == []
