@@ -5,12 +5,18 @@ inputs against the package's implementation, names the typical mistake when it r
 A notebook cell defines the function (its body raising NotImplementedError until written), then calls
 `solution_or(fn)` (with TDCR_SOLUTIONS=1, as in CI, the reference solution from notebooks/solutions/ replaces it)
 and the checker. A checker returns True when the answer is right and prints one line either way.
+
+The committed notebooks are the student's copy: they store no checker's verdict and no printout of the package's
+implementation (`course.student_copy`). So the test suite, which runs them with the reference solutions, cannot
+compare a stored "correct": with TDCR_SOLUTIONS=1 a checker that fails raises instead (`graded`), and so does a
+follow-up comparison (`confirm`). `show_implementation` prints the package's code only once the check passed.
 """
 from __future__ import annotations
 
+import functools
 import importlib.util
+import inspect
 import math
-import os
 from pathlib import Path
 
 import numpy as np
@@ -50,6 +56,43 @@ def solution_or(fn, folder="solutions"):
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return getattr(module, fn.__name__)
+
+
+def graded(check):
+    """A checker that, with TDCR_SOLUTIONS=1 (the test suite), raises when the reference solution fails it."""
+    @functools.wraps(check)
+    def run(fn) -> bool:
+        ok = check(fn)
+        if not ok and solutions_on():
+            raise AssertionError(f"{check.__name__}: the reference solution in notebooks/solutions/ fails its check")
+        return ok
+    return run
+
+
+def confirm(claim: str, holds: bool) -> bool:
+    """Print 'claim: True/False' (a comparison a notebook makes once the student's check passed); with
+    TDCR_SOLUTIONS=1 a False raises, as `graded` does."""
+    holds = bool(holds)
+    print(f"{claim}: {holds}")
+    if not holds and solutions_on():
+        raise AssertionError(f"{claim}: False with the reference solutions")
+    return holds
+
+
+def show_implementation(passed: bool, *objects, start: str | None = None, end: str | None = None) -> None:
+    """Print the package's source of objects once the student's check passed (start, end: print only the lines
+    from the first line containing start up to the one containing end); before that, say where it will appear."""
+    names = ", ".join(o.__qualname__ for o in objects)
+    if not passed:
+        print(f"The package's {names} appears here once your check above passes.")
+        return
+    for o in objects:
+        source = inspect.getsource(o)
+        if start is not None:
+            source = source[source.index(start):]
+        if end is not None:
+            source = source[:source.index(end)]
+        print(source)
 
 
 class NotYet(ValueError):
@@ -159,6 +202,7 @@ def _gradients(value, leaves: list) -> list:
 
 
 # ------------------------------------------------------------------ notebook 00: the action constraint, a motor path
+@graded
 def check_action_constraint(fn) -> bool:
     """fn(a (B, 9) mm/s, max_speed_mm_s) -> the constrained action (B, 9), against `actions.constrain_action`, on
     random commands, some within the limit and some far beyond it."""
@@ -203,6 +247,7 @@ def _servo_setup():
     return robot, path, params.dt_s
 
 
+@graded
 def check_follow_path(fn) -> bool:
     """fn(robot, path_mm (T + 1, 9)) -> the robot's true tip positions (B, T, 3) mm after each of its T steps, driving
     it with the deadbeat motor servo of `collect.follow_motor_path`: each step commands (next planned lengths -
@@ -246,6 +291,7 @@ def check_follow_path(fn) -> bool:
 
 
 # ------------------------------------------------------------------ notebook 01: the residual step (eq. 1)
+@graded
 def check_surrogate_step(fn) -> bool:
     """fn(surrogate, h (B, L, H), obs (B, 24), action (B, 9)) -> (h_{t+1}, o_{t+1}) of eq. (1), against
     `Surrogate.step` on a small random float64 model: the values, and their gradient with respect to the model's
@@ -277,6 +323,7 @@ def check_surrogate_step(fn) -> bool:
                     gradient=lambda out, _: _gradient_hint(out, leaves, [grads], hint))
 
 
+@graded
 def check_surrogate_loss(fn) -> bool:
     """fn(surrogate, obs (B, N_i + N_p, 24), act (B, N_i - 1 + N_p, 9), warmup N_i, weights (24,)) -> the
     training loss of the surrogate: a warm-up on N_i - 1 real pairs, then N_p auto-regressive steps (each
@@ -360,6 +407,7 @@ RAW_DELTA = ("Delta a read as the policy's output, before the constraint; the pa
              "after it, which differs only where the constraint acts")
 
 
+@graded
 def check_rollout_objective(fn) -> bool:
     """fn(policy, surrogate, window, n_steps, weights) -> J of eq. (7) (a scalar tensor), against `bptt.rollout`
     in float64 with lambda = 0.9: the value, and its gradient with respect to the policy's weights (eq. 10).
@@ -397,6 +445,7 @@ def two_step_pieces(seed: int = 0, discount: float = 0.9) -> tuple:
     return step_jacobians(pol, sur, one, 2, w), grad, discount
 
 
+@graded
 def check_two_step_gradient(fn) -> bool:
     """fn(dl, jac_x, jac_mu, discount) -> grad_mu J (P,) of eq. (10) for N_p = 2 from the per-step pieces
     (`gradients.step_jacobians`: dl[i - 1] = dl_i/dx_i, jac_x[i - 1] = dF_i/dx_{i-1}, jac_mu[i - 1] = dF_i/dmu),
@@ -432,6 +481,7 @@ def check_two_step_gradient(fn) -> bool:
                     on_error=on_error)
 
 
+@graded
 def check_central_difference(fn) -> bool:
     """fn(objective, theta (P,), direction (P,), eps) -> the derivative of objective(theta) along direction by a
     central difference, (J(theta + eps d) - J(theta - eps d)) / (2 eps), on the rollout objective of a small float64
@@ -470,6 +520,7 @@ def _augmenter():
     return ReferenceAugmenter(start, AugmentationConfig(step_probability=0.2), torch.Generator().manual_seed(7)), base
 
 
+@graded
 def check_masked_base(fn) -> bool:
     """fn(aug, base (B, k, 6)) -> the masked base (B, k, 6): per sample and perturbed dimension (x, y, z, rx, ry),
     the measured path where aug.mask is True, else the first pose aug.start; rz always from the path. Against
@@ -497,6 +548,7 @@ def check_masked_base(fn) -> bool:
                     wrong, inputs=(base,))
 
 
+@graded
 def check_random_walk(fn) -> bool:
     """fn(uniform (k, 2, B, 5), p_step, step_scale (5,), walk_before (B, 5)) -> the random walk's value after each
     of the k frames, (B, k, 5), against `augmentation.random_walk` (what `ReferenceAugmenter.extend` runs), with
@@ -536,6 +588,7 @@ def check_random_walk(fn) -> bool:
                     score(random_walk(uniform, p_step, scale, before)), wrong, inputs=(uniform, before))
 
 
+@graded
 def check_augmented_position(fn) -> bool:
     """fn(aug, base_i (B, 6), i, walk_i (B, 5)) -> the position (B, 3) mm of augmented frame i (counted from 1):
     the mixing mask between the path and the first pose, plus bias, harmonic and random walk, against
@@ -570,6 +623,7 @@ def check_augmented_position(fn) -> bool:
 
 
 # ------------------------------------------------------------------ notebook 04: a policy step (eq. 5), the Jacobian step (eq. 4)
+@graded
 def check_policy_action(fn) -> bool:
     """fn(policy, obs (B, 24), h (B, L, H), a_prev (B, 9), references (B, T, 6), i) -> the action a (B, 9) mm/s of
     eq. (5) at rollout step i, with references[:, k] = T*_{t+1+k} as in `bptt.Window`: the policy reads the last
@@ -627,6 +681,7 @@ def reference_training_step(policy, surrogate, window, n_steps, weights, optimis
     return float(objective.detach())
 
 
+@graded
 def check_training_step(fn) -> bool:
     """fn(policy, surrogate, window, n_steps, weights, optimiser, grad_clip) -> J (float or scalar tensor): one
     training iteration through the frozen surrogate, called twice on a small float64 policy with Adam, against
@@ -683,6 +738,7 @@ def check_training_step(fn) -> bool:
     return _verdict("training_step", fn, run, reference, wrong, rtol=1e-9, on_error=on_error)
 
 
+@graded
 def check_dls_step(fn) -> bool:
     """fn(J (B, 6, 9), v (B, 6), w_rotation_mm_per_rad, damping) -> motor velocities (B, 9) mm/s: the weighted
     damped least squares of eq. (4), then the action constraint, against `jacobian.damped_least_squares` (what
