@@ -13,6 +13,13 @@ from tdcr_lite.course import exercises as ex
 SOLUTIONS = Path(__file__).resolve().parents[1] / "notebooks" / "solutions"
 
 
+@pytest.fixture(autouse=True)
+def as_a_student(monkeypatch):
+    """The checkers as a student meets them: a wrong answer prints its hint and returns False (with the suite's
+    TDCR_SOLUTIONS=1 it would raise, `exercises.graded`)."""
+    monkeypatch.setenv(ex.SOLUTIONS_ENV, "0")
+
+
 def solution(name):
     spec = importlib.util.spec_from_file_location(name, SOLUTIONS / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
