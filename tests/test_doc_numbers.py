@@ -251,7 +251,7 @@ def readme_results_quotes() -> dict:
                                                  "policy beats it at 58 mm/s."),
         "Fig. 3": holds(claim_verdicts("The surrogate's errors", "shipped")["value"] == "Not resolved",
                         f"r is not resolved from {claims.STRONG_R:g}"),
-        "seed 0's rank": f"seed 0 ranks {seed0_rank('augmented')} for the augmented policy and "
+        "seed 0's rank": f"seed 0, which ranks {seed0_rank('augmented')} for the augmented policy and "
                          f"{seed0_rank('non_augmented')} for Dataset Ref",
     }
 
@@ -862,6 +862,9 @@ def test_the_numbers_the_notebooks_say_are_the_robots_the_configs_or_the_stored_
         "00_meet_the_robot.ipynb": [f"under-damped mode ({params.mode_frequency_hz:g} Hz) plus a slow creep "
                                     f"({params.creep_time_constant_s:g} s)"],
         "03_reference_augmentation.ipynb": [f"$P(M_d = 1)$ = {config.AUGMENTATION.mask_probability:g}"],
+        "04_train_the_policy.ipynb": ["beta = 0 tracks at {:.2f} mm, against {:.2f} mm at".format(
+            *(next(r["average"]["position_mm"] for r in stored("motion_weight_tuning.json", "rows")
+                   if r["motion_weight"] == w) for w in (0.0, config.SHIPPED["position_only"][2].motion_weight)))],
         "05_reproduce_the_paper.ipynb": [f"At 38 mm/s the augmented policy's ten seeds span {min(per_seed):.2f}-{max(per_seed):.2f} mm",
                                          f"{stored('sweeps.json', 'paper_fig5_mm/50'):.2f} mm at N_p = 50",
                                          holds(screen != config.DATASET_REF_ACTION_WEIGHT == over_seeds,
