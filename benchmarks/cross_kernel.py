@@ -44,7 +44,7 @@ from tdcr_lite.paper.reproduce import reproduce
 from tdcr_lite.runtime import configure_threads
 configure_threads(1)
 # one process: a second one would import tdcr_lite afresh and store at STORED_DIGITS
-reproduce(out_dir=sys.argv[1], run_record=sys.argv[1] + "/run_record.json", log=lambda *a: None, processes=1)
+reproduce(out_dir=sys.argv[1], run_record=sys.argv[1] + "/run_record.json", processes=1)
 """
 
 TRAINING = """
@@ -62,7 +62,7 @@ tcfg = dataclasses.replace(tcfg, iterations=int(sys.argv[2]), val_every=int(sys.
 model = surrogate.load(config.path(config.SURROGATE))[0]
 out = sys.argv[1] + "/policy.pt"
 policy, history = train(data.load(config.path(config.DATASET)), model, pcfg, tcfg, out, resume=False,
-                        progress=False, log=lambda *a: None)
+                        progress=False)
 run = track(load_controller(out, model), trajectories.letter("line", 58.0))
 weights = {k: v.double().flatten().tolist() for k, v in policy.state_dict().items()}
 json.dump({"train_objective": history["train_objective"], "val_objective": history["val_objective"],

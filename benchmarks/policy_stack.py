@@ -29,7 +29,7 @@ def seconds(dataset, model, k: int, iterations: int, folder: Path) -> float:
     cfg = replace(train_config, iterations=iterations, val_every=10**6, checkpoint_every=10**6)
     outs = [folder / f"k{k}_it{iterations}_seed{s}.pt" for s in range(k)]
     t0 = time.perf_counter()
-    train_seeds(dataset, model, policy_config, cfg, list(range(k)), outs, resume=False, progress=False, log=lambda _: None)
+    train_seeds(dataset, model, policy_config, cfg, list(range(k)), outs, resume=False, progress=False)
     return time.perf_counter() - t0
 
 

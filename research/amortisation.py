@@ -27,6 +27,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import logging
 import sys
 import time
 from pathlib import Path
@@ -42,6 +43,7 @@ from studies import seeds
 from studies.tuning import TUNING
 from tdcr_lite.deployment import load_controller
 from tdcr_lite.policy import PolicyConfig, load_policy
+from tdcr_lite.runtime import show_progress
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # the research folder's own helpers
 from _levers import interval, multiples, run_recorded
@@ -64,6 +66,8 @@ LEVERS = {
     "lr_3e-3": (BASE_POLICY, dataclasses.replace(BASE_TRAIN, lr=3e-3)),
 }
 
+logger = logging.getLogger(__name__)
+
 
 def runs(lever: str, workdir: Path, chosen=SEEDS, iterations: int | None = None) -> dict:
     """{seed: (checkpoint, PolicyConfig, PolicyTrainConfig, "gru")} of one lever at the seeds `chosen`; the
@@ -76,13 +80,13 @@ def runs(lever: str, workdir: Path, chosen=SEEDS, iterations: int | None = None)
     return {s: registry.entry(pcfg, dataclasses.replace(tcfg, seed=s), "gru", workdir) for s in chosen}
 
 
-def train(lever: str, workdir: Path, chosen=SEEDS, iterations: int | None = None, log=print) -> None:
+def train(lever: str, workdir: Path, chosen=SEEDS, iterations: int | None = None) -> None:
     todo = {f"{lever} seed {s}": spec for s, spec in runs(lever, workdir, chosen, iterations).items()
             if Path(spec[0]).parent == workdir}  # never retrain one the package ships
     if todo:
         t0 = time.perf_counter()
-        train_stacks(todo, progress=False, log=lambda *a: None)
-        log(f"{lever}: trained {len(todo)} in {time.perf_counter() - t0:.0f} s")
+        train_stacks(todo, progress=False)
+        logger.info(f"{lever}: trained {len(todo)} in {time.perf_counter() - t0:.0f} s")
 
 
 def measure(path, model) -> dict:
@@ -100,6 +104,7 @@ def measure(path, model) -> dict:
 
 
 def main(argv=None) -> None:
+    show_progress()
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--levers", nargs="+", choices=sorted(LEVERS), default=list(LEVERS))
     ap.add_argument("--workdir", type=Path, default=Path("build") / "amortisation")

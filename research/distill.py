@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import logging
 import time
 import sys
 from pathlib import Path
@@ -51,12 +52,15 @@ from tdcr_lite.paper import config, training
 from studies import seed_tuning
 from tdcr_lite.policy import Policy, save_policy
 from tdcr_lite.train_policy import make_window
+from tdcr_lite.runtime import show_progress
 
 from studies import oracle_floor
 from studies.mpc import plan_through
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # the research folder's own helpers
 from _levers import run_recorded
+
+logger = logging.getLogger(__name__)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -118,7 +122,7 @@ def fit(student, records: dict, dcfg, generator, opt) -> float:
     return float(loss.detach())
 
 
-def distil(dcfg: DistillConfig, out: Path, log=print) -> dict:
+def distil(dcfg: DistillConfig, out: Path) -> dict:
     """Train one distilled policy; save it at out (the package's checkpoint format); its record."""
     dataset = data.load(config.path(config.DATASET), min_sessions=data.MIN_TRAINING_SESSIONS)
     surrogate = bptt.frozen(training.shipped_surrogate())
@@ -140,7 +144,7 @@ def distil(dcfg: DistillConfig, out: Path, log=print) -> dict:
         loss = fit(student, aggregate, dcfg, generator, opt)
         history.append({"round": r, "records": len(aggregate["label"]), "loss": loss,
                         "label_seconds": t_fit - t_label, "fit_seconds": time.perf_counter() - t_fit})
-        log(f"  seed {dcfg.seed} round {r}: {len(aggregate['label'])} records, loss {loss:.4f} "
+        logger.info(f"  seed {dcfg.seed} round {r}: {len(aggregate['label'])} records, loss {loss:.4f} "
             f"(labels {t_fit - t_label:.0f} s, fit {time.perf_counter() - t_fit:.0f} s)")
     seconds = time.perf_counter() - t0
     meta = {"configs": {"policy": dataclasses.asdict(pcfg), "train": dataclasses.asdict(TRAIN)},
@@ -186,6 +190,7 @@ def bptt_reference(seeds) -> dict:
 
 
 def main(argv=None) -> None:
+    show_progress()
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, nargs="+", default=list(SEEDS))
     ap.add_argument("--workdir", type=Path, default=Path("build") / "distill")

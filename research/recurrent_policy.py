@@ -38,6 +38,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import logging
 import math
 import sys
 import time
@@ -57,11 +58,13 @@ from studies import seed_tuning, seeds
 from studies.tuning import TUNING
 from tdcr_lite.policy import Policy
 from tdcr_lite.robot import ACTION_DIM
-from tdcr_lite.runtime import EVAL_DTYPE, for_evaluation
+from tdcr_lite.runtime import EVAL_DTYPE, for_evaluation, show_progress
 from tdcr_lite.train_policy import make_window, training_windows
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # the research folder's own helpers
 from _levers import interval, multiples, run_recorded
+
+logger = logging.getLogger(__name__)
 
 SEEDS = (0, 1)
 FOLLOW_UP_SEEDS = (2, 3, 4)  # for a lever that helped on SEEDS, as in research/amortisation.py
@@ -117,7 +120,7 @@ def rollout(policy: RecurrentPolicy, surrogate, window: bptt.Window, n_steps: in
     return bptt.objective(costs, weights.discount)
 
 
-def train(seed: int, out: Path, iterations: int, horizon: int = 100, log=print) -> dict:
+def train(seed: int, out: Path, iterations: int, horizon: int = 100) -> dict:
     """Train one recurrent policy as `train_policy` trains the shipped one (its windows, schedule, clipping,
     validation) at N_p = horizon (TRAINING); keep the best validation weights at `out` (atomic). Returns its
     record."""
@@ -159,7 +162,7 @@ def train(seed: int, out: Path, iterations: int, horizon: int = 100, log=print) 
                 with atomic_write(out, "wb") as f:
                     torch.save({"policy_config": dataclasses.asdict(pcfg), "normalization": norm,
                                 "state_dict": policy.state_dict()}, f)
-            log(f"  seed {seed} iteration {it + 1}: validation objective {val:.4f}")
+            logger.info(f"  seed {seed} iteration {it + 1}: validation objective {val:.4f}")
     record["training_seconds"] = time.perf_counter() - t0
     return record
 
@@ -218,6 +221,7 @@ def measure(path: Path, model, what=MEASURED) -> dict:
 
 
 def main(argv=None) -> None:
+    show_progress()
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, nargs="+", default=list(SEEDS),
                     help=f"training seeds (the first pass: {list(SEEDS)}; a lever that helped: {list(FOLLOW_UP_SEEDS)})")

@@ -92,7 +92,7 @@ def run_variant(name: str, kinds, workdir: Path, iterations: int | None = None, 
         out = workdir / f"{name}_{kind}.pt"
         t0 = time.perf_counter()
         model, history = train(train_data, SurrogateConfig(kind=kind), SurrogateTrainConfig(**training), out,
-                               progress=False, log=lambda *a: None)
+                               progress=False)
         curve = prediction.horizon_errors(model, dataset, split["test"], horizon=250)["position_mm"]
         errors[kind] = curve[49]
         seen[kind] = _error_50(model, dataset, split["train"])
@@ -143,7 +143,7 @@ def policies_through(surrogate_path: Path, prefix: Path, data_path, params: Robo
         if seed is not None and seed != tcfg.seed:  # another training seed, beside the first
             tcfg, out = dataclasses.replace(tcfg, seed=seed), Path(f"{prefix}_policy_{name}_seed{seed}.pt")
         train_policy(data.load(data_path), model, dataclasses.replace(pcfg, state_dim=model.config.hidden),
-                     tcfg, out, progress=False, log=lambda *a: None)
+                     tcfg, out, progress=False)
         _, summary = evaluate_all(load_controller(out, model), references, params)
         print(f"   {name} policy through it, on the robot: {_cells(summary)}", flush=True)
     sweep = sweep_jacobian(params=params, paths=(TUNING[0],), speeds=(TUNING[1],),

@@ -99,7 +99,7 @@ def main(argv=None) -> None:
     tcfg = config.short_horizon(tcfg)  # the variants vary the configuration at N_p = 100, where the study ran
     variants = {f"augmented_{v}": (args.workdir / f"policy_augmented_{v}.pt", pcfg, VARIANTS[v](tcfg))
                 for v in args.variants}
-    training.train_configs(variants, progress=False, log=lambda *a: None)
+    training.train_configs(variants, progress=False)
     model = training.shipped_surrogate()
     ctrls.update({name: load_controller(run[0], model) for name, run in variants.items()})
     for name in args.policies:

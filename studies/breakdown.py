@@ -16,6 +16,7 @@ From figures/seeds.json (`studies.seeds`), on every test set both arms ran on:
 """
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 
 import numpy as np
@@ -28,6 +29,8 @@ from tdcr_lite.paper.coverage import tip_distance_mm
 from tdcr_lite.robot import RobotParams
 
 from . import seeds
+
+logger = logging.getLogger(__name__)
 
 PAIR = ("augmented", "non_augmented")  # (with augmentation, without): the headline's pair
 GROUPS = ("all", "near_start", "far_start")
@@ -141,7 +144,7 @@ def figure(tab: dict):
     return fig
 
 
-def stage(out_dir=None, data_path=None, log=print) -> dict:
+def stage(out_dir=None, data_path=None) -> dict:
     """From out_dir/seeds.json (default figures/): write out_dir/seed_breakdown.{json,md,png}."""
     import matplotlib.pyplot as plt
 
@@ -157,6 +160,6 @@ def stage(out_dir=None, data_path=None, log=print) -> dict:
     plt.close(fig)
     for name, s in tab["sets"].items():
         d = s["groups"]["all"]["difference"]
-        log(f"  {name}: Dataset Ref - augmented {d['all_mm']:.2f} mm on all runs, "
+        logger.info(f"  {name}: Dataset Ref - augmented {d['all_mm']:.2f} mm on all runs, "
             + ("-" if d["held_mm"] is None else f"{d['held_mm']:.2f}") + " mm on the held ones")
     return tab

@@ -29,6 +29,7 @@ and a retrain's policies are told apart from the stored ones by their digests.
 """
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
@@ -49,6 +50,8 @@ from tdcr_lite.policy import load_policy
 from . import seeds
 from .checkpoints import entry as study_entry
 from .policy_stack import stack_graph
+
+logger = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -143,15 +146,15 @@ def training_graph(names=None) -> dict:
     return out
 
 
-def train(names=None, client=None, log=print) -> dict:
+def train(names=None, client=None) -> dict:
     """Build (or resume) what is missing: `training_graph` here, one task after another (client None), or on a
     Dask distributed client."""
     from tdcr_lite.paper.retrain import run
 
-    return run(training_graph(names), client, log=log)
+    return run(training_graph(names), client)
 
 
-def evaluate(done: dict | None = None, on_policy=None, names=None, log=print) -> dict:
+def evaluate(done: dict | None = None, on_policy=None, names=None) -> dict:
     """Every policy of the narrower datasets (of `names`, default all) on TEST_SETS on the robot; on the shipped
     dataset the seed study's stored runs. {"<dataset> <arm> seed <seed>": {"sha256", "runs": {set: [run dict]}}}.
     done: such a map from an earlier run; a policy whose digest is there unchanged keeps its runs.
@@ -179,7 +182,7 @@ def evaluate(done: dict | None = None, on_policy=None, names=None, log=print) ->
         t0 = time.perf_counter()
         controller = load_controller(config.path(path), surrogate.load(surrogate_path(name))[0])
         out[key] = {"sha256": digest, "runs": {s: seeds.run_dicts(controller, *sets[s]) for s in TEST_SETS}}
-        log(f"  {key:34s} " + ", ".join(f"{s} {seeds.weighted(r):6.2f} mm" for s, r in out[key]["runs"].items())
+        logger.info(f"  {key:34s} " + ", ".join(f"{s} {seeds.weighted(r):6.2f} mm" for s, r in out[key]["runs"].items())
             + f" ({time.perf_counter() - t0:.0f} s)")
         if on_policy is not None:
             on_policy(out)
@@ -236,7 +239,7 @@ def markdown(report: dict) -> str:
 PARTIAL = "diversity.partial.json"
 
 
-def stage(out_dir=None, reuse: bool = False, log=print) -> dict:
+def stage(out_dir=None, reuse: bool = False) -> dict:
     """Evaluate every policy of the study; write out_dir/diversity.{json,md} (default figures/). An interrupted
     run resumes from out_dir/diversity.partial.json; reuse keeps each stored run whose checkpoint is unchanged."""
     from .heldout import load_family
@@ -244,7 +247,7 @@ def stage(out_dir=None, reuse: bool = False, log=print) -> dict:
     out = Path(out_dir or config.path(config.FIGURES))
     family = load_family()  # before the evaluation: a damaged family file is named now
     done = seeds.evaluated_so_far(out, "diversity.json", PARTIAL, reuse)
-    evaluated = evaluate(done, on_policy=lambda so_far: write_json(out / PARTIAL, so_far), log=log)
+    evaluated = evaluate(done, on_policy=lambda so_far: write_json(out / PARTIAL, so_far))
     report = {"command": COMMAND,
               "datasets": {name: {"label": d.label, "sessions": None if d.sessions is None else list(d.sessions),
                                   "collection": None if d.collection is None else  # what differs from the shipped
@@ -262,5 +265,5 @@ def stage(out_dir=None, reuse: bool = False, log=print) -> dict:
     (out / PARTIAL).unlink(missing_ok=True)
     for name in DATASETS:
         r = report["statistics"]["letters"]["ratios"][name]["average"]
-        log(f"  {name}: augmented / Dataset Ref {r['point']:.2f} [{r['interval'][0]:.2f}, {r['interval'][1]:.2f}]")
+        logger.info(f"  {name}: augmented / Dataset Ref {r['point']:.2f} [{r['interval'][0]:.2f}, {r['interval'][1]:.2f}]")
     return report

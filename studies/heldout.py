@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 from dataclasses import asdict
 from pathlib import Path
 
@@ -23,6 +24,8 @@ from tdcr_lite.paper import config
 from tdcr_lite.paper.table1 import controllers, evaluate
 from tdcr_lite.paper.training import entry
 from tdcr_lite.policy import load_policy
+
+logger = logging.getLogger(__name__)
 
 FAMILY_FILE = "data_sample/test_family.json"
 FORMAT = "tdcr_lite.test_family"
@@ -78,7 +81,7 @@ def identity(name: str, controller) -> dict:
     return {"sha256": load_policy(config.path(entry(name)[0]))[1]["sha256"]}
 
 
-def stage(out_dir=None, family_path=None, names=None, reuse: bool = False, log=print) -> dict:
+def stage(out_dir=None, family_path=None, names=None, reuse: bool = False) -> dict:
     """Table I's controllers (`table1.controllers`, or the shipped policies `names` with every Jacobian variant)
     on the stored family at the three speeds; write figures/heldout.{json,md}. reuse: keep the stored rows of the
     controllers whose `identity` and family file are unchanged (the runs are deterministic), evaluate the rest."""
@@ -95,8 +98,8 @@ def stage(out_dir=None, family_path=None, names=None, reuse: bool = False, log=p
     kept = {name for name in ctrls if stored.get("family_sha256") == family_digest
             and stored.get("identities", {}).get(name) == identities[name] and name in stored.get("runs", {})}
     if kept:
-        log(f"  kept the stored runs of {', '.join(sorted(kept))}")
-    evaluated = evaluate({n: c for n, c in ctrls.items() if n not in kept}, references, log=log)
+        logger.info(f"  kept the stored runs of {', '.join(sorted(kept))}")
+    evaluated = evaluate({n: c for n, c in ctrls.items() if n not in kept}, references)
     speeds = [str(v) for v in trajectories.SPEEDS_MM_S]
     rows, runs = {}, {}
     for name in ctrls:

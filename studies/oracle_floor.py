@@ -12,6 +12,7 @@ them; the main job only reads the stored files.
 from __future__ import annotations
 
 import json
+import logging
 import time
 from dataclasses import asdict, replace
 from pathlib import Path
@@ -26,6 +27,8 @@ from .tuning import TUNING
 
 from .mpc import MPPIConfig, SurrogateMPCController
 from .oracle import OracleController
+
+logger = logging.getLogger(__name__)
 
 CANDIDATES = {  # name -> planner settings tried on the tuning figure eight
     "sigma3_T0.1": MPPIConfig(noise_mm_s=3.0, temperature=0.1),
@@ -66,7 +69,7 @@ def run(cfg: MPPIConfig, references: list, model=None) -> dict:
             "seconds": seconds, "seconds_per_trajectory": seconds / len(references), "tracking_steps": steps}
 
 
-def _choose(candidates: dict, model=None, log=print, label="oracle", known: dict | None = None) -> dict:
+def _choose(candidates: dict, model=None, label="oracle", known: dict | None = None) -> dict:
     """Each candidate on the tuning figure eight at the three speeds; the lowest step-weighted position error wins.
     known: stored rows {name: {"config", ...}}; one whose settings are the candidate's is kept (the runs are
     deterministic)."""
@@ -78,7 +81,7 @@ def _choose(candidates: dict, model=None, log=print, label="oracle", known: dict
             continue
         r = run(cfg, refs, model)
         rows[name] = {"config": asdict(cfg), "summary": r["summary"], "seconds": r["seconds"]}
-        log(f"  {label} {name}: figure eight {r['summary']['average']['position_mm']:.2f} mm, "
+        logger.info(f"  {label} {name}: figure eight {r['summary']['average']['position_mm']:.2f} mm, "
             f"{r['summary']['average']['orientation_deg']:.2f} deg ({r['seconds']:.0f} s)")
     best = min(rows, key=lambda n: rows[n]["summary"]["average"]["position_mm"])
     return {"rows": rows, "best": best, "tuning_trajectory": TUNING[0], "command": "tdcr-lite oracle"}
@@ -117,26 +120,26 @@ def read_tuning(path) -> dict:
     return tuned
 
 
-def tune(out_dir=None, log=print, reuse: bool = False) -> dict:
+def tune(out_dir=None, reuse: bool = False) -> dict:
     """The oracle's candidates on the tuning figure eight. Writes figures/oracle_tuning.json; reuse keeps each
     stored row whose settings are unchanged."""
     path = Path(out_dir or config.path(config.FIGURES)) / "oracle_tuning.json"
     known = read_tuning(path)["rows"] if reuse and path.is_file() else None
-    report = _choose(CANDIDATES, log=log, known=known)
+    report = _choose(CANDIDATES, known=known)
     write_json(path, report, repeats=stored_repeats)
     return report
 
 
-def surrogate_stage(out_dir=None, log=print) -> dict:
+def surrogate_stage(out_dir=None) -> dict:
     """The surrogate MPC: its settings chosen on the tuning figure eight, then the 15 pairs, each controller's error
     as a multiple of its (from figures/table1.json). Writes figures/surrogate_mpc.json."""
     out = Path(out_dir or config.path(config.FIGURES))
     model = shipped_surrogate()
-    tuning = _choose(SURROGATE_CANDIDATES, model, log, "surrogate MPC")
+    tuning = _choose(SURROGATE_CANDIDATES, model, "surrogate MPC")
     chosen = stored_config(tuning["rows"][tuning["best"]])
     result = run(chosen, trajectories.test_references(), model)
     avg = result["summary"]["average"]
-    log(f"  surrogate MPC: {avg['position_mm']:.2f} mm, {avg['orientation_deg']:.2f} deg ({result['seconds']:.0f} s)")
+    logger.info(f"  surrogate MPC: {avg['position_mm']:.2f} mm, {avg['orientation_deg']:.2f} deg ({result['seconds']:.0f} s)")
     report = {"tuning": tuning, "chosen": {"config": asdict(chosen), **result},
               "deployable": "plans through the learned surrogate from its estimated state, reading only o_t and a_{t-1}",
               "command": "tdcr-lite oracle"}
@@ -144,7 +147,7 @@ def surrogate_stage(out_dir=None, log=print) -> dict:
     return report
 
 
-def stage(out_dir=None, log=print, tuned: dict | None = None, reuse: bool = False) -> dict:
+def stage(out_dir=None, tuned: dict | None = None, reuse: bool = False) -> dict:
     """The chosen oracle on the 15 pairs, with H halved and doubled and K doubled; each Table I controller's error
     as a multiple of the floor per speed (from figures/table1.json). reuse: keep a stored run whose settings are
     unchanged (the runs are deterministic). Writes figures/oracle.json."""
@@ -163,7 +166,7 @@ def stage(out_dir=None, log=print, tuned: dict | None = None, reuse: bool = Fals
         else:
             runs[name] = {"config": asdict(cfg), **run(cfg, refs)}
         avg = runs[name]["summary"]["average"]
-        log(f"  oracle {name}: {avg['position_mm']:.2f} mm, {avg['orientation_deg']:.2f} deg "
+        logger.info(f"  oracle {name}: {avg['position_mm']:.2f} mm, {avg['orientation_deg']:.2f} deg "
             f"({runs[name]['seconds']:.0f} s, {runs[name]['planning_robot_steps_per_control_step']} robot-steps "
             "per control step)")
     floor = runs["chosen"]["summary"]

@@ -85,7 +85,7 @@ class PolicyStack:
 
 
 def train_seeds(dataset, surrogate, policy_config, cfg, seeds, outs, *, resume: bool = True,
-                stop_after: int | None = None, progress: bool = True, log=print) -> list:
+                stop_after: int | None = None, progress: bool = True) -> list:
     """Train (or resume) one policy per seed together, as one stack: member k is `train_policy.train` with
     cfg.seed = seeds[k] writing outs[k], in the same checkpoint format, with its own initial weights, windows,
     augmentation draws, optimiser and clipping (`train_policy.Run`); only the forward and backward passes are
@@ -98,12 +98,12 @@ def train_seeds(dataset, surrogate, policy_config, cfg, seeds, outs, *, resume: 
         raise ValueError(f"seeds {seeds}, outs: each seed and each output must appear once")
     if len(seeds) == 1:
         return [train(dataset, surrogate, policy_config, replace(cfg, seed=seeds[0]), outs[0], resume=resume,
-                      stop_after=stop_after, progress=progress, log=log)]
+                      stop_after=stop_after, progress=progress)]
     with contextlib.ExitStack() as held:
         for out in outs:
             held.enter_context(exclusive(out))
         surrogate = bptt.frozen(surrogate)
-        runs = [begin(dataset, surrogate, policy_config, replace(cfg, seed=s), out, resume=resume, log=log,
+        runs = [begin(dataset, surrogate, policy_config, replace(cfg, seed=s), out, resume=resume,
                       meta={"stack_seeds": seeds}) for s, out in zip(seeds, outs)]
         running = [r for r in runs if r.start < cfg.iterations]
         if len({r.start for r in running}) > 1:
@@ -177,7 +177,7 @@ def stack_key(name: str, pcfg, tcfg, kind: str):
     return pcfg, replace(tcfg, seed=0), kind
 
 
-def train_stacks(configs: dict, data_path=None, progress: bool = True, log=print, resume: bool = True,
+def train_stacks(configs: dict, data_path=None, progress: bool = True, resume: bool = True,
                  surrogates: dict | None = None) -> dict:
     """`training.train_configs` with the entries that differ only in their training seed trained together, one
     stack each (`train_seeds`); {name: training history}. A stacked member departs from the same policy trained
@@ -192,7 +192,7 @@ def train_stacks(configs: dict, data_path=None, progress: bool = True, log=print
     for members in groups.values():
         _, _, pcfg, tcfg, model = members[0]
         trained = train_seeds(dataset, model, pcfg, tcfg, [m[3].seed for m in members], [m[1] for m in members],
-                              resume=resume, progress=progress, log=log)
+                              resume=resume, progress=progress)
         histories.update({m[0]: history for m, (_, history) in zip(members, trained)})
     return histories
 
@@ -201,7 +201,7 @@ def train_stack_task(data_path, configs: dict, surrogates: dict, *_after) -> dic
     """A task of `stack_graph`: train (or resume, or find finished) one stack; {"policies": {name: record}}."""
     from tdcr_lite.paper.retrain import records
 
-    train_stacks(configs, data_path, progress=False, log=lambda *a: None, surrogates=surrogates)
+    train_stacks(configs, data_path, progress=False, surrogates=surrogates)
     return records(configs)
 
 

@@ -34,6 +34,7 @@ value's candidates are the seed study's N_p = 100 arms. The one-seed records sta
 """
 from __future__ import annotations
 
+import logging
 from dataclasses import replace
 from pathlib import Path
 
@@ -50,6 +51,8 @@ from tdcr_lite.policy import load_policy
 from .checkpoints import entry as study_entry
 from .policy_stack import stack_graph
 from .seeds import spread_tolerance
+
+logger = logging.getLogger(__name__)
 
 HORIZON_STEPS = config.PAPER_HORIZON_STEPS  # N_p, steps: the paper's 250
 SEEDS = (0, 1, 2)
@@ -147,12 +150,12 @@ def training_graph(data_path=None, arms=None, tuning_dir=config.TUNING_DIR) -> d
     return stack_graph(data_path, policies=todo, trained_surrogates=SURROGATES)
 
 
-def train(data_path=None, arms=None, client=None, log=print) -> dict:
+def train(data_path=None, arms=None, client=None) -> dict:
     """Train (or resume) the candidates not trained yet: `training_graph`, here one task after another (client
     None) or on a Dask distributed client."""
     from tdcr_lite.paper.retrain import run
 
-    return run(training_graph(data_path, arms), client, log=log)
+    return run(training_graph(data_path, arms), client)
 
 
 def tuning_references() -> list:
@@ -160,7 +163,7 @@ def tuning_references() -> list:
     return [r for v in trajectories.SPEEDS_MM_S for r in tuning_paths.references(v)]
 
 
-def evaluate(done: dict | None = None, on_policy=None, log=print, trained_only: bool = False) -> dict:
+def evaluate(done: dict | None = None, on_policy=None, trained_only: bool = False) -> dict:
     """Every candidate on the tuning set at the three speeds, on the robot with Table I's protocol: {"arm value
     seed": {"sha256": its checkpoint's weight digest, "runs": [{trajectory, speed_mm_s, steps, position_mm,
     orientation_deg}]}}. done: such a map from an earlier run, kept where the digest is unchanged. A candidate of
@@ -187,7 +190,7 @@ def evaluate(done: dict | None = None, on_policy=None, log=print, trained_only: 
         out[name] = {"sha256": digest, "runs": [{"trajectory": r.name, "speed_mm_s": r.speed_mm_s, "steps": r.steps,
                                                  "position_mm": r.position_mm, "orientation_deg": r.orientation_deg}
                                                 for r in runs]}
-        log(f"  {name}: {_weighted(out[name]['runs']):.2f} mm")
+        logger.info(f"  {name}: {_weighted(out[name]['runs']):.2f} mm")
         if on_policy is not None:
             on_policy(out)
     if on_policy is not None:
@@ -308,14 +311,14 @@ def markdown(report: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def stage(out_dir=None, reuse: bool = False, log=print) -> dict:
+def stage(out_dir=None, reuse: bool = False) -> dict:
     """Evaluate every candidate, choose per arm, write out_dir/seed_tuning.{json,md} (default figures/). Resumes from
     out_dir/seed_tuning.partial.json; reuse keeps each stored candidate's runs whose checkpoint is unchanged."""
     from .seeds import evaluated_so_far
 
     out = Path(out_dir or config.path(config.FIGURES))
     done = evaluated_so_far(out, f"{REPORT}.json", PARTIAL, reuse)
-    evaluated = evaluate(done, on_policy=lambda so_far: write_json(out / PARTIAL, so_far), log=log)
+    evaluated = evaluate(done, on_policy=lambda so_far: write_json(out / PARTIAL, so_far))
     report = {"command": "tdcr-lite seed-tuning", "horizon_steps": HORIZON_STEPS, "seeds": list(SEEDS),
               "fields": FIELDS, "values": {arm: list(a) for arm, a in CANDIDATES.items()},
               "tuning_set": list(tuning_paths.TUNING_SET),

@@ -37,6 +37,7 @@ checkout, and the stored runs stand for the others.
 """
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -56,6 +57,8 @@ from tdcr_lite.policy import load_policy
 from . import statistics as statistics_
 from .checkpoints import entry as study_entry
 from .policy_stack import stack_graph
+
+logger = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -222,12 +225,12 @@ def training_graph(data_path=None, arms=None) -> dict:
     return stack_graph(data_path, policies=todo, trained_surrogates=SURROGATES)
 
 
-def train(data_path=None, arms=None, client=None, log=print) -> dict:
+def train(data_path=None, arms=None, client=None) -> dict:
     """Train (or resume) the study's policies that are not there yet: `training_graph` here, one task after
     another (client None), or on a Dask distributed client (`retrain.local_client`, or a running scheduler's)."""
     from tdcr_lite.paper.retrain import run
 
-    return run(training_graph(data_path, arms), client, log=log)
+    return run(training_graph(data_path, arms), client)
 
 
 def references(names) -> dict:
@@ -250,7 +253,7 @@ def run_dicts(controller, refs: list, eval_seed: int) -> list:
             for r in track_many(controller, refs, seed=eval_seed)]
 
 
-def evaluate(done: dict | None = None, on_policy=None, log=print) -> dict:
+def evaluate(done: dict | None = None, on_policy=None) -> dict:
     """Every policy of the study on every test set on the robot: {"arm seed": {"sha256": the checkpoint's weight
     digest, "runs": {set: [run dict]}}}. done: such a map from an earlier run; a policy whose digest is there
     unchanged keeps its runs (the runs are deterministic). on_policy(result so far) after each policy.
@@ -277,7 +280,7 @@ def evaluate(done: dict | None = None, on_policy=None, log=print) -> dict:
             models[kind] = shipped_surrogate(kind)
         controller, t0 = load_controller(config.path(path), models[kind]), time.perf_counter()
         out[name] = {"sha256": digest, "runs": {s: run_dicts(controller, *sets[s]) for s in ARMS[arm].test_sets}}
-        log(f"  {name:28s} " + ", ".join(f"{s} {weighted(r):6.2f} mm" for s, r in out[name]["runs"].items())
+        logger.info(f"  {name:28s} " + ", ".join(f"{s} {weighted(r):6.2f} mm" for s, r in out[name]["runs"].items())
             + f" ({time.perf_counter() - t0:.0f} s)")
         if on_policy is not None:
             on_policy(out)
@@ -425,13 +428,13 @@ def evaluated_so_far(out: Path, stored: str, partial: str, reuse: bool) -> dict:
     return done
 
 
-def stage(out_dir=None, reuse: bool = False, log=print) -> dict:
+def stage(out_dir=None, reuse: bool = False) -> dict:
     """Evaluate every policy of the study; write out_dir/seeds.{json,md} (default figures/). An interrupted run
     resumes from out_dir/seeds.partial.json; reuse also keeps each run stored in out_dir/seeds.json whose
     checkpoint is unchanged."""
     out = Path(out_dir or config.path(config.FIGURES))
     done = evaluated_so_far(out, "seeds.json", PARTIAL, reuse)
-    evaluated = evaluate(done, on_policy=lambda so_far: write_json(out / PARTIAL, so_far), log=log)
+    evaluated = evaluate(done, on_policy=lambda so_far: write_json(out / PARTIAL, so_far))
     per_set = by_test_set(evaluated)
     report = {"command": "tdcr-lite seeds",
               "arms": {arm: {"base": a.base, "changes": a.changes, "seeds": list(a.seeds), "label": a.label}

@@ -13,6 +13,7 @@ another step's candidate is that checkpoint, trained once.
 """
 from __future__ import annotations
 
+import logging
 from dataclasses import replace
 from pathlib import Path
 
@@ -28,6 +29,8 @@ from tdcr_lite.paper import config
 from tdcr_lite.paper.training import shipped_surrogate, train_configs, trained
 
 from .checkpoints import entry as study_entry
+
+logger = logging.getLogger(__name__)
 
 TUNING = ("figure8", 38.0)  # the tuning trajectory (name, speed mm/s): not one of the test letters
 
@@ -76,7 +79,7 @@ def tuning_error(path, model=None, params: RobotParams = RobotParams()) -> dict:
     return summarise(track_many(ctrl, refs, params))
 
 
-def _tune(field: str, candidates: dict, report_name: str, data_path, out_dir, progress, log, eligible=None) -> dict:
+def _tune(field: str, candidates: dict, report_name: str, data_path, out_dir, progress, eligible=None) -> dict:
     """Train (or resume) {value: (checkpoint, PolicyConfig, PolicyTrainConfig)}, measure each with
     `tuning_error`, keep the lowest step-weighted position error among the eligible values (eligible: a rule
     (value -> bool, its docstring the reason) for a value measured but not a choice of the method; default all);
@@ -84,7 +87,7 @@ def _tune(field: str, candidates: dict, report_name: str, data_path, out_dir, pr
     already there whose value and digest are unchanged is kept, not measured again."""
     todo = {v: spec for v, spec in candidates.items() if not trained(spec[0], spec[2], spec[1])}
     if todo:  # a finished checkpoint is never trained again: a shipped one has no resumable state beside it
-        train_configs(todo, data_path, progress, log)
+        train_configs(todo, data_path, progress)
     out = Path(out_dir or config.path(config.FIGURES)) / report_name
     before = {(r[field], r.get("sha256")): r for r in (read_json(out)["rows"] if out.exists() else [])}
     model = shipped_surrogate()
@@ -97,7 +100,7 @@ def _tune(field: str, candidates: dict, report_name: str, data_path, out_dir, pr
             summary = tuning_error(path, model)
             rows.append({field: value, "checkpoint": str(path), "sha256": digest,
                          **{str(k): v for k, v in summary.items()}})
-        log(f"  {field} {value:g}: {rows[-1]['average']['position_mm']:.2f} mm, "
+        logger.info(f"  {field} {value:g}: {rows[-1]['average']['position_mm']:.2f} mm, "
             f"{rows[-1]['average']['orientation_deg']:.2f} deg")
     choosable = [r for r in rows if eligible is None or eligible(r[field])]
     best = min(choosable, key=lambda r: r["average"]["position_mm"])
@@ -119,68 +122,68 @@ def candidates(base: str, values, vary, tuning_dir=config.TUNING_DIR) -> dict:
 
 
 def tune_action_weight(weights=ACTION_WEIGHTS, data_path=None, out_dir=None, tuning_dir=config.TUNING_DIR,
-                       progress: bool = True, log=print) -> dict:
+                       progress: bool = True) -> dict:
     """The documented choice of alpha: one augmented policy per value, each tracking the tuning figure eight at the
     three speeds on the robot; the lowest step-weighted position error among alpha > 0 wins
     (`alpha_is_positive`). Resumable; writes figures/action_weight_tuning.json."""
     configs = candidates("augmented", weights, lambda c, w: replace(c, action_weight=w), tuning_dir)
-    return _tune("action_weight", configs, "action_weight_tuning.json", data_path, out_dir, progress, log,
+    return _tune("action_weight", configs, "action_weight_tuning.json", data_path, out_dir, progress,
                  eligible=alpha_is_positive)
 
 
 def tune_dataset_ref_action_weight(weights=ACTION_WEIGHTS, data_path=None, out_dir=None,
-                                   tuning_dir=config.TUNING_DIR, progress: bool = True, log=print) -> dict:
+                                   tuning_dir=config.TUNING_DIR, progress: bool = True) -> dict:
     """alpha chosen again for the baseline, "Dataset Ref" (the commanded references, unperturbed), the same way
     (the figure eight, alpha > 0): an alpha that suits the augmented policy must not weaken the policy it is
     compared with. The non-augmented rows train with it. Writes figures/dataset_ref_action_weight_tuning.json."""
     configs = candidates("non_augmented", weights, lambda c, w: replace(c, action_weight=w), tuning_dir)
     return _tune("action_weight", configs, "dataset_ref_action_weight_tuning.json", data_path, out_dir, progress,
-                 log, eligible=alpha_is_positive)
+                 eligible=alpha_is_positive)
 
 
 def tune_horizon(horizons=HORIZONS, data_path=None, out_dir=None, tuning_dir=config.TUNING_DIR,
-                 progress: bool = True, log=print) -> dict:
+                 progress: bool = True) -> dict:
     """The documented choice of N_p for the shipped policies: the augmented policy, one per horizon, on the tuning
     figure eight. Writes figures/horizon_tuning.json."""
     configs = candidates("augmented", horizons, lambda c, n: replace(c, horizon_steps=n), tuning_dir)
-    return _tune("horizon_steps", configs, "horizon_tuning.json", data_path, out_dir, progress, log)
+    return _tune("horizon_steps", configs, "horizon_tuning.json", data_path, out_dir, progress)
 
 
 def tune_motion_weight(weights=MOTION_WEIGHTS, data_path=None, out_dir=None, tuning_dir=config.TUNING_DIR,
-                       progress: bool = True, log=print) -> dict:
+                       progress: bool = True) -> dict:
     """The documented choice of beta (bptt.CostWeights.motion) for the position-only policy, on the tuning figure
     eight (position error only counts: the policy is not given an orientation). Writes
     figures/motion_weight_tuning.json."""
     configs = candidates("position_only", weights, lambda c, b: replace(c, motion_weight=b), tuning_dir)
-    return _tune("motion_weight", configs, "motion_weight_tuning.json", data_path, out_dir, progress, log)
+    return _tune("motion_weight", configs, "motion_weight_tuning.json", data_path, out_dir, progress)
 
 
 def tune_orientation_amplitude(amplitudes=ORIENTATION_AMPLITUDES_RAD, data_path=None, out_dir=None,
-                               tuning_dir=config.TUNING_DIR, progress: bool = True, log=print) -> dict:
+                               tuning_dir=config.TUNING_DIR, progress: bool = True) -> dict:
     """The documented choice of the orientation amplitudes of section III (bias, sine and step set alike) for the
     augmented policy, on the tuning figure eight. The paper's +-0.1 rad asks, at a given position, for
     orientations the 6-DOF robot may only reach elsewhere; this measures what that costs here. Writes
     figures/orientation_amplitude_tuning.json."""
     configs = candidates("augmented", amplitudes, lambda c, a: with_amplitudes(c, orientation_rad=a), tuning_dir)
     return _tune("orientation_amplitude_rad", configs, "orientation_amplitude_tuning.json", data_path, out_dir,
-                 progress, log)
+                 progress)
 
 
 def tune_position_scale(scales=POSITION_SCALES, data_path=None, out_dir=None, tuning_dir=config.TUNING_DIR,
-                        progress: bool = True, log=print) -> dict:
+                        progress: bool = True) -> dict:
     """The documented choice of the position amplitudes of section III (bias, sine and step, the paper's scaled
     together), on the tuning figure eight. Writes figures/position_scale_tuning.json."""
     configs = candidates("augmented", scales, lambda c, k: with_amplitudes(c, position_scale=k), tuning_dir)
-    return _tune("position_scale", configs, "position_scale_tuning.json", data_path, out_dir, progress, log)
+    return _tune("position_scale", configs, "position_scale_tuning.json", data_path, out_dir, progress)
 
 
 def tune_mask_probability(probabilities=MASK_PROBABILITIES, data_path=None, out_dir=None,
-                          tuning_dir=config.TUNING_DIR, progress: bool = True, log=print) -> dict:
+                          tuning_dir=config.TUNING_DIR, progress: bool = True) -> dict:
     """The documented choice of the mixing mask's P(M_d = 1), on the tuning figure eight. With M_d = 0 a
     dimension's reference is the first pose plus the perturbations: a target to converge to rather than a path to
     anticipate. Writes figures/mask_probability_tuning.json."""
     configs = candidates("augmented", probabilities, with_mask_probability, tuning_dir)
-    return _tune("mask_probability", configs, "mask_probability_tuning.json", data_path, out_dir, progress, log)
+    return _tune("mask_probability", configs, "mask_probability_tuning.json", data_path, out_dir, progress)
 
 
 def shipped_choices() -> dict:

@@ -28,7 +28,7 @@ import math
 import shlex
 import sys
 
-from .runtime import MAX_THREADS, configure_threads
+from .runtime import MAX_THREADS, configure_threads, show_progress
 
 # Bounds of the arguments, checked before any work starts. Speeds: the letters run at 23-58 mm/s, the data at
 # 12-90; below 5 mm/s a letter's reference grows past 10 000 steps. Sessions x duration: up to 3 M steps (0.5 GB).
@@ -698,6 +698,7 @@ def main(argv=None) -> int:
 
     try:
         configure_threads(args.threads)
+        show_progress()
         return args.run(args)
     except TrainingDiverged as exc:  # the input was valid, the run failed: exit 1, the checkpoints as they were
         print(f"tdcr-lite {args.command}: error: {exc}", file=sys.stderr)

@@ -11,6 +11,27 @@ from .calibration import first_order_lag
 from .kinematics import N_SECTIONS, backbone_points
 
 SECTION_COLOURS = ("tab:blue", "tab:orange", "tab:green")
+CONTROLLER_STYLES = {  # one label (Table I's name) and one colour per controller in every figure
+    "augmented": ("Ours (w/ augmentation)", "tab:red"),
+    "non_augmented": ("Dataset Ref (w/o aug.)", "tab:blue"),
+    "jacobian_hybrid": ("Jacobian-based (hybrid)", "tab:green"),
+    "jacobian_feedback": ("Jacobian feedback-only", "tab:olive"),
+    "jacobian_feedforward": ("Jacobian feedforward-only", "tab:cyan"),
+    "jacobian_hybrid_position": ("Jacobian (hybrid), tuned for position", "darkgreen"),
+    "jacobian_feedback_position": ("Jacobian feedback-only, tuned for position", "yellowgreen"),
+    "jacobian_per_speed": ("Jacobian, swept at each speed", "seagreen"),
+    "jacobian_per_speed_position": ("Jacobian, swept at each speed for position", "mediumseagreen"),
+    "position_only": ("Ours (pos-only)", "tab:purple"),
+    "measured_ref": ("Measured future poses (w/o aug.)", "tab:brown"),
+    "augmented_relative": ("Ours, references relative to the pose", "tab:pink"),
+    "non_augmented_relative": ("Dataset Ref, relative references", "tab:gray"),
+}
+
+
+def controller_style(name: str) -> dict:
+    """{label, color} of a controller for a plot call (an unknown name: its own name, the colour cycle's next)."""
+    label, colour = CONTROLLER_STYLES.get(name, (name, None))
+    return {"label": label, "color": colour}
 
 
 def robot_3d(configs, lengths_mm, labels=None, workspace_mm=None, points_per_section: int = 20):

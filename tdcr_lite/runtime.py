@@ -2,7 +2,9 @@
 from __future__ import annotations
 
 import copy
+import logging
 import os
+import sys
 
 import torch
 
@@ -27,6 +29,36 @@ def switch(name: str) -> bool:
 def fast_mode() -> bool:
     """True when the environment asks for the tiny configuration (CI, quick checks): TDCR_FAST=1."""
     return switch(FAST_ENV)
+
+
+LOGGERS = ("tdcr_lite", "studies", "research", "__main__")  # whose progress messages a command shows
+
+
+class _Stdout(logging.StreamHandler):
+    """A handler that writes to whatever sys.stdout is at the time (a test's capture, a notebook's cell)."""
+
+    def __init__(self):
+        super().__init__(sys.stdout)
+        self.setFormatter(logging.Formatter("%(message)s"))
+
+    @property
+    def stream(self):
+        return sys.stdout
+
+    @stream.setter
+    def stream(self, value):  # StreamHandler sets it once; the property reads sys.stdout instead
+        pass
+
+
+def show_progress(loggers=LOGGERS) -> None:
+    """Show the progress messages (INFO) of the package, the studies and the research scripts on stdout, one line
+    each, as a command's output. Modules log through `logging.getLogger(__name__)`; nothing is shown until a
+    command (or a user) asks for it. Calling it again adds nothing."""
+    for name in loggers:
+        logger = logging.getLogger(name)
+        if not any(isinstance(h, _Stdout) for h in logger.handlers):
+            logger.addHandler(_Stdout())
+        logger.setLevel(logging.INFO)
 
 
 MAX_THREADS = 256  # more torch threads than any machine this runs on has cores

@@ -15,6 +15,7 @@ at once (the studies' seed stack) keeps each one's exactly as `train` does.
 """
 from __future__ import annotations
 
+import logging
 import math
 import time
 from dataclasses import asdict, dataclass, field
@@ -30,6 +31,8 @@ from .augmentation import AugmentationConfig, augment
 from .policy import FORMAT, FORMAT_VERSION, Policy, PolicyConfig, load_policy, save_policy
 from .robot import POSE_SLICE
 from .surrogate import Surrogate
+
+logger = logging.getLogger(__name__)
 
 REFERENCE_BASES = ("measured", "commanded")
 # Training runs in float32, whose rounding differs between CPU kernel paths. A float32 training step stays within
@@ -147,7 +150,7 @@ def training_windows(dataset: data.Dataset, split: dict, cfg: PolicyTrainConfig,
 
 
 def train(dataset: data.Dataset, surrogate: Surrogate, policy_config: PolicyConfig, cfg: PolicyTrainConfig, out, *,
-          resume: bool = True, stop_after: int | None = None, progress: bool = True, log=print):
+          resume: bool = True, stop_after: int | None = None, progress: bool = True):
     """Train (or resume) a policy through the frozen surrogate; keep the best validation policy at `out`. One
     writer per `out` (`atomic.exclusive`): a second training to the same file is refused while this one runs.
     stop_after: stop (resumable) after this many iterations of this call. Returns (the best policy, its training
@@ -155,7 +158,7 @@ def train(dataset: data.Dataset, surrogate: Surrogate, policy_config: PolicyConf
     out = Path(out)
     with exclusive(out):
         surrogate = bptt.frozen(surrogate)
-        run = begin(dataset, surrogate, policy_config, cfg, out, resume=resume, log=log)
+        run = begin(dataset, surrogate, policy_config, cfg, out, resume=resume)
         policy, weights = run.policy, cfg.weights()
         policy.train()
         bar = tqdm(range(run.start, cfg.iterations), initial=run.start, total=cfg.iterations, disable=not progress,
@@ -259,7 +262,7 @@ class Run:
 
 
 def begin(dataset: data.Dataset, surrogate: Surrogate, policy_config: PolicyConfig, cfg: PolicyTrainConfig, out, *,
-          resume: bool, log=print, meta: dict | None = None) -> Run:
+          resume: bool, meta: dict | None = None) -> Run:
     """A run's initial weights from cfg.seed, or its saved training state at `out`'s last path (resume), and the
     windows it trains and validates on. surrogate: frozen (`bptt.frozen`). meta: more for its checkpoints' meta."""
     out = Path(out)
@@ -278,7 +281,7 @@ def begin(dataset: data.Dataset, surrogate: Surrogate, policy_config: PolicyConf
         state = checkpoint.load(last_path(out), FORMAT, FORMAT_VERSION)
         first, best, history = checkpoint.restore_training(last_path(out), state, config_record, policy, opt, sched,
                                                            rng, provenance)
-        log(f"resuming {out} at iteration {first}")
+        logger.info(f"resuming {out} at iteration {first}")
     train_starts, val_window = training_windows(dataset, split, cfg, policy_config)
     run_meta = {"split": split, "configs": config_record, "tdcr_lite_version": __version__,
                 "dataset_obs_sha256": dataset.meta.get("sha256", {}).get("obs"),

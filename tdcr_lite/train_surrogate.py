@@ -16,6 +16,7 @@ atomically to `<out>.last.pt`, and a new call with the same configuration resume
 """
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -28,6 +29,8 @@ from . import __version__, checkpoint, data
 from .atomic import exclusive
 from .robot import OBS_SLICES
 from .surrogate import Surrogate, SurrogateConfig, load, save
+
+logger = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -80,8 +83,7 @@ def _gather(tensor: torch.Tensor, starts: np.ndarray, length: int) -> torch.Tens
 
 
 def train(dataset: data.Dataset, model_config: SurrogateConfig, cfg: SurrogateTrainConfig, out, *,
-          resume: bool = True, stop_after: int | None = None, device="cpu", progress: bool = True,
-          log=print) -> tuple[Surrogate, dict]:
+          resume: bool = True, stop_after: int | None = None, device="cpu", progress: bool = True) -> tuple[Surrogate, dict]:
     """Train (or resume training) and keep the best validation checkpoint at `out`. One writer per `out`
     (`atomic.exclusive`): a second training to the same file is refused while this one runs.
 
@@ -90,11 +92,11 @@ def train(dataset: data.Dataset, model_config: SurrogateConfig, cfg: SurrogateTr
     """
     with exclusive(out):
         return _train(dataset, model_config, cfg, out, resume=resume, stop_after=stop_after, device=device,
-                      progress=progress, log=log)
+                      progress=progress)
 
 
 def _train(dataset: data.Dataset, model_config: SurrogateConfig, cfg: SurrogateTrainConfig, out, *,
-           resume: bool, stop_after: int | None, device, progress: bool, log) -> tuple[Surrogate, dict]:
+           resume: bool, stop_after: int | None, device, progress: bool) -> tuple[Surrogate, dict]:
     out = Path(out)
     split = data.split_sessions(dataset.session_ids, seed=cfg.split_seed)
     norm = data.normalization(dataset, split["train"])
@@ -111,7 +113,7 @@ def _train(dataset: data.Dataset, model_config: SurrogateConfig, cfg: SurrogateT
         state = checkpoint.load(last_path(out), "tdcr_lite.surrogate", 1)
         start, best, history = checkpoint.restore_training(last_path(out), state, configs, model, optimiser, schedule,
                                                            rng, provenance)
-        log(f"resuming {out} at iteration {start}")
+        logger.info(f"resuming {out} at iteration {start}")
 
     length = cfg.warmup_steps + cfg.rollout_steps
     obs_all = torch.as_tensor(dataset.obs, device=device)

@@ -161,7 +161,7 @@ def test_a_diverging_training_fails_and_leaves_the_checkpoint_as_it_was(tmp_path
     small = PolicyTrainConfig(iterations=2, batch_size=2, horizon_steps=5, val_every=1, val_windows=2)
     ds, model = data.load(config.path(config.DATASET)), surrogate.load(config.path(config.SURROGATE))[0]
     out = tmp_path / "p.pt"
-    train(ds, model, pcfg, small, out, progress=False, log=lambda *a: None)
+    train(ds, model, pcfg, small, out, progress=False)
     before = out.read_bytes(), (tmp_path / "p.last.pt").read_bytes()
     rollout = bptt.rollout
 
@@ -172,8 +172,7 @@ def test_a_diverging_training_fails_and_leaves_the_checkpoint_as_it_was(tmp_path
 
     monkeypatch.setattr(bptt, "rollout", diverging)
     with pytest.raises(TrainingDiverged, match="diverged at iteration 1"):
-        train(ds, model, pcfg, dataclasses.replace(small, iterations=3, seed=1), out, resume=False, progress=False,
-              log=lambda *a: None)
+        train(ds, model, pcfg, dataclasses.replace(small, iterations=3, seed=1), out, resume=False, progress=False)
     assert (out.read_bytes(), (tmp_path / "p.last.pt").read_bytes()) == before
 
 

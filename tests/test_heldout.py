@@ -129,7 +129,7 @@ def test_reuse_keeps_the_runs_of_unchanged_controllers_and_reruns_the_changed_on
                 "jacobian_per_speed": SpeedScheduledJacobian({v: JacobianConfig(gain_per_s=v / 10) for v in SPEEDS_MM_S})}
     evaluated = []
 
-    def fake_evaluate(ctrls, references, log=print):
+    def fake_evaluate(ctrls, references):
         evaluated.append(sorted(ctrls))
         run = SimpleNamespace(name="p", speed_mm_s=23.0, steps=10, position_mm=1.0, reach_position_mm=2.0)
         summary = {k: {"position_mm": 1.0, "orientation_deg": 1.0} for k in [*map(float, SPEEDS_MM_S), "average"]}
@@ -139,11 +139,11 @@ def test_reuse_keeps_the_runs_of_unchanged_controllers_and_reruns_the_changed_on
     monkeypatch.setattr(heldout, "evaluate", fake_evaluate)
     monkeypatch.setattr(heldout.test_paths, "references", lambda family: [])
     write_json(tmp_path / "table1.json", {"rows": {}})
-    heldout.stage(tmp_path, reuse=True, log=lambda *a: None)
-    heldout.stage(tmp_path, reuse=True, log=lambda *a: None)
+    heldout.stage(tmp_path, reuse=True)
+    heldout.stage(tmp_path, reuse=True)
     settings["jacobian_hybrid"] = JacobianController(JacobianConfig(gain_per_s=10.0))
-    heldout.stage(tmp_path, reuse=True, log=lambda *a: None)
-    heldout.stage(tmp_path, reuse=False, log=lambda *a: None)
+    heldout.stage(tmp_path, reuse=True)
+    heldout.stage(tmp_path, reuse=False)
     assert evaluated == [["jacobian_hybrid", "jacobian_per_speed"], [], ["jacobian_hybrid"],
                          ["jacobian_hybrid", "jacobian_per_speed"]]
     policy = heldout.identity("augmented", None)

@@ -68,10 +68,10 @@ def test_the_tuning_runs_only_the_candidates_not_stored_with_their_settings(tmp_
     (tmp_path / "oracle_tuning.json").write_text(json.dumps(tuning))
     stored = tuning["rows"]
     assert all(oracle_floor.same_settings(stored[n], oracle_floor.CANDIDATES[n]) for n in stored)  # as rounded
-    report = oracle_floor.tune(tmp_path, log=lambda *a: None, reuse=True)
+    report = oracle_floor.tune(tmp_path, reuse=True)
     fresh = [n for n in oracle_floor.CANDIDATES if n not in stored]
     assert ran == [oracle_floor.CANDIDATES[n] for n in fresh]
     assert all(report["rows"][n] == stored[n] for n in stored if n in oracle_floor.CANDIDATES)
     assert report["best"] == "sigma3_T0.1_2iterations"  # 1 mm, below every stored row
-    oracle_floor.tune(tmp_path, log=lambda *a: None, reuse=False)
+    oracle_floor.tune(tmp_path, reuse=False)
     assert len(ran) == len(fresh) + len(oracle_floor.CANDIDATES)  # without reuse: every candidate again

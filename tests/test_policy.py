@@ -33,7 +33,7 @@ def sur(tiny):
                                      {"reference_encoding": "relative"}])
 def test_training_runs_for_each_variant_and_round_trips(tiny, sur, tmp_path, variant):
     cfg = dataclasses.replace(PCFG, **variant)
-    policy, history = train(tiny, sur, cfg, TCFG, tmp_path / "p.pt", progress=False, log=lambda *a: None)
+    policy, history = train(tiny, sur, cfg, TCFG, tmp_path / "p.pt", progress=False)
     assert len(history["train_objective"]) == 4 and np.isfinite(history["train_objective"]).all()
     assert all(p.grad is None for p in sur.parameters())  # the surrogate stayed frozen
     back, payload = load_policy(tmp_path / "p.pt")
@@ -44,9 +44,9 @@ def test_training_runs_for_each_variant_and_round_trips(tiny, sur, tmp_path, var
 
 
 def test_resume_continues_the_same_run(tiny, sur, tmp_path):
-    _, a = train(tiny, sur, PCFG, TCFG, tmp_path / "a.pt", progress=False, log=lambda *x: None)
-    train(tiny, sur, PCFG, TCFG, tmp_path / "b.pt", stop_after=2, progress=False, log=lambda *x: None)
-    _, b = train(tiny, sur, PCFG, TCFG, tmp_path / "b.pt", progress=False, log=lambda *x: None)
+    _, a = train(tiny, sur, PCFG, TCFG, tmp_path / "a.pt", progress=False)
+    train(tiny, sur, PCFG, TCFG, tmp_path / "b.pt", stop_after=2, progress=False)
+    _, b = train(tiny, sur, PCFG, TCFG, tmp_path / "b.pt", progress=False)
     assert a["train_objective"] == b["train_objective"]
     with pytest.raises(checkpoint.CheckpointError, match="another model or training configuration"):
         train(tiny, sur, dataclasses.replace(PCFG, hidden=8), TCFG, tmp_path / "b.pt", progress=False)

@@ -84,7 +84,7 @@ def test_tune_trains_each_candidate_measures_it_and_keeps_the_lowest(tmp_path):
     candidates = {w: (tmp_path / f"p{w}.pt", PolicyConfig(lookahead=5), dataclasses.replace(base, action_weight=w))
                   for w in (1.0, 0.1)}
     report = tuning._tune("action_weight", candidates, "t.json", config.path(config.DATASET),
-                                 tmp_path, progress=False, log=lambda *a: None)
+                                 tmp_path, progress=False)
     rows = report["rows"]
     assert [r["action_weight"] for r in rows] == [1.0, 0.1]
     for r in rows:
@@ -97,19 +97,19 @@ def test_tune_trains_each_candidate_measures_it_and_keeps_the_lowest(tmp_path):
     assert json.loads((tmp_path / "t.json").read_text())["rows"] == stored
     assert all(len(r["sha256"]) == 64 for r in rows)
     again = tuning._tune("action_weight", candidates, "t.json", config.path(config.DATASET),
-                                tmp_path, progress=False, log=lambda *a: None)
+                                tmp_path, progress=False)
     assert again["rows"] == stored  # the stored rows of unchanged checkpoints, kept
     edited = json.loads((tmp_path / "t.json").read_text())
     edited["rows"][0].update(sha256="0" * 64, average={"position_mm": 0.0, "orientation_deg": 0.0})
     (tmp_path / "t.json").write_text(json.dumps(edited))
     assert tuning._tune("action_weight", candidates, "t.json", config.path(config.DATASET), tmp_path,
-                        progress=False, log=lambda *a: None)["rows"][0] == rows[0]  # another digest: measured again
+                        progress=False)["rows"][0] == rows[0]  # another digest: measured again
     rows = json.loads((tmp_path / "t.json").read_text())["rows"]
     for last in tmp_path.glob("*.last.pt"):
         last.unlink()  # as a shipped checkpoint is: finished, with no resumable state beside it
     finished = {p: p.read_bytes() for p in tmp_path.glob("p*.pt")}
     third = tuning._tune("action_weight", candidates, "t.json", config.path(config.DATASET),
-                         tmp_path, progress=False, log=lambda *a: None)
+                         tmp_path, progress=False)
     assert third["rows"] == rows and not list(tmp_path.glob("*.last.pt"))  # measured, not trained again
     assert {p: p.read_bytes() for p in finished} == finished
     worst = max(rows, key=lambda r: r["average"]["position_mm"])["action_weight"]
@@ -119,7 +119,7 @@ def test_tune_trains_each_candidate_measures_it_and_keeps_the_lowest(tmp_path):
         return w == worst
 
     ruled = tuning._tune("action_weight", candidates, "t.json", config.path(config.DATASET), tmp_path,
-                         progress=False, log=lambda *a: None, eligible=only_the_worst)
+                         progress=False, eligible=only_the_worst)
     assert ruled["best_action_weight"] == worst and ruled["eligible"] == [worst]
     assert ruled["eligible_rule"] == "a rule that leaves one value"
     assert not tuning.alpha_is_positive(0.0) and tuning.alpha_is_positive(1e-6)

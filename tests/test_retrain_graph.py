@@ -66,13 +66,13 @@ def test_a_tiny_graph_on_a_local_cluster_writes_what_it_writes_here_and_a_rerun_
     pytest.importorskip("distributed")
     here, there = tmp_path / "here", tmp_path / "cluster"
     here.mkdir(), there.mkdir()
-    retrain.run(tiny_graph(here), log=lambda *a: None)
+    retrain.run(tiny_graph(here))
     with retrain.local_client(2) as client:
-        results = retrain.run(tiny_graph(there), client, log=lambda *a: None)
+        results = retrain.run(tiny_graph(there), client)
         assert results["policy-a_seed0+a_seed1"]["policies"]["a_seed1"]["iterations"] == TCFG.iterations
         assert digests(there) == digests(here)
         states = {p: p.read_bytes() for p in sorted(there.glob("*.last.pt"))}
         assert len(states) == 4 and last_path(there / "b.pt") in states
-        retrain.run(tiny_graph(there), client, log=lambda *a: None)  # everything is finished: nothing trains
+        retrain.run(tiny_graph(there), client)  # everything is finished: nothing trains
         assert {p: p.read_bytes() for p in sorted(there.glob("*.last.pt"))} == states
     assert digests(there) == digests(here)

@@ -1,4 +1,5 @@
 import dataclasses
+import logging
 
 import numpy as np
 import pytest
@@ -93,7 +94,7 @@ def test_corrupt_or_mismatched_checkpoints_give_clear_errors(norm, tmp_path):
 
 
 def test_normalisation_comes_from_the_training_split_only(tiny, tmp_path):
-    model, _ = train(tiny, SMALL, QUICK, tmp_path / "m.pt", progress=False, log=lambda *a: None)
+    model, _ = train(tiny, SMALL, QUICK, tmp_path / "m.pt", progress=False)
     split = data.split_sessions(tiny.session_ids, seed=QUICK.split_seed)
     expected = data.normalization(tiny, split["train"])
     assert model.normalization_sessions == split["train"]
@@ -101,25 +102,25 @@ def test_normalisation_comes_from_the_training_split_only(tiny, tmp_path):
     assert not set(split["train"]) & (set(split["val"]) | set(split["test"]))
 
 
-def test_resuming_continues_the_same_run(tiny, tmp_path):
-    straight, hist_a = train(tiny, SMALL, QUICK, tmp_path / "a.pt", progress=False, log=lambda *a: None)
-    train(tiny, SMALL, QUICK, tmp_path / "b.pt", stop_after=4, progress=False, log=lambda *a: None)  # "interrupted"
-    messages = []
-    resumed, hist_b = train(tiny, SMALL, QUICK, tmp_path / "b.pt", progress=False, log=messages.append)
-    assert messages == [f"resuming {tmp_path / 'b.pt'} at iteration 4"]
+def test_resuming_continues_the_same_run(tiny, tmp_path, caplog):
+    straight, hist_a = train(tiny, SMALL, QUICK, tmp_path / "a.pt", progress=False)
+    train(tiny, SMALL, QUICK, tmp_path / "b.pt", stop_after=4, progress=False)  # "interrupted"
+    with caplog.at_level(logging.INFO, logger="tdcr_lite.train_surrogate"):
+        resumed, hist_b = train(tiny, SMALL, QUICK, tmp_path / "b.pt", progress=False)
+    assert [r.getMessage() for r in caplog.records] == [f"resuming {tmp_path / 'b.pt'} at iteration 4"]
     assert hist_b["train_loss"] == hist_a["train_loss"] and hist_b["val_loss"] == hist_a["val_loss"]
     for (k, a), b in zip(straight.state_dict().items(), resumed.state_dict().values()):
         assert torch.equal(a, b), k
 
 
 def test_resume_refuses_another_configuration(tiny, tmp_path):
-    train(tiny, SMALL, QUICK, tmp_path / "m.pt", progress=False, log=lambda *a: None)
+    train(tiny, SMALL, QUICK, tmp_path / "m.pt", progress=False)
     with pytest.raises(checkpoint.CheckpointError, match="another model or training configuration"):
         train(tiny, dataclasses.replace(SMALL, hidden=8), QUICK, tmp_path / "m.pt", progress=False)
 
 
 def test_resume_refuses_a_state_trained_on_another_dataset(tiny, tmp_path):
-    train(tiny, SMALL, QUICK, tmp_path / "m.pt", progress=False, log=lambda *a: None)
+    train(tiny, SMALL, QUICK, tmp_path / "m.pt", progress=False)
     other = dataclasses.replace(tiny, obs=tiny.obs + np.float32(0.5))
     assert other.fingerprint() != tiny.fingerprint() and tiny.fingerprint() == dataclasses.replace(tiny).fingerprint()
     with pytest.raises(checkpoint.CheckpointError, match="m.last.pt: was trained on another dataset"):

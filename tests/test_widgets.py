@@ -22,7 +22,9 @@ def test_view_draws_the_path_each_component_and_the_reference(tiny):
     assert len(out["figure"].axes) == 7  # the xy plane and six axes over time
     base = segment(tiny, 1, 20, 100)
     np.testing.assert_array_equal(out["figure"].axes[0].lines[0].get_xydata(), base[0, 1:, :2].numpy())
-    np.testing.assert_allclose(out["figure"].axes[0].lines[2].get_xydata(), out["reference"][0, :, :2].numpy())
+    lines = {line.get_label(): line for line in out["figure"].axes[0].lines}
+    np.testing.assert_allclose(lines["augmented reference"].get_xydata(), out["reference"][0, :, :2].numpy())
+    assert lines["masked base"].get_zorder() > lines["augmented reference"].get_zorder()  # drawn on top, visible
 
 
 def test_segment_rejects_a_window_that_does_not_fit(tiny):

@@ -51,8 +51,8 @@ def augmentation_view(dataset: Dataset, session: int = 1, start_step: int = 0, h
     grid = fig.add_gridspec(3, 3)
     ax = fig.add_subplot(grid[:, 0])
     ax.plot(path[:, 0], path[:, 1], "k", lw=2, label="measured path")
-    ax.plot(masked[:, 0], masked[:, 1], "--", color="tab:grey", label="masked base")
     ax.plot(ref[:, 0], ref[:, 1], color="tab:red", label="augmented reference")
+    ax.plot(masked[:, 0], masked[:, 1], "--", color="tab:grey", lw=2.5, zorder=4, label="masked base")  # on top
     ax.scatter(*base[0, 0, :2].numpy(), color="k", zorder=3, label="first pose")
     ax.set_xlabel("x (mm)")
     ax.set_ylabel("y (mm)")

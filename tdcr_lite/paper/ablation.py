@@ -112,15 +112,14 @@ def figure(tab: dict):
     return fig
 
 
-def stage(out_dir=None, params: RobotParams = RobotParams(), known: dict | None = None, log=print) -> dict:
+def stage(out_dir=None, params: RobotParams = RobotParams(), known: dict | None = None) -> dict:
     """Evaluate every ablation row on the 15 pairs (rows in `known`, Table I's evaluations, are reused); write
     figures/ablation.{json,md,png}."""
     import matplotlib.pyplot as plt
 
     out = Path(out_dir or config.path(config.FIGURES))
     known = {k: v for k, v in (known or {}).items() if k in ROWS}
-    fresh = evaluate(controllers([n for n in ROWS if n not in known]), trajectories.test_references(params), params,
-                     log=log)
+    fresh = evaluate(controllers([n for n in ROWS if n not in known]), trajectories.test_references(params), params)
     evaluated = {name: known.get(name) or fresh[name] for name in ROWS}
     tab = table(evaluated)
     write_json(out / "ablation.json", {**tab, "command": "tdcr-lite reproduce"}, repeats=stored_repeats)

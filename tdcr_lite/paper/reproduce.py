@@ -11,6 +11,8 @@ they run in a second process (`independent_stages`) beside 4-5 and the start and
 """
 from __future__ import annotations
 
+import contextlib
+import logging
 import time
 from dataclasses import asdict
 from pathlib import Path
@@ -26,69 +28,102 @@ from . import run_record as run_record_module
 from .coverage import letter_coverage
 from .dataset_check import check_shipped_dataset, criterion as dataset_criterion, make_dataset
 
+logger = logging.getLogger(__name__)
+
 
 def independent_stages(data_path, out_dir, threads: int = 1) -> dict:
     """The stages that need nothing from Table I, in the order they run: the dataset check, the calibration, the
     surrogate against its baselines, Fig. 3-5 (the sweep policies) and Fig. 1. `reproduce` runs them in a second
     process beside Table I's stages. Returns their results, their times (s) and what they logged."""
-    from . import sweeps
     from ..runtime import configure_threads
 
     configure_threads(threads)
-    lines, times, t0 = [], {}, [time.perf_counter()]
-    log = lines.append
+    times, t0 = {}, [time.perf_counter()]
+    with _captured() as lines:
+        results = _independent(data_path, out_dir, times, t0)
+    return {**results, "stages_s": times, "log": lines}
+
+
+class _Lines(logging.Handler):
+    """The messages of the records it receives, in order."""
+
+    def __init__(self):
+        super().__init__(logging.INFO)
+        self.lines = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.lines.append(record.getMessage())
+
+
+@contextlib.contextmanager
+def _captured():
+    """The package's INFO messages, collected (not shown) while the block runs: the second process hands them to
+    the first, which logs them in one piece, so the two processes' lines never interleave."""
+    package, handler = logging.getLogger("tdcr_lite"), _Lines()
+    kept = package.handlers[:], package.level, package.propagate
+    package.handlers, package.propagate = [handler], False
+    package.setLevel(logging.INFO)
+    try:
+        yield handler.lines
+    finally:
+        package.handlers, package.propagate = kept[0], kept[2]
+        package.setLevel(kept[1])
+
+
+def _independent(data_path, out_dir, times: dict, t0: list) -> dict:
+    """`independent_stages`' work, its stage times into times."""
+    from . import sweeps
 
     def lap(name: str) -> None:
         now = time.perf_counter()
         times[name], t0[0] = now - t0[0], now
 
     check = check_shipped_dataset(data_path)
-    log(f"dataset {check['path']}: {check['sessions']} sessions, {check['steps']} steps; regenerated in "
+    logger.info(f"dataset {check['path']}: {check['sessions']} sessions, {check['steps']} steps; regenerated in "
         f"{check['regenerate_s']:.1f} s, max |difference| {check['max_abs_difference']:.2e}, "
         f"{check['encoder_flip_rows']} rows with an encoder flip ({'matches' if check['matches'] else 'DOES NOT MATCH'})")
     report = calibration_stage.stage(out_dir)
     for k, v in report["numbers"].items():
-        log(f"  {k:28s} {v:10.3f}")
+        logger.info(f"  {k:28s} {v:10.3f}")
     for k, ok in report["within_targets"].items():
-        log(f"  target {k:21s} {'ok' if ok else 'MISSED'}")
+        logger.info(f"  target {k:21s} {'ok' if ok else 'MISSED'}")
     lap("dataset and calibration")
-    log("The surrogate against its baselines")
-    surrogate = surrogate_report.stage(data_path, out_dir, log=log)
+    logger.info("The surrogate against its baselines")
+    surrogate = surrogate_report.stage(data_path, out_dir)
     lap("surrogate")
-    log("Fig. 3-5: the N_p and N_r sweep policies and the shipped ones, on the robot and on the surrogate")
+    logger.info("Fig. 3-5: the N_p and N_r sweep policies and the shipped ones, on the robot and on the surrogate")
     shipped = {name: path for name, (path, _, _) in config.SHIPPED.items()}
-    sweep = sweeps.stage(out_dir, shipped=shipped, log=log)
+    sweep = sweeps.stage(out_dir, shipped=shipped)
     calibration_stage.fig1(out_dir)
     lap("sweeps and fig1")
-    return {"dataset": check, "calibration": report, "surrogate": surrogate, "sweeps": sweep, "stages_s": times,
-            "log": lines}
+    return {"dataset": check, "calibration": report, "surrogate": surrogate, "sweeps": sweep}
 
 
-def _table1_stages(dataset: data.Dataset, out_dir, lap, log) -> tuple:
+def _table1_stages(dataset: data.Dataset, out_dir, lap) -> tuple:
     """Table I and the stages built on its runs: the start, the ablation, the setpoint hold; with the data's
     coverage of the letters. lap(name, wrote) times and logs each."""
     from . import ablation, setpoint, start, table1 as table1_stage
 
-    log("Table I: the shipped policies and the swept Jacobian baseline on the 15 trajectory-speed pairs")
-    table1 = table1_stage.stage(out_dir, log=log)
+    logger.info("Table I: the shipped policies and the swept Jacobian baseline on the 15 trajectory-speed pairs")
+    table1 = table1_stage.stage(out_dir)
     coverage = letter_coverage(dataset)
-    log("  the data's nearest sample to the letters (median over their points): "
+    logger.info("  the data's nearest sample to the letters (median over their points): "
         + ", ".join(f"{k} {v['tip_median_mm']:.1f} mm tip / {v['motor_median_mm']:.1f} mm motors"
                     for k, v in coverage.items() if isinstance(v, dict)))
     lap("table1", "table1.json, table1.md, fig2_tracking.png")
-    log("The start: reaching and holding the first reference pose, and tracking after a hold 20 mm off")
-    start_report = start.stage(table1_stage.controllers({"best": table1["jacobian_sweep_best"]}), out_dir, log=log)
+    logger.info("The start: reaching and holding the first reference pose, and tracking after a hold 20 mm off")
+    start_report = start.stage(table1_stage.controllers({"best": table1["jacobian_sweep_best"]}), out_dir)
     lap("start", "start.json, start.png")
-    log("The ablation: one ingredient removed per policy, on the 15 pairs")
-    ablation_report = ablation.stage(out_dir, known=table1["evaluated"], log=log)
+    logger.info("The ablation: one ingredient removed per policy, on the 15 pairs")
+    ablation_report = ablation.stage(out_dir, known=table1["evaluated"])
     lap("ablation", "ablation.json, ablation.md, ablation.png")
-    log("Self-excited oscillation: the Jacobian baseline at rising gains and the policies holding a setpoint step")
-    hold = setpoint.oscillation_stage(table1["jacobian_sweep_best"], out_dir, log=log)
+    logger.info("Self-excited oscillation: the Jacobian baseline at rising gains and the policies holding a setpoint step")
+    hold = setpoint.oscillation_stage(table1["jacobian_sweep_best"], out_dir)
     lap("setpoint hold", "setpoint_hold.json, setpoint_hold.png")
     return table1, coverage, start_report, ablation_report, hold
 
 
-def reproduce(data_path=None, out_dir=None, log=print, run_record=None, processes: int = 2,
+def reproduce(data_path=None, out_dir=None, run_record=None, processes: int = 2,
               training: dict | None = None) -> dict:
     """The main job. Returns everything it measured (also written to figures/). The timings and the code version
     go to the run record (default: build/run_record.json for the repository's figures/, else
@@ -111,14 +146,14 @@ def reproduce(data_path=None, out_dir=None, log=print, run_record=None, processe
         if data_path.resolve() != config.path(config.DATASET).resolve():  # a typo never makes a dataset there
             raise FileNotFoundError(f"{data_path}: dataset file not found (leave --data out to use, or make, the "
                                     "shipped one)")
-        log(f"{data_path} not found: generating it")
+        logger.info(f"{data_path} not found: generating it")
         make_dataset(config.COLLECTION, data_path, command="tdcr-lite make-data")
     dataset = data.load(data_path)  # a damaged or foreign file is refused here, before minutes of work
     with exclusive(Path(out_dir or config.path(config.FIGURES)), folder=True):
-        return _reproduce(data_path, dataset, out_dir, training, log, run_record, processes)
+        return _reproduce(data_path, dataset, out_dir, training, run_record, processes)
 
 
-def _reproduce(data_path: Path, dataset: data.Dataset, out_dir, training: dict | None, log, run_record,
+def _reproduce(data_path: Path, dataset: data.Dataset, out_dir, training: dict | None, run_record,
                processes: int) -> dict:
     """`reproduce`, with out_dir held and the dataset at data_path loaded."""
     import concurrent.futures
@@ -134,22 +169,22 @@ def _reproduce(data_path: Path, dataset: data.Dataset, out_dir, training: dict |
     def lap(name: str, wrote: str) -> None:
         now = time.perf_counter()
         stages[name], mark[0] = now - mark[0], now
-        log(f"wrote {out_dir}/{wrote} ({now - t0:.0f} s so far)")
+        logger.info(f"wrote {out_dir}/{wrote} ({now - t0:.0f} s so far)")
 
     pool = side = independent = None
     if processes > 1:  # spawn: a fresh interpreter, no forked torch state
         pool = concurrent.futures.ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"),
                                                       initializer=end_with_parent, initargs=(os.getpid(),))
         side = pool.submit(independent_stages, data_path, out_dir, torch.get_num_threads())
-        log("the dataset check, the calibration, the surrogate and Fig. 3-5 run in a second process")
+        logger.info("the dataset check, the calibration, the surrogate and Fig. 3-5 run in a second process")
     else:
         independent = independent_stages(data_path, out_dir, torch.get_num_threads())
-        log("\n".join(independent["log"]))
+        logger.info("\n".join(independent["log"]))
     try:
-        table1, coverage, start_report, ablation_report, hold = _table1_stages(dataset, out_dir, lap, log)
+        table1, coverage, start_report, ablation_report, hold = _table1_stages(dataset, out_dir, lap)
         if pool is not None:
             independent = side.result()
-            log("\n".join(independent["log"]))
+            logger.info("\n".join(independent["log"]))
     finally:
         if pool is not None:
             pool.shutdown(cancel_futures=True)  # a failed stage here does not leave the second process running
@@ -165,7 +200,7 @@ def _reproduce(data_path: Path, dataset: data.Dataset, out_dir, training: dict |
     record = Path(run_record) if run_record else (config.path(config.RUN_RECORD) if in_repo
                                                   else out_dir / "run_record.json")
     run_record_module.write(results, record, time.perf_counter() - t0, stages, training)
-    log(f"wrote {record}: the run's timings and code version")
+    logger.info(f"wrote {record}: the run's timings and code version")
     return results
 
 

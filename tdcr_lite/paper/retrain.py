@@ -16,6 +16,7 @@ dependency (`pip install -e .[cluster]`); `run` without a client needs nothing b
 from __future__ import annotations
 
 import contextlib
+import logging
 import multiprocessing
 import os
 import time
@@ -24,6 +25,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from . import config
+
+logger = logging.getLogger(__name__)
 
 POLICY_PREFIX = "policy-"
 
@@ -54,7 +57,7 @@ def train_surrogate(data_path, kind: str, out, model_config, train_config, *_aft
     from .. import data
     from ..train_surrogate import train
 
-    _, history = train(data.load(data_path), model_config, train_config, out, progress=False, log=lambda *a: None)
+    _, history = train(data.load(data_path), model_config, train_config, out, progress=False)
     return {"surrogates": {kind: {"path": str(out), "seconds": history["seconds"],
                                   "iterations": len(history["train_loss"]),
                                   "best_iteration": history.get("best_iteration")}}}
@@ -65,7 +68,7 @@ def train_policies(data_path, configs: dict, surrogates: dict, *_after) -> dict:
     training record}}."""
     from .training import train_configs
 
-    train_configs(configs, data_path, progress=False, log=lambda *a: None, surrogates=surrogates)
+    train_configs(configs, data_path, progress=False, surrogates=surrogates)
     return records(configs)
 
 
@@ -87,7 +90,7 @@ def evaluate(data_path, out_dir, *trained, processes: int = 2) -> dict:
         for what, records in record.items():
             training[what].update(records)
     processes = 1 if multiprocessing.current_process().daemon else processes
-    results = reproduce(data_path, out_dir, log=lambda *a: None, processes=processes, training=training)
+    results = reproduce(data_path, out_dir, processes=processes, training=training)
     results["table1"] = {k: v for k, v in results["table1"].items() if k != "evaluated"}
     return results
 
@@ -183,7 +186,7 @@ def _call(fn, args: tuple, kwargs: dict, threads: int, *after):
     return fn(*args, *after, **kwargs)
 
 
-def run(graph: dict, client=None, threads: int = 1, log=print) -> dict:
+def run(graph: dict, client=None, threads: int = 1) -> dict:
     """Run every task: here in dependency order (client None), or on a Dask distributed client, each task as soon
     as the tasks it waits for are done. {key: result}; a failed task raises its error."""
     keys = order(graph)
@@ -193,7 +196,7 @@ def run(graph: dict, client=None, threads: int = 1, log=print) -> dict:
         for key in keys:
             task = graph[key]
             results[key] = _call(task.fn, task.args, task.kwargs, threads, *(results[d] for d in task.after))
-            log(f"{key}: done ({time.perf_counter() - t0:.0f} s so far)")
+            logger.info(f"{key}: done ({time.perf_counter() - t0:.0f} s so far)")
         return results
     from distributed import as_completed
 
@@ -206,7 +209,7 @@ def run(graph: dict, client=None, threads: int = 1, log=print) -> dict:
     names = {f.key: key for key, f in futures.items()}
     for future in as_completed(list(futures.values())):
         future.result()  # raises a failed task's error here
-        log(f"{names[future.key]}: done ({time.perf_counter() - t0:.0f} s so far)")
+        logger.info(f"{names[future.key]}: done ({time.perf_counter() - t0:.0f} s so far)")
     return {key: f.result() for key, f in futures.items()}
 
 

@@ -7,6 +7,7 @@ it moving by itself (`setpoint_hold`). Every run is on the robot.
 """
 from __future__ import annotations
 
+import logging
 import time
 from pathlib import Path
 
@@ -21,6 +22,8 @@ from ..trajectories import Reference
 from . import config
 from .table1 import ROW_LABELS, controllers
 from .jacobian_sweep import jacobian_config
+
+logger = logging.getLogger(__name__)
 
 HOLD_TAIL_S = 4.0  # s: the end of a setpoint hold that is measured, well after the step has settled
 HOLD_SETTLE_S = 5.0  # s: settle on the first setpoint before the run, longer than for a letter so the step starts at rest
@@ -95,7 +98,7 @@ def hold_numbers(hold: dict) -> dict:
 
 
 
-def oscillation_stage(best: dict, out_dir=None, params: RobotParams = RobotParams(), log=print) -> dict:
+def oscillation_stage(best: dict, out_dir=None, params: RobotParams = RobotParams()) -> dict:
     """The Jacobian baseline at rising gains, at each variant's swept damping, and the augmented and
     non-augmented policies, holding a setpoint step on the robot (`setpoint_hold`). best: the swept best row per
     Jacobian mode (`jacobian_sweep.sweep_jacobian(...)["best"]`). Writes figures/setpoint_hold.{json,png}."""
@@ -118,7 +121,7 @@ def oscillation_stage(best: dict, out_dir=None, params: RobotParams = RobotParam
         runs.append(hold)
     rows = [hold_numbers(r) for r in runs]
     for r in rows:
-        log(f"  setpoint hold {r['mode']:>13s} {'K = %4g /s' % r['gain_per_s'] if 'gain_per_s' in r else '':>10s}: "
+        logger.info(f"  setpoint hold {r['mode']:>13s} {'K = %4g /s' % r['gain_per_s'] if 'gain_per_s' in r else '':>10s}: "
             f"last {HOLD_TAIL_S:g} s {r['tail_peak_to_peak_mm']:5.1f} mm peak to peak, {r['tail_speed_rms_mm_s']:5.1f} mm/s rms, "
             f"{r['tail_error_mm']:4.1f} mm from the setpoint")
     step, step_at_s = step_of(reference, params.dt_s)

@@ -12,6 +12,7 @@ Both on the robot, every controller with the same pre-positioning and duration.
 from __future__ import annotations
 
 import dataclasses
+import logging
 from pathlib import Path
 
 import numpy as np
@@ -19,8 +20,11 @@ import numpy as np
 from .. import trajectories
 from ..atomic import save_figure, write_json
 from ..evaluation import HOLD_S, stored_repeats, track_many
+from ..plots import controller_style
 from ..robot import RobotParams
 from . import config
+
+logger = logging.getLogger(__name__)
 
 PROFILE_S = 16.0  # s, the hold measured (twice HOLD_S)
 SETTLE_BAND_MM = 1.0  # mm, settled: within max(this, 10 %) of the final error
@@ -70,7 +74,7 @@ def offset_recovery(controller, references: list, params: RobotParams = RobotPar
     return [float(np.linalg.norm(run.tip_mm[:n] - r.poses[1:n + 1, :3], axis=1).mean()) for run, r in zip(runs, references)]
 
 
-def stage(controllers_: dict, out_dir=None, params: RobotParams = RobotParams(), log=print) -> dict:
+def stage(controllers_: dict, out_dir=None, params: RobotParams = RobotParams()) -> dict:
     """Hold profiles, settling times and offset recoveries of the controllers; figures/start.{json,png}."""
     import matplotlib.pyplot as plt
 
@@ -80,7 +84,7 @@ def stage(controllers_: dict, out_dir=None, params: RobotParams = RobotParams(),
                     for n in ("O", "line")]
     report = {"hold_s": HOLD_S, "profile_s": PROFILE_S, "settle_band_mm": SETTLE_BAND_MM, "offset_mm": OFFSET_MM,
               "recovery_s": RECOVERY_S, "controllers": {}, "command": "tdcr-lite reproduce"}
-    fig, (ax_hold, ax_rec) = plt.subplots(1, 2, figsize=(11, 4))
+    fig, (ax_hold, ax_rec) = plt.subplots(1, 2, figsize=(11, 5))
     t = None
     for name, ctrl in controllers_.items():
         profile = hold_profile(ctrl, refs, params)
@@ -93,15 +97,16 @@ def stage(controllers_: dict, out_dir=None, params: RobotParams = RobotParams(),
             "closest_mm": float(profile.min()), "closest_at_s": float(t[int(np.argmin(profile))]),
             "offset_recovery_mm": {f"{r.name}@{r.speed_mm_s:g}": e for r, e in zip(recover_refs, recovery)},
             "offset_recovery_mean_mm": float(np.mean(recovery))}
-        ax_hold.plot(t, profile, lw=1.2, label=f"{name} (settled {settle:.1f} s)")
-        ax_rec.bar(name, np.mean(recovery))
-        log(f"  {name:22s} settles in {settle:4.1f} s to {report['controllers'][name]['final_error_mm']:.1f} mm; "
+        style = controller_style(name)
+        ax_hold.plot(t, profile, lw=1.2, color=style["color"], label=f"{style['label']} (settled {settle:.1f} s)")
+        ax_rec.bar(style["label"], np.mean(recovery), color=style["color"])
+        logger.info(f"  {name:22s} settles in {settle:4.1f} s to {report['controllers'][name]['final_error_mm']:.1f} mm; "
             f"offset start: {np.mean(recovery):.1f} mm over the first {RECOVERY_S:g} s")
     report["all_settled_within_hold"] = all(c["settling_s"] <= HOLD_S for c in report["controllers"].values())
     ax_hold.axvline(HOLD_S, color="k", ls=":", lw=1, label=f"hold before tracking ({HOLD_S:g} s)")
     ax_hold.set(xlabel="time after pre-positioning (s)", ylabel="position error (mm)", yscale="log",
                 title="Reaching and holding the first reference pose")
-    ax_hold.legend(fontsize=8)
+    ax_hold.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.15), ncol=2)  # below: not over the data
     ax_rec.set(ylabel=f"mean error over the first {RECOVERY_S:g} s (mm)",
                title=f"Tracking after a hold {OFFSET_MM:g} mm off the start")
     ax_rec.tick_params(axis="x", labelrotation=30, labelsize=8)

@@ -2,6 +2,7 @@
 Writes figures/surrogate_horizon.{json,md,png} and figures/surrogate_long_run.png."""
 from __future__ import annotations
 
+import logging
 from dataclasses import replace
 from pathlib import Path
 
@@ -13,6 +14,8 @@ from ..atomic import atomic_write, read_json, save_figure, write_json
 from ..collect import CollectionConfig, collect
 from ..evaluation import stored_repeats
 from . import config
+
+logger = logging.getLogger(__name__)
 
 LONG_RUN = CollectionConfig(n_sessions=1, duration_s=75.0, seed=1000)  # a fresh session, never in the dataset
 REPORT_HORIZONS = (1, 50, 250)
@@ -114,14 +117,14 @@ def write(result: dict, out_dir=None, history: dict | None = None) -> dict:
     return report
 
 
-def stage(data_path=None, out_dir=None, log=print) -> dict:
+def stage(data_path=None, out_dir=None) -> dict:
     """Evaluate the shipped surrogate and its baselines; write figures/surrogate_*."""
     dataset = data.load(data_path or config.path(config.DATASET))
     result = evaluate(dataset, load_models())
     report = write(result, out_dir)
     for name, r in report["summary"]["models"].items():
-        log(f"  {name:24s} position error 1/50/250 steps: {r['position_mm_1']:6.2f} {r['position_mm_50']:6.2f} "
+        logger.info(f"  {name:24s} position error 1/50/250 steps: {r['position_mm_1']:6.2f} {r['position_mm_50']:6.2f} "
             f"{r['position_mm_250']:7.2f} mm; 74 s free run {r['long_run_position_mm']:6.1f} mm")
-    log(f"  surrogate / best baseline at 50 steps: {report['summary']['ratio_50_to_best_baseline']:.2f} "
+    logger.info(f"  surrogate / best baseline at 50 steps: {report['summary']['ratio_50_to_best_baseline']:.2f} "
         f"(on the training sessions: {report['summary'].get('ratio_50_training_sessions', float('nan')):.2f})")
     return report

@@ -10,6 +10,7 @@ the model ranks policies the way the robot does, it can be used to select them o
 """
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -22,6 +23,8 @@ from ..deployment import load_controller
 from . import config, registry
 from .config import N_P_VALUES, N_R_VALUES, SWEEP_ITERATIONS
 from .training import shipped_surrogate
+
+logger = logging.getLogger(__name__)
 
 SWEEP_LETTERS = trajectories.LETTERS  # evaluated at one speed
 SWEEP_SPEED_MM_S = 38.0
@@ -86,7 +89,7 @@ def point_name(axis: str, value: int) -> str:
     return "augmented" if path == config.SHIPPED["augmented"][0] else name
 
 
-def evaluate_policies(paths: dict, references: list | None = None, log=print) -> dict:
+def evaluate_policies(paths: dict, references: list | None = None) -> dict:
     """Each policy on the robot and on the surrogate along the same references.
 
     Returns {name: {'robot_mm': [...], 'surrogate_mm': [...], 'trajectories': [...], 'robot_mean_mm',
@@ -102,7 +105,7 @@ def evaluate_policies(paths: dict, references: list | None = None, log=print) ->
         out[name] = {"trajectories": [f"{r.name}@{r.speed_mm_s:g}" for r in references], "robot_mm": robot,
                      "surrogate_mm": model_err, "robot_mean_mm": float(np.mean(robot)),
                      "surrogate_mean_mm": float(np.mean(model_err)), "seconds": time.perf_counter() - t0}
-        log(f"  {name:16s} robot {out[name]['robot_mean_mm']:6.1f} mm, surrogate {out[name]['surrogate_mean_mm']:6.1f} mm")
+        logger.info(f"  {name:16s} robot {out[name]['robot_mean_mm']:6.1f} mm, surrogate {out[name]['surrogate_mean_mm']:6.1f} mm")
     return out
 
 
@@ -210,7 +213,7 @@ def fig_curve(points: dict, xlabel: str, title: str, on_surrogate: dict | None =
     return fig
 
 
-def stage(out_dir=None, shipped: dict | None = None, log=print) -> dict:
+def stage(out_dir=None, shipped: dict | None = None) -> dict:
     """Evaluate the sweep policies (and the shipped ones, for Fig. 3); write figures/fig3-5 and sweeps.json."""
     import matplotlib.pyplot as plt
 
@@ -223,9 +226,9 @@ def stage(out_dir=None, shipped: dict | None = None, log=print) -> dict:
              if config.path(path).exists() and str(path) not in shipped_paths}  # a shipped one: under its own name
     missing = sorted(n for n, (path, _, _) in configs.items() if not config.path(path).exists())
     if missing:
-        log(f"  sweep policies missing ({', '.join(missing)}): train them with `tdcr-lite reproduce --retrain`")
+        logger.info(f"  sweep policies missing ({', '.join(missing)}): train them with `tdcr-lite reproduce --retrain`")
     paths.update(shipped or {})
-    evaluated = evaluate_policies(paths, log=log)
+    evaluated = evaluate_policies(paths)
     report = {"evaluated": evaluated, "n_p_curve_mm": curve(evaluated, "np", N_P_VALUES),
               "n_r_curve_mm": curve(evaluated, "nr", N_R_VALUES),
               "n_p_curve_on_surrogate_mm": curve(evaluated, "np", N_P_VALUES, "surrogate"),
@@ -254,6 +257,6 @@ def stage(out_dir=None, shipped: dict | None = None, log=print) -> dict:
         plt.close(fig)
     report["timings"] = {"evaluation_s": timings}
     if "fig3" in report:
-        log(f"  Fig. 3: slope {report['fig3']['slope']:.2f}, Pearson r {report['fig3']['pearson_r']:.2f} over "
+        logger.info(f"  Fig. 3: slope {report['fig3']['slope']:.2f}, Pearson r {report['fig3']['pearson_r']:.2f} over "
             f"{report['fig3']['n_policies']} policies")
     return report

@@ -7,6 +7,7 @@ every speed, and (`PER_SPEED_ROWS`) the best of every mode and setting at each s
 """
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import asdict
 from pathlib import Path
@@ -17,10 +18,13 @@ from .. import trajectories
 from ..atomic import atomic_write, read_json, save_figure, write_json
 from ..evaluation import HOLD_S, SUMMARY_FIELDS, evaluate_all, stored_repeats
 from ..jacobian import JacobianController, SpeedScheduledJacobian
+from ..plots import controller_style
 from ..robot import RobotParams
 from . import config
 from .training import shipped_controller, shipped_surrogate, training_record
 from .jacobian_sweep import jacobian_config, per_speed_configs
+
+logger = logging.getLogger(__name__)
 
 ROW_LABELS = {
     "augmented": "Ours (w/ augmentation)",
@@ -67,7 +71,7 @@ def controllers(sweep: dict, params: RobotParams = RobotParams(), names=None, ja
     return out
 
 
-def evaluate(controllers_: dict, references: list, params: RobotParams = RobotParams(), log=print) -> dict:
+def evaluate(controllers_: dict, references: list, params: RobotParams = RobotParams()) -> dict:
     """Track every reference with every controller: {name: {'results': [TrackingResult], 'summary', 'seconds'}}."""
     out = {}
     for name, ctrl in controllers_.items():
@@ -75,7 +79,7 @@ def evaluate(controllers_: dict, references: list, params: RobotParams = RobotPa
         results, summary = evaluate_all(ctrl, references, params)
         out[name] = {"results": results, "summary": summary, "seconds": time.perf_counter() - t0}
         avg = summary["average"]
-        log(f"  {name:22s} {avg['position_mm']:6.2f} mm {avg['orientation_deg']:5.2f} deg "
+        logger.info(f"  {name:22s} {avg['position_mm']:6.2f} mm {avg['orientation_deg']:5.2f} deg "
             f"({out[name]['seconds']:.0f} s for {len(references)} runs)")
     return out
 
@@ -175,7 +179,8 @@ def fig2(evaluated: dict, references: list, speed_mm_s: float = FIG2_SPEED_MM_S,
                 continue
             run = next(r for r in evaluated[name]["results"] if r.name == ref.name and r.speed_mm_s == speed_mm_s)
             txy = plane_coordinates(run.tip_mm)
-            ax.plot(txy[:, 0], txy[:, 1], lw=1.0, label=f"{ROW_LABELS.get(name, name)}: {run.position_mm:.1f} mm")
+            style = controller_style(name)
+            ax.plot(txy[:, 0], txy[:, 1], lw=1.0, color=style["color"], label=f"{style['label']}: {run.position_mm:.1f} mm")
         ax.set_title(f"{ref.name} at {speed_mm_s:g} mm/s")
         ax.set_aspect("equal", adjustable="datalim")  # same box for every letter, the line included
         ax.set_xlabel("u (mm)")
@@ -221,24 +226,24 @@ def write(tab: dict, evaluated: dict, references: list, sweep: dict, training: d
     return report
 
 
-def stage(out_dir=None, params: RobotParams = RobotParams(), log=print) -> dict:
+def stage(out_dir=None, params: RobotParams = RobotParams()) -> dict:
     """Sweep the baseline, evaluate all controllers on the 15 trajectory-speed pairs, write Table I and Fig. 2."""
     from .jacobian_sweep import sweep_jacobian
 
     t0 = time.perf_counter()
     sweep = sweep_jacobian(params=params)
     sweep_s = time.perf_counter() - t0
-    log(f"  Jacobian sweep on {', '.join(sweep['tuning']['paths'])}: {time.perf_counter() - t0:.0f} s; best "
+    logger.info(f"  Jacobian sweep on {', '.join(sweep['tuning']['paths'])}: {time.perf_counter() - t0:.0f} s; best "
         + ", ".join(f"{m} K={b['gain_per_s']:g} damping {b['damping']:g} w_R {b['rotation_weight_mm_per_rad']:g}"
                     for m, b in sweep["best"].items()))
     references = trajectories.test_references(params)
-    evaluated = evaluate(controllers(sweep, params), references, params, log=log)
+    evaluated = evaluate(controllers(sweep, params), references, params)
     training = {name: training_record(path) for name, (path, _, _) in config.SHIPPED.items()}
     tab = table(evaluated)
     report = write(tab, evaluated, references, sweep, training, out_dir)
     report["timings"] = {"jacobian_sweep_s": sweep_s, "evaluation_s": {n: e["seconds"] for n, e in evaluated.items()}}
     report["evaluated"] = evaluated  # for the stages that reuse these runs (not written)
     for k, c in tab["checks"].items():
-        log(f"  {k:>7s}: augmented / best Jacobian {c['position_ratio_to_best_jacobian']:.2f}, / non-augmented "
+        logger.info(f"  {k:>7s}: augmented / best Jacobian {c['position_ratio_to_best_jacobian']:.2f}, / non-augmented "
             f"{c.get('position_ratio_to_non_augmented', float('nan')):.2f}")
     return report

@@ -5,6 +5,7 @@ checkpoint paths relative to the repository are resolved against it (`config.pat
 """
 from __future__ import annotations
 
+import logging
 from dataclasses import asdict, replace
 
 from .. import data, surrogate
@@ -12,6 +13,8 @@ from ..deployment import load_controller
 from ..policy import load_policy
 from ..train_policy import train
 from . import config
+
+logger = logging.getLogger(__name__)
 
 
 SEED_FIELD = "{seed}"  # where the training seed goes in a checkpoint name of a seed stack
@@ -70,17 +73,16 @@ def prepared(configs: dict, data_path=None, surrogates: dict | None = None) -> t
     return dataset, out
 
 
-def train_configs(configs: dict, data_path=None, progress: bool = True, log=print, resume: bool = True,
+def train_configs(configs: dict, data_path=None, progress: bool = True, resume: bool = True,
                   surrogates: dict | None = None) -> dict:
     """Train (or resume) each {name: (checkpoint, PolicyConfig, PolicyTrainConfig[, surrogate kind])}, one after
     another, through its surrogate (`prepared`); {name: training history}. resume=False starts each afresh."""
     dataset, entries = prepared(configs, data_path, surrogates)
-    return {name: train(dataset, model, pcfg, tcfg, path, resume=resume, progress=progress, log=log)[1]
+    return {name: train(dataset, model, pcfg, tcfg, path, resume=resume, progress=progress)[1]
             for name, (path, pcfg, tcfg, _, model) in entries.items()}
 
 
-def train_shipped(data_path=None, names=None, iterations: int | None = None, progress: bool = True,
-                  log=print, action_weight: float | None = None, out=None, horizon_steps: int | None = None,
+def train_shipped(data_path=None, names=None, iterations: int | None = None, progress: bool = True, action_weight: float | None = None, out=None, horizon_steps: int | None = None,
                   motion_weight: float | None = None, resume: bool = True, seeds=None) -> dict:
     """Train (or resume) the shipped policies (or the named shipped and ablation ones) through their surrogate;
     {name: training record}.
@@ -103,11 +105,11 @@ def train_shipped(data_path=None, names=None, iterations: int | None = None, pro
         for seed in seeds or ():
             configs[f"{name} seed {seed}"] = (str(out).replace(SEED_FIELD, str(seed)), pcfg,
                                               replace(tcfg, seed=int(seed), **overrides), kind)
-    train_configs(configs, data_path, progress, log, resume=resume)
+    train_configs(configs, data_path, progress, resume=resume)
     records = {}
     for name, (path, *_) in configs.items():
         records[name] = training_record(path)
-        log(f"trained {path}: {records[name]['iterations']} iterations in {records[name]['seconds']:.0f} s")
+        logger.info(f"trained {path}: {records[name]['iterations']} iterations in {records[name]['seconds']:.0f} s")
     return records
 
 
