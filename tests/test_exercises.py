@@ -173,10 +173,11 @@ def _walk(mask=True, invert=False, signed=True, swapped=False, accumulate=True, 
     return random_walk
 
 
-def _policy_step(incremental=True, constrain=True, layer=-1, shift=0):
+def _policy_step(incremental=True, constrain=True, layer=-1, shift=0, batch_index=False):
     def policy_action(policy, obs, h, a_prev, references, i):
         n_r = policy.config.lookahead
-        delta = policy(obs, h[:, layer], a_prev, references[:, i + shift:i + shift + n_r])
+        state = h[layer] if batch_index else h[:, layer]  # batch_index: the layers-first reading of torch.nn.GRU
+        delta = policy(obs, state, a_prev, references[:, i + shift:i + shift + n_r])
         a = a_prev + delta if incremental else delta
         return constrain_action(a) if constrain else a
     return policy_action
@@ -244,7 +245,8 @@ def _paths_by_loop(dl, jac_x, jac_mu, lam):  # eq. (10) for any N_p, walked back
       (_mask(in_place=True), "changed its input in place")]),
     (ex.check_policy_action, "policy_action",
      [(_policy_step(incremental=False), "outputs a change"), (_policy_step(constrain=False), "constraint is missing"),
-      (_policy_step(layer=0), "last layer"), (_policy_step(shift=1), "look-ahead window")]),
+      (_policy_step(layer=0), "last layer"), (_policy_step(shift=1), "look-ahead window"),
+      (_policy_step(batch_index=True), "indexes the batch")]),
     (ex.check_surrogate_loss, "surrogate_loss",
      [(_loss(teacher_forced=True), "Feed the prediction back"), (_loss(shift=1), "one step off"),
       (_loss(weighted=False), "Weigh each"), (_loss(detach=True), "every predicted step"),

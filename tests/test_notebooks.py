@@ -2,6 +2,7 @@
 and its exercises; a first run with the exercises unfilled raises nowhere."""
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -54,11 +55,33 @@ def test_every_notebook_states_objectives_prerequisites_time_and_a_summary():
                    for c in cells[-2:]), f"{path.name}: no '## Summary' cell at the end"
 
 
-def test_every_method_notebook_has_two_exercises_each_with_its_checker_and_solution():
-    import re
+FIND_THE_BUG = "# Find the bug: this implementation has exactly one bug."  # a stub's first body line
 
+
+def _stub(source: str, name: str) -> str | None:
+    """How the exercise `name` starts in a notebook's code: "plain" (its body raises NotImplementedError),
+    "find the bug" (a plausible implementation with one planted bug, marked by FIND_THE_BUG as its first body
+    line), or None."""
+    if re.search(rf"^def {name}\(.*\n\s+{re.escape(FIND_THE_BUG)}\n", source, re.M):
+        return "find the bug"
+    if re.search(rf"^def {name}\(.*\n(.*\n)*?\s+raise NotImplementedError", source, re.M):
+        return "plain"
+    return None
+
+
+def _measured(cells: list, name: str) -> bool:
+    """Whether the code cell after the exercise's check is an answer cell that measures the student's function
+    (a predict-then-verify exercise)."""
+    check = next(k for k, c in enumerate(cells) if f"exercises.check_{name}({name})" in "".join(c["source"]))
+    after = next((c for c in cells[check + 1:] if c["cell_type"] == "code"), None)
+    return (after is not None and "answer" in after.get("metadata", {}).get("tags", [])
+            and f"{name}(" in "".join(after["source"]))
+
+
+def test_every_method_notebook_has_two_exercises_each_with_its_checker_and_solution():
     from tdcr_lite.course import exercises
 
+    thinking = []  # the exercises that are not a plain stub: find the bug, or predict and then measure
     for path in sorted((ROOT / "notebooks").glob("0[0-4]_*.ipynb")):
         cells = json.loads(path.read_text())["cells"]
         source = "\n".join("".join(c["source"]) for c in cells if c["cell_type"] == "code")
@@ -68,10 +91,14 @@ def test_every_method_notebook_has_two_exercises_each_with_its_checker_and_solut
         assert objectives.count("exercise") >= len(names), f"{path.name}: an exercise missing from the objectives"
         for assigned, name in names:
             assert assigned == name
-            assert re.search(rf"^def {name}\(.*\n(.*\n)*?\s+raise NotImplementedError", source, re.M), f"{path.name}: {name} is no stub"
+            form = _stub(source, name)
+            assert form is not None, f"{path.name}: {name} is no stub (raise NotImplementedError, or the find-the-bug marker)"
             assert (ROOT / "notebooks" / "solutions" / f"{name}.py").is_file(), f"no reference solution for {name}"
             assert f"exercises.check_{name}({name})" in source, f"{path.name}: {name} is never checked"
             assert callable(getattr(exercises, f"check_{name}"))
+            if form == "find the bug" or _measured(cells, name):
+                thinking.append(name)
+    assert len(thinking) >= 4, f"only {thinking} ask for more than a transcription"
 
 
 UNFILLED_RUN = """
@@ -102,7 +129,11 @@ def test_a_first_run_with_every_exercise_left_unfilled_raises_nowhere(name):
                          capture_output=True, text=True, timeout=900)
     assert run.returncode == 0, (run.stderr or run.stdout)[-3000:]  # a failing cell stops the run, named
     text = json.loads(run.stdout.strip().splitlines()[-1])
-    source = json.loads((ROOT / "notebooks" / name).read_text())["cells"]
-    exercises = sum("exercises.solution_or(" in "".join(c["source"]) for c in source if c["cell_type"] == "code")
-    assert text.count("not implemented yet") == exercises >= 2
+    cells = json.loads((ROOT / "notebooks" / name).read_text())["cells"]
+    source = "\n".join("".join(c["source"]) for c in cells if c["cell_type"] == "code")
+    forms = {n: _stub(source, n) for n in re.findall(r"^(\w+) = exercises\.solution_or\(", source, re.M)}
+    assert len(forms) >= 2
+    assert text.count("not implemented yet") == sum(f == "plain" for f in forms.values())
+    for exercise, form in forms.items():  # a find-the-bug stub runs: its check names what is wrong
+        assert f"{exercise}: not {'implemented yet' if form == 'plain' else 'yet'}" in text, exercise
     assert ": correct" not in text

@@ -103,19 +103,23 @@ def test_the_implementation_shows_only_once_the_check_passed(capsys):
     assert capsys.readouterr().out.startswith("def constrain_action(")
 
 
+FIND_THE_BUG = "# Find the bug: this implementation has exactly one bug."  # the first body line of such a stub
+
+
 def test_every_exercise_has_graded_hints_between_its_stub_and_its_check():
-    """Two or three collapsible hints after each exercise's stub: a nudge, the structure, the key line."""
+    """Two or three collapsible hints after each exercise's stub (a plain one, or one with a bug to find): a nudge,
+    the structure, the key line."""
     exercises_seen = 0
     for path in NOTEBOOKS:
         cells = json.loads(path.read_text())["cells"]
         for k, c in enumerate(cells):
             source = "".join(c["source"]) if c["cell_type"] == "code" else ""
             stub = re.search(r"^def (\w+)\(", source, re.M)
-            if not (stub and "raise NotImplementedError" in source):
+            if not (stub and ("raise NotImplementedError" in source or FIND_THE_BUG in source)):
                 continue
             check = next(j for j in range(k + 1, len(cells)) if f"exercises.check_{stub.group(1)}" in "".join(cells[j]["source"]))
             between = " ".join("".join(cells[j]["source"]) for j in range(k + 1, check) if cells[j]["cell_type"] == "markdown")
             hints = re.findall(r"<summary>Hint \d: [^<]+</summary>", between)
             assert 2 <= len(hints) <= 3, f"{path.name}: {stub.group(1)} has {len(hints)} hints before its check"
             exercises_seen += 1
-    assert exercises_seen >= 13
+    assert exercises_seen >= 13  # the plain stubs and the find-the-bug ones

@@ -2,7 +2,8 @@
 inputs against the package's implementation, names the typical mistake when it recognises one, and says
 "correct" otherwise.
 
-A notebook cell defines the function (its body raising NotImplementedError until written), then calls
+A notebook cell defines the function (its body raising NotImplementedError until written, or, in a find-the-bug
+exercise, a plausible implementation with one planted bug that its checker names), then calls
 `solution_or(fn)` (with TDCR_SOLUTIONS=1, as in CI, the reference solution from notebooks/solutions/ replaces it)
 and the checker. A checker returns True when the answer is right and prints one line either way.
 
@@ -638,8 +639,9 @@ def check_policy_action(fn) -> bool:
     def score(a):
         return _number((a * torch.arange(1, 10, dtype=torch.float64)).sum())
 
-    def variant(state=-1, shift=0, incremental=True, constrain=True):
-        delta = pol(obs, h[:, state], a_prev, refs[:, i + shift: i + shift + n_r])
+    def variant(state=-1, shift=0, incremental=True, constrain=True, batch_axis=False):
+        state_h = h[state] if batch_axis else h[:, state]  # batch_axis: indexes the batch (B = layers = 2 here)
+        delta = pol(obs, state_h, a_prev, refs[:, i + shift: i + shift + n_r])
         a = a_prev + delta if incremental else delta
         return score(constrain_action(a) if constrain else a)
 
@@ -649,6 +651,9 @@ def check_policy_action(fn) -> bool:
                  "The action constraint is missing: a_{t-1} + Delta a can leave it (zero mean per group, |a| <= 4 pi).":
                      variant(constrain=False),
                  "The policy reads the last layer's state, h[:, -1] (h is (B, layers, hidden)).": variant(state=0),
+                 "h[-1] indexes the batch: it is the last window's state in every layer. h is (B, layers, hidden), "
+                 "batch first (torch.nn.GRU puts the layers first), so every window's top layer is h[:, -1].":
+                     variant(batch_axis=True),
                  "The look-ahead window at step i starts at references[:, i] (T*_{t+i+1}), not one frame later.":
                      variant(shift=1)}
 
