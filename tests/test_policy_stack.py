@@ -18,7 +18,7 @@ from tdcr_lite.train_policy import PolicyTrainConfig, last_path, train
 PCFG = PolicyConfig(hidden=16, layers=2, lookahead=4, state_dim=8)
 TCFG = PolicyTrainConfig(iterations=10, batch_size=3, warmup_steps=5, horizon_steps=6, val_every=5, val_windows=4,
                          checkpoint_every=5)
-QUIET = {"progress": False, "log": lambda *a: None}
+QUIET = {"progress": False}
 # A stacked member departs from its seed alone only by float32 rounding: measured 1e-6 relative over the shipped
 # configuration's first 10 iterations (`python benchmarks/policy_stack.py`); 1e-4 is what the stack promises.
 STACK_RELATIVE = 1e-4
