@@ -251,6 +251,8 @@ def verdict_cell(row: dict) -> str:
              if row[key] is not None]
     if row["paper_np"] is not None and row["shipped"] is not None:
         return f"**{parts[0][1]}** (N_p = 100: {parts[1][1]})"
+    if row["paper_np"] is None and row["shipped"]["seeds"] != "1 per point" and row["file"] == "seeds.json":
+        return f"**{parts[0][1]}** (at N_p = 100 only)"  # not the paper's configuration: say so beside the word
     return f"**{parts[0][1]}**"
 
 
