@@ -325,6 +325,27 @@ def test_an_error_inside_the_answer_is_explained_with_its_line_and_a_hint_where_
     assert "raised AttributeError at line" in out and "mask_typo" in out
 
 
+@pytest.mark.parametrize("state, frames", [("whole", 0), ("top", 1)])
+def test_a_shape_error_in_the_rollout_s_policy_call_names_the_call(capsys, state, frames):
+    """02's rollout needs the policy's call: the whole h (B, L, H) instead of its top layer, or one reference frame
+    too many, raises inside the student's code; the checker says what the call takes."""
+    def rollout_objective(policy, surrogate, window, n_steps, weights):
+        h, obs, a_prev = bptt.warm_start(surrogate, window)
+        total = 0.0
+        for i in range(n_steps):
+            ref = window.references[:, i:i + policy.config.lookahead + frames]
+            a = policy.act(obs, h if state == "whole" else h[:, -1], a_prev, ref)
+            h, obs = surrogate.step(h, obs, a)
+            total = total + weights.discount ** i * bptt.step_cost(obs, window.references[:, i], a - a_prev, weights)
+            a_prev = a
+        return total.mean() / n_steps
+
+    assert ex.check_rollout_objective(rollout_objective) is False
+    out = capsys.readouterr().out.strip()
+    assert out.startswith("rollout_objective: not yet: your function raised") and out.count("\n") == 0
+    assert "policy.act(obs, h[:, -1], a_prev, ref)" in out and "(B, N_r, 6)" in out
+
+
 def _scaled(out):
     return tuple(1.5 * x for x in out) if isinstance(out, tuple) else 1.5 * out
 

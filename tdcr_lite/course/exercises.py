@@ -427,9 +427,18 @@ def check_rollout_objective(fn) -> bool:
                      float(stepwise_objective(pol, sur, win, n, w, target_shift=1))}
     hint = ("a state detached inside the loop (truncated BPTT) cuts the paths through later steps that eq. (10) "
             "sums over: keep h and o_hat in the graph from step to step")
+
+    def on_error(exc):  # a shape error in the policy's call: name the call and each argument's shape
+        if isinstance(exc, (RuntimeError, IndexError)) and any(
+                m in str(exc) for m in ("mat1 and mat2", "size of tensor", "shape", "dimension")):
+            return ("The policy's call is policy.act(obs, h[:, -1], a_prev, ref): obs (B, 24), the top layer "
+                    f"h[:, -1] (B, H) of h (B, L, H), a_prev (B, 9), and ref = window.references[:, i:i + N_r] "
+                    f"(B, N_r, 6) with N_r = policy.config.lookahead = {pol.config.lookahead}")
+        return None
+
     return _verdict("rollout_objective", fn, lambda f: f(pol, sur, win, n, w), _number(reference), wrong,
                     accepted={RAW_DELTA: _number(raw)},
-                    gradient=lambda out, note: _gradient_hint(out, leaves, [grads[note]], hint))
+                    gradient=lambda out, note: _gradient_hint(out, leaves, [grads[note]], hint), on_error=on_error)
 
 
 def two_step_pieces(seed: int = 0, discount: float = 0.9) -> tuple:
