@@ -89,15 +89,15 @@ def speed_ratio(per_seed: dict, name: str) -> dict:
     """An arm's error at 58 mm/s over its error at 23 mm/s (ratio of seed means) with a bootstrap interval over
     its seeds; per_seed: {speed key: [error of each seed]}."""
     fast, slow = (np.asarray(per_seed[k], dtype=float) for k in (SPEEDS[-1], SPEEDS[0]))
-    draws = statistics.resamples(np.random.default_rng([seed_study.BOOTSTRAP_SEED, *name.encode()]), len(fast))
+    draws = statistics.resamples(seed_study._rng(name), len(fast))
     return {"point": float(fast.mean() / slow.mean()),
             "interval": statistics.percentile_interval(fast[draws].mean(1) / slow[draws].mean(1))}
 
 
-def orientation_ratio(report: dict, numerator: str, denominator: str) -> dict:
-    """The ratio of two arms' seed-mean orientation errors on the letters, per speed and on average, by the seed
-    study's own paired bootstrap (`seeds.ratio_statistics`), from its stored runs: no new training."""
-    letters = seed_study.by_test_set(report["policies"])["letters"]
+def orientation_ratio(letters: dict, numerator: str, denominator: str) -> dict:
+    """The ratio of two arms' seed-mean orientation errors on the letters ({arm: {seed: [run dict]}}, the seed
+    study's stored runs), per speed and on average, by the seed study's own paired bootstrap
+    (`seeds.ratio_statistics`): no new training."""
     name = f"orientation {numerator} over {denominator}"
     return seed_study.ratio_statistics(letters[numerator], letters[denominator], seed_study._rng(name),
                                        field="orientation_deg")
@@ -152,6 +152,7 @@ def claims(figures=None) -> list[dict]:
     report, table, sweeps = (read_json(figures / n) for n in ("seeds.json", "table1.json", "sweeps.json"))
     stats = report["statistics"]["letters"]
     ratios, arms = stats["ratios"], stats["arms"]
+    letters = seed_study.by_test_set(report["policies"])["letters"]
     rows = []
 
     paper = _paper_ratio("augmented", "non_augmented")
@@ -163,9 +164,9 @@ def claims(figures=None) -> list[dict]:
 
     paper = _paper_ratio("augmented", "non_augmented", field=1)
     rows.append(_row("Augmentation lowers the orientation error (augmented / Dataset Ref)", _ratios_text(paper),
-                     _measured(orientation_ratio(report, "augmented_np250", "non_augmented_np250"), "below", paper,
+                     _measured(orientation_ratio(letters, "augmented_np250", "non_augmented_np250"), "below", paper,
                                seeds=_seeds_of(arms, "augmented_np250", "non_augmented_np250")),
-                     _measured(orientation_ratio(report, "augmented", "non_augmented"), "below", paper,
+                     _measured(orientation_ratio(letters, "augmented", "non_augmented"), "below", paper,
                                seeds=_seeds_of(arms, "augmented", "non_augmented")), SEEDS_CMD))
 
     best = best_jacobian(table)
@@ -251,7 +252,7 @@ def verdict_cell(row: dict) -> str:
              if row[key] is not None]
     if row["paper_np"] is not None and row["shipped"] is not None:
         return f"**{parts[0][1]}** (N_p = 100: {parts[1][1]})"
-    if row["paper_np"] is None and row["shipped"]["seeds"] != "1 per point" and row["file"] == "seeds.json":
+    if row["paper_np"] is None and row["shipped"]["verdict"] != ONE_SEED and row["file"] == "seeds.json":
         return f"**{parts[0][1]}** (at N_p = 100 only)"  # not the paper's configuration: say so beside the word
     return f"**{parts[0][1]}**"
 
@@ -284,7 +285,7 @@ def _detail(rows: list[dict]) -> list[str]:
 def markdown(rows: list[dict]) -> str:
     """figures/claims.md: the table, the rule under it, then each per-speed verdict."""
     lines = ["# The paper's claims on the synthetic robot", "", *markdown_table(rows), "",
-             "Each verdict follows one rule, applied by `studies/claims.py` to the 95 % interval:", "", *RULE, "",
+             "Each verdict follows one rule, applied by `studies/claims.py` to the 95 % interval.", "", *RULE, "",
              "## Per speed", "", "Ratio of seed means [95 % interval] and its verdict at each speed:", "",
              *_detail(rows)]
     return "\n".join(lines) + "\n"

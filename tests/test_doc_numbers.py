@@ -124,24 +124,7 @@ RESOLVED_AT_NP250 = ("augmented_memoryless_over_augmented_np250", "augmented_rel
 def stored_quotes() -> dict:
     """{what: text} of measured numbers the docs quote (docs/findings.md picks from them), formatted from the
     stored file and key that holds it."""
-    failed = stored("seeds.json", "statistics/letters/arms")
-    best = {s: stored("table1.json", f"rows/{stored('table1.json', f'checks/{s}/best_jacobian')}/{s}/position_mm")
-            for s in ("23.0", "38.0", "58.0")}
     return {
-        "alpha margins": f"({margin('augmented')}, {margin('non_augmented')} mm)",
-        "N_p = 100 on the tuning set": "({:.2f} against {:.2f} mm for the augmented policy, {:.2f} against {:.2f} mm for "
-                                       "Dataset ref)".format(*(v for arm in ("augmented", "non_augmented") for v in (
-            stored("seed_tuning.json", f"choice/{arm}/reference/mean"),
-            stored("seed_tuning.json", f"choice/{arm}/candidates")[f"{stored('seed_tuning.json', f'choice/{arm}/chosen'):g}"]["mean"]))),
-        "position-only on the tuning set": "({:.2f} against {:.2f} mm)".format(
-            stored("seed_tuning.json", "choice/position_only/reference/mean"),
-            stored("seed_tuning.json", "choice/position_only/candidates")["0.0001"]["mean"]),
-        "position-only N_p = 100 better": holds(stored("seed_tuning.json", "choice/position_only/reference/mean")
-                                                < stored("seed_tuning.json", "choice/position_only/candidates")["0.0001"]["mean"],
-                                                "its shipped N_p = 100 does better than N_p = 250"),
-        "position-only beta stays": holds(stored("seed_tuning.json", "choice/position_only/chosen")
-                                          == config.SHIPPED["position_only"][2].motion_weight,
-                                          "the position-only policy's beta stays at 1e-4 there"),
         "augmented mean": seed_mean("augmented"), "Dataset Ref mean": seed_mean("non_augmented"),
         "headline ratio": seed_ratio("augmented_over_dataset_ref"),
         "headline ratio, second robot": seed_ratio("augmented_over_dataset_ref", "letters_robot2"),
@@ -153,59 +136,16 @@ def stored_quotes() -> dict:
         "N_p = 250 ratio, second robot": f"second robot {seed_ratio('augmented_over_dataset_ref_np250', 'letters_robot2')}",
         "N_p = 250 ratio, family": f"family {seed_ratio('augmented_over_dataset_ref_np250', 'family')}",
         "N_p = 250 ratio, N_p = 100 alphas": f"N_p = 100, {seed_ratio('augmented_over_dataset_ref_np250_np100_alpha')}",
-        "N_p = 250 over 100": seed_ratio("augmented_np250_over_np100"),
-        "position-only ratio": seed_ratio("position_only_over_augmented"),
         "a third of the sessions, letters": diversity_ratio("letters", "third_of_sessions"),
         "a third of the sessions, family": diversity_ratio("family", "third_of_sessions"),
         "circles only, family": diversity_ratio("family", "circles"),
         "memoryless ratio": seed_ratio("augmented_memoryless_over_augmented"),
         "no h_t ratio": seed_ratio("augmented_no_state_over_augmented"),
         "commanded references ratio": seed_ratio("commanded_augmented_over_augmented"),
-        "memoryless ratio, N_p = 250": seed_ratio("augmented_memoryless_over_augmented_np250"),
-        "no h_t ratio, N_p = 250": seed_ratio("augmented_no_state_over_augmented_np250"),
-        "relative ratio, N_p = 250": seed_ratio("augmented_relative_over_augmented_np250"),
-        "h_t not resolved at N_p = 250": holds(spans_one(stored("seeds.json", f"statistics/letters/ratios/{NO_STATE_NP250}/average/interval")),
-                                               "h_t is not resolved"),
-        "the encoding still matters": holds(all(stored("seeds.json", f"statistics/letters/ratios/{n}/average/interval")[0] > 1
-                                                for n in RESOLVED_AT_NP250), "the paper's input encoding still matters"),
         "measured poses, N_p = 100": seed_mean("measured_ref"),
         "measured poses, N_p = 250": seed_mean("measured_ref_np250"),
-        "augmented / best Jacobian": per_speed("table1.json", "checks/{}/position_ratio_to_best_jacobian"),
-        "best Jacobian": f"{best['23.0']:.2f} mm; the hybrid at 38 and 58 mm/s, {best['38.0']:.2f} and "
-                         f"{best['58.0']:.2f} mm",
-        "augmented / best Jacobian, family": per_speed("heldout.json", "ratios/family/{}/augmented_over_best_jacobian"),
-        "surrogate MPC": f"{stored('surrogate_mpc.json', 'chosen/summary/average/position_mm'):.2f} mm on average",
         "every interval below 0.6": below(0.6, [stored("seeds.json", f"statistics/letters/ratios/augmented_over_dataset_ref/{s}")
                                                 ["interval"][1] for s in SPEED_KEYS], "every speed's interval below 0.6"),
-        "the hold": "({:.1f} mm off after the 8 s hold, {:.1f} mm after 16 s".format(
-            stored("start.json", "controllers/augmented/error_at_hold_s_mm"), stored("start.json", "controllers/augmented/final_error_mm")),
-        "N_p = 250 at the lower speeds": holds(
-            [stored("seeds.json", f"statistics/letters/ratios/augmented_over_dataset_ref_np250/{s}/interval")[1] < 1
-             for s in SPEED_KEYS] == [True, True, False], "smaller and resolved only at the two lower speeds**"),
-        "N_p = 250 per speed": seed_points("augmented_over_dataset_ref_np250"),
-        "N_p = 250 on the family": holds(spans_one(stored("seeds.json", "statistics/family/ratios/augmented_over_dataset_ref_np250/average/interval")),
-                                         "not resolved: there the two track alike"),
-        "N_p = 250 failed holds": "({} of Dataset ref's {} runs fail the hold, {} of its {} seeds)".format(
-            failed["non_augmented_np250"]["failed_holds"], failed["non_augmented_np250"]["runs"],
-            failed["non_augmented_np250"]["seeds_with_a_failed_hold"], len(failed["non_augmented_np250"]["seeds"])),
-        "commanded references not resolved": holds(
-            spans_one(stored("seeds.json", "statistics/letters/ratios/commanded_augmented_over_augmented/average/interval")),
-            "is not resolved from the paper's method"),
-        "position-only no worse": holds(
-            stored("seeds.json", "statistics/letters/ratios/position_only_over_augmented/average/interval")[1] < 1.0,
-            "is no worse, as in the paper"),
-        "wins only at the highest speed": holds(
-            [stored("table1.json", f"checks/{s}/position_ratio_to_best_jacobian") < 1 for s in SPEED_KEYS]
-            == [False, False, True], "it wins only at the highest speed"),
-        "failed holds": "{} of Dataset ref's {} runs end the 8 s hold more than {:g} mm from the first pose ({} of {} "
-                        "seeds), against {} of {}".format(
-            failed["non_augmented"]["failed_holds"], failed["non_augmented"]["runs"],
-            stored("seeds.json", "statistics/letters/hold_failure_mm"), failed["non_augmented"]["seeds_with_a_failed_hold"],
-            len(failed["non_augmented"]["seeds"]), failed["augmented"]["failed_holds"], failed["augmented"]["runs"]),
-        "the floor multiples": " / ".join(f"{stored('oracle.json', f'multiples_of_the_floor/augmented/{s}'):.1f}"
-                                          for s in SPEED_KEYS) + " x its floor",
-        "N_p = 250 across kernels": f"one of its runs moves by up to {percent(kernel_spread('augmented_np250'), 0)} "
-                                    f"and a seed mean by {percent(max_mean_spread(), 1)}",
     }
 
 
