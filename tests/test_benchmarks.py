@@ -83,8 +83,19 @@ def short_closed_loops(monkeypatch) -> None:
     (`evaluation.track_many`, which `evaluation.track` calls) holds the first pose for SMOKE_HOLD_S: the same
     code paths, in seconds. Patched before a script loads, so its own imports take the short ones. A script's
     worker processes (chaos_source's) run at full length."""
+    import importlib
+    import pkgutil
+
+    import studies
+    import tdcr_lite
     from tdcr_lite import evaluation, trajectories
 
+    # Every package and study module is imported first, with the real functions: a module first imported under
+    # the patch would keep the short ones (`from ..evaluation import track_many`) for every later test.
+    for package in (tdcr_lite, studies):
+        for module in pkgutil.walk_packages(package.__path__, package.__name__ + "."):
+            if not module.name.endswith("__main__"):
+                importlib.import_module(module.name)
     on_grid, from_positions, many = (trajectories.on_ik_grid, trajectories.reference_from_positions,
                                      evaluation.track_many)
 
