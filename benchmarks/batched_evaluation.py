@@ -25,6 +25,7 @@ from pathlib import Path
 from tdcr_lite import trajectories
 from tdcr_lite.evaluation import track, track_many
 from tdcr_lite.jacobian import JacobianConfig, JacobianController
+from tdcr_lite.paper import artefacts
 from tdcr_lite.paper.config import SHIPPED
 from tdcr_lite.paper.training import shipped_surrogate
 from tdcr_lite.runtime import configure_threads
@@ -34,7 +35,7 @@ from tdcr_lite.deployment import load_controller
 def controller(name: str, sweep_path: Path):
     """A shipped policy by name, or 'jacobian_<mode>' at the stored sweep's best gain and damping."""
     if name in SHIPPED:
-        return load_controller(SHIPPED[name][0], shipped_surrogate())
+        return load_controller(artefacts.CHECKPOINTS[name], shipped_surrogate())
     mode = name.removeprefix("jacobian_")
     best = json.loads(sweep_path.read_text())["best"][mode]
     return JacobianController(JacobianConfig(mode=mode, gain_per_s=best["gain_per_s"], damping=best["damping"]))

@@ -20,7 +20,7 @@ import torch
 
 from tdcr_lite import bptt, data
 from tdcr_lite.policy import Policy
-from tdcr_lite.paper import config
+from tdcr_lite.paper import artefacts
 from tdcr_lite.paper.config import SHIPPED
 from tdcr_lite.paper.training import shipped_surrogate
 from tdcr_lite.runtime import configure_threads
@@ -28,8 +28,8 @@ from tdcr_lite.train_policy import make_window
 
 
 def setup(n_p: int, batch: int | None = None):
-    dataset, model = data.load(config.path(config.DATASET)), bptt.frozen(shipped_surrogate())
-    _, pcfg, tcfg = SHIPPED["augmented"]
+    dataset, model = data.load(artefacts.path(artefacts.DATASET)), bptt.frozen(shipped_surrogate())
+    pcfg, tcfg = SHIPPED["augmented"].policy, SHIPPED["augmented"].train
     pcfg, tcfg = replace(pcfg, state_dim=model.config.hidden), replace(tcfg, horizon_steps=n_p)
     if batch is not None:
         tcfg = replace(tcfg, batch_size=batch)

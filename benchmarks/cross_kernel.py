@@ -57,11 +57,12 @@ from tdcr_lite.paper import config
 from tdcr_lite.runtime import configure_threads
 from tdcr_lite.train_policy import train
 configure_threads(1)
-path, pcfg, tcfg = config.SHIPPED["augmented"]
+path = artefacts.CHECKPOINTS["augmented"]
+pcfg, tcfg = config.SHIPPED["augmented"].policy, config.SHIPPED["augmented"].train
 tcfg = dataclasses.replace(tcfg, iterations=int(sys.argv[2]), val_every=int(sys.argv[2]))
-model = surrogate.load(config.path(config.SURROGATE))[0]
+model = surrogate.load(artefacts.path(artefacts.SURROGATE))[0]
 out = sys.argv[1] + "/policy.pt"
-policy, history = train(data.load(config.path(config.DATASET)), model, pcfg, tcfg, out, resume=False,
+policy, history = train(data.load(artefacts.path(artefacts.DATASET)), model, pcfg, tcfg, out, resume=False,
                         progress=False)
 run = track(load_controller(out, model), trajectories.letter("line", 58.0))
 weights = {k: v.double().flatten().tolist() for k, v in policy.state_dict().items()}

@@ -18,14 +18,14 @@ from dataclasses import replace
 from pathlib import Path
 
 from tdcr_lite import data, surrogate
-from tdcr_lite.paper import config
+from tdcr_lite.paper import artefacts, config
 from tdcr_lite.runtime import configure_threads
 from studies.policy_stack import train_seeds
 
 
 def seconds(dataset, model, k: int, iterations: int, folder: Path) -> float:
     """Wall time (s) of a fresh K-stack training of `iterations` iterations (validation only at the end)."""
-    _, policy_config, train_config = config.SHIPPED["augmented"]
+    policy_config, train_config = config.SHIPPED["augmented"].policy, config.SHIPPED["augmented"].train
     cfg = replace(train_config, iterations=iterations, val_every=10**6, checkpoint_every=10**6)
     outs = [folder / f"k{k}_it{iterations}_seed{s}.pt" for s in range(k)]
     t0 = time.perf_counter()
@@ -43,8 +43,8 @@ def main(argv=None) -> int:
     if args.iterations <= 2:
         parser.error(f"--iterations: expected more than 2, got {args.iterations}")
     configure_threads(args.threads)
-    dataset = data.load(config.path(config.DATASET))
-    model = surrogate.load(config.path(config.SURROGATE))[0]
+    dataset = data.load(artefacts.path(artefacts.DATASET))
+    model = surrogate.load(artefacts.path(artefacts.SURROGATE))[0]
     print(f"{'K':>3} {'s / stack iteration':>20} {'s / policy iteration':>21} {'stack / K single':>17}")
     single = None
     with tempfile.TemporaryDirectory() as folder:

@@ -26,7 +26,7 @@ from pathlib import Path
 from tdcr_lite.atomic import read_json, write_json
 from tdcr_lite.deployment import load_controller
 from tdcr_lite.evaluation import EVAL_SEED
-from tdcr_lite.paper import config
+from tdcr_lite.paper import artefacts
 from studies import seeds
 from tdcr_lite.paper.training import shipped_surrogate
 from tdcr_lite.policy import load_policy
@@ -35,7 +35,7 @@ from tdcr_lite.runtime import configure_threads
 
 def locate(path: str, also: list) -> Path | None:
     """The checkpoint at its registry path, else a file of the same name in one of `also`, else None."""
-    for candidate in (config.path(path), *(Path(d) / Path(path).name for d in also)):
+    for candidate in (artefacts.path(path), *(Path(d) / Path(path).name for d in also)):
         if candidate.exists():
             return candidate
     return None

@@ -19,7 +19,7 @@ import numpy as np
 
 from tdcr_lite import trajectories
 from tdcr_lite.atomic import atomic_write
-from tdcr_lite.paper import config
+from tdcr_lite.paper import artefacts
 
 from studies import statistics
 
@@ -65,8 +65,8 @@ def run_recorded(main, script_file: str, argv=None) -> Path:
 
 def references_mm() -> dict:
     """{"floor" | "surrogate MPC": [position error mm at each of trajectories.SPEEDS_MM_S]} on Table I's letters."""
-    oracle = json.loads(config.path("figures/oracle.json").read_text())["runs"]["chosen"]["summary"]
-    mpc = json.loads(config.path("figures/surrogate_mpc.json").read_text())["chosen"]["summary"]
+    oracle = json.loads(artefacts.path("figures/oracle.json").read_text())["runs"]["chosen"]["summary"]
+    mpc = json.loads(artefacts.path("figures/surrogate_mpc.json").read_text())["chosen"]["summary"]
     return {name: [summary[str(v)]["position_mm"] for v in trajectories.SPEEDS_MM_S]
             for name, summary in (("floor", oracle), ("surrogate MPC", mpc))}
 

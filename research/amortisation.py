@@ -37,7 +37,7 @@ import torch
 
 from tdcr_lite import trajectories
 from tdcr_lite.evaluation import summarise, track_many
-from tdcr_lite.paper import config, registry, training
+from tdcr_lite.paper import artefacts, config, registry, training
 from studies.policy_stack import train_stacks
 from studies import seeds
 from studies.tuning import TUNING
@@ -50,8 +50,8 @@ from _levers import interval, multiples, run_recorded
 
 SEEDS = (0, 1)
 FOLLOW_UP_SEEDS = (2, 3, 4)  # for a lever that helped on SEEDS
-_, BASE_POLICY, _SHIPPED_TRAIN = config.SHIPPED["augmented"]
-BASE_TRAIN = config.short_horizon(_SHIPPED_TRAIN)  # the augmented configuration at N_p = 100, where the study ran
+BASE_POLICY, _SHIPPED_TRAIN = config.SHIPPED["augmented"].policy, config.SHIPPED["augmented"].train
+BASE_TRAIN = config.SHIPPED_HORIZON.applied(_SHIPPED_TRAIN)  # the augmented configuration at N_p = 100, where the study ran
 
 # lever -> (PolicyConfig, PolicyTrainConfig): one change from the shipped augmented configuration
 LEVERS = {
@@ -92,10 +92,10 @@ def train(lever: str, workdir: Path, chosen=SEEDS, iterations: int | None = None
 def measure(path, model) -> dict:
     """One checkpoint: step-weighted position errors (mm) on the figure eight and on Table I's pairs, per speed
     and on average, and its training seconds."""
-    ctrl = load_controller(config.path(path), model)
+    ctrl = load_controller(artefacts.path(path), model)
     eight = summarise(track_many(ctrl, [trajectories.letter(TUNING[0], v) for v in trajectories.SPEEDS_MM_S]))
     letters = summarise(track_many(ctrl, trajectories.test_references()))
-    meta = load_policy(config.path(path))[1]["meta"]
+    meta = load_policy(artefacts.path(path))[1]["meta"]
     stack = len(meta.get("stack_seeds", [0]))  # trained as one of a stack: its share of the stack's time
     return {"figure8_mm": {k: v["position_mm"] for k, v in eight.items()},
             "letters_mm": {k: v["position_mm"] for k, v in letters.items()},

@@ -63,14 +63,14 @@ def worker(args) -> None:
     from tdcr_lite import trajectories
     from tdcr_lite.deployment import load_controller
     from tdcr_lite.evaluation import EVAL_SEED, track_many
-    from tdcr_lite.paper import config
+    from tdcr_lite.paper import artefacts
     from studies import seeds
     from tdcr_lite.paper.training import shipped_surrogate
     from tdcr_lite.robot import RobotParams
     from tdcr_lite.runtime import configure_threads
 
     configure_threads(1)
-    path = config.path(seeds.checkpoints()[args.arm, args.seed][0])
+    path = artefacts.path(seeds.checkpoints()[args.arm, args.seed][0])
     model = shipped_surrogate()
     out = {}
     for name in ("shipped", "no_encoder_steps") if args.trace else ROBOTS:

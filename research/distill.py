@@ -48,7 +48,7 @@ from tdcr_lite.actions import MAX_MOTOR_SPEED_MM_S, constrain_action
 from tdcr_lite.atomic import read_json, write_json
 from tdcr_lite.deployment import load_controller
 from tdcr_lite.evaluation import summarise, track_many
-from tdcr_lite.paper import config, training
+from tdcr_lite.paper import artefacts, config, training
 from studies import seed_tuning
 from tdcr_lite.policy import Policy, save_policy
 from tdcr_lite.train_policy import make_window
@@ -75,13 +75,13 @@ class DistillConfig:
 
 
 SEEDS = (0, 1)
-_, POLICY, _SHIPPED_TRAIN = config.SHIPPED["augmented"]
-TRAIN = config.short_horizon(_SHIPPED_TRAIN)  # the augmented configuration at N_p = 100, where the study ran
+POLICY, _SHIPPED_TRAIN = config.SHIPPED["augmented"].policy, config.SHIPPED["augmented"].train
+TRAIN = config.SHIPPED_HORIZON.applied(_SHIPPED_TRAIN)  # the augmented configuration at N_p = 100, where the study ran
 
 
 def planner_config():
     """The surrogate MPC's settings (figures/surrogate_mpc.json), the teacher."""
-    stored = read_json(config.path(f"{config.FIGURES}/surrogate_mpc.json"))
+    stored = read_json(artefacts.path(f"{artefacts.FIGURES}/surrogate_mpc.json"))
     return oracle_floor.stored_config(stored["chosen"])
 
 
@@ -124,7 +124,7 @@ def fit(student, records: dict, dcfg, generator, opt) -> float:
 
 def distil(dcfg: DistillConfig, out: Path) -> dict:
     """Train one distilled policy; save it at out (the package's checkpoint format); its record."""
-    dataset = data.load(config.path(config.DATASET), min_sessions=data.MIN_TRAINING_SESSIONS)
+    dataset = data.load(artefacts.path(artefacts.DATASET), min_sessions=data.MIN_TRAINING_SESSIONS)
     surrogate = bptt.frozen(training.shipped_surrogate())
     mcfg = planner_config()
     split = data.split_sessions(dataset.session_ids, seed=TRAIN.split_seed)
@@ -171,15 +171,15 @@ def bptt_reference(seeds) -> dict:
     from studies import seeds as study
     from tdcr_lite.policy import load_policy
 
-    tuned = read_json(config.path(f"{config.FIGURES}/seed_tuning.json"))["choice"]["augmented"]
-    letters = read_json(config.path(f"{config.FIGURES}/seeds.json"))["statistics"]["letters"]["arms"]
+    tuned = read_json(artefacts.path(f"{artefacts.FIGURES}/seed_tuning.json"))["choice"]["augmented"]
+    letters = read_json(artefacts.path(f"{artefacts.FIGURES}/seeds.json"))["statistics"]["letters"]["arms"]
     tuning = {"augmented": tuned["reference"], "augmented_np250": tuned["candidates"][str(tuned["chosen"])]}
     specs, out = study.checkpoints(), {}
     for arm, label in (("augmented", "BPTT, N_p = 100"), ("augmented_np250", "BPTT, N_p = 250")):
         per_seed = dict(zip(letters[arm]["seeds"], letters[arm]["position_mm"]["average"]["per_seed"]))
         seconds = []
         for s in seeds:
-            path = config.path(specs[arm, s][0])
+            path = artefacts.path(specs[arm, s][0])
             if path.exists():
                 meta = load_policy(path)[1]["meta"]
                 seconds.append(meta.get("training_seconds", float("nan")) / len(meta.get("stack_seeds", [0])))

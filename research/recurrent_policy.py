@@ -24,7 +24,7 @@ tuning set (figure eight, square, triangle: seed tuning's criterion), a measurem
 and the letters' results were known (docs/findings.md says so). It prints figures and writes --out (JSON); it
 asserts nothing.
 
-Combined with the paper's N_p = 250 (`--horizon 250`, `config.paper_horizon`'s alpha, the MLP's best lever), as
+Combined with the paper's N_p = 250 (`--horizon 250`, `config.PAPER_HORIZON`'s alpha, the MLP's best lever), as
 the levers that helped are combined: COMBINED_SEEDS = (0, 1), measured on the figure eight, the letters and the
 tuning set; the combination helps when its mean over those seeds on the tuning set (figure eight, square, triangle:
 seed tuning's criterion, never a test path) lies below the MLP's at N_p = 250 on the same seeds
@@ -53,7 +53,7 @@ from tdcr_lite.actions import MAX_MOTOR_SPEED_MM_S, constrain_action
 from tdcr_lite.atomic import atomic_write
 from tdcr_lite.deployment import StateEstimator, reference_window
 from tdcr_lite.evaluation import EVAL_SEED, summarise, track_many
-from tdcr_lite.paper import config, training
+from tdcr_lite.paper import artefacts, config, training
 from studies import seed_tuning, seeds
 from studies.tuning import TUNING
 from tdcr_lite.policy import Policy
@@ -69,9 +69,9 @@ logger = logging.getLogger(__name__)
 SEEDS = (0, 1)
 FOLLOW_UP_SEEDS = (2, 3, 4)  # for a lever that helped on SEEDS, as in research/amortisation.py
 COMBINED_SEEDS = (0, 1)  # the recurrent policy at N_p = 250
-_, POLICY, _TRAIN = config.SHIPPED["augmented"]
-TRAINING = {100: config.short_horizon(_TRAIN),  # the shipped augmented configuration, N_p = 100
-            250: config.paper_horizon(_TRAIN)}  # combined with the paper's N_p = 250 at the alpha chosen there
+POLICY, _TRAIN = config.SHIPPED["augmented"].policy, config.SHIPPED["augmented"].train
+TRAINING = {100: config.SHIPPED_HORIZON.applied(_TRAIN),  # the shipped augmented configuration, N_p = 100
+            250: config.PAPER_HORIZON.applied(_TRAIN)}  # combined with the paper's N_p = 250 at the alpha chosen there
 TRAIN = TRAINING[100]
 
 
@@ -126,7 +126,7 @@ def train(seed: int, out: Path, iterations: int, horizon: int = 100) -> dict:
     record."""
     base = TRAINING[horizon]
     cfg = dataclasses.replace(base, seed=seed, iterations=iterations, val_every=min(base.val_every, iterations))
-    dataset = data.load(config.path(config.DATASET), min_sessions=data.MIN_TRAINING_SESSIONS)
+    dataset = data.load(artefacts.path(artefacts.DATASET), min_sessions=data.MIN_TRAINING_SESSIONS)
     surrogate = bptt.frozen(training.shipped_surrogate())
     pcfg = dataclasses.replace(POLICY, state_dim=surrogate.config.hidden)
     split = data.split_sessions(dataset.session_ids, seed=cfg.split_seed)

@@ -28,7 +28,7 @@ import numpy as np
 import torch
 
 from tdcr_lite import data, prediction, surrogate
-from tdcr_lite.paper import config
+from tdcr_lite.paper import artefacts, config
 from tdcr_lite.collect import CollectionConfig, collect
 from tdcr_lite.robot import RobotParams
 from tdcr_lite.surrogate import SurrogateConfig
@@ -75,7 +75,7 @@ def run_variant(name: str, kinds, workdir: Path, iterations: int | None = None, 
     if iterations is not None:  # a quick smoke run; the figures in the README use the shipped 2,500
         training = {**training, "iterations": iterations, "val_every": iterations, "checkpoint_every": iterations}
     workdir.mkdir(parents=True, exist_ok=True)
-    data_path = config.path(config.DATASET) if not coll and not overrides else workdir / f"{name}.npz"  # the shipped file as is
+    data_path = artefacts.path(artefacts.DATASET) if not coll and not overrides else workdir / f"{name}.npz"  # the shipped file as is
     if not data_path.exists():
         data.save(data.from_collection(collect(CollectionConfig(**coll), dataclasses.replace(RobotParams(), **robot))),
                   data_path)
@@ -105,7 +105,7 @@ def run_variant(name: str, kinds, workdir: Path, iterations: int | None = None, 
         print(f"   GRU / MLP at 50 steps on the test sessions: {errors['gru'] / errors['mlp']:.2f}; on the training "
               f"sessions: {seen['gru'] / seen['mlp']:.2f}")
     if policies:
-        policy_data = config.path(config.DATASET) if name in POLICIES_ON_SHIPPED_DATA else data_path
+        policy_data = artefacts.path(artefacts.DATASET) if name in POLICIES_ON_SHIPPED_DATA else data_path
         policies_through(workdir / f"{name}_gru.pt", workdir / name, policy_data,
                          dataclasses.replace(RobotParams(), **robot), iterations, policy_seed, policy_names,
                          reachable)
@@ -135,8 +135,8 @@ def policies_through(surrogate_path: Path, prefix: Path, data_path, params: Robo
                       for n in trajectories.LETTERS]
         tuning_reference = reachable_letter(*TUNING, params)
     for name in names or ("augmented", "non_augmented"):
-        _, pcfg, tcfg = config.SHIPPED[name]
-        tcfg = config.short_horizon(tcfg)  # at N_p = 100, where the study ran
+        pcfg, tcfg = config.SHIPPED[name].policy, config.SHIPPED[name].train
+        tcfg = config.SHIPPED_HORIZON.applied(tcfg)  # at N_p = 100, where the study ran
         if iterations is not None:  # smoke run
             tcfg = dataclasses.replace(tcfg, iterations=iterations, val_every=iterations, checkpoint_every=iterations)
         out = Path(f"{prefix}_policy_{name}.pt")

@@ -33,7 +33,7 @@ import torch
 
 from tdcr_lite import data, reference_files, trajectories
 from tdcr_lite.evaluation import summarise, track_many
-from tdcr_lite.paper import config, training
+from tdcr_lite.paper import artefacts, config, training
 from tdcr_lite.paper.coverage import coverage
 from tdcr_lite.paper.table1 import controllers
 from tdcr_lite.robot import RobotParams
@@ -93,10 +93,10 @@ def main(argv=None) -> None:
                     help="tip speeds, mm/s, slowest first (default: the letters' three; a smoke run: one)")
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
-    sweep = json.loads((config.path(config.FIGURES) / "jacobian_sweep.json").read_text())
+    sweep = json.loads((artefacts.path(artefacts.FIGURES) / "jacobian_sweep.json").read_text())
     ctrls = controllers(sweep, names=("augmented", "non_augmented"), jacobian_modes=("hybrid",))
-    path, pcfg, tcfg = config.SHIPPED["augmented"]
-    tcfg = config.short_horizon(tcfg)  # the variants vary the configuration at N_p = 100, where the study ran
+    path, pcfg, tcfg, _ = training.entry("augmented")
+    tcfg = config.SHIPPED_HORIZON.applied(tcfg)  # the variants vary the configuration at N_p = 100, where the study ran
     variants = {f"augmented_{v}": (args.workdir / f"policy_augmented_{v}.pt", pcfg, VARIANTS[v](tcfg))
                 for v in args.variants}
     training.train_configs(variants, progress=False)
@@ -104,7 +104,7 @@ def main(argv=None) -> None:
     ctrls.update({name: load_controller(run[0], model) for name, run in variants.items()})
     for name in args.policies:
         path, _, _, kind = training.entry(name)
-        ctrls[name] = load_controller(config.path(path), training.shipped_surrogate(kind))
+        ctrls[name] = load_controller(artefacts.path(path), training.shipped_surrogate(kind))
     speeds = sorted(args.speeds)
     refs = [reference(s, v) for s in args.shapes for v in speeds]
     errors, profiles = {}, {}  # (controller, shape) -> [mm at 23, 38, 58, average]; -> mm per tenth of the path
@@ -117,7 +117,7 @@ def main(argv=None) -> None:
         for shape in args.shapes:
             summary = summarise([r for r in results if r.name == shape])
             errors[name, shape] = [v["position_mm"] for v in summary.values()]
-    dataset = data.load(config.path(config.DATASET))
+    dataset = data.load(artefacts.path(artefacts.DATASET))
     for shape in args.shapes:
         ref = next(r for r in refs if r.name == shape)  # the slowest speed's: its points every 0.46 mm
         c = coverage(ref.poses[::5, :3], ref.config[::5], dataset)

@@ -24,7 +24,7 @@ import numpy as np
 from tdcr_lite import data, test_paths, trajectories
 from tdcr_lite.atomic import atomic_write, read_json, save_figure, write_json
 from tdcr_lite.evaluation import stored_repeats
-from tdcr_lite.paper import config
+from tdcr_lite.paper import artefacts
 from tdcr_lite.paper.coverage import tip_distance_mm
 from tdcr_lite.robot import RobotParams
 
@@ -150,8 +150,8 @@ def stage(out_dir=None, data_path=None) -> dict:
 
     from .heldout import load_family
 
-    out = Path(out_dir or config.path(config.FIGURES))
-    tab = breakdown(read_json(out / "seeds.json"), load_family(), data.load(data_path or config.path(config.DATASET)))
+    out = Path(out_dir or artefacts.path(artefacts.FIGURES))
+    tab = breakdown(read_json(out / "seeds.json"), load_family(), data.load(data_path or artefacts.path(artefacts.DATASET)))
     write_json(out / "seed_breakdown.json", {**tab, "command": "tdcr-lite seeds"}, repeats=stored_repeats)
     with atomic_write(out / "seed_breakdown.md", "w") as f:
         f.write("# Where augmentation pays (`tdcr-lite seeds`)\n\n" + markdown(read_json(out / "seed_breakdown.json")))

@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from tdcr_lite.atomic import atomic_write, read_json, write_json
-from tdcr_lite.paper import config
+from tdcr_lite.paper import artefacts
 from tdcr_lite.paper.table1 import PAPER_TABLE1
 
 from . import seeds as seed_study
@@ -148,7 +148,7 @@ SWEEPS_CMD = ("tdcr-lite reproduce", "sweeps.json", "5.6 min")
 def claims(figures=None) -> list[dict]:
     """Every claim's row from the stored files of `figures` (default the repository's figures/): seeds.json,
     table1.json and sweeps.json."""
-    figures = Path(figures or config.path(config.FIGURES))
+    figures = Path(figures or artefacts.path(artefacts.FIGURES))
     report, table, sweeps = (read_json(figures / n) for n in ("seeds.json", "table1.json", "sweeps.json"))
     stats = report["statistics"]["letters"]
     ratios, arms = stats["ratios"], stats["arms"]
@@ -293,7 +293,7 @@ def markdown(rows: list[dict]) -> str:
 
 def stage(figures=None) -> list[dict]:
     """Write figures/claims.json (every row with its statistics and verdicts) and figures/claims.md."""
-    figures = Path(figures or config.path(config.FIGURES))
+    figures = Path(figures or artefacts.path(artefacts.FIGURES))
     rows = claims(figures)
     write_json(figures / "claims.json", {"rule": list(RULE), "strong_r": STRONG_R, "rows": rows,
                                          "command": "tdcr-lite claims"})

@@ -108,7 +108,7 @@ def add_claims(sub, kit) -> None:
 
 
 def claims(args) -> int:
-    from tdcr_lite.paper import config, doc_tables
+    from tdcr_lite.paper import artefacts, doc_tables
 
     from . import claims as study
 
@@ -116,7 +116,7 @@ def claims(args) -> int:
     for r in rows:
         print(f"{study.verdict_cell(r).replace('**', ''):32s} {r['claim']}")
     print(f"wrote {Path(args.out) / 'claims.json'} and claims.md")
-    if Path(args.out).resolve() == config.path(config.FIGURES).resolve():
+    if Path(args.out).resolve() == artefacts.path(artefacts.FIGURES).resolve():
         for doc in doc_tables.update():
             print(f"redrew the tables of {doc}")
     return 0

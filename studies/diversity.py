@@ -14,7 +14,7 @@ Chosen before any of its results was seen, and not changed after:
   pieces' offsets and sizes / 3) were the first choice for the second dataset; its collection cannot place the
   pieces clear of the test paths within that third (`collect`'s exclusion rule: "no placement of a segment in 100
   tries"), so it was replaced by a third of the sessions before anything was trained.
-- ARMS: the augmented policy and Dataset Ref in their configurations at N_p = 100 (`config.short_horizon`: alpha,
+- ARMS: the augmented policy and Dataset Ref in their configurations at N_p = 100 (`config.SHIPPED_HORIZON`: alpha,
   N_p and the rest as one-seed tuning chose them on the shipped data; a lab with narrower data would not know to
   retune either), training seeds SEEDS. On the shipped dataset their runs are the seed study's for the same
   seeds (`figures/seeds.json`).
@@ -41,7 +41,7 @@ from tdcr_lite.atomic import atomic_write, read_json, write_json
 from tdcr_lite.collect import CollectionConfig
 from tdcr_lite.deployment import load_controller
 from tdcr_lite.evaluation import stored_repeats
-from tdcr_lite.paper import config
+from tdcr_lite.paper import artefacts, config
 from tdcr_lite.paper.coverage import tip_distance_mm
 from tdcr_lite.paper.doc_tables import cell, ratio_cell
 from tdcr_lite.paper.training import entry, trained
@@ -83,7 +83,7 @@ COMMAND = "tdcr-lite diversity"
 
 def data_path(name: str) -> Path:
     """The dataset file of DATASETS[name]."""
-    return config.path(config.DATASET) if DATASETS[name].shipped else config.path(DIRECTORY) / f"{name}.npz"
+    return artefacts.path(artefacts.DATASET) if DATASETS[name].shipped else artefacts.path(DIRECTORY) / f"{name}.npz"
 
 
 def surrogate_label(name: str) -> str:
@@ -93,14 +93,14 @@ def surrogate_label(name: str) -> str:
 
 def surrogate_path(name: str) -> Path:
     """The GRU surrogate checkpoint trained on DATASETS[name]."""
-    return config.path(config.SURROGATE) if DATASETS[name].shipped else config.path(DIRECTORY) / f"surrogate_{name}.pt"
+    return artefacts.path(artefacts.SURROGATE) if DATASETS[name].shipped else artefacts.path(DIRECTORY) / f"surrogate_{name}.pt"
 
 
 def ensure_subset(out, sessions) -> str:
     """The shipped dataset's `sessions` at out (written if missing, its meta's per-session records cut to them and
     the selection recorded); its path."""
     if not Path(out).exists():
-        shipped = data.load(config.path(config.DATASET))
+        shipped = data.load(artefacts.path(artefacts.DATASET))
         subset = shipped.select(sessions)
         meta = dict(subset.meta, command=f"{COMMAND} --train", subset_of=shipped.fingerprint(),
                     subset_sessions=list(sessions))
@@ -118,7 +118,7 @@ def checkpoints() -> dict:
         for arm in ARMS:
             _, pcfg, tcfg, _ = entry(arm)
             for seed in SEEDS:
-                out[name, arm, seed] = study_entry(pcfg, replace(config.short_horizon(tcfg), seed=seed),
+                out[name, arm, seed] = study_entry(pcfg, replace(config.SHIPPED_HORIZON.applied(tcfg), seed=seed),
                                                       surrogate_label(name), directory=DIRECTORY)
     return out
 
@@ -160,14 +160,14 @@ def evaluate(done: dict | None = None, on_policy=None, names=None) -> dict:
     done: such a map from an earlier run; a policy whose digest is there unchanged keeps its runs.
     FileNotFoundError, before anything runs, naming what is not trained yet."""
     specs = {k: v for k, v in checkpoints().items() if names is None or k[0] in names}
-    missing = [str(config.path(path)) for path, pcfg, tcfg, _ in specs.values() if not trained(path, tcfg, pcfg)]
+    missing = [str(artefacts.path(path)) for path, pcfg, tcfg, _ in specs.values() if not trained(path, tcfg, pcfg)]
     if missing:
         raise FileNotFoundError(f"{', '.join(missing)}: not trained yet ({COMMAND} --train)")
-    stored = read_json(config.path(config.FIGURES) / "seeds.json")["policies"]
+    stored = read_json(artefacts.path(artefacts.FIGURES) / "seeds.json")["policies"]
     sets = None
     out = {}
     for (name, arm, seed), (path, *_) in specs.items():
-        key, digest = f"{name} {arm} seed {seed}", load_policy(config.path(path))[1]["sha256"]
+        key, digest = f"{name} {arm} seed {seed}", load_policy(artefacts.path(path))[1]["sha256"]
         if DATASETS[name].shipped:
             run = stored[f"{arm} seed {seed}"]
             if run["sha256"] != digest:
@@ -180,7 +180,7 @@ def evaluate(done: dict | None = None, on_policy=None, names=None) -> dict:
             continue
         sets = sets or seeds.references(TEST_SETS)
         t0 = time.perf_counter()
-        controller = load_controller(config.path(path), surrogate.load(surrogate_path(name))[0])
+        controller = load_controller(artefacts.path(path), surrogate.load(surrogate_path(name))[0])
         out[key] = {"sha256": digest, "runs": {s: seeds.run_dicts(controller, *sets[s]) for s in TEST_SETS}}
         logger.info(f"  {key:34s} " + ", ".join(f"{s} {seeds.weighted(r):6.2f} mm" for s, r in out[key]["runs"].items())
             + f" ({time.perf_counter() - t0:.0f} s)")
@@ -244,7 +244,7 @@ def stage(out_dir=None, reuse: bool = False) -> dict:
     run resumes from out_dir/diversity.partial.json; reuse keeps each stored run whose checkpoint is unchanged."""
     from .heldout import load_family
 
-    out = Path(out_dir or config.path(config.FIGURES))
+    out = Path(out_dir or artefacts.path(artefacts.FIGURES))
     family = load_family()  # before the evaluation: a damaged family file is named now
     done = seeds.evaluated_so_far(out, "diversity.json", PARTIAL, reuse)
     evaluated = evaluate(done, on_policy=lambda so_far: write_json(out / PARTIAL, so_far))

@@ -20,7 +20,7 @@ from tdcr_lite import data, test_paths, trajectories
 from tdcr_lite.atomic import atomic_write, read_json, write_json
 from tdcr_lite.evaluation import stored_repeats
 from tdcr_lite.jacobian import JacobianController, SpeedScheduledJacobian
-from tdcr_lite.paper import config
+from tdcr_lite.paper import artefacts
 from tdcr_lite.paper.table1 import controllers, evaluate
 from tdcr_lite.paper.training import entry
 from tdcr_lite.policy import load_policy
@@ -34,13 +34,13 @@ FORMAT = "tdcr_lite.test_family"
 def make_family(out=None, data_path=None) -> Path:
     """Place the family (`test_paths.family`, minutes: every placement's reachability is checked) against the
     shipped dataset's paths and write it to out (default FAMILY_FILE) atomically."""
-    dataset = data.load(data_path or config.path(config.DATASET))
+    dataset = data.load(data_path or artefacts.path(artefacts.DATASET))
     family = test_paths.family(test_paths.session_paths(dataset))
     record = {"format": FORMAT, "family_seed": test_paths.FAMILY_SEED, "dataset_obs_sha256": dataset.meta["sha256"]["obs"],
               "command": "tdcr-lite heldout --place",
               "paths": [{"name": p.name, "plane_mm": np.round(p.plane_mm, 6).tolist(), "depth_mm": round(p.depth_mm, 6),
                          "start_distance_mm": round(p.start_distance_mm, 6)} for p in family]}
-    out = Path(out or config.path(FAMILY_FILE))
+    out = Path(out or artefacts.path(FAMILY_FILE))
     with atomic_write(out, "w") as f:
         json.dump(record, f, indent=1)
         f.write("\n")
@@ -49,7 +49,7 @@ def make_family(out=None, data_path=None) -> Path:
 
 def load_family(path=None) -> list:
     """The stored family [test_paths.TestPath]; ValueError naming the file and the field when it is not one."""
-    path = Path(path or config.path(FAMILY_FILE))
+    path = Path(path or artefacts.path(FAMILY_FILE))
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no test family stored; run `tdcr-lite heldout --place`")
     try:
@@ -78,20 +78,20 @@ def identity(name: str, controller) -> dict:
         return {"jacobian_per_speed": {str(v): asdict(c) for v, c in sorted(controller.by_speed.items())}}
     if isinstance(controller, JacobianController):
         return {"jacobian": asdict(controller.config)}
-    return {"sha256": load_policy(config.path(entry(name)[0]))[1]["sha256"]}
+    return {"sha256": load_policy(artefacts.path(entry(name)[0]))[1]["sha256"]}
 
 
 def stage(out_dir=None, family_path=None, names=None, reuse: bool = False) -> dict:
     """Table I's controllers (`table1.controllers`, or the shipped policies `names` with every Jacobian variant)
     on the stored family at the three speeds; write figures/heldout.{json,md}. reuse: keep the stored rows of the
     controllers whose `identity` and family file are unchanged (the runs are deterministic), evaluate the rest."""
-    out = Path(out_dir or config.path(config.FIGURES))
+    out = Path(out_dir or artefacts.path(artefacts.FIGURES))
     letters = read_json(out / "table1.json")["rows"]  # read before the evaluation: a missing file is named now
-    family_file = Path(family_path or config.path(FAMILY_FILE))
+    family_file = Path(family_path or artefacts.path(FAMILY_FILE))
     family = load_family(family_file)
     family_digest = hashlib.sha256(family_file.read_bytes()).hexdigest()
     references = test_paths.references(family)
-    sweep = read_json(config.path(config.JACOBIAN_SWEEP))
+    sweep = read_json(artefacts.path(artefacts.JACOBIAN_SWEEP))
     ctrls = controllers(sweep, names=names)
     identities = {name: identity(name, c) for name, c in ctrls.items()}
     stored = read_json(out / "heldout.json") if reuse and (out / "heldout.json").is_file() else {}

@@ -21,7 +21,7 @@ from tdcr_lite import trajectories
 from tdcr_lite.atomic import read_json, rounded, write_json
 from tdcr_lite.bptt import CostWeights
 from tdcr_lite.evaluation import stored_repeats, summarise, track_many
-from tdcr_lite.paper import config
+from tdcr_lite.paper import artefacts
 from tdcr_lite.paper.training import shipped_surrogate
 from .tuning import TUNING
 
@@ -123,7 +123,7 @@ def read_tuning(path) -> dict:
 def tune(out_dir=None, reuse: bool = False) -> dict:
     """The oracle's candidates on the tuning figure eight. Writes figures/oracle_tuning.json; reuse keeps each
     stored row whose settings are unchanged."""
-    path = Path(out_dir or config.path(config.FIGURES)) / "oracle_tuning.json"
+    path = Path(out_dir or artefacts.path(artefacts.FIGURES)) / "oracle_tuning.json"
     known = read_tuning(path)["rows"] if reuse and path.is_file() else None
     report = _choose(CANDIDATES, known=known)
     write_json(path, report, repeats=stored_repeats)
@@ -133,7 +133,7 @@ def tune(out_dir=None, reuse: bool = False) -> dict:
 def surrogate_stage(out_dir=None) -> dict:
     """The surrogate MPC: its settings chosen on the tuning figure eight, then the 15 pairs, each controller's error
     as a multiple of its (from figures/table1.json). Writes figures/surrogate_mpc.json."""
-    out = Path(out_dir or config.path(config.FIGURES))
+    out = Path(out_dir or artefacts.path(artefacts.FIGURES))
     model = shipped_surrogate()
     tuning = _choose(SURROGATE_CANDIDATES, model, "surrogate MPC")
     chosen = stored_config(tuning["rows"][tuning["best"]])
@@ -151,7 +151,7 @@ def stage(out_dir=None, tuned: dict | None = None, reuse: bool = False) -> dict:
     """The chosen oracle on the 15 pairs, with H halved and doubled and K doubled; each Table I controller's error
     as a multiple of the floor per speed (from figures/table1.json). reuse: keep a stored run whose settings are
     unchanged (the runs are deterministic). Writes figures/oracle.json."""
-    out = Path(out_dir or config.path(config.FIGURES))
+    out = Path(out_dir or artefacts.path(artefacts.FIGURES))
     table = read_json(out / "table1.json")["rows"]  # read before the runs: a missing file is named now
     tuned = tuned or read_tuning(out / "oracle_tuning.json")
     chosen = chosen_config(tuned)

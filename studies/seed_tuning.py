@@ -13,7 +13,7 @@ Chosen before any of its policies was trained or evaluated, and not changed afte
   Dataset Ref's alpha and the position-only policy the augmented one's, as the shipped configuration does.
 - Then, once those alphas were chosen and before any of its candidates was trained: the position-only policy's beta
   (the motor-speed penalty, not in the paper, chosen at N_p = 100 from one seed: motion_weight_tuning.json), at
-  N_p = 250 with the augmented policy's alpha chosen here (`config.paper_horizon`): the shipped 1e-4 and a factor
+  N_p = 250 with the augmented policy's alpha chosen here (`config.PAPER_HORIZON`): the shipped 1e-4 and a factor
   10 either side (the one-seed grid's steps, `tuning.MOTION_WEIGHTS`), by the same seeds and criterion.
 - GRID per arm (of FIELDS, its tuned field): for alpha the shipped value and one step of the tuning grid either side
   of it (`tuning.ACTION_WEIGHTS`, about a factor 3; for Dataset Ref, whose value is the grid's smallest above 0, a
@@ -24,11 +24,11 @@ Chosen before any of its policies was trained or evaluated, and not changed afte
   trained and measured as well (EDGE_EXTENSIONS; CANDIDATES is the grid with them), and the rule applied again.
 
 Measured beside them once the choice was made, by the same criterion and seeds: the N_p = 100 configuration each arm
-has (`config.short_horizon`, the shipped one), so that the record shows what N_p = 250 changes on the tuning set.
-The choice is `config.paper_horizon`, the seed study's N_p = 250 arms (their seeds 0-2 are the chosen candidates).
+has (`config.SHIPPED_HORIZON`, the shipped one), so that the record shows what N_p = 250 changes on the tuning set.
+The choice is `config.PAPER_HORIZON`, the seed study's N_p = 250 arms (their seeds 0-2 are the chosen candidates).
 
 At the shipped N_p = 100 (SHIPPED_HORIZON_STEPS) the same rule, grid, seeds and criterion choose the shipped
-configuration's values (`config.short_horizon`; the record's "shipped_choice"), fixed before its candidates were
+configuration's values (`config.SHIPPED_HORIZON`; the record's "shipped_choice"), fixed before its candidates were
 trained: each arm's grid is centred on the value one-seed tuning had chosen there (`tuning.py`), so the shipped
 value's candidates are the seed study's N_p = 100 arms. The one-seed records stay as the screen over the whole grid.
 """
@@ -44,7 +44,7 @@ from tdcr_lite import trajectories, tuning_paths
 from tdcr_lite.atomic import atomic_write, read_json, write_json
 from tdcr_lite.deployment import load_controller
 from tdcr_lite.evaluation import repeats, track_many
-from tdcr_lite.paper import config
+from tdcr_lite.paper import artefacts, config
 from tdcr_lite.paper.training import entry, shipped_surrogate, trained
 from tdcr_lite.policy import load_policy
 
@@ -54,7 +54,7 @@ from .seeds import spread_tolerance
 
 logger = logging.getLogger(__name__)
 
-HORIZON_STEPS = config.PAPER_HORIZON_STEPS  # N_p, steps: the paper's 250
+HORIZON_STEPS = config.PAPER_HORIZON.steps  # N_p, steps: the paper's 250
 SEEDS = (0, 1, 2)
 FIELDS = {  # arm (a config.SHIPPED name) -> the PolicyTrainConfig field it tunes
     "augmented": "action_weight", "non_augmented": "action_weight",  # alpha of eq. (9)
@@ -69,7 +69,7 @@ EDGE_FACTOR = {"action_weight": 3.0, "motion_weight": 10.0}  # a grid step of ea
 EDGE_EXTENSIONS = {"augmented": (0.0001235,), "non_augmented": (0.00004115,), "position_only": ()}  # what the edge
 #   rule added, EDGE_FACTOR beyond the edge that won (`choose`'s at_edge; figures/seed_tuning.md)
 CANDIDATES = {arm: tuple(sorted(GRID[arm] + EDGE_EXTENSIONS[arm])) for arm in GRID}
-SHIPPED_HORIZON_STEPS = config.SHORT_HORIZON_STEPS  # N_p, steps: the shipped 100, where GRID is centred
+SHIPPED_HORIZON_STEPS = config.SHIPPED_HORIZON.steps  # N_p, steps: the shipped 100, where GRID is centred
 SHIPPED_EDGE_EXTENSIONS = {arm: () for arm in GRID}  # none: no grid edge won at N_p = 100 (figures/seed_tuning.md)
 SHIPPED_CANDIDATES = {arm: tuple(sorted(GRID[arm] + SHIPPED_EDGE_EXTENSIONS[arm])) for arm in GRID}
 SYMBOLS = {"action_weight": "alpha", "motion_weight": "beta"}
@@ -77,15 +77,15 @@ SYMBOLS = {"action_weight": "alpha", "motion_weight": "beta"}
 
 def candidate_config(arm: str, value: float, seed: int):
     """The training configuration of a candidate: the shipped one of `arm` at N_p = HORIZON_STEPS with its field at
-    value; a field after alpha (beta) at the alpha chosen for its reference base (`config.paper_horizon`)."""
+    value; a field after alpha (beta) at the alpha chosen for its reference base (`config.PAPER_HORIZON`)."""
     tcfg = entry(arm)[2]
-    base = replace(tcfg, horizon_steps=HORIZON_STEPS) if FIELDS[arm] == "action_weight" else config.paper_horizon(tcfg)
+    base = replace(tcfg, horizon_steps=HORIZON_STEPS) if FIELDS[arm] == "action_weight" else config.PAPER_HORIZON.applied(tcfg)
     return replace(base, seed=seed, **{FIELDS[arm]: value})
 REPORT = "seed_tuning"  # figures/seed_tuning.{json,md}
 PARTIAL = "seed_tuning.partial.json"
 
 
-def checkpoints(arms=None, tuning_dir=config.TUNING_DIR) -> dict:
+def checkpoints(arms=None, tuning_dir=artefacts.TUNING_DIR) -> dict:
     """{(arm, value, seed): (checkpoint, PolicyConfig, PolicyTrainConfig, surrogate kind)} of every candidate (of
     `arms`, default all), named by `registry.checkpoint`: one that the seed study or a sweep ships is that
     checkpoint, the others train into tuning_dir."""
@@ -106,15 +106,15 @@ def _entries(grid: dict, config_of, arms, tuning_dir) -> dict:
 
 def shipped_config(arm: str, value: float, seed: int):
     """The training configuration of a candidate at the shipped N_p = 100: the arm's shipped one
-    (`config.short_horizon`) with its field at value and its seed set."""
-    return replace(config.short_horizon(entry(arm)[2]), seed=seed, **{FIELDS[arm]: value})
+    (`config.SHIPPED_HORIZON`) with its field at value and its seed set."""
+    return replace(config.SHIPPED_HORIZON.applied(entry(arm)[2]), seed=seed, **{FIELDS[arm]: value})
 
 
 def shipped_name(arm: str, value: float, seed: int) -> str:
     return f"{arm} N_p {SHIPPED_HORIZON_STEPS} {value:g} {seed}"
 
 
-def shipped_checkpoints(arms=None, tuning_dir=config.TUNING_DIR) -> dict:
+def shipped_checkpoints(arms=None, tuning_dir=artefacts.TUNING_DIR) -> dict:
     """{(arm, value, seed): (checkpoint, PolicyConfig, PolicyTrainConfig, surrogate kind)} of every candidate at the
     shipped N_p = 100 (SHIPPED_CANDIDATES over SEEDS): the shipped value's are the seed study's N_p = 100 arms, the
     others train into tuning_dir."""
@@ -123,11 +123,11 @@ def shipped_checkpoints(arms=None, tuning_dir=config.TUNING_DIR) -> dict:
 
 def shipped_value(arm: str) -> float:
     """The value of the arm's tuned field in the shipped configuration (N_p = 100)."""
-    return getattr(config.short_horizon(entry(arm)[2]), FIELDS[arm])
+    return getattr(config.SHIPPED_HORIZON.applied(entry(arm)[2]), FIELDS[arm])
 
 
 def reference_checkpoints() -> dict:
-    """{(arm, seed): (checkpoint, ...)} of each arm's shipped N_p = 100 configuration (`config.short_horizon`) over
+    """{(arm, seed): (checkpoint, ...)} of each arm's shipped N_p = 100 configuration (`config.SHIPPED_HORIZON`) over
     SEEDS: the seed study's N_p = 100 arms, the shipped value's candidates of `shipped_checkpoints`."""
     return {(arm, seed): spec for (arm, value, seed), spec in shipped_checkpoints().items()
             if value == shipped_value(arm)}
@@ -137,7 +137,7 @@ def reference_name(arm: str, seed: int) -> str:
     return shipped_name(arm, shipped_value(arm), seed)
 
 
-def training_graph(data_path=None, arms=None, tuning_dir=config.TUNING_DIR) -> dict:
+def training_graph(data_path=None, arms=None, tuning_dir=artefacts.TUNING_DIR) -> dict:
     """The task graph (`retrain.training_graph`) of the candidates not trained yet: one stack of SEEDS per (arm,
     value), through the shipped surrogate as it is."""
     from tdcr_lite.paper.training import SURROGATES
@@ -167,14 +167,14 @@ def evaluate(done: dict | None = None, on_policy=None, trained_only: bool = Fals
     """Every candidate on the tuning set at the three speeds, on the robot with Table I's protocol: {"arm value
     seed": {"sha256": its checkpoint's weight digest, "runs": [{trajectory, speed_mm_s, steps, position_mm,
     orientation_deg}]}}. done: such a map from an earlier run, kept where the digest is unchanged. A candidate of
-    the tuning folder (config.TUNING_DIR, not tracked) whose file is not there keeps its runs from done, measured
+    the tuning folder (artefacts.TUNING_DIR, not tracked) whose file is not there keeps its runs from done, measured
     from the digest they record (`tdcr-lite seed-tuning --train` rebuilds it).
     FileNotFoundError, before anything runs, naming the candidates not trained yet (trained_only: evaluate the
     trained ones and leave the others out, while a training still runs)."""
     specs = {f"{arm} {value:g} {seed}": spec for (arm, value, seed), spec in checkpoints().items()}
     specs |= {shipped_name(arm, value, seed): spec for (arm, value, seed), spec in shipped_checkpoints().items()}
     out = {name: done[name] for name, (path, *_) in specs.items()
-           if str(path).startswith(config.TUNING_DIR) and not config.path(path).exists() and name in (done or {})}
+           if str(path).startswith(artefacts.TUNING_DIR) and not artefacts.path(path).exists() and name in (done or {})}
     specs = {k: v for k, v in specs.items() if k not in out}
     missing = [str(path) for path, pcfg, tcfg, _ in specs.values() if not trained(path, tcfg, pcfg)]
     if missing and not trained_only:
@@ -182,11 +182,11 @@ def evaluate(done: dict | None = None, on_policy=None, trained_only: bool = Fals
     specs = {k: v for k, v in specs.items() if str(v[0]) not in missing}
     refs, model = tuning_references(), shipped_surrogate()
     for name, (path, *_) in specs.items():
-        digest = load_policy(config.path(path))[1]["sha256"]
+        digest = load_policy(artefacts.path(path))[1]["sha256"]
         if (done or {}).get(name, {}).get("sha256") == digest:
             out[name] = done[name]
             continue
-        runs = track_many(load_controller(config.path(path), model), refs)
+        runs = track_many(load_controller(artefacts.path(path), model), refs)
         out[name] = {"sha256": digest, "runs": [{"trajectory": r.name, "speed_mm_s": r.speed_mm_s, "steps": r.steps,
                                                  "position_mm": r.position_mm, "orientation_deg": r.orientation_deg}
                                                 for r in runs]}
@@ -235,7 +235,7 @@ def choose(evaluated: dict, candidates_by_arm=None) -> dict:
     out = _lowest(evaluated, candidates_by_arm or CANDIDATES, lambda arm, v, seed: f"{arm} {v:g} {seed}")
     for arm in out:
         if all(reference_name(arm, seed) in evaluated for seed in SEEDS):
-            short = config.short_horizon(entry(arm)[2])
+            short = config.SHIPPED_HORIZON.applied(entry(arm)[2])
             out[arm]["reference"] = {"horizon_steps": short.horizon_steps, "alpha": short.action_weight,
                                      "value": getattr(short, FIELDS[arm]),
                                      **_over_seeds([evaluated[reference_name(arm, seed)]["runs"] for seed in SEEDS])}
@@ -244,7 +244,7 @@ def choose(evaluated: dict, candidates_by_arm=None) -> dict:
 
 def choose_shipped(evaluated: dict, candidates_by_arm=None) -> dict:
     """The same rule at the shipped N_p = 100 (SHIPPED_CANDIDATES, default): the record the shipped alphas and beta
-    rest on (`config.short_horizon`). Per arm as `choose`, without a reference."""
+    rest on (`config.SHIPPED_HORIZON`). Per arm as `choose`, without a reference."""
     return _lowest(evaluated, candidates_by_arm or SHIPPED_CANDIDATES, shipped_name)
 
 
@@ -293,7 +293,7 @@ def markdown(report: dict) -> str:
              "seed-tuning`)",
              "", f"Tuning set: {', '.join(report['tuning_set'])} at {' / '.join(s[:-2] for s in speeds)} mm/s, on the "
              f"robot. Seeds {', '.join(map(str, report['seeds']))}. Position error, mm, step-weighted; the seed mean "
-             "decides.", "", f"## At the paper's N_p = {HORIZON_STEPS} (`config.paper_horizon`)", "", *head]
+             "decides.", "", f"## At the paper's N_p = {HORIZON_STEPS} (`config.PAPER_HORIZON`)", "", *head]
     for arm, r in report["choice"].items():
         lines += _rows(arm, r, speeds)
     for arm, r in report["choice"].items():
@@ -316,7 +316,7 @@ def stage(out_dir=None, reuse: bool = False) -> dict:
     out_dir/seed_tuning.partial.json; reuse keeps each stored candidate's runs whose checkpoint is unchanged."""
     from .seeds import evaluated_so_far
 
-    out = Path(out_dir or config.path(config.FIGURES))
+    out = Path(out_dir or artefacts.path(artefacts.FIGURES))
     done = evaluated_so_far(out, f"{REPORT}.json", PARTIAL, reuse)
     evaluated = evaluate(done, on_policy=lambda so_far: write_json(out / PARTIAL, so_far))
     report = {"command": "tdcr-lite seed-tuning", "horizon_steps": HORIZON_STEPS, "seeds": list(SEEDS),

@@ -10,7 +10,7 @@ Chosen before any result of the study was seen, and not changed after:
 - ARMS and their seeds. The augmented policy and Dataset Ref (the headline's pair): seeds 0-9. The measured poses
   unperturbed and the position-only policy: seeds 0-4. The augmented policy, Dataset Ref and the measured poses at
   the paper's N_p = 250: seeds 0-4, at the alpha seed tuning chose at N_p = 250 for their reference base
-  (`config.paper_horizon`: an alpha tuned at N_p = 100 is not a fair one at N_p = 250), everything else as shipped;
+  (`config.PAPER_HORIZON`: an alpha tuned at N_p = 100 is not a fair one at N_p = 250), everything else as shipped;
   the headline's pair at N_p = 250 on every test set, and with seeds 5-9 too: added once seeds 0-4 had been
   measured, for N_p = 250 to become the shipped configuration (ten seeds of each of the pair), before any of them
   trained; every seed is reported. Seed 0 is Table I's checkpoint, seed 1 the ablation's second
@@ -48,7 +48,7 @@ from tdcr_lite import trajectories
 from tdcr_lite.atomic import atomic_write, read_json, write_json
 from tdcr_lite.deployment import load_controller
 from tdcr_lite.evaluation import EVAL_SEED, repeats, track_many
-from tdcr_lite.paper import config
+from tdcr_lite.paper import artefacts, config
 from tdcr_lite.paper.doc_tables import cell, ratio_cell
 from tdcr_lite.paper.sweeps import CHAOTIC_N_P
 from tdcr_lite.paper.training import entry, shipped_surrogate, trained
@@ -82,12 +82,12 @@ ALL_SETS = ("letters", "letters_robot2", "family")
 
 def paper_horizon(base: str) -> dict:
     """Arm.changes of `base` at the paper's N_p = 250 steps (5 s) with the alpha seed tuning chose there for its
-    reference base (`config.paper_horizon`)."""
-    tcfg = config.paper_horizon(entry(base)[2])
+    reference base (`config.PAPER_HORIZON`)."""
+    tcfg = config.PAPER_HORIZON.applied(entry(base)[2])
     return {"horizon_steps": tcfg.horizon_steps, "action_weight": tcfg.action_weight}
 
 
-SHORT_ALPHA_AT_250 = {"horizon_steps": config.PAPER_HORIZON_STEPS}  # alpha as shipped (tuned at N_p = 100)
+SHORT_ALPHA_AT_250 = {"horizon_steps": config.PAPER_HORIZON.steps}  # alpha as shipped (tuned at N_p = 100)
 ARMS = {
     "augmented": Arm("augmented", tuple(range(10)), "Ours (w/ augmentation)", test_sets=ALL_SETS,
                      shipped=tuple(range(8))),  # checkpoints.CHECKPOINTS within its limit
@@ -208,7 +208,7 @@ def checkpoints() -> dict:
 
 def stored_runs(figures=None) -> dict:
     """{"arm seed": {"sha256", "runs"}} stored in figures/seeds.json (default the repository's; {} when absent)."""
-    path = Path(figures or config.path(config.FIGURES)) / "seeds.json"
+    path = Path(figures or artefacts.path(artefacts.FIGURES)) / "seeds.json"
     return read_json(path).get("policies", {}) if path.is_file() else {}
 
 
@@ -263,7 +263,7 @@ def evaluate(done: dict | None = None, on_policy=None) -> dict:
     specs, out = checkpoints(), {}
     for (arm, seed), (path, pcfg, tcfg, _) in list(specs.items()):
         name = f"{arm} seed {seed}"
-        if not ARMS[arm].ships(seed) and not config.path(path).exists() and name in (done or {}):
+        if not ARMS[arm].ships(seed) and not artefacts.path(path).exists() and name in (done or {}):
             out[name] = done[name]  # its stored runs, measured from the digest they record
             del specs[arm, seed]
     missing = [str(path) for path, pcfg, tcfg, _ in specs.values() if not trained(path, tcfg, pcfg)]
@@ -272,13 +272,13 @@ def evaluate(done: dict | None = None, on_policy=None) -> dict:
     sets = references(sorted({s for arm in ARMS.values() for s in arm.test_sets}, key=list(TEST_SETS).index))
     models = {}
     for (arm, seed), (path, _, _, kind) in specs.items():
-        name, digest = f"{arm} seed {seed}", load_policy(config.path(path))[1]["sha256"]
+        name, digest = f"{arm} seed {seed}", load_policy(artefacts.path(path))[1]["sha256"]
         if (done or {}).get(name, {}).get("sha256") == digest and set(done[name]["runs"]) == set(ARMS[arm].test_sets):
             out[name] = done[name]
             continue
         if kind not in models:
             models[kind] = shipped_surrogate(kind)
-        controller, t0 = load_controller(config.path(path), models[kind]), time.perf_counter()
+        controller, t0 = load_controller(artefacts.path(path), models[kind]), time.perf_counter()
         out[name] = {"sha256": digest, "runs": {s: run_dicts(controller, *sets[s]) for s in ARMS[arm].test_sets}}
         logger.info(f"  {name:28s} " + ", ".join(f"{s} {weighted(r):6.2f} mm" for s, r in out[name]["runs"].items())
             + f" ({time.perf_counter() - t0:.0f} s)")
@@ -432,7 +432,7 @@ def stage(out_dir=None, reuse: bool = False) -> dict:
     """Evaluate every policy of the study; write out_dir/seeds.{json,md} (default figures/). An interrupted run
     resumes from out_dir/seeds.partial.json; reuse also keeps each run stored in out_dir/seeds.json whose
     checkpoint is unchanged."""
-    out = Path(out_dir or config.path(config.FIGURES))
+    out = Path(out_dir or artefacts.path(artefacts.FIGURES))
     done = evaluated_so_far(out, "seeds.json", PARTIAL, reuse)
     evaluated = evaluate(done, on_policy=lambda so_far: write_json(out / PARTIAL, so_far))
     per_set = by_test_set(evaluated)

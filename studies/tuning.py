@@ -4,11 +4,11 @@ Everything is tuned on the robot, never on a test path. On the tuning figure eig
 choices of the shipped training configuration, one after the other (`TUNINGS`, `tdcr-lite tune-policy`): alpha
 (for the augmented policy and, again, for Dataset Ref), N_p, the position-only policy's motion weight beta (not in the paper), then the augmentation's orientation
 amplitude, the scale of its position amplitudes, and its mixing mask. Each step varies one field of a shipped
-configuration at N_p = 100 (`TUNED`, `config.short_horizon`), every other field at its value there, and writes
+configuration at N_p = 100 (`TUNED`, `config.SHIPPED_HORIZON`), every other field at its value there, and writes
 figures/<choice>_tuning.json with its candidates and the one it chose; `config` keeps the chosen values
 (`shipped_choices`, tested against the records). One seed per candidate is one draw: `seed_tuning` chooses alpha
 and beta again over training seeds 0-2 at the shipped N_p = 100, in the grid around this screen's choice, and that
-choice is what `config` ships (SEED_TUNED); it does the same at the paper's N_p = 250 (`config.paper_horizon`). Candidates are named by `registry.checkpoint`, so one that is the shipped policy, a sweep policy or
+choice is what `config` ships (SEED_TUNED); it does the same at the paper's N_p = 250 (`config.PAPER_HORIZON`). Candidates are named by `registry.checkpoint`, so one that is the shipped policy, a sweep policy or
 another step's candidate is that checkpoint, trained once.
 """
 from __future__ import annotations
@@ -25,7 +25,7 @@ from tdcr_lite.deployment import load_controller
 from tdcr_lite.policy import load_policy
 from tdcr_lite.augmentation import AugmentationConfig
 from tdcr_lite.train_policy import PolicyTrainConfig
-from tdcr_lite.paper import config
+from tdcr_lite.paper import artefacts, config
 from tdcr_lite.paper.training import shipped_surrogate, train_configs, trained
 
 from .checkpoints import entry as study_entry
@@ -49,7 +49,7 @@ def alpha_is_positive(alpha: float) -> bool:
     return alpha > 0
 
 
-TUNED = {name: config.short_horizon(spec[2]) for name, spec in config.SHIPPED.items()}  # each shipped policy's
+TUNED = {name: spec.train for name, spec in config.SHIPPED.items()}  # each shipped policy's
 #   training configuration at N_p = 100, where this one-seed tuning ran: every candidate varies it
 PAPER = AugmentationConfig()  # section III's values, the scale of the amplitude candidates
 
@@ -74,7 +74,7 @@ def with_mask_probability(cfg: PolicyTrainConfig, p: float) -> PolicyTrainConfig
 
 def tuning_error(path, model=None, params: RobotParams = RobotParams()) -> dict:
     """One policy checkpoint on the tuning figure eight at the three speeds, on the robot: summarise(...)."""
-    ctrl = load_controller(config.path(path), model or shipped_surrogate())
+    ctrl = load_controller(artefacts.path(path), model or shipped_surrogate())
     refs = [trajectories.letter(TUNING[0], v, params) for v in trajectories.SPEEDS_MM_S]
     return summarise(track_many(ctrl, refs, params))
 
@@ -88,12 +88,12 @@ def _tune(field: str, candidates: dict, report_name: str, data_path, out_dir, pr
     todo = {v: spec for v, spec in candidates.items() if not trained(spec[0], spec[2], spec[1])}
     if todo:  # a finished checkpoint is never trained again: a shipped one has no resumable state beside it
         train_configs(todo, data_path, progress)
-    out = Path(out_dir or config.path(config.FIGURES)) / report_name
+    out = Path(out_dir or artefacts.path(artefacts.FIGURES)) / report_name
     before = {(r[field], r.get("sha256")): r for r in (read_json(out)["rows"] if out.exists() else [])}
     model = shipped_surrogate()
     rows = []
     for value, (path, _, _) in candidates.items():
-        digest = load_policy(config.path(path))[1]["sha256"]
+        digest = load_policy(artefacts.path(path))[1]["sha256"]
         if (value, digest) in before:
             rows.append(before[value, digest])
         else:
@@ -112,16 +112,16 @@ def _tune(field: str, candidates: dict, report_name: str, data_path, out_dir, pr
     return report
 
 
-def candidates(base: str, values, vary, tuning_dir=config.TUNING_DIR) -> dict:
+def candidates(base: str, values, vary, tuning_dir=artefacts.TUNING_DIR) -> dict:
     """{value: (checkpoint, PolicyConfig, PolicyTrainConfig)}: the shipped policy `base` (a `config.SHIPPED` name)
     at N_p = 100 (TUNED) with vary(training config, value) applied, each named by `registry.checkpoint` (so a
     candidate that is a shipped, sweep or other step's policy is that checkpoint; the others train into
     tuning_dir)."""
-    pcfg, tcfg = config.SHIPPED[base][1], TUNED[base]
+    pcfg, tcfg = config.SHIPPED[base].policy, TUNED[base]
     return {v: study_entry(pcfg, vary(tcfg, v), "gru", tuning_dir)[:3] for v in values}
 
 
-def tune_action_weight(weights=ACTION_WEIGHTS, data_path=None, out_dir=None, tuning_dir=config.TUNING_DIR,
+def tune_action_weight(weights=ACTION_WEIGHTS, data_path=None, out_dir=None, tuning_dir=artefacts.TUNING_DIR,
                        progress: bool = True) -> dict:
     """The documented choice of alpha: one augmented policy per value, each tracking the tuning figure eight at the
     three speeds on the robot; the lowest step-weighted position error among alpha > 0 wins
@@ -132,7 +132,7 @@ def tune_action_weight(weights=ACTION_WEIGHTS, data_path=None, out_dir=None, tun
 
 
 def tune_dataset_ref_action_weight(weights=ACTION_WEIGHTS, data_path=None, out_dir=None,
-                                   tuning_dir=config.TUNING_DIR, progress: bool = True) -> dict:
+                                   tuning_dir=artefacts.TUNING_DIR, progress: bool = True) -> dict:
     """alpha chosen again for the baseline, "Dataset Ref" (the commanded references, unperturbed), the same way
     (the figure eight, alpha > 0): an alpha that suits the augmented policy must not weaken the policy it is
     compared with. The non-augmented rows train with it. Writes figures/dataset_ref_action_weight_tuning.json."""
@@ -141,7 +141,7 @@ def tune_dataset_ref_action_weight(weights=ACTION_WEIGHTS, data_path=None, out_d
                  eligible=alpha_is_positive)
 
 
-def tune_horizon(horizons=HORIZONS, data_path=None, out_dir=None, tuning_dir=config.TUNING_DIR,
+def tune_horizon(horizons=HORIZONS, data_path=None, out_dir=None, tuning_dir=artefacts.TUNING_DIR,
                  progress: bool = True) -> dict:
     """The documented choice of N_p for the shipped policies: the augmented policy, one per horizon, on the tuning
     figure eight. Writes figures/horizon_tuning.json."""
@@ -149,7 +149,7 @@ def tune_horizon(horizons=HORIZONS, data_path=None, out_dir=None, tuning_dir=con
     return _tune("horizon_steps", configs, "horizon_tuning.json", data_path, out_dir, progress)
 
 
-def tune_motion_weight(weights=MOTION_WEIGHTS, data_path=None, out_dir=None, tuning_dir=config.TUNING_DIR,
+def tune_motion_weight(weights=MOTION_WEIGHTS, data_path=None, out_dir=None, tuning_dir=artefacts.TUNING_DIR,
                        progress: bool = True) -> dict:
     """The documented choice of beta (bptt.CostWeights.motion) for the position-only policy, on the tuning figure
     eight (position error only counts: the policy is not given an orientation). Writes
@@ -159,7 +159,7 @@ def tune_motion_weight(weights=MOTION_WEIGHTS, data_path=None, out_dir=None, tun
 
 
 def tune_orientation_amplitude(amplitudes=ORIENTATION_AMPLITUDES_RAD, data_path=None, out_dir=None,
-                               tuning_dir=config.TUNING_DIR, progress: bool = True) -> dict:
+                               tuning_dir=artefacts.TUNING_DIR, progress: bool = True) -> dict:
     """The documented choice of the orientation amplitudes of section III (bias, sine and step set alike) for the
     augmented policy, on the tuning figure eight. The paper's +-0.1 rad asks, at a given position, for
     orientations the 6-DOF robot may only reach elsewhere; this measures what that costs here. Writes
@@ -169,7 +169,7 @@ def tune_orientation_amplitude(amplitudes=ORIENTATION_AMPLITUDES_RAD, data_path=
                  progress)
 
 
-def tune_position_scale(scales=POSITION_SCALES, data_path=None, out_dir=None, tuning_dir=config.TUNING_DIR,
+def tune_position_scale(scales=POSITION_SCALES, data_path=None, out_dir=None, tuning_dir=artefacts.TUNING_DIR,
                         progress: bool = True) -> dict:
     """The documented choice of the position amplitudes of section III (bias, sine and step, the paper's scaled
     together), on the tuning figure eight. Writes figures/position_scale_tuning.json."""
@@ -178,7 +178,7 @@ def tune_position_scale(scales=POSITION_SCALES, data_path=None, out_dir=None, tu
 
 
 def tune_mask_probability(probabilities=MASK_PROBABILITIES, data_path=None, out_dir=None,
-                          tuning_dir=config.TUNING_DIR, progress: bool = True) -> dict:
+                          tuning_dir=artefacts.TUNING_DIR, progress: bool = True) -> dict:
     """The documented choice of the mixing mask's P(M_d = 1), on the tuning figure eight. With M_d = 0 a
     dimension's reference is the first pose plus the perturbations: a target to converge to rather than a path to
     anticipate. Writes figures/mask_probability_tuning.json."""

@@ -52,9 +52,9 @@ class AugmentationConfig:
     step_mm: float = 20.0  # A_w for position, mm
     step_rad: float = 0.1  # A_w for orientation, rad
     mask_probability: float = 0.5  # P(M_d = 1): follow the time-varying path in dimension d
-    use_bias: bool = True
-    use_sine: bool = True
-    use_walk: bool = True
+    use_bias: bool = True  # add the constant offset delta^bias
+    use_sine: bool = True  # add the harmonic delta^sine
+    use_walk: bool = True  # add the random walk delta^step
     use_mask: bool = True  # False: always follow the path (M = 1)
     shared_mask: bool = False  # True: one mask for the whole batch, as the authors' code does
 

@@ -28,6 +28,7 @@ import math
 import shlex
 import sys
 
+from . import config_options
 from .runtime import MAX_THREADS, configure_threads, show_progress
 
 # Bounds of the arguments, checked before any work starts. Speeds: the letters run at 23-58 mm/s, the data at
@@ -38,6 +39,13 @@ MAX_SESSIONS = 200
 MAX_GAIN_PER_S = 100.0  # eq. (4)'s K: the sweep's largest is 20 /s
 MAX_DAMPING = 10.0  # eq. (4)'s relative damping: the sweep's largest is 0.5
 
+
+POLICY_TRAIN_TITLE = ("the training configuration (PolicyTrainConfig; eq. (7)-(10) and section III): every field, "
+                      "its default the augmented policy's (another --name starts from its own); any of them "
+                      "needs --out")
+POLICY_TRAIN_RENAMES = {"horizon_steps": "horizon"}  # N_p's option keeps its short name
+SURROGATE_TRAIN_TITLE = ("the training configuration (SurrogateTrainConfig; eq. (1)): every field, its default "
+                         "the shipped one's")
 
 SCHEDULER_TIMEOUT_S = 5.0  # how long --scheduler waits for a Dask scheduler to answer (with the imports, under 10 s)
 SCHEDULER_SCHEMES = ("tcp", "tls", "ucx", "ws", "wss")  # distributed's address protocols
@@ -56,28 +64,6 @@ def _scheduler(text: str) -> str:
         raise argparse.ArgumentTypeError(f"expected a scheduler address such as tcp://host:8786 (a port from 1 to "
                                          f"65535), got {text!r}")
     return text
-
-
-def _positive_int(text: str) -> int:
-    """argparse type: an integer >= 1."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
-    return value
-
-
-def _nonnegative_float(text: str) -> float:
-    """argparse type: a finite number >= 0."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, got {text!r}") from None
-    if not (math.isfinite(value) and value >= 0):
-        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, got {text!r}")
-    return value
 
 
 def _bounded(low: float, high: float, unit: str, low_open: bool = False):
@@ -163,33 +149,33 @@ def _not_default_data(args) -> bool:
     """Whether --data names a dataset other than the shipped one."""
     from pathlib import Path
 
-    from .paper import config
+    from .paper import artefacts
 
-    return Path(args.data).absolute().resolve() != config.path(config.DATASET).resolve()
+    return Path(args.data).absolute().resolve() != artefacts.path(artefacts.DATASET).resolve()
 
 
 def _check_output(args, kind: str, target=None, regenerates=None, changes=()) -> None:
     """The one rule for a file a command writes (`outputs.check_output`), for target (default: --out) of a `kind`
     file; regenerates: the command's own shipped output (relative to the repository), or None."""
     from .outputs import check_output
-    from .paper import config
+    from .paper import artefacts
 
-    check_output(target or args.out, kind, config.REPO, changes=changes,
-                 regenerates=config.path(regenerates) if regenerates else None,
+    check_output(target or args.out, kind, artefacts.REPO, changes=changes,
+                 regenerates=artefacts.path(regenerates) if regenerates else None,
                  replace=getattr(args, "replace_shipped", None))
 
 
 def _make_data(args) -> int:
     from dataclasses import replace
 
-    from .paper import config
+    from .paper import artefacts
     from .paper.config import COLLECTION
     from .paper.dataset_check import make_dataset
 
     cfg = replace(COLLECTION, n_sessions=args.sessions, duration_s=args.duration, seed=args.seed)
     changes = [flag for flag, field in (("--sessions", "n_sessions"), ("--duration", "duration_s"), ("--seed", "seed"))
                if getattr(cfg, field) != getattr(COLLECTION, field)]
-    _check_output(args, "dataset", regenerates=config.DATASET, changes=changes)
+    _check_output(args, "dataset", regenerates=artefacts.DATASET, changes=changes)
     # the shipped configuration is recorded as the command that makes it, however its defaults were spelled
     command = "tdcr-lite " + " ".join(shlex.quote(a) for a in args.argv) if changes else "tdcr-lite make-data"
     ds = make_dataset(cfg, args.out, command=command)
@@ -224,10 +210,10 @@ def _reproduce(args) -> int:
     last task is the main job); then the docs' tables redrawn from the repository's figures/ (`doc_tables`)."""
     from pathlib import Path
 
-    from .paper import config, doc_tables
+    from .paper import artefacts, doc_tables
     from .paper.reproduce import reproduce
 
-    in_repo = Path(args.out).resolve() == config.path(config.FIGURES).resolve()
+    in_repo = Path(args.out).resolve() == artefacts.path(artefacts.FIGURES).resolve()
     if in_repo:
         doc_tables.stale()  # the studies' stored files are drawn at the end too: a damaged one is named now
     if not args.retrain:
@@ -278,23 +264,19 @@ def _graph_client(args, flag: str):
 
 
 def _train_surrogate(args) -> int:
-    from dataclasses import replace
-
     from . import data
-    from .paper import config
+    from .paper import artefacts, config
     from .surrogate import SurrogateConfig
     from .train_surrogate import train
 
     if args.paper and args.kind != "gru":
         raise ValueError("--paper trains the paper's 3 x 1024 GRU: it does not go with --kind mlp")
-    cfg = config.SURROGATE_TRAIN if args.iterations is None else replace(config.SURROGATE_TRAIN,
-                                                                         iterations=args.iterations)
+    cfg = config_options.applied(config.SURROGATE_TRAIN, config_options.changes(args))
     model_cfg = SurrogateConfig.paper() if args.paper else {"gru": config.GRU, "mlp": config.MLP_BASELINE}[args.kind]
-    own = None if args.paper else {"gru": config.SURROGATE, "mlp": config.MLP}[args.kind]
+    own = None if args.paper else {"gru": artefacts.SURROGATE, "mlp": artefacts.MLP}[args.kind]
     if args.out is None:  # the default follows what is trained: --kind, --paper
-        args.out = str(config.path(own if own else PAPER_SURROGATE))
-    changes = [f for f, on in (("--iterations", cfg != config.SURROGATE_TRAIN), ("--data", _not_default_data(args)))
-               if on]
+        args.out = str(artefacts.path(own if own else PAPER_SURROGATE))
+    changes = config_options.flags(args) + (["--data"] if _not_default_data(args) else [])
     _check_output(args, "surrogate", regenerates=own, changes=changes)
     dataset = data.load(args.data, min_sessions=data.MIN_TRAINING_SESSIONS)
     _, history = train(dataset, model_cfg, cfg, args.out, resume=not args.no_resume, device=args.device)
@@ -307,7 +289,7 @@ def _train_surrogate(args) -> int:
 def _train_policy(args) -> int:
     from pathlib import Path
 
-    from .paper import config
+    from .paper import artefacts
     from .paper.config import ABLATION, SHIPPED
     from .paper.training import SEED_FIELD, entry, train_shipped
 
@@ -317,8 +299,9 @@ def _train_policy(args) -> int:
     if args.seeds is not None and (len(names) != 1 or not args.out or "{seed}" not in Path(args.out).name):
         raise ValueError("--seeds needs one --name and an --out file name with {seed} in it, for example "
                          "--out build/seeds/augmented_seed{seed}.pt")
-    overrides = [f"--{k.replace('_', '-')}" for k in ("iterations", "action_weight", "horizon", "motion_weight")
-                 if getattr(args, k) is not None]
+    overrides = config_options.flags(args, POLICY_TRAIN_RENAMES)
+    if args.seeds is not None and "seed" in config_options.changes(args):
+        raise ValueError("--seed and --seeds: give one (--seeds trains one policy per training seed)")
     if overrides and not args.out and not args.replace_shipped:  # a shipped checkpoint holds the shipped configuration
         raise ValueError(f"{', '.join(overrides)} change the shipped configuration: name the checkpoint to write "
                          "with --out, or pass --replace-shipped (the shipped checkpoints are written only with the "
@@ -327,13 +310,12 @@ def _train_policy(args) -> int:
     for name in names:
         own = entry(name)[0]
         targets = ([args.out.replace(SEED_FIELD, str(seed)) for seed in args.seeds] if args.seeds is not None
-                   else [args.out or str(config.path(own))])
+                   else [args.out or str(artefacts.path(own))])
         for target in targets:
             _check_output(args, "policy", target=target, regenerates=None if args.seeds is not None else own,
                           changes=changes)
     out = Path(args.out) if args.out else None  # absolute (`_output_file`): relative to the current folder
-    records = train_shipped(args.data, names, iterations=args.iterations, action_weight=args.action_weight,
-                            out=out, horizon_steps=args.horizon, motion_weight=args.motion_weight,
+    records = train_shipped(args.data, names, changes=config_options.changes(args), out=out,
                             resume=not args.no_resume, seeds=args.seeds)
     for name, r in records.items():
         print(f"wrote {r['path']}: {r['iterations']} iterations in {r['seconds']:.0f} s, best validation at "
@@ -381,7 +363,7 @@ def _track(args) -> int:
 
     from . import reference_files, trajectories
     from .evaluation import track_many
-    from .paper import config
+    from .paper import artefacts
 
     if args.letter:
         refs = [trajectories.letter(name, args.speed) for name in args.letter]
@@ -402,13 +384,13 @@ def _track(args) -> int:
         from .paper.jacobian_sweep import jacobian_for
 
         mode = args.mode or "hybrid"
-        cfg = jacobian_for(mode, args.sweep or _repo(config.JACOBIAN_SWEEP), gain_per_s=args.gain,
+        cfg = jacobian_for(mode, args.sweep or _repo(artefacts.JACOBIAN_SWEEP), gain_per_s=args.gain,
                            damping=args.damping)
         controller = JacobianController(cfg)
         print(f"Jacobian {mode}: K = {cfg.gain_per_s:g} /s, damping {cfg.damping:g}, "
               f"w_R {cfg.rotation_weight_mm_per_rad:g} mm/rad")
     else:
-        controller = _policy_controller(args.policy or _repo(config.SHIPPED["augmented"][0]), args.surrogate)
+        controller = _policy_controller(args.policy or _repo(artefacts.CHECKPOINTS["augmented"]), args.surrogate)
     results = track_many(controller, refs)
     for result in results:
         print(f"{result.name}: {result.steps} steps, position error {result.position_mm:.2f} mm, orientation error "
@@ -431,15 +413,15 @@ def _policy_controller(policy_path: str, surrogate_path: str | None):
 
     from . import surrogate
     from .deployment import load_controller
-    from .paper import config
+    from .paper import artefacts
     from .paper.training import trained_surrogate_path
 
     known = trained_surrogate_path(policy_path)  # None: not one of the repository's named policies
-    path = surrogate_path or str(config.path(known or config.SURROGATE))
+    path = surrogate_path or str(artefacts.path(known or artefacts.SURROGATE))
     model = surrogate.load(path)[0]
     expected = None  # the surrogate the policy trained through, where the user names another file
-    if known and Path(path).resolve() != config.path(known).resolve():
-        expected = asdict(surrogate.load(config.path(known))[0].config)
+    if known and Path(path).resolve() != artefacts.path(known).resolve():
+        expected = asdict(surrogate.load(artefacts.path(known))[0].config)
     return load_controller(policy_path, model, surrogate_path=path, expected=expected)
 
 
@@ -458,7 +440,7 @@ def _info(args) -> int:
 
 def _repo(relative: str) -> str:
     """A default path: the repository's own file (shown in --help)."""
-    from .paper.config import REPO
+    from .paper.artefacts import REPO
 
     return str(REPO / relative)
 
@@ -516,7 +498,7 @@ def _replace_shipped_option(p) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     """The command line: every command, every option with its help and default."""
-    from .paper import config
+    from .paper import artefacts, config
 
     fmt = _HelpFormatter
     intro = __doc__.split("\n\n")[0] + "\n\n" + __doc__.strip().split("\n\n")[-1]  # the list comes from the parsers
@@ -526,8 +508,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--threads", type=_int_range(1, MAX_THREADS), default=None,
                         help="torch threads (default 1, or $TDCR_THREADS)")
     sub = parser.add_subparsers(dest="command", required=True, metavar="command")
-    data_file = _repo(config.DATASET)
-    figures = _repo(config.FIGURES)
+    data_file = _repo(artefacts.DATASET)
+    figures = _repo(artefacts.FIGURES)
 
     p = sub.add_parser("reproduce", formatter_class=fmt,
                        help="the main job: every figure and number into figures/ (about 6 min; --retrain about 1 h more, estimated)",
@@ -552,12 +534,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--paper", action="store_true", help="the paper's size (3 x 1024 GRU): GPU work")
     p.add_argument("--data", default=data_file, help="dataset file (.npz)")
     p.add_argument("--out", type=_output_file, default=None,
-                   help=f"best checkpoint (.pt; default: {config.SURROGATE} for gru, {config.MLP} for mlp, "
+                   help=f"best checkpoint (.pt; default: {artefacts.SURROGATE} for gru, {artefacts.MLP} for mlp, "
                         f"{PAPER_SURROGATE} with --paper)")
-    p.add_argument("--iterations", type=_positive_int, default=None, help="override the number of iterations (shipped: 2500)")
     p.add_argument("--no-resume", action="store_true", help="start afresh even if a run state exists")
     p.add_argument("--device", type=_device, default="cpu", help="cpu or cuda (cuda:N)")
     _replace_shipped_option(p)
+    config_options.add_options(p, config.SURROGATE_TRAIN, SURROGATE_TRAIN_TITLE)
     p.set_defaults(run=_train_surrogate)
 
     p = sub.add_parser("train-policy", formatter_class=fmt,
@@ -565,14 +547,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--name", choices=("all", "ablation", *config.SHIPPED, *config.ABLATION), default="all",
                    help="which policy: all shipped ones, all ablation ones, or one")
     p.add_argument("--data", default=data_file, help="dataset file (.npz)")
-    p.add_argument("--iterations", type=_positive_int, default=None,
-                   help="override the number of iterations (shipped: 600; needs --out)")
-    p.add_argument("--action-weight", type=_nonnegative_float, default=None,
-                   help=f"override alpha of eq. (9), 1/(mm/s)^2 (shipped: {config.SHIPPED['augmented'][2].action_weight:g}; needs --out)")
-    p.add_argument("--horizon", type=_positive_int, default=None,
-                   help=f"override N_p, steps (shipped: {config.SHIPPED['augmented'][2].horizon_steps}; needs --out)")
-    p.add_argument("--motion-weight", type=_nonnegative_float, default=None,
-                   help="override beta (penalty on |a|^2, not in the paper), 1/(mm/s)^2 (needs --out)")
+    config_options.add_options(p, config.SHIPPED["augmented"].train, POLICY_TRAIN_TITLE, renames=POLICY_TRAIN_RENAMES)
     p.add_argument("--out", type=_output_file, default=None,
                    help="write here instead of the shipped checkpoint (one --name)")
     p.add_argument("--seeds", type=_int_range(0, 2**32 - 1), nargs="+", default=None,
@@ -601,7 +576,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=_output_folder, default=figures, help="output folder for jacobian_sweep.json")
     p.set_defaults(run=_jacobian_sweep)
 
-    sweep_file = _repo(config.JACOBIAN_SWEEP)
+    sweep_file = _repo(artefacts.JACOBIAN_SWEEP)
     p = sub.add_parser("setpoint-hold", formatter_class=fmt,
                        help="the Jacobian baseline at rising gains and the policies holding a setpoint step: "
                             "self-excited oscillation (7 s)")
@@ -625,9 +600,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--damping", type=_bounded(0.0, MAX_DAMPING, "", low_open=True), default=None,
                    help=f"Jacobian relative damping, > 0 and <= {MAX_DAMPING:g} (None: the sweep's best)")
     p.add_argument("--sweep", default=None,
-                   help=f"the sweep the Jacobian's defaults come from (None: {config.JACOBIAN_SWEEP})")
+                   help=f"the sweep the Jacobian's defaults come from (None: {artefacts.JACOBIAN_SWEEP})")
     p.add_argument("--policy", default=None,
-                   help=f"policy checkpoint (.pt) for --controller policy (None: {config.SHIPPED['augmented'][0]})")
+                   help=f"policy checkpoint (.pt) for --controller policy (None: {artefacts.CHECKPOINTS['augmented']})")
     p.add_argument("--surrogate", default=None,
                    help="surrogate used as state estimator (None: the one the policy was trained through)")
     p.add_argument("--out", type=_output_file,

@@ -25,7 +25,7 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from . import __version__, bptt, checkpoint, data
+from . import __version__, bptt, checkpoint, checks, data
 from .atomic import exclusive
 from .augmentation import AugmentationConfig, augment
 from .policy import FORMAT, FORMAT_VERSION, Policy, PolicyConfig, load_policy, save_policy
@@ -80,19 +80,11 @@ class PolicyTrainConfig:
     def __post_init__(self):
         if self.reference not in REFERENCE_BASES:
             raise ValueError(f"PolicyTrainConfig.reference: expected one of {REFERENCE_BASES}, got {self.reference!r}")
-        counts = {"iterations": 1, "batch_size": 1, "warmup_steps": 2, "horizon_steps": 1, "val_every": 1,
-                  "val_windows": 1, "checkpoint_every": 1}
-        for name, least in counts.items():
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < least:
-                raise ValueError(f"PolicyTrainConfig.{name}: expected an integer >= {least}, got {value!r}")
-        for name in ("lr", "lr_final", "weight_decay", "grad_clip", "position_weight", "rotation_weight",
-                     "action_weight", "discount", "motion_weight"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
-                raise ValueError(f"PolicyTrainConfig.{name}: expected a finite number >= 0, got {value!r}")
-        if self.lr <= 0 or self.grad_clip <= 0:
-            raise ValueError(f"PolicyTrainConfig: lr and grad_clip must be > 0, got {self.lr!r} and {self.grad_clip!r}")
+        checks.counts(self, {"iterations": 1, "batch_size": 1, "warmup_steps": 2, "horizon_steps": 1, "val_every": 1,
+                             "val_windows": 1, "checkpoint_every": 1, "seed": 0, "split_seed": 0})
+        checks.nonnegative(self, ("lr", "lr_final", "weight_decay", "grad_clip", "position_weight", "rotation_weight",
+                                  "action_weight", "discount", "motion_weight"))
+        checks.positive(self, ("lr", "grad_clip"))
 
     def weights(self) -> bptt.CostWeights:
         return bptt.CostWeights(self.position_weight, self.rotation_weight, self.action_weight, self.discount,

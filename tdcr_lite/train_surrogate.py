@@ -25,7 +25,7 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from . import __version__, checkpoint, data
+from . import __version__, checkpoint, checks, data
 from .atomic import exclusive
 from .robot import OBS_SLICES
 from .surrogate import Surrogate, SurrogateConfig, load, save
@@ -35,23 +35,32 @@ logger = logging.getLogger(__name__)
 
 @dataclass(frozen=True)
 class SurrogateTrainConfig:
-    iterations: int = 2500
-    batch_size: int = 64
+    """How the surrogate of eq. (1) is trained; the defaults are the shipped surrogate's."""
+
+    iterations: int = 2500  # Adam steps
+    batch_size: int = 64  # windows per step
     warmup_steps: int = 50  # N_i, real steps before the prediction starts
     rollout_steps: int = 50  # auto-regressive steps in the loss
-    lr: float = 2e-3
+    lr: float = 2e-3  # Adam's learning rate at the start
     lr_final: float = 1e-4  # cosine decay to this learning rate
-    weight_decay: float = 3e-4  # the authors' value
-    grad_clip: float = 2.0
-    val_every: int = 250
-    val_windows: int = 192
-    checkpoint_every: int = 250
-    seed: int = 0
+    weight_decay: float = 3e-4  # Adam's weight decay (the authors' value)
+    grad_clip: float = 2.0  # gradient norm clip
+    val_every: int = 250  # iterations between validations (the best one is kept)
+    val_windows: int = 192  # held-out windows per validation
+    checkpoint_every: int = 250  # iterations between resumable training states
+    seed: int = 0  # seeds the initial weights and the windows
     split_seed: int = 0  # seed of data.split_sessions
     weight_motor: float = 0.5  # loss weight of motor lengths, 1/mm^2 (authors: 0.8)
     weight_velocity: float = 0.01  # loss weight of motor velocities, 1/(mm/s)^2 (authors: 0.08)
     weight_position: float = 0.05  # loss weight of tip position, 1/mm^2 (authors: 0.0015)
     weight_rotation: float = 160.0  # loss weight of the rotation vector, 1/rad^2 (authors: 12)
+
+    def __post_init__(self):
+        checks.counts(self, {"iterations": 1, "batch_size": 1, "warmup_steps": 2, "rollout_steps": 1, "val_every": 1,
+                             "val_windows": 1, "checkpoint_every": 1, "seed": 0, "split_seed": 0})
+        checks.nonnegative(self, ("lr", "lr_final", "weight_decay", "grad_clip", "weight_motor", "weight_velocity",
+                                  "weight_position", "weight_rotation"))
+        checks.positive(self, ("lr", "grad_clip"))
 
     def loss_weights(self) -> torch.Tensor:
         w = torch.empty(24)

@@ -12,10 +12,10 @@ import torch
 from tdcr_lite import data, trajectories
 from tdcr_lite.cli import main
 from tdcr_lite.collect import CollectionConfig, collect
-from tdcr_lite.paper import config
+from tdcr_lite.paper import artefacts
 
 ROOT = Path(__file__).resolve().parents[1]
-POLICY = ROOT / config.SHIPPED["augmented"][0]
+POLICY = ROOT / artefacts.CHECKPOINTS["augmented"]
 
 
 def _tracked() -> dict:
@@ -116,8 +116,8 @@ CASES = {  # name: (argv given tmp, what the one line must say)
     "out is a file (jacobian-sweep)": (lambda t: ["jacobian-sweep", "--out", _file(t, "f", b"x")], "is a file"),
     "out is a file (setpoint-hold)": (lambda t: ["setpoint-hold", "--out", _file(t, "f", b"x")], "is a file"),
     "out is a file (reproduce)": (lambda t: ["reproduce", "--out", _file(t, "f", b"x")], "is a file"),
-    "threads zero": (lambda t: ["--threads", "0", "info", str(ROOT / config.DATASET)], "--threads"),
-    "threads huge": (lambda t: ["--threads", "100000", "info", str(ROOT / config.DATASET)], "--threads"),
+    "threads zero": (lambda t: ["--threads", "0", "info", str(ROOT / artefacts.DATASET)], "--threads"),
+    "threads huge": (lambda t: ["--threads", "100000", "info", str(ROOT / artefacts.DATASET)], "--threads"),
     "device tpu": (lambda t: ["train-surrogate", "--device", "tpu", "--out", str(t / "s.pt")], "--device"),
     "device meta": (lambda t: ["train-surrogate", "--device", "meta", "--out", str(t / "s.pt")], "--device"),
     "device cuda:5": (lambda t: ["train-surrogate", "--device", "cuda:5", "--out", str(t / "s.pt")], "--device"),
@@ -187,18 +187,18 @@ CASES = {  # name: (argv given tmp, what the one line must say)
                                   "a tip path is saved as a .npy file"),
     "make-data as a .pt": (lambda t: ["make-data", "--out", str(t / "x.pt")], "a dataset is saved as a .npz file"),
     "train-policy over a surrogate": (lambda t: ["train-policy", "--name", "augmented", "--out",
-                                                 _file(t, "s.pt", (ROOT / config.SURROGATE).read_bytes())],
+                                                 _file(t, "s.pt", (ROOT / artefacts.SURROGATE).read_bytes())],
                                       "s.pt: holds a surrogate, and this command writes a policy"),
     "train-surrogate over a damaged file": (lambda t: ["train-surrogate", "--out", _file(t, "s.pt", b"junk")],
                                             "s.pt: holds a file tdcr_lite does not read"),
     "--paper with --kind mlp": (lambda t: ["train-surrogate", "--paper", "--kind", "mlp", "--out", str(t / "s.pt")],
                                 "--paper trains the paper's 3 x 1024 GRU"),
     "a policy through the MLP": (lambda t: ["track", "--letter", "O", "--controller", "policy", "--surrogate",
-                                            str(ROOT / config.MLP)],
+                                            str(ROOT / artefacts.MLP)],
                                  "trained through a surrogate of kind gru, hidden 128, layers 2; "),
     "the MLP's policy through the GRU": (lambda t: ["track", "--letter", "O", "--controller", "policy", "--policy",
-                                                    str(ROOT / config.ABLATION["augmented_memoryless"][0]),
-                                                    "--surrogate", str(ROOT / config.SURROGATE)],
+                                                    str(ROOT / artefacts.CHECKPOINTS["augmented_memoryless"]),
+                                                    "--surrogate", str(ROOT / artefacts.SURROGATE)],
                                          "trained through a surrogate of kind mlp"),
     "a policy with Jacobian options": (lambda t: ["track", "--letter", "O", "--controller", "policy", "--mode",
                                                   "feedback", "--damping", "0.2"],
@@ -253,7 +253,7 @@ def test_a_bad_input_gets_one_line_naming_it_and_changes_nothing(case, tmp_path,
 def test_tdcr_threads_from_the_environment_is_checked(monkeypatch, capsys):
     for text in ("abc", "0"):
         monkeypatch.setenv("TDCR_THREADS", text)
-        assert main(["info", str(ROOT / config.DATASET)]) == 2
+        assert main(["info", str(ROOT / artefacts.DATASET)]) == 2
         err = capsys.readouterr().err.strip()
         assert err.count("\n") == 0 and "TDCR_THREADS" in err, err
 
@@ -292,17 +292,17 @@ def _variants(tmp: Path, good: Path) -> dict:
 
 
 SLOTS = {  # the file arguments of every command: (argv with {} for the file, the valid file it stands for)
-    "info PATH": (["info", "{}"], config.DATASET),
-    "train-surrogate --data": (["train-surrogate", "--data", "{}", "--out", "{tmp}/s.pt"], config.DATASET),
+    "info PATH": (["info", "{}"], artefacts.DATASET),
+    "train-surrogate --data": (["train-surrogate", "--data", "{}", "--out", "{tmp}/s.pt"], artefacts.DATASET),
     "train-policy --data": (["train-policy", "--name", "augmented", "--data", "{}", "--out", "{tmp}/p.pt"],
-                            config.DATASET),
-    "reproduce --data": (["reproduce", "--data", "{}", "--out", "{tmp}/figs"], config.DATASET),
+                            artefacts.DATASET),
+    "reproduce --data": (["reproduce", "--data", "{}", "--out", "{tmp}/figs"], artefacts.DATASET),
     "track --reference": (["track", "--reference", "{}"], "data_sample/reference_O_38mm_s.csv"),
     "track --policy": (["track", "--letter", "O", "--controller", "policy", "--policy", "{}"],
-                       config.SHIPPED["augmented"][0]),
-    "track --surrogate": (["track", "--letter", "O", "--controller", "policy", "--surrogate", "{}"], config.SURROGATE),
-    "track --sweep": (["track", "--letter", "O", "--sweep", "{}"], config.JACOBIAN_SWEEP),
-    "setpoint-hold --sweep": (["setpoint-hold", "--out", "{tmp}/o", "--sweep", "{}"], config.JACOBIAN_SWEEP),
+                       artefacts.CHECKPOINTS["augmented"]),
+    "track --surrogate": (["track", "--letter", "O", "--controller", "policy", "--surrogate", "{}"], artefacts.SURROGATE),
+    "track --sweep": (["track", "--letter", "O", "--sweep", "{}"], artefacts.JACOBIAN_SWEEP),
+    "setpoint-hold --sweep": (["setpoint-hold", "--out", "{tmp}/o", "--sweep", "{}"], artefacts.JACOBIAN_SWEEP),
 }
 VARIANTS = ("missing", "a folder", "empty", "truncated", "random bytes", "a pickle payload", "JSON of another shape")
 

@@ -5,7 +5,7 @@ import torch
 from tdcr_lite import trajectories
 from tdcr_lite.evaluation import track, track_many, track_many_on_surrogate, track_on_surrogate
 from tdcr_lite.jacobian import JacobianConfig, JacobianController
-from tdcr_lite.paper.config import SHIPPED
+from tdcr_lite.paper import artefacts
 from tdcr_lite.paper.training import shipped_surrogate
 from tdcr_lite.deployment import PolicyController
 from tdcr_lite.policy import load_policy
@@ -28,7 +28,7 @@ def refs():
 def policy64():
     """The shipped augmented policy and its surrogate in float64, where batch and batch of one agree to rounding."""
     model = shipped_surrogate().double()
-    policy, payload = load_policy(SHIPPED["augmented"][0])
+    policy, payload = load_policy(artefacts.CHECKPOINTS["augmented"])
     return PolicyController(policy.double(), model, payload["meta"]["configs"]["train"]["warmup_steps"]), model
 
 

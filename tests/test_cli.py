@@ -154,12 +154,12 @@ def test_a_relative_out_is_relative_to_the_current_folder_and_a_missing_data_fil
 
 def test_a_diverging_training_fails_and_leaves_the_checkpoint_as_it_was(tmp_path, monkeypatch):
     from tdcr_lite import bptt, data, surrogate
-    from tdcr_lite.paper import config
+    from tdcr_lite.paper import artefacts, config
     from tdcr_lite.train_policy import PolicyTrainConfig, TrainingDiverged, train
 
-    _, pcfg, _ = config.SHIPPED["augmented"]
+    pcfg = config.SHIPPED["augmented"].policy
     small = PolicyTrainConfig(iterations=2, batch_size=2, horizon_steps=5, val_every=1, val_windows=2)
-    ds, model = data.load(config.path(config.DATASET)), surrogate.load(config.path(config.SURROGATE))[0]
+    ds, model = data.load(artefacts.path(artefacts.DATASET)), surrogate.load(artefacts.path(artefacts.SURROGATE))[0]
     out = tmp_path / "p.pt"
     train(ds, model, pcfg, small, out, progress=False)
     before = out.read_bytes(), (tmp_path / "p.last.pt").read_bytes()

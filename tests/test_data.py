@@ -7,11 +7,11 @@ import pytest
 
 from tdcr_lite import data
 from tdcr_lite.collect import CollectionConfig, collect
-from tdcr_lite.paper import config
+from tdcr_lite.paper import artefacts
 from tdcr_lite.paper.dataset_check import FLIP_TOLERANCE, MAX_FLIP_FRACTION, check_shipped_dataset, compare_datasets
 from tdcr_lite.robot import OBS_SLICES, RobotParams
 
-DEFAULT_DATA = config.path(config.DATASET)
+DEFAULT_DATA = artefacts.path(artefacts.DATASET)
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLE = ROOT / DEFAULT_DATA

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from tdcr_lite.collect import session_plans
-from tdcr_lite.paper import config, retrain
+from tdcr_lite.paper import artefacts, config, retrain
 from studies import diversity, seeds
 from tests.test_seeds import fake_closed_loop, fake_runs
 
@@ -32,7 +32,7 @@ def test_the_subset_is_the_shipped_datasets_sessions_bit_for_bit(tmp_path):
 
     sessions = diversity.DATASETS["third_of_sessions"].sessions
     path = diversity.ensure_subset(tmp_path / "subset.npz", sessions)
-    subset, shipped = data.load(path), data.load(config.path(config.DATASET))
+    subset, shipped = data.load(path), data.load(artefacts.path(artefacts.DATASET))
     assert subset.session_ids == list(sessions)
     for name, a in subset.arrays().items():
         assert np.array_equal(a, getattr(shipped.select(sessions), name)), name
@@ -88,7 +88,7 @@ def test_nothing_to_build_when_every_file_is_there(tmp_path, monkeypatch):
         if str(path).startswith(str(tmp_path)):
             (tmp_path / path).write_bytes(b"")
     # every file there counts as trained (what `training.trained` checks is tested with it)
-    monkeypatch.setattr(diversity, "trained", lambda path, tcfg, pcfg=None: config.path(path).exists())
+    monkeypatch.setattr(diversity, "trained", lambda path, tcfg, pcfg=None: artefacts.path(path).exists())
     assert diversity.training_graph() == {}
 
 
@@ -121,7 +121,7 @@ def test_the_stage_reads_the_shipped_runs_from_the_seed_study_and_resumes_the_ot
     monkeypatch.setattr(diversity, "DATASETS", {k: diversity.DATASETS[k] for k in ("shipped", "circles")})
     monkeypatch.setattr(diversity, "COMPARISONS", {k: diversity.COMPARISONS[k] for k in ("shipped", "circles")})
     monkeypatch.setattr(diversity, "SEEDS", (0,))
-    monkeypatch.setattr(diversity, "surrogate_path", lambda name: config.path(config.SURROGATE))
+    monkeypatch.setattr(diversity, "surrogate_path", lambda name: artefacts.path(artefacts.SURROGATE))
     monkeypatch.setattr(diversity, "reach", lambda name, family: {s: {"start_median_mm": 1.0, "start_max_mm": 2.0}
                                                                   for s in diversity.TEST_SETS})
     study = seeds.checkpoints()
@@ -130,7 +130,7 @@ def test_the_stage_reads_the_shipped_runs_from_the_seed_study_and_resumes_the_ot
                                                            **stand_in})
     report = diversity.stage(tmp_path)
     assert len(calls) == 2 * len(diversity.TEST_SETS)  # the narrower dataset's two policies ran, the shipped did not
-    seed_runs = json.loads((config.path(config.FIGURES) / "seeds.json").read_text())["policies"]["augmented seed 0"]["runs"]["letters"]
+    seed_runs = json.loads((artefacts.path(artefacts.FIGURES) / "seeds.json").read_text())["policies"]["augmented seed 0"]["runs"]["letters"]
     assert report["policies"]["shipped augmented seed 0"]["runs"]["letters"] == seed_runs
     assert set(report["statistics"]["family"]["ratios"]) == {"shipped", "circles"}
     diversity.stage(tmp_path, reuse=True)
@@ -140,8 +140,8 @@ def test_the_stage_reads_the_shipped_runs_from_the_seed_study_and_resumes_the_ot
 def test_the_stored_study_is_the_seed_studys_runs_on_the_shipped_data_and_names_its_checkpoints():
     from tdcr_lite.policy import load_policy
 
-    stored = json.loads((config.path(config.FIGURES) / "diversity.json").read_text())
-    study = json.loads((config.path(config.FIGURES) / "seeds.json").read_text())["policies"]
+    stored = json.loads((artefacts.path(artefacts.FIGURES) / "diversity.json").read_text())
+    study = json.loads((artefacts.path(artefacts.FIGURES) / "seeds.json").read_text())["policies"]
     assert stored["checkpoints"] == {f"{n} {a} seed {s}": str(spec[0])
                                      for (n, a, s), spec in diversity.checkpoints().items()}
     for arm in diversity.ARMS:
@@ -149,6 +149,6 @@ def test_the_stored_study_is_the_seed_studys_runs_on_the_shipped_data_and_names_
             mine, theirs = stored["policies"][f"shipped {arm} seed {seed}"], study[f"{arm} seed {seed}"]
             assert mine["runs"] == {s: theirs["runs"][s] for s in diversity.TEST_SETS}
             path = diversity.checkpoints()["shipped", arm, seed][0]
-            assert mine["sha256"] == theirs["sha256"] == load_policy(config.path(path))[1]["sha256"]
+            assert mine["sha256"] == theirs["sha256"] == load_policy(artefacts.path(path))[1]["sha256"]
     assert set(stored["statistics"]) == set(diversity.TEST_SETS)
     assert set(stored["statistics"]["letters"]["ratios"]) == set(diversity.DATASETS)

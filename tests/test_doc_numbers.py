@@ -310,7 +310,7 @@ def results_quotes() -> dict:
     speed_claim = claim_row("The error grows with speed")
     failed = stored("seeds.json", "statistics/letters/arms")
     return {
-        "alphas": f"{config.AUGMENTED_ACTION_WEIGHT:g} perturbed, {config.DATASET_REF_ACTION_WEIGHT:g} unperturbed",
+        "alphas": f"{config.SHIPPED_HORIZON.augmented_action_weight:g} perturbed, {config.SHIPPED_HORIZON.unperturbed_action_weight:g} unperturbed",
         "augmented / Dataset ref at the shipped seed": check("position_ratio_to_non_augmented"),
         "its average": f"against {avg_check('position_ratio_to_non_augmented')} here",
         "orientation ratios": f"orientation {check('orientation_ratio_to_non_augmented')}",
@@ -442,7 +442,7 @@ def results_quotes() -> dict:
             stored("seed_tuning.json", "choice/position_only/reference/mean"),
             stored("seed_tuning.json", "choice/position_only/candidates")["0.0001"]["mean"])),
         "position-only beta stays": holds(stored("seed_tuning.json", "choice/position_only/chosen")
-                                          == config.SHIPPED["position_only"][2].motion_weight,
+                                          == config.SHIPPED["position_only"].train.motion_weight,
                                           "The position-only policy's beta stays at 1e-4 at N_p = 250"),
         "measured poses over seeds": "do not track at N_p = 100 ({}, five seeds). At N_p = 250 they track ({})".format(
             seed_mean("measured_ref"), seed_mean("measured_ref_np250")),
@@ -533,9 +533,9 @@ def tuning_quotes() -> dict:
         "feedforward at 58": f"K = 0, is {feedforward_58:.2f} mm",
         "letters at 58": f"{stored('table1.json', 'rows/jacobian_per_speed/58.0/position_mm'):.2f} mm, the one setting at "
                          f"{stored('table1.json', 'rows/jacobian_hybrid/58.0/position_mm'):.2f} mm",
-        "alpha's chosen": f"**{config.AUGMENTED_ACTION_WEIGHT:g}: {alpha[config.AUGMENTED_ACTION_WEIGHT]['average']['position_mm']:.2f} mm** "
-                          f"({speeds(alpha[config.AUGMENTED_ACTION_WEIGHT])}; "
-                          f"{alpha[config.AUGMENTED_ACTION_WEIGHT]['average']['orientation_deg']:.2f} deg)",
+        "alpha's chosen": f"**{config.SHIPPED_HORIZON.augmented_action_weight:g}: {alpha[config.SHIPPED_HORIZON.augmented_action_weight]['average']['position_mm']:.2f} mm** "
+                          f"({speeds(alpha[config.SHIPPED_HORIZON.augmented_action_weight])}; "
+                          f"{alpha[config.SHIPPED_HORIZON.augmented_action_weight]['average']['orientation_deg']:.2f} deg)",
         "alpha = 0": f"({alpha[0.0]['average']['position_mm']:.2f} mm) but never chosen",
         "smoothness": f"changes by {alpha[0.0]['average']['smoothness_mm_s']:.2f} mm/s per step on average "
                       f"(`smoothness_mm_s`), against {alpha[0.001111]['average']['smoothness_mm_s']:.2f} at 0.001111 and "
@@ -544,8 +544,8 @@ def tuning_quotes() -> dict:
                                 f"({speeds(dr[dr_best])}; {dr[dr_best]['average']['orientation_deg']:.2f} deg)",
         "Dataset Ref over seeds": "averages {:.2f} mm over the three seeds against {:.2f} mm at the shipped {:g}".format(
             shipped_choice["non_augmented"]["candidates"][f"{dr_best:g}"]["mean"],
-            shipped_choice["non_augmented"]["candidates"][f"{config.DATASET_REF_ACTION_WEIGHT:g}"]["mean"],
-            config.DATASET_REF_ACTION_WEIGHT),
+            shipped_choice["non_augmented"]["candidates"][f"{config.SHIPPED_HORIZON.unperturbed_action_weight:g}"]["mean"],
+            config.SHIPPED_HORIZON.unperturbed_action_weight),
         "shipped over seeds": holds(all(abs(shipped_choice[arm]["chosen"] - seed_tuning.shipped_value(arm)) < 1e-9
                                         and not shipped_choice[arm]["at_edge"] for arm in shipped_choice),
                                     "No edge won: the shipped values are the choices, each inside its grid"),
@@ -562,7 +562,7 @@ def tuning_quotes() -> dict:
         "seed-tuning margins": f"({margin('augmented')} and {margin('non_augmented')} mm)",
         "beta over seeds": "{:.2f} mm against {:.2f} mm at 1e-3 and {:.2f} mm at 1e-5".format(
             *(choice["position_only"]["candidates"][b]["mean"] for b in ("0.0001", "0.001", "1e-05"))),
-        "beta over seeds, chosen": holds(choice["position_only"]["chosen"] == config.SHIPPED["position_only"][2].motion_weight
+        "beta over seeds, chosen": holds(choice["position_only"]["chosen"] == config.SHIPPED["position_only"].train.motion_weight
                                          and not choice["position_only"]["at_edge"], "The shipped 1e-4 stays, inside the grid"),
         "position-only at N_p = 100": "better over the same seeds, by more than the seeds' spread: {:.2f} mm against "
                                       "{:.2f} mm".format(choice["position_only"]["reference"]["mean"],
@@ -574,7 +574,7 @@ def tuning_quotes() -> dict:
                                    "{:.2f} and {:.2f} mm at N_p = 250, lower by {:.2f} and {:.2f} mm".format(
             *references, *chosen, *(r - c for r, c in zip(references, chosen))),
     }
-    skip = {0.0, config.AUGMENTED_ACTION_WEIGHT}
+    skip = {0.0, config.SHIPPED_HORIZON.augmented_action_weight}
     quotes |= {f"alpha {k}": v for k, v in listing({k: r for k, r in alpha.items() if k not in skip},
                                                    {1.11111: "10/9 (the authors')"}, " mm").items()}
     quotes |= {f"Dataset Ref alpha {k}": v for k, v in listing(
@@ -618,16 +618,16 @@ def method_quotes() -> dict:
         rows = {r[field]: r for r in stored(f"{name}_tuning.json", "rows")}
         return f"{rows[value]['average']['position_mm']:.2f}"
 
-    shipped = error("action_weight", "action_weight", config.AUGMENTED_ACTION_WEIGHT)
+    shipped = error("action_weight", "action_weight", config.SHIPPED_HORIZON.augmented_action_weight)
     return {
         "50-step ratio": f"{stored('surrogate_horizon.json', 'summary/ratio_50_to_best_baseline'):.2f} x the best baseline's",
         "free-run ratio": f"{gru['long_run_position_mm'] / mlp['long_run_position_mm']:.2f} x the MLP's",
         "training sessions": f"**{stored('surrogate_horizon.json', 'summary/ratio_50_training_sessions'):.2f}** (GRU "
                              f"{gru['train_position_mm_50']:.2f} mm, MLP {mlp['train_position_mm_50']:.2f} mm",
-        "alpha": f"**{config.AUGMENTED_ACTION_WEIGHT:g}**",
+        "alpha": f"**{config.SHIPPED_HORIZON.augmented_action_weight:g}**",
         "10/9": f"{error('action_weight', 'action_weight', 1.11111)} against {shipped} mm",
         "alpha = 0": f"alpha = 0 is measured, {error('action_weight', 'action_weight', 0.0)} mm",
-        "Dataset Ref's alpha": f"**{config.DATASET_REF_ACTION_WEIGHT:g}**",
+        "Dataset Ref's alpha": f"**{config.SHIPPED_HORIZON.unperturbed_action_weight:g}**",
         "N_p": f"{error('horizon', 'horizon_steps', 250)} against {error('horizon', 'horizon_steps', 100)} mm",
         "beta": f"{error('motion_weight', 'motion_weight', 0.0)} against {error('motion_weight', 'motion_weight', 0.0001)} mm",
         "mask": f"0.75: {error('mask_probability', 'mask_probability', 0.75)} mm",
@@ -801,13 +801,13 @@ def test_the_numbers_the_notebooks_say_are_the_robots_the_configs_or_the_stored_
     quotes = {
         "00_meet_the_robot.ipynb": [f"under-damped mode ({params.mode_frequency_hz:g} Hz) plus a slow creep "
                                     f"({params.creep_time_constant_s:g} s)"],
-        "03_reference_augmentation.ipynb": [f"$P(M_d = 1)$ = {config.AUGMENTATION.mask_probability:g}"],
+        "03_reference_augmentation.ipynb": [f"$P(M_d = 1)$ = {config.SHIPPED['augmented'].train.augmentation.mask_probability:g}"],
         "04_train_the_policy.ipynb": ["beta = 0 tracks at {:.2f} mm, against {:.2f} mm at".format(
             *(next(r["average"]["position_mm"] for r in stored("motion_weight_tuning.json", "rows")
-                   if r["motion_weight"] == w) for w in (0.0, config.SHIPPED["position_only"][2].motion_weight)))],
+                   if r["motion_weight"] == w) for w in (0.0, config.SHIPPED["position_only"].train.motion_weight)))],
         "05_reproduce_the_paper.ipynb": [f"At 38 mm/s the augmented policy's ten seeds span {min(per_seed):.2f}-{max(per_seed):.2f} mm",
                                          f"{stored('sweeps.json', 'paper_fig5_mm/50'):.2f} mm at N_p = 50",
-                                         holds(screen != config.DATASET_REF_ACTION_WEIGHT == over_seeds,
+                                         holds(screen != config.SHIPPED_HORIZON.unperturbed_action_weight == over_seeds,
                                                f"Dataset Ref's line at {screen:g} below is its best single seed, while "
                                                f"over three seeds {over_seeds:g} wins")],
     }

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from tdcr_lite import data, reference_files, test_paths
-from tdcr_lite.paper import config
+from tdcr_lite.paper import artefacts
 from studies import heldout
 from tdcr_lite.trajectories import SPEEDS_MM_S
 
@@ -40,7 +40,7 @@ def test_the_stored_family_is_each_shape_moved_and_its_starts_span_the_letters_a
 
 
 def test_no_stored_path_runs_along_a_letter_or_copies_a_data_path(family):
-    dataset = data.load(config.path(config.DATASET))
+    dataset = data.load(artefacts.path(artefacts.DATASET))
     excluded = [test_paths.letter_points(n, 1.0) for n in test_paths.EXCLUDED_PATHS]
     sessions = test_paths.session_paths(dataset)
     for p in family:
@@ -66,7 +66,7 @@ def test_a_bad_family_file_is_refused_with_its_name(tmp_path):
     bad.write_text("{not json")
     with pytest.raises(ValueError, match="bad.json: not a readable test family"):
         heldout.load_family(bad)
-    record = json.loads(config.path(heldout.FAMILY_FILE).read_text())
+    record = json.loads(artefacts.path(heldout.FAMILY_FILE).read_text())
     record["paths"][3]["plane_mm"] = [[0.0, 1.0]]
     bad.write_text(json.dumps(record))
     with pytest.raises(ValueError, match=r"paths\[3\].plane_mm"):
@@ -105,10 +105,10 @@ def test_a_stored_family_run_regenerates(family):
     from tdcr_lite.paper import table1
     from tdcr_lite.atomic import read_json
 
-    stored = read_json(config.path("figures/heldout.json"))
+    stored = read_json(artefacts.path("figures/heldout.json"))
     length = {p.name: np.linalg.norm(np.diff(p.plane_mm, axis=0), axis=1).sum() for p in family}
     shortest = test_paths.references([min(family, key=lambda p: length[p.name])], [SPEEDS_MM_S[-1]])[0]
-    ctrls = table1.controllers(read_json(config.path(config.JACOBIAN_SWEEP)), names=["augmented"],
+    ctrls = table1.controllers(read_json(artefacts.path(artefacts.JACOBIAN_SWEEP)), names=["augmented"],
                                jacobian_modes=["hybrid"])
     for name in ("augmented", "jacobian_hybrid_position"):
         run = next(r for r in stored["runs"][name] if r["trajectory"] == shortest.name

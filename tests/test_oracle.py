@@ -52,7 +52,7 @@ def test_the_tuning_runs_only_the_candidates_not_stored_with_their_settings(tmp_
     import json
 
     from studies import oracle_floor
-    from tdcr_lite.paper import config
+    from tdcr_lite.paper import artefacts
 
     ran = []
 
@@ -62,7 +62,7 @@ def test_the_tuning_runs_only_the_candidates_not_stored_with_their_settings(tmp_
         return {"summary": {"average": {"position_mm": err, "orientation_deg": 1.0}}, "seconds": 0.0}
 
     monkeypatch.setattr(oracle_floor, "run", fake)
-    tuning = json.loads((config.path(config.FIGURES) / "oracle_tuning.json").read_text())
+    tuning = json.loads((artefacts.path(artefacts.FIGURES) / "oracle_tuning.json").read_text())
     for name in ("sigma1.5_T0.1", "sigma3_T0.1_2iterations"):  # as if these two were never tried
         del tuning["rows"][name]
     (tmp_path / "oracle_tuning.json").write_text(json.dumps(tuning))

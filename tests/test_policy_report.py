@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from tdcr_lite import trajectories
-from tdcr_lite.paper import config, table1
+from tdcr_lite.paper import artefacts, table1
+from tdcr_lite.paper.training import entry
 from studies import tuning
 from tdcr_lite.augmentation import AugmentationConfig
 from tdcr_lite.evaluation import TrackingResult, summarise
@@ -83,7 +84,7 @@ def test_tune_trains_each_candidate_measures_it_and_keeps_the_lowest(tmp_path):
                              val_windows=4, checkpoint_every=1)
     candidates = {w: (tmp_path / f"p{w}.pt", PolicyConfig(lookahead=5), dataclasses.replace(base, action_weight=w))
                   for w in (1.0, 0.1)}
-    report = tuning._tune("action_weight", candidates, "t.json", config.path(config.DATASET),
+    report = tuning._tune("action_weight", candidates, "t.json", artefacts.path(artefacts.DATASET),
                                  tmp_path, progress=False)
     rows = report["rows"]
     assert [r["action_weight"] for r in rows] == [1.0, 0.1]
@@ -96,19 +97,19 @@ def test_tune_trains_each_candidate_measures_it_and_keeps_the_lowest(tmp_path):
     stored = rounded(json.loads(json.dumps(rows)))
     assert json.loads((tmp_path / "t.json").read_text())["rows"] == stored
     assert all(len(r["sha256"]) == 64 for r in rows)
-    again = tuning._tune("action_weight", candidates, "t.json", config.path(config.DATASET),
+    again = tuning._tune("action_weight", candidates, "t.json", artefacts.path(artefacts.DATASET),
                                 tmp_path, progress=False)
     assert again["rows"] == stored  # the stored rows of unchanged checkpoints, kept
     edited = json.loads((tmp_path / "t.json").read_text())
     edited["rows"][0].update(sha256="0" * 64, average={"position_mm": 0.0, "orientation_deg": 0.0})
     (tmp_path / "t.json").write_text(json.dumps(edited))
-    assert tuning._tune("action_weight", candidates, "t.json", config.path(config.DATASET), tmp_path,
+    assert tuning._tune("action_weight", candidates, "t.json", artefacts.path(artefacts.DATASET), tmp_path,
                         progress=False)["rows"][0] == rows[0]  # another digest: measured again
     rows = json.loads((tmp_path / "t.json").read_text())["rows"]
     for last in tmp_path.glob("*.last.pt"):
         last.unlink()  # as a shipped checkpoint is: finished, with no resumable state beside it
     finished = {p: p.read_bytes() for p in tmp_path.glob("p*.pt")}
-    third = tuning._tune("action_weight", candidates, "t.json", config.path(config.DATASET),
+    third = tuning._tune("action_weight", candidates, "t.json", artefacts.path(artefacts.DATASET),
                          tmp_path, progress=False)
     assert third["rows"] == rows and not list(tmp_path.glob("*.last.pt"))  # measured, not trained again
     assert {p: p.read_bytes() for p in finished} == finished
@@ -118,7 +119,7 @@ def test_tune_trains_each_candidate_measures_it_and_keeps_the_lowest(tmp_path):
         """a rule that leaves one value"""
         return w == worst
 
-    ruled = tuning._tune("action_weight", candidates, "t.json", config.path(config.DATASET), tmp_path,
+    ruled = tuning._tune("action_weight", candidates, "t.json", artefacts.path(artefacts.DATASET), tmp_path,
                          progress=False, eligible=only_the_worst)
     assert ruled["best_action_weight"] == worst and ruled["eligible"] == [worst]
     assert ruled["eligible_rule"] == "a rule that leaves one value"
@@ -152,7 +153,7 @@ def test_each_tuning_step_varies_one_value_of_a_shipped_policy_and_names_its_run
     from tdcr_lite.paper import registry
 
     base, value_of, values = STEPS[step]
-    shipped_path, shipped_p, shipped_t = config.SHIPPED[base]
+    shipped_path, shipped_p, shipped_t, _ = entry(base)
     got = _tuning_candidates(monkeypatch, tuning.TUNINGS[step])
     assert list(got) == list(values)
     _, shipped_value = tuning.shipped_choices()[tuning.RECORDS[step]]
@@ -162,7 +163,7 @@ def test_each_tuning_step_varies_one_value_of_a_shipped_policy_and_names_its_run
         if v == shipped_value:
             assert (path, tcfg) == (shipped_path, shipped_t)
         else:
-            assert tcfg != shipped_t and path == registry.checkpoint(pcfg, tcfg, "gru", config.TUNING_DIR)
+            assert tcfg != shipped_t and path == registry.checkpoint(pcfg, tcfg, "gru", artefacts.TUNING_DIR)
     if step in ("orientation", "position"):  # the amplitudes move together, three at a time
         for v, (_, _, tcfg) in got.items():
             aug, paper = tcfg.augmentation, AugmentationConfig()

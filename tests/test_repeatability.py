@@ -7,7 +7,7 @@ import torch
 
 from tdcr_lite import bptt, data, surrogate
 from tdcr_lite.atomic import STORED_DIGITS, rounded
-from tdcr_lite.paper import config
+from tdcr_lite.paper import artefacts, config
 from tdcr_lite.policy import Policy
 from tdcr_lite.runtime import EVAL_DTYPE, for_evaluation
 from tdcr_lite.train_policy import TRAINING_STEP_TOLERANCE, make_window
@@ -17,12 +17,12 @@ from tdcr_lite.train_policy import TRAINING_STEP_TOLERANCE, make_window
 def test_a_float32_training_step_is_the_float64_step_to_float32_rounding():
     """The first iteration of the shipped augmented training (its seed, window and initial weights): objective and
     gradient in float32 against the same step in float64."""
-    _, pcfg, tcfg = config.SHIPPED["augmented"]
-    ds = data.load(config.path(config.DATASET))
+    pcfg, tcfg = config.SHIPPED["augmented"].policy, config.SHIPPED["augmented"].train
+    ds = data.load(artefacts.path(artefacts.DATASET))
     split = data.split_sessions(ds.session_ids, seed=tcfg.split_seed)
     torch.manual_seed(tcfg.seed)
     policy = Policy(pcfg, data.normalization(ds, split["train"]))
-    model = bptt.frozen(surrogate.load(config.path(config.SURROGATE))[0])
+    model = bptt.frozen(surrogate.load(artefacts.path(artefacts.SURROGATE))[0])
     rng = np.random.default_rng(tcfg.seed)
     starts = rng.choice(data.window_starts(ds, split["train"], tcfg.warmup_steps + tcfg.horizon_steps + pcfg.lookahead),
                         tcfg.batch_size)

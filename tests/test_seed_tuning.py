@@ -4,7 +4,7 @@ from dataclasses import replace
 
 import pytest
 
-from tdcr_lite.paper import config, training
+from tdcr_lite.paper import artefacts, config, training
 
 from studies import tuning
 
@@ -17,21 +17,21 @@ def test_each_candidate_is_a_shipped_configuration_with_its_field_n_p_and_seed_s
     assert len(specs) == sum(len(a) for a in seed_tuning.CANDIDATES.values()) * len(seed_tuning.SEEDS)
     study = seeds.checkpoints()
     for (arm, value, seed), (path, pcfg, tcfg, kind) in specs.items():
-        _, shipped_pcfg, shipped_tcfg = config.SHIPPED[arm]
+        shipped_pcfg, shipped_tcfg = config.SHIPPED[arm].policy, config.SHIPPED[arm].train
         assert pcfg == shipped_pcfg and kind == "gru"
         field = seed_tuning.FIELDS[arm]
-        base = shipped_tcfg if field == "action_weight" else config.paper_horizon(shipped_tcfg)  # beta after alpha
+        base = shipped_tcfg if field == "action_weight" else config.PAPER_HORIZON.applied(shipped_tcfg)  # beta after alpha
         assert tcfg == replace(base, horizon_steps=seed_tuning.HORIZON_STEPS, seed=seed, **{field: value})
-        if field == "action_weight" and value == config.paper_horizon(shipped_tcfg).action_weight:
+        if field == "action_weight" and value == config.PAPER_HORIZON.applied(shipped_tcfg).action_weight:
             assert path == study[f"{arm}_np250", seed][0]  # the choice: the seed study's N_p = 250 arm
         else:  # a tuning candidate, or a tracked policy of that configuration (Fig. 5's N_p = 250 point)
-            assert str(path).startswith((config.TUNING_DIR, config.POLICY_DIR, CHECKPOINTS))
+            assert str(path).startswith((artefacts.TUNING_DIR, artefacts.POLICY_DIR, CHECKPOINTS))
     grids = {"action_weight": sorted(w for w in tuning.ACTION_WEIGHTS if w > 0),
              "motion_weight": sorted(w for w in tuning.MOTION_WEIGHTS if w > 0)}
     for arm, values in seed_tuning.GRID.items():  # the shipped value in the middle, one grid step either side
         field = seed_tuning.FIELDS[arm]
         grid, factor = grids[field], seed_tuning.EDGE_FACTOR[field]
-        k = grid.index(getattr(config.SHIPPED[arm][2], field))
+        k = grid.index(getattr(config.SHIPPED[arm].train, field))
         assert values[1:] == tuple(grid[k:k + 2])
         assert values[0] == (grid[k - 1] if k > 0 else pytest.approx(grid[0] / factor, rel=1e-3))
         ordered = sorted(values)  # each extension one factor beyond the ends so far
@@ -50,15 +50,15 @@ def test_each_candidate_at_the_shipped_horizon_is_the_shipped_configuration_with
     assert len(specs) == sum(len(a) for a in seed_tuning.SHIPPED_CANDIDATES.values()) * len(seed_tuning.SEEDS)
     study = seeds.checkpoints()
     for (arm, value, seed), (path, pcfg, tcfg, kind) in specs.items():
-        _, shipped_pcfg, shipped_tcfg = config.SHIPPED[arm]
+        shipped_pcfg, shipped_tcfg = config.SHIPPED[arm].policy, config.SHIPPED[arm].train
         field = seed_tuning.FIELDS[arm]
         assert (pcfg, kind) == (shipped_pcfg, "gru")
-        assert tcfg == replace(config.short_horizon(shipped_tcfg), seed=seed, **{field: value})
-        assert tcfg.horizon_steps == seed_tuning.SHIPPED_HORIZON_STEPS == config.SHIPPED[arm][2].horizon_steps
+        assert tcfg == replace(config.SHIPPED_HORIZON.applied(shipped_tcfg), seed=seed, **{field: value})
+        assert tcfg.horizon_steps == seed_tuning.SHIPPED_HORIZON_STEPS == config.SHIPPED[arm].train.horizon_steps
         if value == getattr(shipped_tcfg, field):
             assert path == study[arm, seed][0]
         else:
-            assert str(path).startswith(config.TUNING_DIR)
+            assert str(path).startswith(artefacts.TUNING_DIR)
     for arm, values in seed_tuning.SHIPPED_CANDIDATES.items():
         assert set(seed_tuning.GRID[arm]) <= set(values)
 
@@ -66,26 +66,26 @@ def test_each_candidate_at_the_shipped_horizon_is_the_shipped_configuration_with
 def test_the_shipped_alphas_and_beta_are_the_stored_choice_at_the_shipped_horizon():
     """config.SHIPPED's alpha per reference base and the position-only policy's beta are what
     figures/seed_tuning.json chose over seeds at N_p = 100, each inside its grid (not at an edge)."""
-    stored = json.loads((config.REPO / config.FIGURES / "seed_tuning.json").read_text())
-    assert stored["shipped_horizon_steps"] == config.SHORT_HORIZON_STEPS
+    stored = json.loads((artefacts.REPO / artefacts.FIGURES / "seed_tuning.json").read_text())
+    assert stored["shipped_horizon_steps"] == config.SHIPPED_HORIZON.steps
     assert set(stored["shipped_choice"]) == set(seed_tuning.FIELDS)
     for arm, choice in stored["shipped_choice"].items():
         field = seed_tuning.FIELDS[arm]
-        assert getattr(config.SHIPPED[arm][2], field) == pytest.approx(choice["chosen"], rel=1e-3), arm
+        assert getattr(config.SHIPPED[arm].train, field) == pytest.approx(choice["chosen"], rel=1e-3), arm
         assert not choice["at_edge"], arm
-    assert config.SHORT_DATASET_REF_ACTION_WEIGHT == stored["shipped_choice"]["non_augmented"]["chosen"]
-    assert config.SHORT_AUGMENTED_ACTION_WEIGHT == stored["shipped_choice"]["augmented"]["chosen"]
+    assert config.SHIPPED_HORIZON.unperturbed_action_weight == stored["shipped_choice"]["non_augmented"]["chosen"]
+    assert config.SHIPPED_HORIZON.augmented_action_weight == stored["shipped_choice"]["augmented"]["chosen"]
 
 
 def test_the_paper_horizon_configuration_is_the_stored_choice():
-    """config.paper_horizon (the seed study's N_p = 250 arms) takes the alpha figures/seed_tuning.json chose."""
-    stored = json.loads((config.REPO / config.FIGURES / "seed_tuning.json").read_text())
-    assert stored["horizon_steps"] == config.PAPER_HORIZON_STEPS == seed_tuning.HORIZON_STEPS
+    """config.PAPER_HORIZON (the seed study's N_p = 250 arms) takes the alpha figures/seed_tuning.json chose."""
+    stored = json.loads((artefacts.REPO / artefacts.FIGURES / "seed_tuning.json").read_text())
+    assert stored["horizon_steps"] == config.PAPER_HORIZON.steps == seed_tuning.HORIZON_STEPS
     for arm, choice in stored["choice"].items():
         if seed_tuning.FIELDS[arm] != "action_weight":
             continue
-        assert config.paper_horizon(config.SHIPPED[arm][2]).action_weight == choice["chosen"], arm
-        assert config.paper_horizon(config.SHIPPED[arm][2]).horizon_steps == config.PAPER_HORIZON_STEPS
+        assert config.PAPER_HORIZON.applied(config.SHIPPED[arm].train).action_weight == choice["chosen"], arm
+        assert config.PAPER_HORIZON.applied(config.SHIPPED[arm].train).horizon_steps == config.PAPER_HORIZON.steps
 
 
 def _evaluated(errors: dict) -> dict:
@@ -134,13 +134,13 @@ def test_a_candidate_counts_as_trained_once_its_checkpoint_holds_all_its_iterati
 
 
 def test_the_reference_is_each_arms_n_p_100_configuration_over_the_same_seeds():
-    """Beside the candidates, each arm's N_p = 100 configuration (`config.short_horizon`): a seed study policy."""
+    """Beside the candidates, each arm's N_p = 100 configuration (`config.SHIPPED_HORIZON`): a seed study policy."""
     study = {spec[0] for spec in seeds.checkpoints().values()}
     refs = seed_tuning.reference_checkpoints()
     assert set(refs) == {(arm, seed) for arm in seed_tuning.CANDIDATES for seed in seed_tuning.SEEDS}
     for (arm, seed), (path, pcfg, tcfg, kind) in refs.items():
-        _, spcfg, stcfg = config.SHIPPED[arm]
-        assert (pcfg, kind) == (spcfg, "gru") and tcfg == replace(config.short_horizon(stcfg), seed=seed)
+        spcfg, stcfg = config.SHIPPED[arm].policy, config.SHIPPED[arm].train
+        assert (pcfg, kind) == (spcfg, "gru") and tcfg == replace(config.SHIPPED_HORIZON.applied(stcfg), seed=seed)
         assert tcfg.horizon_steps == 100 and path in study
     report = {"tuning_set": ["figure8"], "seeds": [0], "choice": {"augmented": {
         "candidates": {"0.001": {"per_seed": [1.0], "mean": 1.0, "per_speed": {"23.0": 1.0, "38.0": 1.0, "58.0": 1.0}}},
@@ -157,7 +157,7 @@ def test_the_stored_record_is_its_runs_chosen_by_the_rule():
 
     from tdcr_lite.atomic import STORED_RELATIVE
 
-    stored = read_json(config.path("figures/seed_tuning.json"))
+    stored = read_json(artefacts.path("figures/seed_tuning.json"))
     again = seed_tuning.choose(stored["policies"])  # from the stored (rounded) runs
     for arm, choice in stored["choice"].items():
         assert (choice["chosen"], choice["at_edge"]) == (again[arm]["chosen"], again[arm]["at_edge"]), arm
@@ -167,7 +167,7 @@ def test_the_stored_record_is_its_runs_chosen_by_the_rule():
     shipped_again = seed_tuning.choose_shipped(stored["policies"])
     for arm, choice in stored["shipped_choice"].items():
         assert (choice["chosen"], choice["at_edge"]) == (shipped_again[arm]["chosen"], shipped_again[arm]["at_edge"])
-    assert (config.path("figures/seed_tuning.md")).read_text() == seed_tuning.markdown(stored)
+    assert (artefacts.path("figures/seed_tuning.md")).read_text() == seed_tuning.markdown(stored)
     names = {f"{arm} {alpha:g} {seed}" for arm, alpha, seed in seed_tuning.checkpoints()}
     names |= {seed_tuning.shipped_name(*key) for key in seed_tuning.shipped_checkpoints()}
     assert {seed_tuning.reference_name(arm, seed) for arm, seed in seed_tuning.reference_checkpoints()} <= names
@@ -176,19 +176,19 @@ def test_the_stored_record_is_its_runs_chosen_by_the_rule():
         from tdcr_lite.policy import load_policy
 
         assert stored["policies"][seed_tuning.reference_name(arm, seed)]["sha256"] == \
-            load_policy(config.path(path))[1]["sha256"]
+            load_policy(artefacts.path(path))[1]["sha256"]
     assert stored["horizon_steps"] == seed_tuning.HORIZON_STEPS and stored["seeds"] == list(seed_tuning.SEEDS)
     for arm, choice in stored["choice"].items():
-        if config.SHIPPED[arm][2].horizon_steps == seed_tuning.HORIZON_STEPS:
+        if config.SHIPPED[arm].train.horizon_steps == seed_tuning.HORIZON_STEPS:
             field = seed_tuning.FIELDS[arm]
-            assert getattr(config.SHIPPED[arm][2], field) == pytest.approx(choice["chosen"], rel=1e-3), arm
+            assert getattr(config.SHIPPED[arm].train, field) == pytest.approx(choice["chosen"], rel=1e-3), arm
 
 
 def test_a_tuning_candidate_whose_file_is_not_there_keeps_its_stored_runs(monkeypatch):
     """The tuning folder is not tracked: a candidate there whose file is gone stands as its stored runs; without
     them it is not trained yet; a tracked checkpoint's stored runs never stand for its missing file."""
     _, pcfg, tcfg, kind = training.entry("augmented")
-    gone = {("augmented", 0.5, 0): (f"{config.TUNING_DIR}/policy_gone.pt", pcfg, tcfg, kind)}
+    gone = {("augmented", 0.5, 0): (f"{artefacts.TUNING_DIR}/policy_gone.pt", pcfg, tcfg, kind)}
     monkeypatch.setattr(seed_tuning, "checkpoints", lambda: gone)
     monkeypatch.setattr(seed_tuning, "shipped_checkpoints", lambda: {})
     monkeypatch.setattr(seed_tuning, "shipped_surrogate", lambda: None)

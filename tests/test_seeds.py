@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from tdcr_lite import trajectories
-from tdcr_lite.paper import config
+from tdcr_lite.paper import artefacts, config
 from studies import checkpoints, policy_stack, seeds
 from tdcr_lite.paper.training import entry
 
@@ -39,17 +39,17 @@ def fake_closed_loop(monkeypatch) -> list:
 def test_the_study_reuses_the_shipped_and_ablation_seeds_and_differs_only_in_the_seed():
     specs = seeds.checkpoints()
     assert len(specs) == sum(len(a.seeds) for a in seeds.ARMS.values())
-    assert specs["augmented", 0][0] == config.SHIPPED["augmented"][0]
-    assert specs["non_augmented", 1][0] == config.ABLATION["non_augmented_seed1"][0]
-    assert specs["measured_ref", 0][0] == config.SHIPPED["measured_ref"][0]
+    assert specs["augmented", 0][0] == artefacts.CHECKPOINTS["augmented"]
+    assert specs["non_augmented", 1][0] == artefacts.CHECKPOINTS["non_augmented_seed1"]
+    assert specs["measured_ref", 0][0] == artefacts.CHECKPOINTS["measured_ref"]
     assert specs["augmented", 7][0].startswith(f"{checkpoints.CHECKPOINTS}/policy_")  # named by content
     assert specs["non_augmented_np250", 3][0].startswith(f"{checkpoints.CHECKPOINTS}/policy_")
     from tdcr_lite.paper import sweeps
 
     np250 = sweeps.sweep_configs()["np250"]  # Fig. 5's N_p = 250 point: the shipped alpha, not the study's
-    assert specs["augmented_np250", 0][2] == replace(np250[2], action_weight=config.PAPER_AUGMENTED_ACTION_WEIGHT)
-    assert specs["augmented_memoryless", 0][0] == config.ABLATION["augmented_memoryless"][0]
-    assert specs["augmented_relative", 0][0] == config.SHIPPED["augmented_relative"][0]
+    assert specs["augmented_np250", 0][2] == replace(np250[2], action_weight=config.PAPER_HORIZON.augmented_action_weight)
+    assert specs["augmented_memoryless", 0][0] == artefacts.CHECKPOINTS["augmented_memoryless"]
+    assert specs["augmented_relative", 0][0] == artefacts.CHECKPOINTS["augmented_relative"]
     for (arm, seed), (_, pcfg, tcfg, kind) in specs.items():
         spec = seeds.ARMS[arm]
         _, shipped_p, shipped_t, shipped_kind = entry(spec.base)
@@ -91,7 +91,7 @@ def test_two_equal_arms_give_a_ratio_interval_around_one():
 
 
 def test_the_stage_refuses_to_run_before_the_seeds_are_trained(tmp_path, monkeypatch):
-    monkeypatch.setattr(config, "POLICY_DIR", str(tmp_path / "none"))
+    monkeypatch.setattr(artefacts, "POLICY_DIR", str(tmp_path / "none"))
     monkeypatch.setattr(checkpoints, "CHECKPOINTS", str(tmp_path / "none"))
     with pytest.raises(FileNotFoundError, match="not trained yet"):
         seeds.stage(tmp_path)
@@ -112,7 +112,7 @@ def test_a_stored_seed_run_regenerates(arm, test_set):
     from studies.heldout import load_family
     from tdcr_lite.paper.training import shipped_surrogate
 
-    stored = json.loads(config.path("figures/seeds.json").read_text())["policies"][f"{arm} seed 2"]["runs"][test_set]
+    stored = json.loads(artefacts.path("figures/seeds.json").read_text())["policies"][f"{arm} seed 2"]["runs"][test_set]
     run = min((r for r in stored if r["speed_mm_s"] == 58.0), key=lambda r: r["steps"])
     if test_set == "family":
         reference = test_paths.references([p for p in load_family() if p.name == run["trajectory"]], (58.0,))[0]
@@ -120,7 +120,7 @@ def test_a_stored_seed_run_regenerates(arm, test_set):
         reference = trajectories.letter(run["trajectory"], 58.0)
     path = seeds.checkpoints()[arm, 2][0]
     eval_seed = seeds.SECOND_EVAL_SEED if test_set == "letters_robot2" else seeds.EVAL_SEED
-    live = track(load_controller(config.path(path), shipped_surrogate()), reference, seed=eval_seed)
+    live = track(load_controller(artefacts.path(path), shipped_surrogate()), reference, seed=eval_seed)
     rel = max(seeds.relative_tolerance(arm), STORED_RELATIVE)
     assert live.steps == run["steps"]
     assert live.position_mm == pytest.approx(run["position_mm"], rel=rel, abs=REPEAT_TOLERANCE_MM)
@@ -187,7 +187,7 @@ def test_a_seed_the_checkout_does_not_ship_keeps_its_stored_runs(tmp_path, monke
 def test_a_seed_the_checkout_does_not_ship_trains_only_without_stored_runs(tmp_path, monkeypatch):
     arms = {"augmented": seeds.Arm("augmented", (7, 8), "a", shipped=(7,))}  # seeds without a shipped name
     monkeypatch.setattr(seeds, "ARMS", arms)
-    monkeypatch.setattr(config, "POLICY_DIR", str(tmp_path))  # neither seed's file is there
+    monkeypatch.setattr(artefacts, "POLICY_DIR", str(tmp_path))  # neither seed's file is there
     monkeypatch.setattr(checkpoints, "CHECKPOINTS", str(tmp_path))
 
     def trains(stored):
@@ -219,7 +219,7 @@ def test_the_breakdown_splits_the_difference_into_failed_holds_and_tracking():
 
     policies = {f"augmented seed {s}": {"sha256": "", "runs": {"letters": runs(False)}} for s in range(3)}
     policies.update({f"non_augmented seed {s}": {"sha256": "", "runs": {"letters": runs(s < 2)}} for s in range(3)})
-    dataset = data.load(config.path(config.DATASET))
+    dataset = data.load(artefacts.path(artefacts.DATASET))
     tab = breakdown.breakdown({"policies": policies}, load_family(), dataset)
     assert set(tab["sets"]) == {"letters"}
     letters = tab["sets"]["letters"]
@@ -239,7 +239,7 @@ def test_the_training_graph_trains_each_missing_arm_as_one_stack_through_the_shi
     from tdcr_lite.paper import retrain
 
     assert [k for k in seeds.training_graph() if k != "data"] == []  # every checkpoint is there: nothing to train
-    monkeypatch.setattr(config, "POLICY_DIR", str(tmp_path))  # as if none of the tracked seeds were there
+    monkeypatch.setattr(artefacts, "POLICY_DIR", str(tmp_path))  # as if none of the tracked seeds were there
     monkeypatch.setattr(checkpoints, "CHECKPOINTS", str(tmp_path))
     graph = seeds.training_graph()
     assert not any(k.startswith("surrogate-") for k in graph)  # the shipped surrogates are used as they are
@@ -251,7 +251,7 @@ def test_the_training_graph_trains_each_missing_arm_as_one_stack_through_the_shi
         arms = {name.rsplit(" seed ", 1)[0] for name in group}
         assert len(arms) == 1 and task.after == ("data",) and task.fn is policy_stack.train_stack_task
         assert all(str(path).startswith(str(tmp_path)) for path, *_ in group.values())
-        assert task.args[2]["gru"] == str(config.path(config.SURROGATE))
+        assert task.args[2]["gru"] == str(artefacts.path(artefacts.SURROGATE))
     assert retrain.order(graph)[0] == "data"
 
 
@@ -300,7 +300,7 @@ def test_seed_tunings_n_p_250_candidates_are_chaotic_and_its_n_p_100_references_
 def test_the_tolerances_are_the_largest_spreads_the_stored_measurement_found():
     """seeds.RUN_SPREAD and CHAOTIC_SPREAD are figures/seed_kernel_spread.json's largest run differences (two
     digits), over arms at N_p = 100 and at a chaotic N_p, the headline's pair at both over all its seeds."""
-    measured = json.loads(config.path("figures/seed_kernel_spread.json").read_text())["arms"]
+    measured = json.loads(artefacts.path("figures/seed_kernel_spread.json").read_text())["arms"]
     for arm in ("augmented", "non_augmented", "augmented_np250", "non_augmented_np250"):
         assert measured[arm]["seeds"] == list(seeds.ARMS[arm].seeds), arm
     tight = max(m["run_max_relative"] for arm, m in measured.items() if not seeds.chaotic_arm(arm))
@@ -314,9 +314,9 @@ def test_the_shipped_policies_train_at_a_horizon_whose_runs_repeat_and_the_store
     a chaotic N_p, or when a new measurement finds the N_p = 250 runs no longer far less repeatable."""
     from tdcr_lite.paper.sweeps import CHAOTIC_N_P
 
-    for name, (_, _, tcfg, *_) in {**config.SHIPPED, **config.ABLATION}.items():
+    for name, tcfg in {n: s.train for n, s in {**config.SHIPPED, **config.ABLATION}.items()}.items():
         assert tcfg.horizon_steps < min(CHAOTIC_N_P), name
-    measured = json.loads(config.path("figures/seed_kernel_spread.json").read_text())["arms"]
+    measured = json.loads(artefacts.path("figures/seed_kernel_spread.json").read_text())["arms"]
     spread = {arm: measured[arm]["run_max_relative"] for arm in ("augmented", "augmented_np250")}
     assert spread["augmented_np250"] > 100 * spread["augmented"]
 

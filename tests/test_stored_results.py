@@ -8,7 +8,8 @@ from tdcr_lite import surrogate, trajectories
 from tdcr_lite.atomic import STORED_RELATIVE
 from tdcr_lite.evaluation import REPEAT_TOLERANCE_MM, track, track_on_surrogate
 from tdcr_lite.jacobian import JacobianConfig, JacobianController
-from tdcr_lite.paper import config, sweeps
+from tdcr_lite.paper import artefacts, config, sweeps
+from tdcr_lite.paper.training import entry
 from tdcr_lite.paper.jacobian_sweep import jacobian_config
 from tdcr_lite.deployment import load_controller
 
@@ -35,7 +36,7 @@ def test_table1_runs_regenerate(model):
     table = json.loads((FIG / "table1.json").read_text())
     ref = trajectories.letter("line", 58.0)
     best = table["jacobian_sweep_best"]["hybrid"]
-    runs = {"augmented": load_controller(ROOT / config.SHIPPED["augmented"][0], model),
+    runs = {"augmented": load_controller(ROOT / artefacts.CHECKPOINTS["augmented"], model),
             "jacobian_hybrid": JacobianController(jacobian_config(best))}
     for name, ctrl in runs.items():
         again = track(ctrl, ref)
@@ -48,7 +49,7 @@ def test_table1_runs_regenerate(model):
 def test_sweep_point_and_fit_regenerate(model):
     sweep = json.loads((FIG / "sweeps.json").read_text())
     name = "augmented"
-    ctrl = load_controller(ROOT / config.SHIPPED[name][0], model)
+    ctrl = load_controller(ROOT / artefacts.CHECKPOINTS[name], model)
     k = sweep["evaluated"][name]["trajectories"].index("line@38")
     ref = trajectories.letter("line", 38.0)
     assert track(ctrl, ref).position_mm == repeats(sweep["evaluated"][name]["robot_mm"][k])
@@ -107,7 +108,7 @@ def test_setpoint_hold_rows_regenerate(model):
     reference = trajectories.setpoint_step()
     assert stored["reference"] == reference.name
     jac = next(r for r in stored["rows"] if r["mode"] == "feedback" and r["gain_per_s"] == 20.0)
-    runs = {"augmented": (load_controller(ROOT / config.SHIPPED["augmented"][0], model),
+    runs = {"augmented": (load_controller(ROOT / artefacts.CHECKPOINTS["augmented"], model),
                           next(r for r in stored["rows"] if r["mode"] == "augmented")),
             "feedback K=20": (JacobianController(JacobianConfig("feedback", 20.0, jac["damping"], rotation_weight_mm_per_rad=(
                 jacobian_config(stored_best_feedback()).rotation_weight_mm_per_rad))), jac)}
@@ -161,13 +162,13 @@ def test_the_written_out_configuration_is_the_one_table_i_was_made_with():
     stored = json.loads(Path("figures/table1.json").read_text())["policy_configs"]
     from tdcr_lite.atomic import rounded
 
-    assert stored == rounded({n: {"policy": asdict(p), "train": asdict(t)} for n, (_, p, t) in config.SHIPPED.items()})
-    for name, (path, pcfg, tcfg) in config.SHIPPED.items():  # and the checkpoints were trained with it
+    assert stored == rounded({n: {"policy": asdict(p), "train": asdict(t)} for n, s in config.SHIPPED.items() for p, t in [(s.policy, s.train)]})
+    for name, (path, pcfg, tcfg, _) in {n: entry(n) for n in config.SHIPPED}.items():  # and the checkpoints were trained with it
         from tdcr_lite.policy import load_policy
 
         from tdcr_lite.train_policy import PolicyTrainConfig
 
-        trained = load_policy(config.path(path))[1]["meta"]["configs"]["train"]
+        trained = load_policy(artefacts.path(path))[1]["meta"]["configs"]["train"]
         written = json.loads(json.dumps(asdict(tcfg)))
         # a field added after a checkpoint was trained is absent from its record and must be at its default
         assert {k: written[k] for k in trained} == trained, name
@@ -255,10 +256,10 @@ def test_a_tuning_row_of_the_shipped_policy_regenerates_and_every_row_names_its_
             for row in json.loads((FIG / f"{stem}_tuning.json").read_text())["rows"]]
     for row in rows:
         assert len(row["sha256"]) == 64
-        if not row["checkpoint"].startswith(config.TUNING_DIR):  # tracked
+        if not row["checkpoint"].startswith(artefacts.TUNING_DIR):  # tracked
             assert load_policy(ROOT / row["checkpoint"])[1]["sha256"] == row["sha256"], row["checkpoint"]
-    shipped = [r for r in rows if r["checkpoint"] == config.SHIPPED["augmented"][0]]
-    again = tuning.tuning_error(config.SHIPPED["augmented"][0])
+    shipped = [r for r in rows if r["checkpoint"] == artefacts.CHECKPOINTS["augmented"]]
+    again = tuning.tuning_error(artefacts.CHECKPOINTS["augmented"])
     keys = [str(k) for k in again]  # the three speeds and the average
     assert len(shipped) == 5 and all([r[k] for k in keys] == [shipped[0][k] for k in keys] for r in shipped)
     for key, live in again.items():

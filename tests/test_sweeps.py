@@ -5,7 +5,8 @@ matplotlib.use("Agg")
 import numpy as np
 import pytest
 
-from tdcr_lite.paper import config, sweeps
+from tdcr_lite.paper import artefacts, sweeps
+from tdcr_lite.paper.training import entry
 
 
 def _ev(pairs):
@@ -43,11 +44,11 @@ def test_sweep_configs_share_the_base_point_and_vary_one_thing():
         assert t.horizon_steps == v and p.lookahead == sweeps.BASE_N_R and t.augment
     for v in sweeps.N_R_VALUES:
         name = sweeps.point_name("nr", v)
-        path, p, t = cfgs[name] if name in cfgs else config.SHIPPED[name]
+        path, p, t = cfgs[name] if name in cfgs else entry(name)[:3]
         assert p.lookahead == v and t.horizon_steps == sweeps.BASE_N_P
     base = sweeps.point_name("np", sweeps.BASE_N_P)
     # the base point is the shipped augmented policy: the sweeps' budget and N_p are the shipped ones
-    assert base == "augmented" and cfgs[f"np{sweeps.BASE_N_P}"][0] == config.SHIPPED["augmented"][0]
+    assert base == "augmented" and cfgs[f"np{sweeps.BASE_N_P}"][0] == artefacts.CHECKPOINTS["augmented"]
     ev = {name: {"robot_mean_mm": float(k)} for k, name in enumerate([*cfgs, "augmented"])}
     nr = sweeps.curve(ev, "nr", sweeps.N_R_VALUES)
     assert sorted(nr) == sorted(sweeps.N_R_VALUES) and nr[sweeps.BASE_N_R] == ev[base]["robot_mean_mm"]

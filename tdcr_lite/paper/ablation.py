@@ -17,7 +17,7 @@ from .. import trajectories
 from ..atomic import atomic_write, read_json, save_figure, write_json
 from ..evaluation import stored_repeats
 from ..robot import RobotParams
-from . import config
+from . import artefacts, config
 from .table1 import evaluate
 from .training import entry, shipped_controller, shipped_surrogate
 
@@ -26,10 +26,10 @@ ROWS = {
     "augmented": "nothing (the paper's method: measured poses, perturbed, the paper's inputs)",
     "measured_ref": "the perturbations",
     "non_augmented": "the perturbations, and the base becomes the commanded references (the paper's Dataset Ref)",
-    **{name: spec[4] for name, spec in config.ABLATION.items() if name not in ("augmented_seed1", "non_augmented_seed1")},
+    **{name: spec.removes for name, spec in config.ABLATION.items() if name not in ("augmented_seed1", "non_augmented_seed1")},
     "augmented_relative": "the paper's inputs: references relative to the pose",
-    "augmented_seed1": config.ABLATION["augmented_seed1"][4],
-    "non_augmented_seed1": config.ABLATION["non_augmented_seed1"][4],
+    "augmented_seed1": config.ABLATION["augmented_seed1"].removes,
+    "non_augmented_seed1": config.ABLATION["non_augmented_seed1"].removes,
 }
 SEED_PAIRS = {"augmented": ("augmented", "augmented_seed1"), "non_augmented": ("non_augmented", "non_augmented_seed1")}
 
@@ -70,10 +70,10 @@ def table(evaluated: dict) -> dict:
 def markdown(tab: dict) -> str:
     keys = tab["speeds"]
     head = " | ".join(f"{k} mm/s" if k != "average" else "average" for k in keys)
-    trained = {(c[2].iterations, c[2].horizon_steps) for c in (*config.SHIPPED.values(), *config.ABLATION.values())}
+    trained = {(c.train.iterations, c.train.horizon_steps) for c in (*config.SHIPPED.values(), *config.ABLATION.values())}
     budget = ", ".join(f"{i} iterations, N_p = {n}" for i, n in sorted(trained))
     lines = [f"Position error (mm) on the robot, orientation (deg) on average; every policy {budget}; alpha "
-             f"{config.AUGMENTED_ACTION_WEIGHT:g} for the perturbed references, {config.DATASET_REF_ACTION_WEIGHT:g} "
+             f"{config.SHIPPED_HORIZON.augmented_action_weight:g} for the perturbed references, {config.SHIPPED_HORIZON.unperturbed_action_weight:g} "
              "for the unperturbed ones (each chosen over three training seeds on the tuning set, `tdcr-lite seed-tuning`).",
              "", f"| policy | base | perturbed | inputs | h_t | surrogate | seed | {head} | ori. (deg) | removes |",
              "| --- |" * 1 + " --- |" * (7 + len(keys) + 1)]
@@ -117,7 +117,7 @@ def stage(out_dir=None, params: RobotParams = RobotParams(), known: dict | None 
     figures/ablation.{json,md,png}."""
     import matplotlib.pyplot as plt
 
-    out = Path(out_dir or config.path(config.FIGURES))
+    out = Path(out_dir or artefacts.path(artefacts.FIGURES))
     known = {k: v for k, v in (known or {}).items() if k in ROWS}
     fresh = evaluate(controllers([n for n in ROWS if n not in known]), trajectories.test_references(params), params)
     evaluated = {name: known.get(name) or fresh[name] for name in ROWS}

@@ -13,7 +13,7 @@ from ..atomic import atomic_write, read_json, save_figure, write_json
 from ..evaluation import stored_repeats
 from ..kinematics import home_config
 from ..robot import RobotParams
-from . import config
+from . import artefacts
 
 # calibration number -> (lowest, highest, how the table shows it, the target as the table states it)
 TARGETS = {
@@ -28,7 +28,7 @@ def stage(out_dir=None, params: RobotParams = RobotParams()) -> dict:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    out = Path(out_dir or config.path(config.FIGURES))
+    out = Path(out_dir or artefacts.path(artefacts.FIGURES))
     loop = calibration.hysteresis_loop(params)
     step = calibration.step_response(params)
     path = calibration.path_dependence(params)
@@ -85,7 +85,7 @@ def fig1(out_dir=None, params: RobotParams = RobotParams()) -> None:
     nominal = params.nominal_model()
     fig = plots.robot_3d(np.stack([home_config()]), nominal.lengths_mm.numpy(), labels=["home"],
                          workspace_mm=calibration.workspace_points(params, n=2000))
-    out_dir = Path(out_dir or config.path(config.FIGURES))
+    out_dir = Path(out_dir or artefacts.path(artefacts.FIGURES))
     save_figure(fig, out_dir / "fig1_robot.png", numbers=out_dir / "calibration.json")  # the robot's parameters
     plt.close(fig)
     fig = plots.pipeline_diagram()

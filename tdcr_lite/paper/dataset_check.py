@@ -22,7 +22,7 @@ import numpy as np
 from .. import data
 from ..collect import CollectionConfig, collect
 from ..robot import OBS_SLICES, RobotParams
-from . import config
+from . import artefacts
 
 DATA_TOLERANCE = 1e-4  # mm, mm/s, rad: float32 storage rounding of numbers of up to a few hundred
 FLIP_TOLERANCE = 1e-2  # ... in a session with an encoder flip (measured effect: 1.8e-3 mm/s on the actions,
@@ -40,7 +40,7 @@ def make_dataset(cfg: CollectionConfig, out, command: str = "") -> data.Dataset:
 def shown(path) -> str:
     """A path as recorded in the figures' JSON: relative to the repository when inside it."""
     try:
-        return str(Path(path).resolve().relative_to(config.REPO))
+        return str(Path(path).resolve().relative_to(artefacts.REPO))
     except ValueError:
         return str(path)
 
@@ -86,7 +86,7 @@ def compare_datasets(shipped: data.Dataset, regenerated: data.Dataset,
 def check_shipped_dataset(path=None) -> dict:
     """Regenerate the sample dataset (default: the shipped one) from its own stored config and compare it with
     the file (`compare_datasets`); regenerate_s: the collection's time, s."""
-    path = path or config.path(config.DATASET)
+    path = path or artefacts.path(artefacts.DATASET)
     shipped = data.load(path)
     cfg = CollectionConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in shipped.meta["collection"].items()})
     t0 = time.perf_counter()

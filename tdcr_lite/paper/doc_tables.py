@@ -12,7 +12,7 @@ from pathlib import Path
 
 from .. import trajectories
 from ..atomic import StoredFileError, read_json
-from . import config
+from . import artefacts
 from .table1 import PAPER_TABLE1, ROW_LABELS
 
 MARKER = re.compile(r"^<!-- table: ([\w\-]+) -->$")
@@ -41,7 +41,7 @@ class _Stored(dict):
 
 
 def _stored(name: str, figures=None) -> dict:
-    path = config.path(figures or config.FIGURES) / name
+    path = artefacts.path(figures or artefacts.FIGURES) / name
     tree = read_json(path)
     if not isinstance(tree, dict):
         raise StoredFileError(f"{path}: holds a JSON {type(tree).__name__}; expected the object its command writes")
@@ -332,7 +332,7 @@ def tuning_lines(report: dict) -> list[str]:
 
 def claims(figures=None) -> list:
     """The paper's claims table, as `tdcr-lite claims` wrote it into figures/claims.md (its first table)."""
-    path = config.path(figures or config.FIGURES) / "claims.md"
+    path = artefacts.path(figures or artefacts.FIGURES) / "claims.md"
     try:
         lines = path.read_text().splitlines()
     except OSError as exc:
@@ -380,7 +380,7 @@ def redraw(text: str, figures=None, where: str = "text") -> str:
 
 def stale(docs=DOCS, figures=None) -> list:
     """The docs whose marked tables differ from their drawings."""
-    return [doc for doc in docs if redraw(config.path(doc).read_text(), figures, doc) != config.path(doc).read_text()]
+    return [doc for doc in docs if redraw(artefacts.path(doc).read_text(), figures, doc) != artefacts.path(doc).read_text()]
 
 
 def update(docs=DOCS, figures=None) -> list:
@@ -389,7 +389,7 @@ def update(docs=DOCS, figures=None) -> list:
 
     changed = []
     for doc in docs:
-        path: Path = config.path(doc)
+        path: Path = artefacts.path(doc)
         text = path.read_text()
         new = redraw(text, figures, doc)
         if new != text:

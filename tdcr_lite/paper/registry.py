@@ -5,9 +5,9 @@ included) and the surrogate it trains through. `key` hashes the three; `checkpoi
 
 - the shipped name, where `config.SHIPPED` or `config.ABLATION` declares this configuration (the aliases: Table I's
   rows and the ablation keep names a reader can find);
-- else `<folder>/policy_<key>.pt` for the first tracked folder that holds it: `config.POLICY_DIR` (the sweep
+- else `<folder>/policy_<key>.pt` for the first tracked folder that holds it: `artefacts.POLICY_DIR` (the sweep
   policies), then any folder the caller adds (`tracked`: the studies add theirs);
-- else `<directory>/policy_<key>.pt` (default `config.POLICY_DIR`; the tuning trains into `config.TUNING_DIR`, a
+- else `<directory>/policy_<key>.pt` (default `artefacts.POLICY_DIR`; the tuning trains into `artefacts.TUNING_DIR`, a
   research script into its own folder).
 
 So the same configuration, asked for by the tuning, a sweep, the seed study or a research script, is one file,
@@ -24,7 +24,7 @@ import json
 from dataclasses import asdict
 from pathlib import Path
 
-from . import config
+from . import artefacts, config
 
 KEY_LENGTH = 16  # hex digits of the SHA-256 kept in a file name (64 bits: no collision among any study's policies)
 PREFIX = "policy_"
@@ -44,8 +44,8 @@ def aliases() -> dict:
     """{key: shipped checkpoint path} of every policy `config.SHIPPED` and `config.ABLATION` name. Two names of one
     configuration would make the map ambiguous: refused."""
     out = {}
-    named = [(name, spec[0], spec[1], spec[2], "gru") for name, spec in config.SHIPPED.items()]
-    named += [(name, spec[0], spec[1], spec[2], spec[3]) for name, spec in config.ABLATION.items()]
+    named = [(name, artefacts.CHECKPOINTS[name], spec.policy, spec.train, spec.surrogate)
+             for name, spec in {**config.SHIPPED, **config.ABLATION}.items()]
     for name, path, pcfg, tcfg, surrogate in named:
         k = key(pcfg, tcfg, surrogate)
         if k in out:
@@ -56,17 +56,17 @@ def aliases() -> dict:
 
 def checkpoint(pcfg, tcfg, surrogate: str = "gru", directory=None, tracked: tuple = ()) -> str:
     """The checkpoint of this policy (a path relative to the repository where it is one of the package's, as
-    `config.path` resolves): its shipped name, else its file in the first of config.POLICY_DIR and `tracked`
-    (folders relative to the repository) that holds it, else its file in `directory` (default config.POLICY_DIR)."""
+    `config.path` resolves): its shipped name, else its file in the first of artefacts.POLICY_DIR and `tracked`
+    (folders relative to the repository) that holds it, else its file in `directory` (default artefacts.POLICY_DIR)."""
     k = key(pcfg, tcfg, surrogate)
     shipped = aliases().get(k)
     if shipped is not None:
         return shipped
     name = f"{PREFIX}{k}.pt"
-    for folder in (config.POLICY_DIR, *tracked):
-        if config.path(f"{folder}/{name}").exists():
+    for folder in (artefacts.POLICY_DIR, *tracked):
+        if artefacts.path(f"{folder}/{name}").exists():
             return f"{folder}/{name}"
-    return f"{config.POLICY_DIR}/{name}" if directory is None else str(Path(directory) / name)
+    return f"{artefacts.POLICY_DIR}/{name}" if directory is None else str(Path(directory) / name)
 
 
 def entry(pcfg, tcfg, surrogate: str = "gru", directory=None, tracked: tuple = ()) -> tuple:

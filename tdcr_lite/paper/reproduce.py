@@ -23,7 +23,7 @@ import torch
 from .. import data
 from ..atomic import read_json, write_json
 from ..robot import RobotParams
-from . import calibration_stage, config, surrogate_report
+from . import calibration_stage, artefacts, config, surrogate_report
 from . import run_record as run_record_module
 from .coverage import letter_coverage
 from .dataset_check import check_shipped_dataset, criterion as dataset_criterion, make_dataset
@@ -92,7 +92,7 @@ def _independent(data_path, out_dir, times: dict, t0: list) -> dict:
     surrogate = surrogate_report.stage(data_path, out_dir)
     lap("surrogate")
     logger.info("Fig. 3-5: the N_p and N_r sweep policies and the shipped ones, on the robot and on the surrogate")
-    shipped = {name: path for name, (path, _, _) in config.SHIPPED.items()}
+    shipped = {name: artefacts.CHECKPOINTS[name] for name in config.SHIPPED}
     sweep = sweeps.stage(out_dir, shipped=shipped)
     calibration_stage.fig1(out_dir)
     lap("sweeps and fig1")
@@ -141,15 +141,15 @@ def reproduce(data_path=None, out_dir=None, run_record=None, processes: int = 2,
     the command line does it after this."""
     from ..atomic import exclusive
 
-    data_path = Path(data_path or config.path(config.DATASET))
+    data_path = Path(data_path or artefacts.path(artefacts.DATASET))
     if not data_path.exists():
-        if data_path.resolve() != config.path(config.DATASET).resolve():  # a typo never makes a dataset there
+        if data_path.resolve() != artefacts.path(artefacts.DATASET).resolve():  # a typo never makes a dataset there
             raise FileNotFoundError(f"{data_path}: dataset file not found (leave --data out to use, or make, the "
                                     "shipped one)")
         logger.info(f"{data_path} not found: generating it")
         make_dataset(config.COLLECTION, data_path, command="tdcr-lite make-data")
     dataset = data.load(data_path)  # a damaged or foreign file is refused here, before minutes of work
-    with exclusive(Path(out_dir or config.path(config.FIGURES)), folder=True):
+    with exclusive(Path(out_dir or artefacts.path(artefacts.FIGURES)), folder=True):
         return _reproduce(data_path, dataset, out_dir, training, run_record, processes)
 
 
@@ -162,7 +162,7 @@ def _reproduce(data_path: Path, dataset: data.Dataset, out_dir, training: dict |
 
     from ..runtime import end_with_parent
 
-    out_dir = Path(out_dir or config.path(config.FIGURES))
+    out_dir = Path(out_dir or artefacts.path(artefacts.FIGURES))
     t0 = time.perf_counter()
     stages, mark = {}, [t0]
 
@@ -196,8 +196,8 @@ def _reproduce(data_path: Path, dataset: data.Dataset, out_dir, training: dict |
                "setpoint_hold": hold, "sweeps": independent["sweeps"]}
     write_results(results, out_dir, training is not None)
     lap("results.json", "results.json")
-    in_repo = out_dir.resolve() == (config.REPO / config.FIGURES).resolve()
-    record = Path(run_record) if run_record else (config.path(config.RUN_RECORD) if in_repo
+    in_repo = out_dir.resolve() == (artefacts.REPO / artefacts.FIGURES).resolve()
+    record = Path(run_record) if run_record else (artefacts.path(artefacts.RUN_RECORD) if in_repo
                                                   else out_dir / "run_record.json")
     run_record_module.write(results, record, time.perf_counter() - t0, stages, training)
     logger.info(f"wrote {record}: the run's timings and code version")
@@ -230,12 +230,12 @@ def write_results(results: dict, out_dir, retrain: bool) -> dict:
     out = {
         "command": "tdcr-lite reproduce" + (" --retrain" if retrain else ""),
         "seeds": {"dataset": config.COLLECTION.seed, "evaluation_robot": EVAL_SEED,
-                  "policy_training": {n: t.seed for n, (_, _, t) in config.SHIPPED.items()}},
+                  "policy_training": {n: s.train.seed for n, s in config.SHIPPED.items()}},
         "configs": {"dataset": asdict(config.COLLECTION), "robot": RobotParams().to_dict(),
                     "policies": table1["policy_configs"], "jacobian_tuning": {"paths": list(tuning_paths.TUNING_SET),
                                                                            "speeds_mm_s": list(trajectories.SPEEDS_MM_S)},
                     "sweeps": {"n_p": list(config.N_P_VALUES), "n_r": list(config.N_R_VALUES),
-                               "iterations": config.SWEEP_ITERATIONS}},
+                               "iterations": config.SHIPPED["augmented"].train.iterations}},
         # the measured differences move with the CPU (`dataset_check`): the run record keeps them
         "dataset": {**{k: results["dataset"][k] for k in ("path", "steps", "sessions", "matches")},
                     "criterion": dataset_criterion()},

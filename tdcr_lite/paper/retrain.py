@@ -24,7 +24,7 @@ import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from . import config
+from . import artefacts, config
 
 logger = logging.getLogger(__name__)
 
@@ -109,7 +109,7 @@ def all_policies() -> dict:
     return out
 
 
-SHIPPED_SURROGATES = {"gru": (config.SURROGATE, config.GRU), "mlp": (config.MLP, config.MLP_BASELINE)}
+SHIPPED_SURROGATES = {"gru": (artefacts.SURROGATE, config.GRU), "mlp": (artefacts.MLP, config.MLP_BASELINE)}
 
 
 def training_graph(data_path=None, policies: dict | None = None, surrogates: dict | None = None,
@@ -123,16 +123,16 @@ def training_graph(data_path=None, policies: dict | None = None, surrogates: dic
     One task per policy, unless group(name, PolicyConfig, PolicyTrainConfig, kind) gives several the same key:
     those are one task, trainer(data_path, {name: entry}, {kind: surrogate checkpoint}) (a top-level function, so
     a worker imports it; default `train_policies`, one after another)."""
-    data_path = str(config.path(data_path or config.DATASET))
+    data_path = str(artefacts.path(data_path or artefacts.DATASET))
     trained = dict(trained_surrogates or {})
     surrogates = (SHIPPED_SURROGATES if not trained else {}) if surrogates is None else surrogates
     policies = all_policies() if policies is None else policies
     graph = {"data": Task(ensure_dataset, (data_path, collection))}
     for kind, (path, model_config) in surrogates.items():
-        graph[f"surrogate-{kind}"] = Task(train_surrogate, (data_path, kind, str(config.path(path)), model_config,
+        graph[f"surrogate-{kind}"] = Task(train_surrogate, (data_path, kind, str(artefacts.path(path)), model_config,
                                                             surrogate_train), after=("data",))
-    checkpoints = {kind: str(config.path(path)) for kind, (path, _) in surrogates.items()}
-    checkpoints.update({kind: str(config.path(path)) for kind, path in trained.items()})
+    checkpoints = {kind: str(artefacts.path(path)) for kind, (path, _) in surrogates.items()}
+    checkpoints.update({kind: str(artefacts.path(path)) for kind, path in trained.items()})
     groups = {}
     for name, (path, pcfg, tcfg, kind) in policies.items():
         if kind not in checkpoints:
@@ -152,7 +152,7 @@ def retrain_graph(data_path=None, out_dir=None, processes: int = 2) -> dict:
     `processes` processes)."""
     graph = training_graph(data_path)
     trained = tuple(k for k in graph if k.startswith(("surrogate-", POLICY_PREFIX)))
-    out_dir = str(config.path(out_dir or config.FIGURES))
+    out_dir = str(artefacts.path(out_dir or artefacts.FIGURES))
     graph["evaluation"] = Task(evaluate, (graph["data"].args[0], out_dir), {"processes": processes}, after=trained)
     return graph
 

@@ -19,7 +19,7 @@ from ..evaluation import EVAL_SEED, stored_repeats, track_many
 from ..jacobian import JacobianConfig, JacobianController
 from ..robot import RobotParams
 from ..trajectories import Reference
-from . import config
+from . import artefacts
 from .table1 import ROW_LABELS, controllers
 from .jacobian_sweep import jacobian_config
 
@@ -106,7 +106,7 @@ def oscillation_stage(best: dict, out_dir=None, params: RobotParams = RobotParam
 
     from .. import plots
 
-    out_dir = Path(out_dir or config.path(config.FIGURES))
+    out_dir = Path(out_dir or artefacts.path(artefacts.FIGURES))
     t0 = time.perf_counter()
     reference = trajectories.setpoint_step(params=params)
     modes = tuple((m, best[m]["damping"], jacobian_config(best[m]).rotation_weight_mm_per_rad)

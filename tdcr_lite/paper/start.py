@@ -22,7 +22,7 @@ from ..atomic import save_figure, write_json
 from ..evaluation import HOLD_S, stored_repeats, track_many
 from ..plots import controller_style
 from ..robot import RobotParams
-from . import config
+from . import artefacts
 
 logger = logging.getLogger(__name__)
 
@@ -78,7 +78,7 @@ def stage(controllers_: dict, out_dir=None, params: RobotParams = RobotParams())
     """Hold profiles, settling times and offset recoveries of the controllers; figures/start.{json,png}."""
     import matplotlib.pyplot as plt
 
-    out = Path(out_dir or config.path(config.FIGURES))
+    out = Path(out_dir or artefacts.path(artefacts.FIGURES))
     refs = first_points(params=params)
     recover_refs = [trajectories.letter(n, v, params) for v in (trajectories.SPEEDS_MM_S[0], trajectories.SPEEDS_MM_S[-1])
                     for n in ("O", "line")]

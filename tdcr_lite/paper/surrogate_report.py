@@ -13,7 +13,7 @@ from .. import __version__, data, prediction, surrogate
 from ..atomic import atomic_write, read_json, save_figure, write_json
 from ..collect import CollectionConfig, collect
 from ..evaluation import stored_repeats
-from . import config
+from . import artefacts
 
 logger = logging.getLogger(__name__)
 
@@ -24,8 +24,8 @@ GAP_HORIZON = 50  # steps: the horizon at which training-session and test-sessio
 
 def load_models(surrogate_path=None, mlp_path=None, device="cpu") -> dict:
     """The four predictors compared in notebook 01, by display name (default: the shipped surrogates)."""
-    gru, _ = surrogate.load(surrogate_path or config.path(config.SURROGATE), device)
-    mlp, _ = surrogate.load(mlp_path or config.path(config.MLP), device)
+    gru, _ = surrogate.load(surrogate_path or artefacts.path(artefacts.SURROGATE), device)
+    mlp, _ = surrogate.load(mlp_path or artefacts.path(artefacts.MLP), device)
     return {"GRU surrogate (eq. 1)": gru, "memoryless MLP": mlp,
             "nominal kinematics": prediction.NominalKinematics(), "zero-order hold": prediction.ZeroOrderHold()}
 
@@ -83,7 +83,7 @@ def write(result: dict, out_dir=None, history: dict | None = None) -> dict:
 
     from .. import plots
 
-    out = Path(out_dir or config.path(config.FIGURES))
+    out = Path(out_dir or artefacts.path(artefacts.FIGURES))
     s = summary(result)
     report = {"summary": s, "curves": result["curves"], "train_curves": result.get("train_curves", {}),
               "test_sessions": result["test_sessions"],
@@ -119,7 +119,7 @@ def write(result: dict, out_dir=None, history: dict | None = None) -> dict:
 
 def stage(data_path=None, out_dir=None) -> dict:
     """Evaluate the shipped surrogate and its baselines; write figures/surrogate_*."""
-    dataset = data.load(data_path or config.path(config.DATASET))
+    dataset = data.load(data_path or artefacts.path(artefacts.DATASET))
     result = evaluate(dataset, load_models())
     report = write(result, out_dir)
     for name, r in report["summary"]["models"].items():

@@ -1,9 +1,9 @@
 """Fig. 3-5: the rollout horizon N_p, the look-ahead N_r, and how well the surrogate predicts robot errors.
 
 Fig. 4 and Fig. 5 train one policy per N_r or N_p value and measure each on the robot. The sweeps vary the
-augmented configuration at N_p = 100 (`config.short_horizon`: its alpha, one-seed tuning's), at which they were
+augmented configuration at N_p = 100 (`config.SHIPPED_HORIZON`: its alpha, one-seed tuning's), at which they were
 run; Fig. 4 at that N_p, BASE_N_P, and Fig. 5's N_p = 250 point is N_p = 250 at that alpha, not the seed study's
-N_p = 250 arm (whose alpha was chosen again over seeds there, `config.paper_horizon`).
+N_p = 250 arm (whose alpha was chosen again over seeds there, `config.PAPER_HORIZON`).
 Fig. 3 takes every policy at hand (the sweeps and the shipped ones) and compares its error measured with the
 surrogate as the plant (`evaluation.track_many_on_surrogate`) against its error on the robot (`evaluation.track_many`): if
 the model ranks policies the way the robot does, it can be used to select them offline.
@@ -20,16 +20,16 @@ import numpy as np
 from .. import trajectories
 from ..evaluation import repeats, track_many, track_many_on_surrogate
 from ..deployment import load_controller
-from . import config, registry
-from .config import N_P_VALUES, N_R_VALUES, SWEEP_ITERATIONS
+from . import artefacts, config, registry
+from .config import N_P_VALUES, N_R_VALUES
 from .training import shipped_surrogate
 
 logger = logging.getLogger(__name__)
 
 SWEEP_LETTERS = trajectories.LETTERS  # evaluated at one speed
 SWEEP_SPEED_MM_S = 38.0
-BASE_N_P = config.SHORT_HORIZON_STEPS  # N_p of the N_r sweep, steps
-BASE_N_R = config.POLICY.lookahead
+BASE_N_P = config.SHIPPED_HORIZON.steps  # N_p of the N_r sweep, steps
+BASE_N_R = config.SHIPPED["augmented"].policy.lookahead
 # The sweep policies with a short look-ahead have chaotic closed loops: run on torch's native and portable kernels
 # (`python benchmarks/cross_kernel.py`), float64 rounding grows to CHAOTIC_SPREAD (relative, per run: nr1 on O with
 # the surrogate as the plant; 0.6 % on the robot), and with them Fig. 3's fit (its intercept 0.34 %) and Fig. 4's
@@ -64,12 +64,11 @@ def stored_repeats(key_path: tuple, stored: float, live: float) -> bool:
 
 def sweep_configs() -> dict:
     """{name: (checkpoint path, PolicyConfig, PolicyTrainConfig)} for every point of Fig. 4 ("nr<N_r>") and Fig. 5
-    ("np<N_p>"): the augmented configuration at N_p = 100 (`config.short_horizon`) with one of the two changed. A
+    ("np<N_p>"): the augmented configuration at N_p = 100 (`config.SHIPPED_HORIZON`) with one of the two changed. A
     point that is a shipped configuration is that checkpoint (`registry.checkpoint`), and the N_r sweep's base
     point is the N_p sweep's point at BASE_N_P (one policy, named once)."""
     out = {}
-    _, base_p, shipped_t = config.SHIPPED["augmented"]
-    base_t = replace(config.short_horizon(shipped_t), iterations=SWEEP_ITERATIONS, horizon_steps=BASE_N_P)
+    base_p, base_t = config.SHIPPED["augmented"].policy, config.SHIPPED["augmented"].train  # N_p = BASE_N_P
     for n_p in N_P_VALUES:
         cfg = replace(base_t, horizon_steps=n_p)
         out[f"np{n_p}"] = (registry.checkpoint(base_p, cfg), base_p, cfg)
@@ -86,7 +85,7 @@ def point_name(axis: str, value: int) -> str:
     point's checkpoint is the shipped augmented policy's."""
     name = f"np{BASE_N_P}" if axis == "nr" and value == BASE_N_R else f"{axis}{value}"
     path = sweep_configs().get(name, (None,))[0]
-    return "augmented" if path == config.SHIPPED["augmented"][0] else name
+    return "augmented" if path == artefacts.CHECKPOINTS["augmented"] else name
 
 
 def evaluate_policies(paths: dict, references: list | None = None) -> dict:
@@ -99,7 +98,7 @@ def evaluate_policies(paths: dict, references: list | None = None) -> dict:
     out = {}
     for name, path in paths.items():
         t0 = time.perf_counter()
-        ctrl = load_controller(config.path(path), model)
+        ctrl = load_controller(artefacts.path(path), model)
         robot = [r.position_mm for r in track_many(ctrl, references)]
         model_err = [r.position_mm for r in track_many_on_surrogate(ctrl, references, model)]
         out[name] = {"trajectories": [f"{r.name}@{r.speed_mm_s:g}" for r in references], "robot_mm": robot,
@@ -219,12 +218,12 @@ def stage(out_dir=None, shipped: dict | None = None) -> dict:
 
     from ..atomic import save_figure, write_json
 
-    out = Path(out_dir or config.path(config.FIGURES))
+    out = Path(out_dir or artefacts.path(artefacts.FIGURES))
     configs = sweep_configs()
     shipped_paths = {str(p) for p, _, _ in config.SHIPPED.values()}
     paths = {name: path for name, (path, _, _) in configs.items()
-             if config.path(path).exists() and str(path) not in shipped_paths}  # a shipped one: under its own name
-    missing = sorted(n for n, (path, _, _) in configs.items() if not config.path(path).exists())
+             if artefacts.path(path).exists() and str(path) not in shipped_paths}  # a shipped one: under its own name
+    missing = sorted(n for n, (path, _, _) in configs.items() if not artefacts.path(path).exists())
     if missing:
         logger.info(f"  sweep policies missing ({', '.join(missing)}): train them with `tdcr-lite reproduce --retrain`")
     paths.update(shipped or {})
@@ -234,7 +233,7 @@ def stage(out_dir=None, shipped: dict | None = None) -> dict:
               "n_p_curve_on_surrogate_mm": curve(evaluated, "np", N_P_VALUES, "surrogate"),
               "n_r_curve_on_surrogate_mm": curve(evaluated, "nr", N_R_VALUES, "surrogate"),
               "paper_fig5_mm": {str(k): v for k, v in PAPER_FIG5_MM.items()}, "speed_mm_s": SWEEP_SPEED_MM_S,
-              "letters": list(SWEEP_LETTERS), "iterations_per_sweep_policy": SWEEP_ITERATIONS}
+              "letters": list(SWEEP_LETTERS), "iterations_per_sweep_policy": config.SHIPPED["augmented"].train.iterations}
     figures = {}
     if len(evaluated) >= 3:
         report["fig3"] = correlation(evaluated)

@@ -20,7 +20,7 @@ from ..evaluation import HOLD_S, SUMMARY_FIELDS, evaluate_all, stored_repeats
 from ..jacobian import JacobianController, SpeedScheduledJacobian
 from ..plots import controller_style
 from ..robot import RobotParams
-from . import config
+from . import artefacts, config
 from .training import shipped_controller, shipped_surrogate, training_record
 from .jacobian_sweep import jacobian_config, per_speed_configs
 
@@ -210,11 +210,11 @@ def write(tab: dict, evaluated: dict, references: list, sweep: dict, training: d
     """Write figures/table1.{json,md}, figures/fig2_tracking.png and figures/jacobian_sweep.json."""
     import matplotlib.pyplot as plt
 
-    out = Path(out_dir or config.path(config.FIGURES))
+    out = Path(out_dir or artefacts.path(artefacts.FIGURES))
     report = {**tab, "training": training, "jacobian_sweep_best": sweep["best"],
               "jacobian_sweep_best_position": sweep.get("best_position"),
               "command": "tdcr-lite reproduce", "policy_configs": {n: {"policy": asdict(p), "train": asdict(t)}
-                                                                  for n, (_, p, t) in config.SHIPPED.items()}}
+                                                                  for n, s in config.SHIPPED.items() for p, t in [(s.policy, s.train)]}}
     write_json(out / "table1.json", report, repeats=stored_repeats)
     write_json(out / "jacobian_sweep.json", sweep, repeats=stored_repeats)
     with atomic_write(out / "table1.md", "w") as f:  # from the stored numbers: kept when they repeat
@@ -238,7 +238,7 @@ def stage(out_dir=None, params: RobotParams = RobotParams()) -> dict:
                     for m, b in sweep["best"].items()))
     references = trajectories.test_references(params)
     evaluated = evaluate(controllers(sweep, params), references, params)
-    training = {name: training_record(path) for name, (path, _, _) in config.SHIPPED.items()}
+    training = {name: training_record(artefacts.CHECKPOINTS[name]) for name in config.SHIPPED}
     tab = table(evaluated)
     report = write(tab, evaluated, references, sweep, training, out_dir)
     report["timings"] = {"jacobian_sweep_s": sweep_s, "evaluation_s": {n: e["seconds"] for n, e in evaluated.items()}}

@@ -1,7 +1,7 @@
 """Training the shipped policies (and any set of policies) through the shipped surrogate, and reading their records.
 
-A set of policies is {name: (checkpoint, PolicyConfig, PolicyTrainConfig)}, the shape of `config.SHIPPED`;
-checkpoint paths relative to the repository are resolved against it (`config.path`).
+A set of policies is {name: (checkpoint, PolicyConfig, PolicyTrainConfig[, surrogate kind])}, as `entry` gives a
+shipped one; checkpoint paths relative to the repository are resolved against it (`artefacts.path`).
 """
 from __future__ import annotations
 
@@ -9,30 +9,30 @@ import logging
 from dataclasses import asdict, replace
 
 from .. import data, surrogate
+from ..config_options import applied
 from ..deployment import load_controller
 from ..policy import load_policy
 from ..train_policy import train
-from . import config
+from . import artefacts, config
 
 logger = logging.getLogger(__name__)
 
 
 SEED_FIELD = "{seed}"  # where the training seed goes in a checkpoint name of a seed stack
-SURROGATES = {"gru": config.SURROGATE, "mlp": config.MLP}  # the surrogate a policy trains through, by kind
+SURROGATES = {"gru": artefacts.SURROGATE, "mlp": artefacts.MLP}  # the surrogate a policy trains through, by kind
 
 
 def shipped_surrogate(kind: str = "gru"):
     """The shipped surrogate (eval mode): the GRU every Table I policy trains through and deploys with, or the
     memoryless MLP (kind="mlp") of one ablation row."""
-    return surrogate.load(config.path(SURROGATES[kind]))[0]
+    return surrogate.load(artefacts.path(SURROGATES[kind]))[0]
 
 
 def entry(name: str) -> tuple:
     """(checkpoint, PolicyConfig, PolicyTrainConfig, surrogate kind) of a shipped or an ablation policy."""
-    if name in config.SHIPPED:
-        return (*config.SHIPPED[name], "gru")
-    if name in config.ABLATION:
-        return config.ABLATION[name][:4]
+    spec = config.SHIPPED.get(name) or config.ABLATION.get(name)
+    if spec is not None:
+        return artefacts.CHECKPOINTS[name], spec.policy, spec.train, spec.surrogate
     raise KeyError(f"unknown policy {name!r}; expected one of {sorted(config.SHIPPED) + sorted(config.ABLATION)}")
 
 
@@ -45,7 +45,7 @@ def trained_surrogate_path(policy_path) -> str | None:
     target = Path(policy_path).absolute().resolve()
     for name in (*config.SHIPPED, *config.ABLATION):
         path, _, _, kind = entry(name)
-        if config.path(path).resolve() == target:
+        if artefacts.path(path).resolve() == target:
             return SURROGATES[kind]
     return None
 
@@ -54,22 +54,27 @@ def shipped_controller(name: str, model=None):
     """A shipped (or ablation) policy deployed on the robot with the surrogate it was trained through as its state
     estimator (model: that surrogate, if already loaded)."""
     path, _, _, kind = entry(name)
-    return load_controller(config.path(path), model if model is not None and kind == "gru" else shipped_surrogate(kind))
+    return load_controller(artefacts.path(path), model if model is not None and kind == "gru" else shipped_surrogate(kind))
 
 
 def prepared(configs: dict, data_path=None, surrogates: dict | None = None) -> tuple:
     """(the dataset, {name: (checkpoint path, PolicyConfig, PolicyTrainConfig, surrogate kind, surrogate)}) of
     {name: (checkpoint, PolicyConfig, PolicyTrainConfig[, surrogate kind])}: each surrogate loaded once, of that
-    kind (default the GRU), its state size the policy's. data_path: default the shipped dataset. surrogates: {kind: checkpoint} to
-    train through instead of the shipped ones (`SURROGATES`)."""
-    dataset = data.load(data_path or config.path(config.DATASET), min_sessions=data.MIN_TRAINING_SESSIONS)
+    kind (default the GRU). data_path: default the shipped dataset. surrogates: {kind: checkpoint} to train through
+    instead of the shipped ones (`SURROGATES`). ValueError, before anything trains, where a policy that reads the
+    surrogate state h_t expects another state size than its surrogate's hidden width."""
+    dataset = data.load(data_path or artefacts.path(artefacts.DATASET), min_sessions=data.MIN_TRAINING_SESSIONS)
     paths = {**SURROGATES, **(surrogates or {})}
     models, out = {}, {}
     for name, (path, pcfg, tcfg, *kind) in configs.items():
         kind = kind[0] if kind else "gru"
         if kind not in models:
-            models[kind] = surrogate.load(config.path(paths[kind]))[0]
-        out[name] = (config.path(path), replace(pcfg, state_dim=models[kind].config.hidden), tcfg, kind, models[kind])
+            models[kind] = surrogate.load(artefacts.path(paths[kind]))[0]
+        hidden = models[kind].config.hidden
+        if pcfg.use_state and pcfg.state_dim != hidden:  # checked, never patched: the configuration is the record
+            raise ValueError(f"{name}: PolicyConfig.state_dim is {pcfg.state_dim}, but its surrogate "
+                             f"{paths[kind]} has a hidden width of {hidden}; set state_dim={hidden}")
+        out[name] = (artefacts.path(path), pcfg, tcfg, kind, models[kind])
     return dataset, out
 
 
@@ -82,15 +87,14 @@ def train_configs(configs: dict, data_path=None, progress: bool = True, resume: 
             for name, (path, pcfg, tcfg, _, model) in entries.items()}
 
 
-def train_shipped(data_path=None, names=None, iterations: int | None = None, progress: bool = True, action_weight: float | None = None, out=None, horizon_steps: int | None = None,
-                  motion_weight: float | None = None, resume: bool = True, seeds=None) -> dict:
+def train_shipped(data_path=None, names=None, changes: dict | None = None, out=None, progress: bool = True,
+                  resume: bool = True, seeds=None) -> dict:
     """Train (or resume) the shipped policies (or the named shipped and ablation ones) through their surrogate;
     {name: training record}.
-    iterations / action_weight / horizon_steps / motion_weight override the shipped configuration, out the
-    checkpoint path (one name). seeds: train one policy per training seed, together as one stack, at `out` with
-    "{seed}" replaced by the seed (one name); the records are then keyed "<name> seed <seed>"."""
-    overrides = {k: v for k, v in (("iterations", iterations), ("action_weight", action_weight),
-                                   ("horizon_steps", horizon_steps), ("motion_weight", motion_weight)) if v is not None}
+    changes: {PolicyTrainConfig field, dotted for a nested one ("augmentation.bias_mm"): value} in place of the
+    shipped configuration's (`config_options.applied`); out: the checkpoint path (one name). seeds: train one policy
+    per training seed, one after another, at `out` with "{seed}" replaced by the seed (one name); the records are
+    then keyed "<name> seed <seed>"."""
     names = list(names or config.SHIPPED)
     if seeds is not None and (len(names) != 1 or out is None or SEED_FIELD not in str(out)):
         raise ValueError(f"seeds: train one name, to checkpoints named by --out with {SEED_FIELD} in it (for "
@@ -101,10 +105,10 @@ def train_shipped(data_path=None, names=None, iterations: int | None = None, pro
     for name in names:
         path, pcfg, tcfg, kind = entry(name)
         if seeds is None:
-            configs[name] = (out or path, pcfg, replace(tcfg, **overrides), kind)
+            configs[name] = (out or path, pcfg, applied(tcfg, changes or {}), kind)
         for seed in seeds or ():
             configs[f"{name} seed {seed}"] = (str(out).replace(SEED_FIELD, str(seed)), pcfg,
-                                              replace(tcfg, seed=int(seed), **overrides), kind)
+                                              applied(replace(tcfg, seed=int(seed)), changes or {}), kind)
     train_configs(configs, data_path, progress, resume=resume)
     records = {}
     for name, (path, *_) in configs.items():
@@ -118,7 +122,7 @@ def trained(path, tcfg, pcfg=None) -> bool:
     given) and records all of tcfg's iterations. While it trains, the file already holds the best iteration so far,
     without them (`train_policy`), so a file that exists is not yet a trained policy; and a shipped name whose
     configuration `config` has changed holds a policy of the old one, which must be trained again."""
-    path = config.path(path)
+    path = artefacts.path(path)
     if not path.exists():
         return False
     meta = load_policy(path)[1]["meta"]
@@ -129,7 +133,7 @@ def trained(path, tcfg, pcfg=None) -> bool:
 
 def training_record(path) -> dict:
     """Iterations, training seconds and best iteration of a policy checkpoint, from its metadata."""
-    _, payload = load_policy(config.path(path))
+    _, payload = load_policy(artefacts.path(path))
     meta = payload["meta"]
     return {"path": str(path), "iterations": meta.get("iterations_total"), "seconds": meta.get("training_seconds"),
             "best_iteration": meta.get("iteration"), "val_objective": meta.get("val_objective")}
