@@ -45,9 +45,8 @@ from tdcr_lite.paper import artefacts, config
 from tdcr_lite.paper.coverage import tip_distance_mm
 from tdcr_lite.paper.doc_tables import cell, ratio_cell
 from tdcr_lite.paper.training import entry, trained
-from tdcr_lite.policy import load_policy
 
-from . import seeds
+from . import resumable, seeds
 from .checkpoints import entry as study_entry
 from .policy_stack import stack_graph
 
@@ -164,29 +163,31 @@ def evaluate(done: dict | None = None, on_policy=None, names=None) -> dict:
     if missing:
         raise FileNotFoundError(f"{', '.join(missing)}: not trained yet ({COMMAND} --train)")
     stored = read_json(artefacts.path(artefacts.FIGURES) / "seeds.json")["policies"]
-    sets = None
-    out = {}
+    out, paths, datasets = {}, {}, {}
+    # the shipped dataset's policies stand as the seed study's runs (first, as DATASETS orders them)
     for (name, arm, seed), (path, *_) in specs.items():
-        key, digest = f"{name} {arm} seed {seed}", load_policy(artefacts.path(path))[1]["sha256"]
-        if DATASETS[name].shipped:
-            run = stored[f"{arm} seed {seed}"]
-            if run["sha256"] != digest:
-                raise ValueError(f"figures/seeds.json: '{arm} seed {seed}' was evaluated from other weights than "
-                                 f"{path} holds; rerun tdcr-lite seeds first")
-            out[key] = {"sha256": digest, "runs": {s: run["runs"][s] for s in TEST_SETS}}
+        key = f"{name} {arm} seed {seed}"
+        if not DATASETS[name].shipped:
+            paths[key], datasets[key] = artefacts.path(path), name
             continue
-        if (done or {}).get(key, {}).get("sha256") == digest:
-            out[key] = done[key]
-            continue
-        sets = sets or seeds.references(TEST_SETS)
+        digest, theirs = resumable.digest(artefacts.path(path)), stored[f"{arm} seed {seed}"]
+        if theirs["sha256"] != digest:
+            raise ValueError(f"figures/seeds.json: '{arm} seed {seed}' was evaluated from other weights than "
+                             f"{path} holds; rerun tdcr-lite seeds first")
+        out[key] = {"sha256": digest, "runs": {s: theirs["runs"][s] for s in TEST_SETS}}
+    sets = {}  # the test sets' references, built when the first policy runs (the family's take a minute)
+
+    def run(key, path):
+        if not sets:
+            sets.update(seeds.references(TEST_SETS))
         t0 = time.perf_counter()
-        controller = load_controller(artefacts.path(path), surrogate.load(surrogate_path(name))[0])
-        out[key] = {"sha256": digest, "runs": {s: seeds.run_dicts(controller, *sets[s]) for s in TEST_SETS}}
-        logger.info(f"  {key:34s} " + ", ".join(f"{s} {seeds.weighted(r):6.2f} mm" for s, r in out[key]["runs"].items())
+        controller = load_controller(path, surrogate.load(surrogate_path(datasets[key]))[0])
+        runs = {s: seeds.run_dicts(controller, *sets[s]) for s in TEST_SETS}
+        logger.info(f"  {key:34s} " + ", ".join(f"{s} {seeds.weighted(r):6.2f} mm" for s, r in runs.items())
             + f" ({time.perf_counter() - t0:.0f} s)")
-        if on_policy is not None:
-            on_policy(out)
-    return out
+        return {"runs": runs}
+
+    return resumable.evaluate_each(paths, run, done, on_policy, out=out)
 
 
 def arm_name(name: str, arm: str) -> str:
@@ -246,7 +247,7 @@ def stage(out_dir=None, reuse: bool = False) -> dict:
 
     out = Path(out_dir or artefacts.path(artefacts.FIGURES))
     family = load_family()  # before the evaluation: a damaged family file is named now
-    done = seeds.evaluated_so_far(out, "diversity.json", PARTIAL, reuse)
+    done = resumable.resume(out / PARTIAL, out / "diversity.json", reuse)
     evaluated = evaluate(done, on_policy=lambda so_far: write_json(out / PARTIAL, so_far))
     report = {"command": COMMAND,
               "datasets": {name: {"label": d.label, "sessions": None if d.sessions is None else list(d.sessions),
@@ -262,7 +263,7 @@ def stage(out_dir=None, reuse: bool = False) -> dict:
     with atomic_write(out / "diversity.md", "w") as f:
         f.write(f"# When augmentation pays: the headline pair on narrower data (`{COMMAND}`)\n\n"
                 + markdown(read_json(out / "diversity.json")))
-    (out / PARTIAL).unlink(missing_ok=True)
+    resumable.finish(out / PARTIAL)
     for name in DATASETS:
         r = report["statistics"]["letters"]["ratios"][name]["average"]
         logger.info(f"  {name}: augmented / Dataset Ref {r['point']:.2f} [{r['interval'][0]:.2f}, {r['interval'][1]:.2f}]")

@@ -46,8 +46,8 @@ from tdcr_lite.deployment import load_controller
 from tdcr_lite.evaluation import repeats, track_many
 from tdcr_lite.paper import artefacts, config
 from tdcr_lite.paper.training import entry, shipped_surrogate, trained
-from tdcr_lite.policy import load_policy
 
+from . import resumable
 from .checkpoints import entry as study_entry
 from .policy_stack import stack_graph
 from .seeds import spread_tolerance
@@ -181,18 +181,15 @@ def evaluate(done: dict | None = None, on_policy=None, trained_only: bool = Fals
         raise FileNotFoundError(f"{', '.join(missing)}: not trained yet (tdcr-lite seed-tuning --train)")
     specs = {k: v for k, v in specs.items() if str(v[0]) not in missing}
     refs, model = tuning_references(), shipped_surrogate()
-    for name, (path, *_) in specs.items():
-        digest = load_policy(artefacts.path(path))[1]["sha256"]
-        if (done or {}).get(name, {}).get("sha256") == digest:
-            out[name] = done[name]
-            continue
-        runs = track_many(load_controller(artefacts.path(path), model), refs)
-        out[name] = {"sha256": digest, "runs": [{"trajectory": r.name, "speed_mm_s": r.speed_mm_s, "steps": r.steps,
-                                                 "position_mm": r.position_mm, "orientation_deg": r.orientation_deg}
-                                                for r in runs]}
-        logger.info(f"  {name}: {_weighted(out[name]['runs']):.2f} mm")
-        if on_policy is not None:
-            on_policy(out)
+
+    def run(name, path):
+        runs = [{"trajectory": r.name, "speed_mm_s": r.speed_mm_s, "steps": r.steps, "position_mm": r.position_mm,
+                 "orientation_deg": r.orientation_deg} for r in track_many(load_controller(path, model), refs)]
+        logger.info(f"  {name}: {_weighted(runs):.2f} mm")
+        return {"runs": runs}
+
+    resumable.evaluate_each({name: artefacts.path(path) for name, (path, *_) in specs.items()}, run, done, on_policy,
+                            out=out)
     if on_policy is not None:
         on_policy(out)  # the kept runs after the last new one too
     return out
@@ -314,10 +311,8 @@ def markdown(report: dict) -> str:
 def stage(out_dir=None, reuse: bool = False) -> dict:
     """Evaluate every candidate, choose per arm, write out_dir/seed_tuning.{json,md} (default figures/). Resumes from
     out_dir/seed_tuning.partial.json; reuse keeps each stored candidate's runs whose checkpoint is unchanged."""
-    from .seeds import evaluated_so_far
-
     out = Path(out_dir or artefacts.path(artefacts.FIGURES))
-    done = evaluated_so_far(out, f"{REPORT}.json", PARTIAL, reuse)
+    done = resumable.resume(out / PARTIAL, out / f"{REPORT}.json", reuse)
     evaluated = evaluate(done, on_policy=lambda so_far: write_json(out / PARTIAL, so_far))
     report = {"command": "tdcr-lite seed-tuning", "horizon_steps": HORIZON_STEPS, "seeds": list(SEEDS),
               "fields": FIELDS, "values": {arm: list(a) for arm, a in CANDIDATES.items()},
@@ -331,6 +326,6 @@ def stage(out_dir=None, reuse: bool = False) -> dict:
     write_json(out / f"{REPORT}.json", report, repeats=stored_repeats)
     with atomic_write(out / f"{REPORT}.md", "w") as f:
         f.write(markdown(read_json(out / f"{REPORT}.json")))
-    (out / PARTIAL).unlink(missing_ok=True)
+    resumable.finish(out / PARTIAL)
     return report
 

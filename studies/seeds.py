@@ -52,9 +52,8 @@ from tdcr_lite.paper import artefacts, config
 from tdcr_lite.paper.doc_tables import cell, ratio_cell
 from tdcr_lite.paper.sweeps import CHAOTIC_N_P
 from tdcr_lite.paper.training import entry, shipped_surrogate, trained
-from tdcr_lite.policy import load_policy
 
-from . import statistics as statistics_
+from . import resumable, statistics as statistics_
 from .checkpoints import entry as study_entry
 from .policy_stack import stack_graph
 
@@ -270,21 +269,23 @@ def evaluate(done: dict | None = None, on_policy=None) -> dict:
     if missing:
         raise FileNotFoundError(f"{', '.join(missing)}: not trained yet (tdcr-lite seeds --train)")
     sets = references(sorted({s for arm in ARMS.values() for s in arm.test_sets}, key=list(TEST_SETS).index))
-    models = {}
-    for (arm, seed), (path, _, _, kind) in specs.items():
-        name, digest = f"{arm} seed {seed}", load_policy(artefacts.path(path))[1]["sha256"]
-        if (done or {}).get(name, {}).get("sha256") == digest and set(done[name]["runs"]) == set(ARMS[arm].test_sets):
-            out[name] = done[name]
-            continue
+    models, arms = {}, {f"{arm} seed {seed}": (arm, kind) for (arm, seed), (*_, kind) in specs.items()}
+    paths = {f"{arm} seed {seed}": artefacts.path(path) for (arm, seed), (path, *_) in specs.items()}
+
+    def run(name, path):
+        arm, kind = arms[name]
         if kind not in models:
             models[kind] = shipped_surrogate(kind)
-        controller, t0 = load_controller(artefacts.path(path), models[kind]), time.perf_counter()
-        out[name] = {"sha256": digest, "runs": {s: run_dicts(controller, *sets[s]) for s in ARMS[arm].test_sets}}
-        logger.info(f"  {name:28s} " + ", ".join(f"{s} {weighted(r):6.2f} mm" for s, r in out[name]["runs"].items())
+        controller, t0 = load_controller(path, models[kind]), time.perf_counter()
+        runs = {s: run_dicts(controller, *sets[s]) for s in ARMS[arm].test_sets}
+        logger.info(f"  {name:28s} " + ", ".join(f"{s} {weighted(r):6.2f} mm" for s, r in runs.items())
             + f" ({time.perf_counter() - t0:.0f} s)")
-        if on_policy is not None:
-            on_policy(out)
-    return out
+        return {"runs": runs}
+
+    def covers(name, stored):  # stored runs stand only where they are of the arm's test sets as they are now
+        return set(stored["runs"]) == set(ARMS[arms[name][0]].test_sets)
+
+    return resumable.evaluate_each(paths, run, done, on_policy, keep=covers, out=out)
 
 
 def in_order(names, known) -> list:
@@ -416,24 +417,12 @@ def markdown(report: dict) -> str:
 PARTIAL = "seeds.partial.json"  # an interrupted evaluation's runs so far, in the output folder
 
 
-def evaluated_so_far(out: Path, stored: str, partial: str, reuse: bool) -> dict:
-    """The policies' runs a study's stage may not need to run again: an interrupted run's (out/partial) and, with
-    reuse, the stored report's (out/stored, its "policies"); the study's `evaluate` keeps one only where its
-    checkpoint digest is unchanged."""
-    done = {}
-    if reuse and (out / stored).is_file():
-        done.update(read_json(out / stored).get("policies", {}))
-    if (out / partial).is_file():
-        done.update(read_json(out / partial))
-    return done
-
-
 def stage(out_dir=None, reuse: bool = False) -> dict:
     """Evaluate every policy of the study; write out_dir/seeds.{json,md} (default figures/). An interrupted run
     resumes from out_dir/seeds.partial.json; reuse also keeps each run stored in out_dir/seeds.json whose
     checkpoint is unchanged."""
     out = Path(out_dir or artefacts.path(artefacts.FIGURES))
-    done = evaluated_so_far(out, "seeds.json", PARTIAL, reuse)
+    done = resumable.resume(out / PARTIAL, out / "seeds.json", reuse)
     evaluated = evaluate(done, on_policy=lambda so_far: write_json(out / PARTIAL, so_far))
     per_set = by_test_set(evaluated)
     report = {"command": "tdcr-lite seeds",
@@ -449,5 +438,5 @@ def stage(out_dir=None, reuse: bool = False) -> dict:
     with atomic_write(out / "seeds.md", "w") as f:
         f.write("# Training seeds: Table I's rows over training seeds (`tdcr-lite seeds`)\n\n"
                 + markdown(read_json(out / "seeds.json")))
-    (out / PARTIAL).unlink(missing_ok=True)
+    resumable.finish(out / PARTIAL)
     return report
