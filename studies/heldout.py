@@ -23,7 +23,8 @@ from tdcr_lite.jacobian import JacobianController, SpeedScheduledJacobian
 from tdcr_lite.paper import artefacts
 from tdcr_lite.paper.table1 import controllers, evaluate
 from tdcr_lite.paper.training import entry
-from tdcr_lite.policy import load_policy
+
+from . import resumable
 
 logger = logging.getLogger(__name__)
 
@@ -78,7 +79,7 @@ def identity(name: str, controller) -> dict:
         return {"jacobian_per_speed": {str(v): asdict(c) for v, c in sorted(controller.by_speed.items())}}
     if isinstance(controller, JacobianController):
         return {"jacobian": asdict(controller.config)}
-    return {"sha256": load_policy(artefacts.path(entry(name)[0]))[1]["sha256"]}
+    return {"sha256": resumable.digest(artefacts.path(entry(name)[0]))}
 
 
 def stage(out_dir=None, family_path=None, names=None, reuse: bool = False) -> dict:

@@ -22,12 +22,12 @@ from tdcr_lite.atomic import read_json, write_json
 from tdcr_lite.evaluation import summarise, track_many
 from tdcr_lite.robot import RobotParams
 from tdcr_lite.deployment import load_controller
-from tdcr_lite.policy import load_policy
 from tdcr_lite.augmentation import AugmentationConfig
 from tdcr_lite.train_policy import PolicyTrainConfig
 from tdcr_lite.paper import artefacts, config
 from tdcr_lite.paper.training import shipped_surrogate, train_configs, trained
 
+from . import resumable
 from .checkpoints import entry as study_entry
 
 logger = logging.getLogger(__name__)
@@ -93,7 +93,7 @@ def _tune(field: str, candidates: dict, report_name: str, data_path, out_dir, pr
     model = shipped_surrogate()
     rows = []
     for value, (path, _, _) in candidates.items():
-        digest = load_policy(artefacts.path(path))[1]["sha256"]
+        digest = resumable.digest(artefacts.path(path))
         if (value, digest) in before:
             rows.append(before[value, digest])
         else:
