@@ -9,12 +9,12 @@ import torch
 
 from studies import resumable
 from tdcr_lite.atomic import write_json
-from tdcr_lite.paper import config
+from tdcr_lite.paper import artefacts
 from tdcr_lite.policy import load_policy, save_policy
 
 
 def test_digest_is_the_weight_digest_the_checkpoint_records(tmp_path):
-    policy, payload = load_policy(config.path(config.SHIPPED["augmented"][0]))
+    policy, payload = load_policy(artefacts.path(artefacts.CHECKPOINTS["augmented"]))
     same = save_policy(tmp_path / "same.pt", policy)
     with torch.no_grad():
         next(policy.parameters()).add_(1.0)  # as if retrained

@@ -56,7 +56,7 @@ def aliases() -> dict:
 
 def checkpoint(pcfg, tcfg, surrogate: str = "gru", directory=None, tracked: tuple = ()) -> str:
     """The checkpoint of this policy (a path relative to the repository where it is one of the package's, as
-    `config.path` resolves): its shipped name, else its file in the first of artefacts.POLICY_DIR and `tracked`
+    `artefacts.path` resolves): its shipped name, else its file in the first of artefacts.POLICY_DIR and `tracked`
     (folders relative to the repository) that holds it, else its file in `directory` (default artefacts.POLICY_DIR)."""
     k = key(pcfg, tcfg, surrogate)
     shipped = aliases().get(k)
