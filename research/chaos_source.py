@@ -14,6 +14,8 @@ float64 rounding is one without the discontinuity that turns rounding into a fin
 traces one run instead (the pair given), on the shipped robot and on the one without encoder steps: step by step, the largest difference between the two kernel paths' measured
 tip positions (mm) and the first step at which an encoder reading differs. A difference that grows steadily before
 any reading differs is an unstable closed loop, not a rounding tie that one reading flips.
+
+`--settle S --steps N` shorten every run (hold S seconds, track the first N steps): a smoke run of the same code.
 """
 from __future__ import annotations
 
@@ -28,6 +30,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # the research folder's own helpers
 from _levers import run_recorded
+
+from tdcr_lite.evaluation import HOLD_S
 
 ROBOTS = {  # name -> RobotParams fields changed from the shipped robot
     "shipped": {},
@@ -62,7 +66,7 @@ def worker(args) -> None:
     without encoder steps."""
     from tdcr_lite import trajectories
     from tdcr_lite.deployment import load_controller
-    from tdcr_lite.evaluation import EVAL_SEED, track_many
+    from tdcr_lite.evaluation import EVAL_SEED, track_many as track_full
     from tdcr_lite.paper import artefacts
     from studies import seeds
     from tdcr_lite.paper.training import shipped_surrogate
@@ -72,16 +76,23 @@ def worker(args) -> None:
     configure_threads(1)
     path = artefacts.path(seeds.checkpoints()[args.arm, args.seed][0])
     model = shipped_surrogate()
+
+    def letter(name, speed_mm_s):  # the robots differ in friction and encoders, not in geometry: one IK serves all
+        ref = trajectories.letter(name, speed_mm_s)
+        return replace(ref, poses=ref.poses[:args.steps], config=ref.config[:args.steps])
+
+    def track_many(controller, refs, params, seed):
+        return track_full(controller, refs, params, seed=seed, settle_s=args.settle)
+
     out = {}
     for name in ("shipped", "no_encoder_steps") if args.trace else ROBOTS:
         params = replace(RobotParams(), **ROBOTS[name])
         if args.trace:
             recorder = Recorder(load_controller(path, model))
-            track_many(recorder, [trajectories.letter(args.trace[0], float(args.trace[1]), params)], params,
-                       seed=EVAL_SEED)
+            track_many(recorder, [letter(args.trace[0], float(args.trace[1]))], params, seed=EVAL_SEED)
             out[name] = recorder.observations
         else:
-            refs = [trajectories.letter(n, v, params) for v in args.speeds for n in args.letters]
+            refs = [letter(n, v) for v in args.speeds for n in args.letters]
             out[name] = [r.position_mm for r in track_many(load_controller(path, model), refs, params, seed=EVAL_SEED)]
     Path(args.worker).write_text(json.dumps(out))
 
@@ -99,7 +110,7 @@ def print_trace(args, results: dict) -> None:
         a, b = (np.asarray(results[k][name]) for k in ("native", "portable"))
         tip = np.abs(a[:, POSE_SLICE][:, :3] - b[:, POSE_SLICE][:, :3]).max(1)
         flips = np.nonzero((np.abs(a[:, :9] - b[:, :9]) > READING_DIFFERS_MM).any(1))[0]
-        marks = [t for t in (100, 200, 300, 400, 500, 600, 800, 1000) if t < len(tip)]
+        marks = [t for t in (100, 200, 300, 400, 500, 600, 800, 1000) if t < len(tip)] or [len(tip) - 1]
         line = ", ".join(f"{t}: {tip[t]:.0e}" for t in marks)
         if len(flips):
             grown = np.nonzero(tip[:flips[0]] > 1e-12)[0]  # the growth before any reading differs
@@ -121,12 +132,15 @@ def main(argv=None) -> None:
     ap.add_argument("--letters", nargs="+", default=["R", "O", "B", "T", "line"])
     ap.add_argument("--speeds", type=float, nargs="+", default=[23.0, 38.0, 58.0])
     ap.add_argument("--trace", nargs=2, metavar=("LETTER", "SPEED"), help="trace one pair step by step")
+    ap.add_argument("--settle", type=float, default=HOLD_S, help="seconds each run holds its first pose (Table I's)")
+    ap.add_argument("--steps", type=int, default=None, help="track each reference's first N steps (default all)")
     ap.add_argument("--worker", help=argparse.SUPPRESS)  # run in this process, write the errors there
     args = ap.parse_args(argv)
     if args.worker:
         return worker(args)
     forwarded = ["--arm", args.arm, "--seed", str(args.seed), "--letters", *args.letters,
-                 "--speeds", *map(str, args.speeds), *(["--trace", *args.trace] if args.trace else [])]
+                 "--speeds", *map(str, args.speeds), *(["--trace", *args.trace] if args.trace else []),
+                 "--settle", str(args.settle), *(["--steps", str(args.steps)] if args.steps else [])]
     with tempfile.TemporaryDirectory() as tmp:
         results = {}
         procs = {path: subprocess.Popen([sys.executable, __file__, *forwarded, "--worker", f"{tmp}/{path}.json"],

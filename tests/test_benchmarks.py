@@ -10,6 +10,9 @@ import pytest
 
 
 ROOT = Path(__file__).resolve().parent.parent
+SMOKE_STEPS = 25  # reference steps a smoke run tracks (0.5 s at 50 Hz)
+SMOKE_HOLD_S = 0.2  # s, its hold of the first pose (the evaluation's is evaluation.HOLD_S)
+CHAOS_SHORT = ["--settle", str(SMOKE_HOLD_S), "--steps", str(SMOKE_STEPS)]  # the same, as chaos_source's options
 SCRIPTS = {p.stem: p for folder in ("benchmarks", "research") for p in (ROOT / folder).glob("*.py")
            if not p.name.startswith("_")}  # a leading underscore: a helper module, not a script
 
@@ -57,8 +60,8 @@ def test_tuning_shapes_are_placed_like_the_letters_and_reachable():
     ("tuning_shapes", ["--shapes", "rectangle", "--speeds", "58"], "rectangle     augmented / jacobian_hybrid"),
     ("amortisation", ["--levers", "lr_3e-3", "--seeds", "0", "--iterations", "2", "--workdir", "{tmp}", "--out",
                       "{tmp}/results.json"], "lr_3e-3        figure eight"),
-    ("chaos_source", ["--letters", "line", "--speeds", "58"], "no_encoder_steps   largest"),
-    ("chaos_source", ["--trace", "line", "58"], "no_encoder_steps   100:"),
+    ("chaos_source", ["--letters", "line", "--speeds", "58", *CHAOS_SHORT], "no_encoder_steps   largest"),
+    ("chaos_source", ["--trace", "line", "58", *CHAOS_SHORT], "no_encoder_steps   33: "),  # its last step
     ("recurrent_policy", ["--seeds", "0", "--iterations", "2", "--workdir", "{tmp}"],
      "recurrent seed 0, 2 iterations: figure eight"),
     ("distill", ["--seeds", "0", "--rounds", "2", "--windows", "2", "--steps", "3", "--fit-steps", "2", "--workdir",
@@ -73,8 +76,6 @@ def test_every_investigation_runs_on_a_tiny_setting(script, argv, expect, tmp_pa
     assert expect in capsys.readouterr().out
 
 
-SMOKE_STEPS = 25  # reference steps a smoke run tracks (0.5 s at 50 Hz)
-SMOKE_HOLD_S = 0.2  # s, its hold of the first pose (the evaluation's is evaluation.HOLD_S)
 
 
 def short_closed_loops(monkeypatch) -> None:
@@ -82,7 +83,7 @@ def short_closed_loops(monkeypatch) -> None:
     `trajectories.reference_from_positions`) keeps only its first SMOKE_STEPS points, and every closed loop
     (`evaluation.track_many`, which `evaluation.track` calls) holds the first pose for SMOKE_HOLD_S: the same
     code paths, in seconds. Patched before a script loads, so its own imports take the short ones. A script's
-    worker processes (chaos_source's) run at full length."""
+    worker processes (chaos_source's) take the same setting as options (CHAOS_SHORT)."""
     import importlib
     import pkgutil
 
