@@ -26,14 +26,6 @@ def test_bad_input_gives_a_message_and_exit_code_2(tmp_path, capsys):
     assert exit_.value.code == 2 and "argument --sessions" in capsys.readouterr().err
 
 
-def test_calibrate_writes_numbers_and_figures(tmp_path):
-    assert main(["calibrate", "--out", str(tmp_path)]) == 0
-    report = json.loads((tmp_path / "calibration.json").read_text())
-    assert all(report["within_targets"].values())
-    for name in ("robot_3d.png", "hysteresis_loop.png", "step_response.png", "path_dependence.png", "session_drift.png"):
-        assert (tmp_path / name).stat().st_size > 10_000
-
-
 def test_track_a_user_reference_and_reject_one_outside(tmp_path, capsys):
     import numpy as np
 

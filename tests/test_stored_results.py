@@ -144,16 +144,19 @@ def test_the_figures_hold_no_timing_or_code_version():
 
 
 @pytest.mark.regenerates
-def test_two_runs_of_the_cheap_stages_write_byte_identical_files(tmp_path):
+def test_the_cheap_stages_rewrite_their_stored_files_byte_for_byte(tmp_path):
+    """One run of the calibration and of Fig. 1 writes every file as figures/ holds it, numbers and figures alike:
+    so a rerun on this CPU, or on portable kernels (`-m regenerates`), changes nothing. `tdcr-lite calibrate`
+    itself, exit code and all, runs in tests/test_shipped_files.py."""
     from tdcr_lite.paper import calibration_stage
 
-    for run in ("a", "b"):
-        calibration_stage.stage(tmp_path / run)
-        calibration_stage.fig1(tmp_path / run)
-    files = sorted(p.name for p in (tmp_path / "a").iterdir())
-    assert len(files) >= 8 and files == sorted(p.name for p in (tmp_path / "b").iterdir())
+    report = calibration_stage.stage(tmp_path)
+    calibration_stage.fig1(tmp_path)
+    assert all(report["within_targets"].values()), report["within_targets"]
+    files = sorted(p.name for p in tmp_path.iterdir())
+    assert len(files) >= 8 and {"robot_3d.png", "hysteresis_loop.png", "fig1_pipeline.png"} <= set(files)
     for name in files:
-        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
+        assert (tmp_path / name).read_bytes() == (ROOT / "figures" / name).read_bytes(), name
 
 
 def test_the_written_out_configuration_is_the_one_table_i_was_made_with():
