@@ -235,6 +235,23 @@ def _reproduce(args) -> int:
     return 0 if ok else 1
 
 
+def _refuses(address: str) -> None:
+    """ConnectionRefusedError at once where nothing listens at a tcp:// address; distributed would retry until its
+    timeout. Any other address, or any other answer, is left to distributed."""
+    import socket
+
+    scheme, _, rest = address.partition("://")
+    host, _, port = rest.rpartition(":")
+    if scheme != "tcp" or not port.isdigit():
+        return
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=SCHEDULER_TIMEOUT_S).close()
+    except ConnectionRefusedError:
+        raise
+    except OSError:
+        return
+
+
 @contextlib.contextmanager
 def _graph_client(args, flag: str):
     """Where a task graph runs: None (here, one task after another) for --workers 0, else a Dask client on a
@@ -254,6 +271,7 @@ def _graph_client(args, flag: str):
                          "-e .[cluster] (or --workers 0 runs it here, one task after another)") from None
     if args.scheduler:
         try:
+            _refuses(args.scheduler)
             client = Client(args.scheduler, timeout=SCHEDULER_TIMEOUT_S)
         except (OSError, TimeoutError) as exc:  # distributed raises OSError("Timed out trying to connect ...")
             raise SchedulerUnreachable(f"--scheduler {args.scheduler}: no Dask scheduler answered within "
