@@ -34,8 +34,8 @@ from .collect import EXCLUDED_PATHS, dome_depth_mm, longest_run_near
 from .path_ik import solve_path_ik
 from .reference_files import check_reference
 from .robot import RobotParams
-from .trajectories import (LETTERS, SPEEDS_MM_S, Reference, drawing_plane, letter_points, letter_strokes, on_ik_grid,
-                           resample)
+from .trajectories import (LETTERS, SPEEDS_MM_S, Reference, letter_points, letter_strokes, on_ik_grid,
+                           resample, to_3d)
 
 FAMILY_SEED = 0
 BOX_MM = (80.0, 120.0)  # the letters' box (width, height), mm
@@ -116,12 +116,6 @@ class TestPath:
     plane_mm: np.ndarray  # (N, 2) polyline in the drawing plane (u, w), mm, relative to the home tip
     depth_mm: float  # moved this far inwards along the plane's normal, where the workspace curves away (mm)
     start_distance_mm: float  # of its first point from the home tip, in the plane, mm
-
-
-def to_3d(plane2d: np.ndarray, params: RobotParams, depth_mm: float = 0.0) -> np.ndarray:
-    """A polyline (N, 2) mm in the drawing plane, moved depth_mm inwards along its normal: (N, 3) mm."""
-    origin, u, w = drawing_plane(params)
-    return origin + plane2d[:, :1] * u + plane2d[:, 1:] * w - depth_mm * np.cross(u, w)
 
 
 def start_point_mm(path: TestPath, params: RobotParams = RobotParams()) -> np.ndarray:

@@ -111,14 +111,14 @@ def _plane_path(name: str, step_mm: float) -> np.ndarray:
 
 def letter_points(name: str, step_mm: float, params: RobotParams = RobotParams()) -> np.ndarray:
     """A letter (or 'line', 'figure8') placed in the drawing plane as for evaluation, every step_mm: (N, 3) mm."""
-    return _to_3d(_plane_path(name, step_mm), params)
+    return to_3d(_plane_path(name, step_mm), params)
 
 
 @functools.lru_cache(maxsize=32)
 def _letter_ik(name: str, params: RobotParams) -> tuple[np.ndarray, np.ndarray]:
     """Configurations (N, 6) rad along the letter every IK_SPACING_MM of arc length, and the 2-D path (N, 2)."""
     plane2d = _plane_path(name, IK_SPACING_MM)
-    xi, _ = solve_path_ik(_to_3d(plane2d, params), params)
+    xi, _ = solve_path_ik(to_3d(plane2d, params), params)
     return xi, plane2d
 
 
@@ -126,12 +126,15 @@ def letter_grid(name: str, params: RobotParams = RobotParams()) -> tuple[np.ndar
     """A letter as the IK solves it, every IK_SPACING_MM of arc length: its points (N, 3) mm in the drawing plane
     and the nominal model's configurations (N, 6) rad there."""
     xi, plane2d = _letter_ik(name, params)
-    return _to_3d(plane2d, params), xi
+    return to_3d(plane2d, params), xi
 
 
-def _to_3d(plane2d: np.ndarray, params: RobotParams) -> np.ndarray:
+def to_3d(plane2d: np.ndarray, params: RobotParams = RobotParams(), depth_mm: float = 0.0) -> np.ndarray:
+    """A polyline (N, 2) mm in the drawing plane, moved depth_mm inwards along its normal: (N, 3) mm. Every path of
+    the package (the letters, the held-out family, the tuning shapes) goes into space through it."""
     origin, u, w = drawing_plane(params)
-    return origin + plane2d[:, :1] * u + plane2d[:, 1:] * w
+    points = origin + plane2d[:, :1] * u + plane2d[:, 1:] * w
+    return points - depth_mm * np.cross(u, w) if depth_mm else points  # in the plane: the same bits as before
 
 
 def letter(name: str, speed_mm_s: float, params: RobotParams = RobotParams()) -> Reference:
@@ -141,7 +144,7 @@ def letter(name: str, speed_mm_s: float, params: RobotParams = RobotParams()) ->
         raise ValueError(f"speed_mm_s must be positive, got {speed_mm_s}")
     step = speed_mm_s * params.dt_s
     plane2d = _plane_path(name, step)
-    return on_ik_grid(name, speed_mm_s, _to_3d(plane2d, params), _letter_ik(name, params)[0], IK_SPACING_MM, params)
+    return on_ik_grid(name, speed_mm_s, to_3d(plane2d, params), _letter_ik(name, params)[0], IK_SPACING_MM, params)
 
 
 def on_ik_grid(name: str, speed_mm_s: float, points_mm: np.ndarray, xi_grid: np.ndarray, spacing_mm: float,
