@@ -49,7 +49,7 @@ from tdcr_lite.atomic import atomic_write, read_json, write_json
 from tdcr_lite.deployment import load_controller
 from tdcr_lite.evaluation import EVAL_SEED, repeats, track_many
 from tdcr_lite.paper import artefacts, config
-from tdcr_lite.paper.doc_tables import cell, ratio_cell
+from tdcr_lite.paper.doc_tables import ratio_cell, seed_arm_table
 from tdcr_lite.paper.sweeps import CHAOTIC_N_P
 from tdcr_lite.paper.training import entry, shipped_surrogate, trained
 
@@ -386,13 +386,8 @@ def markdown(report: dict) -> str:
     lines = []
     for name in in_order(report["statistics"], TEST_SETS):
         stats = report["statistics"][name]
-        lines += [f"## {report['test_sets'][name]}", "", f"Position error (mm), mean over training seeds "
-                  "[95 % bootstrap interval]:", "", head + " | seeds | failed holds |", "| --- |" + " --- |" * (len(keys) + 2)]
-        for arm in in_order(stats["arms"], ARMS):
-            s = stats["arms"][arm]
-            lines.append(f"| {report['arms'][arm]['label']} | " + " | ".join(cell(s["position_mm"][k]) for k in keys)
-                         + f" | {len(s['seeds'])} | {s['failed_holds']} of {s['runs']} runs "
-                         f"({s['seeds_with_a_failed_hold']} seed{'s' if s['seeds_with_a_failed_hold'] != 1 else ''}) |")
+        lines += [f"## {report['test_sets'][name]}", "", "Position error (mm), mean over training seeds "
+                  "[95 % bootstrap interval]:", "", *seed_arm_table(report, name)]
         lines += ["", "Ratios of the seed means [95 % paired bootstrap interval]:", "", head + " |",
                   "| --- |" + " --- |" * len(keys)]
         for ratio in in_order(stats["ratios"], COMPARISONS):
@@ -402,7 +397,7 @@ def markdown(report: dict) -> str:
         lines.append("")
     letters = report["statistics"]["letters"]["arms"]
     width = max(len(s["seeds"]) for s in letters.values())
-    lines += [f"## Each seed's step-weighted average on Table I's pairs (mm)", "",
+    lines += ["## Each seed's step-weighted average on Table I's pairs (mm)", "",
               "| arm | " + " | ".join(f"seed {k}" for k in range(width)) + " |", "| --- |" + " --- |" * width]
     for arm in in_order(letters, ARMS):
         s = letters[arm]

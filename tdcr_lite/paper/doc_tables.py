@@ -98,9 +98,14 @@ SEED_ARM_ROWS = ("augmented", "non_augmented", "measured_ref", "position_only", 
 
 
 def seed_arms(figures=None) -> list:
-    """The seed study on Table I's pairs: each arm's mean [95 % interval] per speed, its seeds, its failed holds."""
-    report = _stored("seeds.json", figures)
-    arms = report["statistics"]["letters"]["arms"]
+    """The seed study on Table I's pairs (`seed_arm_table`)."""
+    return seed_arm_table(_stored("seeds.json", figures))
+
+
+def seed_arm_table(report: dict, test_set: str = "letters") -> list:
+    """The seed study on one test set, from its report: each arm's mean [95 % interval] per speed, its seeds, its
+    failed holds. The one renderer of this table: the docs and figures/seeds.md show it."""
+    arms = report["statistics"][test_set]["arms"]
     out = []
     for arm in (a for a in SEED_ARM_ROWS if a in arms):
         s = arms[arm]
