@@ -171,8 +171,15 @@ def excluded_paths(params: RobotParams = RobotParams(), spacing_mm: float = 1.0)
 def longest_run_near(path_mm: np.ndarray, others_mm: np.ndarray, within_mm: float) -> float:
     """The longest stretch of a path (N, 3), in mm of its arc length, that stays within within_mm of others (M, 3)."""
     dense = resample(path_mm, 1.0) if len(path_mm) > 1 else np.asarray(path_mm, dtype=np.float64)
-    near = np.concatenate([((chunk[:, None, :] - others_mm[None]) ** 2).sum(-1).min(1) < within_mm**2
-                           for chunk in np.array_split(dense, max(1, len(dense) // 1000))])
+    others_mm = np.asarray(others_mm, dtype=np.float64)
+    # only the points in the path's box grown by within_mm can be that near: the same answer, far fewer distances
+    box = ((others_mm >= dense.min(0) - within_mm) & (others_mm <= dense.max(0) + within_mm)).all(1)
+    others_mm = others_mm[box]
+    if not len(others_mm):
+        near = np.zeros(len(dense), dtype=bool)
+    else:
+        near = np.concatenate([((chunk[:, None, :] - others_mm[None]) ** 2).sum(-1).min(1) < within_mm**2
+                               for chunk in np.array_split(dense, max(1, len(dense) // 1000))])
     best = run = 0
     for flag in near:
         run = run + 1 if flag else 0
