@@ -220,7 +220,7 @@ def stage(out_dir=None, shipped: dict | None = None) -> dict:
 
     out = Path(out_dir or artefacts.path(artefacts.FIGURES))
     configs = sweep_configs()
-    shipped_paths = {str(p) for p, _, _ in config.SHIPPED.values()}
+    shipped_paths = {str(artefacts.CHECKPOINTS[name]) for name in config.SHIPPED}
     paths = {name: path for name, (path, _, _) in configs.items()
              if artefacts.path(path).exists() and str(path) not in shipped_paths}  # a shipped one: under its own name
     missing = sorted(n for n, (path, _, _) in configs.items() if not artefacts.path(path).exists())
