@@ -3,7 +3,7 @@ policies and the Jacobian baseline; the paper's reproduction. Also `python -m td
 
 commands (typical time on a 2-core laptop CPU, 1 thread):
   reproduce         the main job: every figure and number into figures/ (about 6 min, two processes; --retrain: about 1 h more, estimated)
-  make-data         collect a dataset on the synthetic robot and save it (26 s for the shipped 40 x 30 s)
+  make-data         collect a dataset on the synthetic robot and save it (20 s for the shipped 40 x 30 s)
   calibrate         measure the robot's calibration figures into figures/ (7 s)
   train-surrogate   train (or resume) the dynamics surrogate of eq. (1), or the memoryless MLP (8 min / 2.5 min)
   train-policy      train (or resume) the shipped or the ablation policies through the surrogate (600 iterations, 0.21-0.23 s each)
@@ -575,7 +575,7 @@ def build_parser() -> argparse.ArgumentParser:
     _replace_shipped_option(p)
     p.set_defaults(run=_train_policy)
 
-    p = sub.add_parser("make-data", formatter_class=fmt, help="collect a dataset on the synthetic robot (26 s for the shipped one)")
+    p = sub.add_parser("make-data", formatter_class=fmt, help="collect a dataset on the synthetic robot (20 s for the shipped one)")
     p.add_argument("--out", type=_output_file, default=data_file, help="output file (.npz)")
     p.add_argument("--sessions", type=_int_range(1, MAX_SESSIONS), default=config.COLLECTION.n_sessions,
                    help=f"number of sessions (1-{MAX_SESSIONS})")
