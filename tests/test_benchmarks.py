@@ -1,7 +1,6 @@
 """The speed benchmarks (benchmarks/) and the investigations (research/) print figures and assert nothing; these
 tests keep them runnable: every one loads and parses its command line, every investigation runs on a tiny setting,
 and the helpers the investigations rely on do what their figures assume."""
-import dataclasses
 import importlib.util
 import sys
 from pathlib import Path

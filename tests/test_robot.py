@@ -1,4 +1,3 @@
-import dataclasses
 import math
 
 import numpy as np
@@ -6,7 +5,7 @@ import pytest
 import torch
 
 from tdcr_lite.actions import MAX_MOTOR_SPEED_MM_S, constrain_action
-from tdcr_lite.collect import CollectionConfig, collect, follow_motor_path
+from tdcr_lite.collect import CollectionConfig, follow_motor_path
 from tdcr_lite.kinematics import forward_kinematics
 from tdcr_lite.robot import OBS_DIM, OBS_NAMES, OBS_SLICES, RobotParams, SyntheticTDCR, draw_sessions
 

@@ -104,8 +104,6 @@ def oscillation_stage(best: dict, out_dir=None, params: RobotParams = RobotParam
     Jacobian mode (`jacobian_sweep.sweep_jacobian(...)["best"]`). Writes figures/setpoint_hold.{json,png}."""
     import matplotlib.pyplot as plt
 
-    from .. import plots
-
     out_dir = Path(out_dir or artefacts.path(artefacts.FIGURES))
     t0 = time.perf_counter()
     reference = trajectories.setpoint_step(params=params)
