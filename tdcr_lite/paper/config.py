@@ -1,7 +1,9 @@
 """The shipped configuration: what every shipped model is trained with, each setting stated once.
 
-The dataclasses' defaults are the paper's values, and the authors' code's where the paper gives none. So
-`PolicyTrainConfig()` is the paper's method, and this file states only where a shipped model departs from it.
+The dataclasses' defaults are the paper's method at a laptop's budget. N_p, the eq. (9) weights and the augmentation
+are the paper's (the authors' code's where the paper gives none). The iteration counts and the network sizes are
+CPU sizes; `SurrogateConfig.paper()` and `PolicyConfig.paper()` give the paper's. This file states only where a
+shipped model departs from the defaults.
 Each departure names the tuning record that chose it: `figures/<name>_tuning.json` (`tdcr-lite tune-policy`) or
 `figures/seed_tuning.json` (`tdcr-lite seed-tuning`), with every candidate in docs/tuning.md.
 Where the artefacts live is `artefacts`.
