@@ -31,8 +31,6 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # the research folder's own helpers
 from _levers import run_recorded
 
-from tdcr_lite.evaluation import HOLD_S
-
 ROBOTS = {  # name -> RobotParams fields changed from the shipped robot
     "shipped": {},
     "no_stick_slip": {"static_friction_rad": 0.0, "kinetic_friction_rad": 0.0},
@@ -66,7 +64,7 @@ def worker(args) -> None:
     without encoder steps."""
     from tdcr_lite import trajectories
     from tdcr_lite.deployment import load_controller
-    from tdcr_lite.evaluation import EVAL_SEED, track_many as track_full
+    from tdcr_lite.evaluation import EVAL_SEED, HOLD_S, track_many
     from tdcr_lite.paper import artefacts
     from studies import seeds
     from tdcr_lite.paper.training import shipped_surrogate
@@ -81,19 +79,21 @@ def worker(args) -> None:
         ref = trajectories.letter(name, speed_mm_s)
         return replace(ref, poses=ref.poses[:args.steps], config=ref.config[:args.steps])
 
-    def track_many(controller, refs, params, seed):
-        return track_full(controller, refs, params, seed=seed, settle_s=args.settle)
+    settle_s = HOLD_S if args.settle is None else args.settle
+
+    def run(controller, refs, params):
+        return track_many(controller, refs, params, seed=EVAL_SEED, settle_s=settle_s)
 
     out = {}
     for name in ("shipped", "no_encoder_steps") if args.trace else ROBOTS:
         params = replace(RobotParams(), **ROBOTS[name])
         if args.trace:
             recorder = Recorder(load_controller(path, model))
-            track_many(recorder, [letter(args.trace[0], float(args.trace[1]))], params, seed=EVAL_SEED)
+            run(recorder, [letter(args.trace[0], float(args.trace[1]))], params)
             out[name] = recorder.observations
         else:
             refs = [letter(n, v) for v in args.speeds for n in args.letters]
-            out[name] = [r.position_mm for r in track_many(load_controller(path, model), refs, params, seed=EVAL_SEED)]
+            out[name] = [r.position_mm for r in run(load_controller(path, model), refs, params)]
     Path(args.worker).write_text(json.dumps(out))
 
 
@@ -132,7 +132,8 @@ def main(argv=None) -> None:
     ap.add_argument("--letters", nargs="+", default=["R", "O", "B", "T", "line"])
     ap.add_argument("--speeds", type=float, nargs="+", default=[23.0, 38.0, 58.0])
     ap.add_argument("--trace", nargs=2, metavar=("LETTER", "SPEED"), help="trace one pair step by step")
-    ap.add_argument("--settle", type=float, default=HOLD_S, help="seconds each run holds its first pose (Table I's)")
+    ap.add_argument("--settle", type=float, default=None, help="seconds each run holds its first pose (default "
+                    "Table I's)")
     ap.add_argument("--steps", type=int, default=None, help="track each reference's first N steps (default all)")
     ap.add_argument("--worker", help=argparse.SUPPRESS)  # run in this process, write the errors there
     args = ap.parse_args(argv)
@@ -140,7 +141,8 @@ def main(argv=None) -> None:
         return worker(args)
     forwarded = ["--arm", args.arm, "--seed", str(args.seed), "--letters", *args.letters,
                  "--speeds", *map(str, args.speeds), *(["--trace", *args.trace] if args.trace else []),
-                 "--settle", str(args.settle), *(["--steps", str(args.steps)] if args.steps else [])]
+                 *(["--settle", str(args.settle)] if args.settle is not None else []),
+                 *(["--steps", str(args.steps)] if args.steps else [])]
     with tempfile.TemporaryDirectory() as tmp:
         results = {}
         procs = {path: subprocess.Popen([sys.executable, __file__, *forwarded, "--worker", f"{tmp}/{path}.json"],

@@ -89,7 +89,7 @@ def speed_ratio(per_seed: dict, name: str) -> dict:
     """An arm's error at 58 mm/s over its error at 23 mm/s (ratio of seed means) with a bootstrap interval over
     its seeds; per_seed: {speed key: [error of each seed]}."""
     fast, slow = (np.asarray(per_seed[k], dtype=float) for k in (SPEEDS[-1], SPEEDS[0]))
-    draws = statistics.resamples(seed_study._rng(name), len(fast))
+    draws = statistics.resamples(seed_study.bootstrap_rng(name), len(fast))
     return {"point": float(fast.mean() / slow.mean()),
             "interval": statistics.percentile_interval(fast[draws].mean(1) / slow[draws].mean(1))}
 
@@ -99,7 +99,7 @@ def orientation_ratio(letters: dict, numerator: str, denominator: str) -> dict:
     study's stored runs), per speed and on average, by the seed study's own paired bootstrap
     (`seeds.ratio_statistics`): no new training."""
     name = f"orientation {numerator} over {denominator}"
-    return seed_study.ratio_statistics(letters[numerator], letters[denominator], seed_study._rng(name),
+    return seed_study.ratio_statistics(letters[numerator], letters[denominator], seed_study.bootstrap_rng(name),
                                        field="orientation_deg")
 
 

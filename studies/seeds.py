@@ -361,7 +361,7 @@ def ratio_statistics(numerator: dict, denominator: dict, rng, field: str = "posi
     return out
 
 
-def _rng(name: str):
+def bootstrap_rng(name: str):
     """The bootstrap's generator for one arm or ratio: seeded by BOOTSTRAP_SEED and the name, so that its interval
     does not depend on which other arms are there, or in which order."""
     return np.random.default_rng([BOOTSTRAP_SEED, *name.encode()])
@@ -370,8 +370,8 @@ def _rng(name: str):
 def statistics(evaluated: dict, comparisons: dict | None = None) -> dict:
     """One test set, {arm: {seed: [run dict]}}: every arm's statistics (`arm_statistics`) and the ratios of
     `comparisons` (default COMPARISONS; those whose arms are both in `evaluated`)."""
-    arms = {arm: arm_statistics(runs, _rng(arm)) for arm, runs in evaluated.items() if runs}
-    ratios = {name: ratio_statistics(evaluated[a], evaluated[b], _rng(name))
+    arms = {arm: arm_statistics(runs, bootstrap_rng(arm)) for arm, runs in evaluated.items() if runs}
+    ratios = {name: ratio_statistics(evaluated[a], evaluated[b], bootstrap_rng(name))
               for name, (a, b) in (COMPARISONS if comparisons is None else comparisons).items() if a in arms and b in arms}
     return {"arms": arms, "ratios": ratios, "hold_failure_mm": HOLD_FAILURE_MM,
             "bootstrap": {"resamples": BOOTSTRAP_RESAMPLES, "seed": BOOTSTRAP_SEED,

@@ -47,9 +47,9 @@ def _flag(path: str, renames: dict) -> str:
     return "--" + (prefix + "." if prefix else "") + name.replace("_", "-")
 
 
-def _check(cls, base, name: str):
-    """argparse type: the text as base's field `name` (of its annotated type), checked by building cls with it."""
-    kind = typing.get_type_hints(cls).get(name, type(getattr(base, name)))
+def _check(base, name: str, kind: type):
+    """argparse type: the text as base's field `name` (of type kind), checked by building base's class with it."""
+    cls = type(base).__name__
 
     def parse(text: str):
         try:
@@ -59,39 +59,36 @@ def _check(cls, base, name: str):
         try:
             dataclasses.replace(base, **{name: value})
         except (ValueError, TypeError) as exc:
-            message = str(exc).removeprefix(f"{cls.__name__}.{name}:").removeprefix(f"{cls.__name__}.{name} ").strip()
+            message = str(exc).removeprefix(f"{cls}.{name}:").removeprefix(f"{cls}.{name} ").strip()
             head, got, _ = message.rpartition(", got ")
-            raise argparse.ArgumentTypeError(f"{head}, got {text!r}" if got else message.strip()) from None
+            raise argparse.ArgumentTypeError(f"{head}, got {text!r}" if got else message) from None
         if not isinstance(value, kind):
             raise argparse.ArgumentTypeError(f"expected {kind.__name__}, got {text!r}")
         return value
     return parse
 
 
-def add_options(parser, base, title: str, renames: dict | None = None, skip: tuple = (), prefix: str = "") -> None:
+def add_options(parser, base, title: str, renames: dict | None = None, prefix: str = "") -> None:
     """Add one option per field of the dataclass instance `base` to parser, in a group of its own, each absent from
-    the parsed arguments unless given: --<field> (renames: {dotted field path: option name}); a bool field is --<field> /
-    --no-<field>. skip: dotted field paths left out. Read the given ones back with `changes`."""
+    the parsed arguments unless given: --<field> (renames: {dotted field path: option name}); a bool field is
+    --<field> / --no-<field>. Read the given ones back with `changes`."""
     renames = renames or {}
     group = parser.add_argument_group(title) if not prefix else parser
-    comments = field_comments(type(base))
+    comments, kinds = field_comments(type(base)), typing.get_type_hints(type(base))
     for f in dataclasses.fields(base):
         path, value = prefix + f.name, getattr(base, f.name)
-        if path in skip:
-            continue
         if dataclasses.is_dataclass(value):
-            add_options(group, value, title, renames, skip, prefix=path + ".")
+            add_options(group, value, title, renames, prefix=path + ".")
             continue
-        flag, text = _flag(path, renames), comments.get(f.name, "")
-        shown = f"{text} (default: {value!r})" if text else f"default: {value!r}"
+        text = comments.get(f.name, "")
+        shown = (f"{text} (default: {value!r})" if text else f"default: {value!r}").replace("%", "%%")
+        common = {"dest": f"field:{path}", "default": argparse.SUPPRESS, "help": shown}
         if isinstance(value, bool):
-            group.add_argument(flag, dest=f"field:{path}", action=argparse.BooleanOptionalAction,
-                               default=argparse.SUPPRESS,
-                               help=shown)
+            group.add_argument(_flag(path, renames), action=argparse.BooleanOptionalAction, **common)
         else:
-            group.add_argument(flag, dest=f"field:{path}", type=_check(type(base), base, f.name),
-                               default=argparse.SUPPRESS,
-                               metavar=type(value).__name__.upper(), help=shown.replace("%", "%%"))
+            kind = kinds.get(f.name, type(value))
+            group.add_argument(_flag(path, renames), type=_check(base, f.name, kind), metavar=kind.__name__.upper(),
+                               **common)
 
 
 def changes(args) -> dict:
@@ -100,19 +97,17 @@ def changes(args) -> dict:
 
 
 def flags(args, renames: dict | None = None) -> list:
-    """The options behind `changes(args)`, as typed (for messages and records)."""
+    """The options behind `changes(args)`, by name (a bool field's as --<field>, whichever way it was given)."""
     return [_flag(path, renames or {}) for path in changes(args)]
 
 
 def applied(cfg, given: dict):
     """cfg (a frozen dataclass) with the {dotted field path: value} of `changes` in place, nested ones included."""
-    top = {}
+    top, nested = {}, {}
     for path, value in given.items():
         head, _, rest = path.partition(".")
-        top.setdefault(head, {})
         if rest:
-            top[head][rest] = value
+            nested.setdefault(head, {})[rest] = value
         else:
             top[head] = value
-    return dataclasses.replace(cfg, **{k: applied(getattr(cfg, k), v) if isinstance(v, dict) else v
-                                       for k, v in top.items()})
+    return dataclasses.replace(cfg, **top, **{k: applied(getattr(cfg, k), v) for k, v in nested.items()})

@@ -134,7 +134,7 @@ def to_3d(plane2d: np.ndarray, params: RobotParams = RobotParams(), depth_mm: fl
     the package (the letters, the held-out family, the tuning shapes) goes into space through it."""
     origin, u, w = drawing_plane(params)
     points = origin + plane2d[:, :1] * u + plane2d[:, 1:] * w
-    return points - depth_mm * np.cross(u, w) if depth_mm else points  # in the plane: the same bits as before
+    return points - depth_mm * np.cross(u, w) if depth_mm else points  # in the plane: its points, bit for bit
 
 
 def letter(name: str, speed_mm_s: float, params: RobotParams = RobotParams()) -> Reference:

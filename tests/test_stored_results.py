@@ -165,7 +165,7 @@ def test_the_written_out_configuration_is_the_one_table_i_was_made_with():
     stored = json.loads(Path("figures/table1.json").read_text())["policy_configs"]
     from tdcr_lite.atomic import rounded
 
-    assert stored == rounded({n: {"policy": asdict(p), "train": asdict(t)} for n, s in config.SHIPPED.items() for p, t in [(s.policy, s.train)]})
+    assert stored == rounded({n: {"policy": asdict(s.policy), "train": asdict(s.train)} for n, s in config.SHIPPED.items()})
     for name, (path, pcfg, tcfg, _) in {n: entry(n) for n in config.SHIPPED}.items():  # and the checkpoints were trained with it
         from tdcr_lite.policy import load_policy
 

@@ -213,8 +213,8 @@ def write(tab: dict, evaluated: dict, references: list, sweep: dict, training: d
     out = Path(out_dir or artefacts.path(artefacts.FIGURES))
     report = {**tab, "training": training, "jacobian_sweep_best": sweep["best"],
               "jacobian_sweep_best_position": sweep.get("best_position"),
-              "command": "tdcr-lite reproduce", "policy_configs": {n: {"policy": asdict(p), "train": asdict(t)}
-                                                                  for n, s in config.SHIPPED.items() for p, t in [(s.policy, s.train)]}}
+              "command": "tdcr-lite reproduce", "policy_configs": {n: {"policy": asdict(s.policy), "train": asdict(s.train)}
+                                                                  for n, s in config.SHIPPED.items()}}
     write_json(out / "table1.json", report, repeats=stored_repeats)
     write_json(out / "jacobian_sweep.json", sweep, repeats=stored_repeats)
     with atomic_write(out / "table1.md", "w") as f:  # from the stored numbers: kept when they repeat
